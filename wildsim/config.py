@@ -1,0 +1,500 @@
+"""Typed, frozen configuration with the paper's constants as defaults, and named presets.
+
+Every constant of the model is a documented field here (values from ``shared/spec/parameters.md``);
+physical constants of bodies live in ``assets/mjcf``. ``resolve(preset, **overrides)`` builds a config
+from a preset name and dotted overrides (``{"reward.alpha": 0.5}`` or ``reward__alpha=0.5``) and
+raises ``ConfigError`` naming the field for an unknown key or an out-of-range value.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+
+class ConfigError(ValueError):
+    """A configuration value or key is invalid; the message names the field."""
+
+
+def _check(cond: bool, name: str, msg: str) -> None:
+    if not cond:
+        raise ConfigError(f"{name}: {msg}")
+
+
+@dataclass(frozen=True)
+class DroneType:
+    """A drone's sensing and mobility (paper Table 5; ``parameters.md``)."""
+
+    name: str = "D2"
+    hfov_deg: float = 140.0  # horizontal field of view, deg
+    vfov_deg: float = 90.0  # vertical field of view, deg
+    view_range: float = 200.0  # m, camera sensing range R
+    v_min: float = 0.0  # m/s, speed at a_v = -1
+    v_max: float = 20.0  # m/s, speed at a_v = +1
+    multiplier: float = 1.1  # disturbance multiplier m_d
+    spawn_min: float = 90.0  # m, stand-off from the target at reset
+    spawn_max: float = 110.0  # m
+    theta_max_deg: float = 90.0  # camera yaw command at a_theta = 1, deg per step before smoothing
+    yaw_rate: float = 0.25  # first-order smoothing: yaw <- yaw + rate * theta
+    z_min: float = 0.0  # m, altitude floor
+    z_max: float = 150.0  # m, altitude ceiling (paper text; the authors' code had none)
+
+    def validate(self, where: str) -> None:
+        _check(0.0 < self.hfov_deg < 360.0, f"{where}.hfov_deg", f"must be in (0, 360), got {self.hfov_deg}")
+        _check(0.0 < self.vfov_deg < 180.0, f"{where}.vfov_deg", f"must be in (0, 180), got {self.vfov_deg}")
+        _check(self.view_range > 0.0, f"{where}.view_range", f"must be > 0, got {self.view_range}")
+        _check(0.0 <= self.v_min <= self.v_max, f"{where}.v_max", f"need 0 <= v_min <= v_max, got {self.v_min}, {self.v_max}")
+        _check(self.v_max > 0.0, f"{where}.v_max", "must be > 0")
+        _check(self.multiplier >= 0.0, f"{where}.multiplier", f"must be >= 0, got {self.multiplier}")
+        _check(0.0 < self.spawn_min <= self.spawn_max, f"{where}.spawn_min", "need 0 < spawn_min <= spawn_max")
+        _check(self.theta_max_deg > 0.0, f"{where}.theta_max_deg", "must be > 0")
+        _check(0.0 < self.yaw_rate <= 1.0, f"{where}.yaw_rate", f"must be in (0, 1], got {self.yaw_rate}")
+        _check(0.0 <= self.z_min < self.z_max, f"{where}.z_max", "need 0 <= z_min < z_max")
+
+
+DRONE_TYPES: dict[str, DroneType] = {
+    "D1": DroneType("D1", 100.0, 70.0, 120.0, 0.0, 15.0, 1.0, 70.0, 90.0),
+    "D2": DroneType("D2", 140.0, 90.0, 200.0, 0.0, 20.0, 1.1, 90.0, 110.0),
+    "D3": DroneType("D3", 170.0, 110.0, 280.0, 0.0, 25.0, 1.2, 110.0, 130.0),
+    # The single-drone tables used a D2-like drone with v_max 45 m/s, multiplier 1.0, spawn 70-90 m.
+    "D2-single": DroneType("D2-single", 140.0, 90.0, 200.0, 0.0, 45.0, 1.0, 70.0, 90.0),
+}
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    dt: float = 0.1  # s per env step
+    max_steps: int = 2048  # truncation (204.8 s)
+    animal_spawn_radius: float = 400.0  # m, uniform-radius spawn distance from the origin
+    animal_speed_max: float = 12.0  # m/s, clamp of the AR(1) speed and initial U(0, max)
+    drone_spawn_yaw_deg: float = 20.0  # camera yaw at reset ~ U(-x, x) deg
+    drone_spawn_speed_max: float = 5.0  # m/s, initial speed U(0, x)
+    bounds: float | None = None  # m, optional square world half-width (animals reflect); paper: none
+    safe_margin: float = 20.0  # m, fleets: spawn distances >= hard radius + margin
+    safe_tries: int = 100  # fleets: reset attempts before a clear error
+
+    def validate(self) -> None:
+        _check(self.dt > 0.0, "world.dt", "must be > 0")
+        _check(self.max_steps >= 1, "world.max_steps", "must be >= 1")
+        _check(self.animal_spawn_radius >= 0.0, "world.animal_spawn_radius", "must be >= 0")
+        _check(self.animal_speed_max > 0.0, "world.animal_speed_max", "must be > 0")
+        _check(self.bounds is None or self.bounds > 0.0, "world.bounds", "must be None or > 0")
+        _check(self.safe_tries >= 1, "world.safe_tries", "must be >= 1")
+
+
+@dataclass(frozen=True)
+class ResourceConfig:
+    """OpenSimplex resource map and POI extraction."""
+
+    wavelength: float = 200.0  # m
+    octave2_weight: float = 0.5  # val = n(x/L, y/L) + w n(2x/L, 2y/L)
+    scale: float = 0.4  # p = clip(scale * (val + 1.5) / 3 + offset, 0, 1)
+    offset: float = -0.2
+    poi_grid: float = 5.0  # m, sampling resolution
+    poi_filter: float = 250.0  # m, maximum-filter kernel (made odd in cells)
+    poi_min_p: float = 0.01  # minimum encounter probability of a POI
+    max_pois: int = 64  # POIs kept per episode (highest first)
+
+    def validate(self) -> None:
+        _check(self.wavelength > 0.0, "resources.wavelength", "must be > 0")
+        _check(self.poi_grid > 0.0, "resources.poi_grid", "must be > 0")
+        _check(self.poi_filter >= self.poi_grid, "resources.poi_filter", "must be >= poi_grid")
+        _check(self.max_pois >= 1, "resources.max_pois", "must be >= 1")
+
+
+@dataclass(frozen=True)
+class Kernel:
+    """One CRW movement kernel (per 0.1 s step)."""
+
+    persistence: float = 0.9  # lambda, weight of the current direction
+    turn_sigma: float = 0.1  # std of the 2-D turning noise added to the direction
+    target_speed: float = 6.0  # m/s, AR(1) mean
+    speed_sigma: float = 0.03  # m/s, AR(1) noise std
+    smooth: float = 0.2  # AR(1) reversion rate
+    bias: float = 0.0  # gamma, weight of unit(target - pos)
+
+    def validate(self, where: str) -> None:
+        _check(self.persistence >= 0.0, f"{where}.persistence", "must be >= 0")
+        _check(self.turn_sigma >= 0.0, f"{where}.turn_sigma", "must be >= 0")
+        _check(self.target_speed >= 0.0, f"{where}.target_speed", "must be >= 0")
+        _check(self.speed_sigma >= 0.0, f"{where}.speed_sigma", "must be >= 0")
+        _check(0.0 <= self.smooth <= 1.0, f"{where}.smooth", f"must be in [0, 1], got {self.smooth}")
+        _check(self.bias >= 0.0, f"{where}.bias", "must be >= 0")
+
+
+BEHAVIOURS = ("crw", "ee", "poi", "lpoi")
+
+
+@dataclass(frozen=True)
+class MovementConfig:
+    """Animal movement models CRW, EE, POI and LPOI (``parameters.md``, Movement models)."""
+
+    behaviour: str = "crw"  # one of BEHAVIOURS
+    crw: Kernel = Kernel()
+    explore: Kernel = Kernel()
+    exploit: Kernel = Kernel(turn_sigma=0.3, target_speed=3.0)
+    poi_explore: Kernel = Kernel(smooth=0.4, bias=0.3)  # POI/LPOI explore state
+    ee_dwell_s: float = 10.0  # EE: exploit lasts this long after the last encounter
+    poi_dwell_s: float = 10.0  # POI: exploit time at a POI
+    lpoi_dwell_s: float = 15.0  # LPOI: exploit time at a POI
+    arrive_m: float = 10.0  # POI/LPOI: distance that counts as arrival
+    n_nearest: int = 10  # POI/LPOI: candidates among the nearest POIs
+    lpoi_epsilon: float = 0.3  # LPOI epsilon-greedy (authors' code used 0.1: a bug)
+    lpoi_lr: float = 0.3  # V <- V + lr (R - V)
+
+    def validate(self) -> None:
+        _check(self.behaviour in BEHAVIOURS, "movement.behaviour", f"must be one of {BEHAVIOURS}, got {self.behaviour!r}")
+        for name in ("crw", "explore", "exploit", "poi_explore"):
+            getattr(self, name).validate(f"movement.{name}")
+        for name in ("ee_dwell_s", "poi_dwell_s", "lpoi_dwell_s", "arrive_m"):
+            _check(getattr(self, name) >= 0.0, f"movement.{name}", "must be >= 0")
+        _check(self.n_nearest >= 1, "movement.n_nearest", "must be >= 1")
+        _check(0.0 <= self.lpoi_epsilon <= 1.0, "movement.lpoi_epsilon", "must be in [0, 1]")
+        _check(0.0 <= self.lpoi_lr <= 1.0, "movement.lpoi_lr", "must be in [0, 1]")
+
+
+@dataclass(frozen=True)
+class DisturbanceConfig:
+    """Pairwise disturbance (``parameters.md``, Disturbance)."""
+
+    s_xy: float = 80.0  # m, horizontal stand-off scale
+    s_z: float = 60.0  # m, vertical stand-off scale
+    w_angle: float = 1.0
+    w_head: float = 1.0
+    w_axis: float = 0.2
+    angle_low_deg: float = 20.0  # g_angle = 0.5 (1 - (a + 90) / 110) below this elevation
+    angle_high_deg: float = 60.0  # g_angle = (a - 60) / 30 above this elevation
+    angle_low_peak: float = 0.5  # g_angle straight below (a = -90 deg)
+
+    def validate(self) -> None:
+        _check(self.s_xy > 0.0, "disturbance.s_xy", "must be > 0")
+        _check(self.s_z > 0.0, "disturbance.s_z", "must be > 0")
+        for name in ("w_angle", "w_head", "w_axis"):
+            _check(getattr(self, name) >= 0.0, f"disturbance.{name}", "must be >= 0")
+        _check(-90.0 < self.angle_low_deg <= self.angle_high_deg < 90.0, "disturbance.angle_low_deg",
+               "need -90 < angle_low_deg <= angle_high_deg < 90")
+
+
+@dataclass(frozen=True)
+class ResponseConfig:
+    """Calm / avoid / flee response layer."""
+
+    tau_avoid: float = 0.5  # avoid above this disturbance
+    tau_flee: float = 0.7  # flee above this disturbance
+    eta: float = 0.5  # avoid: direction = (1 - eta) nominal + eta escape
+    renormalise_avoid: bool = True  # the authors did not renormalise (animal slowed while avoiding)
+    avoid_on_max_single: bool = False  # fleets: avoid tests max(D_total, D_single)
+    flee_speed: float = 12.0  # m/s
+
+    def validate(self) -> None:
+        _check(0.0 <= self.tau_avoid <= 1.0, "response.tau_avoid", "must be in [0, 1]")
+        _check(self.tau_avoid <= self.tau_flee <= 1.0, "response.tau_flee", "need tau_avoid <= tau_flee <= 1")
+        _check(0.0 <= self.eta <= 1.0, "response.eta", "must be in [0, 1]")
+        _check(self.flee_speed >= 0.0, "response.flee_speed", "must be >= 0")
+
+
+WIND_KINDS = ("none", "constant", "gusty")
+
+
+@dataclass(frozen=True)
+class WindConfig:
+    """Wind added to the drones' velocity (kinematic) or as a force (dynamic)."""
+
+    kind: str = "none"  # none | constant | gusty
+    speed: float = 5.0  # m/s: constant speed (mild 5, strong 12) or the gusty base
+    gust_retention: float = 0.9  # gusty: w <- r w + (1 - r) base + N(0, sigma^2)
+    gust_sigma: float = 0.5  # m/s
+
+    def validate(self) -> None:
+        _check(self.kind in WIND_KINDS, "wind.kind", f"must be one of {WIND_KINDS}, got {self.kind!r}")
+        _check(self.speed >= 0.0, "wind.speed", "must be >= 0")
+        _check(0.0 <= self.gust_retention <= 1.0, "wind.gust_retention", "must be in [0, 1]")
+        _check(self.gust_sigma >= 0.0, "wind.gust_sigma", "must be >= 0")
+
+
+@dataclass(frozen=True)
+class ObservationConfig:
+    """Observation scales (``parameters.md``, Observation)."""
+
+    memory_steps: int = 50  # time-since-seen rises by 1/memory_steps per step, capped at 1
+    other_drone_scale: float = 60.0  # m, relative positions of other drones are divided by this
+    animal_speed_scale: float = 12.0  # m/s, animal velocities are divided by this
+
+    def validate(self) -> None:
+        _check(self.memory_steps >= 1, "observation.memory_steps", "must be >= 1")
+        _check(self.other_drone_scale > 0.0, "observation.other_drone_scale", "must be > 0")
+        _check(self.animal_speed_scale > 0.0, "observation.animal_speed_scale", "must be > 0")
+
+
+REWARD_TERMS = ("trade", "align", "sep", "bonus", "speed", "yaw", "turn", "lost", "state",
+                "prox_drone", "prox_animal", "hard")
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Reward: ``sum(weights[k] * terms[k])``; penalties carry negative weights.
+
+    Terms (all per step; "mean" is over drones unless said otherwise):
+      trade: clip((alpha (1 - D_bar) + (1 - alpha) mean r_dist) / s_r, 0, 1)
+      align: mean of visible * align score
+      sep: viewpoint separation (fleets); bonus: 1 if every drone sees its target
+      speed, yaw, turn: smoothness penalties (beta inside the power)
+      lost: mean consecutive steps without target; state: fraction of animals avoiding or fleeing
+      prox_drone, prox_animal: soft proximity penalties in [0, 1]; hard: 1 if a hard radius is violated
+    """
+
+    alpha: float = 0.55
+    align_delta: float = 0.05  # dead zone of the normalised angular offsets
+    beta_speed: float = 0.1
+    beta_yaw: float = 0.1
+    beta_turn: float = 0.1
+    exponent: float = 1.5
+    weights: tuple[tuple[str, float], ...] = (
+        ("trade", 0.9), ("align", 0.1), ("speed", -1.0), ("yaw", -1.0), ("turn", -1.0))
+    lost_grace: int = 50  # terminate after this many consecutive steps without the target
+    prox_drone_radius: float = 60.0  # m
+    prox_drone_k: float = 1.0
+    prox_animal_radius: float = 15.0  # m
+    prox_animal_k: float = 1.5
+    hard_radius: float = 5.0  # m, drone-drone and drone-animal
+    terminate_on_hard: bool = False
+    sep_min_xy: float = 5.0  # m, drone pairs closer than this horizontally are ignored by sep
+
+    def weight(self, term: str) -> float:
+        return dict(self.weights).get(term, 0.0)
+
+    def validate(self) -> None:
+        _check(0.0 <= self.alpha <= 1.0, "reward.alpha", f"must be in [0, 1], got {self.alpha}")
+        _check(self.align_delta >= 0.0, "reward.align_delta", "must be >= 0")
+        for name in ("beta_speed", "beta_yaw", "beta_turn"):
+            _check(getattr(self, name) >= 0.0, f"reward.{name}", "must be >= 0")
+        _check(self.exponent > 0.0, "reward.exponent", "must be > 0")
+        for k, w in self.weights:
+            _check(k in REWARD_TERMS, "reward.weights", f"unknown term {k!r}; terms are {REWARD_TERMS}")
+            _check(math.isfinite(w), "reward.weights", f"weight of {k!r} must be finite")
+        _check(self.lost_grace >= 1, "reward.lost_grace", "must be >= 1")
+        for name in ("prox_drone_radius", "prox_animal_radius", "hard_radius"):
+            _check(getattr(self, name) > 0.0, f"reward.{name}", "must be > 0")
+        for name in ("prox_drone_k", "prox_animal_k"):
+            _check(getattr(self, name) > 0.0, f"reward.{name}", "must be > 0")
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """The whole simulator configuration."""
+
+    drones: tuple[DroneType, ...] = (DRONE_TYPES["D2-single"],)
+    n_animals: int = 1
+    animal_kind: str = "mammal"  # MJCF model of the animals: mammal | bird
+    species: str | None = None  # species preset applied to movement (jackal | pigeon | lapwing | file)
+    world: WorldConfig = WorldConfig()
+    resources: ResourceConfig = ResourceConfig()
+    movement: MovementConfig = MovementConfig()
+    disturbance: DisturbanceConfig = DisturbanceConfig()
+    response: ResponseConfig = ResponseConfig()
+    wind: WindConfig = WindConfig()
+    reward: RewardConfig = RewardConfig()
+    observation: ObservationConfig = ObservationConfig()
+    fidelity: str = "kinematic"
+    line_of_sight: bool = True  # MuJoCo rays; False = the paper's purely geometric visibility
+    occluders: tuple = ()  # wildsim.scene.Occluder boxes that block line of sight (default: none)
+    n_threads: int = 0  # MuJoCo batch threads (0: all CPUs)
+
+    @property
+    def n_drones(self) -> int:
+        return len(self.drones)
+
+    def validate(self) -> EnvConfig:
+        _check(len(self.drones) >= 1, "drones", "need at least one drone")
+        for i, d in enumerate(self.drones):
+            _check(isinstance(d, DroneType), f"drones[{i}]", f"must be a DroneType, got {type(d).__name__}")
+            d.validate(f"drones[{i}]")
+        _check(self.n_animals >= 1, "n_animals", f"must be >= 1, got {self.n_animals}")
+        _check(self.animal_kind in ("mammal", "bird"), "animal_kind", f"must be mammal or bird, got {self.animal_kind!r}")
+        _check(self.fidelity == "kinematic", "fidelity", f"only 'kinematic' is implemented, got {self.fidelity!r}")
+        _check(self.n_threads >= 0, "n_threads", "must be >= 0")
+        for part in (self.world, self.resources, self.movement, self.disturbance, self.response, self.wind,
+                     self.reward, self.observation):
+            part.validate()
+        return self
+
+
+# ---------------------------------------------------------------------------------------------
+# Species presets (the authors' published fits; parameters.md "Species fits").
+
+SPECIES: dict[str, dict[str, Any]] = {
+    "jackal": dict(
+        crw=Kernel(1.2, 0.8, 5.2214, 2.1444, 0.20905),
+        explore=Kernel(0.925, 0.405, 5.4547, 2.1767, 0.20047),
+        exploit=Kernel(0.375, 0.6025, 4.9471, 2.0816, 0.22053),
+        dwell_s=6.0, arrive_m=50.0, animal_kind="mammal"),
+    "pigeon": dict(
+        crw=Kernel(0.65, 0.2075, 5.8135, 1.1330, 0.010945),
+        explore=Kernel(0.925, 0.01, 14.968, 2.1074, 0.035385),
+        exploit=Kernel(0.1, 0.405, 2.8854, 0.88626, 0.018018),
+        dwell_s=110.0, arrive_m=15.0, animal_kind="bird"),
+    "lapwing": dict(
+        crw=Kernel(0.1, 0.01, 0.74016, 0.17156, 0.0044461),
+        explore=Kernel(0.1, 0.01, 0.71791, 0.16384, 0.0043259),
+        exploit=Kernel(0.925, 0.2075, 0.64193, 0.38716, 0.013033),
+        dwell_s=16.0, arrive_m=50.0, animal_kind="bird"),
+}
+SPECIES_POI_BIAS = 0.2  # POI/LPOI explore bias for species presets
+SPECIES_LPOI_EPSILON = 0.2
+
+
+def species_movement(name_or_file: str, behaviour: str) -> tuple[MovementConfig, str]:
+    """Movement config and animal kind of a species preset name or a JSON preset file."""
+    if name_or_file in SPECIES:
+        sp = SPECIES[name_or_file]
+    else:
+        path = Path(name_or_file)
+        if not path.is_file():
+            raise ConfigError(f"species: {name_or_file!r} is neither a preset {tuple(SPECIES)} nor a file")
+        try:
+            raw = json.loads(path.read_text())
+            sp = {k: Kernel(**raw[k]) for k in ("crw", "explore", "exploit")}
+            sp.update(dwell_s=float(raw["dwell_s"]), arrive_m=float(raw["arrive_m"]),
+                      animal_kind=raw.get("animal_kind", "mammal"))
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            raise ConfigError(f"species: cannot read preset file {path}: {e}") from e
+    explore = sp["explore"]
+    mv = MovementConfig(
+        behaviour=behaviour, crw=sp["crw"], explore=explore, exploit=sp["exploit"],
+        poi_explore=dataclasses.replace(explore, bias=SPECIES_POI_BIAS),
+        ee_dwell_s=sp["dwell_s"], poi_dwell_s=sp["dwell_s"], lpoi_dwell_s=sp["dwell_s"],
+        arrive_m=sp["arrive_m"], lpoi_epsilon=SPECIES_LPOI_EPSILON)
+    return mv, sp["animal_kind"]
+
+
+# ---------------------------------------------------------------------------------------------
+# Presets.
+
+def _paper_single() -> EnvConfig:
+    return EnvConfig()
+
+
+def _paper_multi() -> EnvConfig:
+    return EnvConfig(
+        drones=(DRONE_TYPES["D2"], DRONE_TYPES["D2"]),
+        n_animals=1,
+        world=WorldConfig(animal_spawn_radius=200.0),
+        response=ResponseConfig(tau_avoid=0.40, avoid_on_max_single=True),
+        reward=RewardConfig(
+            beta_speed=0.01, beta_yaw=0.01, beta_turn=0.02,
+            weights=(("trade", 0.7), ("align", 0.3), ("sep", 0.10), ("bonus", 0.10), ("speed", -1.0),
+                     ("yaw", -1.0), ("turn", -1.0), ("lost", -0.01), ("state", -1.0),
+                     ("prox_drone", -0.75), ("prox_animal", -0.30), ("hard", -1.5)),
+            terminate_on_hard=True),
+    )
+
+
+PRESETS = {"paper-single": _paper_single, "paper-multi": _paper_multi}
+
+
+# ---------------------------------------------------------------------------------------------
+# Overrides by dotted path.
+
+def _replace_path(obj: Any, path: list[str], value: Any, full: str) -> Any:
+    if not dataclasses.is_dataclass(obj):
+        raise ConfigError(f"{full}: {type(obj).__name__} has no fields")
+    names = [f.name for f in dataclasses.fields(obj)]
+    key = path[0]
+    if key not in names:
+        hint = difflib.get_close_matches(key, names, n=1)
+        raise ConfigError(f"unknown config key {full!r}" + (f"; did you mean {hint[0]!r}?" if hint else "")
+                          + f" (fields here: {', '.join(names)})")
+    if len(path) == 1:
+        return dataclasses.replace(obj, **{key: _coerce(getattr(obj, key), value, full)})
+    return dataclasses.replace(obj, **{key: _replace_path(getattr(obj, key), path[1:], value, full)})
+
+
+def _coerce(old: Any, value: Any, full: str) -> Any:
+    """Convert command-line strings and JSON lists to the field's type."""
+    if isinstance(old, bool):
+        if isinstance(value, str):
+            if value.lower() in ("1", "true", "yes"):
+                return True
+            if value.lower() in ("0", "false", "no"):
+                return False
+            raise ConfigError(f"{full}: expected a boolean, got {value!r}")
+        return bool(value)
+    if isinstance(old, (int, float)) and not isinstance(old, bool) and old is not None:
+        try:
+            out = type(old)(value) if not (isinstance(old, int) and isinstance(value, float)) else value
+        except (TypeError, ValueError) as e:
+            raise ConfigError(f"{full}: expected a number, got {value!r}") from e
+        if isinstance(out, float) and not math.isfinite(out):
+            raise ConfigError(f"{full}: must be finite, got {value!r}")
+        return out
+    if isinstance(old, tuple) and isinstance(value, list):
+        return tuple(tuple(v) if isinstance(v, list) else v for v in value)
+    return value
+
+
+def drones_from_names(names: str | list | tuple) -> tuple[DroneType, ...]:
+    """``"D1,D2"`` or ``["D1", "D2"]`` -> drone types; DroneType entries pass through."""
+    if isinstance(names, str):
+        names = [n.strip() for n in names.split(",") if n.strip()]
+    out = []
+    for n in names:
+        if isinstance(n, DroneType):
+            out.append(n)
+        elif n in DRONE_TYPES:
+            out.append(DRONE_TYPES[n])
+        else:
+            raise ConfigError(f"drones: unknown drone type {n!r}; known: {tuple(DRONE_TYPES)}")
+    return tuple(out)
+
+
+# Short aliases accepted by make()/resolve() and the CLIs.
+ALIASES = {"behaviour": "movement.behaviour", "behavior": "movement.behaviour", "wind_kind": "wind.kind"}
+
+
+def resolve(preset: str | EnvConfig = "paper-single", **overrides: Any) -> EnvConfig:
+    """A validated config from a preset and overrides.
+
+    Overrides are dotted paths (``**{"reward.alpha": 0.5}``), double-underscore paths
+    (``reward__alpha=0.5``), top-level fields, or the aliases ``behaviour`` and ``wind_kind``.
+    ``drones`` accepts type names (``"D1,D2,D3"``); ``species`` applies a species preset's movement.
+    """
+    if isinstance(preset, EnvConfig):
+        cfg = preset
+    else:
+        if preset not in PRESETS:
+            hint = difflib.get_close_matches(str(preset), list(PRESETS), n=1)
+            raise ConfigError(f"unknown preset {preset!r}; presets: {tuple(PRESETS)}"
+                              + (f"; did you mean {hint[0]!r}?" if hint else ""))
+        cfg = PRESETS[preset]()
+    species = overrides.pop("species", None)
+    for raw_key, value in overrides.items():
+        key = ALIASES.get(raw_key, raw_key.replace("__", "."))
+        if key == "drones":
+            cfg = dataclasses.replace(cfg, drones=drones_from_names(value))
+            continue
+        cfg = _replace_path(cfg, key.split("."), value, key)
+    if species is not None:
+        mv, kind = species_movement(species, cfg.movement.behaviour)
+        cfg = dataclasses.replace(cfg, movement=mv, animal_kind=kind, species=str(species))
+    return cfg.validate()
+
+
+def to_dict(cfg: EnvConfig) -> dict:
+    """JSON-ready dict of a config (written next to every run's results)."""
+    return dataclasses.asdict(cfg)
+
+
+def dwell_steps(cfg: EnvConfig) -> int:
+    """Exploit dwell of the configured behaviour in steps."""
+    mv = cfg.movement
+    seconds = {"ee": mv.ee_dwell_s, "poi": mv.poi_dwell_s, "lpoi": mv.lpoi_dwell_s}.get(mv.behaviour, 0.0)
+    return int(round(seconds / cfg.world.dt))
+
+
+__all__ = ["ConfigError", "DroneType", "DRONE_TYPES", "EnvConfig", "Kernel", "MovementConfig", "PRESETS",
+           "RewardConfig", "resolve", "to_dict"]

@@ -1,0 +1,100 @@
+"""The paper's disturbance model as pure functions over batched arrays.
+
+For a drone-animal pair with ``rel = drone - animal`` (m, world frame):
+
+* stand-off ``s = |rel_xy| / S_xy + |rel_z| / S_z``; gate ``g = exp(-s)``; base utility ``u0 = 1 - g``;
+* ``g_angle``: of the elevation ``a = atan2(rel_z, |rel_xy|)``, 0.5 straight below falling linearly to
+  0.0909 at the horizontal and 0 at 20 deg, 0 up to 60 deg, then rising to 1 straight overhead;
+* ``g_head = max(0, -cos(drone_dir, rel))``: 1 flying straight at the animal, 0 when not moving;
+* ``g_axis = |cos(rel_xy, heading_xy)|``: 1 ahead of or behind the animal, 0 beside it;
+* ``u = u0 prod_i clip(1 - w_i g_i g, 0, 1)``, ``delta = clip(m (1 - clip(u, 0, 1)), 0, 1)``.
+
+Drones aggregate by saturation in descending order: ``D <- D + (1 - D) delta``, which equals
+``1 - prod(1 - delta)``; each drone's increment weighs its escape direction.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wildsim.config import DisturbanceConfig
+
+_DEFAULT = DisturbanceConfig()
+
+
+def g_angle(elevation_deg: np.ndarray, cfg: DisturbanceConfig = _DEFAULT) -> np.ndarray:
+    """Vertical-angle term of an elevation in degrees, (...) -> (...) in [0, 1]."""
+    a = np.asarray(elevation_deg, dtype=np.float64)
+    lo, hi = cfg.angle_low_deg, cfg.angle_high_deg
+    below = cfg.angle_low_peak * (lo - a) / (lo + 90.0)  # 0.5 at -90, 0.0909 at 0 and 0 at 20 for the defaults
+    above = (a - hi) / (90.0 - hi)
+    return np.where(a < lo, np.clip(below, 0.0, 1.0), np.where(a < hi, 0.0, np.clip(above, 0.0, 1.0)))
+
+
+def pairwise(rel: np.ndarray, drone_dir: np.ndarray, animal_heading: np.ndarray,
+             cfg: DisturbanceConfig | None = None, multiplier: float | np.ndarray = 1.0) -> np.ndarray:
+    """Disturbance of one drone on one animal.
+
+    Args:
+      rel: (..., 3) m, drone position minus animal position, world frame.
+      drone_dir: (..., 3) the drone's velocity direction (unit, or zero when not moving).
+      animal_heading: (..., 3) the animal's heading (only its horizontal part is used).
+      cfg: disturbance constants (paper defaults when None).
+      multiplier: drone-type multiplier m_d, scalar or broadcastable to (...).
+
+    Returns:
+      (...) delta in [0, 1].
+    """
+    cfg = _DEFAULT if cfg is None else cfg
+    rel = np.asarray(rel, dtype=np.float64)
+    rho = np.hypot(rel[..., 0], rel[..., 1])
+    z = rel[..., 2]
+    gate = np.exp(-(rho / cfg.s_xy + np.abs(z) / cfg.s_z))
+    dist = np.sqrt(rho * rho + z * z)
+    ga = g_angle(np.degrees(np.arctan2(z, rho)), cfg)
+    cos_head = np.sum(drone_dir * rel, axis=-1) / np.maximum(dist, 1e-12)
+    gh = np.maximum(0.0, -cos_head)
+    hxy = np.hypot(animal_heading[..., 0], animal_heading[..., 1])
+    cos_axis = (rel[..., 0] * animal_heading[..., 0] + rel[..., 1] * animal_heading[..., 1]) / np.maximum(
+        rho * hxy, 1e-12)
+    gx = np.abs(cos_axis)
+    u = (1.0 - gate)
+    u = u * np.clip(1.0 - cfg.w_angle * ga * gate, 0.0, 1.0)
+    u = u * np.clip(1.0 - cfg.w_head * gh * gate, 0.0, 1.0)
+    u = u * np.clip(1.0 - cfg.w_axis * gx * gate, 0.0, 1.0)
+    return np.clip(multiplier * (1.0 - np.clip(u, 0.0, 1.0)), 0.0, 1.0)
+
+
+def aggregate(deltas: np.ndarray, rels: np.ndarray, animal_heading: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """Saturating aggregation over drones and the escape direction.
+
+    Args:
+      deltas: (..., n_drones) pairwise disturbances on one animal.
+      rels: (..., n_drones, 3) m, drone minus animal, world frame.
+      animal_heading: (..., 3) fallback direction where the weighted escape vector is zero.
+
+    Returns:
+      total: (...) D = clip(1 - prod(1 - delta), 0, 1);
+      escape: (..., 3) unit vector away from the drones, each weighed by its saturating increment
+        (descending order of delta).
+    """
+    deltas = np.asarray(deltas, dtype=np.float64)
+    order = np.argsort(-deltas, axis=-1, kind="stable")
+    d_sorted = np.take_along_axis(deltas, order, axis=-1)
+    keep = np.cumprod(1.0 - d_sorted, axis=-1)
+    before = np.concatenate([np.ones_like(keep[..., :1]), keep[..., :-1]], axis=-1)
+    inc = np.empty_like(deltas)
+    np.put_along_axis(inc, order, d_sorted * before, axis=-1)
+    total = np.clip(1.0 - keep[..., -1], 0.0, 1.0)
+    dist = np.linalg.norm(rels, axis=-1, keepdims=True)
+    away = np.where(dist > 0.0, -rels / np.maximum(dist, 1e-12), 0.0)
+    e = np.sum(inc[..., None] * away, axis=-2)
+    n = np.linalg.norm(e, axis=-1, keepdims=True)
+    escape = np.where(n > 1e-12, e / np.maximum(n, 1e-12), animal_heading)
+    return total, escape
+
+
+def single_max(deltas: np.ndarray) -> np.ndarray:
+    """D_single = max over drones, (..., n_drones) -> (...)."""
+    return np.max(deltas, axis=-1)

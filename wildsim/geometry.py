@@ -1,0 +1,91 @@
+"""Camera frames and angles, as pure functions over batched arrays.
+
+The paper's camera frame (used for actions and observations):
+
+* ``x``: the view direction, pitched down by the gimbal pitch, turned by the camera yaw;
+* ``y = unit(z_world x x)``: to the left;
+* ``z = x cross y``: up and forward.
+
+MuJoCo's camera frame (``cam_xmat`` columns) is x right, y up, looking along -z, so
+``x_paper = -z_mj``, ``y_paper = -x_mj`` and ``z_paper = y_mj``. ``tests/test_scene.py`` holds the
+numpy frame equal to MuJoCo's for the composed scene.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def camera_axes(yaw: np.ndarray, pitch: float) -> np.ndarray:
+    """Paper camera axes as rows.
+
+    Args:
+      yaw: (...) rad, camera heading about world z (0 looks along +x).
+      pitch: rad, downward tilt of the view direction (positive looks down).
+
+    Returns:
+      (..., 3, 3) world frame: ``[..., 0, :]`` is x (view), ``[..., 1, :]`` y (left), ``[..., 2, :]`` z.
+    """
+    yaw = np.asarray(yaw, dtype=np.float64)
+    cy, sy = np.cos(yaw), np.sin(yaw)
+    cp, sp = np.cos(pitch), np.sin(pitch)
+    axes = np.empty(yaw.shape + (3, 3))
+    axes[..., 0, 0] = cp * cy
+    axes[..., 0, 1] = cp * sy
+    axes[..., 0, 2] = -sp
+    axes[..., 1, 0] = -sy
+    axes[..., 1, 1] = cy
+    axes[..., 1, 2] = 0.0
+    axes[..., 2, 0] = sp * cy
+    axes[..., 2, 1] = sp * sy
+    axes[..., 2, 2] = cp
+    return axes
+
+
+def paper_axes_from_mujoco(cam_xmat: np.ndarray) -> np.ndarray:
+    """Paper camera axes (rows) from MuJoCo's ``cam_xmat``, (..., 9) or (..., 3, 3) -> (..., 3, 3)."""
+    m = np.asarray(cam_xmat, dtype=np.float64)
+    if m.shape[-1] == 9:
+        m = m.reshape(m.shape[:-1] + (3, 3))
+    return np.stack([-m[..., :, 2], -m[..., :, 0], m[..., :, 1]], axis=-2)
+
+
+def to_camera(vec: np.ndarray, axes: np.ndarray) -> np.ndarray:
+    """World vectors into camera coordinates.
+
+    Args:
+      vec: (..., 3) world frame.
+      axes: (..., 3, 3) rows are camera axes (broadcast against ``vec``).
+
+    Returns:
+      (..., 3) camera frame (x view, y left, z up).
+    """
+    return np.einsum("...ij,...j->...i", axes, vec)
+
+
+def from_camera(vec_cam: np.ndarray, axes: np.ndarray) -> np.ndarray:
+    """Camera coordinates back to world vectors, (..., 3) -> (..., 3)."""
+    return np.einsum("...ji,...j->...i", axes, vec_cam)
+
+
+def view_angles(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Vertical and horizontal angles of camera-frame vectors.
+
+    Args:
+      c: (..., 3) camera frame.
+
+    Returns:
+      v_angle = atan2(c_z, c_x), h_angle = atan2(c_y, c_x); (...) rad each.
+    """
+    return np.arctan2(c[..., 2], c[..., 0]), np.arctan2(c[..., 1], c[..., 0])
+
+
+def unit(v: np.ndarray, eps: float = 1e-12) -> np.ndarray:
+    """Unit vectors along the last axis; zero vectors stay zero."""
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return np.where(n > eps, v / np.maximum(n, eps), 0.0)
+
+
+def wrap_angle(a: np.ndarray) -> np.ndarray:
+    """Angles wrapped to [-pi, pi)."""
+    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi

@@ -1,0 +1,47 @@
+"""Every MJCF element that code touches, by name, in one place.
+
+Scenes are composed by attaching the drone and animal models with a prefix: drone ``i`` becomes
+``drone{i}/...`` and animal ``j`` becomes ``animal{j}/...``. Code never indexes ``qpos`` or bodies by
+number; it asks MuJoCo for the id of one of these names (``tests/test_scene.py`` checks each exists).
+"""
+
+from __future__ import annotations
+
+# Files under assets/mjcf/.
+SCENE_XML = "scene.xml"
+QUADROTOR_XML = "quadrotor.xml"
+ANIMAL_XML = {"mammal": "mammal.xml", "bird": "bird.xml"}
+
+# Scene-level elements (scene.xml).
+FLOOR_GEOM = "floor"
+OVERVIEW_CAMERA = "overview"
+
+# Elements inside quadrotor.xml (before prefixing).
+DRONE_BODY = "drone"  # the airframe; mocap in kinematic fidelity
+GIMBAL_BODY = "gimbal"  # child of the airframe, turns about world z
+GIMBAL_JOINT = "gimbal_yaw"  # hinge, rad; camera yaw relative to the airframe
+CAMERA = "camera"  # pitched down; MuJoCo looks along its -z axis
+DRONE_CENTER_SITE = "center"
+IMU_SITE = "imu"
+ROTOR_SITES = ("rotor0", "rotor1", "rotor2", "rotor3")  # counter-clockwise from front-left
+
+# Elements inside mammal.xml / bird.xml (before prefixing).
+ANIMAL_BODY = "animal"  # mocap in every fidelity (animals are task logic, not physics)
+ANIMAL_CENTER_SITE = "center"
+ANIMAL_MARKER_GEOM = "marker"  # GROUP_VISUAL disc on the ground; recoloured via model.geom_rgba
+
+# Geom groups (MuJoCo has 6). Line-of-sight rays include only LOS_GROUPS.
+GROUP_GROUND = 0  # flat ground: a segment between two points above it cannot cross it
+GROUP_OCCLUDER = 1  # terrain, vegetation, walls
+GROUP_ANIMAL = 2
+GROUP_DRONE = 3
+GROUP_VISUAL = 4  # markers, gimbal housing: drawn, never hit by rays
+LOS_GROUPS = (GROUP_OCCLUDER, GROUP_ANIMAL, GROUP_DRONE)
+
+
+def drone_prefix(i: int) -> str:
+    return f"drone{i}/"
+
+
+def animal_prefix(j: int) -> str:
+    return f"animal{j}/"

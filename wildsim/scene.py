@@ -1,0 +1,223 @@
+"""Compose the MuJoCo scene: world + N quadrotors + M animals (+ optional box occluders).
+
+Physics and geometry constants live in ``assets/mjcf/*.xml``; this module only attaches the models
+with the prefixes of :mod:`wildsim.names`, makes root bodies mocap, sets each drone camera's fovy and
+resolves the ids code needs (:class:`SceneIds`) by name from the compiled model.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from wildsim import names
+
+ASSETS_DIR = Path(__file__).resolve().parent.parent / "assets" / "mjcf"
+
+# Fidelities build_spec knows. "dynamic" (free joint + rotor thrust) is planned, not implemented.
+FIDELITIES = ("kinematic",)
+
+# Initial placement, so attached bodies never overlap; the env moves them via mocap_pos.
+_DRONE_START = np.array([0.0, 0.0, 20.0])
+_ANIMAL_START = np.array([10.0, 0.0, 0.0])
+_SPACING_Y = 3.0
+
+
+@dataclass(frozen=True)
+class Occluder:
+    """A box in GROUP_OCCLUDER (wall, vegetation block), static in the world.
+
+    ``size`` is the box half-extents (m); ``euler_deg`` the intrinsic xyz Euler angles (deg, MJCF's
+    default ``eulerseq``).
+    """
+
+    name: str
+    pos: tuple[float, float, float]
+    size: tuple[float, float, float]
+    euler_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+def _load(filename: str) -> mujoco.MjSpec:
+    return mujoco.MjSpec.from_file(str(ASSETS_DIR / filename))
+
+
+def _check_args(
+    drone_vfov_deg: Sequence[float], animal_kinds: Sequence[str], fidelity: str
+) -> None:
+    if fidelity not in FIDELITIES:
+        raise ValueError(f"unknown fidelity {fidelity!r}; expected one of {FIDELITIES}")
+    if len(drone_vfov_deg) == 0:
+        raise ValueError("drone_vfov_deg is empty: a scene needs at least one drone")
+    for i, fov in enumerate(drone_vfov_deg):
+        if not 0.0 < float(fov) < 180.0:
+            raise ValueError(f"drone {i}: vertical fov {fov} deg is not in (0, 180)")
+    for j, kind in enumerate(animal_kinds):
+        if kind not in names.ANIMAL_XML:
+            raise ValueError(
+                f"animal {j}: unknown kind {kind!r}; expected one of {tuple(names.ANIMAL_XML)}"
+            )
+
+
+def build_spec(
+    drone_vfov_deg: Sequence[float],
+    animal_kinds: Sequence[str],
+    occluders: Sequence[Occluder] = (),
+    fidelity: str = "kinematic",
+) -> mujoco.MjSpec:
+    """The scene spec: one quadrotor per fov entry, one animal per kind, plus occluder boxes.
+
+    Args:
+      drone_vfov_deg: (n_drones,) vertical field of view of each drone's camera, deg.
+      animal_kinds: (n_animals,) each ``"mammal"`` or ``"bird"`` (keys of ``names.ANIMAL_XML``).
+      occluders: boxes added to the world body in GROUP_OCCLUDER.
+      fidelity: ``"kinematic"``: drone and animal root bodies are mocap.
+
+    Raises:
+      ValueError: empty drone list, bad fov, unknown animal kind or fidelity.
+    """
+    _check_args(drone_vfov_deg, animal_kinds, fidelity)
+    spec = _load(names.SCENE_XML)
+    world = spec.worldbody
+    frame = world.add_frame()  # attachment point at the world origin
+
+    for i, fov in enumerate(drone_vfov_deg):
+        child = _load(names.QUADROTOR_XML)
+        prefix = names.drone_prefix(i)
+        body = frame.attach_body(child.body(names.DRONE_BODY), prefix)
+        body.pos = _DRONE_START + [0.0, _SPACING_Y * i, 0.0]
+        if fidelity == "kinematic":
+            body.mocap = True
+        # A "dynamic" fidelity would instead do body.add_freejoint() here (and add actuators).
+        spec.camera(prefix + names.CAMERA).fovy = float(fov)
+
+    for j, kind in enumerate(animal_kinds):
+        child = _load(names.ANIMAL_XML[kind])
+        body = frame.attach_body(child.body(names.ANIMAL_BODY), names.animal_prefix(j))
+        body.pos = _ANIMAL_START + [0.0, _SPACING_Y * j, 0.0]
+        body.mocap = True  # animals are mocap in every fidelity
+
+    for occ in occluders:
+        quat = np.zeros(4)
+        mujoco.mju_euler2Quat(quat, np.deg2rad(np.asarray(occ.euler_deg, dtype=np.float64)), "xyz")
+        world.add_geom(
+            name=occ.name,
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            pos=np.asarray(occ.pos, dtype=np.float64),
+            size=np.asarray(occ.size, dtype=np.float64),
+            quat=quat,
+            group=names.GROUP_OCCLUDER,
+            rgba=np.array([0.35, 0.3, 0.25, 1.0]),
+        )
+    return spec
+
+
+def _ids(model: mujoco.MjModel, obj: mujoco.mjtObj, full_names: Sequence[str]) -> np.ndarray:
+    out = np.empty(len(full_names), dtype=np.int64)
+    for k, name in enumerate(full_names):
+        out[k] = mujoco.mj_name2id(model, obj, name)
+        if out[k] < 0:
+            raise KeyError(f"{obj.name} {name!r} not in the model")
+    out.setflags(write=False)
+    return out
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a = np.asarray(a, dtype=np.int64).copy()
+    a.setflags(write=False)
+    return a
+
+
+def _camera_pitch(model: mujoco.MjModel, cam_ids: np.ndarray) -> float:
+    """Downward pitch (rad) of the view direction (-z) in the gimbal frame, equal for all drones."""
+    pitches = []
+    for cam in cam_ids:
+        mat = np.zeros(9)
+        mujoco.mju_quat2Mat(mat, model.cam_quat[cam])
+        view = -mat.reshape(3, 3)[:, 2]
+        pitches.append(np.arctan2(-view[2], np.hypot(view[0], view[1])))
+    if not np.allclose(pitches, pitches[0], rtol=0.0, atol=1e-12):
+        raise ValueError(f"drone cameras have different pitches: {pitches}")
+    return float(pitches[0])
+
+
+@dataclass(frozen=True, eq=False)
+class SceneIds:
+    """Ids resolved by name from a compiled scene (read-only int64 arrays)."""
+
+    drone_body: np.ndarray  # (n_drones,) model body ids of the airframes
+    drone_mocap: np.ndarray  # (n_drones,) rows of data.mocap_pos / mocap_quat
+    gimbal_qpos: np.ndarray  # (n_drones,) qpos addresses of the gimbal yaw hinges
+    gimbal_dof: np.ndarray  # (n_drones,) dof addresses of the gimbal yaw hinges
+    camera: np.ndarray  # (n_drones,) drone camera ids
+    drone_center_site: np.ndarray  # (n_drones,)
+    animal_body: np.ndarray  # (n_animals,)
+    animal_mocap: np.ndarray  # (n_animals,)
+    animal_marker_geom: np.ndarray  # (n_animals,) GROUP_VISUAL marker discs
+    animal_center_site: np.ndarray  # (n_animals,) visual centres (line-of-sight targets)
+    animal_kinds: tuple[str, ...]
+    overview_camera: int
+    camera_pitch: float  # rad, downward tilt of the drone cameras, read from the model
+
+    @property
+    def n_drones(self) -> int:
+        return len(self.drone_body)
+
+    @property
+    def n_animals(self) -> int:
+        return len(self.animal_body)
+
+    @classmethod
+    def from_model(
+        cls, model: mujoco.MjModel, n_drones: int, animal_kinds: Sequence[str]
+    ) -> SceneIds:
+        o = mujoco.mjtObj
+        dp = [names.drone_prefix(i) for i in range(n_drones)]
+        ap = [names.animal_prefix(j) for j in range(len(animal_kinds))]
+        drone_body = _ids(model, o.mjOBJ_BODY, [p + names.DRONE_BODY for p in dp])
+        animal_body = _ids(model, o.mjOBJ_BODY, [p + names.ANIMAL_BODY for p in ap])
+        joints = _ids(model, o.mjOBJ_JOINT, [p + names.GIMBAL_JOINT for p in dp])
+        camera = _ids(model, o.mjOBJ_CAMERA, [p + names.CAMERA for p in dp])
+        drone_mocap = _frozen(model.body_mocapid[drone_body])
+        animal_mocap = _frozen(model.body_mocapid[animal_body])
+        return cls(
+            drone_body=drone_body,
+            drone_mocap=drone_mocap,
+            gimbal_qpos=_frozen(model.jnt_qposadr[joints]),
+            gimbal_dof=_frozen(model.jnt_dofadr[joints]),
+            camera=camera,
+            drone_center_site=_ids(model, o.mjOBJ_SITE, [p + names.DRONE_CENTER_SITE for p in dp]),
+            animal_body=animal_body,
+            animal_mocap=animal_mocap,
+            animal_marker_geom=_ids(
+                model, o.mjOBJ_GEOM, [p + names.ANIMAL_MARKER_GEOM for p in ap]
+            ),
+            animal_center_site=_ids(
+                model, o.mjOBJ_SITE, [p + names.ANIMAL_CENTER_SITE for p in ap]
+            ),
+            animal_kinds=tuple(animal_kinds),
+            overview_camera=int(_ids(model, o.mjOBJ_CAMERA, [names.OVERVIEW_CAMERA])[0]),
+            camera_pitch=_camera_pitch(model, camera),
+        )
+
+
+def compile_scene(
+    drone_vfov_deg: Sequence[float],
+    animal_kinds: Sequence[str],
+    occluders: Sequence[Occluder] = (),
+    fidelity: str = "kinematic",
+) -> tuple[mujoco.MjModel, SceneIds]:
+    """Compile :func:`build_spec` and resolve its ids; see there for the arguments."""
+    spec = build_spec(drone_vfov_deg, animal_kinds, occluders, fidelity)
+    model = spec.compile()
+    return model, SceneIds.from_model(model, len(drone_vfov_deg), animal_kinds)
+
+
+def los_geomgroup() -> np.ndarray:
+    """(6,) uint8 geomgroup mask for ``mujoco.mj_ray``: 1 for ``names.LOS_GROUPS``."""
+    mask = np.zeros(6, dtype=np.uint8)
+    mask[list(names.LOS_GROUPS)] = 1
+    return mask

@@ -1,0 +1,98 @@
+"""Visibility and observations.
+
+An animal is visible to a drone when, in the drone camera's frame (``wildsim.geometry``), it lies in
+front (c_x > 0), within half the vertical and horizontal fields of view and within range (the paper's
+geometric rule), and a MuJoCo line-of-sight ray from the camera reaches it (``LineOfSight``): the
+ray's first hit, ignoring the drone's own body, is the animal itself or lies beyond it. With no
+occluders in the scene the two agree exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from wildsim import names
+
+
+@dataclass(frozen=True)
+class View:
+    """Every drone-animal pair seen through the drone's camera; arrays (E, D, A, ...)."""
+
+    cam: np.ndarray  # (E, D, A, 3) animal - camera in camera axes (x view, y left, z up), m
+    dist: np.ndarray  # (E, D, A) m
+    v_angle: np.ndarray  # (E, D, A) rad
+    h_angle: np.ndarray  # (E, D, A) rad
+    in_fov: np.ndarray  # (E, D, A) bool, the paper's geometric rule
+
+
+def view(cam_pos: np.ndarray, axes: np.ndarray, animal_pos: np.ndarray, half_hfov: np.ndarray,
+         half_vfov: np.ndarray, view_range: np.ndarray) -> View:
+    """Animals in every drone camera.
+
+    Args:
+      cam_pos: (E, D, 3) m. axes: (E, D, 3, 3) camera axes as rows. animal_pos: (E, A, 3) m.
+      half_hfov, half_vfov: (D,) rad. view_range: (D,) m.
+    """
+    rel = animal_pos[:, None, :, :] - cam_pos[:, :, None, :]  # (E, D, A, 3)
+    cam = np.einsum("edij,edaj->edai", axes, rel)
+    dist = np.sqrt(np.sum(cam * cam, axis=-1))
+    v = np.arctan2(cam[..., 2], cam[..., 0])
+    h = np.arctan2(cam[..., 1], cam[..., 0])
+    ok = ((cam[..., 0] > 0.0) & (np.abs(v) <= half_vfov[None, :, None]) & (np.abs(h) <= half_hfov[None, :, None])
+          & (dist <= view_range[None, :, None]))
+    return View(cam, dist, v, h, ok)
+
+
+class LineOfSight:
+    """Batched MuJoCo line-of-sight rays, one simulation of the scene per env.
+
+    ``clear(ids, cam_pos, animal_pos, candidates)`` sets the mocap poses of the given envs, casts a
+    ray from each drone camera to each candidate animal (``mujoco.batch.Batch.ray``, geom groups
+    ``names.LOS_GROUPS``, the drone's own body excluded) and returns which rays reach their animal.
+    """
+
+    def __init__(self, model: mujoco.MjModel, n_envs: int, drone_body: np.ndarray, drone_mocap: np.ndarray,
+                 animal_body: np.ndarray, animal_mocap: np.ndarray, n_threads: int = 0):
+        self.batch = mujoco.batch.Batch(model, nsim=n_envs, nthread=n_threads)
+        self.mocap_pos = self.batch.bind("mocap_pos")  # (E, nmocap, 3), live
+        self.drone_mocap = np.asarray(drone_mocap)
+        self.animal_mocap = np.asarray(animal_mocap)
+        self.geom_body = model.geom_bodyid.copy()
+        self.animal_body = np.asarray(animal_body)
+        self.geomgroup = np.zeros(mujoco.mjNGROUP, np.uint8)
+        self.geomgroup[list(names.LOS_GROUPS)] = 1
+        d, a = len(drone_body), len(animal_body)
+        self.exclude = np.repeat(np.asarray(drone_body), a).reshape(1, d * a)  # ray (d, a) -> d * a + a
+        self.target_body = np.tile(self.animal_body, d).reshape(1, d * a)
+
+    def clear(self, ids: np.ndarray, cam_pos: np.ndarray, animal_pos: np.ndarray, candidates: np.ndarray
+              ) -> np.ndarray:
+        """Which candidate pairs have a clear line of sight.
+
+        Args:
+          ids: (n,) env indices. cam_pos: (n, D, 3) m. animal_pos: (n, A, 3) m.
+          candidates: (n, D, A) bool, pairs to test (others come back False).
+
+        Returns:
+          (n, D, A) bool.
+        """
+        out = np.zeros(candidates.shape, bool)
+        rows = np.nonzero(candidates.any(axis=(1, 2)))[0]
+        if rows.size == 0:
+            return out
+        sims = ids[rows]
+        self.mocap_pos[sims[:, None], self.drone_mocap[None, :]] = cam_pos[rows]
+        self.mocap_pos[sims[:, None], self.animal_mocap[None, :]] = animal_pos[rows]
+        n, d, a = rows.size, cam_pos.shape[1], animal_pos.shape[1]
+        pnt = np.broadcast_to(cam_pos[rows][:, :, None, :], (n, d, a, 3)).reshape(n, d * a, 3)
+        vec = (animal_pos[rows][:, None, :, :] - cam_pos[rows][:, :, None, :]).reshape(n, d * a, 3)
+        dist, geom = self.batch.ray(np.ascontiguousarray(pnt), np.ascontiguousarray(vec), self.geomgroup, True,
+                                    np.broadcast_to(self.exclude, (n, d * a)), ids=sims)
+        hit_body = np.where(geom >= 0, self.geom_body[np.maximum(geom, 0)], -1)
+        reach = (geom < 0) | (dist >= 1.0 - 1e-9) | (hit_body == self.target_body)
+        out[rows] = reach.reshape(n, d, a) & candidates[rows]
+        return out

@@ -1,0 +1,496 @@
+"""The batched simulator: ``n_envs`` independent monitoring episodes stepped at once.
+
+Arrays are shaped ``(n_envs, n_drones, ...)`` for drones and ``(n_envs, n_animals, ...)`` for animals
+(E, D, A below). A step is a fixed pipeline of pure functions chosen at construction:
+
+1. drones: decode the action in the camera frame, move (kinematic: ``x += (v u + wind) dt``,
+   altitude clamped), smooth the camera yaw;
+2. disturbance of every drone on every animal, saturating aggregation, escape direction;
+3. animals: response state, behaviour switch, movement kernel, response layer, move;
+4. sensing: camera-frame view, field of view and range, MuJoCo line-of-sight rays, memory;
+5. reward terms, termination (target lost past grace, hard safety) and truncation (2048 steps);
+6. per-env auto-reset of finished episodes (their final observation is kept in ``info``).
+
+Actions are ``(E, D, 5)`` in [-1, 1] (values outside are clipped): direction ``(fwd, lat, up)`` in the
+camera frame (normalised; zero hovers), speed ``a_v`` mapped to [v_min, v_max], camera yaw command
+``a_theta`` times theta_max. Observation layout: ``ObsLayout``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from wildsim import disturbance as dist_model
+from wildsim import movement as mv
+from wildsim import resources, reward, scene
+from wildsim.config import EnvConfig, dwell_steps
+from wildsim.geometry import camera_axes
+from wildsim.rng import StepNoise, episode_key, normal_from_uniform
+from wildsim.sensing import LineOfSight, view
+
+DRONE_FEATURES = ("view_x", "view_y", "view_z", "altitude", "alpha", "range", "hfov", "vfov")
+OTHER_FEATURES = ("rel_x", "rel_y", "rel_z", "rel_norm")
+ANIMAL_FEATURES = ("visible", "distance", "v_angle", "h_angle", "vel_x", "vel_y", "vel_z", "seen_distance",
+                   "seen_v_angle", "seen_h_angle", "since_seen", "is_target")
+TERMINATION_REASONS = ("running", "lost", "hard", "time_limit")
+
+
+class ObsLayout:
+    """Named indices of one drone's observation vector (8 + 4 (D - 1) + 12 A entries).
+
+    | block | entries (unit) |
+    |---|---|
+    | drone | view direction x, y, z (world, unit); altitude / z_max; alpha; range / max range in fleet; hfov / 180; vfov / 180 |
+    | other drone k | position relative to this drone in its camera axes (x view, y left, z up) / 60 m (3); norm / 60 m |
+    | animal j | visible (0/1); distance / range (1 if not visible); v_angle / (vfov/2); h_angle / (hfov/2); velocity / 12 m/s in camera axes (3) (0 if not visible); last-seen distance / range (starts 1); last-seen v, h (normalised); time since seen (+1/50 per step, capped at 1); 1 if animal j is this drone's target |
+    """
+
+    def __init__(self, n_drones: int, n_animals: int):
+        self.n_drones, self.n_animals = n_drones, n_animals
+        self.drone = slice(0, len(DRONE_FEATURES))
+        o0 = len(DRONE_FEATURES)
+        self.others = slice(o0, o0 + len(OTHER_FEATURES) * (n_drones - 1))
+        a0 = self.others.stop
+        self.animals = slice(a0, a0 + len(ANIMAL_FEATURES) * n_animals)
+        self.size = self.animals.stop
+
+    def index(self, feature: str, animal: int | None = None, other: int | None = None) -> int:
+        """Index of a named feature; ``animal=j`` for animal blocks, ``other=k`` (0-based among others)."""
+        if animal is not None:
+            return self.animals.start + animal * len(ANIMAL_FEATURES) + ANIMAL_FEATURES.index(feature)
+        if other is not None:
+            return self.others.start + other * len(OTHER_FEATURES) + OTHER_FEATURES.index(feature)
+        return DRONE_FEATURES.index(feature)
+
+
+@dataclass
+class DroneState:
+    pos: np.ndarray  # (E, D, 3) m, world frame (the camera sits at the drone origin)
+    yaw: np.ndarray  # (E, D) rad, camera yaw
+    speed: np.ndarray  # (E, D) m/s, commanded speed of the last step (0 when hovering)
+    u: np.ndarray  # (E, D, 3) unit commanded direction of the last step (0 when hovering)
+    vel: np.ndarray  # (E, D, 3) m/s, ground velocity of the last step (including wind)
+    theta: np.ndarray  # (E, D) rad, last camera yaw command
+    lost: np.ndarray  # (E, D) int, consecutive steps without the target
+    seen: np.ndarray  # (E, D, A, 3) last-seen (distance / range, v_norm, h_norm)
+    since: np.ndarray  # (E, D, A) time since seen in [0, 1]
+
+
+class Simulator:
+    """Batched kinematic simulator (see module docstring).
+
+    Args:
+      cfg: a validated ``EnvConfig`` (``wildsim.config.resolve``).
+      n_envs: number of independent episodes stepped together.
+      seed: env ``e`` is seeded with ``seed + e`` (None: fresh entropy).
+    """
+
+    def __init__(self, cfg: EnvConfig, n_envs: int = 1, seed: int | None = None):
+        if n_envs < 1:
+            raise ValueError(f"n_envs: must be >= 1, got {n_envs}")
+        self.cfg = cfg = cfg.validate()
+        self.n_envs, self.n_drones, self.n_animals = n_envs, cfg.n_drones, cfg.n_animals
+        e, d, a = n_envs, self.n_drones, self.n_animals
+        dr = cfg.drones
+        self.half_hfov = np.radians([t.hfov_deg for t in dr]) / 2.0
+        self.half_vfov = np.radians([t.vfov_deg for t in dr]) / 2.0
+        self.view_range = np.array([t.view_range for t in dr])
+        self.v_min = np.array([t.v_min for t in dr])
+        self.v_max = np.array([t.v_max for t in dr])
+        self.theta_max = np.radians([t.theta_max_deg for t in dr])
+        self.yaw_rate = np.array([t.yaw_rate for t in dr])
+        self.z_min = np.array([t.z_min for t in dr])
+        self.z_max = np.array([t.z_max for t in dr])
+        self.multiplier = np.array([t.multiplier for t in dr])
+        self.target = np.arange(d) % a  # round-robin assignment a*_d = d mod N_a
+        self.s_r = float(np.mean(reward.normaliser(self.view_range, cfg.reward.alpha, cfg.disturbance.s_xy,
+                                                   cfg.disturbance.s_z)))
+        self.layout = ObsLayout(d, a)
+        self.obs_size = self.layout.size
+        self.model, self.ids = scene.compile_scene([t.vfov_deg for t in dr], [cfg.animal_kind] * a,
+                                                   occluders=cfg.occluders)
+        self.pitch = self.ids.camera_pitch
+        self.los = (LineOfSight(self.model, e, self.ids.drone_body, self.ids.drone_mocap, self.ids.animal_body,
+                                self.ids.animal_mocap, cfg.n_threads) if cfg.line_of_sight else None)
+        behaviour = cfg.movement.behaviour
+        self.uses_map = behaviour in ("ee", "lpoi")
+        self.uses_pois = behaviour in ("poi", "lpoi")
+        self.kernels = mv.kernel_table(cfg)
+        self.n_pois = cfg.resources.max_pois if self.uses_pois else 0
+        self.poi_params = mv.PoiParams(dwell_steps(cfg), cfg.movement.arrive_m, cfg.movement.n_nearest,
+                                       behaviour == "lpoi", cfg.movement.lpoi_epsilon, cfg.movement.lpoi_lr)
+        self.noise = StepNoise({"turn": 2 * a, "speed": 2 * a, "encounter": a, "choice": a, "eps": a, "wind": 2})
+        self._all = np.arange(e)
+        # Per-env state.
+        self.gens = [np.random.default_rng(None if seed is None else seed + i) for i in range(e)]
+        self.keys = np.zeros(e, np.uint64)
+        self.step_count = np.zeros(e, np.int64)
+        self.tables = np.zeros((e, resources.TABLE_SIZE), np.int64)
+        self.pois = np.full((e, max(self.n_pois, 1), 2), np.nan)[:, : self.n_pois]
+        self.wind = np.zeros((e, 3))
+        self.wind_base = np.zeros((e, 3))
+        self.drones = DroneState(
+            pos=np.zeros((e, d, 3)), yaw=np.zeros((e, d)), speed=np.zeros((e, d)), u=np.zeros((e, d, 3)),
+            vel=np.zeros((e, d, 3)), theta=np.zeros((e, d)), lost=np.zeros((e, d), np.int64),
+            seen=np.zeros((e, d, a, 3)), since=np.ones((e, d, a)))
+        self.animals = mv.AnimalState.empty(e, a, self.n_pois)
+        self.obs = np.zeros((e, d, self.obs_size), np.float32)
+        self.visible = np.zeros((e, d, a), bool)
+        self._stats = np.zeros((e, 7))  # reward, distance metric, D_bar, calm, avoid, flee, steps
+        self.reset(seed=seed)
+
+    # ------------------------------------------------------------------------------------------
+    # Reset.
+
+    def reset(self, seed: int | list[int] | None = None, ids: np.ndarray | None = None) -> np.ndarray:
+        """Start new episodes in envs ``ids`` (all by default); returns the (E, D, obs) observations.
+
+        ``seed`` reseeds those envs' generators (an int seeds env ``ids[i]`` with ``seed + i``).
+        """
+        ids = self._all if ids is None else np.asarray(ids, dtype=np.int64)
+        if seed is not None:
+            seeds = [seed + i for i in range(len(ids))] if np.isscalar(seed) else list(seed)
+            if len(seeds) != len(ids):
+                raise ValueError(f"seed: need {len(ids)} seeds, got {len(seeds)}")
+            for i, s in zip(ids, seeds):
+                self.gens[i] = np.random.default_rng(int(s))
+        for i in ids:
+            self._reset_one(int(i))
+        self._sense(ids)
+        return self.obs
+
+    def _reset_one(self, i: int) -> None:
+        cfg, gen = self.cfg, self.gens[i]
+        w, d, a = cfg.world, self.n_drones, self.n_animals
+        self.keys[i] = episode_key(gen)
+        self.step_count[i] = 0
+        self.tables[i] = resources.simplex_tables(np.array([gen.integers(0, 2**62)]))[0]
+        if self.uses_pois:
+            r = cfg.resources
+            pois, _, _ = resources.extract_pois(
+                self.tables[i:i + 1], half_width=w.animal_spawn_radius, grid=r.poi_grid, filter_size_m=r.poi_filter,
+                min_p=r.poi_min_p, max_pois=self.n_pois, wavelength=r.wavelength, octave2_weight=r.octave2_weight,
+                scale=r.scale, offset=r.offset)
+            self.pois[i] = pois[0]
+        safe = cfg.reward.hard_radius + w.safe_margin
+        for _ in range(w.safe_tries):
+            radius = gen.uniform(0.0, w.animal_spawn_radius, a)
+            bearing = gen.uniform(-np.pi, np.pi, a)
+            heading = gen.uniform(-np.pi, np.pi, a)
+            apos = np.stack([radius * np.cos(bearing), radius * np.sin(bearing), np.zeros(a)], -1)
+            yaw = np.radians(gen.uniform(-w.drone_spawn_yaw_deg, w.drone_spawn_yaw_deg, d))
+            stand = np.array([gen.uniform(t.spawn_min, t.spawn_max) for t in cfg.drones])
+            dpos = apos[self.target] - camera_axes(yaw, self.pitch)[:, 0, :] * stand[:, None]
+            dd = np.linalg.norm(dpos[:, None] - dpos[None], axis=-1) + np.eye(d) * 1e9
+            da = np.linalg.norm(dpos[:, None] - apos[None], axis=-1)
+            if dd.min() >= safe and da.min() >= safe and np.all(dpos[:, 2] <= self.z_max):
+                break
+        else:
+            raise RuntimeError(
+                f"env {i}: no safe spawn in {w.safe_tries} tries (every drone-drone and drone-animal distance must "
+                f"be >= reward.hard_radius + world.safe_margin = {safe} m); widen world.animal_spawn_radius or "
+                f"the drones' spawn distances")
+        an = self.animals
+        an.pos[i] = apos
+        an.heading[i] = np.stack([np.cos(heading), np.sin(heading), np.zeros(a)], -1)
+        an.speed[i] = gen.uniform(0.0, w.animal_speed_max, a)
+        an.mode[i] = mv.EXPLORE
+        an.timer[i] = 0
+        an.target[i] = -1
+        an.last_target[i] = -1
+        an.value[i] = 0.0
+        an.gain[i] = 0.0
+        an.response[i] = mv.CALM
+        dr = self.drones
+        dr.pos[i] = dpos
+        dr.yaw[i] = yaw
+        dr.speed[i] = gen.uniform(0.0, w.drone_spawn_speed_max, d)
+        dr.u[i] = 0.0
+        dr.vel[i] = 0.0
+        dr.theta[i] = 0.0
+        dr.lost[i] = 0
+        dr.seen[i] = np.array([1.0, 0.0, 0.0])
+        dr.since[i] = 1.0
+        wind_dir = gen.uniform(-np.pi, np.pi)
+        base = cfg.wind.speed * np.array([np.cos(wind_dir), np.sin(wind_dir), 0.0])
+        self.wind_base[i] = base if cfg.wind.kind != "none" else 0.0
+        self.wind[i] = self.wind_base[i]
+        self._stats[i] = 0.0
+
+    # ------------------------------------------------------------------------------------------
+    # Step.
+
+    def check_action(self, action: np.ndarray) -> np.ndarray:
+        """(E, D, 5) float64 clipped to [-1, 1]; a clear error for a wrong shape or NaN/inf."""
+        act = np.asarray(action, dtype=np.float64)
+        want = (self.n_envs, self.n_drones, 5)
+        if act.shape != want:
+            if act.size == np.prod(want) and act.ndim >= 1 and act.shape[-1] == 5:
+                act = act.reshape(want)
+            else:
+                raise ValueError(f"action: expected shape {want} (envs, drones, [fwd, lat, up, speed, yaw]), "
+                                 f"got {np.shape(action)}")
+        if not np.all(np.isfinite(act)):
+            bad = np.argwhere(~np.isfinite(act))[0]
+            raise ValueError(f"action: non-finite value {act[tuple(bad)]} at index {tuple(int(x) for x in bad)}")
+        return np.clip(act, -1.0, 1.0)
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+        """Advance every env by one step.
+
+        Returns:
+          obs (E, D, obs) float32 (reset observation where an episode ended), reward (E,) team reward,
+          terminated (E,), truncated (E,), info (dict of arrays, see ``_info``).
+        """
+        act = self.check_action(action)
+        cfg = self.cfg
+        dt = cfg.world.dt
+        dr, an = self.drones, self.animals
+        noise = self.noise.draw(self.keys, self.step_count)
+
+        # 1. Drones: camera-frame direction -> world, speed mapping, kinematics, yaw smoothing.
+        axes = camera_axes(dr.yaw, self.pitch)  # (E, D, 3, 3) frame the action refers to
+        dvec = act[..., :3]
+        dn = np.sqrt(np.sum(dvec * dvec, axis=-1))
+        moving = dn > 1e-9
+        u_cam = dvec / np.where(moving, dn, 1.0)[..., None]
+        u = np.einsum("edji,edj->edi", axes, u_cam)  # rows of axes are camera axes
+        speed = np.where(moving, (act[..., 3] + 1.0) * 0.5 * (self.v_max - self.v_min) + self.v_min, 0.0)
+        theta = act[..., 4] * self.theta_max
+        if cfg.wind.kind == "gusty":
+            g = noise["wind"]
+            r = np.sqrt(-2.0 * np.log(g[:, 0]))
+            gust = np.stack([r * np.cos(2 * np.pi * g[:, 1]), r * np.sin(2 * np.pi * g[:, 1]), np.zeros(self.n_envs)], -1)
+            rho = cfg.wind.gust_retention
+            self.wind = rho * self.wind + (1.0 - rho) * self.wind_base + cfg.wind.gust_sigma * gust
+        new_pos = dr.pos + (speed[..., None] * u + self.wind[:, None, :]) * dt
+        new_pos[..., 2] = np.clip(new_pos[..., 2], self.z_min, self.z_max)
+        reversal = np.maximum(0.0, -np.sum(u * dr.u, axis=-1))
+        dr.vel = (new_pos - dr.pos) / dt
+        dr.pos = new_pos
+        dr.u, dr.speed, dr.theta = u, speed, theta
+        dr.yaw = (dr.yaw + self.yaw_rate * theta + np.pi) % (2.0 * np.pi) - np.pi
+
+        # 2. Disturbance of every drone on every animal.
+        rel = dr.pos[:, None, :, :] - an.pos[:, :, None, :]  # (E, A, D, 3) drone - animal
+        vn = np.sqrt(np.sum(dr.vel * dr.vel, axis=-1, keepdims=True))
+        ddir = np.where(vn > 1e-9, dr.vel / np.maximum(vn, 1e-9), 0.0)
+        delta = dist_model.pairwise(rel, ddir[:, None, :, :], an.heading[:, :, None, :], cfg.disturbance,
+                                    self.multiplier)  # (E, A, D)
+        d_total, escape = dist_model.aggregate(delta, rel, an.heading)
+        d_single = dist_model.single_max(delta)
+
+        # 3. Animals.
+        rc = cfg.response
+        an.response = mv.response_state(d_total, d_single, rc.tau_avoid, rc.tau_flee, rc.avoid_on_max_single)
+        frozen = an.response == mv.FLEE
+        encounter = np.zeros(an.speed.shape, bool)
+        if self.uses_map:
+            r = cfg.resources
+            p = resources.encounter_probability(an.pos[..., :2], self.tables, r.wavelength, r.octave2_weight, r.scale,
+                                                r.offset)
+            encounter = noise["encounter"] < p
+        bias_dir = self._behaviour(encounter, d_total, frozen, noise)
+        params = self.kernels[an.mode]  # (E, A, 6)
+        t = noise["turn"].reshape(self.n_envs, self.n_animals, 2)
+        rad = np.sqrt(-2.0 * np.log(t[..., 0]))
+        turn = np.stack([rad * np.cos(2 * np.pi * t[..., 1]), rad * np.sin(2 * np.pi * t[..., 1])], -1)
+        s = noise["speed"].reshape(self.n_envs, self.n_animals, 2)
+        heading, aspeed = mv.kernel_step(an.heading, an.speed, params, bias_dir, turn,
+                                         normal_from_uniform(s[..., 0], s[..., 1]), cfg.world.animal_speed_max)
+        heading, aspeed, move = mv.apply_response(heading, aspeed, an.response, escape, rc.eta, rc.renormalise_avoid,
+                                                  rc.flee_speed)
+        an.pos = an.pos + (aspeed * dt)[..., None] * move
+        an.heading, an.speed = heading, aspeed
+        if cfg.world.bounds is not None:
+            self._reflect(cfg.world.bounds)
+
+        # 4. Sensing.
+        self.step_count += 1
+        tv = self._sense(self._all)
+
+        # 5. Reward and termination.
+        terms, metric, d_bar, hard = self._reward_terms(tv, d_total, reversal)
+        rew = reward.total(terms, cfg.reward)
+        lost_out = np.any(dr.lost >= cfg.reward.lost_grace, axis=1)
+        terminated = lost_out | (hard & cfg.reward.terminate_on_hard)
+        truncated = (self.step_count >= cfg.world.max_steps) & ~terminated
+        resp = an.response
+        self._stats += np.stack([rew, metric, d_bar, np.mean(resp == mv.CALM, axis=1), np.mean(resp == mv.AVOID, axis=1),
+                                 np.mean(resp == mv.FLEE, axis=1), np.ones(self.n_envs)], -1)
+        info = self._info(terms, rew, metric, d_bar, d_total, d_single, delta, tv)
+        done = terminated | truncated
+        if done.any():
+            self._finish(info, done, lost_out, hard & cfg.reward.terminate_on_hard, truncated)
+        return self.obs, rew, terminated, truncated, info
+
+    def _behaviour(self, encounter: np.ndarray, d_total: np.ndarray, frozen: np.ndarray, noise: dict
+                   ) -> np.ndarray:
+        """Behaviour switch of the configured model; returns the (E, A, 2) bias direction."""
+        an = self.animals
+        b = self.cfg.movement.behaviour
+        if b == "ee":
+            an.mode, an.timer = mv.update_ee(an.mode, an.timer, encounter, frozen, self.poi_params.dwell)
+        elif b in ("poi", "lpoi"):
+            return mv.update_poi(an, self.pois, encounter.astype(np.float64), d_total, frozen, noise["choice"],
+                                 noise["eps"], self.poi_params)
+        return np.zeros(an.pos.shape[:2] + (2,))
+
+    def _reflect(self, b: float) -> None:
+        an = self.animals
+        for k in (0, 1):
+            over = np.abs(an.pos[..., k]) > b
+            if over.any():
+                an.pos[..., k] = np.where(over, np.sign(an.pos[..., k]) * (2 * b - np.abs(an.pos[..., k])), an.pos[..., k])
+                an.heading[..., k] = np.where(over, -an.heading[..., k], an.heading[..., k])
+
+    def _sense(self, ids: np.ndarray) -> np.ndarray:
+        """Visibility, memory and observations of envs ``ids``; returns (n, D) target-visible."""
+        cfg, dr, an = self.cfg, self.drones, self.animals
+        full = ids is self._all
+        sel = slice(None) if full else ids
+        pos, yaw, apos = dr.pos[sel], dr.yaw[sel], an.pos[sel]
+        axes = camera_axes(yaw, self.pitch)
+        vw = view(pos, axes, apos, self.half_hfov, self.half_vfov, self.view_range)
+        vis = vw.in_fov
+        if self.los is not None:
+            vis = self.los.clear(ids, pos, apos, vis)
+        rng_ = self.view_range[None, :, None]
+        v_norm = vw.v_angle / self.half_vfov[None, :, None]
+        h_norm = vw.h_angle / self.half_hfov[None, :, None]
+        dnorm = vw.dist / rng_
+        seen = np.stack([dnorm, v_norm, h_norm], -1)
+        dr.seen[sel] = np.where(vis[..., None], seen, dr.seen[sel])
+        dr.since[sel] = np.where(vis, 0.0, np.minimum(dr.since[sel] + 1.0 / cfg.observation.memory_steps, 1.0))
+        tvis = np.take_along_axis(vis, self.target[None, :, None], axis=2)[..., 0]  # (n, D)
+        dr.lost[sel] = np.where(tvis, 0, dr.lost[sel] + (0 if not full else 1))
+        self.visible[sel] = vis
+        self._view = vw if full else None
+        self.obs[sel] = self._observe(pos, axes, apos, an.heading[sel] * an.speed[sel][..., None], vis, dnorm, v_norm,
+                                      h_norm, dr.seen[sel], dr.since[sel])
+        return tvis
+
+    def _observe(self, pos, axes, apos, avel, vis, dnorm, v_norm, h_norm, seen, since) -> np.ndarray:
+        """Observation rows (n, D, obs) from the sensed quantities (layout: ``ObsLayout``)."""
+        cfg, lay = self.cfg, self.layout
+        n, d, a = pos.shape[0], self.n_drones, self.n_animals
+        out = np.empty((n, d, lay.size), np.float32)
+        out[..., 0:3] = axes[..., 0, :]
+        out[..., 3] = pos[..., 2] / self.z_max
+        out[..., 4] = cfg.reward.alpha
+        out[..., 5] = self.view_range / self.view_range.max()
+        out[..., 6] = np.degrees(2 * self.half_hfov) / 180.0
+        out[..., 7] = np.degrees(2 * self.half_vfov) / 180.0
+        if d > 1:
+            rel = pos[:, None, :, :] - pos[:, :, None, :]  # (n, D, D, 3): [i, k] = pos_k - pos_i
+            rc = np.einsum("nimj,nikj->nikm", axes, rel)  # (n, D, D, 3) in drone i camera axes
+            other = ~np.eye(d, dtype=bool)
+            rc = rc[:, other].reshape(n, d, d - 1, 3) / cfg.observation.other_drone_scale
+            blk = np.concatenate([rc, np.linalg.norm(rc, axis=-1, keepdims=True)], -1)
+            out[..., lay.others] = blk.reshape(n, d, -1)
+        vcam = np.einsum("ndij,naj->ndai", axes, avel) / cfg.observation.animal_speed_scale
+        blk = np.empty((n, d, a, len(ANIMAL_FEATURES)))
+        blk[..., 0] = vis
+        blk[..., 1] = np.where(vis, dnorm, 1.0)
+        blk[..., 2] = np.where(vis, v_norm, 0.0)
+        blk[..., 3] = np.where(vis, h_norm, 0.0)
+        blk[..., 4:7] = np.where(vis[..., None], vcam, 0.0)
+        blk[..., 7:10] = seen
+        blk[..., 10] = since
+        blk[..., 11] = self.target[None, :, None] == np.arange(a)[None, None, :]
+        out[..., lay.animals] = blk.reshape(n, d, -1)
+        return out
+
+    def _reward_terms(self, tvis: np.ndarray, d_total: np.ndarray, reversal: np.ndarray):
+        """Every named term (E,), the paper's distance metric (E,), D_bar (E,) and the hard flag (E,)."""
+        cfg, rc, dr, an = self.cfg, self.cfg.reward, self.drones, self.animals
+        vw = self._view
+        tsel = self.target[None, :, None]
+        tdist = np.take_along_axis(vw.dist, tsel, axis=2)[..., 0]  # (E, D)
+        tv_ = np.take_along_axis(vw.v_angle, tsel, axis=2)[..., 0] / self.half_vfov
+        th_ = np.take_along_axis(vw.h_angle, tsel, axis=2)[..., 0] / self.half_hfov
+        r_dist = reward.distance_reward(tvis, tdist, self.view_range)
+        d_bar = d_total.mean(axis=1)
+        speed_frac = dr.speed / self.v_max
+        p_speed, p_yaw, p_turn = reward.smoothness(speed_frac, np.abs(dr.theta) / self.theta_max, reversal, rc)
+        da = np.linalg.norm(dr.pos[:, :, None, :] - an.pos[:, None, :, :], axis=-1)  # (E, D, A)
+        n_e, d = self.n_envs, self.n_drones
+        zeros = np.zeros(n_e)
+        terms = {
+            "trade": reward.trade(d_bar, r_dist.mean(axis=1), self.s_r, rc.alpha),
+            "align": reward.align(tvis, tv_, th_, rc.align_delta).mean(axis=1),
+            "sep": zeros, "bonus": np.all(tvis, axis=1).astype(np.float64),
+            "speed": p_speed.mean(axis=1), "yaw": p_yaw.mean(axis=1), "turn": p_turn.mean(axis=1),
+            "lost": dr.lost.mean(axis=1).astype(np.float64),
+            "state": np.mean(an.response != mv.CALM, axis=1),
+            "prox_drone": zeros,
+            "prox_animal": reward.proximity(da, rc.prox_animal_radius, rc.prox_animal_k).max(axis=2).mean(axis=1),
+        }
+        hard = np.any(da < rc.hard_radius, axis=(1, 2))
+        if d > 1:
+            dd = np.linalg.norm(dr.pos[:, :, None, :] - dr.pos[:, None, :, :], axis=-1) + np.eye(d) * 1e9
+            terms["prox_drone"] = reward.proximity(dd, rc.prox_drone_radius, rc.prox_drone_k).max(axis=2).mean(axis=1)
+            hard = hard | np.any(dd < rc.hard_radius, axis=(1, 2))
+            terms["sep"] = self._separation(tvis)
+        terms["hard"] = hard.astype(np.float64)
+        metric = np.where(tvis, 1.0 - tdist / self.view_range, 0.0).mean(axis=1)
+        return terms, metric, d_bar, hard
+
+    def _separation(self, tvis: np.ndarray) -> np.ndarray:
+        dr, an, d, a = self.drones, self.animals, self.n_drones, self.n_animals
+        q = dr.pos[:, :, None, :] - an.pos[:, None, :, :]  # (E, D, A, 3) animal -> drone
+        q = q / np.maximum(np.linalg.norm(q, axis=-1, keepdims=True), 1e-12)
+        assigned = self.target[:, None] == np.arange(a)[None, :]  # (D, A)
+        watch = tvis[:, :, None] & assigned[None]  # (E, D, A)
+        pair = np.triu(np.ones((d, d), bool), 1)
+        dxy = np.linalg.norm(dr.pos[:, :, None, :2] - dr.pos[:, None, :, :2], axis=-1)  # (E, D, D)
+        valid = (watch[:, :, None, :] & watch[:, None, :, :] & pair[None, :, :, None]
+                 & (dxy >= self.cfg.reward.sep_min_xy)[..., None])
+        return reward.separation(q, valid)
+
+    def _info(self, terms, rew, metric, d_bar, d_total, d_single, delta, tvis) -> dict:
+        return {
+            "reward_terms": terms,
+            "reward": rew,  # (E,)
+            "distance_reward": metric,  # (E,) paper: mean over drones of (1 - d / range) if visible else 0
+            "disturbance_penalty": d_bar,  # (E,) paper: mean over animals of D
+            "disturbance": d_total,  # (E, A)
+            "disturbance_single": d_single,  # (E, A)
+            "disturbance_pairwise": delta,  # (E, A, D)
+            "response": self.animals.response.copy(),  # (E, A) 0 calm, 1 avoid, 2 flee
+            "visible": self.visible.copy(),  # (E, D, A)
+            "target_visible": tvis,  # (E, D)
+            "step": self.step_count.copy(),
+        }
+
+    def _finish(self, info: dict, done: np.ndarray, lost: np.ndarray, hard: np.ndarray, truncated: np.ndarray) -> None:
+        """Episode records and per-env auto-reset of the finished envs."""
+        ids = np.nonzero(done)[0]
+        st = self._stats[ids]
+        steps = st[:, 6]
+        reason = np.where(lost[ids], 1, np.where(hard[ids], 2, 3))
+        info["episode"] = {
+            "total_reward": st[:, 0] / self.cfg.world.max_steps,
+            "distance_reward": st[:, 1] / steps,
+            "disturbance_penalty": st[:, 2] / steps,
+            "calm": st[:, 3] / steps, "avoid": st[:, 4] / steps, "flee": st[:, 5] / steps,
+            "length": steps.astype(np.int64),
+            "track_fraction": steps / self.cfg.world.max_steps,
+            "reason": reason,
+        }
+        info["episode_ids"] = ids
+        info["final_obs"] = self.obs[ids].copy()
+        info["_final"] = done
+        for i in ids:
+            self._reset_one(int(i))
+        self._sense(ids)
+
+    # ------------------------------------------------------------------------------------------
+    # State for rendering and tests.
+
+    def drone_quat(self) -> np.ndarray:
+        """(E, D, 4) airframe orientation (w, x, y, z): kinematic drones face their camera yaw."""
+        h = self.drones.yaw / 2.0
+        return np.stack([np.cos(h), np.zeros_like(h), np.zeros_like(h), np.sin(h)], -1)
