@@ -209,8 +209,10 @@ def update_poi(st: AnimalState, pois: np.ndarray, encounter: np.ndarray, disturb
         st.target = np.where(need, chosen, st.target).astype(np.int32)
 
     has = st.target >= 0
-    tgt = np.take_along_axis(np.nan_to_num(pois), np.maximum(st.target, 0)[..., None, None].repeat(2, -1),
-                             axis=1)[..., 0, :] if pois.shape[1] else np.zeros(st.pos.shape[:2] + (2,))
+    if pois.shape[1]:
+        tgt = np.take_along_axis(np.nan_to_num(pois), np.maximum(st.target, 0)[..., None], axis=1)  # (E, A, 2)
+    else:
+        tgt = np.zeros(st.pos.shape[:2] + (2,))
     to = tgt - st.pos[..., :2]
     dist = np.sqrt(to[..., 0] ** 2 + to[..., 1] ** 2)
     arrive = active & has & (st.mode == EXPLORE) & (dist < p.arrive)

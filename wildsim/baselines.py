@@ -1,0 +1,95 @@
+"""The rule-based baseline: a camera-frame stand-off controller (``parameters.md``, Rule-based baseline).
+
+Target visible (normalised distance ``dn``, offsets ``v``, ``h`` from the observation):
+``forward = clip(k_f sz(dn - ratio))``, ``up = clip(k_u sz(v))``, ``yaw = clip(k_y sz(h))`` with the dead
+zone ``sz(x) = x (1 - exp(-(|x| / 0.01)^2))``; direction ``(forward, 0, up)``, speed
+``a_v = 2 clip(|(forward, up)|, 0, 1) - 1``. Target not visible: search by holding 0.3 x 150 = 45 m
+altitude (the up command is the altitude error times ``k_u``), forward 0, yaw command 0.25.
+
+The 189-point grid search over (ratio, k_f, k_u, k_y) is ``python -m wildsim.baselines --help``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from wildsim.sim import ANIMAL_FEATURES, ObsLayout
+
+
+@dataclass(frozen=True)
+class BaselineParams:
+    ratio: float = 0.5  # desired distance / range
+    k_forward: float = 3.2
+    k_up: float = 4.4
+    k_yaw: float = 2.4
+    dead_zone: float = 0.01
+    search_altitude: float = 0.3  # fraction of the altitude ceiling held while searching
+    search_yaw: float = 0.25  # yaw command while searching
+
+    @staticmethod
+    def load(path: str | Path) -> BaselineParams:
+        try:
+            raw = json.loads(Path(path).read_text())
+            return BaselineParams(**raw.get("params", raw))
+        except (OSError, ValueError, TypeError) as e:
+            raise ValueError(f"baseline params file {path}: {e}") from e
+
+
+GRID = {
+    "ratio": tuple(round(0.2 + 0.1 * i, 1) for i in range(7)),
+    "k_forward": (1.6, 3.2, 6.4),
+    "k_up": (1.1, 2.2, 4.4),
+    "k_yaw": (0.6, 1.2, 2.4),
+}
+
+
+def grid_points() -> list[BaselineParams]:
+    """The 7 x 3 x 3 x 3 = 189 grid of the paper."""
+    keys = list(GRID)
+    return [BaselineParams(**dict(zip(keys, vals))) for vals in itertools.product(*GRID.values())]
+
+
+def dead_zone(x: np.ndarray, width: float) -> np.ndarray:
+    """sz(x) = x (1 - exp(-(|x| / width)^2))."""
+    return x * (1.0 - np.exp(-((np.abs(x) / width) ** 2)))
+
+
+def act(obs: np.ndarray, layout: ObsLayout, params: BaselineParams | dict[str, np.ndarray] = BaselineParams()
+        ) -> np.ndarray:
+    """Baseline actions for a batch.
+
+    Args:
+      obs: (..., D, obs) observations (``ObsLayout``); each drone follows its own target.
+      layout: the observation layout of the env.
+      params: one ``BaselineParams``, or a dict of arrays broadcastable to (..., D) (per-env grid search).
+
+    Returns:
+      (..., D, 5) actions in [-1, 1].
+    """
+    p = dataclasses.asdict(params) if isinstance(params, BaselineParams) else params
+    obs = np.asarray(obs, dtype=np.float64)
+    a = layout.n_animals
+    blocks = obs[..., layout.animals].reshape(obs.shape[:-1] + (a, -1))
+    f = {k: i for i, k in enumerate(ANIMAL_FEATURES)}
+    mine = np.argmax(blocks[..., f["is_target"]], axis=-1)[..., None, None]
+    tgt = np.take_along_axis(blocks, mine, axis=-2)[..., 0, :]
+    vis = tgt[..., f["visible"]] > 0.5
+    dz = p["dead_zone"]
+    fwd = np.clip(p["k_forward"] * dead_zone(tgt[..., f["distance"]] - p["ratio"], dz), -1.0, 1.0)
+    up = np.clip(p["k_up"] * dead_zone(tgt[..., f["v_angle"]], dz), -1.0, 1.0)
+    yaw = np.clip(p["k_yaw"] * dead_zone(tgt[..., f["h_angle"]], dz), -1.0, 1.0)
+    alt = obs[..., layout.index("altitude")]
+    search_up = np.clip(p["k_up"] * (p["search_altitude"] - alt), -1.0, 1.0)
+    fwd = np.where(vis, fwd, 0.0)
+    up = np.where(vis, up, search_up)
+    yaw = np.where(vis, yaw, p["search_yaw"])
+    mag = np.sqrt(fwd * fwd + up * up)
+    unit = np.where(mag > 1e-12, 1.0 / np.maximum(mag, 1e-12), 0.0)
+    out = np.stack([fwd * unit, np.zeros_like(fwd), up * unit, 2.0 * np.clip(mag, 0.0, 1.0) - 1.0, yaw], -1)
+    return out

@@ -1,0 +1,60 @@
+"""Paired evaluation: the same episode seeds for every policy, scored the way the paper scores them.
+
+Episode ``i`` of an evaluation is env seed ``first_seed + i`` (42.. by default), so the baseline and
+any learned policy see identical episodes. Metrics per episode (``Simulator`` episode records):
+total reward = sum of rewards / 2048 (even when an episode ends early), distance reward = per-step
+mean of (1 - d / range) while visible, disturbance penalty = per-step mean of D_bar, calm / avoid /
+flee fractions of animal-steps, length and track fraction.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import pandas as pd
+
+from wildsim.config import EnvConfig
+from wildsim.sim import TERMINATION_REASONS, Simulator
+
+Policy = Callable[[np.ndarray], np.ndarray]  # (E, D, obs) -> (E, D, 5)
+METRICS = ("total_reward", "distance_reward", "disturbance_penalty", "calm", "avoid", "flee", "length",
+           "track_fraction")
+PAPER_SEED = 42
+
+
+def run_episodes(cfg: EnvConfig, policy: Policy | Callable[[np.ndarray, Simulator], np.ndarray], episodes: int,
+                 first_seed: int = PAPER_SEED, batch: int = 256, progress: Callable[[int], None] | None = None
+                 ) -> pd.DataFrame:
+    """Run ``episodes`` episodes (seeds ``first_seed``..) and return one row per episode.
+
+    ``policy(obs)`` or ``policy(obs, sim)`` maps (E, D, obs) to (E, D, 5). Envs run in batches of
+    ``batch``; each env's first episode is recorded, and the batch stops when all have finished.
+    """
+    rows = []
+    for start in range(0, episodes, batch):
+        n = min(batch, episodes - start)
+        sim = Simulator(cfg, n_envs=n, seed=first_seed + start)
+        takes_sim = getattr(policy, "__code__", None) is not None and policy.__code__.co_argcount >= 2
+        obs = sim.obs
+        record: dict[int, dict] = {}
+        while len(record) < n:
+            act = policy(obs, sim) if takes_sim else policy(obs)
+            obs, _, _, _, info = sim.step(act)
+            if "episode" in info:
+                ep = info["episode"]
+                for k, i in enumerate(info["episode_ids"]):
+                    if int(i) not in record:
+                        record[int(i)] = {m: float(ep[m][k]) for m in METRICS} | {
+                            "reason": TERMINATION_REASONS[int(ep["reason"][k])]}
+                        if progress is not None:
+                            progress(1)
+        for i in range(n):
+            rows.append({"episode": start + i, "seed": first_seed + start + i} | record[i])
+    return pd.DataFrame(rows)
+
+
+def summarise(df: pd.DataFrame, metrics: tuple[str, ...] = METRICS) -> pd.DataFrame:
+    """Mean and sample std of each metric (rows: metric; columns: mean, std, n)."""
+    return pd.DataFrame({"mean": df[list(metrics)].mean(), "std": df[list(metrics)].std(ddof=1),
+                         "n": len(df)})
