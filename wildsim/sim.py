@@ -85,13 +85,16 @@ class Simulator:
       cfg: a validated ``EnvConfig`` (``wildsim.config.resolve``).
       n_envs: number of independent episodes stepped together.
       seed: env ``e`` is seeded with ``seed + e`` (None: fresh entropy).
+      autoreset: reset finished envs inside ``step`` (their last observation goes to
+        ``info["final_obs"]``); False leaves them finished until ``reset(ids=...)``.
     """
 
-    def __init__(self, cfg: EnvConfig, n_envs: int = 1, seed: int | None = None):
+    def __init__(self, cfg: EnvConfig, n_envs: int = 1, seed: int | None = None, autoreset: bool = True):
         if n_envs < 1:
             raise ValueError(f"n_envs: must be >= 1, got {n_envs}")
         self.cfg = cfg = cfg.validate()
         self.n_envs, self.n_drones, self.n_animals = n_envs, cfg.n_drones, cfg.n_animals
+        self.autoreset = autoreset
         e, d, a = n_envs, self.n_drones, self.n_animals
         dr = cfg.drones
         self.half_hfov = np.radians([t.hfov_deg for t in dr]) / 2.0
@@ -483,6 +486,8 @@ class Simulator:
         info["episode_ids"] = ids
         info["final_obs"] = self.obs[ids].copy()
         info["_final"] = done
+        if not self.autoreset:
+            return
         for i in ids:
             self._reset_one(int(i))
         self._sense(ids)

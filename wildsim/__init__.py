@@ -1,0 +1,57 @@
+"""wildsim: disturbance-aware drone monitoring of wild animals in MuJoCo.
+
+Entry points:
+  make(preset, **overrides)                 -> gymnasium.Env (one drone)
+  make_vec(preset, num_envs, **overrides)   -> gymnasium.vector.VectorEnv (batched core)
+  make_parallel(preset, **overrides)        -> pettingzoo ParallelEnv (fleets)
+  make_rsl(preset, num_envs, **overrides)   -> rsl-rl VecEnv
+  Simulator(resolve(preset, **overrides), n_envs)  the batched core itself
+
+Overrides are dotted config paths (``**{"reward.alpha": 0.5}``), ``behaviour="ee"``,
+``drones="D1,D2"``, ``species="pigeon"``; see ``wildsim.config``.
+"""
+
+from __future__ import annotations
+
+import os
+
+if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+    os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering through Mesa / EGL
+
+from wildsim.config import PRESETS, ConfigError, EnvConfig, resolve  # noqa: E402
+from wildsim.sim import ObsLayout, Simulator  # noqa: E402
+
+__version__ = "0.1.0"
+
+
+def make(preset: str = "paper-single", render_mode: str | None = None, **overrides):
+    """A single-drone ``gymnasium.Env`` of a preset (see ``wildsim.envs.MonitoringEnv``)."""
+    from wildsim.envs import MonitoringEnv
+
+    return MonitoringEnv(resolve(preset, **overrides), render_mode=render_mode)
+
+
+def make_vec(preset: str = "paper-single", num_envs: int = 16, **overrides):
+    """A ``gymnasium.vector.VectorEnv`` of ``num_envs`` envs stepped by one batched simulator."""
+    from wildsim.envs import MonitoringVectorEnv
+
+    return MonitoringVectorEnv(resolve(preset, **overrides), num_envs)
+
+
+def make_parallel(preset: str = "paper-multi", render_mode: str | None = None, **overrides):
+    """A PettingZoo ``ParallelEnv`` of a fleet (agents ``drone0``, ``drone1``, ...)."""
+    from wildsim.envs import MonitoringParallelEnv
+
+    return MonitoringParallelEnv(resolve(preset, **overrides), render_mode=render_mode)
+
+
+def make_rsl(preset: str = "paper-single", num_envs: int = 64, seed: int | None = None, device: str = "cpu",
+             **overrides):
+    """An rsl-rl ``VecEnv`` (TensorDict observation groups ``policy`` and ``critic``)."""
+    from wildsim.rsl import RslRlVecEnv
+
+    return RslRlVecEnv(resolve(preset, **overrides), num_envs, seed=seed, device=device)
+
+
+__all__ = ["ConfigError", "EnvConfig", "ObsLayout", "PRESETS", "Simulator", "make", "make_parallel", "make_rsl",
+           "make_vec", "resolve"]
