@@ -93,3 +93,76 @@ def act(obs: np.ndarray, layout: ObsLayout, params: BaselineParams | dict[str, n
     unit = np.where(mag > 1e-12, 1.0 / np.maximum(mag, 1e-12), 0.0)
     out = np.stack([fwd * unit, np.zeros_like(fwd), up * unit, 2.0 * np.clip(mag, 0.0, 1.0) - 1.0, yaw], -1)
     return out
+
+
+def grid_search(cfg, episodes: int = 10, first_seed: int = 42, points: list[BaselineParams] | None = None,
+                progress=None):
+    """Score every grid point on the same ``episodes`` seeds; returns a DataFrame sorted best first.
+
+    All points x episodes run as one batch (each env carries its point's gains as arrays).
+    """
+    import pandas as pd
+
+    from wildsim.evaluation import METRICS
+    from wildsim.sim import Simulator
+
+    points = grid_points() if points is None else points
+    n = len(points) * episodes
+    sim = Simulator(cfg, n_envs=n, seed=None, autoreset=False)
+    obs = sim.reset(seed=[first_seed + (e % episodes) for e in range(n)])
+    fields = [f.name for f in dataclasses.fields(BaselineParams)]
+    per_env = {k: np.repeat([getattr(p, k) for p in points], episodes)[:, None] for k in fields}
+    done = np.zeros(n, bool)
+    scores = {m: np.zeros(n) for m in METRICS}
+    while not done.all():
+        obs, _, _, _, info = sim.step(act(obs, sim.layout, per_env))
+        if "episode" in info:
+            ids = info["episode_ids"]
+            new = ~done[ids]
+            for m in METRICS:
+                scores[m][ids[new]] = info["episode"][m][new]
+            done[ids] = True
+            if progress is not None:
+                progress(int(new.sum()))
+    rows = []
+    for i, p in enumerate(points):
+        sl = slice(i * episodes, (i + 1) * episodes)
+        rows.append(dataclasses.asdict(p) | {m: float(scores[m][sl].mean()) for m in METRICS}
+                    | {"total_reward_std": float(scores["total_reward"][sl].std(ddof=1)) if episodes > 1 else 0.0})
+    return pd.DataFrame(rows).sort_values("total_reward", ascending=False, ignore_index=True)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """CLI: the paper's 189-point grid search; saves the best parameters as JSON."""
+    import argparse
+
+    from tqdm import tqdm
+
+    from wildsim.config import PRESETS, resolve
+
+    ap = argparse.ArgumentParser(description="Grid search of the rule-based baseline (7 x 3 x 3 x 3 = 189 points).")
+    ap.add_argument("--preset", default="paper-single", choices=sorted(PRESETS))
+    ap.add_argument("--behaviour", default="crw")
+    ap.add_argument("--episodes", type=int, default=10, help="episodes per grid point (seeds from --first-seed)")
+    ap.add_argument("--first-seed", type=int, default=1000,
+                    help="tuning seeds; keep them apart from the evaluation seeds 42..141")
+    ap.add_argument("--out", type=Path, default=Path("results/baseline/grid_best.json"))
+    args = ap.parse_args(argv)
+    cfg = resolve(args.preset, behaviour=args.behaviour)
+    with tqdm(total=len(grid_points()) * args.episodes, desc="grid", unit="ep") as bar:
+        table = grid_search(cfg, args.episodes, args.first_seed, progress=bar.update)
+    best = table.iloc[0]
+    fields = [f.name for f in dataclasses.fields(BaselineParams)]
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps({"params": {k: float(best[k]) for k in fields},
+                                    "total_reward": float(best["total_reward"]), "preset": args.preset,
+                                    "behaviour": args.behaviour, "episodes": args.episodes,
+                                    "first_seed": args.first_seed}, indent=2) + "\n")
+    table.to_csv(args.out.with_suffix(".csv"), index=False)
+    print(table.head(10).to_string())
+    print(f"best: {dict((k, float(best[k])) for k in fields[:4])} total reward {best['total_reward']:.4f}")
+    print(f"wrote {args.out} and {args.out.with_suffix('.csv')}")
+
+
+if __name__ == "__main__":
+    main()

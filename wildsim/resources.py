@@ -34,6 +34,23 @@ def _lcg_step(state: np.ndarray) -> np.ndarray:
     return state * np.uint64(LCG_MULTIPLIER) + np.uint64(LCG_INCREMENT)
 
 
+def _table_one(seed: int) -> list[int]:
+    """``simplex_tables`` for one seed with Python integers (same arithmetic, mod 2**64)."""
+    mask = 2**64 - 1
+    state = seed & mask
+    for _ in range(3):
+        state = (state * LCG_MULTIPLIER + LCG_INCREMENT) & mask
+    source = list(range(TABLE_SIZE))
+    perm = [0] * TABLE_SIZE
+    for i in range(TABLE_SIZE - 1, -1, -1):
+        state = (state * LCG_MULTIPLIER + LCG_INCREMENT) & mask
+        signed = state - 2**64 if state >= 2**63 else state
+        r = (signed + 31) % (i + 1)
+        perm[i] = source[r]
+        source[r] = source[i]
+    return perm
+
+
 def simplex_tables(seeds: npt.ArrayLike) -> np.ndarray:
     """Permutation tables of ``opensimplex.OpenSimplex(seed)``, one row per seed.
 
@@ -49,6 +66,8 @@ def simplex_tables(seeds: npt.ArrayLike) -> np.ndarray:
       (n_seeds, 256) int64, a permutation of 0..255 in each row.
     """
     seeds = np.atleast_1d(np.asarray(seeds, dtype=object))
+    if seeds.size <= 4:  # a reset seeds one env: plain integers beat 256 small numpy calls
+        return np.array([_table_one(int(s)) for s in seeds], dtype=np.int64).reshape(seeds.size, TABLE_SIZE)
     state = np.array([int(s) % 2**64 for s in seeds], dtype=np.uint64)
     for _ in range(3):
         state = _lcg_step(state)

@@ -61,13 +61,16 @@ class LineOfSight:
         self.mocap_pos = self.batch.bind("mocap_pos")  # (E, nmocap, 3), live
         self.drone_mocap = np.asarray(drone_mocap)
         self.animal_mocap = np.asarray(animal_mocap)
-        self.geom_body = model.geom_bodyid.copy()
+        self._geom_body = np.append(model.geom_bodyid, -2)  # index -1 (a miss) -> -2
         self.animal_body = np.asarray(animal_body)
         self.geomgroup = np.zeros(mujoco.mjNGROUP, np.uint8)
         self.geomgroup[list(names.LOS_GROUPS)] = 1
         d, a = len(drone_body), len(animal_body)
         self.exclude = np.repeat(np.asarray(drone_body), a).reshape(1, d * a)  # ray (d, a) -> d * a + a
         self.target_body = np.tile(self.animal_body, d).reshape(1, d * a)
+        self._exclude_all = np.ascontiguousarray(np.broadcast_to(self.exclude, (n_envs, d * a)), dtype=np.int32)
+        self._dist = np.zeros((n_envs, d * a))
+        self._geom = np.zeros((n_envs, d * a), np.int32)
 
     def clear(self, ids: np.ndarray, cam_pos: np.ndarray, animal_pos: np.ndarray, candidates: np.ndarray
               ) -> np.ndarray:
@@ -84,15 +87,24 @@ class LineOfSight:
         rows = np.nonzero(candidates.any(axis=(1, 2)))[0]
         if rows.size == 0:
             return out
-        sims = ids[rows]
-        self.mocap_pos[sims[:, None], self.drone_mocap[None, :]] = cam_pos[rows]
-        self.mocap_pos[sims[:, None], self.animal_mocap[None, :]] = animal_pos[rows]
+        if rows.size < candidates.shape[0]:
+            ids, cam_pos, animal_pos = ids[rows], cam_pos[rows], animal_pos[rows]
         n, d, a = rows.size, cam_pos.shape[1], animal_pos.shape[1]
-        pnt = np.broadcast_to(cam_pos[rows][:, :, None, :], (n, d, a, 3)).reshape(n, d * a, 3)
-        vec = (animal_pos[rows][:, None, :, :] - cam_pos[rows][:, :, None, :]).reshape(n, d * a, 3)
-        dist, geom = self.batch.ray(np.ascontiguousarray(pnt), np.ascontiguousarray(vec), self.geomgroup, True,
-                                    np.broadcast_to(self.exclude, (n, d * a)), ids=sims)
-        hit_body = np.where(geom >= 0, self.geom_body[np.maximum(geom, 0)], -1)
-        reach = (geom < 0) | (dist >= 1.0 - 1e-9) | (hit_body == self.target_body)
+        vec = (animal_pos[:, None, :, :] - cam_pos[:, :, None, :]).reshape(n, d * a, 3)
+        pnt = np.repeat(cam_pos, a, axis=1)  # (n, D * A, 3): ray k = d * A + a
+        if n == self.batch.nsim:  # every env: plain slices, preallocated outputs
+            self.mocap_pos[:, self.drone_mocap] = cam_pos
+            self.mocap_pos[:, self.animal_mocap] = animal_pos
+            dist, geom = self._dist, self._geom
+            # Batch.ray without its per-call argument conversion (mujoco 4.0.1); same C call.
+            self.batch._check(None, self.batch._b.ray(None, pnt, vec, self.geomgroup, True, self._exclude_all, dist,
+                                                      geom, None))
+        else:
+            self.mocap_pos[ids[:, None], self.drone_mocap[None, :]] = cam_pos
+            self.mocap_pos[ids[:, None], self.animal_mocap[None, :]] = animal_pos
+            dist, geom = self.batch.ray(pnt, vec, self.geomgroup, True, np.broadcast_to(self.exclude, (n, d * a)),
+                                        ids=ids)
+        # A miss (geom -1) reads the sentinel -2, which is no body; dist is in units of |vec| (1 = the animal).
+        reach = (geom < 0) | (dist >= 1.0 - 1e-9) | (self._geom_body[geom] == self.target_body)
         out[rows] = reach.reshape(n, d, a) & candidates[rows]
         return out

@@ -107,7 +107,10 @@ class Simulator:
         self.z_min = np.array([t.z_min for t in dr])
         self.z_max = np.array([t.z_max for t in dr])
         self.multiplier = np.array([t.multiplier for t in dr])
+        self.spawn_min = np.array([t.spawn_min for t in dr])
+        self.spawn_max = np.array([t.spawn_max for t in dr])
         self.target = np.arange(d) % a  # round-robin assignment a*_d = d mod N_a
+        self._drone_idx = np.arange(d)
         self.s_r = float(np.mean(reward.normaliser(self.view_range, cfg.reward.alpha, cfg.disturbance.s_xy,
                                                    cfg.disturbance.s_z)))
         self.layout = ObsLayout(d, a)
@@ -141,6 +144,7 @@ class Simulator:
         self.animals = mv.AnimalState.empty(e, a, self.n_pois)
         self.obs = np.zeros((e, d, self.obs_size), np.float32)
         self.visible = np.zeros((e, d, a), bool)
+        self._axes = np.zeros((e, d, 3, 3))
         self._stats = np.zeros((e, 7))  # reward, distance metric, D_bar, calm, avoid, flee, steps
         self.reset(seed=seed)
 
@@ -159,68 +163,85 @@ class Simulator:
                 raise ValueError(f"seed: need {len(ids)} seeds, got {len(seeds)}")
             for i, s in zip(ids, seeds):
                 self.gens[i] = np.random.default_rng(int(s))
-        for i in ids:
-            self._reset_one(int(i))
+        self._reset_many(ids)
         self._sense(ids)
         return self.obs
 
-    def _reset_one(self, i: int) -> None:
-        cfg, gen = self.cfg, self.gens[i]
-        w, d, a = cfg.world, self.n_drones, self.n_animals
-        self.keys[i] = episode_key(gen)
-        self.step_count[i] = 0
-        self.tables[i] = resources.simplex_tables(np.array([gen.integers(0, 2**62)]))[0]
+    def _draw_start(self, i: int) -> np.ndarray:
+        """One env's episode start: (4 A + 3 D + 1) uniforms from its generator, redrawn until safe."""
+        w, d, a = self.cfg.world, self.n_drones, self.n_animals
+        safe = self.cfg.reward.hard_radius + w.safe_margin
+        for _ in range(w.safe_tries):
+            u = self.gens[i].random(4 * a + 3 * d + 1)
+            apos, _, _, dpos, _, _, _ = self._start_state(u[None])
+            dd = np.linalg.norm(dpos[0, :, None] - dpos[0, None], axis=-1) + np.eye(d) * 1e9
+            da = np.linalg.norm(dpos[0, :, None] - apos[0, None], axis=-1)
+            if dd.min() >= safe and da.min() >= safe and np.all(dpos[0, :, 2] <= self.z_max):
+                return u
+        raise RuntimeError(
+            f"env {i}: no safe spawn in {w.safe_tries} tries (every drone-drone and drone-animal distance must "
+            f"be >= reward.hard_radius + world.safe_margin = {safe} m); widen world.animal_spawn_radius or "
+            f"the drones' spawn distances")
+
+    def _start_state(self, u: np.ndarray):
+        """Start state of k envs from their uniforms (k, 4 A + 3 D + 1), vectorised.
+
+        Animals: uniform-radius position within the spawn radius, uniform heading, speed U(0, max).
+        Drones: camera yaw U(-20, 20) deg, placed at target - view_dir * U(spawn_min, spawn_max) so
+        that each starts looking at its target; speed U(0, 5). Wind: uniform direction.
+        """
+        w, d, a = self.cfg.world, self.n_drones, self.n_animals
+        k = u.shape[0]
+        radius = u[:, 0:a] * w.animal_spawn_radius
+        bearing = (2.0 * u[:, a:2 * a] - 1.0) * np.pi
+        heading = (2.0 * u[:, 2 * a:3 * a] - 1.0) * np.pi
+        aspeed = u[:, 3 * a:4 * a] * w.animal_speed_max
+        o = 4 * a
+        yaw = np.radians((2.0 * u[:, o:o + d] - 1.0) * w.drone_spawn_yaw_deg)
+        stand = self.spawn_min + u[:, o + d:o + 2 * d] * (self.spawn_max - self.spawn_min)
+        dspeed = u[:, o + 2 * d:o + 3 * d] * w.drone_spawn_speed_max
+        wind_dir = (2.0 * u[:, -1] - 1.0) * np.pi
+        apos = np.stack([radius * np.cos(bearing), radius * np.sin(bearing), np.zeros((k, a))], -1)
+        aheading = np.stack([np.cos(heading), np.sin(heading), np.zeros((k, a))], -1)
+        dpos = apos[:, self.target] - camera_axes(yaw, self.pitch)[..., 0, :] * stand[..., None]
+        return apos, aheading, aspeed, dpos, yaw, dspeed, wind_dir
+
+    def _reset_many(self, ids: np.ndarray) -> None:
+        """New episodes in envs ``ids``: per-env draws, then one vectorised write of the start state."""
+        cfg = self.cfg
+        keys = np.empty(len(ids), np.uint64)
+        u = np.empty((len(ids), 4 * self.n_animals + 3 * self.n_drones + 1))
+        for j, i in enumerate(ids):
+            gen = self.gens[i]
+            keys[j] = episode_key(gen)
+            map_seed = int(gen.integers(0, 2**62))
+            if self.uses_map or self.uses_pois:
+                self.tables[i] = resources.simplex_tables([map_seed])[0]
+            u[j] = self._draw_start(int(i))
         if self.uses_pois:
             r = cfg.resources
             pois, _, _ = resources.extract_pois(
-                self.tables[i:i + 1], half_width=w.animal_spawn_radius, grid=r.poi_grid, filter_size_m=r.poi_filter,
-                min_p=r.poi_min_p, max_pois=self.n_pois, wavelength=r.wavelength, octave2_weight=r.octave2_weight,
-                scale=r.scale, offset=r.offset)
-            self.pois[i] = pois[0]
-        safe = cfg.reward.hard_radius + w.safe_margin
-        for _ in range(w.safe_tries):
-            radius = gen.uniform(0.0, w.animal_spawn_radius, a)
-            bearing = gen.uniform(-np.pi, np.pi, a)
-            heading = gen.uniform(-np.pi, np.pi, a)
-            apos = np.stack([radius * np.cos(bearing), radius * np.sin(bearing), np.zeros(a)], -1)
-            yaw = np.radians(gen.uniform(-w.drone_spawn_yaw_deg, w.drone_spawn_yaw_deg, d))
-            stand = np.array([gen.uniform(t.spawn_min, t.spawn_max) for t in cfg.drones])
-            dpos = apos[self.target] - camera_axes(yaw, self.pitch)[:, 0, :] * stand[:, None]
-            dd = np.linalg.norm(dpos[:, None] - dpos[None], axis=-1) + np.eye(d) * 1e9
-            da = np.linalg.norm(dpos[:, None] - apos[None], axis=-1)
-            if dd.min() >= safe and da.min() >= safe and np.all(dpos[:, 2] <= self.z_max):
-                break
-        else:
-            raise RuntimeError(
-                f"env {i}: no safe spawn in {w.safe_tries} tries (every drone-drone and drone-animal distance must "
-                f"be >= reward.hard_radius + world.safe_margin = {safe} m); widen world.animal_spawn_radius or "
-                f"the drones' spawn distances")
+                self.tables[ids], half_width=cfg.world.animal_spawn_radius, grid=r.poi_grid,
+                filter_size_m=r.poi_filter, min_p=r.poi_min_p, max_pois=self.n_pois, wavelength=r.wavelength,
+                octave2_weight=r.octave2_weight, scale=r.scale, offset=r.offset)
+            self.pois[ids] = pois
+        apos, aheading, aspeed, dpos, yaw, dspeed, wind_dir = self._start_state(u)
+        self.keys[ids] = keys
+        self.step_count[ids] = 0
         an = self.animals
-        an.pos[i] = apos
-        an.heading[i] = np.stack([np.cos(heading), np.sin(heading), np.zeros(a)], -1)
-        an.speed[i] = gen.uniform(0.0, w.animal_speed_max, a)
-        an.mode[i] = mv.EXPLORE
-        an.timer[i] = 0
-        an.target[i] = -1
-        an.last_target[i] = -1
-        an.value[i] = 0.0
-        an.gain[i] = 0.0
-        an.response[i] = mv.CALM
+        an.pos[ids], an.heading[ids], an.speed[ids] = apos, aheading, aspeed
+        an.mode[ids], an.timer[ids], an.target[ids], an.last_target[ids] = mv.EXPLORE, 0, -1, -1
+        an.value[ids], an.gain[ids], an.response[ids] = 0.0, 0.0, mv.CALM
         dr = self.drones
-        dr.pos[i] = dpos
-        dr.yaw[i] = yaw
-        dr.speed[i] = gen.uniform(0.0, w.drone_spawn_speed_max, d)
-        dr.u[i] = 0.0
-        dr.vel[i] = 0.0
-        dr.theta[i] = 0.0
-        dr.lost[i] = 0
-        dr.seen[i] = np.array([1.0, 0.0, 0.0])
-        dr.since[i] = 1.0
-        wind_dir = gen.uniform(-np.pi, np.pi)
-        base = cfg.wind.speed * np.array([np.cos(wind_dir), np.sin(wind_dir), 0.0])
-        self.wind_base[i] = base if cfg.wind.kind != "none" else 0.0
-        self.wind[i] = self.wind_base[i]
-        self._stats[i] = 0.0
+        dr.pos[ids], dr.yaw[ids], dr.speed[ids] = dpos, yaw, dspeed
+        dr.u[ids], dr.vel[ids], dr.theta[ids], dr.lost[ids] = 0.0, 0.0, 0.0, 0
+        dr.seen[ids] = np.array([1.0, 0.0, 0.0])
+        dr.since[ids] = 1.0
+        speed = cfg.wind.speed if cfg.wind.kind != "none" else 0.0
+        base = speed * np.stack([np.cos(wind_dir), np.sin(wind_dir), np.zeros(len(ids))], -1)
+        self.wind_base[ids] = base
+        self.wind[ids] = base
+        self._stats[ids] = 0.0
 
     # ------------------------------------------------------------------------------------------
     # Step.
@@ -254,7 +275,7 @@ class Simulator:
         noise = self.noise.draw(self.keys, self.step_count)
 
         # 1. Drones: camera-frame direction -> world, speed mapping, kinematics, yaw smoothing.
-        axes = camera_axes(dr.yaw, self.pitch)  # (E, D, 3, 3) frame the action refers to
+        axes = self._axes  # (E, D, 3, 3) camera frame of the last observation, which the action refers to
         dvec = act[..., :3]
         dn = np.sqrt(np.sum(dvec * dvec, axis=-1))
         moving = dn > 1e-9
@@ -356,6 +377,7 @@ class Simulator:
         sel = slice(None) if full else ids
         pos, yaw, apos = dr.pos[sel], dr.yaw[sel], an.pos[sel]
         axes = camera_axes(yaw, self.pitch)
+        self._axes[sel] = axes
         vw = view(pos, axes, apos, self.half_hfov, self.half_vfov, self.view_range)
         vis = vw.in_fov
         if self.los is not None:
@@ -367,7 +389,7 @@ class Simulator:
         seen = np.stack([dnorm, v_norm, h_norm], -1)
         dr.seen[sel] = np.where(vis[..., None], seen, dr.seen[sel])
         dr.since[sel] = np.where(vis, 0.0, np.minimum(dr.since[sel] + 1.0 / cfg.observation.memory_steps, 1.0))
-        tvis = np.take_along_axis(vis, self.target[None, :, None], axis=2)[..., 0]  # (n, D)
+        tvis = vis[:, self._drone_idx, self.target]  # (n, D) does each drone see its own target
         dr.lost[sel] = np.where(tvis, 0, dr.lost[sel] + (0 if not full else 1))
         self.visible[sel] = vis
         self._view = vw if full else None
@@ -410,10 +432,10 @@ class Simulator:
         """Every named term (E,), the paper's distance metric (E,), D_bar (E,) and the hard flag (E,)."""
         cfg, rc, dr, an = self.cfg, self.cfg.reward, self.drones, self.animals
         vw = self._view
-        tsel = self.target[None, :, None]
-        tdist = np.take_along_axis(vw.dist, tsel, axis=2)[..., 0]  # (E, D)
-        tv_ = np.take_along_axis(vw.v_angle, tsel, axis=2)[..., 0] / self.half_vfov
-        th_ = np.take_along_axis(vw.h_angle, tsel, axis=2)[..., 0] / self.half_hfov
+        di, ti = self._drone_idx, self.target
+        tdist = vw.dist[:, di, ti]  # (E, D) to each drone's target
+        tv_ = vw.v_angle[:, di, ti] / self.half_vfov
+        th_ = vw.h_angle[:, di, ti] / self.half_hfov
         r_dist = reward.distance_reward(tvis, tdist, self.view_range)
         d_bar = d_total.mean(axis=1)
         speed_frac = dr.speed / self.v_max
@@ -488,8 +510,7 @@ class Simulator:
         info["_final"] = done
         if not self.autoreset:
             return
-        for i in ids:
-            self._reset_one(int(i))
+        self._reset_many(ids)
         self._sense(ids)
 
     # ------------------------------------------------------------------------------------------

@@ -1,0 +1,76 @@
+"""Render one monitoring episode to an .mp4: chase view | drone camera, with a text overlay.
+
+    python -m eval.video --policy baseline --out episode.mp4 [--preset paper-single] [--behaviour crw]
+        [--seed 42] [--steps N] [--width 640 --height 360] [--fps 10] [--every 1] [--msaa 0]
+
+The episode is rolled out first, then rendered and streamed to ffmpeg (``wildsim.render``). Default
+``--steps``: the whole episode (up to 2048 frames = 204.8 s of video at 10 fps).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+if not os.environ.get("DISPLAY"):
+    os.environ.setdefault("MUJOCO_GL", "egl")
+
+_ROOT = Path(__file__).resolve().parent.parent
+if str(_ROOT) not in sys.path:  # run from anywhere without an installed package
+    sys.path.insert(0, str(_ROOT))
+
+from wildsim import baselines  # noqa: E402
+from wildsim.config import PRESETS, resolve  # noqa: E402
+from wildsim.render import EpisodeRenderer, Policy, record_episode, write_video  # noqa: E402
+
+POLICIES = ("baseline",)
+
+
+def load_policy(name: str) -> Policy:
+    """The policy called ``name``: ``policy(obs (E, D, obs), layout) -> (E, D, 5)`` actions.
+
+    The one place to add saved (learned) policies.
+    """
+    if name == "baseline":
+        return baselines.act
+    raise SystemExit(f"eval.video: unknown policy {name!r}: only {', '.join(POLICIES)} is available until "
+                     f"learned policies exist")
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m eval.video", description=__doc__.split("\n\n")[0])
+    p.add_argument("--policy", default="baseline", help=f"policy name ({', '.join(POLICIES)})")
+    p.add_argument("--out", default="episode.mp4", help="output .mp4 path (parent folders are created)")
+    p.add_argument("--preset", default="paper-single", choices=sorted(PRESETS))
+    p.add_argument("--behaviour", default="crw", help="animal movement model (crw, ee, poi, lpoi)")
+    p.add_argument("--seed", type=int, default=42)
+    p.add_argument("--steps", type=int, default=None, help="at most this many frames (default: whole episode)")
+    p.add_argument("--width", type=int, default=640, help="width of each of the two panels, px")
+    p.add_argument("--height", type=int, default=360, help="panel height, px (even)")
+    p.add_argument("--fps", type=float, default=10.0)
+    p.add_argument("--every", type=int, default=1, help="render every N-th step")
+    p.add_argument("--msaa", type=int, default=0, help="MSAA samples (0 off; 4 is smoother, ~2x slower)")
+    return p.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> Path:
+    args = parse_args(argv)
+    if Path(args.out).suffix.lower() != ".mp4":
+        raise SystemExit(f"eval.video: --out {args.out}: must end in .mp4")
+    policy = load_policy(args.policy)
+    cfg = resolve(args.preset, behaviour=args.behaviour)
+    t0 = time.perf_counter()
+    sim, snaps = record_episode(cfg, policy, seed=args.seed, max_steps=args.steps, every=args.every)
+    with EpisodeRenderer(sim.model, sim.ids, args.width, args.height, samples=args.msaa) as r:
+        path = write_video(r.frames(snaps), args.out, fps=args.fps)
+    dt = time.perf_counter() - t0
+    print(f"{path}: {len(snaps)} frames ({len(snaps) / args.fps:.1f} s of video) in {dt:.1f} s "
+          f"({len(snaps) / dt:.1f} frames/s)")
+    return path
+
+
+if __name__ == "__main__":
+    main()
