@@ -88,7 +88,7 @@ def test_crw_turning_angle():
     assert stiffer < base * 0.85  # shrinks with persistence (~ 0.9 / 1.2 = 0.75 at small angles)
     # no turning noise: straight line
     straight, _ = _crw(0.9, 0.0, steps=5, burn=0)
-    assert straight == 0.0
+    assert straight < 1e-12  # (renormalisation rounding only)
 
 
 def test_crw_mean_speed_in_the_simulator():
