@@ -153,7 +153,7 @@ def test_overhead_at_five_metres_makes_the_animal_flee():
 def test_far_drone_is_harmless_and_close_is_worse():
     assert _delta((5000.0, 0.0, 100.0)) < 1e-20
     ds = [_delta((x, 0.0, 60.0)) for x in (10.0, 40.0, 80.0, 160.0)]
-    assert all(a > b for a, b in zip(ds, ds[1:]))
+    assert all(a > b for a, b in zip(ds, ds[1:], strict=False))
 
 
 def test_pairwise_batched_shape_and_config():

@@ -200,7 +200,7 @@ def _runs(mask):
     """Lengths of complete True runs (starting and ending inside the window) of a (T,) bool array."""
     d = np.diff(np.concatenate([[0], mask.astype(int), [0]]))
     starts, ends = np.nonzero(d == 1)[0], np.nonzero(d == -1)[0]
-    return [int(e - s) for s, e in zip(starts, ends) if s > 0 and e < len(mask)]
+    return [int(e - s) for s, e in zip(starts, ends, strict=True) if s > 0 and e < len(mask)]
 
 
 def test_ee_switches_to_exploit_and_back():

@@ -251,11 +251,11 @@ class Simulator:
         act = np.asarray(action, dtype=np.float64)
         want = (self.n_envs, self.n_drones, 5)
         if act.shape != want:
-            if act.size == np.prod(want) and act.ndim >= 1 and act.shape[-1] == 5:
-                act = act.reshape(want)
+            if self.n_drones == 1 and act.shape == (self.n_envs, 5):
+                act = act[:, None, :]
             else:
-                raise ValueError(f"action: expected shape {want} (envs, drones, [fwd, lat, up, speed, yaw]), "
-                                 f"got {np.shape(action)}")
+                raise ValueError(f"action: expected shape {want} (envs, drones, [fwd, lat, up, speed, yaw])"
+                                 + (f" or {(self.n_envs, 5)}" if self.n_drones == 1 else "") + f", got {act.shape}")
         if not np.all(np.isfinite(act)):
             bad = np.argwhere(~np.isfinite(act))[0]
             raise ValueError(f"action: non-finite value {act[tuple(bad)]} at index {tuple(int(x) for x in bad)}")
@@ -333,7 +333,7 @@ class Simulator:
 
         # 4. Sensing.
         self.step_count += 1
-        tv = self._sense(self._all)
+        tv = self._sense(self._all, stepping=True)
 
         # 5. Reward and termination.
         terms, metric, d_bar, hard = self._reward_terms(tv, d_total, reversal)
@@ -370,8 +370,11 @@ class Simulator:
                 an.pos[..., k] = np.where(over, np.sign(an.pos[..., k]) * (2 * b - np.abs(an.pos[..., k])), an.pos[..., k])
                 an.heading[..., k] = np.where(over, -an.heading[..., k], an.heading[..., k])
 
-    def _sense(self, ids: np.ndarray) -> np.ndarray:
-        """Visibility, memory and observations of envs ``ids``; returns (n, D) target-visible."""
+    def _sense(self, ids: np.ndarray, stepping: bool = False) -> np.ndarray:
+        """Visibility, memory and observations of envs ``ids``; returns (n, D) target-visible.
+
+        ``stepping``: called from ``step`` (a reset is not a step: it does not count towards ``lost``).
+        """
         cfg, dr, an = self.cfg, self.drones, self.animals
         full = ids is self._all
         sel = slice(None) if full else ids
@@ -390,7 +393,7 @@ class Simulator:
         dr.seen[sel] = np.where(vis[..., None], seen, dr.seen[sel])
         dr.since[sel] = np.where(vis, 0.0, np.minimum(dr.since[sel] + 1.0 / cfg.observation.memory_steps, 1.0))
         tvis = vis[:, self._drone_idx, self.target]  # (n, D) does each drone see its own target
-        dr.lost[sel] = np.where(tvis, 0, dr.lost[sel] + (0 if not full else 1))
+        dr.lost[sel] = np.where(tvis, 0, dr.lost[sel] + (1 if stepping else 0))
         self.visible[sel] = vis
         self._view = vw if full else None
         self.obs[sel] = self._observe(pos, axes, apos, an.heading[sel] * an.speed[sel][..., None], vis, dnorm, v_norm,

@@ -1,0 +1,63 @@
+"""Smoke tests of the command-line tools with tiny budgets."""
+
+import json
+
+import pandas as pd
+import pytest
+
+from eval import evaluate as ev
+from wildsim import baselines, bench
+from wildsim.config import resolve
+
+
+def test_evaluate_cli_writes_parquet_and_summary(tmp_path, capsys):
+    ev.main(["--policy", "baseline", "--behaviour", "crw,lpoi", "--episodes", "2", "--out", str(tmp_path),
+             "--set", "world.max_steps=40"])
+    df = pd.read_parquet(tmp_path / "episodes.parquet")
+    assert len(df) == 4 and set(df.behaviour) == {"crw", "lpoi"} and list(df.seed[:2]) == [42, 43]
+    assert "Total reward" in (tmp_path / "summary.md").read_text()
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["crw"]["mean"]["length"] == 40.0
+    assert "Disturbance penalty" in capsys.readouterr().out
+
+
+def test_evaluate_cli_rejects_unknown_policy_and_behaviour(tmp_path):
+    with pytest.raises(SystemExit, match="unknown policy"):
+        ev.main(["--policy", "nope", "--episodes", "1", "--out", str(tmp_path)])
+    with pytest.raises(SystemExit, match="behaviour"):
+        ev.main(["--behaviour", "zigzag", "--episodes", "1", "--out", str(tmp_path)])
+    with pytest.raises(SystemExit, match="unknown config key"):
+        ev.main(["--episodes", "1", "--out", str(tmp_path), "--set", "reward.alfa=0.5"])
+
+
+def test_same_seeds_give_same_metrics(tmp_path):
+    cfg = resolve("paper-single", **{"world.max_steps": 60})
+    a = ev.evaluation.run_episodes(cfg, ev.load_policy("baseline", cfg), 3)
+    b = ev.evaluation.run_episodes(cfg, ev.load_policy("baseline", cfg), 3, batch=1)
+    pd.testing.assert_frame_equal(a, b)
+
+
+def test_grid_search_has_189_points_and_ranks(tmp_path):
+    assert len(baselines.grid_points()) == 189
+    cfg = resolve("paper-single", **{"world.max_steps": 30})
+    pts = baselines.grid_points()[:3]
+    table = baselines.grid_search(cfg, episodes=2, points=pts)
+    assert len(table) == 3 and table.total_reward.is_monotonic_decreasing
+
+
+def test_grid_search_cli_saves_loadable_params(tmp_path, monkeypatch):
+    two = [baselines.BaselineParams(ratio=0.4), baselines.BaselineParams(ratio=0.6)]
+    monkeypatch.setattr(baselines, "grid_points", lambda: two)
+    out = tmp_path / "best.json"
+    baselines.main(["--episodes", "1", "--out", str(out)])
+    p = baselines.BaselineParams.load(out)
+    assert p.ratio in (0.4, 0.6)
+    with pytest.raises(ValueError, match="baseline params file"):
+        baselines.BaselineParams.load(tmp_path / "missing.json")
+
+
+def test_bench_writes_json(tmp_path):
+    out = tmp_path / "b.json"
+    res = bench.main(["--envs", "2", "--seconds", "0.05", "--repeats", "1", "--out", str(out)])
+    saved = json.loads(out.read_text())
+    assert saved["with_rays"][0]["n_envs"] == 2 and res["with_rays"][0]["env_steps_per_s"] > 0
