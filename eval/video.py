@@ -15,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-if not os.environ.get("DISPLAY"):
+if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
     os.environ.setdefault("MUJOCO_GL", "egl")
 
 _ROOT = Path(__file__).resolve().parent.parent
@@ -23,19 +23,21 @@ if str(_ROOT) not in sys.path:  # run from anywhere without an installed package
     sys.path.insert(0, str(_ROOT))
 
 from wildsim import baselines  # noqa: E402
-from wildsim.config import PRESETS, resolve  # noqa: E402
+from wildsim.config import BEHAVIOURS, PRESETS, EnvConfig, resolve  # noqa: E402
 from wildsim.render import EpisodeRenderer, Policy, record_episode, write_video  # noqa: E402
+from wildsim.sim import ObsLayout  # noqa: E402
 
 POLICIES = ("baseline",)
 
 
-def load_policy(name: str) -> Policy:
-    """The policy called ``name``: ``policy(obs (E, D, obs), layout) -> (E, D, 5)`` actions.
+def load_policy(name: str, cfg: EnvConfig) -> Policy:
+    """The policy called ``name`` for envs of ``cfg``: ``policy(obs (E, D, obs)) -> (E, D, 5)`` actions.
 
     The one place to add saved (learned) policies.
     """
     if name == "baseline":
-        return baselines.act
+        layout = ObsLayout(cfg.n_drones, cfg.n_animals)
+        return lambda obs: baselines.act(obs, layout)
     raise SystemExit(f"eval.video: unknown policy {name!r}: only {', '.join(POLICIES)} is available until "
                      f"learned policies exist")
 
@@ -45,7 +47,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--policy", default="baseline", help=f"policy name ({', '.join(POLICIES)})")
     p.add_argument("--out", default="episode.mp4", help="output .mp4 path (parent folders are created)")
     p.add_argument("--preset", default="paper-single", choices=sorted(PRESETS))
-    p.add_argument("--behaviour", default="crw", help="animal movement model (crw, ee, poi, lpoi)")
+    p.add_argument("--behaviour", default="crw", choices=BEHAVIOURS, help="animal movement model")
     p.add_argument("--seed", type=int, default=42)
     p.add_argument("--steps", type=int, default=None, help="at most this many frames (default: whole episode)")
     p.add_argument("--width", type=int, default=640, help="width of each of the two panels, px")
@@ -60,8 +62,8 @@ def main(argv: list[str] | None = None) -> Path:
     args = parse_args(argv)
     if Path(args.out).suffix.lower() != ".mp4":
         raise SystemExit(f"eval.video: --out {args.out}: must end in .mp4")
-    policy = load_policy(args.policy)
     cfg = resolve(args.preset, behaviour=args.behaviour)
+    policy = load_policy(args.policy, cfg)
     t0 = time.perf_counter()
     sim, snaps = record_episode(cfg, policy, seed=args.seed, max_steps=args.steps, every=args.every)
     with EpisodeRenderer(sim.model, sim.ids, args.width, args.height, samples=args.msaa) as r:

@@ -99,3 +99,15 @@ def test_rsl_rl_adapter():
         obs, rew, dones, extras = env.step(torch.zeros(4, 5))
     assert rew.shape == (4,) and dones.all() and extras["time_outs"].all()
     assert "/episode/total_reward" in extras["log"] and (env.episode_length_buf == 0).all()
+
+
+def test_rgb_array_render():
+    env = wildsim.make("paper-single", render_mode="rgb_array")
+    env.reset(seed=0)
+    env.step(np.zeros(5))
+    try:
+        frame = env.render()
+    except RuntimeError as e:  # no GL context on this machine
+        pytest.skip(str(e))
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.std() > 0
+    env.close()

@@ -58,11 +58,11 @@ def pairwise(rel: np.ndarray, drone_dir: np.ndarray, animal_heading: np.ndarray,
     cos_axis = (rel[..., 0] * animal_heading[..., 0] + rel[..., 1] * animal_heading[..., 1]) / np.maximum(
         rho * hxy, 1e-12)
     gx = np.abs(cos_axis)
-    u = (1.0 - gate)
-    u = u * np.clip(1.0 - cfg.w_angle * ga * gate, 0.0, 1.0)
-    u = u * np.clip(1.0 - cfg.w_head * gh * gate, 0.0, 1.0)
-    u = u * np.clip(1.0 - cfg.w_axis * gx * gate, 0.0, 1.0)
-    return np.clip(multiplier * (1.0 - np.clip(u, 0.0, 1.0)), 0.0, 1.0)
+    # The factors are <= 1 by construction (w, g, gate >= 0), so only their lower bound needs clipping.
+    u = (1.0 - gate) * np.maximum(1.0 - cfg.w_angle * ga * gate, 0.0)
+    u *= np.maximum(1.0 - cfg.w_head * gh * gate, 0.0)
+    u *= np.maximum(1.0 - cfg.w_axis * gx * gate, 0.0)
+    return np.minimum(np.maximum(multiplier * (1.0 - np.minimum(np.maximum(u, 0.0), 1.0)), 0.0), 1.0)
 
 
 def aggregate(deltas: np.ndarray, rels: np.ndarray, animal_heading: np.ndarray
@@ -80,17 +80,19 @@ def aggregate(deltas: np.ndarray, rels: np.ndarray, animal_heading: np.ndarray
         (descending order of delta).
     """
     deltas = np.asarray(deltas, dtype=np.float64)
-    order = np.argsort(-deltas, axis=-1, kind="stable")
-    d_sorted = np.take_along_axis(deltas, order, axis=-1)
-    keep = np.cumprod(1.0 - d_sorted, axis=-1)
-    before = np.concatenate([np.ones_like(keep[..., :1]), keep[..., :-1]], axis=-1)
-    inc = np.empty_like(deltas)
-    np.put_along_axis(inc, order, d_sorted * before, axis=-1)
-    total = np.clip(1.0 - keep[..., -1], 0.0, 1.0)
-    dist = np.linalg.norm(rels, axis=-1, keepdims=True)
-    away = np.where(dist > 0.0, -rels / np.maximum(dist, 1e-12), 0.0)
-    e = np.sum(inc[..., None] * away, axis=-2)
-    n = np.linalg.norm(e, axis=-1, keepdims=True)
+    if deltas.shape[-1] == 1:  # one drone: its increment is its delta
+        inc, total = deltas, np.minimum(np.maximum(deltas[..., 0], 0.0), 1.0)
+    else:
+        order = np.argsort(-deltas, axis=-1, kind="stable")
+        d_sorted = np.take_along_axis(deltas, order, axis=-1)
+        keep = np.cumprod(1.0 - d_sorted, axis=-1)
+        before = np.concatenate([np.ones_like(keep[..., :1]), keep[..., :-1]], axis=-1)
+        inc = np.empty_like(deltas)
+        np.put_along_axis(inc, order, d_sorted * before, axis=-1)
+        total = np.clip(1.0 - keep[..., -1], 0.0, 1.0)
+    dist = np.sqrt(np.add.reduce(rels * rels, axis=-1))[..., None]
+    e = np.add.reduce((inc[..., None] / np.maximum(dist, 1e-12)) * -rels, axis=-2)  # sum of inc * unit(animal - drone)
+    n = np.sqrt(np.add.reduce(e * e, axis=-1))[..., None]
     escape = np.where(n > 1e-12, e / np.maximum(n, 1e-12), animal_heading)
     return total, escape
 

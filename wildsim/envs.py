@@ -97,7 +97,9 @@ class MonitoringEnv(gym.Env):
         return self._renderer.render(render.snapshot(self.sim, self._last_info))
 
     def close(self):
-        self._renderer = None
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
 
 
 class MonitoringVectorEnv(VectorEnv):
@@ -157,6 +159,7 @@ class MonitoringParallelEnv(ParallelEnv):
         self.possible_agents = [f"drone{i}" for i in range(cfg.n_drones)]
         self.agents: list[str] = []
         self._last_info: dict | None = None
+        self._renderer = None
 
     @functools.lru_cache(maxsize=None)  # noqa: B019 - spaces must be the same object each call
     def observation_space(self, agent: str) -> spaces.Box:
@@ -198,4 +201,11 @@ class MonitoringParallelEnv(ParallelEnv):
             return None
         from wildsim import render
 
-        return render.EpisodeRenderer(self.sim.model, self.sim.ids).render(render.snapshot(self.sim, self._last_info))
+        if self._renderer is None:
+            self._renderer = render.EpisodeRenderer(self.sim.model, self.sim.ids)
+        return self._renderer.render(render.snapshot(self.sim, self._last_info))
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

@@ -4,13 +4,15 @@ Rendering stays out of ``Simulator.step``: an episode is first rolled out and re
 snapshots (:func:`snapshot`, plain dicts of copied arrays for one env), then drawn by
 :class:`EpisodeRenderer` and written with :func:`write_video`::
 
-    sim, snaps = record_episode(resolve("paper-single"), baselines.act, seed=42)
+    cfg = resolve("paper-single")
+    layout = ObsLayout(cfg.n_drones, cfg.n_animals)
+    sim, snaps = record_episode(cfg, lambda obs: baselines.act(obs, layout), seed=42)
     with EpisodeRenderer(sim.model, sim.ids) as r:
-        write_video((r.render(s) for s in snaps), "episode.mp4", fps=10)
+        write_video(r.frames(snaps), "episode.mp4", fps=10)
 
-Frame ``k`` of an episode shows the state after ``k`` env steps, ``k = 0 .. T - 1`` for an episode
-of ``T`` steps: the simulator resets an env inside the step that ends its episode, so the state after
-that last step is not observable (a full truncated episode gives exactly ``max_steps`` = 2048 frames).
+Frame ``k`` shows the state after env step ``k`` (``k = 1 .. T`` for an episode of ``T`` steps, the
+terminal step included: the rollout runs the simulator with ``autoreset=False``), so a full truncated
+episode gives exactly ``world.max_steps`` = 2048 frames.
 
 Speed (software GL, llvmpipe on CPU): the renderer draws on its own copy of the model with MSAA off
 and the floor's rendering grid coarsened (``floor_grid``); both are rendering-only settings that do
@@ -24,7 +26,7 @@ import os
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
-if not os.environ.get("DISPLAY"):
+if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
     os.environ.setdefault("MUJOCO_GL", "egl")
 
 import mujoco
@@ -42,8 +44,9 @@ RESPONSE_RGBA = np.array([
     [0.95, 0.1, 0.1, 0.8],  # flee: red
 ])
 
-# A policy maps (E, D, obs) observations and the layout to (E, D, 5) actions (``baselines.act``).
-Policy = Callable[[np.ndarray, object], np.ndarray]
+# A policy maps (E, D, obs) observations to (E, D, 5) actions, e.g.
+# ``lambda obs: baselines.act(obs, ObsLayout(cfg.n_drones, cfg.n_animals))``.
+Policy = Callable[[np.ndarray], np.ndarray]
 
 
 def _yaw_quat(yaw: np.ndarray) -> np.ndarray:
@@ -102,18 +105,18 @@ def snapshot(sim, info: dict | None = None, env: int = 0) -> dict:
 
 
 def record_episode(cfg, policy: Policy, seed: int = 42, max_steps: int | None = None, every: int = 1):
-    """Roll out one episode of a 1-env ``Simulator`` and record snapshots.
+    """Roll out one episode of a 1-env ``Simulator`` (no autoreset) and record snapshots.
 
     Args:
       cfg: an ``EnvConfig`` (``wildsim.config.resolve``).
-      policy: ``policy(obs (1, D, obs), layout) -> (1, D, 5)``, e.g. ``wildsim.baselines.act``.
+      policy: ``policy(obs (1, D, obs)) -> (1, D, 5)`` actions.
       seed: the simulator seed.
-      max_steps: at most this many frames (None: the whole episode, up to ``cfg.world.max_steps``).
-      every: keep every ``every``-th frame (frames whose step is a multiple of ``every``).
+      max_steps: stop after this many steps (None: at the episode's end, at most ``cfg.world.max_steps``).
+      every: keep the snapshot of every ``every``-th step (steps ``every, 2 every, ...``).
 
     Returns:
       (sim, snaps): the simulator (its ``model`` and ``ids`` build an :class:`EpisodeRenderer`) and the
-      list of snapshots for steps 0, every, 2 every, ... below the episode length (see module doc).
+      snapshots after the kept steps, the terminal step included (see the module docstring).
     """
     from wildsim.sim import Simulator  # local: keeps ``import wildsim.render`` light
 
@@ -121,16 +124,16 @@ def record_episode(cfg, policy: Policy, seed: int = 42, max_steps: int | None = 
         raise ValueError(f"every: must be >= 1, got {every}")
     if max_steps is not None and max_steps < 1:
         raise ValueError(f"max_steps: must be >= 1, got {max_steps}")
-    sim = Simulator(cfg, n_envs=1, seed=seed)
-    limit = sim.cfg.world.max_steps if max_steps is None else min(int(max_steps), sim.cfg.world.max_steps)
-    snaps = [snapshot(sim, None)]
+    sim = Simulator(cfg, n_envs=1, seed=seed, autoreset=False)
+    limit = sim.cfg.world.max_steps if max_steps is None else int(max_steps)
+    snaps = []
     obs = sim.obs
-    for step in range(1, limit):
-        obs, _, terminated, truncated, info = sim.step(policy(obs, sim.layout))
-        if terminated[0] or truncated[0]:
-            break  # the env was reset inside step(): its final state is gone
+    for step in range(1, limit + 1):
+        obs, _, terminated, truncated, info = sim.step(policy(obs))
         if step % every == 0:
             snaps.append(snapshot(sim, info))
+        if terminated[0] or truncated[0]:
+            break
     return sim, snaps
 
 
@@ -156,9 +159,9 @@ class EpisodeRenderer:
       drone: whose camera the right panel shows and whom the chase camera follows.
       overlay: draw the text and chase-view rings (False: raw MuJoCo images).
       samples: MSAA samples of the offscreen buffer (0: off, about 2x faster in software GL).
-      floor_grid: rendering grid spacing of the floor plane, m (the scene uses 1 m, which MuJoCo caps at
-        its maximum number of grid lines; 50 m draws ~6x fewer quads at the same look on flat ground).
-        None keeps the scene's value.
+      floor_grid: rendering grid spacing of the floor plane, m (the scene's 1 m subdivides the 4 km
+        floor into as many quads as MuJoCo allows; 50 m renders the same image, mean pixel difference
+        < 0.001, in about half the time with MSAA off). None keeps the scene's value.
 
     Raises:
       RuntimeError: no OpenGL context could be created (``MUJOCO_GL``: egl, osmesa or glfw).
@@ -186,7 +189,8 @@ class EpisodeRenderer:
             self.renderer = mujoco.Renderer(m, self.height, self.width)
         except Exception as e:  # noqa: BLE001  (any GL backend error)
             raise RuntimeError(f"cannot create an offscreen OpenGL context (MUJOCO_GL="
-                               f"{os.environ.get('MUJOCO_GL')!r}): {e}") from e
+                               f"{os.environ.get('MUJOCO_GL')!r}; headless, it must be set, e.g. to egl, before "
+                               f"mujoco is first imported): {e}") from e
         self.option = mujoco.MjvOption()
         self.option.geomgroup[:5] = 1  # drones (3) and marker discs (4) too
         self.chase = mujoco.MjvCamera()
@@ -195,6 +199,7 @@ class EpisodeRenderer:
         self.fovy = float(m.vis.global_.fovy)  # free camera fovy, deg
         self.font = _font(max(9, self.height // 28))
         self.line_h = max(9, self.height // 28) + 2
+        self._sprites: dict = {}
 
     # Context manager and cleanup.
     def close(self) -> None:
@@ -265,47 +270,85 @@ class EpisodeRenderer:
             frame = self._annotate(frame, snap, marks)
         return frame
 
+    # Overlay: small RGBA sprites drawn with Pillow and alpha-blended into the frame with numpy (no
+    # full-frame PIL round trip); constant sprites (labels, rings, text lines that repeat) are cached.
+    def _sprite(self, key, draw_fn, size) -> np.ndarray:
+        spr = self._sprites.get(key)
+        if spr is None:
+            img = Image.new("RGBA", (max(1, int(size[0])), max(1, int(size[1]))), (0, 0, 0, 0))
+            draw_fn(ImageDraw.Draw(img))
+            spr = np.asarray(img)
+            if len(self._sprites) > 512:
+                self._sprites.clear()
+            self._sprites[key] = spr
+        return spr
+
+    def _text_sprite(self, text: str, fill=(255, 255, 255, 255), box: int | None = 140) -> np.ndarray:
+        """A line of text, optionally on a translucent dark box."""
+        font, lh = self.font, self.line_h
+        tw = int(np.ceil(font.getlength(text))) + 8
+
+        def draw(d):
+            if box:
+                d.rectangle([0, 0, tw, lh + 2], fill=(0, 0, 0, box))
+            d.text((4, 1), text, fill=fill, font=font)
+
+        return self._sprite(("text", text, fill, box), draw, (tw, lh + 2))
+
+    @staticmethod
+    def _blit(frame: np.ndarray, rgba: np.ndarray, x: int, y: int) -> None:
+        """Alpha-blend an RGBA sprite into ``frame`` with its top-left corner at (x, y), clipped."""
+        h, w = rgba.shape[:2]
+        x0, y0, x1, y1 = max(x, 0), max(y, 0), min(x + w, frame.shape[1]), min(y + h, frame.shape[0])
+        if x1 <= x0 or y1 <= y0:
+            return
+        src = rgba[y0 - y:y1 - y, x0 - x:x1 - x]
+        a = src[..., 3:4].astype(np.uint16)
+        dst = frame[y0:y1, x0:x1]
+        dst[:] = ((src[..., :3] * a + dst * (255 - a) + 127) // 255).astype(np.uint8)
+
     def _annotate(self, frame: np.ndarray, snap: dict, marks) -> np.ndarray:
-        img = Image.fromarray(frame)
-        dr = ImageDraw.Draw(img, "RGBA")
-        w, lh, font = self.width, self.line_h, self.font
+        w, h, lh = self.width, self.height, self.line_h
         n_d = len(snap["drone_pos"])
         # Rings and labels in the chase view (a 0.3 m drone is a pixel or two from 100 m).
         uv, front = marks
-        rad = max(4, self.height // 40)
-        for i, ((u, v), ok) in enumerate(zip(uv, front)):
-            if not ok or not (-rad <= u < w + rad and -rad <= v < self.height + rad):
+        rad = max(4, h // 40)
+        for i, ((u, v), ok) in enumerate(zip(uv, front, strict=True)):
+            if not ok or not (-4 * rad <= u < w + rad and -rad <= v < h + rad):
                 continue
             is_drone = i < n_d
             col = (255, 255, 255, 230) if is_drone else (255, 255, 0, 200)
             r = rad if is_drone else rad // 2 + 1
-            dr.ellipse([u - r, v - r, u + r, v + r], outline=col, width=max(1, rad // 4))
-            label = f"drone{i}" if is_drone else f"animal{i - n_d}"
-            dr.text((u + r + 2, v - lh // 2), label, fill=col, font=font)
+            ring = self._sprite(("ring", r, col), lambda d, r=r, col=col: d.ellipse(
+                [0, 0, 2 * r, 2 * r], outline=col, width=max(1, rad // 4)), (2 * r + 1, 2 * r + 1))
+            ui, vi = int(round(u)), int(round(v))
+            left = frame[:, :w]
+            self._blit(left, ring, ui - r, vi - r)
+            label = self._text_sprite(f"drone{i}" if is_drone else f"animal{i - n_d}", col, box=None)
+            lx = ui - r - label.shape[1] + 2 if is_drone and i % 2 else ui + r - 2  # odd drones: on the left
+            self._blit(left, label, lx, vi - lh // 2 - 1)
         # Text block, top left of the chase view.
         rew = snap["reward"]
-        lines = [f"step {snap['step']}   t {snap['time']:.1f} s",
-                 "reward -" if not np.isfinite(rew) else f"reward {rew:+.3f}"]
-        for j, (dist, resp) in enumerate(zip(snap["disturbance"], snap["response"])):
+        lines = [(f"step {snap['step']}   t {snap['time']:.1f} s", (255, 255, 255, 255)),
+                 ("reward -" if not np.isfinite(rew) else f"reward {rew:+.3f}", (255, 255, 255, 255))]
+        for j, (dist, resp) in enumerate(zip(snap["disturbance"], snap["response"], strict=True)):
             ds = "-" if not np.isfinite(dist) else f"{dist:.2f}"
-            lines.append(f"animal{j}: D {ds}  {RESPONSE_NAMES[int(resp)]}")
+            rgb = np.minimum(RESPONSE_RGBA[int(resp)][:3] * 255 + 60, 255).astype(int)
+            lines.append((f"animal{j}: D {ds}  {RESPONSE_NAMES[int(resp)]}", (*(int(c) for c in rgb), 255)))
         for k in range(n_d):
             seen = "yes" if snap["target_visible"][k] else "no"
-            lines.append(f"drone{k} sees animal{int(snap['target'][k])}: {seen}")
-        tw = max(dr.textlength(s, font=font) for s in lines)
-        dr.rectangle([0, 0, tw + 8, lh * len(lines) + 6], fill=(0, 0, 0, 140))
-        for i, s in enumerate(lines):
-            fill = (255, 255, 255, 255)
-            if s.startswith("animal"):
-                rgb = (RESPONSE_RGBA[int(snap["response"][i - 2])][:3] * 255).astype(int)
-                fill = (*[int(c) for c in np.minimum(rgb + 60, 255)], 255)
-            dr.text((4, 3 + i * lh), s, fill=fill, font=font)
-        # Panel labels.
-        for x0, s in ((0, "chase"), (w, f"drone{self.drone} camera")):
-            tl = dr.textlength(s, font=font)
-            dr.rectangle([x0 + w - tl - 8, self.height - lh - 6, x0 + w, self.height], fill=(0, 0, 0, 140))
-            dr.text((x0 + w - tl - 4, self.height - lh - 4), s, fill=(255, 255, 255, 255), font=font)
-        return np.asarray(img)
+            lines.append((f"drone{k} sees animal{int(snap['target'][k])}: {seen}", (255, 255, 255, 255)))
+        sprites = [self._text_sprite(t, c, box=None) for t, c in lines]
+        bw, bh = max(sp.shape[1] for sp in sprites), lh * len(lines) + 6
+        region = frame[:bh, :bw]
+        region[:] = (region.astype(np.uint16) * (255 - 140) // 255).astype(np.uint8)  # dark translucent box
+        for i, sp in enumerate(sprites):
+            self._blit(frame, sp, 0, 2 + i * lh)
+        # Panel labels, bottom right of each panel.
+        for x0, t in ((0, "chase"), (w, f"drone{self.drone} camera")):
+            sp = self._text_sprite(t)
+            self._blit(frame, sp, x0 + w - sp.shape[1], h - sp.shape[0])
+        return frame
 
     def frames(self, snaps: Iterable[dict]) -> Iterator[np.ndarray]:
         """Render snapshots lazily (pass to :func:`write_video` to stream without holding all frames)."""
@@ -352,6 +395,21 @@ def write_video(frames: Iterable[np.ndarray], path: str | Path, fps: float = 10,
         for f in it:
             writer.add_image(np.asarray(f))
     return path
+
+
+def read_video(path: str | Path) -> np.ndarray:
+    """(T, H, W, 3) uint8 frames of a video, decoded with the imageio-ffmpeg binary.
+
+    ``mediapy.read_video`` (1.2.7) fails with the ffmpeg 9 that imageio-ffmpeg 0.8.2 ships (it passes
+    the removed ``-vsync`` option), so read back through ``imageio_ffmpeg.read_frames`` instead.
+    """
+    import imageio_ffmpeg
+
+    gen = imageio_ffmpeg.read_frames(str(path), pix_fmt="rgb24")
+    meta = next(gen)
+    w, h = meta["size"]
+    frames = [np.frombuffer(b, np.uint8).reshape(h, w, 3) for b in gen]
+    return np.stack(frames) if frames else np.zeros((0, h, w, 3), np.uint8)
 
 
 def render_episode(cfg, policy: Policy, seed: int = 42, max_steps: int | None = None, width: int = 640,

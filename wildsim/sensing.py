@@ -74,7 +74,7 @@ class LineOfSight:
 
     def clear(self, ids: np.ndarray, cam_pos: np.ndarray, animal_pos: np.ndarray, candidates: np.ndarray
               ) -> np.ndarray:
-        """Which candidate pairs have a clear line of sight.
+        """Which candidate pairs have a clear line of sight (rays are cast for every pair of ``ids``).
 
         Args:
           ids: (n,) env indices. cam_pos: (n, D, 3) m. animal_pos: (n, A, 3) m.
@@ -83,28 +83,21 @@ class LineOfSight:
         Returns:
           (n, D, A) bool.
         """
-        out = np.zeros(candidates.shape, bool)
-        rows = np.nonzero(candidates.any(axis=(1, 2)))[0]
-        if rows.size == 0:
-            return out
-        if rows.size < candidates.shape[0]:
-            ids, cam_pos, animal_pos = ids[rows], cam_pos[rows], animal_pos[rows]
-        n, d, a = rows.size, cam_pos.shape[1], animal_pos.shape[1]
+        n, d, a = cam_pos.shape[0], cam_pos.shape[1], animal_pos.shape[1]
         vec = (animal_pos[:, None, :, :] - cam_pos[:, :, None, :]).reshape(n, d * a, 3)
         pnt = np.repeat(cam_pos, a, axis=1)  # (n, D * A, 3): ray k = d * A + a
-        if n == self.batch.nsim:  # every env: plain slices, preallocated outputs
+        if n == self.batch.nsim:  # every env (the step): whole-array writes, preallocated outputs
             self.mocap_pos[:, self.drone_mocap] = cam_pos
             self.mocap_pos[:, self.animal_mocap] = animal_pos
             dist, geom = self._dist, self._geom
-            # Batch.ray without its per-call argument conversion (mujoco 4.0.1); same C call.
+            # Batch.ray without its per-call argument conversion (mujoco 4.0.1); the same C call.
             self.batch._check(None, self.batch._b.ray(None, pnt, vec, self.geomgroup, True, self._exclude_all, dist,
                                                       geom, None))
-        else:
+        else:  # a few envs (resets)
             self.mocap_pos[ids[:, None], self.drone_mocap[None, :]] = cam_pos
             self.mocap_pos[ids[:, None], self.animal_mocap[None, :]] = animal_pos
             dist, geom = self.batch.ray(pnt, vec, self.geomgroup, True, np.broadcast_to(self.exclude, (n, d * a)),
                                         ids=ids)
         # A miss (geom -1) reads the sentinel -2, which is no body; dist is in units of |vec| (1 = the animal).
         reach = (geom < 0) | (dist >= 1.0 - 1e-9) | (self._geom_body[geom] == self.target_body)
-        out[rows] = reach.reshape(n, d, a) & candidates[rows]
-        return out
+        return reach.reshape(n, d, a) & candidates

@@ -37,6 +37,16 @@ ANIMAL_FEATURES = ("visible", "distance", "v_angle", "h_angle", "vel_x", "vel_y"
 TERMINATION_REASONS = ("running", "lost", "hard", "time_limit")
 
 
+def _mean1(x: np.ndarray) -> np.ndarray:
+    """Mean over axis 1 without ``np.mean``'s per-call overhead (hot path)."""
+    return np.add.reduce(x, axis=1) * (1.0 / x.shape[1])
+
+
+def _norm(x: np.ndarray) -> np.ndarray:
+    """Euclidean norm over the last axis."""
+    return np.sqrt(np.add.reduce(x * x, axis=-1))
+
+
 class ObsLayout:
     """Named indices of one drone's observation vector (8 + 4 (D - 1) + 12 A entries).
 
@@ -167,21 +177,28 @@ class Simulator:
         self._sense(ids)
         return self.obs
 
-    def _draw_start(self, i: int) -> np.ndarray:
-        """One env's episode start: (4 A + 3 D + 1) uniforms from its generator, redrawn until safe."""
+    def _draw_starts(self, ids: np.ndarray) -> np.ndarray:
+        """Episode-start uniforms (k, 4 A + 3 D + 1) of envs ``ids``, each from its own generator, redrawn per
+        env until every drone-drone and drone-animal distance is safe and every drone is below its ceiling."""
         w, d, a = self.cfg.world, self.n_drones, self.n_animals
         safe = self.cfg.reward.hard_radius + w.safe_margin
+        width = 4 * a + 3 * d + 1
+        u = np.stack([self.gens[i].random(width) for i in ids])
+        bad = np.arange(len(ids))
         for _ in range(w.safe_tries):
-            u = self.gens[i].random(4 * a + 3 * d + 1)
-            apos, _, _, dpos, _, _, _ = self._start_state(u[None])
-            dd = np.linalg.norm(dpos[0, :, None] - dpos[0, None], axis=-1) + np.eye(d) * 1e9
-            da = np.linalg.norm(dpos[0, :, None] - apos[0, None], axis=-1)
-            if dd.min() >= safe and da.min() >= safe and np.all(dpos[0, :, 2] <= self.z_max):
+            apos, _, _, dpos, _, _, _ = self._start_state(u[bad])
+            dd = np.linalg.norm(dpos[:, :, None] - dpos[:, None], axis=-1) + np.eye(d) * 1e9
+            da = np.linalg.norm(dpos[:, :, None] - apos[:, None], axis=-1)
+            ok = (dd.min(axis=(1, 2)) >= safe) & (da.min(axis=(1, 2)) >= safe) & np.all(dpos[..., 2] <= self.z_max, 1)
+            bad = bad[~ok]
+            if bad.size == 0:
                 return u
+            for j in bad:
+                u[j] = self.gens[ids[j]].random(width)
         raise RuntimeError(
-            f"env {i}: no safe spawn in {w.safe_tries} tries (every drone-drone and drone-animal distance must "
-            f"be >= reward.hard_radius + world.safe_margin = {safe} m); widen world.animal_spawn_radius or "
-            f"the drones' spawn distances")
+            f"env {int(ids[bad[0]])}: no safe spawn in {w.safe_tries} tries (every drone-drone and drone-animal "
+            f"distance must be >= reward.hard_radius + world.safe_margin = {safe} m); widen "
+            f"world.animal_spawn_radius or the drones' spawn distances")
 
     def _start_state(self, u: np.ndarray):
         """Start state of k envs from their uniforms (k, 4 A + 3 D + 1), vectorised.
@@ -210,14 +227,13 @@ class Simulator:
         """New episodes in envs ``ids``: per-env draws, then one vectorised write of the start state."""
         cfg = self.cfg
         keys = np.empty(len(ids), np.uint64)
-        u = np.empty((len(ids), 4 * self.n_animals + 3 * self.n_drones + 1))
         for j, i in enumerate(ids):
             gen = self.gens[i]
             keys[j] = episode_key(gen)
             map_seed = int(gen.integers(0, 2**62))
             if self.uses_map or self.uses_pois:
                 self.tables[i] = resources.simplex_tables([map_seed])[0]
-            u[j] = self._draw_start(int(i))
+        u = self._draw_starts(ids)
         if self.uses_pois:
             r = cfg.resources
             pois, _, _ = resources.extract_pois(
@@ -277,7 +293,7 @@ class Simulator:
         # 1. Drones: camera-frame direction -> world, speed mapping, kinematics, yaw smoothing.
         axes = self._axes  # (E, D, 3, 3) camera frame of the last observation, which the action refers to
         dvec = act[..., :3]
-        dn = np.sqrt(np.sum(dvec * dvec, axis=-1))
+        dn = _norm(dvec)
         moving = dn > 1e-9
         u_cam = dvec / np.where(moving, dn, 1.0)[..., None]
         u = np.einsum("edji,edj->edi", axes, u_cam)  # rows of axes are camera axes
@@ -299,7 +315,7 @@ class Simulator:
 
         # 2. Disturbance of every drone on every animal.
         rel = dr.pos[:, None, :, :] - an.pos[:, :, None, :]  # (E, A, D, 3) drone - animal
-        vn = np.sqrt(np.sum(dr.vel * dr.vel, axis=-1, keepdims=True))
+        vn = _norm(dr.vel)[..., None]
         ddir = np.where(vn > 1e-9, dr.vel / np.maximum(vn, 1e-9), 0.0)
         delta = dist_model.pairwise(rel, ddir[:, None, :, :], an.heading[:, :, None, :], cfg.disturbance,
                                     self.multiplier)  # (E, A, D)
@@ -342,8 +358,14 @@ class Simulator:
         terminated = lost_out | (hard & cfg.reward.terminate_on_hard)
         truncated = (self.step_count >= cfg.world.max_steps) & ~terminated
         resp = an.response
-        self._stats += np.stack([rew, metric, d_bar, np.mean(resp == mv.CALM, axis=1), np.mean(resp == mv.AVOID, axis=1),
-                                 np.mean(resp == mv.FLEE, axis=1), np.ones(self.n_envs)], -1)
+        st = self._stats
+        st[:, 0] += rew
+        st[:, 1] += metric
+        st[:, 2] += d_bar
+        st[:, 3] += _mean1(resp == mv.CALM)
+        st[:, 4] += _mean1(resp == mv.AVOID)
+        st[:, 5] += _mean1(resp == mv.FLEE)
+        st[:, 6] += 1.0
         info = self._info(terms, rew, metric, d_bar, d_total, d_single, delta, tv)
         done = terminated | truncated
         if done.any():
@@ -440,21 +462,22 @@ class Simulator:
         tv_ = vw.v_angle[:, di, ti] / self.half_vfov
         th_ = vw.h_angle[:, di, ti] / self.half_hfov
         r_dist = reward.distance_reward(tvis, tdist, self.view_range)
-        d_bar = d_total.mean(axis=1)
+        d_bar = _mean1(d_total)
         speed_frac = dr.speed / self.v_max
         p_speed, p_yaw, p_turn = reward.smoothness(speed_frac, np.abs(dr.theta) / self.theta_max, reversal, rc)
-        da = np.linalg.norm(dr.pos[:, :, None, :] - an.pos[:, None, :, :], axis=-1)  # (E, D, A)
+        da = _norm(dr.pos[:, :, None, :] - an.pos[:, None, :, :])  # (E, D, A)
         n_e, d = self.n_envs, self.n_drones
         zeros = np.zeros(n_e)
         terms = {
-            "trade": reward.trade(d_bar, r_dist.mean(axis=1), self.s_r, rc.alpha),
-            "align": reward.align(tvis, tv_, th_, rc.align_delta).mean(axis=1),
+            "trade": reward.trade(d_bar, _mean1(r_dist), self.s_r, rc.alpha),
+            "align": _mean1(reward.align(tvis, tv_, th_, rc.align_delta)),
             "sep": zeros, "bonus": np.all(tvis, axis=1).astype(np.float64),
-            "speed": p_speed.mean(axis=1), "yaw": p_yaw.mean(axis=1), "turn": p_turn.mean(axis=1),
-            "lost": dr.lost.mean(axis=1).astype(np.float64),
-            "state": np.mean(an.response != mv.CALM, axis=1),
+            "speed": _mean1(p_speed), "yaw": _mean1(p_yaw), "turn": _mean1(p_turn),
+            "lost": _mean1(dr.lost),
+            "state": _mean1(an.response != mv.CALM),
             "prox_drone": zeros,
-            "prox_animal": reward.proximity(da, rc.prox_animal_radius, rc.prox_animal_k).max(axis=2).mean(axis=1),
+            "prox_animal": _mean1(np.maximum.reduce(reward.proximity(da, rc.prox_animal_radius, rc.prox_animal_k),
+                                                    axis=2)),
         }
         hard = np.any(da < rc.hard_radius, axis=(1, 2))
         if d > 1:
@@ -463,7 +486,7 @@ class Simulator:
             hard = hard | np.any(dd < rc.hard_radius, axis=(1, 2))
             terms["sep"] = self._separation(tvis)
         terms["hard"] = hard.astype(np.float64)
-        metric = np.where(tvis, 1.0 - tdist / self.view_range, 0.0).mean(axis=1)
+        metric = _mean1(np.where(tvis, 1.0 - tdist / self.view_range, 0.0))
         return terms, metric, d_bar, hard
 
     def _separation(self, tvis: np.ndarray) -> np.ndarray:

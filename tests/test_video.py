@@ -1,0 +1,141 @@
+"""Episode rendering and video output (wildsim.render, eval.video): small, fast, skipped without GL.
+
+Headless GL (MUJOCO_GL=egl) is set up by conftest.py before mujoco is imported.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wildsim import baselines, geometry
+from wildsim.config import resolve
+from wildsim.render import EpisodeRenderer, read_video, record_episode, write_video
+from wildsim.sim import ObsLayout
+
+W, H, STEPS = 160, 120, 20
+
+
+@pytest.fixture(scope="module")
+def episode():
+    cfg = resolve("paper-single", behaviour="crw")
+    layout = ObsLayout(cfg.n_drones, cfg.n_animals)
+    sim, snaps = record_episode(cfg, lambda obs: baselines.act(obs, layout), seed=42, max_steps=STEPS)
+    return cfg, sim, snaps
+
+
+@pytest.fixture(scope="module")
+def renderer(episode):
+    _, sim, _ = episode
+    try:
+        r = EpisodeRenderer(sim.model, sim.ids, W, H)
+    except RuntimeError as e:
+        pytest.skip(f"offscreen GL unavailable: {e}")
+    yield r
+    r.close()
+
+
+@pytest.fixture(scope="module")
+def frames(episode, renderer):
+    return [renderer.render(s) for s in episode[2]]
+
+
+def test_record_episode(episode):
+    _, sim, snaps = episode
+    assert len(snaps) == STEPS
+    assert [s["step"] for s in snaps] == list(range(1, STEPS + 1))
+    s = snaps[-1]
+    assert s["drone_pos"].shape == (1, 3) and s["animal_pos"].shape == (1, 3) and s["drone_quat"].shape == (1, 4)
+    assert s["visible"].shape == (1, 1) and np.isfinite(s["disturbance"]).all() and np.isfinite(s["reward"])
+    assert s["time"] == pytest.approx(STEPS * sim.cfg.world.dt)
+    # Snapshots are copies: stepping on does not change them.
+    before = s["drone_pos"].copy()
+    sim.step(np.zeros((1, 1, 5)))
+    np.testing.assert_array_equal(s["drone_pos"], before)
+
+
+def test_record_every(episode):
+    cfg = episode[0]
+    layout = ObsLayout(cfg.n_drones, cfg.n_animals)
+    _, snaps = record_episode(cfg, lambda obs: baselines.act(obs, layout), seed=42, max_steps=STEPS, every=3)
+    assert [s["step"] for s in snaps] == [3, 6, 9, 12, 15, 18]
+
+
+def test_frames_shape_and_content(frames):
+    assert len(frames) == STEPS
+    for f in frames:
+        assert f.shape == (H, 2 * W, 3) and f.dtype == np.uint8
+        assert f.reshape(-1, 3).std(axis=0).max() > 5.0  # not one colour
+        assert f[:, :W].std() > 1.0 and f[:, W:].std() > 1.0  # both panels drawn
+
+
+def test_camera_frame_matches_yaw(episode, renderer):
+    _, sim, snaps = episode
+    s = snaps[-1]
+    renderer.set_state(s)
+    mj = geometry.paper_axes_from_mujoco(renderer.data.cam_xmat[sim.ids.camera[0]])
+    np.testing.assert_allclose(mj, geometry.camera_axes(s["drone_yaw"][0], sim.ids.camera_pitch), atol=1e-9)
+
+
+def _marker_pixel(cfg, sim, snap):
+    """Pixel (row, col) of the target's marker disc in the drone-camera panel."""
+    axes = geometry.camera_axes(snap["drone_yaw"][0], sim.ids.camera_pitch)
+    c = axes @ (snap["animal_pos"][0] + [0.0, 0.0, 0.05] - snap["drone_pos"][0])
+    f = (H / 2) / np.tan(np.radians(cfg.drones[0].vfov_deg) / 2)
+    return int(round(H / 2 - f * c[2] / c[0])), int(round(W / 2 - f * c[1] / c[0]))
+
+
+def test_drone_camera_shows_marker(episode):
+    cfg, sim, snaps = episode
+    snap = snaps[-1]
+    assert snap["target_visible"][0]
+    with EpisodeRenderer(sim.model, sim.ids, W, H, overlay=False) as r:
+        calm = r.render(dict(snap, response=np.array([0])))[:, W:].astype(int)
+        flee = r.render(dict(snap, response=np.array([2])))[:, W:].astype(int)
+    row, col = _marker_pixel(cfg, sim, snap)
+    assert 2 <= row < H - 2 and 2 <= col < W - 2
+    win = (slice(row - 1, row + 2), slice(col - 1, col + 2))
+    green = calm[..., 1] - calm[..., 0]
+    assert green[win].mean() > np.median(green) + 30  # green calm disc, not ground or sky
+    sky = calm[:3].reshape(-1, 3).mean(axis=0)
+    assert np.abs(calm[win].reshape(-1, 3).mean(axis=0) - sky).max() > 40
+    red = flee[..., 0] - flee[..., 1]
+    assert red[win].mean() > 30 and red[win].mean() > np.median(red) + 30  # recoloured by response
+    # Away from the marker the two renders agree.
+    mask = np.ones((H, W), bool)
+    mask[row - 6:row + 7, col - 6:col + 7] = False
+    assert np.abs(calm - flee)[mask].max() <= 2
+
+
+def test_write_video_roundtrip(frames, tmp_path):
+    path = write_video(iter(frames), tmp_path / "sub" / "episode.mp4", fps=10)
+    assert path.is_file() and path.stat().st_size > 0
+    video = read_video(path)  # mediapy.read_video fails with imageio-ffmpeg's ffmpeg 9 (removed -vsync)
+    assert video.shape == (STEPS, H, 2 * W, 3)
+    assert np.abs(video.astype(int) - np.asarray(frames, dtype=int)).mean() < 8.0  # lossy, but the same
+
+
+def test_write_video_errors(frames, tmp_path):
+    with pytest.raises(ValueError, match=r"\.mp4"):
+        write_video(frames, tmp_path / "episode.avi")
+    with pytest.raises(ValueError, match="no frames"):
+        write_video([], tmp_path / "episode.mp4")
+
+
+def test_renderer_rejects_odd_height(episode):
+    _, sim, _ = episode
+    with pytest.raises(ValueError, match="even"):
+        EpisodeRenderer(sim.model, sim.ids, 64, 47)
+
+
+def test_cli(renderer, tmp_path, capsys):
+    from eval import video
+
+    out = tmp_path / "cli" / "ep.mp4"
+    video.main(["--policy", "baseline", "--out", str(out), "--steps", "5", "--width", "64", "--height", "48"])
+    assert out.is_file() and out.stat().st_size > 0
+    assert "5 frames" in capsys.readouterr().out
+    with pytest.raises(SystemExit, match="only baseline"):
+        video.main(["--policy", "ppo", "--out", str(out)])
+    with pytest.raises(SystemExit, match="mp4"):
+        video.main(["--out", str(tmp_path / "ep.gif")])
