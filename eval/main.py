@@ -37,8 +37,8 @@ def main(argv: list[str] | None = None) -> None:
     t0 = time.perf_counter()
     summaries = evaluate("baseline", "paper-single", list(BEHAVIOURS), args.episodes, 42, args.out, {})
     table = format_table(summaries, TABLE_METRICS, PAPER_BASELINE)
-    text = (f"Rule-based baseline, paper-single, {args.episodes} episodes per behaviour (seeds 42..{41 + args.episodes}),"
-            f" mean ± sample std; '(paper)' rows: the paper's Table 2.\n\n{table}\n")
+    text = (f"Rule-based baseline, paper-single, {args.episodes} episodes per behaviour "
+            f"(seeds 42..{41 + args.episodes}), mean ± sample std; '(paper)' rows: the paper's Table 2.\n\n{table}\n")
     (args.out / "baseline_table.md").write_text(text)
     print("\n" + text)
     print(f"evaluation: {time.perf_counter() - t0:.1f} s; wrote {args.out}/baseline_table.md, episodes.parquet")

@@ -10,41 +10,17 @@ The episode is rolled out first, then rendered and streamed to ffmpeg (``wildsim
 from __future__ import annotations
 
 import argparse
-import os
-import sys
 import time
 from pathlib import Path
 
-if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
-    os.environ.setdefault("MUJOCO_GL", "egl")
-
-_ROOT = Path(__file__).resolve().parent.parent
-if str(_ROOT) not in sys.path:  # run from anywhere without an installed package
-    sys.path.insert(0, str(_ROOT))
-
-from wildsim import baselines  # noqa: E402
-from wildsim.config import BEHAVIOURS, PRESETS, EnvConfig, resolve  # noqa: E402
-from wildsim.render import EpisodeRenderer, Policy, record_episode, write_video  # noqa: E402
-from wildsim.sim import ObsLayout  # noqa: E402
-
-POLICIES = ("baseline",)
-
-
-def load_policy(name: str, cfg: EnvConfig) -> Policy:
-    """The policy called ``name`` for envs of ``cfg``: ``policy(obs (E, D, obs)) -> (E, D, 5)`` actions.
-
-    The one place to add saved (learned) policies.
-    """
-    if name == "baseline":
-        layout = ObsLayout(cfg.n_drones, cfg.n_animals)
-        return lambda obs: baselines.act(obs, layout)
-    raise SystemExit(f"eval.video: unknown policy {name!r}: only {', '.join(POLICIES)} is available until "
-                     f"learned policies exist")
+from eval.evaluate import load_policy
+from wildsim.config import BEHAVIOURS, PRESETS, resolve
+from wildsim.render import EpisodeRenderer, record_episode, write_video
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m eval.video", description=__doc__.split("\n\n")[0])
-    p.add_argument("--policy", default="baseline", help=f"policy name ({', '.join(POLICIES)})")
+    p.add_argument("--policy", default="baseline", help="policy name ('baseline')")
     p.add_argument("--out", default="episode.mp4", help="output .mp4 path (parent folders are created)")
     p.add_argument("--preset", default="paper-single", choices=sorted(PRESETS))
     p.add_argument("--behaviour", default="crw", choices=BEHAVIOURS, help="animal movement model")

@@ -67,7 +67,7 @@ def test_vector_env_same_step_autoreset():
     env = wildsim.make_vec("paper-single", 4, **{"world.max_steps": 5})
     obs, _ = env.reset(seed=10)
     assert obs.shape == (4, 20)
-    for t in range(5):
+    for _ in range(5):
         obs, rew, term, trunc, info = env.step(np.zeros((4, 5)))
     assert trunc.all() and info["_final_obs"].all() and info["final_obs"].shape == (4, 20)
     assert np.all(info["episode"]["length"] == 5)

@@ -2,17 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import sys
-from pathlib import Path
-
-if not os.environ.get("DISPLAY"):
-    os.environ.setdefault("MUJOCO_GL", "egl")
-
-_ROOT = Path(__file__).resolve().parent.parent
-if str(_ROOT) not in sys.path:  # run as `pytest tests/` without an installed package
-    sys.path.insert(0, str(_ROOT))
-
 import mujoco
 import numpy as np
 import pytest

@@ -52,7 +52,7 @@ GRID = {
 def grid_points() -> list[BaselineParams]:
     """The 7 x 3 x 3 x 3 = 189 grid of the paper."""
     keys = list(GRID)
-    return [BaselineParams(**dict(zip(keys, vals))) for vals in itertools.product(*GRID.values())]
+    return [BaselineParams(**dict(zip(keys, vals, strict=True))) for vals in itertools.product(*GRID.values())]
 
 
 def dead_zone(x: np.ndarray, width: float) -> np.ndarray:

@@ -48,7 +48,8 @@ class DroneType:
         _check(0.0 < self.hfov_deg < 360.0, f"{where}.hfov_deg", f"must be in (0, 360), got {self.hfov_deg}")
         _check(0.0 < self.vfov_deg < 180.0, f"{where}.vfov_deg", f"must be in (0, 180), got {self.vfov_deg}")
         _check(self.view_range > 0.0, f"{where}.view_range", f"must be > 0, got {self.view_range}")
-        _check(0.0 <= self.v_min <= self.v_max, f"{where}.v_max", f"need 0 <= v_min <= v_max, got {self.v_min}, {self.v_max}")
+        _check(0.0 <= self.v_min <= self.v_max, f"{where}.v_max",
+               f"need 0 <= v_min <= v_max, got {self.v_min}, {self.v_max}")
         _check(self.v_max > 0.0, f"{where}.v_max", "must be > 0")
         _check(self.multiplier >= 0.0, f"{where}.multiplier", f"must be >= 0, got {self.multiplier}")
         _check(0.0 < self.spawn_min <= self.spawn_max, f"{where}.spawn_min", "need 0 < spawn_min <= spawn_max")
@@ -148,7 +149,8 @@ class MovementConfig:
     lpoi_lr: float = 0.3  # V <- V + lr (R - V)
 
     def validate(self) -> None:
-        _check(self.behaviour in BEHAVIOURS, "movement.behaviour", f"must be one of {BEHAVIOURS}, got {self.behaviour!r}")
+        _check(self.behaviour in BEHAVIOURS, "movement.behaviour",
+               f"must be one of {BEHAVIOURS}, got {self.behaviour!r}")
         for name in ("crw", "explore", "exploit", "poi_explore"):
             getattr(self, name).validate(f"movement.{name}")
         for name in ("ee_dwell_s", "poi_dwell_s", "lpoi_dwell_s", "arrive_m"):
@@ -315,7 +317,8 @@ class EnvConfig:
             _check(isinstance(d, DroneType), f"drones[{i}]", f"must be a DroneType, got {type(d).__name__}")
             d.validate(f"drones[{i}]")
         _check(self.n_animals >= 1, "n_animals", f"must be >= 1, got {self.n_animals}")
-        _check(self.animal_kind in ("mammal", "bird"), "animal_kind", f"must be mammal or bird, got {self.animal_kind!r}")
+        _check(self.animal_kind in ("mammal", "bird"), "animal_kind",
+               f"must be mammal or bird, got {self.animal_kind!r}")
         _check(self.fidelity == "kinematic", "fidelity", f"only 'kinematic' is implemented, got {self.fidelity!r}")
         _check(self.n_threads >= 0, "n_threads", "must be >= 0")
         for part in (self.world, self.resources, self.movement, self.disturbance, self.response, self.wind,

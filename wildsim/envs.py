@@ -161,11 +161,11 @@ class MonitoringParallelEnv(ParallelEnv):
         self._last_info: dict | None = None
         self._renderer = None
 
-    @functools.lru_cache(maxsize=None)  # noqa: B019 - spaces must be the same object each call
+    @functools.cache  # noqa: B019 - spaces must be the same object each call
     def observation_space(self, agent: str) -> spaces.Box:
         return _obs_space(self.sim.layout)
 
-    @functools.lru_cache(maxsize=None)  # noqa: B019
+    @functools.cache  # noqa: B019
     def action_space(self, agent: str) -> spaces.Box:
         return _act_space()
 

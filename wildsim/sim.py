@@ -50,11 +50,14 @@ def _norm(x: np.ndarray) -> np.ndarray:
 class ObsLayout:
     """Named indices of one drone's observation vector (8 + 4 (D - 1) + 12 A entries).
 
-    | block | entries (unit) |
-    |---|---|
-    | drone | view direction x, y, z (world, unit); altitude / z_max; alpha; range / max range in fleet; hfov / 180; vfov / 180 |
-    | other drone k | position relative to this drone in its camera axes (x view, y left, z up) / 60 m (3); norm / 60 m |
-    | animal j | visible (0/1); distance / range (1 if not visible); v_angle / (vfov/2); h_angle / (hfov/2); velocity / 12 m/s in camera axes (3) (0 if not visible); last-seen distance / range (starts 1); last-seen v, h (normalised); time since seen (+1/50 per step, capped at 1); 1 if animal j is this drone's target |
+    drone (8): view direction x, y, z (world frame, unit); altitude / z_max; alpha; range / max range
+      in the fleet; hfov / 180 deg; vfov / 180 deg.
+    other drone k (4 each, others in index order): its position relative to this drone in this
+      drone's camera axes (x view, y left, z up) / 60 m (3); that vector's norm.
+    animal j (12 each): visible (0/1); distance / range (1 if not visible); v_angle / (vfov/2) and
+      h_angle / (hfov/2) (0 if not visible); velocity / 12 m/s in camera axes (3, 0 if not visible);
+      last-seen distance / range (starts 1); last-seen v and h (normalised, start 0); time since seen
+      (+1/50 per step, capped at 1, starts 1); 1 if animal j is this drone's target.
     """
 
     def __init__(self, n_drones: int, n_animals: int):
@@ -171,7 +174,7 @@ class Simulator:
             seeds = [seed + i for i in range(len(ids))] if np.isscalar(seed) else list(seed)
             if len(seeds) != len(ids):
                 raise ValueError(f"seed: need {len(ids)} seeds, got {len(seeds)}")
-            for i, s in zip(ids, seeds):
+            for i, s in zip(ids, seeds, strict=True):
                 self.gens[i] = np.random.default_rng(int(s))
         self._reset_many(ids)
         self._sense(ids)
@@ -302,7 +305,8 @@ class Simulator:
         if cfg.wind.kind == "gusty":
             g = noise["wind"]
             r = np.sqrt(-2.0 * np.log(g[:, 0]))
-            gust = np.stack([r * np.cos(2 * np.pi * g[:, 1]), r * np.sin(2 * np.pi * g[:, 1]), np.zeros(self.n_envs)], -1)
+            gust = np.zeros((self.n_envs, 3))
+            gust[:, 0], gust[:, 1] = r * np.cos(2 * np.pi * g[:, 1]), r * np.sin(2 * np.pi * g[:, 1])
             rho = cfg.wind.gust_retention
             self.wind = rho * self.wind + (1.0 - rho) * self.wind_base + cfg.wind.gust_sigma * gust
         new_pos = dr.pos + (speed[..., None] * u + self.wind[:, None, :]) * dt
@@ -389,7 +393,8 @@ class Simulator:
         for k in (0, 1):
             over = np.abs(an.pos[..., k]) > b
             if over.any():
-                an.pos[..., k] = np.where(over, np.sign(an.pos[..., k]) * (2 * b - np.abs(an.pos[..., k])), an.pos[..., k])
+                x = an.pos[..., k]
+                an.pos[..., k] = np.where(over, np.sign(x) * (2 * b - np.abs(x)), x)
                 an.heading[..., k] = np.where(over, -an.heading[..., k], an.heading[..., k])
 
     def _sense(self, ids: np.ndarray, stepping: bool = False) -> np.ndarray:
@@ -455,7 +460,7 @@ class Simulator:
 
     def _reward_terms(self, tvis: np.ndarray, d_total: np.ndarray, reversal: np.ndarray):
         """Every named term (E,), the paper's distance metric (E,), D_bar (E,) and the hard flag (E,)."""
-        cfg, rc, dr, an = self.cfg, self.cfg.reward, self.drones, self.animals
+        rc, dr, an = self.cfg.reward, self.drones, self.animals
         vw = self._view
         di, ti = self._drone_idx, self.target
         tdist = vw.dist[:, di, ti]  # (E, D) to each drone's target
