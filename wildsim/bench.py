@@ -61,7 +61,7 @@ def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--fidelity", default="kinematic", choices=["kinematic"],
                     help="simulator fidelity (only kinematic exists so far)")
-    ap.add_argument("--envs", type=int, nargs="+", default=[1, 64, 256], help="env counts to measure")
+    ap.add_argument("--envs", type=int, nargs="+", default=[1, 64, 256, 1024], help="env counts to measure")
     ap.add_argument("--seconds", type=float, default=2.0, help="length of one timed window")
     ap.add_argument("--repeats", type=int, default=5, help="timed windows per measurement (median reported)")
     ap.add_argument("--out", type=Path, default=Path("results/bench/kinematic.json"), help="JSON output path")

@@ -305,7 +305,7 @@ class EnvConfig:
     fidelity: str = "kinematic"
     line_of_sight: bool = True  # MuJoCo rays; False = the paper's purely geometric visibility
     occluders: tuple = ()  # wildsim.scene.Occluder boxes that block line of sight (default: none)
-    n_threads: int = 0  # MuJoCo batch threads (0: all CPUs)
+    n_threads: int = 1  # MuJoCo batch threads for the rays (1: the calling thread; 0: all CPUs)
 
     @property
     def n_drones(self) -> int:
