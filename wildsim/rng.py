@@ -66,6 +66,7 @@ class StepNoise:
         return out
 
 
-def episode_key(gen: np.random.Generator) -> np.uint64:
-    """A fresh 64-bit episode key from an env's generator."""
-    return np.uint64(gen.integers(0, 2**63 - 1, dtype=np.int64))
+def episode_seeds(gen: np.random.Generator) -> tuple[np.uint64, int]:
+    """A fresh episode key (for ``uniform``) and resource-map seed from an env's generator."""
+    key, map_seed = gen.bit_generator.random_raw(2)
+    return np.uint64(key), int(map_seed) >> 2

@@ -96,8 +96,10 @@ class LineOfSight:
         else:  # a few envs (resets)
             self.mocap_pos[ids[:, None], self.drone_mocap[None, :]] = cam_pos
             self.mocap_pos[ids[:, None], self.animal_mocap[None, :]] = animal_pos
-            dist, geom = self.batch.ray(pnt, vec, self.geomgroup, True, np.broadcast_to(self.exclude, (n, d * a)),
-                                        ids=ids)
+            dist, geom = np.empty((n, d * a)), np.empty((n, d * a), np.int32)
+            sims = np.ascontiguousarray(ids, dtype=np.int32)
+            self.batch._check(sims, self.batch._b.ray(sims, pnt, vec, self.geomgroup, True, self._exclude_all[:n], dist,
+                                                      geom, None))
         # A miss (geom -1) reads the sentinel -2, which is no body; dist is in units of |vec| (1 = the animal).
         reach = (geom < 0) | (dist >= 1.0 - 1e-9) | (self._geom_body[geom] == self.target_body)
         return reach.reshape(n, d, a) & candidates

@@ -27,7 +27,7 @@ from wildsim import movement as mv
 from wildsim import resources, reward, scene
 from wildsim.config import EnvConfig, dwell_steps
 from wildsim.geometry import camera_axes
-from wildsim.rng import StepNoise, episode_key, normal_from_uniform
+from wildsim.rng import StepNoise, episode_seeds, normal_from_uniform
 from wildsim.sensing import LineOfSight, view
 
 DRONE_FEATURES = ("view_x", "view_y", "view_z", "altitude", "alpha", "range", "hfov", "vfov")
@@ -131,6 +131,11 @@ class Simulator:
         self.model, self.ids = scene.compile_scene([t.vfov_deg for t in dr], [cfg.animal_kind] * a,
                                                    occluders=cfg.occluders)
         self.pitch = self.ids.camera_pitch
+        # One drone over one animal spawns at >= spawn_min from it, at a height spawn * sin(pitch): then every spawn
+        # is safe by construction and the per-reset check can be skipped.
+        self._spawn_always_safe = bool(
+            d == 1 and a == 1 and self.spawn_min.min() >= cfg.reward.hard_radius + cfg.world.safe_margin
+            and np.all(self.spawn_max * np.sin(self.pitch) <= self.z_max))
         self.los = (LineOfSight(self.model, e, self.ids.drone_body, self.ids.drone_mocap, self.ids.animal_body,
                                 self.ids.animal_mocap, cfg.n_threads) if cfg.line_of_sight else None)
         behaviour = cfg.movement.behaviour
@@ -140,7 +145,15 @@ class Simulator:
         self.n_pois = cfg.resources.max_pois if self.uses_pois else 0
         self.poi_params = mv.PoiParams(dwell_steps(cfg), cfg.movement.arrive_m, cfg.movement.n_nearest,
                                        behaviour == "lpoi", cfg.movement.lpoi_epsilon, cfg.movement.lpoi_lr)
-        self.noise = StepNoise({"turn": 2 * a, "speed": 2 * a, "encounter": a, "choice": a, "eps": a, "wind": 2})
+        slots = {"turn": 2 * a, "speed": 2 * a}  # uniforms per step: only the slots this configuration uses
+        if self.uses_map:
+            slots["encounter"] = a
+        if self.uses_pois:
+            slots["choice"] = a
+            slots["eps"] = a
+        if cfg.wind.kind == "gusty":
+            slots["wind"] = 2
+        self.noise = StepNoise(slots)
         self._all = np.arange(e)
         # Per-env state.
         self.gens = [np.random.default_rng(None if seed is None else seed + i) for i in range(e)]
@@ -156,6 +169,7 @@ class Simulator:
             seen=np.zeros((e, d, a, 3)), since=np.ones((e, d, a)))
         self.animals = mv.AnimalState.empty(e, a, self.n_pois)
         self.obs = np.zeros((e, d, self.obs_size), np.float32)
+        self._constant_features()
         self.visible = np.zeros((e, d, a), bool)
         self._axes = np.zeros((e, d, 3, 3))
         self._stats = np.zeros((e, 7))  # reward, distance metric, D_bar, calm, avoid, flee, steps
@@ -180,24 +194,29 @@ class Simulator:
         self._sense(ids)
         return self.obs
 
-    def _draw_starts(self, ids: np.ndarray) -> np.ndarray:
-        """Episode-start uniforms (k, 4 A + 3 D + 1) of envs ``ids``, each from its own generator, redrawn per
+    def _draw_starts(self, ids: np.ndarray) -> list[np.ndarray]:
+        """Start states of envs ``ids`` (``_start_state``), each from its own generator's uniforms, redrawn per
         env until every drone-drone and drone-animal distance is safe and every drone is below its ceiling."""
-        w, d, a = self.cfg.world, self.n_drones, self.n_animals
+        w, d = self.cfg.world, self.n_drones
         safe = self.cfg.reward.hard_radius + w.safe_margin
-        width = 4 * a + 3 * d + 1
+        width = 4 * self.n_animals + 3 * d + 1
         u = np.stack([self.gens[i].random(width) for i in ids])
+        state = list(self._start_state(u))
+        if self._spawn_always_safe:
+            return state
         bad = np.arange(len(ids))
         for _ in range(w.safe_tries):
-            apos, _, _, dpos, _, _, _ = self._start_state(u[bad])
-            dd = np.linalg.norm(dpos[:, :, None] - dpos[:, None], axis=-1) + np.eye(d) * 1e9
-            da = np.linalg.norm(dpos[:, :, None] - apos[:, None], axis=-1)
+            apos, dpos = state[0][bad], state[3][bad]
+            dd = _norm(dpos[:, :, None] - dpos[:, None]) + np.eye(d) * 1e9
+            da = _norm(dpos[:, :, None] - apos[:, None])
             ok = (dd.min(axis=(1, 2)) >= safe) & (da.min(axis=(1, 2)) >= safe) & np.all(dpos[..., 2] <= self.z_max, 1)
             bad = bad[~ok]
             if bad.size == 0:
-                return u
+                return state
             for j in bad:
                 u[j] = self.gens[ids[j]].random(width)
+            for full, part in zip(state, self._start_state(u[bad]), strict=True):
+                full[bad] = part
         raise RuntimeError(
             f"env {int(ids[bad[0]])}: no safe spawn in {w.safe_tries} tries (every drone-drone and drone-animal "
             f"distance must be >= reward.hard_radius + world.safe_margin = {safe} m); widen "
@@ -231,12 +250,10 @@ class Simulator:
         cfg = self.cfg
         keys = np.empty(len(ids), np.uint64)
         for j, i in enumerate(ids):
-            gen = self.gens[i]
-            keys[j] = episode_key(gen)
-            map_seed = int(gen.integers(0, 2**62))
+            keys[j], map_seed = episode_seeds(self.gens[i])
             if self.uses_map or self.uses_pois:
                 self.tables[i] = resources.simplex_tables([map_seed])[0]
-        u = self._draw_starts(ids)
+        apos, aheading, aspeed, dpos, yaw, dspeed, wind_dir = self._draw_starts(ids)
         if self.uses_pois:
             r = cfg.resources
             pois, _, _ = resources.extract_pois(
@@ -244,7 +261,6 @@ class Simulator:
                 filter_size_m=r.poi_filter, min_p=r.poi_min_p, max_pois=self.n_pois, wavelength=r.wavelength,
                 octave2_weight=r.octave2_weight, scale=r.scale, offset=r.offset)
             self.pois[ids] = pois
-        apos, aheading, aspeed, dpos, yaw, dspeed, wind_dir = self._start_state(u)
         self.keys[ids] = keys
         self.step_count[ids] = 0
         an = self.animals
@@ -423,30 +439,39 @@ class Simulator:
         dr.lost[sel] = np.where(tvis, 0, dr.lost[sel] + (1 if stepping else 0))
         self.visible[sel] = vis
         self._view = vw if full else None
-        self.obs[sel] = self._observe(pos, axes, apos, an.heading[sel] * an.speed[sel][..., None], vis, dnorm, v_norm,
-                                      h_norm, dr.seen[sel], dr.since[sel])
+        out = self.obs if full else self.obs[ids]
+        self._observe(out, pos, axes, apos, an.heading[sel] * an.speed[sel][..., None], vis, dnorm, v_norm, h_norm,
+                      dr.seen[sel], dr.since[sel])
+        if not full:
+            self.obs[ids] = out
         return tvis
 
-    def _observe(self, pos, axes, apos, avel, vis, dnorm, v_norm, h_norm, seen, since) -> np.ndarray:
-        """Observation rows (n, D, obs) from the sensed quantities (layout: ``ObsLayout``)."""
+    def _constant_features(self) -> None:
+        """Write the features that never change (alpha, range and FOV ratios, is-my-target) into ``obs``."""
+        lay, obs = self.layout, self.obs
+        obs[..., lay.index("alpha")] = self.cfg.reward.alpha
+        obs[..., lay.index("range")] = self.view_range / self.view_range.max()
+        obs[..., lay.index("hfov")] = np.degrees(2 * self.half_hfov) / 180.0
+        obs[..., lay.index("vfov")] = np.degrees(2 * self.half_vfov) / 180.0
+        blocks = obs[..., lay.animals].reshape(obs.shape[:2] + (self.n_animals, len(ANIMAL_FEATURES)))
+        blocks[..., ANIMAL_FEATURES.index("is_target")] = self.target[:, None] == np.arange(self.n_animals)
+        obs[..., lay.animals] = blocks.reshape(obs.shape[:2] + (-1,))
+
+    def _observe(self, out, pos, axes, apos, avel, vis, dnorm, v_norm, h_norm, seen, since) -> None:
+        """Write the changing features of observation rows ``out`` (n, D, obs) (layout: ``ObsLayout``)."""
         cfg, lay = self.cfg, self.layout
         n, d, a = pos.shape[0], self.n_drones, self.n_animals
-        out = np.empty((n, d, lay.size), np.float32)
         out[..., 0:3] = axes[..., 0, :]
         out[..., 3] = pos[..., 2] / self.z_max
-        out[..., 4] = cfg.reward.alpha
-        out[..., 5] = self.view_range / self.view_range.max()
-        out[..., 6] = np.degrees(2 * self.half_hfov) / 180.0
-        out[..., 7] = np.degrees(2 * self.half_vfov) / 180.0
         if d > 1:
             rel = pos[:, None, :, :] - pos[:, :, None, :]  # (n, D, D, 3): [i, k] = pos_k - pos_i
             rc = np.einsum("nimj,nikj->nikm", axes, rel)  # (n, D, D, 3) in drone i camera axes
             other = ~np.eye(d, dtype=bool)
             rc = rc[:, other].reshape(n, d, d - 1, 3) / cfg.observation.other_drone_scale
-            blk = np.concatenate([rc, np.linalg.norm(rc, axis=-1, keepdims=True)], -1)
+            blk = np.concatenate([rc, _norm(rc)[..., None]], -1)
             out[..., lay.others] = blk.reshape(n, d, -1)
         vcam = np.einsum("ndij,naj->ndai", axes, avel) / cfg.observation.animal_speed_scale
-        blk = np.empty((n, d, a, len(ANIMAL_FEATURES)))
+        blk = out[..., lay.animals].reshape(n, d, a, len(ANIMAL_FEATURES))  # a view: the slice is contiguous
         blk[..., 0] = vis
         blk[..., 1] = np.where(vis, dnorm, 1.0)
         blk[..., 2] = np.where(vis, v_norm, 0.0)
@@ -454,9 +479,6 @@ class Simulator:
         blk[..., 4:7] = np.where(vis[..., None], vcam, 0.0)
         blk[..., 7:10] = seen
         blk[..., 10] = since
-        blk[..., 11] = self.target[None, :, None] == np.arange(a)[None, None, :]
-        out[..., lay.animals] = blk.reshape(n, d, -1)
-        return out
 
     def _reward_terms(self, tvis: np.ndarray, d_total: np.ndarray, reversal: np.ndarray):
         """Every named term (E,), the paper's distance metric (E,), D_bar (E,) and the hard flag (E,)."""
