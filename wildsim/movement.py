@@ -104,6 +104,8 @@ def apply_response(heading: np.ndarray, speed: np.ndarray, response: np.ndarray,
       heading (E, A, 3) unit, speed (E, A), and the displacement direction (E, A, 3): equal to the
       heading except while avoiding without renormalisation, where its length is below 1.
     """
+    if not response.any():  # every animal calm (the common case): nothing to blend
+        return heading, speed, heading
     exy = escape[..., :2]
     n = np.sqrt(exy[..., 0] ** 2 + exy[..., 1] ** 2)
     ok = n > 1e-12

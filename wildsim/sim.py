@@ -172,7 +172,9 @@ class Simulator:
         self._constant_features()
         self.visible = np.zeros((e, d, a), bool)
         self._axes = np.zeros((e, d, 3, 3))
-        self._stats = np.zeros((e, 7))  # reward, distance metric, D_bar, calm, avoid, flee, steps
+        self._stats = np.zeros((e, 4))  # reward, distance metric, D_bar, steps
+        self._resp_steps = np.zeros((e, a, 3))  # animal-steps calm, avoid, flee
+        self._resp_codes = np.array([mv.CALM, mv.AVOID, mv.FLEE])
         self.reset(seed=seed)
 
     # ------------------------------------------------------------------------------------------
@@ -277,6 +279,7 @@ class Simulator:
         self.wind_base[ids] = base
         self.wind[ids] = base
         self._stats[ids] = 0.0
+        self._resp_steps[ids] = 0.0
 
     # ------------------------------------------------------------------------------------------
     # Step.
@@ -382,10 +385,8 @@ class Simulator:
         st[:, 0] += rew
         st[:, 1] += metric
         st[:, 2] += d_bar
-        st[:, 3] += _mean1(resp == mv.CALM)
-        st[:, 4] += _mean1(resp == mv.AVOID)
-        st[:, 5] += _mean1(resp == mv.FLEE)
-        st[:, 6] += 1.0
+        st[:, 3] += 1.0
+        self._resp_steps += resp[..., None] == self._resp_codes  # (E, A, 3) steps spent calm / avoid / flee
         info = self._info(terms, rew, metric, d_bar, d_total, d_single, delta, tv)
         done = terminated | truncated
         if done.any():
@@ -547,13 +548,14 @@ class Simulator:
         """Episode records and per-env auto-reset of the finished envs."""
         ids = np.nonzero(done)[0]
         st = self._stats[ids]
-        steps = st[:, 6]
+        steps = st[:, 3]
+        resp = self._resp_steps[ids].mean(axis=1)  # (k, 3) mean over animals of steps in each state
         reason = np.where(lost[ids], 1, np.where(hard[ids], 2, 3))
         info["episode"] = {
             "total_reward": st[:, 0] / self.cfg.world.max_steps,
             "distance_reward": st[:, 1] / steps,
             "disturbance_penalty": st[:, 2] / steps,
-            "calm": st[:, 3] / steps, "avoid": st[:, 4] / steps, "flee": st[:, 5] / steps,
+            "calm": resp[:, 0] / steps, "avoid": resp[:, 1] / steps, "flee": resp[:, 2] / steps,
             "length": steps.astype(np.int64),
             "track_fraction": steps / self.cfg.world.max_steps,
             "reason": reason,
