@@ -60,4 +60,5 @@ def test_bench_writes_json(tmp_path):
     out = tmp_path / "b.json"
     res = bench.main(["--envs", "2", "--seconds", "0.05", "--repeats", "1", "--out", str(out)])
     saved = json.loads(out.read_text())
-    assert saved["with_rays"][0]["n_envs"] == 2 and res["with_rays"][0]["env_steps_per_s"] > 0
+    assert saved["envs"][0]["n_envs"] == 2 and res["envs"][0]["with_rays"]["env_steps_per_s"] > 0
+    assert res["envs"][0]["ratio_with_to_without"] > 0

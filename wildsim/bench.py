@@ -2,8 +2,9 @@
 
 Measures env-steps per second of the batched simulator (single drone, CRW, uniform random actions,
 per-env auto-resets included, MuJoCo line-of-sight rays included) for each env count, as the median
-of several timed windows, and in the same run the same step without rays (``line_of_sight=False``)
-and the bare batched ray call, so the JSON says what limits the step. Numbers are written as JSON.
+of several timed windows, alternating with the same step without rays (``line_of_sight=False``) so
+that their ratio is measured under the same load, and the bare batched ray call, so the JSON says
+what limits the step. Numbers are written as JSON.
 """
 
 from __future__ import annotations
@@ -22,27 +23,46 @@ from wildsim.config import resolve
 from wildsim.sim import Simulator
 
 
-def steps_per_second(n_envs: int, seconds: float, repeats: int, line_of_sight: bool = True,
-                     behaviour: str = "crw", seed: int = 0) -> dict:
-    """Median env-steps/s over ``repeats`` windows of about ``seconds`` each (after a warm-up)."""
-    sim = Simulator(resolve("paper-single", behaviour=behaviour, line_of_sight=line_of_sight), n_envs=n_envs,
-                    seed=seed)
+def _window(sim: Simulator, actions: np.ndarray, seconds: float, k0: int) -> tuple[float, int, int]:
+    """Step ``sim`` for about ``seconds``; returns env-steps/s, steps taken and episodes ended."""
+    k, resets, t0 = 0, 0, time.perf_counter()
+    while True:
+        _, _, term, trunc, _ = sim.step(actions[(k0 + k) % len(actions)])
+        resets += int(np.sum(term | trunc))
+        k += 1
+        dt = time.perf_counter() - t0
+        if dt >= seconds:
+            return k * sim.n_envs / dt, k, resets
+
+
+def steps_per_second(n_envs: int, seconds: float, repeats: int, behaviour: str = "crw", seed: int = 0) -> dict:
+    """Env-steps/s with and without line-of-sight rays, in alternating windows of about ``seconds``.
+
+    Alternating the two simulators window by window lets both see the same machine load, so the
+    ratio of their rates is meaningful on a noisy shared machine; medians over ``repeats`` windows.
+    """
+    sims = {los: Simulator(resolve("paper-single", behaviour=behaviour, line_of_sight=los), n_envs=n_envs, seed=seed)
+            for los in (True, False)}
     actions = np.random.default_rng(seed).uniform(-1.0, 1.0, (64, n_envs, 1, 5))
-    for k in range(20):
-        sim.step(actions[k % 64])
-    rates, resets = [], 0
+    rates: dict[bool, list[float]] = {True: [], False: []}
+    steps = {True: 20, False: 20}
+    resets = {True: 0, False: 0}
+    for sim in sims.values():
+        for k in range(20):
+            sim.step(actions[k % 64])
     for _ in range(repeats):
-        k, t0 = 0, time.perf_counter()
-        while True:
-            _, _, term, trunc, _ = sim.step(actions[k % 64])
-            resets += int(np.sum(term | trunc))
-            k += 1
-            dt = time.perf_counter() - t0
-            if dt >= seconds:
-                break
-        rates.append(k * n_envs / dt)
-    return {"n_envs": n_envs, "env_steps_per_s": statistics.median(rates), "windows": rates,
-            "resets": resets, "line_of_sight": line_of_sight, "behaviour": behaviour}
+        for los, sim in sims.items():
+            rate, k, r = _window(sim, actions, seconds, steps[los])
+            rates[los].append(rate)
+            steps[los] += k
+            resets[los] += r
+    ratios = [a / b for a, b in zip(rates[True], rates[False], strict=True)]
+    return {"n_envs": n_envs, "behaviour": behaviour,
+            "with_rays": {"env_steps_per_s": statistics.median(rates[True]), "windows": rates[True],
+                          "episodes_ended": resets[True]},
+            "without_rays": {"env_steps_per_s": statistics.median(rates[False]), "windows": rates[False],
+                             "episodes_ended": resets[False]},
+            "ratio_with_to_without": statistics.median(ratios)}
 
 
 def ray_rate(n_envs: int, seconds: float) -> dict:
@@ -62,8 +82,8 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--fidelity", default="kinematic", choices=["kinematic"],
                     help="simulator fidelity (only kinematic exists so far)")
     ap.add_argument("--envs", type=int, nargs="+", default=[1, 64, 256, 1024], help="env counts to measure")
-    ap.add_argument("--seconds", type=float, default=2.0, help="length of one timed window")
-    ap.add_argument("--repeats", type=int, default=5, help="timed windows per measurement (median reported)")
+    ap.add_argument("--seconds", type=float, default=1.0, help="length of one timed window")
+    ap.add_argument("--repeats", type=int, default=7, help="timed windows per measurement (median reported)")
     ap.add_argument("--out", type=Path, default=Path("results/bench/kinematic.json"), help="JSON output path")
     args = ap.parse_args(argv)
     result = {
@@ -72,16 +92,15 @@ def main(argv: list[str] | None = None) -> dict:
         "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
                     "processor": platform.processor()},
         "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "with_rays": [], "without_rays": [], "rays": [],
+        "envs": [],
     }
     for n in args.envs:
-        for key, los in (("with_rays", True), ("without_rays", False)):
-            r = steps_per_second(n, args.seconds, args.repeats, line_of_sight=los)
-            result[key].append(r)
-            print(f"{key:12s} n_envs={n:4d}: {r['env_steps_per_s']:12,.0f} env-steps/s (median of {args.repeats})")
-        rr = ray_rate(n, args.seconds)
-        result["rays"].append(rr)
-        print(f"{'bare rays':12s} n_envs={n:4d}: {rr['rays_per_s']:12,.0f} rays/s")
+        r = steps_per_second(n, args.seconds, args.repeats)
+        r["bare_rays_per_s"] = ray_rate(n, args.seconds)["rays_per_s"]
+        result["envs"].append(r)
+        print(f"n_envs={n:5d}: {r['with_rays']['env_steps_per_s']:10,.0f} env-steps/s with rays, "
+              f"{r['without_rays']['env_steps_per_s']:10,.0f} without (ratio {r['ratio_with_to_without']:.2f}); "
+              f"bare rays {r['bare_rays_per_s']:11,.0f}/s")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")
     print(f"wrote {args.out}")
