@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from wildsim import baselines
-from wildsim.config import resolve
+from wildsim.config import ConfigError, resolve
 from wildsim.geometry import camera_axes
 from wildsim.scene import Occluder
 from wildsim.sensing import view
@@ -402,3 +402,73 @@ def test_baseline_tracks_a_crw_animal():
             break
     assert steps == 2048 and trunc[0]  # never lost for 50 steps in a row
     assert seen / steps > 0.8
+
+
+def test_chasing_policy_makes_animals_flee_and_episode_records_it():
+    # Fly straight at the target low and fast: the disturbance passes 0.7, the animal flees, and the
+    # episode record's calm / avoid / flee fractions (of animal-steps) add up to 1.
+    cfg = resolve("paper-single", **{"world.max_steps": 120})
+    sim = Simulator(cfg, n_envs=4, seed=5)
+    lay = sim.layout
+    fled = np.zeros(4, bool)
+    rec = None
+    for _ in range(120):
+        obs = sim.obs
+        act = np.zeros((4, 1, 5))
+        act[..., 0] = 1.0  # forward along the camera axis, which starts on the animal
+        act[..., 3] = 1.0  # full speed
+        act[..., 4] = np.clip(3.0 * obs[..., lay.index("h_angle", animal=0)], -1, 1)
+        _, _, _, _, info = sim.step(act)
+        fled |= (info["response"] == 2).any(axis=1)
+        if "episode" in info:
+            rec = info["episode"]
+    assert fled.any()
+    assert rec is not None
+    np.testing.assert_allclose(rec["calm"] + rec["avoid"] + rec["flee"], 1.0)
+    assert rec["flee"].max() > 0.0
+
+
+def test_species_preset_file(tmp_path):
+    import json
+
+    from wildsim.config import SPECIES
+
+    k = {"persistence": 0.8, "turn_sigma": 0.2, "target_speed": 4.0, "speed_sigma": 0.5, "smooth": 0.1}
+    path = tmp_path / "fox.json"
+    path.write_text(json.dumps({"crw": k, "explore": k, "exploit": k | {"target_speed": 1.0}, "dwell_s": 7.0,
+                                "arrive_m": 20.0, "animal_kind": "mammal"}))
+    cfg = resolve("paper-single", behaviour="poi", species=str(path))
+    assert cfg.movement.exploit.target_speed == 1.0 and cfg.movement.poi_dwell_s == 7.0
+    assert cfg.movement.poi_explore.bias == 0.2  # species presets use bias 0.2
+    assert set(SPECIES) == {"jackal", "pigeon", "lapwing"}
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    with pytest.raises(ConfigError, match="bad.json"):
+        resolve("paper-single", species=str(bad))
+    with pytest.raises(ConfigError, match="neither a preset"):
+        resolve("paper-single", species="unicorn")
+
+
+def test_unsafe_spawn_raises_a_clear_error():
+    # Two drones on one animal that spawn 1-2 m from it cannot keep 25 m from the animal.
+    from wildsim.config import DroneType
+
+    near = DroneType("near", spawn_min=1.0, spawn_max=2.0)
+    cfg = resolve("paper-multi", drones=[near, near], **{"world.safe_tries": 3})
+    with pytest.raises(RuntimeError, match="no safe spawn in 3 tries"):
+        Simulator(cfg, n_envs=1, seed=0)
+
+
+def test_gusty_wind_varies_and_reverts_to_its_base():
+    cfg = resolve("paper-single", wind_kind="gusty", **{"wind.speed": 5.0})
+    sim = Simulator(cfg, n_envs=8, seed=0)
+    hover = np.zeros((8, 1, 5))
+    hover[..., 3] = -1.0
+    speeds = []
+    for _ in range(300):
+        sim.step(hover)
+        speeds.append(np.linalg.norm(sim.wind[:, :2], axis=1))
+    speeds = np.array(speeds)
+    # AR(1) around a 5 m/s base with sigma 0.5 and retention 0.9: stationary std 0.5 / sqrt(1 - 0.81) = 1.15
+    assert 3.5 < speeds[100:].mean() < 6.5
+    assert speeds[100:].std() > 0.3
