@@ -55,7 +55,30 @@ def _env_info(info: dict, i: int) -> dict:
     return out
 
 
-class MonitoringEnv(gym.Env):
+class _Rendering:
+    """``render()`` (rgb_array: chase view | drone camera) and ``close()`` for the single-sim envs."""
+
+    render_mode: str | None
+    sim: Simulator
+    _last_info: dict | None
+    _renderer = None
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        from wildsim import render
+
+        if self._renderer is None:
+            self._renderer = render.EpisodeRenderer(self.sim.model, self.sim.ids)
+        return self._renderer.render(render.snapshot(self.sim, self._last_info))
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+class MonitoringEnv(_Rendering, gym.Env):
     """Single-drone monitoring as a Gymnasium env (observation table: ``wildsim.sim.ObsLayout``)."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -71,7 +94,6 @@ class MonitoringEnv(gym.Env):
         self.observation_space = _obs_space(self.sim.layout)
         self.action_space = _act_space()
         self._last_info: dict | None = None
-        self._renderer = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -87,19 +109,6 @@ class MonitoringEnv(gym.Env):
         self._last_info = info
         return obs[0, 0].copy(), float(rew[0]), bool(term[0]), bool(trunc[0]), _env_info(info, 0)
 
-    def render(self):
-        if self.render_mode != "rgb_array":
-            return None
-        from wildsim import render
-
-        if self._renderer is None:
-            self._renderer = render.EpisodeRenderer(self.sim.model, self.sim.ids)
-        return self._renderer.render(render.snapshot(self.sim, self._last_info))
-
-    def close(self):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
 
 
 class MonitoringVectorEnv(VectorEnv):
@@ -147,7 +156,7 @@ class MonitoringVectorEnv(VectorEnv):
         return obs.reshape((self.num_envs,) + self._shape).copy(), rew.copy(), term.copy(), trunc.copy(), out
 
 
-class MonitoringParallelEnv(ParallelEnv):
+class MonitoringParallelEnv(_Rendering, ParallelEnv):
     """A fleet monitoring its animals: PettingZoo parallel API, team reward for every agent."""
 
     metadata = {"render_modes": ["rgb_array"], "name": "wildsim_monitoring_v0"}
@@ -159,7 +168,6 @@ class MonitoringParallelEnv(ParallelEnv):
         self.possible_agents = [f"drone{i}" for i in range(cfg.n_drones)]
         self.agents: list[str] = []
         self._last_info: dict | None = None
-        self._renderer = None
 
     @functools.cache  # noqa: B019 - spaces must be the same object each call
     def observation_space(self, agent: str) -> spaces.Box:
@@ -196,16 +204,3 @@ class MonitoringParallelEnv(ParallelEnv):
             self.agents = []
         return out
 
-    def render(self):
-        if self.render_mode != "rgb_array":
-            return None
-        from wildsim import render
-
-        if self._renderer is None:
-            self._renderer = render.EpisodeRenderer(self.sim.model, self.sim.ids)
-        return self._renderer.render(render.snapshot(self.sim, self._last_info))
-
-    def close(self):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
