@@ -57,11 +57,14 @@ def steps_per_second(n_envs: int, seconds: float, repeats: int, behaviour: str =
             steps[los] += k
             resets[los] += r
     ratios = [a / b for a, b in zip(rates[True], rates[False], strict=True)]
+
+    def record(los: bool) -> dict:
+        env_steps = steps[los] * n_envs
+        return {"env_steps_per_s": statistics.median(rates[los]), "windows": rates[los], "env_steps": env_steps,
+                "episodes_ended": resets[los], "mean_episode_steps": env_steps / max(resets[los], 1)}
+
     return {"n_envs": n_envs, "behaviour": behaviour,
-            "with_rays": {"env_steps_per_s": statistics.median(rates[True]), "windows": rates[True],
-                          "episodes_ended": resets[True]},
-            "without_rays": {"env_steps_per_s": statistics.median(rates[False]), "windows": rates[False],
-                             "episodes_ended": resets[False]},
+            "with_rays": record(True), "without_rays": record(False),
             "ratio_with_to_without": statistics.median(ratios)}
 
 
