@@ -472,3 +472,17 @@ def test_gusty_wind_varies_and_reverts_to_its_base():
     # AR(1) around a 5 m/s base with sigma 0.5 and retention 0.9: stationary std 0.5 / sqrt(1 - 0.81) = 1.15
     assert 3.5 < speeds[100:].mean() < 6.5
     assert speeds[100:].std() > 0.3
+
+
+def test_another_animal_on_the_line_of_sight_blocks_the_target():
+    # Two animals: the second stands halfway along the segment from a camera 0.72 m up to the first, where
+    # the segment is 0.36 m up, the height of the mammal's torso: the ray to animal 0 hits animal 1's body
+    # first (not visible); the ray to animal 1 reaches it (visible).
+    sim = Simulator(resolve("paper-single", n_animals=2), n_envs=1, seed=0)
+    cam = np.array([[[0.0, 0.0, 0.72]]])
+    animals = np.array([[[40.0, 0.0, 0.0], [20.0, 0.0, 0.0]]])
+    clear = sim.los.clear(np.array([0]), cam, animals, np.ones((1, 1, 2), bool))
+    assert not clear[0, 0, 0] and clear[0, 0, 1]
+    # With one animal the lone animal is every ray's target: the same scene without animal 1 is clear.
+    one = Simulator(resolve("paper-single"), n_envs=1, seed=0)
+    assert one.los.clear(np.array([0]), cam, animals[:, :1], np.ones((1, 1, 1), bool))[0, 0, 0]

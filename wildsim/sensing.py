@@ -63,9 +63,13 @@ class LineOfSight:
         self.animal_mocap = np.asarray(animal_mocap)
         self._geom_body = np.append(model.geom_bodyid, -2)  # index -1 (a miss) -> -2
         self.animal_body = np.asarray(animal_body)
-        self.geomgroup = np.zeros(mujoco.mjNGROUP, np.uint8)
-        self.geomgroup[list(names.LOS_GROUPS)] = 1
         d, a = len(drone_body), len(animal_body)
+        # Rays test the LOS groups, less those that cannot block: a lone animal is every ray's target (reaching
+        # it is the point) and a lone drone is every ray's excluded origin. Same answers, fewer geoms to test.
+        groups = [g for g in names.LOS_GROUPS
+                  if not (g == names.GROUP_ANIMAL and a == 1) and not (g == names.GROUP_DRONE and d == 1)]
+        self.geomgroup = np.zeros(mujoco.mjNGROUP, np.uint8)
+        self.geomgroup[groups] = 1
         self.exclude = np.repeat(np.asarray(drone_body), a).reshape(1, d * a)  # ray (d, a) -> d * a + a
         self.target_body = np.tile(self.animal_body, d).reshape(1, d * a)
         self._exclude_all = np.ascontiguousarray(np.broadcast_to(self.exclude, (n_envs, d * a)), dtype=np.int32)
