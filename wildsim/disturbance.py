@@ -52,7 +52,7 @@ def pairwise(rel: np.ndarray, drone_dir: np.ndarray, animal_heading: np.ndarray,
     gate = np.exp(-(rho / cfg.s_xy + np.abs(z) / cfg.s_z))
     dist = np.sqrt(rho * rho + z * z)
     ga = g_angle(np.degrees(np.arctan2(z, rho)), cfg)
-    cos_head = np.sum(drone_dir * rel, axis=-1) / np.maximum(dist, 1e-12)
+    cos_head = np.einsum("...i,...i->...", np.broadcast_to(drone_dir, rel.shape), rel) / np.maximum(dist, 1e-12)
     gh = np.maximum(0.0, -cos_head)
     hxy = np.hypot(animal_heading[..., 0], animal_heading[..., 1])
     cos_axis = (rel[..., 0] * animal_heading[..., 0] + rel[..., 1] * animal_heading[..., 1]) / np.maximum(
@@ -90,9 +90,9 @@ def aggregate(deltas: np.ndarray, rels: np.ndarray, animal_heading: np.ndarray
         inc = np.empty_like(deltas)
         np.put_along_axis(inc, order, d_sorted * before, axis=-1)
         total = np.clip(1.0 - keep[..., -1], 0.0, 1.0)
-    dist = np.sqrt(np.add.reduce(rels * rels, axis=-1))[..., None]
-    e = np.add.reduce((inc[..., None] / np.maximum(dist, 1e-12)) * -rels, axis=-2)  # sum of inc * unit(animal - drone)
-    n = np.sqrt(np.add.reduce(e * e, axis=-1))[..., None]
+    dist = np.sqrt(np.einsum("...i,...i->...", rels, rels))
+    e = np.einsum("...d,...di->...i", inc / np.maximum(dist, 1e-12), -rels)  # sum of inc * unit(animal - drone)
+    n = np.sqrt(np.einsum("...i,...i->...", e, e))[..., None]
     escape = np.where(n > 1e-12, e / np.maximum(n, 1e-12), animal_heading)
     return total, escape
 

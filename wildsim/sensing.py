@@ -39,7 +39,7 @@ def view(cam_pos: np.ndarray, axes: np.ndarray, animal_pos: np.ndarray, half_hfo
     """
     rel = animal_pos[:, None, :, :] - cam_pos[:, :, None, :]  # (E, D, A, 3)
     cam = np.einsum("edij,edaj->edai", axes, rel)
-    dist = np.sqrt(np.sum(cam * cam, axis=-1))
+    dist = np.sqrt(np.einsum("...i,...i->...", cam, cam))
     v = np.arctan2(cam[..., 2], cam[..., 0])
     h = np.arctan2(cam[..., 1], cam[..., 0])
     ok = ((cam[..., 0] > 0.0) & (np.abs(v) <= half_vfov[None, :, None]) & (np.abs(h) <= half_hfov[None, :, None])

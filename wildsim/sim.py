@@ -43,8 +43,8 @@ def _mean1(x: np.ndarray) -> np.ndarray:
 
 
 def _norm(x: np.ndarray) -> np.ndarray:
-    """Euclidean norm over the last axis."""
-    return np.sqrt(np.add.reduce(x * x, axis=-1))
+    """Euclidean norm over the last axis (einsum is the cheapest short-axis reduction in numpy here)."""
+    return np.sqrt(np.einsum("...i,...i->...", x, x))
 
 
 class ObsLayout:
@@ -330,7 +330,7 @@ class Simulator:
             self.wind = rho * self.wind + (1.0 - rho) * self.wind_base + cfg.wind.gust_sigma * gust
         new_pos = dr.pos + (speed[..., None] * u + self.wind[:, None, :]) * dt
         new_pos[..., 2] = np.clip(new_pos[..., 2], self.z_min, self.z_max)
-        reversal = np.maximum(0.0, -np.sum(u * dr.u, axis=-1))
+        reversal = np.maximum(0.0, -np.einsum("...i,...i->...", u, dr.u))
         dr.vel = (new_pos - dr.pos) / dt
         dr.pos = new_pos
         dr.u, dr.speed, dr.theta = u, speed, theta
