@@ -304,7 +304,8 @@ class Simulator:
 
         Returns:
           obs (E, D, obs) float32 (reset observation where an episode ended), reward (E,) team reward,
-          terminated (E,), truncated (E,), info (dict of arrays, see ``_info``).
+          terminated (E,), truncated (E,), info (dict of arrays, see ``_info``). ``obs`` is the
+          simulator's own buffer, rewritten by the next ``step`` or ``reset``: copy it to keep it.
         """
         act = self.check_action(action)
         cfg = self.cfg
