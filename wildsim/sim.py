@@ -38,7 +38,9 @@ TERMINATION_REASONS = ("running", "lost", "hard", "time_limit")
 
 
 def _mean1(x: np.ndarray) -> np.ndarray:
-    """Mean over axis 1 without ``np.mean``'s per-call overhead (hot path)."""
+    """Mean over axis 1 as float64, without ``np.mean``'s per-call overhead (hot path)."""
+    if x.shape[1] == 1:  # one drone or one animal: the mean is the only entry
+        return x[:, 0].astype(np.float64, copy=False)
     return np.add.reduce(x, axis=1) * (1.0 / x.shape[1])
 
 
