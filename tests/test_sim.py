@@ -486,3 +486,26 @@ def test_another_animal_on_the_line_of_sight_blocks_the_target():
     # With one animal the lone animal is every ray's target: the same scene without animal 1 is clear.
     one = Simulator(resolve("paper-single"), n_envs=1, seed=0)
     assert one.los.clear(np.array([0]), cam, animals[:, :1], np.ones((1, 1, 1), bool))[0, 0, 0]
+
+
+def test_static_and_per_env_rays_agree():
+    # One drone and one animal: only static occluders can block, so all rays go to one simulation. The
+    # same positions through per-env simulations (forced) must give the same answers, wall or not.
+    from wildsim.sensing import LineOfSight
+
+    wall = Occluder("wall", (30.0, 0.0, 10.0), (1.0, 20.0, 30.0))
+    sim = Simulator(resolve("paper-single", occluders=(wall,)), n_envs=64, seed=0)
+    assert sim.los.static
+    rng = np.random.default_rng(1)
+    cam = np.concatenate([rng.uniform(-10, 70, (64, 1, 2)), rng.uniform(1, 60, (64, 1, 1))], -1)
+    animals = np.concatenate([rng.uniform(-10, 70, (64, 1, 2)), np.zeros((64, 1, 1))], -1)
+    ids = np.arange(64)
+    cand = np.ones((64, 1, 1), bool)
+    fast = sim.los.clear(ids, cam, animals, cand)
+    i = sim.ids
+    slow = LineOfSight(sim.model, 64, i.drone_body, i.drone_mocap, i.animal_body, i.animal_mocap, share_static=False)
+    assert not slow.static
+    np.testing.assert_array_equal(fast, slow.clear(ids, cam, animals, cand))
+    assert 0 < fast.sum() < 64  # the wall blocks some and not others
+    sub = np.array([3, 10, 40])
+    np.testing.assert_array_equal(sim.los.clear(sub, cam[sub], animals[sub], cand[sub]), fast[sub])

@@ -48,40 +48,47 @@ def view(cam_pos: np.ndarray, axes: np.ndarray, animal_pos: np.ndarray, half_hfo
 
 
 class LineOfSight:
-    """Batched MuJoCo line-of-sight rays, one simulation of the scene per env.
+    """Batched MuJoCo line-of-sight rays from drone cameras to animals.
 
-    ``clear(ids, cam_pos, animal_pos, candidates)`` sets the mocap poses of the given envs, casts a
-    ray from each drone camera to each candidate animal (``mujoco.batch.Batch.ray``, geom groups
-    ``names.LOS_GROUPS``, the drone's own body excluded) and returns which rays reach their animal.
+    ``clear(ids, cam_pos, animal_pos, candidates)`` casts a ray from each drone camera of envs ``ids``
+    to each animal (``mujoco.batch.Batch.ray``: geom groups ``names.LOS_GROUPS``, the drone's own body
+    excluded) and returns which rays reach their animal: the first hit is that animal or lies beyond it.
+
+    Groups that cannot block are left out of the rays: a lone animal is every ray's target (reaching
+    it is the point) and a lone drone is every ray's excluded origin. When what is left is static (the
+    world's occluders: terrain, boxes), every env sees the same geometry, so all rays go to one
+    simulation in one call (``share_static=False`` turns that off); otherwise each env is its own
+    simulation with its mocap poses written first.
     """
 
     def __init__(self, model: mujoco.MjModel, n_envs: int, drone_body: np.ndarray, drone_mocap: np.ndarray,
-                 animal_body: np.ndarray, animal_mocap: np.ndarray, n_threads: int = 0):
-        self.batch = mujoco.batch.Batch(model, nsim=n_envs, nthread=n_threads)
-        self.mocap_pos = self.batch.bind("mocap_pos")  # (E, nmocap, 3), live
-        self.drone_mocap = np.asarray(drone_mocap)
-        self.animal_mocap = np.asarray(animal_mocap)
-        self._geom_body = np.append(model.geom_bodyid, -2)  # index -1 (a miss) -> -2
-        self.animal_body = np.asarray(animal_body)
+                 animal_body: np.ndarray, animal_mocap: np.ndarray, n_threads: int = 0, share_static: bool = True):
         d, a = len(drone_body), len(animal_body)
-        # Rays test the LOS groups, less those that cannot block: a lone animal is every ray's target (reaching
-        # it is the point) and a lone drone is every ray's excluded origin. Same answers, fewer geoms to test.
         groups = [g for g in names.LOS_GROUPS
                   if not (g == names.GROUP_ANIMAL and a == 1) and not (g == names.GROUP_DRONE and d == 1)]
         self.geomgroup = np.zeros(mujoco.mjNGROUP, np.uint8)
         self.geomgroup[groups] = 1
+        self.static = share_static and names.GROUP_ANIMAL not in groups and names.GROUP_DRONE not in groups
+        self.n_envs = n_envs
+        self.batch = mujoco.batch.Batch(model, nsim=1 if self.static else n_envs, nthread=n_threads)
+        self.mocap_pos = None if self.static else self.batch.bind("mocap_pos")  # (E, nmocap, 3), live
+        self.drone_mocap = np.asarray(drone_mocap)
+        self.animal_mocap = np.asarray(animal_mocap)
+        self._geom_body = np.append(model.geom_bodyid, -2)  # index -1 (a miss) -> -2
         self.exclude = np.repeat(np.asarray(drone_body), a).reshape(1, d * a)  # ray (d, a) -> d * a + a
-        self.target_body = np.tile(self.animal_body, d).reshape(1, d * a)
-        self._exclude_all = np.ascontiguousarray(np.broadcast_to(self.exclude, (n_envs, d * a)), dtype=np.int32)
-        self._dist = np.zeros((n_envs, d * a))
-        self._geom = np.zeros((n_envs, d * a), np.int32)
+        self.target_body = np.tile(np.asarray(animal_body), d).reshape(1, d * a)
+        rows, cols = (1, n_envs * d * a) if self.static else (n_envs, d * a)
+        self._exclude = np.ascontiguousarray(np.broadcast_to(self.exclude.reshape(1, 1, -1), (n_envs, 1, d * a))
+                                             .reshape(rows, cols), dtype=np.int32)
+        self._dist = np.zeros((rows, cols))
+        self._geom = np.zeros((rows, cols), np.int32)
 
     def clear(self, ids: np.ndarray, cam_pos: np.ndarray, animal_pos: np.ndarray, candidates: np.ndarray
               ) -> np.ndarray:
         """Which candidate pairs have a clear line of sight (rays are cast for every pair of ``ids``).
 
         Args:
-          ids: (n,) env indices. cam_pos: (n, D, 3) m. animal_pos: (n, A, 3) m.
+          ids: (n,) sorted env indices. cam_pos: (n, D, 3) m. animal_pos: (n, A, 3) m.
           candidates: (n, D, A) bool, pairs to test (others come back False).
 
         Returns:
@@ -90,20 +97,26 @@ class LineOfSight:
         n, d, a = cam_pos.shape[0], cam_pos.shape[1], animal_pos.shape[1]
         vec = (animal_pos[:, None, :, :] - cam_pos[:, :, None, :]).reshape(n, d * a, 3)
         pnt = np.repeat(cam_pos, a, axis=1)  # (n, D * A, 3): ray k = d * A + a
-        if n == self.batch.nsim:  # every env (the step): whole-array writes, preallocated outputs
+        # Batch.ray without its per-call argument conversion (mujoco 4.0.1); the same C call.
+        if self.static:  # one simulation holds every env's rays
+            k = n * d * a
+            dist, geom = self._dist[:, :k], self._geom[:, :k]
+            self.batch._check(None, self.batch._b.ray(None, pnt.reshape(1, k, 3), vec.reshape(1, k, 3),
+                                                      self.geomgroup, True, self._exclude[:, :k], dist, geom, None))
+        elif n == self.n_envs:  # every env (the step): whole-array writes
             self.mocap_pos[:, self.drone_mocap] = cam_pos
             self.mocap_pos[:, self.animal_mocap] = animal_pos
             dist, geom = self._dist, self._geom
-            # Batch.ray without its per-call argument conversion (mujoco 4.0.1); the same C call.
-            self.batch._check(None, self.batch._b.ray(None, pnt, vec, self.geomgroup, True, self._exclude_all, dist,
+            self.batch._check(None, self.batch._b.ray(None, pnt, vec, self.geomgroup, True, self._exclude, dist,
                                                       geom, None))
         else:  # a few envs (resets)
             self.mocap_pos[ids[:, None], self.drone_mocap[None, :]] = cam_pos
             self.mocap_pos[ids[:, None], self.animal_mocap[None, :]] = animal_pos
             dist, geom = np.empty((n, d * a)), np.empty((n, d * a), np.int32)
             sims = np.ascontiguousarray(ids, dtype=np.int32)
-            self.batch._check(sims, self.batch._b.ray(sims, pnt, vec, self.geomgroup, True, self._exclude_all[:n], dist,
+            self.batch._check(sims, self.batch._b.ray(sims, pnt, vec, self.geomgroup, True, self._exclude[:n], dist,
                                                       geom, None))
         # A miss (geom -1) reads the sentinel -2, which is no body; dist is in units of |vec| (1 = the animal).
+        dist, geom = dist.reshape(n, d * a), geom.reshape(n, d * a)
         reach = (geom < 0) | (dist >= 1.0 - 1e-9) | (self._geom_body[geom] == self.target_body)
         return reach.reshape(n, d, a) & candidates
