@@ -23,12 +23,16 @@ _DEFAULT = DisturbanceConfig()
 
 
 def g_angle(elevation_deg: np.ndarray, cfg: DisturbanceConfig = _DEFAULT) -> np.ndarray:
-    """Vertical-angle term of an elevation in degrees, (...) -> (...) in [0, 1]."""
+    """Vertical-angle term of an elevation in degrees, (...) -> (...) in [0, 1].
+
+    The falling ramp below ``angle_low_deg`` is negative above it and the rising ramp above
+    ``angle_high_deg`` is negative below it, so their positive parts add up to the piecewise term.
+    """
     a = np.asarray(elevation_deg, dtype=np.float64)
     lo, hi = cfg.angle_low_deg, cfg.angle_high_deg
     below = cfg.angle_low_peak * (lo - a) / (lo + 90.0)  # 0.5 at -90, 0.0909 at 0 and 0 at 20 for the defaults
-    above = (a - hi) / (90.0 - hi)
-    return np.where(a < lo, np.clip(below, 0.0, 1.0), np.where(a < hi, 0.0, np.clip(above, 0.0, 1.0)))
+    above = (a - hi) / (90.0 - hi)  # 0 at 60, 1 straight overhead
+    return np.minimum(np.maximum(below, 0.0) + np.maximum(above, 0.0), 1.0)
 
 
 def pairwise(rel: np.ndarray, drone_dir: np.ndarray, animal_heading: np.ndarray,
@@ -47,17 +51,15 @@ def pairwise(rel: np.ndarray, drone_dir: np.ndarray, animal_heading: np.ndarray,
     """
     cfg = _DEFAULT if cfg is None else cfg
     rel = np.asarray(rel, dtype=np.float64)
-    rho = np.hypot(rel[..., 0], rel[..., 1])
-    z = rel[..., 2]
+    x, y, z = rel[..., 0], rel[..., 1], rel[..., 2]
+    rho = np.hypot(x, y)
     gate = np.exp(-(rho / cfg.s_xy + np.abs(z) / cfg.s_z))
-    dist = np.sqrt(rho * rho + z * z)
+    dist = np.hypot(rho, z)
     ga = g_angle(np.degrees(np.arctan2(z, rho)), cfg)
-    cos_head = np.einsum("...i,...i->...", np.broadcast_to(drone_dir, rel.shape), rel) / np.maximum(dist, 1e-12)
-    gh = np.maximum(0.0, -cos_head)
-    hxy = np.hypot(animal_heading[..., 0], animal_heading[..., 1])
-    cos_axis = (rel[..., 0] * animal_heading[..., 0] + rel[..., 1] * animal_heading[..., 1]) / np.maximum(
-        rho * hxy, 1e-12)
-    gx = np.abs(cos_axis)
+    gh = np.maximum(0.0, -np.einsum("...i,...i->...", np.broadcast_to(drone_dir, rel.shape), rel)
+                    / np.maximum(dist, 1e-12))
+    hx, hy = animal_heading[..., 0], animal_heading[..., 1]
+    gx = np.abs(x * hx + y * hy) / np.maximum(rho * np.hypot(hx, hy), 1e-12)
     # The factors are <= 1 by construction (w, g, gate >= 0), so only their lower bound needs clipping.
     u = (1.0 - gate) * np.maximum(1.0 - cfg.w_angle * ga * gate, 0.0)
     u *= np.maximum(1.0 - cfg.w_head * gh * gate, 0.0)
