@@ -56,7 +56,7 @@ def pairwise(rel: np.ndarray, drone_dir: np.ndarray, animal_heading: np.ndarray,
     gate = np.exp(-(rho / cfg.s_xy + np.abs(z) / cfg.s_z))
     dist = np.hypot(rho, z)
     ga = g_angle(np.degrees(np.arctan2(z, rho)), cfg)
-    gh = np.maximum(0.0, -np.einsum("...i,...i->...", np.broadcast_to(drone_dir, rel.shape), rel)
+    gh = np.maximum(0.0, -(drone_dir[..., 0] * x + drone_dir[..., 1] * y + drone_dir[..., 2] * z)
                     / np.maximum(dist, 1e-12))
     hx, hy = animal_heading[..., 0], animal_heading[..., 1]
     gx = np.abs(x * hx + y * hy) / np.maximum(rho * np.hypot(hx, hy), 1e-12)

@@ -13,6 +13,8 @@ numpy frame equal to MuJoCo's for the composed scene.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 
@@ -27,19 +29,27 @@ def camera_axes(yaw: np.ndarray, pitch: float) -> np.ndarray:
       (..., 3, 3) world frame: ``[..., 0, :]`` is x (view), ``[..., 1, :]`` y (left), ``[..., 2, :]`` z.
     """
     yaw = np.asarray(yaw, dtype=np.float64)
-    cy, sy = np.cos(yaw), np.sin(yaw)
+    a, b, c = _yaw_basis(float(pitch))
+    return np.cos(yaw)[..., None, None] * a + np.sin(yaw)[..., None, None] * b + c
+
+
+@functools.lru_cache(maxsize=8)
+def _yaw_basis(pitch: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Constant (3, 3) matrices with ``camera_axes = cos(yaw) a + sin(yaw) b + c`` at this pitch (read-only)."""
     cp, sp = np.cos(pitch), np.sin(pitch)
-    axes = np.empty(yaw.shape + (3, 3))
-    axes[..., 0, 0] = cp * cy
-    axes[..., 0, 1] = cp * sy
-    axes[..., 0, 2] = -sp
-    axes[..., 1, 0] = -sy
-    axes[..., 1, 1] = cy
-    axes[..., 1, 2] = 0.0
-    axes[..., 2, 0] = sp * cy
-    axes[..., 2, 1] = sp * sy
-    axes[..., 2, 2] = cp
-    return axes
+    a = np.array([[cp, 0.0, 0.0], [0.0, 1.0, 0.0], [sp, 0.0, 0.0]])
+    b = np.array([[0.0, cp, 0.0], [-1.0, 0.0, 0.0], [0.0, sp, 0.0]])
+    c = np.array([[0.0, 0.0, -sp], [0.0, 0.0, 0.0], [0.0, 0.0, cp]])
+    for m in (a, b, c):
+        m.flags.writeable = False
+    return a, b, c
+
+
+def view_direction(yaw: np.ndarray, pitch: float) -> np.ndarray:
+    """The camera's view direction (x axis of ``camera_axes``), (...) -> (..., 3) world frame."""
+    yaw = np.asarray(yaw, dtype=np.float64)
+    cp = np.cos(pitch)
+    return np.stack([cp * np.cos(yaw), cp * np.sin(yaw), np.full(yaw.shape, -np.sin(pitch))], -1)
 
 
 def paper_axes_from_mujoco(cam_xmat: np.ndarray) -> np.ndarray:

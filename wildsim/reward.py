@@ -60,8 +60,13 @@ def smoothness(speed_frac: np.ndarray, yaw_frac: np.ndarray, reversal: np.ndarra
       reversal: (...) max(0, -<u_t, u_{t-1}>).
     """
     q = cfg.exponent
-    return ((cfg.beta_speed * speed_frac) ** q, (cfg.beta_yaw * yaw_frac) ** q,
-            (cfg.beta_turn * reversal * speed_frac) ** q)
+    return (_power(cfg.beta_speed * speed_frac, q), _power(cfg.beta_yaw * yaw_frac, q),
+            _power(cfg.beta_turn * reversal * speed_frac, q))
+
+
+def _power(x: np.ndarray, q: float) -> np.ndarray:
+    """x ** q for x >= 0; the paper's q = 1.5 as x sqrt(x), several times cheaper than a general power."""
+    return x * np.sqrt(x) if q == 1.5 else x**q
 
 
 def proximity(dist: np.ndarray, radius: float, k: float) -> np.ndarray:

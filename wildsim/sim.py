@@ -26,7 +26,7 @@ from wildsim import disturbance as dist_model
 from wildsim import movement as mv
 from wildsim import resources, reward, scene
 from wildsim.config import EnvConfig, dwell_steps
-from wildsim.geometry import camera_axes
+from wildsim.geometry import camera_axes, view_direction
 from wildsim.rng import StepNoise, episode_seeds, normal_from_uniform
 from wildsim.sensing import LineOfSight, view
 
@@ -171,6 +171,7 @@ class Simulator:
             seen=np.zeros((e, d, a, 3)), since=np.ones((e, d, a)))
         self.animals = mv.AnimalState.empty(e, a, self.n_pois)
         self.obs = np.zeros((e, d, self.obs_size), np.float32)
+        self._obs64 = np.zeros((e, d, self.obs_size))  # assembled in float64, cast to ``obs`` once per pass
         self._constant_features()
         self.visible = np.zeros((e, d, a), bool)
         self._axes = np.zeros((e, d, 3, 3))
@@ -246,7 +247,7 @@ class Simulator:
         wind_dir = (2.0 * u[:, -1] - 1.0) * np.pi
         apos = np.stack([radius * np.cos(bearing), radius * np.sin(bearing), np.zeros((k, a))], -1)
         aheading = np.stack([np.cos(heading), np.sin(heading), np.zeros((k, a))], -1)
-        dpos = apos[:, self.target] - camera_axes(yaw, self.pitch)[..., 0, :] * stand[..., None]
+        dpos = apos[:, self.target] - view_direction(yaw, self.pitch) * stand[..., None]
         return apos, aheading, aspeed, dpos, yaw, dspeed, wind_dir
 
     def _reset_many(self, ids: np.ndarray) -> None:
@@ -276,10 +277,10 @@ class Simulator:
         dr.u[ids], dr.vel[ids], dr.theta[ids], dr.lost[ids] = 0.0, 0.0, 0.0, 0
         dr.seen[ids] = np.array([1.0, 0.0, 0.0])
         dr.since[ids] = 1.0
-        speed = cfg.wind.speed if cfg.wind.kind != "none" else 0.0
-        base = speed * np.stack([np.cos(wind_dir), np.sin(wind_dir), np.zeros(len(ids))], -1)
-        self.wind_base[ids] = base
-        self.wind[ids] = base
+        if cfg.wind.kind != "none":
+            base = cfg.wind.speed * np.stack([np.cos(wind_dir), np.sin(wind_dir), np.zeros(len(ids))], -1)
+            self.wind_base[ids] = base
+            self.wind[ids] = base
         self._stats[ids] = 0.0
         self._resp_steps[ids] = 0.0
 
@@ -443,16 +444,19 @@ class Simulator:
         dr.lost[sel] = np.where(tvis, 0, dr.lost[sel] + (1 if stepping else 0))
         self.visible[sel] = vis
         self._view = vw if full else None
-        out = self.obs if full else self.obs[ids]
+        out = self._obs64 if full else self._obs64[ids]
         self._observe(out, pos, axes, apos, an.heading[sel] * an.speed[sel][..., None], vis, dnorm, v_norm, h_norm,
                       dr.seen[sel], dr.since[sel])
-        if not full:
+        if full:
+            self.obs[...] = out
+        else:
+            self._obs64[ids] = out
             self.obs[ids] = out
         return tvis
 
     def _constant_features(self) -> None:
         """Write the features that never change (alpha, range and FOV ratios, is-my-target) into ``obs``."""
-        lay, obs = self.layout, self.obs
+        lay, obs = self.layout, self._obs64
         obs[..., lay.index("alpha")] = self.cfg.reward.alpha
         obs[..., lay.index("range")] = self.view_range / self.view_range.max()
         obs[..., lay.index("hfov")] = np.degrees(2 * self.half_hfov) / 180.0
