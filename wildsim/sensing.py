@@ -35,15 +35,16 @@ def view(cam_pos: np.ndarray, axes: np.ndarray, animal_pos: np.ndarray, half_hfo
 
     Args:
       cam_pos: (E, D, 3) m. axes: (E, D, 3, 3) camera axes as rows. animal_pos: (E, A, 3) m.
-      half_hfov, half_vfov: (D,) rad. view_range: (D,) m.
+      half_hfov, half_vfov: (D,) rad, or already broadcast to (E, D, A). view_range: likewise, m.
     """
+    if np.ndim(view_range) == 1:
+        half_hfov, half_vfov, view_range = (x[None, :, None] for x in (half_hfov, half_vfov, view_range))
     rel = animal_pos[:, None, :, :] - cam_pos[:, :, None, :]  # (E, D, A, 3)
     cam = np.einsum("edij,edaj->edai", axes, rel)
     dist = np.sqrt(np.einsum("...i,...i->...", cam, cam))
     v = np.arctan2(cam[..., 2], cam[..., 0])
     h = np.arctan2(cam[..., 1], cam[..., 0])
-    ok = ((cam[..., 0] > 0.0) & (np.abs(v) <= half_vfov[None, :, None]) & (np.abs(h) <= half_hfov[None, :, None])
-          & (dist <= view_range[None, :, None]))
+    ok = (cam[..., 0] > 0.0) & (np.abs(v) <= half_vfov) & (np.abs(h) <= half_hfov) & (dist <= view_range)
     return View(cam, dist, v, h, ok)
 
 

@@ -124,6 +124,14 @@ class Simulator:
         self.multiplier = np.array([t.multiplier for t in dr])
         self.spawn_min = np.array([t.spawn_min for t in dr])
         self.spawn_max = np.array([t.spawn_max for t in dr])
+        # The per-drone constants again at full (E, D) and (E, D, A) shape: same-shape operands take numpy's
+        # fast loops, broadcasting ones its slower iterator (hot path).
+        self._ed = {k: np.ascontiguousarray(np.broadcast_to(v, (e, d))) for k, v in (
+            ("half_hfov", self.half_hfov), ("half_vfov", self.half_vfov), ("range", self.view_range),
+            ("v_min", self.v_min), ("v_span", self.v_max - self.v_min), ("v_max", self.v_max),
+            ("theta_max", self.theta_max), ("yaw_rate", self.yaw_rate), ("z_min", self.z_min), ("z_max", self.z_max))}
+        self._eda = {k: np.ascontiguousarray(np.broadcast_to(self._ed[k][:, :, None], (e, d, a)))
+                     for k in ("half_hfov", "half_vfov", "range")}
         self.target = np.arange(d) % a  # round-robin assignment a*_d = d mod N_a
         self._drone_idx = np.arange(d)
         self.s_r = float(np.mean(reward.normaliser(self.view_range, cfg.reward.alpha, cfg.disturbance.s_xy,
@@ -323,8 +331,9 @@ class Simulator:
         moving = dn > 1e-9
         u_cam = dvec / np.where(moving, dn, 1.0)[..., None]
         u = np.einsum("edji,edj->edi", axes, u_cam)  # rows of axes are camera axes
-        speed = np.where(moving, (act[..., 3] + 1.0) * 0.5 * (self.v_max - self.v_min) + self.v_min, 0.0)
-        theta = act[..., 4] * self.theta_max
+        c = self._ed
+        speed = np.where(moving, (act[..., 3] + 1.0) * 0.5 * c["v_span"] + c["v_min"], 0.0)
+        theta = act[..., 4] * c["theta_max"]
         if cfg.wind.kind == "gusty":
             g = noise["wind"]
             r = np.sqrt(-2.0 * np.log(g[:, 0]))
@@ -333,12 +342,12 @@ class Simulator:
             rho = cfg.wind.gust_retention
             self.wind = rho * self.wind + (1.0 - rho) * self.wind_base + cfg.wind.gust_sigma * gust
         new_pos = dr.pos + (speed[..., None] * u + self.wind[:, None, :]) * dt
-        new_pos[..., 2] = np.clip(new_pos[..., 2], self.z_min, self.z_max)
+        new_pos[..., 2] = np.minimum(np.maximum(new_pos[..., 2], c["z_min"]), c["z_max"])
         reversal = np.maximum(0.0, -np.einsum("...i,...i->...", u, dr.u))
         dr.vel = (new_pos - dr.pos) / dt
         dr.pos = new_pos
         dr.u, dr.speed, dr.theta = u, speed, theta
-        dr.yaw = (dr.yaw + self.yaw_rate * theta + np.pi) % (2.0 * np.pi) - np.pi
+        dr.yaw = (dr.yaw + c["yaw_rate"] * theta + np.pi) % (2.0 * np.pi) - np.pi
 
         # 2. Disturbance of every drone on every animal.
         rel = dr.pos[:, None, :, :] - an.pos[:, :, None, :]  # (E, A, D, 3) drone - animal
@@ -429,14 +438,15 @@ class Simulator:
         pos, yaw, apos = dr.pos[sel], dr.yaw[sel], an.pos[sel]
         axes = camera_axes(yaw, self.pitch)
         self._axes[sel] = axes
-        vw = view(pos, axes, apos, self.half_hfov, self.half_vfov, self.view_range)
+        n = pos.shape[0]
+        hh, hv, rr = (self._eda[k][:n] for k in ("half_hfov", "half_vfov", "range"))
+        vw = view(pos, axes, apos, hh, hv, rr)
         vis = vw.in_fov
         if self.los is not None:
             vis = self.los.clear(ids, pos, apos, vis)
-        rng_ = self.view_range[None, :, None]
-        v_norm = vw.v_angle / self.half_vfov[None, :, None]
-        h_norm = vw.h_angle / self.half_hfov[None, :, None]
-        dnorm = vw.dist / rng_
+        v_norm = vw.v_angle / hv
+        h_norm = vw.h_angle / hh
+        dnorm = vw.dist / rr
         seen = np.stack([dnorm, v_norm, h_norm], -1)
         dr.seen[sel] = np.where(vis[..., None], seen, dr.seen[sel])
         dr.since[sel] = np.where(vis, 0.0, np.minimum(dr.since[sel] + 1.0 / cfg.observation.memory_steps, 1.0))
@@ -470,7 +480,7 @@ class Simulator:
         cfg, lay = self.cfg, self.layout
         n, d, a = pos.shape[0], self.n_drones, self.n_animals
         out[..., 0:3] = axes[..., 0, :]
-        out[..., 3] = pos[..., 2] / self.z_max
+        out[..., 3] = pos[..., 2] / self._ed["z_max"][:n]
         if d > 1:
             rel = pos[:, None, :, :] - pos[:, :, None, :]  # (n, D, D, 3): [i, k] = pos_k - pos_i
             rc = np.einsum("nimj,nikj->nikm", axes, rel)  # (n, D, D, 3) in drone i camera axes
@@ -494,12 +504,13 @@ class Simulator:
         vw = self._view
         di, ti = self._drone_idx, self.target
         tdist = vw.dist[:, di, ti]  # (E, D) to each drone's target
-        tv_ = vw.v_angle[:, di, ti] / self.half_vfov
-        th_ = vw.h_angle[:, di, ti] / self.half_hfov
-        r_dist = reward.distance_reward(tvis, tdist, self.view_range)
+        c = self._ed
+        tv_ = vw.v_angle[:, di, ti] / c["half_vfov"]
+        th_ = vw.h_angle[:, di, ti] / c["half_hfov"]
+        r_dist = reward.distance_reward(tvis, tdist, c["range"])
         d_bar = _mean1(d_total)
-        speed_frac = dr.speed / self.v_max
-        p_speed, p_yaw, p_turn = reward.smoothness(speed_frac, np.abs(dr.theta) / self.theta_max, reversal, rc)
+        speed_frac = dr.speed / c["v_max"]
+        p_speed, p_yaw, p_turn = reward.smoothness(speed_frac, np.abs(dr.theta) / c["theta_max"], reversal, rc)
         da = _norm(dr.pos[:, :, None, :] - an.pos[:, None, :, :])  # (E, D, A)
         n_e, d = self.n_envs, self.n_drones
         zeros = np.zeros(n_e)
@@ -521,7 +532,7 @@ class Simulator:
             hard = hard | np.any(dd < rc.hard_radius, axis=(1, 2))
             terms["sep"] = self._separation(tvis)
         terms["hard"] = hard.astype(np.float64)
-        metric = _mean1(np.where(tvis, 1.0 - tdist / self.view_range, 0.0))
+        metric = _mean1(np.where(tvis, 1.0 - tdist / c["range"], 0.0))
         return terms, metric, d_bar, hard
 
     def _separation(self, tvis: np.ndarray) -> np.ndarray:
