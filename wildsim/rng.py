@@ -9,6 +9,8 @@ Being a pure function of (key, step, slot), it is drawn for all envs in one vect
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
@@ -24,6 +26,15 @@ def _mix(z: np.ndarray) -> np.ndarray:
     return z ^ (z >> _S31)
 
 
+@functools.lru_cache(maxsize=16)
+def _slots(n: int) -> np.ndarray:
+    """(1, n) slot offsets ``slot * golden`` (mod 2**64), read-only."""
+    with np.errstate(over="ignore"):
+        out = (np.arange(n, dtype=np.uint64) * _GOLDEN)[None, :]
+    out.flags.writeable = False
+    return out
+
+
 def uniform(keys: np.ndarray, step: np.ndarray, n: int) -> np.ndarray:
     """Uniform numbers in (0, 1).
 
@@ -35,9 +46,10 @@ def uniform(keys: np.ndarray, step: np.ndarray, n: int) -> np.ndarray:
     Returns:
       (n_envs, n) float64.
     """
-    counter = step.astype(np.uint64)[:, None] * np.uint64(n) + np.arange(n, dtype=np.uint64)[None, :]
+    # keys + (step * n + slot + 1) * golden, mod 2**64, split into a per-env and a per-slot part.
     with np.errstate(over="ignore"):
-        bits = _mix(keys[:, None] + (counter + np.uint64(1)) * _GOLDEN)
+        base = keys + (step.astype(np.uint64) * np.uint64(n) + np.uint64(1)) * _GOLDEN
+        bits = _mix(base[:, None] + _slots(n))
     return ((bits >> _S11).astype(np.float64) + 0.5) * _TO_UNIT
 
 

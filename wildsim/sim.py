@@ -305,10 +305,10 @@ class Simulator:
             else:
                 raise ValueError(f"action: expected shape {want} (envs, drones, [fwd, lat, up, speed, yaw])"
                                  + (f" or {(self.n_envs, 5)}" if self.n_drones == 1 else "") + f", got {act.shape}")
-        if not np.all(np.isfinite(act)):
+        if not np.isfinite(act).all():
             bad = np.argwhere(~np.isfinite(act))[0]
             raise ValueError(f"action: non-finite value {act[tuple(bad)]} at index {tuple(int(x) for x in bad)}")
-        return np.clip(act, -1.0, 1.0)
+        return np.minimum(np.maximum(act, -1.0), 1.0)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
         """Advance every env by one step.
@@ -567,7 +567,7 @@ class Simulator:
         ids = np.nonzero(done)[0]
         st = self._stats[ids]
         steps = st[:, 3]
-        resp = self._resp_steps[ids].mean(axis=1)  # (k, 3) mean over animals of steps in each state
+        resp = _mean1(self._resp_steps[ids])  # (k, 3) mean over animals of steps in each state
         reason = np.where(lost[ids], 1, np.where(hard[ids], 2, 3))
         info["episode"] = {
             "total_reward": st[:, 0] / self.cfg.world.max_steps,
@@ -579,7 +579,7 @@ class Simulator:
             "reason": reason,
         }
         info["episode_ids"] = ids
-        info["final_obs"] = self.obs[ids].copy()
+        info["final_obs"] = self.obs[ids]  # fancy indexing copies
         info["_final"] = done
         if not self.autoreset:
             return
