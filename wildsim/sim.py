@@ -390,7 +390,7 @@ class Simulator:
         # 5. Reward and termination.
         terms, metric, d_bar, hard = self._reward_terms(tv, d_total, reversal)
         rew = reward.total(terms, cfg.reward)
-        lost_out = np.any(dr.lost >= cfg.reward.lost_grace, axis=1)
+        lost_out = (dr.lost >= cfg.reward.lost_grace).any(axis=1)
         terminated = lost_out | (hard & cfg.reward.terminate_on_hard)
         truncated = (self.step_count >= cfg.world.max_steps) & ~terminated
         resp = an.response
@@ -517,7 +517,7 @@ class Simulator:
         terms = {
             "trade": reward.trade(d_bar, _mean1(r_dist), self.s_r, rc.alpha),
             "align": _mean1(reward.align(tvis, tv_, th_, rc.align_delta)),
-            "sep": zeros, "bonus": np.all(tvis, axis=1).astype(np.float64),
+            "sep": zeros, "bonus": tvis.all(axis=1).astype(np.float64),
             "speed": _mean1(p_speed), "yaw": _mean1(p_yaw), "turn": _mean1(p_turn),
             "lost": _mean1(dr.lost),
             "state": _mean1(an.response != mv.CALM),
@@ -525,7 +525,7 @@ class Simulator:
             "prox_animal": _mean1(np.maximum.reduce(reward.proximity(da, rc.prox_animal_radius, rc.prox_animal_k),
                                                     axis=2)),
         }
-        hard = np.any(da < rc.hard_radius, axis=(1, 2))
+        hard = (da < rc.hard_radius).any(axis=(1, 2))
         if d > 1:
             dd = np.linalg.norm(dr.pos[:, :, None, :] - dr.pos[:, None, :, :], axis=-1) + np.eye(d) * 1e9
             terms["prox_drone"] = reward.proximity(dd, rc.prox_drone_radius, rc.prox_drone_k).max(axis=2).mean(axis=1)
