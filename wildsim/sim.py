@@ -278,8 +278,10 @@ class Simulator:
         self.step_count[ids] = 0
         an = self.animals
         an.pos[ids], an.heading[ids], an.speed[ids] = apos, aheading, aspeed
-        an.mode[ids], an.timer[ids], an.target[ids], an.last_target[ids] = mv.EXPLORE, 0, -1, -1
-        an.value[ids], an.gain[ids], an.response[ids] = 0.0, 0.0, mv.CALM
+        an.response[ids] = mv.CALM
+        if self.cfg.movement.behaviour != "crw":  # CRW never leaves its initial behaviour state
+            an.mode[ids], an.timer[ids], an.target[ids], an.last_target[ids] = mv.EXPLORE, 0, -1, -1
+            an.value[ids], an.gain[ids] = 0.0, 0.0
         dr = self.drones
         dr.pos[ids], dr.yaw[ids], dr.speed[ids] = dpos, yaw, dspeed
         dr.u[ids], dr.vel[ids], dr.theta[ids], dr.lost[ids] = 0.0, 0.0, 0.0, 0
