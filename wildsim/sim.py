@@ -449,16 +449,20 @@ class Simulator:
         v_norm = vw.v_angle / hv
         h_norm = vw.h_angle / hh
         dnorm = vw.dist / rr
-        seen = np.stack([dnorm, v_norm, h_norm], -1)
-        dr.seen[sel] = np.where(vis[..., None], seen, dr.seen[sel])
-        dr.since[sel] = np.where(vis, 0.0, np.minimum(dr.since[sel] + 1.0 / cfg.observation.memory_steps, 1.0))
+        seen = np.where(vis[..., None], np.stack([dnorm, v_norm, h_norm], -1), dr.seen[sel])
+        since = np.where(vis, 0.0, np.minimum(dr.since[sel] + 1.0 / cfg.observation.memory_steps, 1.0))
         tvis = vis[:, self._drone_idx, self.target]  # (n, D) does each drone see its own target
-        dr.lost[sel] = np.where(tvis, 0, dr.lost[sel] + (1 if stepping else 0))
+        if full:
+            dr.seen, dr.since = seen, since
+        else:
+            dr.seen[ids], dr.since[ids] = seen, since
+        if stepping:  # a reset is not a step: its lost counter stays 0
+            dr.lost = np.where(tvis, 0, dr.lost + 1)
         self.visible[sel] = vis
         self._view = vw if full else None
         out = self._obs64 if full else self._obs64[ids]
         self._observe(out, pos, axes, apos, an.heading[sel] * an.speed[sel][..., None], vis, dnorm, v_norm, h_norm,
-                      dr.seen[sel], dr.since[sel])
+                      seen, since)
         if full:
             self.obs[...] = out
         else:
