@@ -133,13 +133,18 @@ def test_update_ee_frozen_while_fleeing():
     np.testing.assert_array_equal(t2, t)
 
 
-def test_update_poi_lpoi_value_hand_worked():
-    # two POIs: (0, 0) and (100, 0); the animal at (3, 0) is within arrive = 10 m of its target 0
+def _two_pois():
+    """Two POIs, (0, 0) and (100, 0); one LPOI animal at (3, 0), within arrive = 10 m of its target 0."""
     st = mv.AnimalState.empty(1, 1, 2)
     st.pos[0, 0] = [3.0, 0.0, 0.0]
     st.target[0, 0] = 0
     pois = np.array([[[0.0, 0.0], [100.0, 0.0]]])
     p = mv.PoiParams(dwell=2, arrive=10.0, n_nearest=10, learned=True, epsilon=0.3, lr=0.3)
+    return st, pois, p
+
+
+def test_update_poi_lpoi_value_hand_worked():
+    st, pois, p = _two_pois()
     free = np.array([[False]])
     u = np.array([[0.5]])
     eps = np.array([[0.9]])  # > epsilon: greedy
@@ -162,11 +167,7 @@ def test_update_poi_lpoi_value_hand_worked():
 
 
 def test_update_poi_frozen_keeps_state():
-    st = mv.AnimalState.empty(1, 1, 2)
-    st.pos[0, 0] = [3.0, 0.0, 0.0]
-    st.target[0, 0] = 0
-    pois = np.array([[[0.0, 0.0], [100.0, 0.0]]])
-    p = mv.PoiParams(dwell=2, arrive=10.0, n_nearest=10, learned=True, epsilon=0.3, lr=0.3)
+    st, pois, p = _two_pois()
     mv.update_poi(st, pois, np.array([[1.0]]), np.array([[0.9]]), np.array([[True]]), np.array([[0.5]]),
                   np.array([[0.5]]), p)
     assert int(st.mode[0, 0]) == mv.EXPLORE  # no arrival while fleeing
