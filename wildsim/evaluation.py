@@ -23,24 +23,22 @@ METRICS = ("total_reward", "distance_reward", "disturbance_penalty", "calm", "av
 PAPER_SEED = 42
 
 
-def run_episodes(cfg: EnvConfig, policy: Policy | Callable[[np.ndarray, Simulator], np.ndarray], episodes: int,
+def run_episodes(cfg: EnvConfig, policy: Policy, episodes: int,
                  first_seed: int = PAPER_SEED, batch: int = 256, progress: Callable[[int], None] | None = None
                  ) -> pd.DataFrame:
     """Run ``episodes`` episodes (seeds ``first_seed``..) and return one row per episode.
 
-    ``policy(obs)`` or ``policy(obs, sim)`` maps (E, D, obs) to (E, D, 5). Envs run in batches of
+    ``policy(obs)`` maps (E, D, obs) to (E, D, 5). Envs run in batches of
     ``batch``; each env's first episode is recorded, and the batch stops when all have finished.
     """
     rows = []
     for start in range(0, episodes, batch):
         n = min(batch, episodes - start)
         sim = Simulator(cfg, n_envs=n, seed=first_seed + start)
-        takes_sim = getattr(policy, "__code__", None) is not None and policy.__code__.co_argcount >= 2
         obs = sim.obs
         record: dict[int, dict] = {}
         while len(record) < n:
-            act = policy(obs, sim) if takes_sim else policy(obs)
-            obs, _, _, _, info = sim.step(act)
+            obs, _, _, _, info = sim.step(policy(obs))
             if "episode" in info:
                 ep = info["episode"]
                 for k, i in enumerate(info["episode_ids"]):

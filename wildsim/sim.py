@@ -28,7 +28,7 @@ from wildsim import resources, reward, scene
 from wildsim.config import EnvConfig, dwell_steps
 from wildsim.geometry import camera_axes, view_direction
 from wildsim.rng import StepNoise, episode_seeds, normal_from_uniform
-from wildsim.sensing import LineOfSight, view
+from wildsim.sensing import LineOfSight, View, view
 
 DRONE_FEATURES = ("view_x", "view_y", "view_z", "altitude", "alpha", "range", "hfov", "vfov")
 OTHER_FEATURES = ("rel_x", "rel_y", "rel_z", "rel_norm")
@@ -387,10 +387,10 @@ class Simulator:
 
         # 4. Sensing.
         self.step_count += 1
-        tv = self._sense(self._all, stepping=True)
+        tv, vw = self._sense(self._all, stepping=True)
 
         # 5. Reward and termination.
-        terms, metric, d_bar, hard = self._reward_terms(tv, d_total, reversal)
+        terms, metric, d_bar, hard = self._reward_terms(vw, tv, d_total, reversal)
         rew = reward.total(terms, cfg.reward)
         lost_out = (dr.lost >= cfg.reward.lost_grace).any(axis=1)
         terminated = lost_out | (hard & cfg.reward.terminate_on_hard)
@@ -429,8 +429,8 @@ class Simulator:
                 an.pos[..., k] = np.where(over, np.sign(x) * (2 * b - np.abs(x)), x)
                 an.heading[..., k] = np.where(over, -an.heading[..., k], an.heading[..., k])
 
-    def _sense(self, ids: np.ndarray, stepping: bool = False) -> np.ndarray:
-        """Visibility, memory and observations of envs ``ids``; returns (n, D) target-visible.
+    def _sense(self, ids: np.ndarray, stepping: bool = False) -> tuple[np.ndarray, View]:
+        """Visibility, memory and observations of envs ``ids``; returns (n, D) target-visible and the view.
 
         ``stepping``: called from ``step`` (a reset is not a step: it does not count towards ``lost``).
         """
@@ -459,7 +459,6 @@ class Simulator:
         if stepping:  # a reset is not a step: its lost counter stays 0
             dr.lost = np.where(tvis, 0, dr.lost + 1)
         self.visible[sel] = vis
-        self._view = vw if full else None
         out = self._obs64 if full else self._obs64[ids]
         self._observe(out, pos, axes, apos, an.heading[sel] * an.speed[sel][..., None], vis, dnorm, v_norm, h_norm,
                       seen, since)
@@ -468,7 +467,7 @@ class Simulator:
         else:
             self._obs64[ids] = out
             self.obs[ids] = out
-        return tvis
+        return tvis, vw
 
     def _constant_features(self) -> None:
         """Write the features that never change (alpha, range and FOV ratios, is-my-target) into ``obs``."""
@@ -504,10 +503,9 @@ class Simulator:
         blk[..., 7:10] = seen
         blk[..., 10] = since
 
-    def _reward_terms(self, tvis: np.ndarray, d_total: np.ndarray, reversal: np.ndarray):
+    def _reward_terms(self, vw: View, tvis: np.ndarray, d_total: np.ndarray, reversal: np.ndarray):
         """Every named term (E,), the paper's distance metric (E,), D_bar (E,) and the hard flag (E,)."""
         rc, dr, an = self.cfg.reward, self.drones, self.animals
-        vw = self._view
         di, ti = self._drone_idx, self.target
         tdist = vw.dist[:, di, ti]  # (E, D) to each drone's target
         c = self._ed
