@@ -77,7 +77,8 @@ def kernel_step(heading: np.ndarray, speed: np.ndarray, params: np.ndarray, bias
 
     Args:
       heading: (E, A, 3) unit, horizontal. speed: (E, A) m/s.
-      params: (E, A, 6) kernel rows (persistence, turn_sigma, target_speed, speed_sigma, smooth, bias).
+      params: (E, A, 6) kernel rows (persistence, turn_sigma, target_speed, speed_sigma, smooth, bias), or one
+        (6,) row for every animal.
       bias_dir: (E, A, 2) unit direction to the bias target, or zero.
       turn_noise: (E, A, 2) standard normals. speed_noise: (E, A) standard normals.
 

@@ -152,6 +152,7 @@ class Simulator:
         self.uses_map = behaviour in ("ee", "lpoi")
         self.uses_pois = behaviour in ("poi", "lpoi")
         self.kernels = mv.kernel_table(cfg)
+        self._two_state = behaviour != "crw"  # CRW has one kernel: its parameters are scalars
         self.n_pois = cfg.resources.max_pois if self.uses_pois else 0
         self.poi_params = mv.PoiParams(dwell_steps(cfg), cfg.movement.arrive_m, cfg.movement.n_nearest,
                                        behaviour == "lpoi", cfg.movement.lpoi_epsilon, cfg.movement.lpoi_lr)
@@ -371,7 +372,7 @@ class Simulator:
                                                 r.offset)
             encounter = noise["encounter"] < p
         bias_dir = self._behaviour(encounter, d_total, frozen, noise)
-        params = self.kernels[an.mode]  # (E, A, 6)
+        params = self.kernels[an.mode] if self._two_state else self.kernels[0]  # (E, A, 6), or (6,) for CRW
         t = noise["turn"].reshape(self.n_envs, self.n_animals, 2)
         rad = np.sqrt(-2.0 * np.log(t[..., 0]))
         turn = np.stack([rad * np.cos(2 * np.pi * t[..., 1]), rad * np.sin(2 * np.pi * t[..., 1])], -1)
