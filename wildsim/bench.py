@@ -86,7 +86,7 @@ def main(argv: list[str] | None = None) -> dict:
                     help="simulator fidelity (only kinematic exists so far)")
     ap.add_argument("--envs", type=int, nargs="+", default=[1, 64, 256, 1024], help="env counts to measure")
     ap.add_argument("--seconds", type=float, default=1.0, help="length of one timed window")
-    ap.add_argument("--repeats", type=int, default=7, help="timed windows per measurement (median reported)")
+    ap.add_argument("--repeats", type=int, default=15, help="timed windows per measurement (median reported)")
     ap.add_argument("--out", type=Path, default=Path("results/bench/kinematic.json"), help="JSON output path")
     args = ap.parse_args(argv)
     result = {
