@@ -115,11 +115,8 @@ class Simulator:
         self.half_hfov = np.radians([t.hfov_deg for t in dr]) / 2.0
         self.half_vfov = np.radians([t.vfov_deg for t in dr]) / 2.0
         self.view_range = np.array([t.view_range for t in dr])
-        self.v_min = np.array([t.v_min for t in dr])
-        self.v_max = np.array([t.v_max for t in dr])
-        self.theta_max = np.radians([t.theta_max_deg for t in dr])
-        self.yaw_rate = np.array([t.yaw_rate for t in dr])
-        self.z_min = np.array([t.z_min for t in dr])
+        v_min = np.array([t.v_min for t in dr])
+        v_max = np.array([t.v_max for t in dr])
         self.z_max = np.array([t.z_max for t in dr])
         self.multiplier = np.array([t.multiplier for t in dr])
         self.spawn_min = np.array([t.spawn_min for t in dr])
@@ -128,8 +125,9 @@ class Simulator:
         # fast loops, broadcasting ones its slower iterator (hot path).
         self._ed = {k: np.ascontiguousarray(np.broadcast_to(v, (e, d))) for k, v in (
             ("half_hfov", self.half_hfov), ("half_vfov", self.half_vfov), ("range", self.view_range),
-            ("v_min", self.v_min), ("v_span", self.v_max - self.v_min), ("v_max", self.v_max),
-            ("theta_max", self.theta_max), ("yaw_rate", self.yaw_rate), ("z_min", self.z_min), ("z_max", self.z_max))}
+            ("v_min", v_min), ("v_span", v_max - v_min), ("v_max", v_max),
+            ("theta_max", np.radians([t.theta_max_deg for t in dr])), ("yaw_rate", [t.yaw_rate for t in dr]),
+            ("z_min", [t.z_min for t in dr]), ("z_max", self.z_max))}
         self._eda = {k: np.ascontiguousarray(np.broadcast_to(self._ed[k][:, :, None], (e, d, a)))
                      for k in ("half_hfov", "half_vfov", "range")}
         self.target = np.arange(d) % a  # round-robin assignment a*_d = d mod N_a
