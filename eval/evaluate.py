@@ -18,7 +18,8 @@ import pandas as pd
 from tqdm import tqdm
 
 from wildsim import baselines, evaluation
-from wildsim.config import BEHAVIOURS, PRESETS, ConfigError, EnvConfig, resolve, to_dict
+from wildsim.config import BEHAVIOURS, PRESETS, ConfigError, EnvConfig, parse_assignments, resolve, to_dict
+from wildsim.data import DataError
 from wildsim.sim import ObsLayout
 
 LABELS = {"total_reward": "Total reward", "distance_reward": "Distance reward",
@@ -38,16 +39,7 @@ def load_policy(name: str, cfg: EnvConfig, params_file: str | None = None):
 
 def parse_overrides(items: list[str]) -> dict:
     """``key=value`` strings (values parsed as JSON where possible) -> dict."""
-    out = {}
-    for it in items:
-        if "=" not in it:
-            raise ConfigError(f"--set {it!r}: expected key=value")
-        k, v = it.split("=", 1)
-        try:
-            out[k] = json.loads(v)
-        except json.JSONDecodeError:
-            out[k] = v
-    return out
+    return parse_assignments(items, "--set")
 
 
 def format_table(summaries: dict[str, pd.DataFrame], metrics: tuple[str, ...], reference: dict | None = None) -> str:
@@ -100,18 +92,30 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                     help="config overrides by dotted path, e.g. reward.alpha=0.5 drones=D1")
     ap.add_argument("--out", type=Path, default=None, help="output folder (default results/eval/<policy>_<preset>)")
+    ap.add_argument("--animals", default=None, metavar="replay:FOLDER[:SPLIT]",
+                    help="replay recorded tracks of a processed folder (python -m wildsim.data.ingest) instead of "
+                         "--behaviour; SPLIT is train, test (default) or all")
     args = ap.parse_args(argv)
+    overrides = parse_overrides(args.set)
+    if args.animals is not None:
+        from wildsim.data.replay import animals_option
+
+        try:
+            overrides.update(animals_option(args.animals))
+        except ValueError as e:
+            raise SystemExit(str(e)) from e
+        args.behaviour = overrides.pop("behaviour")
     behaviours = list(BEHAVIOURS) if args.behaviour == "all" else args.behaviour.split(",")
     for b in behaviours:
-        if b not in BEHAVIOURS:
+        if b not in BEHAVIOURS and args.animals is None:
             raise SystemExit(f"--behaviour {b!r}: unknown; choose from {BEHAVIOURS} or 'all'")
     if args.episodes < 1:
         raise SystemExit("--episodes: must be >= 1")
     out = args.out or Path("results/eval") / f"{args.policy}_{args.preset}"
     try:
         summaries = evaluate(args.policy, args.preset, behaviours, args.episodes, args.first_seed, out,
-                             parse_overrides(args.set), args.baseline_params)
-    except ConfigError as e:
+                             overrides, args.baseline_params)
+    except (ConfigError, DataError) as e:
         raise SystemExit(f"config error: {e}") from e
     table = format_table(summaries, evaluation.METRICS)
     header = (f"{args.policy} on {args.preset}, {args.episodes} episodes per behaviour (seeds {args.first_seed}.."

@@ -128,7 +128,8 @@ class Kernel:
         _check(self.bias >= 0.0, f"{where}.bias", "must be >= 0")
 
 
-BEHAVIOURS = ("crw", "ee", "poi", "lpoi")
+BEHAVIOURS = ("crw", "ee", "poi", "lpoi")  # the synthetic movement models
+MOVEMENT_MODELS = BEHAVIOURS + ("replay",)  # replay: recorded GPS tracks (``ReplayConfig``)
 
 
 @dataclass(frozen=True)
@@ -147,10 +148,11 @@ class MovementConfig:
     n_nearest: int = 10  # POI/LPOI: candidates among the nearest POIs
     lpoi_epsilon: float = 0.3  # LPOI epsilon-greedy (authors' code used 0.1: a bug)
     lpoi_lr: float = 0.3  # V <- V + lr (R - V)
+    lpoi_initial_value: float = 0.0  # LPOI values V at the start of each episode (fitted presets: revisit rate)
 
     def validate(self) -> None:
-        _check(self.behaviour in BEHAVIOURS, "movement.behaviour",
-               f"must be one of {BEHAVIOURS}, got {self.behaviour!r}")
+        _check(self.behaviour in MOVEMENT_MODELS, "movement.behaviour",
+               f"must be one of {MOVEMENT_MODELS}, got {self.behaviour!r}")
         for name in ("crw", "explore", "exploit", "poi_explore"):
             getattr(self, name).validate(f"movement.{name}")
         for name in ("ee_dwell_s", "poi_dwell_s", "lpoi_dwell_s", "arrive_m"):
@@ -198,6 +200,29 @@ class ResponseConfig:
         _check(self.tau_avoid <= self.tau_flee <= 1.0, "response.tau_flee", "need tau_avoid <= tau_flee <= 1")
         _check(0.0 <= self.eta <= 1.0, "response.eta", "must be in [0, 1]")
         _check(self.flee_speed >= 0.0, "response.flee_speed", "must be >= 0")
+
+
+REPLAY_SPLITS = ("train", "test", "all")
+
+
+@dataclass(frozen=True)
+class ReplayConfig:
+    """Replayed GPS tracks (``movement.behaviour = "replay"``; ``wildsim.data.replay``).
+
+    Each episode replays one processed episode of ``data`` (a folder made by ``python -m wildsim.data.ingest``),
+    drawn from ``split`` by the env's generator, linearly interpolated at ``world.dt``. Disturbance and the
+    response state are computed and scored as for the models; the animal ignores them unless ``react``, which
+    blends the avoid / flee response onto the track (the track continues from where the response left it).
+    """
+
+    data: str | None = None  # processed folder
+    split: str = "test"  # train | test | all
+    react: bool = False
+
+    def validate(self, behaviour: str) -> None:
+        _check(self.split in REPLAY_SPLITS, "replay.split", f"must be one of {REPLAY_SPLITS}, got {self.split!r}")
+        _check(behaviour != "replay" or bool(self.data), "replay.data",
+               "movement.behaviour 'replay' needs a processed folder (replay.data=<folder>)")
 
 
 WIND_KINDS = ("none", "constant", "gusty")
@@ -297,6 +322,7 @@ class EnvConfig:
     world: WorldConfig = WorldConfig()
     resources: ResourceConfig = ResourceConfig()
     movement: MovementConfig = MovementConfig()
+    replay: ReplayConfig = ReplayConfig()
     disturbance: DisturbanceConfig = DisturbanceConfig()
     response: ResponseConfig = ResponseConfig()
     wind: WindConfig = WindConfig()
@@ -324,6 +350,7 @@ class EnvConfig:
         for part in (self.world, self.resources, self.movement, self.disturbance, self.response, self.wind,
                      self.reward, self.observation):
             part.validate()
+        self.replay.validate(self.movement.behaviour)
         return self
 
 
@@ -351,8 +378,13 @@ SPECIES_POI_BIAS = 0.2  # POI/LPOI explore bias for species presets
 SPECIES_LPOI_EPSILON = 0.2
 
 
-def species_movement(name_or_file: str, behaviour: str) -> tuple[MovementConfig, str]:
-    """Movement config and animal kind of a species preset name or a JSON preset file."""
+def species_movement(name_or_file: str, behaviour: str) -> tuple[MovementConfig, str, float | None]:
+    """Movement config, animal kind and speed clamp (None: keep the world's) of a species preset or JSON file.
+
+    A preset file holds ``crw``, ``explore``, ``exploit`` (``Kernel`` fields), ``dwell_s``, ``arrive_m``, and
+    optionally ``animal_kind``, ``lpoi_initial_value`` and ``animal_speed_max`` (fitted presets,
+    ``python -m wildsim.data.fit``, write all of them); other keys are ignored.
+    """
     if name_or_file in SPECIES:
         sp = SPECIES[name_or_file]
     else:
@@ -363,7 +395,10 @@ def species_movement(name_or_file: str, behaviour: str) -> tuple[MovementConfig,
             raw = json.loads(path.read_text())
             sp = {k: Kernel(**raw[k]) for k in ("crw", "explore", "exploit")}
             sp.update(dwell_s=float(raw["dwell_s"]), arrive_m=float(raw["arrive_m"]),
-                      animal_kind=raw.get("animal_kind", "mammal"))
+                      animal_kind=raw.get("animal_kind", "mammal"),
+                      lpoi_initial_value=float(raw.get("lpoi_initial_value", 0.0)))
+            if "animal_speed_max" in raw:
+                sp["animal_speed_max"] = float(raw["animal_speed_max"])
         except (OSError, ValueError, KeyError, TypeError) as e:
             raise ConfigError(f"species: cannot read preset file {path}: {e}") from e
     explore = sp["explore"]
@@ -371,8 +406,9 @@ def species_movement(name_or_file: str, behaviour: str) -> tuple[MovementConfig,
         behaviour=behaviour, crw=sp["crw"], explore=explore, exploit=sp["exploit"],
         poi_explore=dataclasses.replace(explore, bias=SPECIES_POI_BIAS),
         ee_dwell_s=sp["dwell_s"], poi_dwell_s=sp["dwell_s"], lpoi_dwell_s=sp["dwell_s"],
-        arrive_m=sp["arrive_m"], lpoi_epsilon=SPECIES_LPOI_EPSILON)
-    return mv, sp["animal_kind"]
+        arrive_m=sp["arrive_m"], lpoi_epsilon=SPECIES_LPOI_EPSILON,
+        lpoi_initial_value=sp.get("lpoi_initial_value", 0.0))
+    return mv, sp["animal_kind"], sp.get("animal_speed_max")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -455,6 +491,20 @@ def drones_from_names(names: str | list | tuple) -> tuple[DroneType, ...]:
     return tuple(out)
 
 
+def parse_assignments(items: list[str], flag: str = "--set") -> dict:
+    """Command-line ``key=value`` strings (values parsed as JSON where possible) -> dict."""
+    out = {}
+    for it in items:
+        if "=" not in it:
+            raise ConfigError(f"{flag} {it!r}: expected key=value")
+        k, v = it.split("=", 1)
+        try:
+            out[k] = json.loads(v)
+        except json.JSONDecodeError:
+            out[k] = v
+    return out
+
+
 # Short aliases accepted by make()/resolve() and the CLIs.
 ALIASES = {"behaviour": "movement.behaviour", "behavior": "movement.behaviour", "wind_kind": "wind.kind"}
 
@@ -482,8 +532,10 @@ def resolve(preset: str | EnvConfig = "paper-single", **overrides: Any) -> EnvCo
             continue
         cfg = _replace_path(cfg, key.split("."), value, key)
     if species is not None:
-        mv, kind = species_movement(species, cfg.movement.behaviour)
+        mv, kind, speed_max = species_movement(species, cfg.movement.behaviour)
         cfg = dataclasses.replace(cfg, movement=mv, animal_kind=kind, species=str(species))
+        if speed_max is not None:
+            cfg = dataclasses.replace(cfg, world=dataclasses.replace(cfg.world, animal_speed_max=speed_max))
     return cfg.validate()
 
 

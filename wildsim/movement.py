@@ -30,10 +30,10 @@ def kernel_row(k: Kernel) -> np.ndarray:
 
 
 def kernel_table(cfg: EnvConfig) -> np.ndarray:
-    """(2, 6) kernel parameters for [explore, exploit] of the configured behaviour."""
+    """(2, 6) kernel parameters for [explore, exploit] of the configured behaviour (replay: the CRW's, unused)."""
     mv = cfg.movement
-    rows = {"crw": (mv.crw, mv.crw), "ee": (mv.explore, mv.exploit),
-            "poi": (mv.poi_explore, mv.exploit), "lpoi": (mv.poi_explore, mv.exploit)}[mv.behaviour]
+    rows = {"ee": (mv.explore, mv.exploit), "poi": (mv.poi_explore, mv.exploit),
+            "lpoi": (mv.poi_explore, mv.exploit)}.get(mv.behaviour, (mv.crw, mv.crw))
     return np.stack([kernel_row(rows[0]), kernel_row(rows[1])])
 
 

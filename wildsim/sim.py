@@ -154,7 +154,18 @@ class Simulator:
         self.n_pois = cfg.resources.max_pois if self.uses_pois else 0
         self.poi_params = mv.PoiParams(dwell_steps(cfg), cfg.movement.arrive_m, cfg.movement.n_nearest,
                                        behaviour == "lpoi", cfg.movement.lpoi_epsilon, cfg.movement.lpoi_lr)
-        slots = {"turn": 2 * a, "speed": 2 * a}  # uniforms per step: only the slots this configuration uses
+        self.replay = None
+        if behaviour == "replay":  # recorded tracks: no kernel noise, one interpolated track per animal
+            from wildsim.data.replay import load_bank
+
+            self.replay = load_bank(cfg.replay.data, cfg.replay.split)
+            self._track = np.zeros((e, a, cfg.world.max_steps + 1, 2))  # (E, A, T + 1, 2) m, at k * dt
+            self._track_times = np.arange(cfg.world.max_steps + 1) * cfg.world.dt
+            self._offset = np.zeros((e, a, 2))  # m, react: displacement of the response from the track
+            self.episode_index = np.zeros((e, a), np.int64)  # bank entry replayed by each animal
+        self._move_animals = self._replay_animals if self.replay is not None else self._model_animals
+        slots = {"turn": 2 * a, "speed": 2 * a} if self.replay is None else {}  # uniforms per step: only the
+        # slots this configuration uses
         if self.uses_map:
             slots["encounter"] = a
         if self.uses_pois:
@@ -206,14 +217,15 @@ class Simulator:
         self._sense(ids)
         return self.obs
 
-    def _draw_starts(self, ids: np.ndarray) -> list[np.ndarray]:
+    def _draw_starts(self, ids: np.ndarray, animals: tuple | None = None) -> list[np.ndarray]:
         """Start states of envs ``ids`` (``_start_state``), each from its own generator's uniforms, redrawn per
-        env until every drone-drone and drone-animal distance is safe and every drone is below its ceiling."""
+        env until every drone-drone and drone-animal distance is safe and every drone is below its ceiling.
+        ``animals``: given (position, heading, speed) of the animals (replay), else drawn."""
         w, d = self.cfg.world, self.n_drones
         safe = self.cfg.reward.hard_radius + w.safe_margin
         width = 4 * self.n_animals + 3 * d + 1
         u = np.stack([self.gens[i].random(width) for i in ids])
-        state = list(self._start_state(u))
+        state = list(self._start_state(u, animals))
         if self._spawn_always_safe:
             return state
         bad = np.arange(len(ids))
@@ -227,17 +239,19 @@ class Simulator:
                 return state
             for j in bad:
                 u[j] = self.gens[ids[j]].random(width)
-            for full, part in zip(state, self._start_state(u[bad]), strict=True):
+            part_animals = None if animals is None else tuple(v[bad] for v in animals)
+            for full, part in zip(state, self._start_state(u[bad], part_animals), strict=True):
                 full[bad] = part
         raise RuntimeError(
             f"env {int(ids[bad[0]])}: no safe spawn in {w.safe_tries} tries (every drone-drone and drone-animal "
             f"distance must be >= reward.hard_radius + world.safe_margin = {safe} m); widen "
             f"world.animal_spawn_radius or the drones' spawn distances")
 
-    def _start_state(self, u: np.ndarray):
+    def _start_state(self, u: np.ndarray, animals: tuple | None = None):
         """Start state of k envs from their uniforms (k, 4 A + 3 D + 1), vectorised.
 
-        Animals: uniform-radius position within the spawn radius, uniform heading, speed U(0, max).
+        Animals: uniform-radius position within the spawn radius, uniform heading, speed U(0, max); or the
+        given ``animals`` (position (k, A, 3), heading (k, A, 3), speed (k, A)), the uniforms then unused.
         Drones: camera yaw U(-20, 20) deg, placed at target - view_dir * U(spawn_min, spawn_max) so
         that each starts looking at its target; speed U(0, 5). Wind: uniform direction.
         """
@@ -254,6 +268,8 @@ class Simulator:
         wind_dir = (2.0 * u[:, -1] - 1.0) * np.pi
         apos = np.stack([radius * np.cos(bearing), radius * np.sin(bearing), np.zeros((k, a))], -1)
         aheading = np.stack([np.cos(heading), np.sin(heading), np.zeros((k, a))], -1)
+        if animals is not None:
+            apos, aheading, aspeed = animals
         dpos = apos[:, self.target] - view_direction(yaw, self.pitch) * stand[..., None]
         return apos, aheading, aspeed, dpos, yaw, dspeed, wind_dir
 
@@ -265,7 +281,12 @@ class Simulator:
             keys[j], map_seed = episode_seeds(self.gens[i])
             if self.uses_map or self.uses_pois:
                 self.tables[i] = resources.simplex_tables([map_seed])[0]
-        apos, aheading, aspeed, dpos, yaw, dspeed, wind_dir = self._draw_starts(ids)
+            if self.replay is not None:
+                self.episode_index[i] = self.gens[i].integers(len(self.replay), size=self.n_animals)
+        start = None
+        if self.replay is not None:
+            start = self._replay_starts(ids)
+        apos, aheading, aspeed, dpos, yaw, dspeed, wind_dir = self._draw_starts(ids, start)
         if self.uses_pois:
             r = cfg.resources
             pois, _, _ = resources.extract_pois(
@@ -280,7 +301,7 @@ class Simulator:
         an.response[ids] = mv.CALM
         if self.cfg.movement.behaviour != "crw":  # CRW never leaves its initial behaviour state
             an.mode[ids], an.timer[ids], an.target[ids], an.last_target[ids] = mv.EXPLORE, 0, -1, -1
-            an.value[ids], an.gain[ids] = 0.0, 0.0
+            an.value[ids], an.gain[ids] = self.cfg.movement.lpoi_initial_value, 0.0
         dr = self.drones
         dr.pos[ids], dr.yaw[ids], dr.speed[ids] = dpos, yaw, dspeed
         dr.u[ids], dr.vel[ids], dr.theta[ids], dr.lost[ids] = 0.0, 0.0, 0.0, 0
@@ -362,25 +383,7 @@ class Simulator:
         # 3. Animals.
         rc = cfg.response
         an.response = mv.response_state(d_total, d_single, rc.tau_avoid, rc.tau_flee, rc.avoid_on_max_single)
-        frozen = an.response == mv.FLEE
-        encounter = np.zeros(an.speed.shape, bool)
-        if self.uses_map:
-            r = cfg.resources
-            p = resources.encounter_probability(an.pos[..., :2], self.tables, r.wavelength, r.octave2_weight, r.scale,
-                                                r.offset)
-            encounter = noise["encounter"] < p
-        bias_dir = self._behaviour(encounter, d_total, frozen, noise)
-        params = self.kernels[an.mode] if self._two_state else self.kernels[0]  # (E, A, 6), or (6,) for CRW
-        t = noise["turn"].reshape(self.n_envs, self.n_animals, 2)
-        rad = np.sqrt(-2.0 * np.log(t[..., 0]))
-        turn = np.stack([rad * np.cos(2 * np.pi * t[..., 1]), rad * np.sin(2 * np.pi * t[..., 1])], -1)
-        s = noise["speed"].reshape(self.n_envs, self.n_animals, 2)
-        heading, aspeed = mv.kernel_step(an.heading, an.speed, params, bias_dir, turn,
-                                         normal_from_uniform(s[..., 0], s[..., 1]), cfg.world.animal_speed_max)
-        heading, aspeed, move = mv.apply_response(heading, aspeed, an.response, escape, rc.eta, rc.renormalise_avoid,
-                                                  rc.flee_speed)
-        an.pos = an.pos + (aspeed * dt)[..., None] * move
-        an.heading, an.speed = heading, aspeed
+        self._move_animals(noise, d_total, escape)
         if cfg.world.bounds is not None:
             self._reflect(cfg.world.bounds)
 
@@ -406,6 +409,68 @@ class Simulator:
         if done.any():
             self._finish(info, done, lost_out, hard & cfg.reward.terminate_on_hard, truncated)
         return self.obs, rew, terminated, truncated, info
+
+    def _model_animals(self, noise: dict, d_total: np.ndarray, escape: np.ndarray) -> None:
+        """The movement models: behaviour switch (timers frozen while fleeing), kernel, response layer, move."""
+        cfg, an, rc, dt = self.cfg, self.animals, self.cfg.response, self.cfg.world.dt
+        frozen = an.response == mv.FLEE
+        encounter = np.zeros(an.speed.shape, bool)
+        if self.uses_map:
+            r = cfg.resources
+            p = resources.encounter_probability(an.pos[..., :2], self.tables, r.wavelength, r.octave2_weight, r.scale,
+                                                r.offset)
+            encounter = noise["encounter"] < p
+        bias_dir = self._behaviour(encounter, d_total, frozen, noise)
+        params = self.kernels[an.mode] if self._two_state else self.kernels[0]  # (E, A, 6), or (6,) for CRW
+        t = noise["turn"].reshape(self.n_envs, self.n_animals, 2)
+        rad = np.sqrt(-2.0 * np.log(t[..., 0]))
+        turn = np.stack([rad * np.cos(2 * np.pi * t[..., 1]), rad * np.sin(2 * np.pi * t[..., 1])], -1)
+        s = noise["speed"].reshape(self.n_envs, self.n_animals, 2)
+        heading, aspeed = mv.kernel_step(an.heading, an.speed, params, bias_dir, turn,
+                                         normal_from_uniform(s[..., 0], s[..., 1]), cfg.world.animal_speed_max)
+        heading, aspeed, move = mv.apply_response(heading, aspeed, an.response, escape, rc.eta, rc.renormalise_avoid,
+                                                  rc.flee_speed)
+        an.pos = an.pos + (aspeed * dt)[..., None] * move
+        an.heading, an.speed = heading, aspeed
+
+    def _replay_starts(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Interpolate the drawn episodes of envs ``ids`` at k * dt; their start position, heading and speed."""
+        for i in ids:
+            for j in range(self.n_animals):
+                self._track[i, j] = self.replay.positions(int(self.episode_index[i, j]), self._track_times)
+        self._offset[ids] = 0.0
+        tr = self._track[ids]  # (k, A, T + 1, 2)
+        pos = np.zeros(tr.shape[:2] + (3,))
+        pos[..., :2] = tr[:, :, 0]
+        heading, speed = self._track_motion(tr[:, :, 1] - tr[:, :, 0], np.tile([1.0, 0.0, 0.0], tr.shape[:2] + (1,)))
+        return pos, heading, speed
+
+    def _track_motion(self, step: np.ndarray, heading: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Heading (unit, kept where the track stands still) and speed (m/s) of a track step (..., 2) m."""
+        n = np.sqrt(step[..., 0] ** 2 + step[..., 1] ** 2)
+        ok = (n > 1e-12)[..., None]
+        new = heading.copy()
+        new[..., :2] = np.where(ok, step / np.where(ok, n[..., None], 1.0), heading[..., :2])
+        return new, n / self.cfg.world.dt
+
+    def _replay_animals(self, noise: dict, d_total: np.ndarray, escape: np.ndarray) -> None:
+        """Replay: each animal moves to its track's next position (``ReplayConfig``). Without ``react`` it ignores
+        the response state; with it the avoid / flee response moves it off the track, which it then follows
+        displaced."""
+        an, rc = self.animals, self.cfg.response
+        k = np.minimum(self.step_count + 1, self.cfg.world.max_steps)
+        prev = self._track[self._all, :, k - 1]  # (E, A, 2)
+        nxt = self._track[self._all, :, k]
+        heading, speed = self._track_motion(nxt - prev, an.heading)
+        if self.cfg.replay.react and an.response.any():
+            h2, s2, move = mv.apply_response(heading, speed, an.response, escape, rc.eta, rc.renormalise_avoid,
+                                             rc.flee_speed)
+            moved = (s2 * self.cfg.world.dt)[..., None] * move[..., :2]
+            self._offset += np.where((an.response != mv.CALM)[..., None], moved - (nxt - prev), 0.0)
+            heading, speed = h2, s2
+        an.pos = np.zeros_like(an.pos)
+        an.pos[..., :2] = nxt + self._offset
+        an.heading, an.speed = heading, speed
 
     def _behaviour(self, encounter: np.ndarray, d_total: np.ndarray, frozen: np.ndarray, noise: dict
                    ) -> np.ndarray:
