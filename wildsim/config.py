@@ -453,6 +453,13 @@ def _replace_path(obj: Any, path: list[str], value: Any, full: str) -> Any:
     return dataclasses.replace(obj, **{key: _replace_path(getattr(obj, key), path[1:], value, full)})
 
 
+def override(obj: Any, overrides: dict[str, Any], prefix: str = "") -> Any:
+    """A frozen dataclass with dotted-path overrides applied (errors name ``prefix`` + the path)."""
+    for key, value in overrides.items():
+        obj = _replace_path(obj, key.split("."), value, prefix + key)
+    return obj
+
+
 def _coerce(old: Any, value: Any, full: str) -> Any:
     """Convert command-line strings and JSON lists to the field's type."""
     if isinstance(old, bool):

@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from wildsim.config import ConfigError, _replace_path
+from wildsim.config import ConfigError, override
 from wildsim.data import DataError
 
 FORMAT_VERSION = 1
@@ -101,10 +101,7 @@ def pipeline_config(profile: str = "flying", **overrides: Any) -> PipelineConfig
     """A validated pipeline config from a profile and field overrides (``max_gap_s=45``)."""
     if profile not in PROFILES:
         raise ConfigError(f"pipeline.profile: must be one of {tuple(PROFILES)}, got {profile!r}")
-    cfg = PipelineConfig(profile=profile, **PROFILES[profile])
-    for key, value in overrides.items():
-        cfg = _replace_path(cfg, key.split("."), value, f"pipeline.{key}")
-    return cfg.validate()
+    return override(PipelineConfig(profile=profile, **PROFILES[profile]), overrides, "pipeline.").validate()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -383,7 +380,7 @@ def individual_of(tracks: np.ndarray, regex: str | None) -> np.ndarray:
     for tr in tracks:
         m = pat.search(str(tr))
         if m is None:
-            raise DataError(f"individual_regex {regex!r} does not match track {tr!r}")
+            raise DataError(f"individual_regex {regex!r} does not match track {str(tr)!r}")
         out.append(m.group(1) if pat.groups else m.group(0))
     return np.asarray(out, dtype=object)
 

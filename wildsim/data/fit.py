@@ -1,0 +1,580 @@
+"""Fit the CRW, EE, POI and LPOI movement models to a processed track folder and score them against it.
+
+    python -m wildsim.data.fit data/processed/pigeons --out results/data/pigeons/pigeon_fitted.json --compare pigeon
+
+Method (``parameters.md``, GPS data pipeline, Fit; choices where it is silent are marked *):
+
+1. statistics of every fix of the chosen split (``wildsim.data.tracks``): speed, turning angle, tortuosity;
+2. states: k-means (k = 2) on z-scored (speed, |turn|, tortuosity); exploit = the cluster with the larger mean
+   |turn|; a centred rolling median of 5 fixes within each segment. *Fixes with an undefined feature (track
+   ends, zero-length steps) are classified with that feature at its median.
+3. per kernel (CRW: all fixes; EE/POI/LPOI: the fixes of each state): AR(1) speed by OLS
+   ``v_{t+1} = c + phi v_t`` on consecutive fixes, rescaled to the simulator's 0.1 s
+   (``ret_sim = phi^(0.1 / dt_obs)``, ``sigma_sim = sqrt(sigma^2 / (1 - phi^2) (1 - ret_sim^2))``);
+4. persistence and turning noise by a simulation search on the 72-bin circular Wasserstein distance of turning
+   angles. *The kernel's heading update ``unit(lambda v + sigma eps)`` equals ``unit(v + (sigma / lambda) eps)``:
+   without a bias only the ratio sigma / lambda is identifiable, so the search is a bounded scalar optimisation
+   (Brent, ``scipy.optimize.minimize_scalar``) of log(sigma / lambda) with lambda fixed at ``persistence``
+   (the paper's 0.9); simulated tracks are sampled at intervals drawn from the data's and scored with the same
+   statistics as the data, with common random numbers across candidates;
+5. dwell = median duration of contiguous exploit runs; POIs = DBSCAN (``min_samples`` 20, *eps ``poi_eps_m``) on
+   exploit fixes of each individual in projected coordinates; *arrival radius = eps; LPOI initial preference of
+   a POI = its revisit rate (repeated entries / entries); *the preset's ``lpoi_initial_value`` is their mean;
+6. scores: each fitted model is simulated (``sim_paths`` seeds x ``sim_steps`` steps of 0.1 s, as the paper's
+   20 x 50,000), sampled like the data, against all fixes of the split. *Simulated animals start at an
+   individual's first fix and move among that individual's POIs (POI / LPOI targets, and the revisit count of
+   every model); EE and LPOI encounters come from a resource map seeded per path, as in the simulator.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from wildsim import movement as mv
+from wildsim import resources
+from wildsim.config import (
+    SPECIES,
+    SPECIES_LPOI_EPSILON,
+    SPECIES_POI_BIAS,
+    ConfigError,
+    Kernel,
+    ResourceConfig,
+    override,
+    parse_assignments,
+)
+from wildsim.data import DataError
+from wildsim.data import tracks as tr
+from wildsim.data.movebank import load_processed
+
+MODELS = ("crw", "ee", "poi", "lpoi")
+SCORES = ("speed", "turn", "tortuosity", "revisit")
+
+
+@dataclass(frozen=True)
+class FitConfig:
+    split: str = "train"  # train | test | all: which fixes the fit uses (and is scored against)
+    dt: float = 0.1  # s, simulator step
+    median_window: int = 5  # fixes, centred rolling median of the states
+    kmeans_n_init: int = 4
+    persistence: float = 0.9  # lambda of every fitted kernel (only turn_sigma / persistence is identifiable)
+    ratio_min: float = 1e-3  # bounds of the turn_sigma / persistence search
+    ratio_max: float = 10.0
+    search_paths: int = 2000  # simulated paths per candidate of the search
+    search_fixes: int = 8  # sampled fixes per path of the search
+    search_tol: float = 0.01  # tolerance of log(ratio)
+    sim_paths: int = 20  # scoring: seeds (paper: 20)
+    sim_steps: int = 50000  # scoring: steps of 0.1 s per seed (paper: 50,000)
+    poi_eps_m: float = 15.0  # DBSCAN neighbourhood radius; also the POI arrival radius
+    poi_min_samples: int = 20  # DBSCAN min_samples (paper)
+    poi_grid_m: float = 1.0  # exploit fixes are binned to this grid (weighted) before DBSCAN
+    speed_max: float | None = None  # m/s clamp of simulated speeds; None: max(12, 99.9th percentile of the data)
+    seed: int = 0
+
+    def validate(self) -> FitConfig:
+        def check(cond: bool, name: str, msg: str) -> None:
+            if not cond:
+                raise ConfigError(f"fit.{name}: {msg}")
+
+        check(self.split in ("train", "test", "all"), "split", f"must be train, test or all, got {self.split!r}")
+        check(self.median_window >= 1 and self.median_window % 2 == 1, "median_window", "must be odd and >= 1")
+        check(0 < self.ratio_min < self.ratio_max, "ratio_min", "need 0 < ratio_min < ratio_max")
+        check(self.persistence > 0, "persistence", "must be > 0")
+        for name in ("search_paths", "search_fixes", "sim_paths", "sim_steps", "poi_min_samples", "kmeans_n_init"):
+            check(getattr(self, name) >= 1, name, "must be >= 1")
+        check(self.search_fixes >= 3, "search_fixes", "must be >= 3 (a turn needs three fixes)")
+        check(self.poi_eps_m > 0 and self.poi_grid_m > 0, "poi_eps_m", "must be > 0")
+        return self
+
+
+# ---------------------------------------------------------------------------------------------
+# Empirical side.
+
+@dataclass
+class Data:
+    """The fixes of one split with their statistics, states and POIs (absolute projected coordinates)."""
+
+    t: np.ndarray  # (n,) s since segment start
+    x: np.ndarray  # (n,) m, projected frame (segment centre added back)
+    y: np.ndarray
+    seg: np.ndarray  # (n,) segment id
+    individual: np.ndarray  # (n,) individual of each fix
+    steps: tr.Steps
+    state: np.ndarray  # (n,) EXPLORE | EXPLOIT after smoothing
+    pois: dict  # individual -> (K, 2) centres
+    poi_values: dict  # individual -> (K,) revisit rates
+    entries: int
+    repeats: int
+
+
+def load_split(folder: str | Path, split: str) -> pd.DataFrame:
+    """Fixes of a processed folder's split with absolute coordinates and the individual."""
+    fixes, segments, _, _ = load_processed(folder)
+    seg = segments if split == "all" else segments[segments.split == split]
+    if len(seg) == 0:
+        raise DataError(f"{folder}: no {split!r} segments to fit")
+    f = fixes[fixes.segment.isin(seg.segment)].copy()
+    s = seg.set_index("segment")
+    f["x"] += s.x0.reindex(f.segment).to_numpy()
+    f["y"] += s.y0.reindex(f.segment).to_numpy()
+    f["individual"] = s.individual.reindex(f.segment).to_numpy()
+    f["start"] = s.start.reindex(f.segment).to_numpy()
+    return f.sort_values(["individual", "start", "segment", "t"], kind="stable").reset_index(drop=True)
+
+
+def features(st: tr.Steps) -> np.ndarray:
+    """(n, 3) speed, |turn|, tortuosity; undefined entries set to the column median."""
+    f = np.stack([st.speed, np.abs(st.turn), st.tortuosity], -1)
+    med = np.nanmedian(f, axis=0)
+    return np.where(np.isfinite(f), f, med)
+
+
+def classify(feat: np.ndarray, seed: int, n_init: int):
+    """k-means (k = 2) on z-scored features; returns (labels with EXPLOIT = larger mean |turn|, model, mean, std)."""
+    from sklearn.cluster import KMeans
+
+    mu, sd = feat.mean(0), feat.std(0)
+    sd = np.where(sd > 0, sd, 1.0)
+    km = KMeans(n_clusters=2, n_init=n_init, random_state=seed).fit((feat - mu) / sd)
+    lab = km.labels_
+    turn_mean = [feat[lab == c, 1].mean() if np.any(lab == c) else -np.inf for c in (0, 1)]
+    exploit = int(np.argmax(turn_mean))
+    return np.where(lab == exploit, mv.EXPLOIT, mv.EXPLORE).astype(np.int8)
+
+
+def rolling_median(state: np.ndarray, seg: np.ndarray, window: int) -> np.ndarray:
+    """Centred rolling median of a 0/1 sequence within each segment (edges: nearest fix of the segment)."""
+    n = len(state)
+    idx = np.arange(n)
+    starts = np.flatnonzero(np.r_[True, seg[1:] != seg[:-1]])
+    lo = np.repeat(starts, np.diff(np.r_[starts, n]))
+    hi = np.repeat(np.r_[starts[1:], n] - 1, np.diff(np.r_[starts, n]))
+    h = window // 2
+    votes = sum(state[np.clip(idx + k, lo, hi)].astype(np.int64) for k in range(-h, h + 1))
+    return (votes > h).astype(np.int8)
+
+
+def runs(mask: np.ndarray, seg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(start, stop) indices of contiguous True runs that do not cross segments."""
+    m = np.asarray(mask, bool)
+    new_seg = np.r_[True, seg[1:] != seg[:-1]]
+    last = np.r_[seg[1:] != seg[:-1], True]
+    starts = np.flatnonzero(m & (new_seg | ~np.r_[False, m[:-1]]))
+    stops = np.flatnonzero(m & (last | ~np.r_[m[1:], False])) + 1
+    return starts, stops
+
+
+def find_pois(x: np.ndarray, y: np.ndarray, individual: np.ndarray, exploit: np.ndarray, cfg: FitConfig) -> dict:
+    """Individual -> (K, 2) centres of DBSCAN clusters of its exploit fixes (binned to ``poi_grid_m``, weighted)."""
+    from sklearn.cluster import DBSCAN
+
+    out = {}
+    for ind in pd.unique(individual):
+        sel = (individual == ind) & exploit
+        if sel.sum() < cfg.poi_min_samples:
+            out[ind] = np.zeros((0, 2))
+            continue
+        pts = np.round(np.stack([x[sel], y[sel]], -1) / cfg.poi_grid_m)
+        cells, inverse, counts = np.unique(pts, axis=0, return_inverse=True, return_counts=True)
+        lab = DBSCAN(eps=cfg.poi_eps_m / cfg.poi_grid_m, min_samples=cfg.poi_min_samples).fit(
+            cells, sample_weight=counts).labels_
+        centres = [np.average(cells[lab == k], axis=0, weights=counts[lab == k]) * cfg.poi_grid_m
+                   for k in range(lab.max() + 1)]
+        out[ind] = np.array(centres).reshape(-1, 2)
+    return out
+
+
+def empirical(folder: str | Path, cfg: FitConfig) -> Data:
+    f = load_split(folder, cfg.split)
+    t, x, y = f.t.to_numpy(), f.x.to_numpy(), f.y.to_numpy()
+    seg, ind = f.segment.to_numpy(), f.individual.to_numpy()
+    st = tr.steps(t, x, y, seg)
+    if np.isfinite(st.speed).sum() < 10:
+        raise DataError(f"{folder}: too few fixes in the {cfg.split!r} split to fit ({len(t)})")
+    state = rolling_median(classify(features(st), cfg.seed, cfg.kmeans_n_init), seg, cfg.median_window)
+    pois = find_pois(x, y, ind, state == mv.EXPLOIT, cfg)
+    entries, repeats, per_poi = tr.zone_entries(x, y, seg, ind, pois, cfg.poi_eps_m)
+    values, i = {}, 0
+    for k, c in pois.items():
+        n = per_poi[i:i + len(c)]
+        values[k] = np.where(n > 0, (n - 1) / np.maximum(n, 1), 0.0)
+        i += len(c)
+    return Data(t, x, y, seg, ind, st, state, pois, values, entries, repeats)
+
+
+def ar1(speed: np.ndarray, dt: np.ndarray, seg: np.ndarray, mask: np.ndarray, sim_dt: float
+        ) -> tuple[float, float, float, float]:
+    """(target_speed, speed_sigma, smooth) at ``sim_dt`` and dt_obs from OLS on consecutive fixes in ``mask``."""
+    nxt = np.r_[seg[1:] == seg[:-1], False]
+    v0, v1 = speed, np.r_[speed[1:], np.nan]
+    ok = mask & np.r_[mask[1:], False] & nxt & np.isfinite(v0) & np.isfinite(v1)
+    if ok.sum() < 3:
+        raise DataError(f"too few consecutive fixes ({int(ok.sum())}) in a state to fit its AR(1) speed")
+    a, b = v0[ok], v1[ok]
+    phi, c = np.polyfit(a, b, 1)
+    resid = b - (c + phi * a)
+    sigma = float(np.sqrt(np.sum(resid**2) / max(len(a) - 2, 1)))
+    phi = float(np.clip(phi, 1e-6, 1 - 1e-6))
+    target = float(c / (1 - phi)) if abs(1 - phi) > 1e-9 else float(np.mean(a))
+    dt_obs = float(np.median(dt[ok]))
+    ret = phi ** (sim_dt / dt_obs)
+    sig = math.sqrt(sigma**2 / (1 - phi**2) * (1 - ret**2))
+    return max(target, 0.0), sig, 1.0 - ret, dt_obs
+
+
+# ---------------------------------------------------------------------------------------------
+# Simulated side.
+
+@dataclass
+class World:
+    """What a batch of simulated paths moves in: start points, POIs (NaN-padded) and LPOI initial values."""
+
+    start: np.ndarray  # (P, 2) m
+    pois: np.ndarray  # (P, K, 2)
+    values: np.ndarray  # (P, K)
+    group: np.ndarray  # (P,) individual whose POIs each path uses
+
+
+def make_world(data: Data, n_paths: int) -> World:
+    inds = list(data.pois)
+    first = {k: int(np.flatnonzero(data.individual == k)[0]) for k in inds}
+    k_max = max([len(v) for v in data.pois.values()] + [0])
+    start = np.zeros((n_paths, 2))
+    pois = np.full((n_paths, max(k_max, 1), 2), np.nan)  # NaN rows: no POI
+    values = np.zeros((n_paths, max(k_max, 1)))
+    group = np.empty(n_paths, dtype=object)
+    for p in range(n_paths):
+        g = inds[p % len(inds)]
+        i = first[g]
+        start[p] = data.x[i], data.y[i]
+        c = data.pois[g]
+        pois[p, :len(c)] = c
+        values[p, :len(c)] = data.poi_values[g]
+        group[p] = g
+    return World(start, pois, values, group)
+
+
+def sample_steps(dt: np.ndarray, n_paths: int, n_fixes: int, sim_dt: float, rng: np.random.Generator) -> np.ndarray:
+    """(P, F) simulator steps of the sampled fixes: gaps drawn from the data's intervals (at least one step)."""
+    gaps = np.maximum(np.rint(rng.choice(tr.finite(dt), (n_paths, n_fixes - 1)) / sim_dt), 1).astype(np.int64)
+    return np.concatenate([np.zeros((n_paths, 1), np.int64), np.cumsum(gaps, axis=1)], axis=1)
+
+
+def simulate(model: str, kernels: np.ndarray, world: World, sample: np.ndarray, seed: int, dt: float,
+             speed_max: float, dwell: int = 0, arrive: float = 10.0, resource: ResourceConfig | None = None
+             ) -> np.ndarray:
+    """Positions (P, F, 2) of ``model`` at the simulator steps ``sample`` (P, F), one animal per path.
+
+    ``kernels``: (2, 6) rows (``movement.kernel_row``) for [explore, exploit] (CRW: the same row twice). The
+    step is the simulator's (``movement``): behaviour switch, kernel, move; no drones, so no disturbance.
+    """
+    rng = np.random.default_rng(seed)
+    n, f = sample.shape
+    st = mv.AnimalState.empty(n, 1, world.pois.shape[1])
+    st.pos[:, 0, :2] = world.start
+    ang = rng.uniform(-np.pi, np.pi, n)
+    st.heading[:, 0, 0], st.heading[:, 0, 1] = np.cos(ang), np.sin(ang)
+    k0 = kernels[0]
+    stat_sd = k0[mv.K_SIGMA] / math.sqrt(max(1 - (1 - k0[mv.K_SMOOTH]) ** 2, 1e-12))
+    st.speed[:, 0] = np.clip(k0[mv.K_TARGET] + stat_sd * rng.standard_normal(n), 0.0, speed_max)
+    if model == "lpoi":
+        st.value[:] = world.values[:, None, : st.value.shape[2]]
+    r = resource or ResourceConfig()
+    tables = resources.simplex_tables(rng.integers(0, 2**62, n)) if model in ("ee", "lpoi") else None
+    poi_p = mv.PoiParams(dwell, arrive, 10, model == "lpoi", SPECIES_LPOI_EPSILON, 0.3)
+    out = np.zeros((n, f, 2))
+    out[:, 0] = world.start
+    ptr = np.ones(n, np.int64)
+    rows = np.arange(n)
+    zeros_e = np.zeros((n, 1), bool)
+    no_bias = np.zeros((n, 1, 2))
+    chunk = 1024
+    for k in range(1, int(sample[:, -1].max()) + 1):
+        if (k - 1) % chunk == 0:
+            m = min(chunk, int(sample[:, -1].max()) - k + 1)
+            noise = rng.standard_normal((m, n, 1, 3))
+            unif = rng.random((m, n, 3))
+        z, u = noise[(k - 1) % chunk], unif[(k - 1) % chunk]
+        enc = zeros_e
+        if tables is not None:
+            p = resources.encounter_probability(st.pos[..., :2], tables, r.wavelength, r.octave2_weight, r.scale,
+                                                r.offset)
+            enc = u[:, :1] < p
+        bias = no_bias
+        if model == "ee":
+            st.mode, st.timer = mv.update_ee(st.mode, st.timer, enc, zeros_e, dwell)
+        elif model in ("poi", "lpoi"):
+            bias = mv.update_poi(st, world.pois, enc.astype(np.float64), np.zeros((n, 1)), zeros_e, u[:, 1:2],
+                                 u[:, 2:3], poi_p)
+        params = kernels[st.mode]  # (P, 1, 6)
+        st.heading, st.speed = mv.kernel_step(st.heading, st.speed, params, bias, z[..., :2], z[..., 2], speed_max)
+        st.pos = st.pos + (st.speed * dt)[..., None] * st.heading
+        hit = ptr < f
+        hit[hit] = sample[rows[hit], ptr[hit]] == k
+        if hit.any():
+            out[hit, ptr[hit]] = st.pos[hit, 0, :2]
+            ptr[hit] += 1
+    return out
+
+
+def path_steps(pos: np.ndarray, sample: np.ndarray, dt: float) -> tuple[tr.Steps, np.ndarray]:
+    """Statistics of sampled paths (each path one segment) and the concatenated segment ids."""
+    n, f = sample.shape
+    seg = np.repeat(np.arange(n), f)
+    return tr.steps((sample * dt).ravel().astype(np.float64), pos[..., 0].ravel(), pos[..., 1].ravel(), seg), seg
+
+
+def fit_ratio(kernel: np.ndarray, emp_turn: np.ndarray, emp_dt: np.ndarray, cfg: FitConfig, speed_max: float
+              ) -> tuple[float, float]:
+    """turn_sigma / persistence minimising the circular W1 of turning angles; returns (ratio, distance)."""
+    from scipy.optimize import minimize_scalar
+
+    rng = np.random.default_rng(cfg.seed)
+    sample = sample_steps(emp_dt, cfg.search_paths, cfg.search_fixes, cfg.dt, rng)
+    world = World(np.zeros((cfg.search_paths, 2)), np.zeros((cfg.search_paths, 0, 2)),
+                  np.zeros((cfg.search_paths, 1)), np.zeros(cfg.search_paths))
+    hist = tr.turn_histogram(emp_turn)
+
+    def loss(log_ratio: float) -> float:
+        k = kernel.copy()
+        k[mv.K_PERSIST], k[mv.K_TURN] = cfg.persistence, cfg.persistence * math.exp(log_ratio)
+        pos = simulate("crw", np.stack([k, k]), world, sample, cfg.seed + 1, cfg.dt, speed_max)
+        st, _ = path_steps(pos, sample, cfg.dt)
+        return tr.circular_w1(tr.turn_histogram(st.turn), hist)
+
+    res = minimize_scalar(loss, bounds=(math.log(cfg.ratio_min), math.log(cfg.ratio_max)), method="bounded",
+                          options={"xatol": cfg.search_tol})
+    return float(math.exp(res.x)), float(res.fun)
+
+
+def fit_kernel(data: Data, mask: np.ndarray, cfg: FitConfig, speed_max: float) -> tuple[Kernel, dict]:
+    target, sigma, smooth, dt_obs = ar1(data.steps.speed, data.steps.dt, data.seg, mask, cfg.dt)
+    row = np.array([cfg.persistence, 0.0, target, sigma, smooth, 0.0])
+    turns = data.steps.turn[mask]
+    if tr.finite(turns).size < 10:
+        raise DataError(f"too few turning angles ({tr.finite(turns).size}) in a state to fit its turning noise")
+    ratio, dist = fit_ratio(row, turns, data.steps.dt[mask], cfg, speed_max)
+    k = Kernel(persistence=cfg.persistence, turn_sigma=cfg.persistence * ratio, target_speed=target,
+               speed_sigma=sigma, smooth=smooth)
+    return k, {"fixes": int(mask.sum()), "dt_obs": dt_obs, "turn_ratio": ratio, "turn_w1": dist}
+
+
+@dataclass
+class Fit:
+    crw: Kernel
+    explore: Kernel
+    exploit: Kernel
+    dwell_s: float
+    arrive_m: float
+    speed_max: float
+    lpoi_initial_value: float
+    details: dict
+
+
+def fit_models(data: Data, cfg: FitConfig, progress=None) -> Fit:
+    speeds = tr.finite(data.steps.speed)
+    speed_max = cfg.speed_max or max(12.0, float(math.ceil(np.quantile(speeds, 0.999))))
+    every = np.ones(len(data.t), bool)
+    details = {}
+    kernels = {}
+    for name, mask in (("crw", every), ("explore", data.state == mv.EXPLORE), ("exploit", data.state == mv.EXPLOIT)):
+        kernels[name], details[name] = fit_kernel(data, mask, cfg, speed_max)
+        if progress:
+            progress(f"kernel {name}")
+    starts, stops = runs(data.state == mv.EXPLOIT, data.seg)
+    dt_med = float(np.nanmedian(data.steps.dt))
+    dur = np.array([np.nansum(np.where(np.isfinite(data.steps.dt[a:b]), data.steps.dt[a:b], dt_med))
+                    for a, b in zip(starts, stops, strict=True)])
+    dwell = float(np.median(dur)) if dur.size else 0.0
+    vals = np.concatenate([v for v in data.poi_values.values()] + [np.zeros(0)])
+    details.update(exploit_runs=int(dur.size), pois=int(sum(len(v) for v in data.pois.values())),
+                   exploit_fraction=float(np.mean(data.state == mv.EXPLOIT)), median_dt_s=dt_med)
+    return Fit(kernels["crw"], kernels["explore"], kernels["exploit"], dwell, cfg.poi_eps_m, speed_max,
+               float(vals.mean()) if vals.size else 0.0, details)
+
+
+def model_kernels(fit: Fit, model: str) -> np.ndarray:
+    """(2, 6) kernel rows of a fitted model as the simulator uses them (POI/LPOI explore with the species bias)."""
+    if model == "crw":
+        return np.stack([mv.kernel_row(fit.crw)] * 2)
+    explore = fit.explore if model == "ee" else dataclasses.replace(fit.explore, bias=SPECIES_POI_BIAS)
+    return np.stack([mv.kernel_row(explore), mv.kernel_row(fit.exploit)])
+
+
+def score_model(data: Data, fit: Fit, model: str, cfg: FitConfig) -> tuple[dict, tr.Steps]:
+    """The four scores and their mean of one fitted model against the data; also the simulated statistics."""
+    rng = np.random.default_rng(cfg.seed + 7)
+    dt_med = float(np.nanmedian(data.steps.dt))
+    n_fixes = max(8, int(cfg.sim_steps * cfg.dt / dt_med) + 1)
+    sample = sample_steps(data.steps.dt, cfg.sim_paths, n_fixes, cfg.dt, rng)
+    world = make_world(data, cfg.sim_paths)
+    pos = simulate(model, model_kernels(fit, model), world, sample, cfg.seed + 11, cfg.dt, fit.speed_max,
+                   int(round(fit.dwell_s / cfg.dt)), fit.arrive_m)
+    st, seg = path_steps(pos, sample, cfg.dt)
+    group = np.repeat(world.group, sample.shape[1])
+    pois = {g: data.pois[g] for g in pd.unique(world.group)}
+    entries, repeats, _ = tr.zone_entries(pos[..., 0].ravel(), pos[..., 1].ravel(), seg, group, pois, fit.arrive_m)
+    s = {"speed": tr.normalised_wasserstein(st.speed, data.steps.speed),
+         "turn": tr.circular_turn_distance(st.turn, data.steps.turn),
+         "tortuosity": tr.normalised_wasserstein(st.tortuosity, data.steps.tortuosity),
+         "revisit": abs(tr.revisit_fraction(entries, repeats) - tr.revisit_fraction(data.entries, data.repeats))}
+    s["mean"] = float(np.mean([s[k] for k in SCORES]))
+    return s, st
+
+
+# ---------------------------------------------------------------------------------------------
+# Outputs.
+
+def preset_dict(fit: Fit, animal_kind: str, meta: dict) -> dict:
+    """A species preset that ``wildsim.make(..., species=<file>)`` accepts (``config.species_movement``)."""
+    k = {name: dataclasses.asdict(getattr(fit, name)) for name in ("crw", "explore", "exploit")}
+    return k | {"dwell_s": fit.dwell_s, "arrive_m": fit.arrive_m, "animal_kind": animal_kind,
+                "lpoi_initial_value": fit.lpoi_initial_value, "animal_speed_max": fit.speed_max, "fit": meta}
+
+
+def score_table(scores: dict[str, dict], reference: dict | None = None) -> str:
+    lines = ["| Model | Speed | Turn | Tortuosity | Revisit | Mean |", "|---|---|---|---|---|---|"]
+    best = min(scores, key=lambda m: scores[m]["mean"])
+    for m, s in scores.items():
+        mean = f"**{s['mean']:.3f}**" if m == best else f"{s['mean']:.3f}"
+        lines.append(f"| {m.upper()} | " + " | ".join(f"{s[k]:.3f}" for k in SCORES) + f" | {mean} |")
+        if reference and m in reference:
+            lines.append(f"| {m.upper()} (paper) | " + " | ".join(f"{v:.3f}" for v in reference[m]) + " |")
+    return "\n".join(lines)
+
+
+KERNEL_FIELDS = ("persistence", "turn_sigma", "target_speed", "speed_sigma", "smooth")
+
+
+def parameter_table(fit: Fit, compare: str | None) -> str:
+    ref = SPECIES.get(compare) if compare else None
+    head = "| Kernel | " + " | ".join(KERNEL_FIELDS) + " | turn_sigma / persistence |"
+    lines = [head, "|" + "---|" * (len(KERNEL_FIELDS) + 2)]
+    for name in ("crw", "explore", "exploit"):
+        for label, k in (("fitted", getattr(fit, name)),) + (((compare, ref[name]),) if ref else ()):
+            vals = [getattr(k, f) for f in KERNEL_FIELDS]
+            lines.append(f"| {name} ({label}) | " + " | ".join(f"{v:.4g}" for v in vals)
+                         + f" | {k.turn_sigma / k.persistence:.4g} |")
+    lines += ["", "| | dwell (s) | arrive (m) |", "|---|---|---|",
+              f"| fitted | {fit.dwell_s:.4g} | {fit.arrive_m:.4g} |"]
+    if ref:
+        lines.append(f"| {compare} | {ref['dwell_s']:.4g} | {ref['arrive_m']:.4g} |")
+    return "\n".join(lines)
+
+
+def histograms(data: Data, sims: dict[str, tr.Steps], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
+    emp = data.steps
+    spec = (("speed", "speed (m/s)", None), ("turn", "turning angle (rad)", (-np.pi, np.pi)),
+            ("tortuosity", "tortuosity (clipped at the 99th percentile)", None))
+    for ax, (key, label, rng) in zip(axes, spec, strict=True):
+        e = tr.finite(getattr(emp, key))
+        if rng is None:
+            rng = (float(np.min(e)), float(np.quantile(e, 0.99)))
+        bins = np.linspace(rng[0], rng[1], 73)
+        ax.hist(np.clip(e, *rng), bins=bins, density=True, color="0.6", label="data")
+        for m, s in sims.items():
+            ax.hist(np.clip(tr.finite(getattr(s, key)), *rng), bins=bins, density=True, histtype="step",
+                    label=m.upper())
+        ax.set_xlabel(label)
+    axes[0].legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
+PAPER_FIT = {  # parameters.md: the authors' fit scores are given as means only; Table 8 has all four
+    "pigeon": {"crw": (0.359, 0.121, 0.107, 0.393, 0.245), "ee": (0.247, 0.075, 0.077, 0.660, 0.265),
+               "poi": (0.348, 0.127, 0.091, 0.111, 0.169), "lpoi": (0.370, 0.096, 0.091, 0.003, 0.140)},
+}
+
+
+def run(folder: str | Path, out: str | Path, cfg: FitConfig, compare: str | None = None, animal_kind: str | None = None,
+        report: Path | None = None, progress: bool = False) -> dict:
+    """Fit, score, and write the preset JSON, the report Markdown and the histogram figure."""
+    from tqdm import tqdm
+
+    cfg = cfg.validate()
+    out = Path(out)
+    t0 = time.perf_counter()
+    bar = tqdm(total=4 + len(MODELS), desc="fit", unit="step", disable=not progress)
+    data = empirical(folder, cfg)
+    bar.set_postfix_str("states and POIs")
+    bar.update()
+    fit = fit_models(data, cfg, progress=lambda s: (bar.set_postfix_str(s), bar.update()))
+    t_fit = time.perf_counter() - t0
+    scores, sims = {}, {}
+    for m in MODELS:
+        scores[m], sims[m] = score_model(data, fit, m, cfg)
+        bar.set_postfix_str(f"score {m}")
+        bar.update()
+    t_all = time.perf_counter() - t0
+    bar.close()
+    _, _, _, record = load_processed(folder)
+    kind = animal_kind or ("mammal" if record["pipeline"]["profile"] == "ground" else "bird")
+    best = min(scores, key=lambda m: scores[m]["mean"])
+    meta = {"source": record["source"], "source_sha256": record["source_sha256"], "folder": str(folder),
+            "split": cfg.split, "fixes": int(len(data.t)), "scores": scores, "best": best, "details": fit.details,
+            "config": dataclasses.asdict(cfg), "seconds": {"fit": t_fit, "fit_and_score": t_all}}
+    preset = preset_dict(fit, kind, meta)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(preset, indent=2) + "\n")
+    report = report or out.with_suffix(".md")
+    fig = report.with_suffix(".png")
+    histograms(data, sims, fig)
+    d = fit.details
+    text = [f"# Movement-model fit: `{Path(record['source']).name}` ({cfg.split} split)", "",
+            f"{len(data.t):,} fixes, median interval {d['median_dt_s']:.3g} s; exploit fraction "
+            f"{d['exploit_fraction']:.3f}, {d['exploit_runs']:,} exploit runs, {d['pois']} POIs; "
+            f"empirical revisit fraction {tr.revisit_fraction(data.entries, data.repeats):.3f} "
+            f"({data.repeats} repeated of {data.entries} entries). Simulation: {cfg.sim_paths} paths x "
+            f"{cfg.sim_steps:,} steps of {cfg.dt} s. Lower is better; best in bold.", "",
+            score_table(scores, PAPER_FIT.get(compare) if compare else None), "",
+            "Fitted parameters" + (f" beside the authors' `{compare}` preset" if compare else "") + ":", "",
+            parameter_table(fit, compare), "",
+            f"Fit {t_fit:.1f} s, fit and scores {t_all:.1f} s. Preset: `{out.name}`.", "", f"![histograms]({fig.name})"]
+    report.write_text("\n".join(text) + "\n")
+    return preset
+
+
+def main(argv: list[str] | None = None) -> dict:
+    fields = ", ".join(FitConfig.__dataclass_fields__)
+    ap = argparse.ArgumentParser(prog="python -m wildsim.data.fit", description=__doc__.split("\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter,
+                                 epilog=f"fit fields for --set: {fields}")
+    ap.add_argument("folder", type=Path, help="processed folder (python -m wildsim.data.ingest)")
+    ap.add_argument("--out", type=Path, required=True, help="species preset JSON to write (report: same name .md)")
+    ap.add_argument("--split", default=None, choices=["train", "test", "all"], help="fixes to fit (default train)")
+    ap.add_argument("--compare", default=None, choices=sorted(SPECIES), help="put a built-in preset beside the fit")
+    ap.add_argument("--animal-kind", default=None, choices=["mammal", "bird"],
+                    help="animal model of the preset (default: bird for the flying profile, else mammal)")
+    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", help="fit overrides, e.g. sim_steps=20000")
+    args = ap.parse_args(argv)
+    try:
+        cfg = override(FitConfig(), parse_assignments(args.set), "fit.")
+        if args.split:
+            cfg = dataclasses.replace(cfg, split=args.split)
+        preset = run(args.folder, args.out, cfg, args.compare, args.animal_kind, progress=sys.stderr.isatty())
+    except (DataError, ConfigError) as e:
+        raise SystemExit(f"error: {e}") from e
+    print(Path(args.out).with_suffix(".md").read_text())
+    print(f"wrote {args.out}, {Path(args.out).with_suffix('.md')}, {Path(args.out).with_suffix('.png')}")
+    return preset
+
+
+if __name__ == "__main__":
+    main()
