@@ -205,3 +205,15 @@ def test_fit_cli_writes_a_preset_the_simulator_accepts(crw_fit, tmp_path, capsys
     env.step(env.action_space.sample())
     with pytest.raises(SystemExit, match="not a processed track folder"):
         fit.main([str(tmp_path), "--out", str(out)])
+
+
+@pytest.mark.slow
+def test_data_bench_writes_timings(crw_fit, tmp_path):
+    from wildsim.data import bench
+
+    folder, _, _ = crw_fit
+    out = tmp_path / "b.json"
+    r = bench.main([str(folder.parent / "crw.csv"), "--repeats", "2", "--set", "min_extent_m=100",
+                    "--fit-set", "sim_steps=1000", "search_paths=100", "split=all", "--out", str(out)])
+    assert json.loads(out.read_text())["ingest_s"]["median"] == r["ingest_s"]["median"] > 0
+    assert len(r["ingest_s"]["runs"]) == 2 and r["fit_all_models_s"]["median"] > 0

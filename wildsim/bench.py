@@ -92,9 +92,7 @@ def main(argv: list[str] | None = None) -> dict:
     result = {
         "benchmark": "wildsim.bench", "fidelity": args.fidelity,
         "task": "paper-single, CRW, uniform random actions, auto-resets included",
-        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
-                    "processor": platform.processor()},
-        "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "machine": machine(), "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "envs": [],
     }
     for n in args.envs:
@@ -104,9 +102,19 @@ def main(argv: list[str] | None = None) -> dict:
         print(f"n_envs={n:5d}: {r['with_rays']['env_steps_per_s']:10,.0f} env-steps/s with rays, "
               f"{r['without_rays']['env_steps_per_s']:10,.0f} without (ratio {r['ratio_with_to_without']:.2f}); "
               f"bare rays {r['bare_rays_per_s']:11,.0f}/s")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2) + "\n")
-    print(f"wrote {args.out}")
+    return write_result(args.out, result)
+
+
+def machine() -> dict:
+    """What the numbers were measured on."""
+    return {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
+            "processor": platform.processor(), "omp_num_threads": os.environ.get("OMP_NUM_THREADS")}
+
+
+def write_result(out: Path, result: dict) -> dict:
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2) + "\n")
+    print(f"wrote {out}")
     return result
 
 

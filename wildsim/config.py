@@ -374,12 +374,14 @@ SPECIES: dict[str, dict[str, Any]] = {
         exploit=Kernel(0.925, 0.2075, 0.64193, 0.38716, 0.013033),
         dwell_s=16.0, arrive_m=50.0, animal_kind="bird"),
 }
+SPECIES_DIR = Path(__file__).resolve().parent / "species"  # fitted presets shipped as JSON (``name.json``)
 SPECIES_POI_BIAS = 0.2  # POI/LPOI explore bias for species presets
 SPECIES_LPOI_EPSILON = 0.2
 
 
 def species_movement(name_or_file: str, behaviour: str) -> tuple[MovementConfig, str, float | None]:
-    """Movement config, animal kind and speed clamp (None: keep the world's) of a species preset or JSON file.
+    """Movement config, animal kind and speed clamp (None: keep the world's) of a species preset, a preset
+    shipped in ``wildsim/species/`` (by name, e.g. ``pigeon_fitted``) or a JSON file.
 
     A preset file holds ``crw``, ``explore``, ``exploit`` (``Kernel`` fields), ``dwell_s``, ``arrive_m``, and
     optionally ``animal_kind``, ``lpoi_initial_value`` and ``animal_speed_max`` (fitted presets,
@@ -389,8 +391,11 @@ def species_movement(name_or_file: str, behaviour: str) -> tuple[MovementConfig,
         sp = SPECIES[name_or_file]
     else:
         path = Path(name_or_file)
+        if not path.is_file() and (SPECIES_DIR / f"{name_or_file}.json").is_file():
+            path = SPECIES_DIR / f"{name_or_file}.json"
         if not path.is_file():
-            raise ConfigError(f"species: {name_or_file!r} is neither a preset {tuple(SPECIES)} nor a file")
+            shipped = tuple(sorted(p.stem for p in SPECIES_DIR.glob("*.json")))
+            raise ConfigError(f"species: {name_or_file!r} is neither a preset {tuple(SPECIES) + shipped} nor a file")
         try:
             raw = json.loads(path.read_text())
             sp = {k: Kernel(**raw[k]) for k in ("crw", "explore", "exploit")}

@@ -533,7 +533,8 @@ def run(folder: str | Path, out: str | Path, cfg: FitConfig, compare: str | None
     preset = preset_dict(fit, kind, meta)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(preset, indent=2) + "\n")
-    report = report or out.with_suffix(".md")
+    report = Path(report or out.with_suffix(".md"))
+    report.parent.mkdir(parents=True, exist_ok=True)
     fig = report.with_suffix(".png")
     histograms(data, sims, fig)
     d = fit.details
@@ -546,7 +547,7 @@ def run(folder: str | Path, out: str | Path, cfg: FitConfig, compare: str | None
             score_table(scores, PAPER_FIT.get(compare) if compare else None), "",
             "Fitted parameters" + (f" beside the authors' `{compare}` preset" if compare else "") + ":", "",
             parameter_table(fit, compare), "",
-            f"Fit {t_fit:.1f} s, fit and scores {t_all:.1f} s. Preset: `{out.name}`.", "", f"![histograms]({fig.name})"]
+            f"Fit {t_fit:.1f} s, fit and scores {t_all:.1f} s. Preset: `{out}`.", "", f"![histograms]({fig.name})"]
     report.write_text("\n".join(text) + "\n")
     return preset
 
@@ -562,17 +563,20 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--compare", default=None, choices=sorted(SPECIES), help="put a built-in preset beside the fit")
     ap.add_argument("--animal-kind", default=None, choices=["mammal", "bird"],
                     help="animal model of the preset (default: bird for the flying profile, else mammal)")
+    ap.add_argument("--report", type=Path, default=None,
+                    help="report Markdown (default: --out with .md; the histograms go beside it as .png)")
     ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", help="fit overrides, e.g. sim_steps=20000")
     args = ap.parse_args(argv)
     try:
         cfg = override(FitConfig(), parse_assignments(args.set), "fit.")
         if args.split:
             cfg = dataclasses.replace(cfg, split=args.split)
-        preset = run(args.folder, args.out, cfg, args.compare, args.animal_kind, progress=sys.stderr.isatty())
+        report = args.report or args.out.with_suffix(".md")
+        preset = run(args.folder, args.out, cfg, args.compare, args.animal_kind, report, progress=sys.stderr.isatty())
     except (DataError, ConfigError) as e:
         raise SystemExit(f"error: {e}") from e
-    print(Path(args.out).with_suffix(".md").read_text())
-    print(f"wrote {args.out}, {Path(args.out).with_suffix('.md')}, {Path(args.out).with_suffix('.png')}")
+    print(report.read_text())
+    print(f"wrote {args.out}, {report}, {report.with_suffix('.png')}")
     return preset
 
 
