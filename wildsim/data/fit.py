@@ -48,7 +48,9 @@ from wildsim.config import (
     SPECIES_POI_BIAS,
     ConfigError,
     Kernel,
+    MovementConfig,
     ResourceConfig,
+    WorldConfig,
     override,
     parse_assignments,
 )
@@ -77,7 +79,8 @@ class FitConfig:
     poi_eps_m: float = 15.0  # DBSCAN neighbourhood radius; also the POI arrival radius
     poi_min_samples: int = 20  # DBSCAN min_samples (paper)
     poi_grid_m: float = 1.0  # exploit fixes are binned to this grid (weighted) before DBSCAN
-    speed_max: float | None = None  # m/s clamp of simulated speeds; None: max(12, 99.9th percentile of the data)
+    speed_max: float | None = None  # m/s clamp of simulated speeds; None: the world's (12) or the data's quantile
+    speed_max_quantile: float = 0.999  # ... this quantile of the data's speeds, rounded up, if it is higher
     seed: int = 0
 
     def validate(self) -> FitConfig:
@@ -290,7 +293,8 @@ def simulate(model: str, kernels: np.ndarray, world: World, sample: np.ndarray, 
         st.value[:] = world.values[:, None, : st.value.shape[2]]
     r = resource or ResourceConfig()
     tables = resources.simplex_tables(rng.integers(0, 2**62, n)) if model in ("ee", "lpoi") else None
-    poi_p = mv.PoiParams(dwell, arrive, 10, model == "lpoi", SPECIES_LPOI_EPSILON, 0.3)
+    mcfg = MovementConfig()  # the simulator's defaults for what the fit does not estimate
+    poi_p = mv.PoiParams(dwell, arrive, mcfg.n_nearest, model == "lpoi", SPECIES_LPOI_EPSILON, mcfg.lpoi_lr)
     out = np.zeros((n, f, 2))
     out[:, 0] = world.start
     ptr = np.ones(n, np.int64)
@@ -382,7 +386,8 @@ class Fit:
 
 def fit_models(data: Data, cfg: FitConfig, progress=None) -> Fit:
     speeds = tr.finite(data.steps.speed)
-    speed_max = cfg.speed_max or max(12.0, float(math.ceil(np.quantile(speeds, 0.999))))
+    speed_max = cfg.speed_max or max(WorldConfig().animal_speed_max,
+                                     float(math.ceil(np.quantile(speeds, cfg.speed_max_quantile))))
     every = np.ones(len(data.t), bool)
     details = {}
     kernels = {}

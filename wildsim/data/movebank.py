@@ -45,7 +45,7 @@ import pandas as pd
 from wildsim.config import ConfigError, override
 from wildsim.data import DataError
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 TIMESTAMP, LON, LAT, TRACK = "timestamp", "location-long", "location-lat", "individual-local-identifier"
 REQUIRED = (TIMESTAMP, LON, LAT, TRACK)
 VISIBLE, OUTLIER = "visible", "manually-marked-outlier"
@@ -451,6 +451,9 @@ def process(csv: str | Path, out: str | Path, cfg: PipelineConfig | None = None,
     report["dropped"].update(seg_report.pop("dropped"))
     report.update(seg_report)
     report["fixes_kept"] = len(fixes)
+    lost = sorted(set(raw.track) - set(segments.track))
+    counts = raw[raw.track.isin(lost)].groupby("track").size()
+    report["tracks_without_segments"] = {str(k): int(v) for k, v in counts.items()}  # their fixes, all dropped
     if len(segments) == 0:
         counts = raw.groupby("track").size()
         raise DataError(f"{csv}: no segment passes the filters (>= {cfg.min_fixes} fixes, >= {cfg.min_duration_s} s, "
@@ -542,6 +545,10 @@ def summary_markdown(record: dict) -> str:
     lines += ["", f"Rows read: {rep['rows_read']:,}; kept in segments: {rep['fixes_kept']:,}; dropped:", "",
               "| Reason | Rows |", "|---|---|"]
     lines += [f"| {k.replace('_', ' ')} | {v:,} |" for k, v in rep["dropped"].items()]
+    lost = rep.get("tracks_without_segments", {})
+    if lost:
+        lines += ["", f"Tracks with no segment kept ({len(lost)}; fixes): "
+                  + ", ".join(f"{k} ({v:,})" for k, v in lost.items())]
     return "\n".join(lines)
 
 
