@@ -6,7 +6,9 @@ Arrays are shaped ``(n_envs, n_drones, ...)`` for drones and ``(n_envs, n_animal
 1. drones: decode the action in the camera frame, move (kinematic: ``x += (v u + wind) dt``,
    altitude clamped), smooth the camera yaw;
 2. disturbance of every drone on every animal, saturating aggregation, escape direction;
-3. animals: response state, behaviour switch, movement kernel, response layer, move;
+3. animals: response state, then the movement chosen at construction: the models' behaviour switch,
+   movement kernel, response layer and move (``_model_animals``), or the next position of a recorded GPS
+   track (``_replay_animals``, ``cfg.replay``);
 4. sensing: camera-frame view, field of view and range, MuJoCo line-of-sight rays, memory;
 5. reward terms, termination (target lost past grace, hard safety) and truncation (2048 steps);
 6. per-env auto-reset of finished episodes (their final observation is kept in ``info``).
@@ -164,8 +166,8 @@ class Simulator:
             self._offset = np.zeros((e, a, 2))  # m, react: displacement of the response from the track
             self.episode_index = np.zeros((e, a), np.int64)  # bank entry replayed by each animal
         self._move_animals = self._replay_animals if self.replay is not None else self._model_animals
-        slots = {"turn": 2 * a, "speed": 2 * a} if self.replay is None else {}  # uniforms per step: only the
-        # slots this configuration uses
+        # Uniforms per step: only the slots this configuration uses (replay draws none).
+        slots = {"turn": 2 * a, "speed": 2 * a} if self.replay is None else {}
         if self.uses_map:
             slots["encounter"] = a
         if self.uses_pois:
