@@ -1,11 +1,21 @@
-"""Evaluate a policy with the paper's metrics on paired episode seeds.
+"""Evaluate policies with the paper's metrics on paired episode seeds.
 
     python -m eval.evaluate --policy baseline --preset paper-single --behaviour crw --episodes 100
+    python -m eval.evaluate --policy runs/<run> --episodes 100
+    python -m eval.evaluate --compare baseline ppo=runs/<ppo run> sac=runs/<sac run> --behaviour crw
 
-Episode seeds are 42, 43, ... (``--first-seed``), identical for every policy. Prints mean +- std of
-total reward (sum of rewards / 2048), distance reward, disturbance penalty, calm / avoid / flee
-fractions and track length; writes per-episode rows to ``<out>/episodes.parquet``, the summary to
-``<out>/summary.md`` and ``summary.json``, and the resolved config to ``<out>/config.json``.
+Episode seeds are 42, 43, ... (``--first-seed``), identical for every policy, so comparisons are
+paired. A policy is ``baseline`` (the rule-based controller), a run folder (its ``best.pt``) or a
+checkpoint file; ``{behaviour}`` in a path is replaced by each evaluated behaviour (one run per
+behaviour, as in the paper's Table 2); ``label=path`` names it in tables. Without ``--preset`` a run
+is evaluated on the preset and overrides it was trained with.
+
+Prints mean +- std of total reward (sum of rewards / 2048), distance reward, disturbance penalty,
+calm / avoid / flee fractions and track length; writes per-episode rows to ``<out>/episodes.parquet``,
+the summary to ``<out>/summary.md`` and ``summary.json``, and the resolved config to
+``<out>/config.json``. ``--compare`` writes ``compare.md`` / ``compare.json``: every policy beside the
+first (the reference), mean +- std, and the paired difference of total reward with its Wilcoxon
+signed-rank p-value.
 """
 
 from __future__ import annotations
@@ -15,10 +25,11 @@ import json
 from pathlib import Path
 
 import pandas as pd
+from scipy import stats
 from tqdm import tqdm
 
 from wildsim import baselines, evaluation
-from wildsim.config import BEHAVIOURS, PRESETS, ConfigError, EnvConfig, resolve, to_dict
+from wildsim.config import BEHAVIOURS, PRESETS, ConfigError, EnvConfig, parse_overrides, resolve, to_dict
 from wildsim.sim import ObsLayout
 
 LABELS = {"total_reward": "Total reward", "distance_reward": "Distance reward",
@@ -26,28 +37,50 @@ LABELS = {"total_reward": "Total reward", "distance_reward": "Distance reward",
           "flee": "Flee fraction", "length": "Track length (steps)", "track_fraction": "Track fraction"}
 
 
+def split_label(spec: str) -> tuple[str, str]:
+    """``label=path`` -> (label, path); a bare spec is labelled by its run's algorithm or file name."""
+    if "=" in spec:
+        label, path = spec.split("=", 1)
+        return label, path
+    if spec == "baseline":
+        return spec, spec
+    run_cfg = run_config(spec.replace("{behaviour}", BEHAVIOURS[0]))
+    return (run_cfg["algo"] if run_cfg else Path(spec).name), spec
+
+
+def run_config(path: str) -> dict | None:
+    """The ``config.json`` of a run folder (or of the folder holding a checkpoint), if there is one."""
+    p = Path(path)
+    f = (p if p.is_dir() else p.parent) / "config.json"
+    return json.loads(f.read_text()) if f.is_file() else None
+
+
 def load_policy(name: str, cfg: EnvConfig, params_file: str | None = None):
-    """A batched policy ``obs (E, D, obs) -> action (E, D, 5)`` by name (learners will add run folders)."""
+    """A batched policy ``obs (E, D, obs) -> action (E, D, 5)``: 'baseline', a run folder or a checkpoint."""
     if name == "baseline":
         params = baselines.BaselineParams.load(params_file) if params_file else baselines.BaselineParams()
         layout = ObsLayout(cfg.n_drones, cfg.n_animals)
         return lambda obs: baselines.act(obs, layout, params)
-    raise SystemExit(f"--policy {name!r}: unknown policy; available: 'baseline' (saved learner runs come with the "
-                     f"learners)")
+    if Path(name).exists():
+        from train.policy import CheckpointError, load
 
-
-def parse_overrides(items: list[str]) -> dict:
-    """``key=value`` strings (values parsed as JSON where possible) -> dict."""
-    out = {}
-    for it in items:
-        if "=" not in it:
-            raise ConfigError(f"--set {it!r}: expected key=value")
-        k, v = it.split("=", 1)
         try:
-            out[k] = json.loads(v)
-        except json.JSONDecodeError:
-            out[k] = v
-    return out
+            return load(name, cfg)
+        except CheckpointError as e:
+            raise SystemExit(f"--policy: {e}") from e
+    raise SystemExit(f"--policy {name!r}: not 'baseline' and no such run folder or checkpoint file")
+
+
+def trained_env(policies: list[str], preset: str | None, overrides: dict) -> tuple[str, dict]:
+    """Preset and overrides: given ones, else those the first run policy was trained with."""
+    if preset is not None:
+        return preset, overrides
+    for spec in policies:
+        if spec != "baseline":
+            cfg = run_config(spec.replace("{behaviour}", BEHAVIOURS[0]))
+            if cfg is not None:
+                return cfg["args"]["preset"], parse_overrides(list(cfg["args"]["set"])) | overrides
+    return "paper-single", overrides
 
 
 def format_table(summaries: dict[str, pd.DataFrame], metrics: tuple[str, ...], reference: dict | None = None) -> str:
@@ -67,32 +100,117 @@ def format_table(summaries: dict[str, pd.DataFrame], metrics: tuple[str, ...], r
     return "\n".join(lines)
 
 
+def run_policy(policy: str, preset: str, behaviours: list[str], episodes: int, first_seed: int, overrides: dict,
+               params_file: str | None = None, quiet: bool = False, label: str | None = None
+               ) -> tuple[pd.DataFrame, dict]:
+    """Per-episode rows of one policy on every behaviour, and the resolved configs by behaviour."""
+    frames, configs = [], {}
+    for b in behaviours:
+        cfg = resolve(preset, behaviour=b, **overrides)
+        path = policy.replace("{behaviour}", b)
+        pol = load_policy(path, cfg, params_file)
+        with tqdm(total=episodes, desc=f"{label or policy} {preset} {b}", unit="ep", disable=quiet) as bar:
+            df = evaluation.run_episodes(cfg, pol, episodes, first_seed=first_seed, progress=bar.update)
+        df.insert(0, "behaviour", b)
+        df.insert(0, "policy", label or policy)
+        frames.append(df)
+        configs[b] = to_dict(cfg)
+    return pd.concat(frames, ignore_index=True), configs
+
+
 def evaluate(policy: str, preset: str, behaviours: list[str], episodes: int, first_seed: int, out: Path,
              overrides: dict, params_file: str | None = None, quiet: bool = False) -> dict[str, pd.DataFrame]:
     """Run every behaviour, write the per-episode parquet and return summaries by behaviour."""
     out.mkdir(parents=True, exist_ok=True)
-    summaries, frames, configs = {}, [], {}
-    for b in behaviours:
-        cfg = resolve(preset, behaviour=b, **overrides)
-        pol = load_policy(policy, cfg, params_file)
-        with tqdm(total=episodes, desc=f"{policy} {preset} {b}", unit="ep", disable=quiet) as bar:
-            df = evaluation.run_episodes(cfg, pol, episodes, first_seed=first_seed, progress=bar.update)
-        df.insert(0, "behaviour", b)
-        df.insert(0, "policy", policy)
-        frames.append(df)
-        summaries[b] = evaluation.summarise(df)
-        configs[b] = to_dict(cfg)
-    pd.concat(frames).to_parquet(out / "episodes.parquet", index=False)
+    df, configs = run_policy(policy, preset, behaviours, episodes, first_seed, overrides, params_file, quiet)
+    summaries = {b: evaluation.summarise(df[df.behaviour == b]) for b in behaviours}
+    df.to_parquet(out / "episodes.parquet", index=False)
     (out / "config.json").write_text(json.dumps(configs, indent=2, default=str) + "\n")
     (out / "summary.json").write_text(json.dumps(
         {b: s[["mean", "std"]].to_dict() for b, s in summaries.items()}, indent=2) + "\n")
     return summaries
 
 
+COMPARE_METRICS = ("total_reward", "distance_reward", "disturbance_penalty")
+
+
+def paired_test(df: pd.DataFrame, ref: str, other: str, behaviour: str, metric: str = "total_reward") -> dict:
+    """Paired difference (other - ref) of a metric over the same seeds and its Wilcoxon signed-rank p-value."""
+    a = df[(df.policy == ref) & (df.behaviour == behaviour)].set_index("seed")[metric]
+    b = df[(df.policy == other) & (df.behaviour == behaviour)].set_index("seed")[metric]
+    diff = (b - a.reindex(b.index)).dropna()
+    p = float(stats.wilcoxon(diff).pvalue) if len(diff) > 1 and (diff != 0).any() else 1.0
+    return {"n": int(len(diff)), "mean_diff": float(diff.mean()), "p_wilcoxon": p,
+            "wins": int((diff > 0).sum())}
+
+
+def compare_table(df: pd.DataFrame, labels: list[str], behaviours: list[str],
+                  metrics: tuple[str, ...] = COMPARE_METRICS, reference: dict | None = None) -> tuple[str, dict]:
+    """Markdown rows (policy, metric), columns behaviours; then the paired test of each policy vs labels[0].
+    ``reference[label][metric][behaviour]``: optional rows quoted from the paper."""
+    head = "| Model | Metric | " + " | ".join(b.upper() for b in behaviours) + " |"
+    lines, tests = [head, "|---|---|" + "---|" * len(behaviours)], {}
+    for label in labels:
+        for i, m in enumerate(metrics):
+            cells = []
+            for b in behaviours:
+                x = df[(df.policy == label) & (df.behaviour == b)][m]
+                cells.append(f"{x.mean():.3f} ± {x.std(ddof=1):.3f}")
+            lines.append(f"| {label if i == 0 else ''} | {LABELS[m]} | " + " | ".join(cells) + " |")
+        paper = (reference or {}).get(label)
+        if paper:
+            for m in metrics:
+                lines.append(f"| {label} (paper) | {LABELS[m]} | " + " | ".join(paper[m].get(b, "") for b in behaviours)
+                             + " |")
+    if len(labels) > 1:
+        lines += ["", f"Paired difference of total reward against {labels[0]} on the same seeds "
+                      f"(mean; Wilcoxon signed-rank p; episodes won):", "",
+                  "| Model | " + " | ".join(b.upper() for b in behaviours) + " |", "|---|" + "---|" * len(behaviours)]
+        for label in labels[1:]:
+            tests[label] = {b: paired_test(df, labels[0], label, b) for b in behaviours}
+            lines.append(f"| {label} | " + " | ".join(
+                f"{t['mean_diff']:+.3f} (p={t['p_wilcoxon']:.1g}; {t['wins']}/{t['n']})"
+                for t in tests[label].values()) + " |")
+    return "\n".join(lines), tests
+
+
+def compare(specs: list[str], preset: str, behaviours: list[str], episodes: int, first_seed: int, out: Path,
+            overrides: dict, params_file: str | None = None, reference: dict | None = None,
+            quiet: bool = False) -> tuple[str, pd.DataFrame]:
+    """Evaluate every policy on the same seeds; write compare.md, compare.json, episodes.parquet."""
+    out.mkdir(parents=True, exist_ok=True)
+    frames, labels = [], []
+    for spec in specs:
+        label, path = split_label(spec)
+        if label in labels:
+            raise SystemExit(f"--compare: two policies labelled {label!r}; name them with label=path")
+        labels.append(label)
+        frames.append(run_policy(path, preset, behaviours, episodes, first_seed, overrides, params_file, quiet,
+                                 label)[0])
+    df = pd.concat(frames, ignore_index=True)
+    table, tests = compare_table(df, labels, behaviours, reference=reference)
+    header = (f"{', '.join(labels)} on {preset}, {episodes} episodes per behaviour (seeds {first_seed}.."
+              f"{first_seed + episodes - 1}), mean ± sample std\n\n")
+    df.to_parquet(out / "episodes.parquet", index=False)
+    (out / "compare.md").write_text(header + table + "\n")
+    summary = {label: {b: df[(df.policy == label) & (df.behaviour == b)][list(COMPARE_METRICS)].agg(
+        ["mean", "std"]).to_dict() for b in behaviours} for label in labels}
+    (out / "compare.json").write_text(json.dumps({"policies": dict(zip(labels, specs, strict=True)),
+                                                  "summary": summary, "paired_tests": tests}, indent=2) + "\n")
+    if not quiet:
+        print(header + table)
+        print(f"\nwrote {out}/compare.md, compare.json, episodes.parquet")
+    return header + table, df
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description="Evaluate a policy with the paper's metrics on paired episode seeds.")
-    ap.add_argument("--policy", default="baseline", help="'baseline' (rule-based stand-off controller)")
-    ap.add_argument("--preset", default="paper-single", choices=sorted(PRESETS))
+    ap.add_argument("--policy", default="baseline",
+                    help="'baseline' (rule-based stand-off controller), a run folder or a checkpoint file")
+    ap.add_argument("--compare", nargs="+", default=None, metavar="[LABEL=]POLICY",
+                    help="compare policies side by side on the same seeds (the first is the reference)")
+    ap.add_argument("--preset", default=None, choices=sorted(PRESETS),
+                    help="default: the preset a run was trained with, else paper-single")
     ap.add_argument("--behaviour", default="crw", help=f"one of {BEHAVIOURS}, comma-separated, or 'all'")
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--first-seed", type=int, default=evaluation.PAPER_SEED)
@@ -107,14 +225,21 @@ def main(argv: list[str] | None = None) -> None:
             raise SystemExit(f"--behaviour {b!r}: unknown; choose from {BEHAVIOURS} or 'all'")
     if args.episodes < 1:
         raise SystemExit("--episodes: must be >= 1")
-    out = args.out or Path("results/eval") / f"{args.policy}_{args.preset}"
     try:
-        summaries = evaluate(args.policy, args.preset, behaviours, args.episodes, args.first_seed, out,
-                             parse_overrides(args.set), args.baseline_params)
+        overrides = parse_overrides(args.set)
+        preset, overrides = trained_env(args.compare or [args.policy], args.preset, overrides)
+        if args.compare:
+            out = args.out or Path("results/eval") / f"compare_{preset}"
+            compare(args.compare, preset, behaviours, args.episodes, args.first_seed, out, overrides,
+                    args.baseline_params)
+            return
+        out = args.out or Path("results/eval") / f"{Path(args.policy).name}_{preset}"
+        summaries = evaluate(args.policy, preset, behaviours, args.episodes, args.first_seed, out,
+                             overrides, args.baseline_params)
     except ConfigError as e:
         raise SystemExit(f"config error: {e}") from e
     table = format_table(summaries, evaluation.METRICS)
-    header = (f"{args.policy} on {args.preset}, {args.episodes} episodes per behaviour (seeds {args.first_seed}.."
+    header = (f"{args.policy} on {preset}, {args.episodes} episodes per behaviour (seeds {args.first_seed}.."
               f"{args.first_seed + args.episodes - 1}), mean ± sample std\n\n")
     (out / "summary.md").write_text(header + table + "\n")
     print(header + table)

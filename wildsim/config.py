@@ -501,3 +501,17 @@ def dwell_steps(cfg: EnvConfig) -> int:
 
 __all__ = ["ConfigError", "DroneType", "DRONE_TYPES", "EnvConfig", "Kernel", "MovementConfig", "PRESETS",
            "RewardConfig", "resolve", "to_dict"]
+
+
+def parse_overrides(items: list[str]) -> dict:
+    """``key=value`` strings (values parsed as JSON where possible) -> dict."""
+    out = {}
+    for it in items:
+        if "=" not in it:
+            raise ConfigError(f"--set {it!r}: expected key=value")
+        k, v = it.split("=", 1)
+        try:
+            out[k] = json.loads(v)
+        except json.JSONDecodeError:
+            out[k] = v
+    return out

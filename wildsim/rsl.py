@@ -20,16 +20,18 @@ from wildsim.sim import Simulator
 
 
 class RslRlVecEnv(VecEnv):
-    def __init__(self, cfg: EnvConfig, num_envs: int, seed: int | None = None, device: str = "cpu"):
-        if cfg.n_drones != 1:
+    def __init__(self, cfg: EnvConfig | None, num_envs: int, seed: int | None = None, device: str = "cpu",
+                 sim=None):
+        """``sim``: an object with the ``Simulator`` interface to wrap instead (``cfg`` None; e.g. ``train.toy``)."""
+        if sim is None and cfg.n_drones != 1:
             raise ConfigError(f"drones: the rsl-rl adapter is single-drone, got {cfg.n_drones} drones")
-        self.sim = Simulator(cfg, n_envs=num_envs, seed=seed)
+        self.sim = Simulator(cfg, n_envs=num_envs, seed=seed) if sim is None else sim
         self.num_envs = num_envs
         self.num_actions = 5
-        self.max_episode_length = cfg.world.max_steps
+        self.max_episode_length = cfg.world.max_steps if sim is None else sim.max_steps
         self.device = torch.device(device)
         self.episode_length_buf = torch.zeros(num_envs, dtype=torch.long, device=self.device)
-        self.cfg = to_dict(cfg) if dataclasses.is_dataclass(cfg) else cfg
+        self.cfg = {} if cfg is None else to_dict(cfg) if dataclasses.is_dataclass(cfg) else cfg
         self._obs = self._wrap(self.sim.obs)
 
     def _wrap(self, obs: np.ndarray) -> TensorDict:
@@ -53,10 +55,11 @@ class RslRlVecEnv(VecEnv):
         done = term | trunc
         self.episode_length_buf += 1
         self.episode_length_buf[torch.as_tensor(done)] = 0
-        log = {f"/reward/{k}": float(np.mean(v)) for k, v in info["reward_terms"].items()}
+        log = {f"/reward/{k}": float(np.mean(v)) for k, v in info.get("reward_terms", {}).items()}
         if "episode" in info:
             for k in ("total_reward", "distance_reward", "disturbance_penalty", "length"):
-                log[f"/episode/{k}"] = float(np.mean(info["episode"][k]))
+                if k in info["episode"]:
+                    log[f"/episode/{k}"] = float(np.mean(info["episode"][k]))
         extras = {"time_outs": torch.as_tensor(trunc, device=self.device), "log": log}
         return (self._obs, torch.as_tensor(rew, dtype=torch.float32, device=self.device),
                 torch.as_tensor(done, device=self.device), extras)

@@ -294,6 +294,36 @@ class Simulator:
         self._resp_steps[ids] = 0.0
 
     # ------------------------------------------------------------------------------------------
+    # State snapshots (for resumable training).
+
+    _STATE_ARRAYS = ("keys", "step_count", "tables", "pois", "wind", "wind_base", "obs", "_obs64", "visible",
+                     "_axes", "_stats", "_resp_steps")
+
+    def get_state(self) -> dict:
+        """A copy of every per-env state (generators, drones, animals, episode statistics, observation):
+        ``set_state`` on a simulator of the same config and size continues exactly from here."""
+        state = {k: getattr(self, k).copy() for k in self._STATE_ARRAYS}
+        state["gens"] = [g.bit_generator.state for g in self.gens]
+        state["drones"] = {f: v.copy() for f, v in vars(self.drones).items()}
+        state["animals"] = {f: v.copy() for f, v in vars(self.animals).items()}
+        return state
+
+    def set_state(self, state: dict) -> None:
+        """Restore a ``get_state`` snapshot; a clear error if it comes from another config or size."""
+        if len(state.get("gens", ())) != self.n_envs:
+            raise ValueError(f"state: snapshot of {len(state.get('gens', ()))} envs, simulator has {self.n_envs}")
+        for k in self._STATE_ARRAYS:
+            if np.shape(state[k]) != getattr(self, k).shape:
+                raise ValueError(f"state: {k} has shape {np.shape(state[k])}, expected {getattr(self, k).shape}")
+        for k in self._STATE_ARRAYS:
+            getattr(self, k)[...] = state[k]
+        for g, s in zip(self.gens, state["gens"], strict=True):
+            g.bit_generator.state = s
+        for obj, part in ((self.drones, state["drones"]), (self.animals, state["animals"])):
+            for f, v in part.items():
+                setattr(obj, f, np.array(v, copy=True))
+
+    # ------------------------------------------------------------------------------------------
     # Step.
 
     def check_action(self, action: np.ndarray) -> np.ndarray:

@@ -1,0 +1,1 @@
+"""Learners: PPO (rsl-rl-lib), SAC, branching-dueling DQN and MAPPO, one file each, sharing ``common``."""

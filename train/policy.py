@@ -1,0 +1,153 @@
+"""Saved policies: the networks every learner exports, and loading a run as a batched policy.
+
+A checkpoint (``torch.save`` of a dict, written atomically by ``train.common``) holds a ``"policy"``
+section that needs no training code to run:
+
+    kind        "gaussian" (PPO / MAPPO: action = clip(mean, -1, 1)), "tanh_gaussian" (SAC: action =
+                tanh(mean)) or "branching" (DQN: greedy bin of each branch, decoded to an action)
+    obs_dim     size of one drone's observation (``wildsim.sim.ObsLayout``)
+    n_drones    drones the policy was trained with (1, or the fleet size for MAPPO)
+    hidden      hidden layer sizes; activation is LeakyReLU (the paper's)
+    obs_norm    None, or (shift, scale): the actor sees (obs - shift) / scale
+    state_dict  the actor's weights
+
+``load(path, cfg)`` turns a run folder (its ``best.pt``) or a checkpoint file into
+``policy(obs (E, D, obs)) -> action (E, D, 5)`` for ``wildsim.evaluation.run_episodes``, after
+checking that the checkpoint fits the config (observation size, drone count).
+"""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from wildsim.config import EnvConfig
+from wildsim.sim import ObsLayout
+
+KINDS = ("gaussian", "tanh_gaussian", "branching")
+
+# DQN's discretisation (the paper's appendix): 26 camera-frame directions ({-1, 0, 1}^3 without 0,
+# normalised), 13 speed bins, 7 camera-yaw bins.
+DIRECTIONS = np.array([d for d in itertools.product((-1.0, 0.0, 1.0), repeat=3) if any(d)])
+DIRECTIONS = DIRECTIONS / np.linalg.norm(DIRECTIONS, axis=1, keepdims=True)
+SPEED_BINS = np.array([-1.0, -0.98, -0.96, -0.92, -0.88, -0.84, -0.76, -0.68, -0.56, -0.30, 0.10, 0.50, 1.00])
+YAW_BINS = np.array([-1.0, -0.5, -0.25, 0.0, 0.25, 0.5, 1.0])
+BRANCHES = (len(DIRECTIONS), len(SPEED_BINS), len(YAW_BINS))
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that is missing, unreadable or does not fit the environment (names the file)."""
+
+
+def mlp(in_dim: int, out_dim: int, hidden: tuple[int, ...] = (256, 256)) -> nn.Sequential:
+    """Linear layers with LeakyReLU between them (the paper's 2 x 256 backbone)."""
+    layers: list[nn.Module] = []
+    for h in hidden:
+        layers += [nn.Linear(in_dim, h), nn.LeakyReLU()]
+        in_dim = h
+    layers.append(nn.Linear(in_dim, out_dim))
+    return nn.Sequential(*layers)
+
+
+class BranchingQNet(nn.Module):
+    """Branching dueling Q-network: shared trunk, scalar value V, one advantage head per branch;
+    Q_b = V + A_b - mean(A_b)."""
+
+    def __init__(self, obs_dim: int, hidden: tuple[int, ...] = (256, 256), branches: tuple[int, ...] = BRANCHES):
+        super().__init__()
+        self.trunk = mlp(obs_dim, hidden[-1], hidden[:-1])
+        self.act = nn.LeakyReLU()
+        self.value = nn.Linear(hidden[-1], 1)
+        self.advantages = nn.ModuleList(nn.Linear(hidden[-1], n) for n in branches)
+
+    def forward(self, obs: torch.Tensor) -> list[torch.Tensor]:
+        z = self.act(self.trunk(obs))
+        v = self.value(z)
+        return [v + a - a.mean(-1, keepdim=True) for a in (head(z) for head in self.advantages)]
+
+
+def decode_bins(idx: np.ndarray) -> np.ndarray:
+    """(N, 3) branch indices (direction, speed, yaw) -> (N, 5) continuous actions."""
+    return np.concatenate([DIRECTIONS[idx[:, 0]], SPEED_BINS[idx[:, 1], None], YAW_BINS[idx[:, 2], None]], axis=1)
+
+
+def policy_section(kind: str, net: nn.Module, obs_dim: int, n_drones: int, hidden: tuple[int, ...],
+                   obs_norm: tuple[np.ndarray, np.ndarray] | None = None) -> dict:
+    """The self-contained ``"policy"`` section of a checkpoint."""
+    return {"kind": kind, "obs_dim": int(obs_dim), "n_drones": int(n_drones), "hidden": list(hidden),
+            "obs_norm": None if obs_norm is None else (np.asarray(obs_norm[0]), np.asarray(obs_norm[1])),
+            "state_dict": {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}}
+
+
+def read_checkpoint(path: str | Path) -> dict:
+    """``torch.load`` a checkpoint with a clear error for a missing, corrupt or foreign file."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "best.pt"
+    if not path.is_file():
+        raise CheckpointError(f"{path}: no such checkpoint (a run folder holds best.pt and last.pt)")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as e:  # torch raises many types for truncated or foreign files
+        raise CheckpointError(f"{path}: not a readable checkpoint ({type(e).__name__}: {e})") from e
+    if not isinstance(ckpt, dict) or "policy" not in ckpt or ckpt["policy"].get("kind") not in KINDS:
+        raise CheckpointError(f"{path}: not a wildsim checkpoint (no 'policy' section of kind {KINDS})")
+    ckpt["path"] = str(path)
+    return ckpt
+
+
+def build(section: dict) -> tuple[nn.Module, callable]:
+    """Network and its deterministic action function ``(N, obs) float32 tensor -> (N, 5) numpy``."""
+    kind, obs_dim, hidden = section["kind"], section["obs_dim"], tuple(section["hidden"])
+    if kind == "branching":
+        net = BranchingQNet(obs_dim, hidden)
+    else:
+        net = mlp(obs_dim, 10 if kind == "tanh_gaussian" else 5, hidden)
+    net.load_state_dict(section["state_dict"])
+    net.eval()
+    norm = section.get("obs_norm")
+    shift, scale = (None, None) if norm is None else (torch.as_tensor(np.asarray(norm[0]), dtype=torch.float32),
+                                                      torch.as_tensor(np.asarray(norm[1]), dtype=torch.float32))
+
+    @torch.no_grad()
+    def act(x: torch.Tensor) -> np.ndarray:
+        if shift is not None:
+            x = (x - shift) / scale
+        if kind == "branching":
+            return decode_bins(np.stack([q.argmax(-1).numpy() for q in net(x)], axis=1))
+        out = net(x)
+        if kind == "tanh_gaussian":
+            return torch.tanh(out[:, :5]).numpy()
+        return out.clamp(-1.0, 1.0).numpy()
+
+    return net, act
+
+
+def load(path: str | Path, cfg: EnvConfig):
+    """A run folder or checkpoint as ``policy(obs (E, D, obs)) -> action (E, D, 5)`` for config ``cfg``.
+
+    Every drone runs the same (shared) actor on its own observation. Raises ``CheckpointError`` naming the
+    file when the checkpoint's observation size or drone count does not match ``cfg``.
+    """
+    ckpt = read_checkpoint(path)
+    sec = ckpt["policy"]
+    want = ObsLayout(cfg.n_drones, cfg.n_animals).size
+    if sec["obs_dim"] != want:
+        raise CheckpointError(
+            f"{ckpt['path']}: trained on observations of size {sec['obs_dim']} ({sec['n_drones']} drone(s), preset "
+            f"{ckpt.get('run', {}).get('preset', '?')!r}); this config has {cfg.n_drones} drone(s) and "
+            f"{cfg.n_animals} animal(s), observation size {want}")
+    if sec["n_drones"] != cfg.n_drones and sec["kind"] != "gaussian":
+        raise CheckpointError(f"{ckpt['path']}: trained for {sec['n_drones']} drone(s), config has {cfg.n_drones}")
+    _, act = build(sec)
+
+    def policy(obs: np.ndarray) -> np.ndarray:
+        e, d, n = obs.shape
+        return act(torch.as_tensor(obs.reshape(e * d, n), dtype=torch.float32)).reshape(e, d, 5)
+
+    policy.checkpoint = ckpt  # type: ignore[attr-defined]
+    return policy

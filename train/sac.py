@@ -1,0 +1,241 @@
+"""Soft actor-critic, written out in one file (after cleanrl's ``sac_continuous_action.py``).
+
+    python -m train.sac --preset paper-single --behaviour crw --total-steps 800000 --seed 1
+
+Twin Q-networks with Polyak-averaged targets (tau 0.005), a tanh-squashed Gaussian actor with the
+log-prob correction ``log pi(a) = log N(u) - sum log(1 - tanh(u)^2)``, automatic temperature from 0.2
+with target entropy -|A| = -5, a uniform replay buffer (1 M), minibatch 256, one gradient step per
+8 env steps (``update_every``) after ``learning_starts`` uniformly random steps; 2 x 256 LeakyReLU
+networks, Adam 3e-4, gamma 0.99. Envs are stepped together by the batched simulator; time-outs
+bootstrap (only termination cuts the target), the true last observation of a finished episode comes
+from ``info["final_obs"]``.
+
+``last.pt`` holds networks, optimisers, temperature, the filled part of the replay buffer, the
+simulator state and RNG states: ``--resume`` continues the same run.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+import tyro
+from torch import nn
+
+from train import common
+from train.policy import mlp, policy_section
+from wildsim.sim import Simulator
+
+
+@dataclass
+class Args(common.OffPolicyArgs):
+    """SAC on the batched simulator."""
+
+    total_steps: int = 800_000
+    """environment steps to train for (paper: 800 k)"""
+    update_every: int = 8
+    """env steps per gradient step"""
+    tau: float = 0.005
+    """target network Polyak factor"""
+    alpha_init: float = 0.2
+    """initial temperature"""
+
+
+ACT = 5
+LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
+
+
+class Actor(nn.Module):
+    def __init__(self, obs_dim: int, hidden: tuple[int, ...]):
+        super().__init__()
+        self.net = mlp(obs_dim, 2 * ACT, hidden)
+
+    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Sampled tanh-squashed action and its log-probability (N,)."""
+        mean, log_std = self.net(obs).chunk(2, dim=-1)
+        log_std = log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
+        normal = torch.distributions.Normal(mean, log_std.exp())
+        u = normal.rsample()
+        a = torch.tanh(u)
+        logp = normal.log_prob(u).sum(-1) - torch.log(1.0 - a.pow(2) + 1e-6).sum(-1)
+        return a, logp
+
+
+class QNet(nn.Module):
+    def __init__(self, obs_dim: int, hidden: tuple[int, ...]):
+        super().__init__()
+        self.net = mlp(obs_dim + ACT, 1, hidden)
+
+    def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
+        return self.net(torch.cat([obs, act], -1)).squeeze(-1)
+
+
+class Replay:
+    """Uniform replay of (obs, action, reward, next obs, terminated) in preallocated float32 arrays."""
+
+    def __init__(self, capacity: int, obs_dim: int, act_dim: int):
+        self.capacity, self.pos, self.full = capacity, 0, False
+        self.data = {"obs": np.zeros((capacity, obs_dim), np.float32), "act": np.zeros((capacity, act_dim), np.float32),
+                     "rew": np.zeros(capacity, np.float32), "next": np.zeros((capacity, obs_dim), np.float32),
+                     "term": np.zeros(capacity, np.float32)}
+
+    def __len__(self) -> int:
+        return self.capacity if self.full else self.pos
+
+    def add(self, **batch: np.ndarray) -> None:
+        n = len(batch["rew"])
+        idx = (self.pos + np.arange(n)) % self.capacity
+        for k, v in batch.items():
+            self.data[k][idx] = v
+        self.full = self.full or self.pos + n >= self.capacity
+        self.pos = int((self.pos + n) % self.capacity)
+
+    def sample(self, n: int, rng: np.random.Generator) -> dict[str, torch.Tensor]:
+        idx = rng.integers(0, len(self), n)
+        return {k: torch.as_tensor(v[idx]) for k, v in self.data.items()}
+
+    def state(self) -> dict:
+        n = len(self)
+        return {"pos": self.pos, "full": self.full, "data": {k: v[:n].copy() for k, v in self.data.items()}}
+
+    def load(self, s: dict) -> None:
+        self.pos, self.full = s["pos"], s["full"]
+        for k, v in s["data"].items():
+            self.data[k][: len(v)] = v
+
+
+def transitions(obs: np.ndarray, act: np.ndarray, nxt: np.ndarray, rew: np.ndarray, term: np.ndarray,
+                info: dict) -> dict[str, np.ndarray]:
+    """Single-drone transitions (E, ...) with the true last observation where an episode ended."""
+    real_next = nxt[:, 0].copy()
+    if "episode_ids" in info:
+        real_next[info["episode_ids"]] = info["final_obs"][:, 0]
+    return {"obs": obs, "act": act, "rew": rew.astype(np.float32), "next": real_next,
+            "term": term.astype(np.float32)}
+
+
+def train(args: Args, task=None) -> Path:
+    """Train; returns the run folder. ``task``: a ``train.toy``-like class used instead of the simulator."""
+    args = common.resolve_resume(Args, args)
+    common.check_args(args)
+    cfg = common.env_config(args) if task is None else None
+    common.seed_everything(args.seed, args.threads)
+    seed = common.train_seed(args.seed)
+    env = Simulator(cfg, n_envs=args.num_envs, seed=seed) if task is None else task(args.num_envs, seed=seed)
+    if env.n_drones != 1:
+        raise common.ConfigError(f"drones: SAC is single-drone, the config has {env.n_drones} (use train.mappo)")
+    obs_dim = env.obs_size
+    actor = Actor(obs_dim, args.hidden)
+    q1, q2 = QNet(obs_dim, args.hidden), QNet(obs_dim, args.hidden)
+    q1_t, q2_t = QNet(obs_dim, args.hidden), QNet(obs_dim, args.hidden)
+    q1_t.load_state_dict(q1.state_dict())
+    q2_t.load_state_dict(q2.state_dict())
+    log_alpha = torch.tensor(math.log(args.alpha_init), requires_grad=True)
+    q_opt = torch.optim.Adam(list(q1.parameters()) + list(q2.parameters()), lr=args.lr)
+    a_opt = torch.optim.Adam(actor.parameters(), lr=args.lr)
+    t_opt = torch.optim.Adam([log_alpha], lr=args.lr)
+    target_entropy = -float(ACT)
+    buffer = Replay(args.buffer_size, obs_dim, ACT)  # zero pages: memory grows as it fills
+    rng = np.random.default_rng(args.seed)
+    modules = {"actor": actor, "q1": q1, "q2": q2, "q1_t": q1_t, "q2_t": q2_t}
+    optims = {"q": q_opt, "actor": a_opt, "alpha": t_opt}
+    run = common.Run("sac", args, cfg, None if task is None else task.episodes)
+    updates_due = 0.0
+    if args.resume is not None:
+        ckpt = run.load_last()
+        tr = ckpt["train"]
+        for k, m in modules.items():
+            m.load_state_dict(tr["modules"][k])
+        for k, o in optims.items():
+            o.load_state_dict(tr["optims"][k])
+        with torch.no_grad():
+            log_alpha.copy_(tr["log_alpha"])
+        buffer.load(tr["buffer"])
+        rng.bit_generator.state = tr["rng_np"]
+        env.set_state(tr["sim"])
+        updates_due = tr["updates_due"]
+
+    def policy_sec() -> dict:
+        return policy_section("tanh_gaussian", actor.net, obs_dim, 1, args.hidden)
+
+    def state() -> dict:
+        return {"modules": {k: m.state_dict() for k, m in modules.items()},
+                "optims": {k: o.state_dict() for k, o in optims.items()}, "log_alpha": log_alpha.detach().clone(),
+                "buffer": buffer.state(), "rng_np": rng.bit_generator.state, "sim": env.get_state(),
+                "updates_due": updates_due}
+
+    def deterministic(o: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            return torch.tanh(actor.net(torch.as_tensor(o[:, 0], dtype=torch.float32))[:, :ACT]).numpy()[:, None]
+
+    def update() -> dict[str, float]:
+        b = buffer.sample(args.batch_size, rng)
+        alpha = log_alpha.exp().detach()
+        with torch.no_grad():
+            a2, logp2 = actor(b["next"])
+            q_next = torch.min(q1_t(b["next"], a2), q2_t(b["next"], a2)) - alpha * logp2
+            y = b["rew"] + args.gamma * (1.0 - b["term"]) * q_next
+        q_loss = F.mse_loss(q1(b["obs"], b["act"]), y) + F.mse_loss(q2(b["obs"], b["act"]), y)
+        q_opt.zero_grad()
+        q_loss.backward()
+        q_opt.step()
+        a, logp = actor(b["obs"])
+        actor_loss = (alpha * logp - torch.min(q1(b["obs"], a), q2(b["obs"], a))).mean()
+        a_opt.zero_grad()
+        actor_loss.backward()
+        a_opt.step()
+        alpha_loss = -(log_alpha * (logp.detach() + target_entropy)).mean()
+        t_opt.zero_grad()
+        alpha_loss.backward()
+        t_opt.step()
+        with torch.no_grad():
+            for net, tgt in ((q1, q1_t), (q2, q2_t)):
+                for p, pt in zip(net.parameters(), tgt.parameters(), strict=True):
+                    pt.mul_(1.0 - args.tau).add_(p, alpha=args.tau)
+        return {"q": q_loss.item(), "actor": actor_loss.item(), "alpha": alpha_loss.item(),
+                "temperature": float(alpha), "entropy": float(-logp.detach().mean())}
+
+    next_log = run.step + 10 * args.num_envs * args.update_every
+    obs = env.obs[:, 0].copy()
+    losses: dict[str, list[float]] = {}
+    while run.step < args.total_steps:
+        if run.step < args.learning_starts:
+            act = rng.uniform(-1.0, 1.0, (args.num_envs, ACT)).astype(np.float32)
+        else:
+            with torch.no_grad():
+                act = actor(torch.as_tensor(obs))[0].numpy()
+        nxt, rew, term, _trunc, info = env.step(act[:, None])
+        buffer.add(**transitions(obs, act, nxt, rew, term, info))
+        obs = nxt[:, 0].copy()
+        run.advance(args.num_envs)
+        if run.step >= args.learning_starts:
+            updates_due += args.num_envs / args.update_every
+            while updates_due >= 1.0:
+                updates_due -= 1.0
+                step_losses = update()
+                if not (math.isfinite(step_losses["q"]) and math.isfinite(step_losses["actor"])):
+                    run.check_finite(step_losses)  # raises: nothing after the last good checkpoint is saved
+                for k, v in step_losses.items():
+                    losses.setdefault(k, []).append(v)
+        if run.step >= next_log:
+            next_log += 10 * args.num_envs * args.update_every
+            if losses:
+                run.check_finite({k: float(np.mean(v)) for k, v in losses.items()})
+                losses = {}
+            run.log({f"reward/{k}": float(np.mean(v)) for k, v in info.get("reward_terms", {}).items()})
+            run.log_perf()
+        run.periodic(deterministic, policy_sec, state, last=run.step >= args.total_steps)
+    run.finish()
+    return run.dir
+
+
+def main(argv: list[str] | None = None) -> Path:
+    return common.run_main(train, tyro.cli(Args, args=argv))
+
+
+if __name__ == "__main__":
+    main()
