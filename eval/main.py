@@ -1,29 +1,28 @@
-"""The main job: the rule-based baseline on CRW, EE, POI and LPOI, scored as in the paper, plus one video.
+"""The main job: the rule-based baseline on CRW, EE, POI and LPOI, a PPO policy trained on CRW, videos.
 
-    python -m eval.main [--episodes 100] [--out results/main] [--video-steps 600]
+    python -m eval.main [--episodes 100] [--ppo-steps 1000000] [--out results/main] [--video-steps 600]
 
-Evaluates ``paper-single`` on the paired episode seeds 42.., prints the paper-metric table beside
-the paper's Table 2 (rule-based rows), writes it to ``<out>/baseline_table.md`` (with the per-episode
-parquet and JSON summary), and renders one baseline episode (CRW, seed 42) to ``<out>/episode.mp4``.
+1. Evaluates the baseline on ``paper-single`` on the paired episode seeds 42.., prints the paper-metric
+   table beside the paper's Table 2 (rule-based rows) and writes it to ``<out>/baseline_table.md``.
+2. Trains PPO (``train.ppo``, rsl-rl) on CRW for ``--ppo-steps`` env steps into ``runs/main-ppo-crw/``
+   (reused when that run already finished with the same budget and seed), evaluates its best
+   checkpoint against the baseline on the same 100 CRW episodes, prints the comparison with the paired
+   test and writes ``<out>/ppo_vs_baseline.md``.
+3. Renders one CRW episode (seed 42) of each policy: ``<out>/episode.mp4`` (baseline) and
+   ``<out>/ppo_episode.mp4``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 
-from eval.evaluate import evaluate, format_table
+from eval.evaluate import compare, evaluate, format_table
+from eval.paper import PAPER_BASELINE, PAPER_ROWS
 from wildsim.config import BEHAVIOURS, resolve
 
-# Paper Table 2, rule-based rows (mean +- std over 100 episodes).
-PAPER_BASELINE = {
-    "total_reward": {"crw": "0.772 ± 0.024", "ee": "0.825 ± 0.022", "poi": "0.771 ± 0.022", "lpoi": "0.774 ± 0.018"},
-    "distance_reward": {"crw": "0.485 ± 0.006", "ee": "0.497 ± 0.004", "poi": "0.483 ± 0.007",
-                        "lpoi": "0.474 ± 0.007"},
-    "disturbance_penalty": {"crw": "0.217 ± 0.008", "ee": "0.198 ± 0.008", "poi": "0.215 ± 0.007",
-                            "lpoi": "0.207 ± 0.004"},
-}
 TABLE_METRICS = ("total_reward", "distance_reward", "disturbance_penalty", "calm", "avoid", "flee", "length")
 
 
@@ -33,6 +32,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--out", type=Path, default=Path("results/main"))
     ap.add_argument("--video-steps", type=int, default=600, help="steps of the rendered episode (2048 = all)")
     ap.add_argument("--no-video", action="store_true")
+    ap.add_argument("--ppo-steps", type=int, default=1_000_000, help="PPO training budget on CRW (0: skip PPO)")
+    ap.add_argument("--runs", type=Path, default=Path("runs"), help="where the PPO run folder goes")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     summaries = evaluate("baseline", "paper-single", list(BEHAVIOURS), args.episodes, 42, args.out, {})
@@ -42,6 +43,17 @@ def main(argv: list[str] | None = None) -> None:
     (args.out / "baseline_table.md").write_text(text)
     print("\n" + text)
     print(f"evaluation: {time.perf_counter() - t0:.1f} s; wrote {args.out}/baseline_table.md, episodes.parquet")
+    ppo_run = train_ppo(args.ppo_steps, args.runs) if args.ppo_steps > 0 else None
+    if ppo_run is not None:
+        text, _ = compare(["baseline", f"ppo={ppo_run}"], "paper-single", ["crw"], args.episodes, 42,
+                          args.out / "ppo_vs_baseline", {}, reference=PAPER_ROWS, quiet=True)
+        summary = json.loads((ppo_run / "summary.json").read_text())
+        passed = summary["passed_baseline_at_s"]
+        text += (f"\n\nPPO training: {summary['steps']:,} steps in {summary['wall_clock_s']:.0f} s "
+                 f"({summary['env_steps_per_s']:,.0f} env-steps/s); its held-out evaluation first beat the baseline "
+                 f"at {'-' if passed is None else f'{passed:.0f} s'}.\n")
+        (args.out / "ppo_vs_baseline.md").write_text(text)
+        print("\n" + text)
     if not args.no_video:
         from wildsim import baselines, render
         from wildsim.sim import ObsLayout
@@ -49,11 +61,31 @@ def main(argv: list[str] | None = None) -> None:
         t1 = time.perf_counter()
         cfg = resolve("paper-single", behaviour="crw")
         layout = ObsLayout(cfg.n_drones, cfg.n_animals)
-        frames = render.render_episode(cfg, lambda obs: baselines.act(obs, layout), seed=42,
-                                       max_steps=args.video_steps)
-        path = render.write_video(frames, args.out / "episode.mp4")
-        print(f"video: {len(frames)} frames in {time.perf_counter() - t1:.1f} s -> {path}")
+        videos = {"episode.mp4": lambda obs: baselines.act(obs, layout)}
+        if ppo_run is not None:
+            from train.policy import load
+
+            videos["ppo_episode.mp4"] = load(ppo_run, cfg)
+        for name, policy in videos.items():
+            frames = render.render_episode(cfg, policy, seed=42, max_steps=args.video_steps)
+            path = render.write_video(frames, args.out / name)
+            print(f"video: {len(frames)} frames -> {path}")
+        print(f"videos: {time.perf_counter() - t1:.1f} s")
 
 
-if __name__ == "__main__":
-    main()
+def train_ppo(steps: int, runs: Path) -> Path:
+    """``runs/main-ppo-crw``: reused if it finished with this budget and seed 1, else trained afresh."""
+    import shutil
+
+    from train import ppo
+
+    run = runs / "main-ppo-crw"
+    if (run / "summary.json").is_file():
+        s = json.loads((run / "summary.json").read_text())
+        if s["seed"] == 1 and json.loads((run / "config.json").read_text())["args"]["total_steps"] == steps:
+            print(f"\nPPO: reusing {run} ({s['steps']:,} steps, trained in {s['wall_clock_s']:.0f} s)")
+            return run
+    if run.exists():
+        shutil.rmtree(run)
+    print(f"\nPPO: training on CRW for {steps:,} env steps -> {run}")
+    return ppo.train(ppo.Args(total_steps=steps, runs=runs, name=run.name, seed=1))

@@ -1,6 +1,6 @@
 """Render one monitoring episode to an .mp4: chase view | drone camera, with a text overlay.
 
-    python -m eval.video --policy baseline --out episode.mp4 [--preset paper-single] [--behaviour crw]
+    python -m eval.video --policy baseline|runs/<run> --out episode.mp4 [--preset paper-single] [--behaviour crw]
         [--seed 42] [--steps N] [--width 640 --height 360] [--fps 10] [--every 1] [--msaa 0]
 
 The episode is rolled out first, then rendered and streamed to ffmpeg (``wildsim.render``). Default
@@ -13,16 +13,17 @@ import argparse
 import time
 from pathlib import Path
 
-from eval.evaluate import load_policy
+from eval.evaluate import load_policy, trained_env
 from wildsim.config import BEHAVIOURS, PRESETS, resolve
 from wildsim.render import EpisodeRenderer, record_episode, write_video
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m eval.video", description=__doc__.split("\n\n")[0])
-    p.add_argument("--policy", default="baseline", help="policy name ('baseline')")
+    p.add_argument("--policy", default="baseline", help="'baseline', a run folder or a checkpoint file")
     p.add_argument("--out", default="episode.mp4", help="output .mp4 path (parent folders are created)")
-    p.add_argument("--preset", default="paper-single", choices=sorted(PRESETS))
+    p.add_argument("--preset", default=None, choices=sorted(PRESETS),
+                   help="default: the preset a run was trained with, else paper-single")
     p.add_argument("--behaviour", default="crw", choices=BEHAVIOURS, help="animal movement model")
     p.add_argument("--seed", type=int, default=42)
     p.add_argument("--steps", type=int, default=None, help="at most this many frames (default: whole episode)")
@@ -38,7 +39,8 @@ def main(argv: list[str] | None = None) -> Path:
     args = parse_args(argv)
     if Path(args.out).suffix.lower() != ".mp4":
         raise SystemExit(f"eval.video: --out {args.out}: must end in .mp4")
-    cfg = resolve(args.preset, behaviour=args.behaviour)
+    preset, overrides = trained_env([args.policy], args.preset, {})
+    cfg = resolve(preset, behaviour=args.behaviour, **overrides)
     policy = load_policy(args.policy, cfg)
     t0 = time.perf_counter()
     sim, snaps = record_episode(cfg, policy, seed=args.seed, max_steps=args.steps, every=args.every)

@@ -22,7 +22,7 @@ def test_evaluate_cli_writes_parquet_and_summary(tmp_path, capsys):
 
 
 def test_evaluate_cli_rejects_unknown_policy_and_behaviour(tmp_path):
-    with pytest.raises(SystemExit, match="unknown policy"):
+    with pytest.raises(SystemExit, match="no such run folder or checkpoint"):
         ev.main(["--policy", "nope", "--episodes", "1", "--out", str(tmp_path)])
     with pytest.raises(SystemExit, match="behaviour"):
         ev.main(["--behaviour", "zigzag", "--episodes", "1", "--out", str(tmp_path)])

@@ -324,6 +324,14 @@ def test_saved_policy_evaluates_and_rejects_another_preset(ppo_run, tmp_path, ca
                        str(tmp_path)])
 
 
+def test_video_of_a_saved_policy(ppo_run, tmp_path, capsys):
+    from eval import video
+
+    out = video.main(["--policy", str(ppo_run), "--out", str(tmp_path / "ppo.mp4"), "--steps", "4", "--width", "64",
+                      "--height", "48"])
+    assert out.stat().st_size > 0 and "4 frames" in capsys.readouterr().out
+
+
 @pytest.mark.parametrize("mod,argv", [
     (sac, ["--total-steps", "512", "--learning-starts", "256", "--num-envs", "16"]),
     (dqn, ["--total-steps", "512", "--learning-starts", "256", "--num-envs", "16"]),

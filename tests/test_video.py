@@ -135,7 +135,7 @@ def test_cli(renderer, tmp_path, capsys):
     video.main(["--policy", "baseline", "--out", str(out), "--steps", "5", "--width", "64", "--height", "48"])
     assert out.is_file() and out.stat().st_size > 0
     assert "5 frames" in capsys.readouterr().out
-    with pytest.raises(SystemExit, match="unknown policy"):
+    with pytest.raises(SystemExit, match="no such run folder"):
         video.main(["--policy", "ppo", "--out", str(out)])
     with pytest.raises(SystemExit, match="mp4"):
         video.main(["--out", str(tmp_path / "ep.gif")])

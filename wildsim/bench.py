@@ -1,5 +1,7 @@
 """Throughput benchmark: ``python -m wildsim.bench [--envs 1 64 256] [--out results/bench/kinematic.json]``.
 
+``python -m wildsim.bench --learners [ALGO=STEPS ...]`` benchmarks training instead (see ``learners``).
+
 Measures env-steps per second of the batched simulator (single drone, CRW, uniform random actions,
 per-env auto-resets included, MuJoCo line-of-sight rays included) for each env count, as the median
 of several timed windows, alternating with the same step without rays (``line_of_sight=False``) so
@@ -80,8 +82,47 @@ def ray_rate(n_envs: int, seconds: float) -> dict:
     return {"n_envs": n_envs, "rays_per_s": k * n_envs / (time.perf_counter() - t0)}
 
 
+LEARNER_BUDGETS = {"ppo": 2_000_000, "sac": 100_000, "dqn": 300_000, "mappo": 300_000}
+
+
+def learners(budgets: dict[str, int], out: Path) -> dict:
+    """Train each learner alone on CRW for its budget (``python -m train.<algo>``, one at a time, in a
+    temporary runs folder) and record its env-steps/s during training, wall-clock, and for each the
+    wall-clock at which its held-out evaluation first beat the baseline on the same episodes."""
+    import subprocess
+    import sys
+    import tempfile
+
+    result = {"benchmark": "wildsim.bench --learners", "task": "paper-single CRW (MAPPO: paper-multi, 2 x D2)",
+              "machine": _machine(), "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "learners": {}}
+    with tempfile.TemporaryDirectory() as tmp:
+        for algo, steps in budgets.items():
+            cmd = [sys.executable, "-m", f"train.{algo}", "--total-steps", str(steps), "--runs", tmp, "--name", algo,
+                   "--no-progress"]
+            t = time.perf_counter()
+            subprocess.run(cmd, check=True, capture_output=True)
+            s = json.loads((Path(tmp) / algo / "summary.json").read_text())
+            s["process_wall_clock_s"] = round(time.perf_counter() - t, 1)  # including start-up and final save
+            result["learners"][algo] = s
+            print(f"{algo:6s}: {s['steps']:9,d} steps in {s['wall_clock_s']:7.1f} s = {s['env_steps_per_s']:8,.0f} "
+                  f"env-steps/s; best eval {s['best_eval_total_reward']:.3f} (baseline "
+                  f"{s['baseline_eval_total_reward']:.3f}), passed it at {s['passed_baseline_at_s']} s")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2) + "\n")
+    print(f"wrote {out}")
+    return result
+
+
+def _machine() -> dict:
+    return {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
+            "processor": platform.processor()}
+
+
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--learners", nargs="*", default=None, metavar="ALGO=STEPS",
+                    help=f"benchmark the learners' training instead (defaults {LEARNER_BUDGETS}); JSON to "
+                         f"results/bench/learners.json")
     ap.add_argument("--fidelity", default="kinematic", choices=["kinematic"],
                     help="simulator fidelity (only kinematic exists so far)")
     ap.add_argument("--envs", type=int, nargs="+", default=[1, 64, 256, 1024], help="env counts to measure")
@@ -89,11 +130,19 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--repeats", type=int, default=15, help="timed windows per measurement (median reported)")
     ap.add_argument("--out", type=Path, default=Path("results/bench/kinematic.json"), help="JSON output path")
     args = ap.parse_args(argv)
+    if args.learners is not None:
+        budgets = dict(LEARNER_BUDGETS)
+        for it in args.learners:
+            algo, _, steps = it.partition("=")
+            if algo not in budgets or not steps.isdigit():
+                raise SystemExit(f"--learners {it!r}: expected ALGO=STEPS with ALGO in {sorted(budgets)}")
+            budgets[algo] = int(steps)
+        out = args.out if args.out != Path("results/bench/kinematic.json") else Path("results/bench/learners.json")
+        return learners(budgets, out)
     result = {
         "benchmark": "wildsim.bench", "fidelity": args.fidelity,
         "task": "paper-single, CRW, uniform random actions, auto-resets included",
-        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
-                    "processor": platform.processor()},
+        "machine": _machine(),
         "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "envs": [],
     }

@@ -1,0 +1,118 @@
+"""The paper's Table 2 on this machine: baseline vs PPO vs SAC vs DQN on CRW / EE / POI / LPOI.
+
+    python -m eval.table2                                  # default budgets (below), 2 training jobs at once
+    python -m eval.table2 --budget ppo=2000000 sac=800000 dqn=2000000      # the paper's budgets
+
+Trains one run per learner and behaviour (``paper-single``, seed ``--seed``) into
+``<runs>/<algo>_<behaviour>/`` (a run whose ``summary.json`` shows the same budget is reused), then
+evaluates the baseline and every learner's ``best.pt`` on the paper's 100 test episodes (seeds
+42..141) with ``eval.evaluate.compare`` and writes ``<out>/table.md`` (beside the paper's rows),
+``<out>/compare.json``, ``<out>/training.md`` / ``training.json`` (steps, wall-clock, env-steps/s of
+each training run; with ``--jobs 2`` two runs share the 2 cores, so these rates are lower than a run
+alone: ``python -m wildsim.bench --learners`` measures them alone).
+
+Default budgets fit this 2-core CPU machine in about an hour: PPO 2 M steps (the paper's), SAC 300 k
+(paper 800 k), DQN 1 M (paper 2 M, epsilon decay over 500 k as in the paper).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+from eval.evaluate import compare
+from eval.paper import PAPER_ROWS
+from wildsim.config import BEHAVIOURS
+
+DEFAULT_BUDGETS = {"ppo": 2_000_000, "sac": 300_000, "dqn": 1_000_000}
+LEARNERS = ("ppo", "sac", "dqn")
+
+
+
+def parse_budgets(items: list[str]) -> dict[str, int]:
+    budgets = dict(DEFAULT_BUDGETS)
+    for it in items:
+        algo, _, steps = it.partition("=")
+        if algo not in LEARNERS or not steps.isdigit():
+            raise SystemExit(f"--budget {it!r}: expected ALGO=STEPS with ALGO in {LEARNERS}")
+        budgets[algo] = int(steps)
+    return budgets
+
+
+def train_one(algo: str, behaviour: str, steps: int, seed: int, runs: Path) -> dict:
+    """Train (or reuse) ``<runs>/<algo>_<behaviour>`` in a subprocess; returns its summary."""
+    run = runs / f"{algo}_{behaviour}"
+    summary_file = run / "summary.json"
+    if summary_file.is_file():
+        s = json.loads(summary_file.read_text())
+        if s["steps"] >= steps and s["seed"] == seed:
+            return s
+    cmd = [sys.executable, "-m", f"train.{algo}", "--preset", "paper-single", "--behaviour", behaviour,
+           "--total-steps", str(steps), "--seed", str(seed), "--runs", str(runs), "--name", run.name,
+           "--no-progress"]
+    if run.exists():
+        if (run / "last.pt").is_file():  # a killed run: continue it
+            cmd = [sys.executable, "-m", f"train.{algo}", "--resume", str(run), "--total-steps", str(steps),
+                   "--no-progress"]
+        else:
+            raise SystemExit(f"{run}: exists without last.pt or summary.json; remove it to retrain")
+    t = time.perf_counter()
+    out = subprocess.run(cmd, capture_output=True, text=True)
+    if out.returncode != 0:
+        raise SystemExit(f"training {algo} on {behaviour} failed:\n{out.stderr[-3000:]}")
+    print(f"  trained {algo} on {behaviour}: {time.perf_counter() - t:.0f} s")
+    return json.loads(summary_file.read_text())
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--algos", default=",".join(LEARNERS), help=f"comma-separated subset of {LEARNERS}")
+    ap.add_argument("--behaviours", default="all", help=f"comma-separated subset of {BEHAVIOURS} or 'all'")
+    ap.add_argument("--budget", nargs="*", default=[], metavar="ALGO=STEPS", help=f"defaults {DEFAULT_BUDGETS}")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--episodes", type=int, default=100)
+    ap.add_argument("--jobs", type=int, default=2, help="training runs at once")
+    ap.add_argument("--runs", type=Path, default=Path("runs/table2"))
+    ap.add_argument("--out", type=Path, default=Path("results/table2"))
+    args = ap.parse_args(argv)
+    algos = args.algos.split(",")
+    for a in algos:
+        if a not in LEARNERS:
+            raise SystemExit(f"--algos: unknown algorithm {a!r}; choose from {LEARNERS}")
+    behaviours = list(BEHAVIOURS) if args.behaviours == "all" else args.behaviours.split(",")
+    for b in behaviours:
+        if b not in BEHAVIOURS:
+            raise SystemExit(f"--behaviours: unknown {b!r}; choose from {BEHAVIOURS}")
+    budgets = parse_budgets(args.budget)
+    args.runs.mkdir(parents=True, exist_ok=True)
+    jobs = [(a, b) for a in algos for b in behaviours]
+    print(f"training {len(jobs)} runs ({args.jobs} at a time) into {args.runs}/ ...")
+    with ThreadPoolExecutor(args.jobs) as pool:
+        summaries = list(pool.map(lambda j: train_one(j[0], j[1], budgets[j[0]], args.seed, args.runs), jobs))
+    args.out.mkdir(parents=True, exist_ok=True)
+    rows = ["| Learner | Behaviour | Steps | Wall-clock (s) | Env-steps/s | Best held-out eval | Baseline (same "
+            "episodes) | Passed baseline at (s) |", "|---|---|---|---|---|---|---|---|"]
+    for s in summaries:
+        passed = "-" if s["passed_baseline_at_s"] is None else f"{s['passed_baseline_at_s']:.0f}"
+        rows.append(f"| {s['algo']} | {s['behaviour']} | {s['steps']:,} | {s['wall_clock_s']:.0f} | "
+                    f"{s['env_steps_per_s']:,.0f} | {s['best_eval_total_reward']:.3f} | "
+                    f"{s['baseline_eval_total_reward']:.3f} | {passed} |")
+    (args.out / "training.md").write_text(
+        f"Training runs (paper-single, seed {args.seed}, {args.jobs} at a time on this machine)\n\n"
+        + "\n".join(rows) + "\n")
+    (args.out / "training.json").write_text(json.dumps({"budgets": budgets, "runs": summaries}, indent=2) + "\n")
+    specs = ["baseline"] + [f"{a}={args.runs}/{a}_{{behaviour}}" for a in algos]
+    text, _ = compare(specs, "paper-single", behaviours, args.episodes, 42, args.out, {}, reference=PAPER_ROWS)
+    budget_line = ", ".join(f"{a.upper()} {budgets[a]:,} steps" for a in algos)
+    (args.out / "table.md").write_text(f"Budgets: {budget_line} (seed {args.seed}); '(paper)' rows: the paper's "
+                                       f"Table 2.\n\n{text}\n")
+    print(f"\nwrote {args.out}/table.md, training.md, compare.json")
+
+
+if __name__ == "__main__":
+    main()
