@@ -142,7 +142,8 @@ def atomic_save(obj: dict, path: Path) -> None:
 
 
 def resolve_resume(args_cls: type, args: CommonArgs) -> CommonArgs:
-    """With ``--resume RUN``: the run's saved arguments (total_steps and progress may be changed)."""
+    """With ``--resume RUN``: the run's saved arguments; ``--total-steps`` (when not the default) extends the
+    run, ``--progress`` may change."""
     if args.resume is None:
         return args
     run = Path(args.resume)
@@ -152,8 +153,10 @@ def resolve_resume(args_cls: type, args: CommonArgs) -> CommonArgs:
     saved = json.loads(cfg_file.read_text())["args"]
     known = {f.name for f in dataclasses.fields(args_cls)}
     kw = {k: v for k, v in saved.items() if k in known}
-    kw.update(resume=run, total_steps=args.total_steps, progress=args.progress, runs=Path(saved["runs"]),
-              set=tuple(saved["set"]))
+    default_total = next(f.default for f in dataclasses.fields(args_cls) if f.name == "total_steps")
+    total = saved["total_steps"] if args.total_steps == default_total else args.total_steps  # given: extend
+    kw.update(resume=run, total_steps=total, progress=args.progress, runs=Path(saved["runs"]),
+              set=tuple(saved["set"]), hidden=tuple(saved["hidden"]))
     return args_cls(**kw)
 
 
