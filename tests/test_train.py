@@ -351,3 +351,20 @@ def test_bad_cli_arguments_are_clear(tmp_path):
         sac.main(["--preset", "paper-multi", "--runs", str(tmp_path), "--total-steps", "16"])
     with pytest.raises(SystemExit, match="not a run folder"):
         ppo.main(["--resume", str(tmp_path / "nothing")])
+
+
+@pytest.mark.slow
+def test_table2_command_trains_reuses_and_tabulates(tmp_path):
+    from eval import table2
+
+    argv = ["--algos", "ppo,dqn", "--behaviours", "crw", "--budget", "ppo=4096", "dqn=512", "--episodes", "2",
+            "--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "out")]
+    table2.main(argv)
+    text = (tmp_path / "out" / "table.md").read_text()
+    assert "| ppo | Total reward |" in text and "| ppo (paper) | Total reward | 0.914 ± 0.013 |" in text
+    assert "| dqn |" in (tmp_path / "out" / "training.md").read_text()
+    mtime = (tmp_path / "runs" / "ppo_crw" / "best.pt").stat().st_mtime
+    table2.main(argv)  # the finished runs are reused, not retrained
+    assert (tmp_path / "runs" / "ppo_crw" / "best.pt").stat().st_mtime == mtime
+    with pytest.raises(SystemExit, match="unknown algorithm 'a2c'"):
+        table2.main(["--algos", "a2c"])
