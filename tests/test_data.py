@@ -321,6 +321,23 @@ def test_replayed_animals_ignore_disturbance_unless_react(processed):
     assert np.linalg.norm(react.animals.pos[0, 0, :2] - track_r[30]) > 10.0  # fled off the track
 
 
+def test_replay_state_snapshot_continues_exactly(processed):
+    cfg = _replay_cfg(processed, **{"world.max_steps": 30})
+    a = Simulator(cfg, n_envs=2, seed=1)
+    act = np.zeros((2, 1, 5))
+    for _ in range(25):
+        a.step(act)
+    snap = a.get_state()
+    b = Simulator(cfg, n_envs=2, seed=99)  # other episodes until restored
+    b.set_state(snap)
+    for _ in range(10):  # across the end of the episode: both reset to the same next episodes
+        oa, *_ = a.step(act)
+        ob, *_ = b.step(act)
+        np.testing.assert_array_equal(oa, ob)
+    np.testing.assert_array_equal(a.episode_index, b.episode_index)
+    np.testing.assert_array_equal(a.animals.pos, b.animals.pos)
+
+
 def test_replay_config_errors(processed, tmp_path):
     with pytest.raises(ConfigError, match="replay.data"):
         resolve("paper-single", behaviour="replay")

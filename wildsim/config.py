@@ -503,20 +503,6 @@ def drones_from_names(names: str | list | tuple) -> tuple[DroneType, ...]:
     return tuple(out)
 
 
-def parse_assignments(items: list[str], flag: str = "--set") -> dict:
-    """Command-line ``key=value`` strings (values parsed as JSON where possible) -> dict."""
-    out = {}
-    for it in items:
-        if "=" not in it:
-            raise ConfigError(f"{flag} {it!r}: expected key=value")
-        k, v = it.split("=", 1)
-        try:
-            out[k] = json.loads(v)
-        except json.JSONDecodeError:
-            out[k] = v
-    return out
-
-
 # Short aliases accepted by make()/resolve() and the CLIs.
 ALIASES = {"behaviour": "movement.behaviour", "behavior": "movement.behaviour", "wind_kind": "wind.kind"}
 
@@ -565,3 +551,17 @@ def dwell_steps(cfg: EnvConfig) -> int:
 
 __all__ = ["ConfigError", "DroneType", "DRONE_TYPES", "EnvConfig", "Kernel", "MovementConfig", "PRESETS",
            "RewardConfig", "resolve", "to_dict"]
+
+
+def parse_overrides(items: list[str], flag: str = "--set") -> dict:
+    """``key=value`` strings of a command-line ``flag`` (values parsed as JSON where possible) -> dict."""
+    out = {}
+    for it in items:
+        if "=" not in it:
+            raise ConfigError(f"{flag} {it!r}: expected key=value")
+        k, v = it.split("=", 1)
+        try:
+            out[k] = json.loads(v)
+        except json.JSONDecodeError:
+            out[k] = v
+    return out

@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 from wildsim.bench import machine, write_result
-from wildsim.config import override, parse_assignments
+from wildsim.config import override, parse_overrides
 from wildsim.data import fit as fit_mod
 from wildsim.data import movebank as mb
 
@@ -31,11 +31,11 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--fit-set", nargs="*", default=[], metavar="FIELD=VALUE", help="fit overrides (default: none)")
     ap.add_argument("--out", type=Path, default=Path("results/bench/data.json"))
     args = ap.parse_args(argv)
-    over = parse_assignments(args.set)
+    over = parse_overrides(args.set)
     if args.individual_regex:
         over["individual_regex"] = args.individual_regex
     cfg = mb.pipeline_config(**over)
-    fit_cfg = override(fit_mod.FitConfig(), parse_assignments(args.fit_set), "fit.")
+    fit_cfg = override(fit_mod.FitConfig(), parse_overrides(args.fit_set), "fit.")
     ingest, fits = [], []
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp) / "processed"

@@ -52,7 +52,7 @@ from wildsim.config import (
     ResourceConfig,
     WorldConfig,
     override,
-    parse_assignments,
+    parse_overrides,
 )
 from wildsim.data import DataError
 from wildsim.data import tracks as tr
@@ -573,7 +573,7 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", help="fit overrides, e.g. sim_steps=20000")
     args = ap.parse_args(argv)
     try:
-        cfg = override(FitConfig(), parse_assignments(args.set), "fit.")
+        cfg = override(FitConfig(), parse_overrides(args.set), "fit.")
         if args.split:
             cfg = dataclasses.replace(cfg, split=args.split)
         report = args.report or args.out.with_suffix(".md")

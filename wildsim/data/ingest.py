@@ -15,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-from wildsim.config import ConfigError, parse_assignments
+from wildsim.config import ConfigError, parse_overrides
 from wildsim.data import DataError
 from wildsim.data.movebank import PROFILES, REQUIRED, PipelineConfig, pipeline_config, process, summary_markdown
 
@@ -42,10 +42,10 @@ def main(argv: list[str] | None = None) -> dict:
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     try:
-        over = parse_assignments(args.set, "--set")
+        over = parse_overrides(args.set, "--set")
         if args.individual_regex is not None:
             over["individual_regex"] = args.individual_regex
-        columns = {k: str(v) for k, v in parse_assignments(args.column, "--column").items()}
+        columns = {k: str(v) for k, v in parse_overrides(args.column, "--column").items()}
         cfg = pipeline_config(args.profile, **over)
         record = process(args.csv, args.out, cfg, columns, force=args.force, progress=sys.stderr.isatty())
     except (DataError, ConfigError) as e:
