@@ -8,7 +8,9 @@ Entry points:
   Simulator(resolve(preset, **overrides), n_envs)  the batched core itself
 
 Overrides are dotted config paths (``**{"reward.alpha": 0.5}``), ``behaviour="ee"``,
-``drones="D1,D2"``, ``species="pigeon"``; see ``wildsim.config``.
+``drones="D1,D2"``, ``species="pigeon"`` (or a fitted preset: ``"pigeon_fitted"``, a JSON file), and
+``behaviour="replay"`` with ``**{"replay.data": <processed folder>}`` for recorded GPS tracks; see
+``wildsim.config`` and ``wildsim.data``.
 """
 
 from __future__ import annotations
