@@ -173,6 +173,8 @@ def test_episodes_are_consecutive_and_cover_204_7_s(tmp_path):
     assert rec["summary"]["episodes"] == {"train": 3, "test": 0}
     assert set(m.columns) >= {"individual", "start", "duration", "fixes", "extent_m", "source_sha256"}
     assert m.start.iloc[1] - m.start.iloc[0] == pd.Timedelta(seconds=205)
+    with pytest.raises(DataError, match=r"no 'test' episodes \(the folder has 3 train\)"):
+        ReplayBank(tmp_path / "out", "test")
 
 
 def test_cache_is_reused_for_the_same_input_and_redone_for_a_new_one(tmp_path):
