@@ -552,6 +552,9 @@ def run(folder: str | Path, out: str | Path, cfg: FitConfig, compare: str | None
             score_table(scores, PAPER_FIT.get(compare) if compare else None), "",
             "Fitted parameters" + (f" beside the authors' `{compare}` preset" if compare else "") + ":", "",
             parameter_table(fit, compare), "",
+            "Turning-noise search (circular W1 of the state's turning angles at the optimum): "
+            + "; ".join(f"{k} {d[k]['fixes']:,} fixes, dt {d[k]['dt_obs']:.3g} s, ratio {d[k]['turn_ratio']:.4g}, "
+                        f"W1 {d[k]['turn_w1']:.3f}" for k in ("crw", "explore", "exploit")) + ".", "",
             f"Fit {t_fit:.1f} s, fit and scores {t_all:.1f} s. Preset: `{out}`.", "", f"![histograms]({fig.name})"]
     report.write_text("\n".join(text) + "\n")
     return preset
