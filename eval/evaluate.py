@@ -77,8 +77,9 @@ def trained_env(policies: list[str], preset: str | None, overrides: dict) -> tup
     if preset is not None:
         return preset, overrides
     for spec in policies:
-        if spec != "baseline":
-            cfg = run_config(spec.replace("{behaviour}", BEHAVIOURS[0]))
+        path = spec.split("=", 1)[1] if "=" in spec else spec
+        if path != "baseline":
+            cfg = run_config(path.replace("{behaviour}", BEHAVIOURS[0]))
             if cfg is not None:
                 return cfg["args"]["preset"], parse_overrides(list(cfg["args"]["set"])) | overrides
     return "paper-single", overrides

@@ -340,6 +340,11 @@ def test_video_of_a_saved_policy(ppo_run, tmp_path, capsys):
 def test_cli_smoke(tmp_path, mod, argv):
     run = mod.main(argv + ["--eval-episodes", "2", "--runs", str(tmp_path), "--no-progress"])
     assert (run / "best.pt").is_file() and (run / "last.pt").is_file()
+    if mod is mappo:  # a labelled fleet run is compared on the preset it was trained with (paper-multi)
+        from eval import evaluate
+
+        evaluate.main(["--compare", "baseline", f"mappo={run}", "--episodes", "2", "--out", str(tmp_path / "cmp")])
+        assert "on paper-multi" in (tmp_path / "cmp" / "compare.md").read_text()
 
 
 def test_bad_cli_arguments_are_clear(tmp_path):
