@@ -89,3 +89,7 @@ def train_ppo(steps: int, runs: Path) -> Path:
         shutil.rmtree(run)
     print(f"\nPPO: training on CRW for {steps:,} env steps -> {run}")
     return ppo.train(ppo.Args(total_steps=steps, runs=runs, name=run.name, seed=1))
+
+
+if __name__ == "__main__":
+    main()
