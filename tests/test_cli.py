@@ -62,3 +62,13 @@ def test_bench_writes_json(tmp_path):
     saved = json.loads(out.read_text())
     assert saved["envs"][0]["n_envs"] == 2 and res["envs"][0]["with_rays"]["env_steps_per_s"] > 0
     assert res["envs"][0]["ratio_with_to_without"] > 0
+
+
+@pytest.mark.parametrize("module", ["eval.main", "eval.evaluate", "eval.video", "eval.table2", "train.ppo",
+                                    "train.sac", "train.dqn", "train.mappo", "wildsim.bench", "wildsim.baselines"])
+def test_every_command_runs_as_a_module(module):
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and "usage" in out.stdout.lower(), out.stderr[-500:]
