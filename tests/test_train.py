@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -335,7 +336,8 @@ def test_video_of_a_saved_policy(ppo_run, tmp_path, capsys):
 @pytest.mark.parametrize("mod,argv", [
     (sac, ["--total-steps", "512", "--learning-starts", "256", "--num-envs", "16"]),
     (dqn, ["--total-steps", "512", "--learning-starts", "256", "--num-envs", "16"]),
-    (mappo, ["--total-steps", "2048", "--num-envs", "32", "--steps-per-env", "16", "--epochs", "1"]),
+    (mappo, ["--total-steps", "2048", "--num-envs", "32", "--steps-per-env", "16", "--epochs", "1",
+             "--set", "drones=D1,D2"]),  # a heterogeneous fleet
 ])
 def test_cli_smoke(tmp_path, mod, argv):
     run = mod.main(argv + ["--eval-episodes", "2", "--runs", str(tmp_path), "--no-progress"])
@@ -345,6 +347,8 @@ def test_cli_smoke(tmp_path, mod, argv):
 
         evaluate.main(["--compare", "baseline", f"mappo={run}", "--episodes", "2", "--out", str(tmp_path / "cmp")])
         assert "on paper-multi" in (tmp_path / "cmp" / "compare.md").read_text()
+        cfg = json.loads((run / "config.json").read_text())["env"]
+        assert [d["name"] for d in cfg["drones"]] == ["D1", "D2"]  # evaluated on the fleet it was trained with
 
 
 def test_bad_cli_arguments_are_clear(tmp_path):
