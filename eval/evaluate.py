@@ -77,7 +77,7 @@ def trained_env(policies: list[str], preset: str | None, overrides: dict) -> tup
     if preset is not None:
         return preset, overrides
     for spec in policies:
-        path = spec.split("=", 1)[1] if "=" in spec else spec
+        path = spec.split("=", 1)[1] if "=" in spec else spec  # split_label would also read the run's config
         if path != "baseline":
             cfg = run_config(path.replace("{behaviour}", BEHAVIOURS[0]))
             if cfg is not None:

@@ -31,6 +31,7 @@ import pandas as pd
 import torch
 from tqdm import tqdm
 
+from train.policy import batched
 from wildsim import baselines, evaluation
 from wildsim.config import BEHAVIOURS, PRESETS, ConfigError, EnvConfig, parse_overrides, resolve, to_dict
 from wildsim.sim import ObsLayout
@@ -308,10 +309,11 @@ class Run:
         self._schedule()
         return ckpt
 
-    def periodic(self, act, policy, state, last: bool) -> None:
-        """Evaluate ``act`` (deterministic batched policy) every ``eval_every`` steps and keep the best
-        ``policy()`` section; write ``last.pt`` with ``state()`` every ``save_every`` steps; both at the end.
-        Non-finite weights stop training before anything is written."""
+    def periodic(self, policy, state, last: bool) -> None:
+        """Every ``eval_every`` steps, evaluate the ``policy()`` section deterministically (through
+        ``train.policy.batched``, as a saved checkpoint runs) and keep the best; write ``last.pt`` with
+        ``state()`` every ``save_every`` steps; both at the end. Non-finite weights stop training before
+        anything is written."""
         do_eval, do_save = self.step >= self._next_eval or last, self.step >= self._next_save or last
         if not (do_eval or do_save):
             return
@@ -319,10 +321,29 @@ class Run:
         self._check_weights(pol)
         if do_eval:
             self._next_eval += self.args.eval_every
-            self.save_best(self.evaluate(act), pol)
+            self.save_best(self.evaluate(batched(pol)), pol)
         if do_save:
             self._next_save += self.args.save_every
             self.save_last(pol, state())
+
+    def gradient_steps(self, due: float, update, losses: dict[str, list[float]]) -> float:
+        """Run the whole gradient steps of ``due`` (a fractional count carried between env steps) with
+        ``update() -> losses``; a non-finite loss stops training at once, before anything more is saved.
+        Appends each step's losses to ``losses`` and returns the fraction left over."""
+        while due >= 1.0:
+            due -= 1.0
+            step_losses = update()
+            if not all(math.isfinite(v) for v in step_losses.values()):
+                self.check_finite(step_losses)  # raises
+            for k, v in step_losses.items():
+                losses.setdefault(k, []).append(v)
+        return due
+
+    def flush_losses(self, losses: dict[str, list[float]]) -> None:
+        """Check and log the mean of the collected losses, then empty them."""
+        if losses:
+            self.check_finite({k: float(np.mean(v)) for k, v in losses.items()})
+            losses.clear()
 
     def finish(self) -> dict:
         """Close the writer and bar; write and return ``summary.json`` (steps, wall-clock, best, rates)."""

@@ -18,7 +18,6 @@ RNG states: ``--resume`` continues the same run.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -103,9 +102,6 @@ def train(args: Args, task=None) -> Path:
         with torch.no_grad():
             return np.stack([b.argmax(-1).numpy() for b in q(torch.as_tensor(o))], axis=1)
 
-    def deterministic(o: np.ndarray) -> np.ndarray:
-        return decode_bins(greedy(o[:, 0].astype(np.float32)))[:, None]
-
     def update() -> dict[str, float]:
         b = buffer.sample(args.batch_size, rng)
         y = td_target(q, q_t, b["next"], b["rew"], b["term"], args.gamma)
@@ -133,23 +129,14 @@ def train(args: Args, task=None) -> Path:
         obs = nxt[:, 0].copy()
         run.advance(n)
         if run.step >= args.learning_starts:
-            updates_due += n / args.learn_every
-            while updates_due >= 1.0:
-                updates_due -= 1.0
-                step_losses = update()
-                if not math.isfinite(step_losses["td"]):
-                    run.check_finite(step_losses)  # raises: nothing after the last good checkpoint is saved
-                for k, v in step_losses.items():
-                    losses.setdefault(k, []).append(v)
+            updates_due = run.gradient_steps(updates_due + n / args.learn_every, update, losses)
         if run.step >= next_log:
             next_log += 100 * n
-            if losses:
-                run.check_finite({k: float(np.mean(v)) for k, v in losses.items()})
-                losses = {}
+            run.flush_losses(losses)
             run.log({f"reward/{k}": float(np.mean(v)) for k, v in info.get("reward_terms", {}).items()} |
                     {"loss/epsilon": epsilon(run.step, args)})
             run.log_perf()
-        run.periodic(deterministic, policy_sec, state, last=run.step >= args.total_steps)
+        run.periodic(policy_sec, state, last=run.step >= args.total_steps)
     run.finish()
     return run.dir
 

@@ -124,10 +124,6 @@ def train(args: Args, task=None) -> Path:
     def policy_sec() -> dict:
         return policy_section("gaussian", model.actor, obs_dim, d, args.hidden)
 
-    def deterministic(o: np.ndarray) -> np.ndarray:
-        with torch.no_grad():
-            return model.actor(torch.as_tensor(o)).clamp(-1, 1).numpy()
-
     t_len = args.steps_per_env
     obs_buf = np.zeros((t_len, e, d, obs_dim), np.float32)
     act_buf = np.zeros((t_len, e, d, ACT), np.float32)
@@ -203,7 +199,7 @@ def train(args: Args, task=None) -> Path:
                 {"loss/entropy_coef": ent_coef, "loss/learning_rate": opt.param_groups[0]["lr"],
                  "loss/action_std": float(model.log_std.detach().exp().mean())})
         run.log_perf()
-        run.periodic(deterministic, policy_sec, lambda: {"model": model.state_dict(), "opt": opt.state_dict(),
+        run.periodic(policy_sec, lambda: {"model": model.state_dict(), "opt": opt.state_dict(),
                                                         "sim": env.get_state()},
                      last=run.step >= total_iters * rollout)
     run.finish()

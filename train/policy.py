@@ -143,11 +143,18 @@ def load(path: str | Path, cfg: EnvConfig):
             f"{cfg.n_animals} animal(s), observation size {want}")
     if sec["n_drones"] != cfg.n_drones and sec["kind"] != "gaussian":
         raise CheckpointError(f"{ckpt['path']}: trained for {sec['n_drones']} drone(s), config has {cfg.n_drones}")
-    _, act = build(sec)
+    policy = batched(sec)
+    policy.checkpoint = ckpt  # type: ignore[attr-defined]
+    return policy
+
+
+def batched(section: dict):
+    """A ``"policy"`` section as ``policy(obs (E, D, obs)) -> action (E, D, 5)``: every drone runs the
+    shared actor on its own observation (used for periodic evaluation in training and by ``load``)."""
+    _, act = build(section)
 
     def policy(obs: np.ndarray) -> np.ndarray:
         e, d, n = obs.shape
         return act(torch.as_tensor(obs.reshape(e * d, n), dtype=torch.float32)).reshape(e, d, 5)
 
-    policy.checkpoint = ckpt  # type: ignore[attr-defined]
     return policy

@@ -138,10 +138,6 @@ def train(args: Args, task=None) -> Path:
         return {"runner": alg.save(), "sim": env.sim.get_state(),
                 "episode_length_buf": env.episode_length_buf.clone()}
 
-    def deterministic(o: np.ndarray) -> np.ndarray:  # clip(mean), as train.policy.build does for "gaussian"
-        with torch.no_grad():
-            return alg.get_policy().mlp(torch.as_tensor(o[:, 0])).clamp(-1.0, 1.0).numpy()[:, None]
-
     def scheduled_update():
         frac = min(1.0, run.step / max(1, total_iters * rollout))
         alg.learning_rate = args.lr * (1.0 - (1.0 - args.lr_final) * frac)
@@ -156,7 +152,7 @@ def train(args: Args, task=None) -> Path:
         run.log(env.pop_log() | {"loss/learning_rate": alg.learning_rate, "loss/entropy_coef": alg.entropy_coef,
                                  "loss/action_std": float(std.detach().mean())})
         run.log_perf()
-        run.periodic(deterministic, lambda: actor_policy(runner, args, obs_dim), state,
+        run.periodic(lambda: actor_policy(runner, args, obs_dim), state,
                      last=run.step >= total_iters * rollout)
         return losses
 

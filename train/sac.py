@@ -168,10 +168,6 @@ def train(args: Args, task=None) -> Path:
                 "buffer": buffer.state(), "rng_np": rng.bit_generator.state, "sim": env.get_state(),
                 "updates_due": updates_due}
 
-    def deterministic(o: np.ndarray) -> np.ndarray:
-        with torch.no_grad():
-            return torch.tanh(actor.net(torch.as_tensor(o[:, 0], dtype=torch.float32))[:, :ACT]).numpy()[:, None]
-
     def update() -> dict[str, float]:
         b = buffer.sample(args.batch_size, rng)
         alpha = log_alpha.exp().detach()
@@ -213,22 +209,13 @@ def train(args: Args, task=None) -> Path:
         obs = nxt[:, 0].copy()
         run.advance(args.num_envs)
         if run.step >= args.learning_starts:
-            updates_due += args.num_envs / args.update_every
-            while updates_due >= 1.0:
-                updates_due -= 1.0
-                step_losses = update()
-                if not (math.isfinite(step_losses["q"]) and math.isfinite(step_losses["actor"])):
-                    run.check_finite(step_losses)  # raises: nothing after the last good checkpoint is saved
-                for k, v in step_losses.items():
-                    losses.setdefault(k, []).append(v)
+            updates_due = run.gradient_steps(updates_due + args.num_envs / args.update_every, update, losses)
         if run.step >= next_log:
             next_log += 10 * args.num_envs * args.update_every
-            if losses:
-                run.check_finite({k: float(np.mean(v)) for k, v in losses.items()})
-                losses = {}
+            run.flush_losses(losses)
             run.log({f"reward/{k}": float(np.mean(v)) for k, v in info.get("reward_terms", {}).items()})
             run.log_perf()
-        run.periodic(deterministic, policy_sec, state, last=run.step >= args.total_steps)
+        run.periodic(policy_sec, state, last=run.step >= args.total_steps)
     run.finish()
     return run.dir
 
