@@ -39,7 +39,9 @@ def test_every_name_exists(scene):
         names.CAMERA: OBJ.mjOBJ_CAMERA,
         names.DRONE_CENTER_SITE: OBJ.mjOBJ_SITE,
         names.IMU_SITE: OBJ.mjOBJ_SITE,
+        names.DRAG_GEOM: OBJ.mjOBJ_GEOM,
         **{s: OBJ.mjOBJ_SITE for s in names.ROTOR_SITES},
+        **{a: OBJ.mjOBJ_ACTUATOR for a in (*names.ROTOR_ACTUATORS, names.GIMBAL_ACTUATOR)},
     }
     animal = {
         names.ANIMAL_BODY: OBJ.mjOBJ_BODY,
@@ -55,16 +57,17 @@ def test_every_name_exists(scene):
     for j in range(n_animals):
         for name, obj in animal.items():
             assert _id(model, obj, names.animal_prefix(j) + name) >= 0, (j, name)
-    for f in [names.SCENE_XML, names.QUADROTOR_XML, *names.ANIMAL_XML.values()]:
+    for f in [names.SCENE_XML, names.FLIGHT_XML, names.QUADROTOR_XML, *names.ANIMAL_XML.values()]:
         assert (ASSETS_DIR / f).is_file(), f
     assert set(names.ANIMAL_XML) == {"mammal", "bird"}
 
     # Every public constant of names.py is checked above (a new name must be added here).
     checked = {
-        "SCENE_XML", "QUADROTOR_XML", "ANIMAL_XML", "FLOOR_GEOM", "OVERVIEW_CAMERA",
-        "DRONE_BODY", "GIMBAL_BODY", "GIMBAL_JOINT", "CAMERA", "DRONE_CENTER_SITE", "IMU_SITE",
-        "ROTOR_SITES", "ANIMAL_BODY", "ANIMAL_CENTER_SITE", "ANIMAL_MARKER_GEOM",
-        "GROUP_GROUND", "GROUP_OCCLUDER", "GROUP_ANIMAL", "GROUP_DRONE", "GROUP_VISUAL", "LOS_GROUPS",
+        "SCENE_XML", "FLIGHT_XML", "QUADROTOR_XML", "ANIMAL_XML", "FLOOR_GEOM", "OVERVIEW_CAMERA",
+        "DRONE_BODY", "FREE_JOINT", "GIMBAL_BODY", "GIMBAL_JOINT", "CAMERA", "DRONE_CENTER_SITE", "IMU_SITE",
+        "ROTOR_SITES", "ROTOR_ACTUATORS", "GIMBAL_ACTUATOR", "DRAG_GEOM", "ANIMAL_BODY", "ANIMAL_CENTER_SITE",
+        "ANIMAL_MARKER_GEOM", "GROUP_GROUND", "GROUP_OCCLUDER", "GROUP_ANIMAL", "GROUP_DRONE", "GROUP_VISUAL",
+        "GROUP_AERO", "LOS_GROUPS",
     }  # fmt: skip
     public = {k for k in vars(names) if k.isupper() and not k.startswith("_")}
     assert public == checked
@@ -82,7 +85,8 @@ def test_geom_groups_and_mocap(scene):
     for g in range(model.ngeom):
         body = model.geom_bodyid[g]
         if body in ids.drone_body:
-            assert model.geom_group[g] == names.GROUP_DRONE
+            drag = model.geom(g).name.endswith("/" + names.DRAG_GEOM)
+            assert model.geom_group[g] == (names.GROUP_AERO if drag else names.GROUP_DRONE)
         elif body in gimbal:
             assert model.geom_group[g] == names.GROUP_VISUAL
         elif body in ids.animal_body:
@@ -108,7 +112,7 @@ def test_bad_arguments():
     with pytest.raises(ValueError, match="kind"):
         build_spec([90.0], ["wolf"])
     with pytest.raises(ValueError, match="fidelity"):
-        build_spec([90.0], ["mammal"], fidelity="dynamic")
+        build_spec([90.0], ["mammal"], fidelity="hybrid")
     with pytest.raises(ValueError, match="drone"):
         build_spec([], ["mammal"])
 

@@ -1,6 +1,8 @@
 """Throughput benchmark: ``python -m wildsim.bench [--envs 1 64 256] [--out results/bench/kinematic.json]``.
 
-``python -m wildsim.bench --learners [ALGO=STEPS ...]`` benchmarks training instead (see ``learners``).
+``python -m wildsim.bench --fidelity dynamic`` benchmarks the dynamic fidelity (see ``dynamic``) into
+``results/bench/dynamic.json``; ``python -m wildsim.bench --learners [ALGO=STEPS ...]`` benchmarks training
+instead (see ``learners``).
 
 Measures env-steps per second of the batched simulator (single drone, CRW, uniform random actions,
 per-env auto-resets included, MuJoCo line-of-sight rays included) for each env count, as the median
@@ -21,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from wildsim.config import resolve
+from wildsim.config import parse_overrides, resolve
 from wildsim.sim import Simulator
 
 
@@ -82,6 +84,60 @@ def ray_rate(n_envs: int, seconds: float) -> dict:
     return {"n_envs": n_envs, "rays_per_s": k * n_envs / (time.perf_counter() - t0)}
 
 
+def raw_physics_rate(sim: Simulator, seconds: float) -> float:
+    """``mj_step``/s of the dynamic flight model alone: a batch like the simulator's (same model, sims and
+    threads), rotors at hover thrust, stepped ``substeps`` at a time with no controller or task logic."""
+    import mujoco.batch
+
+    fl = sim.flight
+    batch = mujoco.batch.Batch(fl.model, fl.n_envs, nthread=sim.cfg.n_threads)
+    start = fl.batch.state.copy()  # the simulator's current states (airborne drones), restored before each call:
+    k, t0 = 0, time.perf_counter()  # open loop, the drones would tumble and fall
+    while True:
+        batch.state[...] = start
+        batch.step(nstep=fl.substeps)
+        k += 1
+        dt = time.perf_counter() - t0
+        if dt >= seconds:
+            return k * fl.substeps * fl.n_envs / dt
+
+
+def dynamic(n_envs: int, seconds: float, repeats: int, n_threads: int, seed: int = 0, overrides: dict | None = None
+            ) -> dict:
+    """Dynamic fidelity: env-steps/s (paper-single, CRW, uniform random actions, rays, auto-resets), alternating
+    window by window with the raw ``mj_step`` rate of the same flight model, so the physical limit (raw rate /
+    physics steps per env step) and the env's fraction of it are measured under the same load."""
+    cfg = resolve("paper-single", fidelity="dynamic", n_threads=n_threads, **(overrides or {}))
+    sim = Simulator(cfg, n_envs=n_envs, seed=seed)
+    actions = np.random.default_rng(seed).uniform(-1.0, 1.0, (64, n_envs, 1, 5))
+    for k in range(20):
+        sim.step(actions[k % 64])
+    env_rates, raw_rates, fractions = [], [], []
+    steps, resets, failures, saturated = 20, 0, 0, 0
+    for _ in range(repeats):
+        t0, k = time.perf_counter(), 0
+        while True:
+            _, _, term, trunc, info = sim.step(actions[(steps + k) % 64])
+            resets += int(np.sum(term | trunc))
+            failures += int(np.sum(info["physics_failure"]))
+            saturated += int(np.sum(info["thrust_saturated"]))
+            k += 1
+            if time.perf_counter() - t0 >= seconds:
+                break
+        env_rates.append(k * n_envs / (time.perf_counter() - t0))
+        steps += k
+        raw_rates.append(raw_physics_rate(sim, seconds))
+        fractions.append(env_rates[-1] / (raw_rates[-1] / sim.flight.substeps))
+    raw = statistics.median(raw_rates)
+    return {"n_envs": n_envs, "n_threads": n_threads, "env_steps_per_s": statistics.median(env_rates),
+            "windows": env_rates, "raw_mj_steps_per_s": raw, "raw_windows": raw_rates,
+            "physics_steps_per_env_step": sim.flight.substeps, "control_updates_per_env_step": sim.flight.n_control,
+            "physical_limit_env_steps_per_s": raw / sim.flight.substeps,
+            "fraction_of_physical_limit": statistics.median(fractions), "env_steps": steps * n_envs,
+            "episodes_ended": resets, "physics_failures": failures,
+            "thrust_saturated_drone_steps": saturated}
+
+
 LEARNER_BUDGETS = {"ppo": 2_000_000, "sac": 100_000, "dqn": 300_000, "mappo": 300_000}
 
 
@@ -123,9 +179,14 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--learners", nargs="*", default=None, metavar="ALGO=STEPS",
                     help=f"benchmark the learners' training instead (defaults {LEARNER_BUDGETS}); JSON to "
                          f"results/bench/learners.json")
-    ap.add_argument("--fidelity", default="kinematic", choices=["kinematic"],
-                    help="simulator fidelity (only kinematic exists so far)")
-    ap.add_argument("--envs", type=int, nargs="+", default=[1, 64, 256, 1024], help="env counts to measure")
+    ap.add_argument("--fidelity", default="kinematic", choices=["kinematic", "dynamic"],
+                    help="simulator fidelity (dynamic: JSON to results/bench/dynamic.json)")
+    ap.add_argument("--envs", type=int, nargs="+", default=None,
+                    help="env counts to measure (default 1 64 256 1024; dynamic: 1 64 256)")
+    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="dynamic: config overrides, e.g. dynamics.control_every=4")
+    ap.add_argument("--threads", type=int, default=0,
+                    help="dynamic: MuJoCo batch threads for physics and rays (0: all CPUs)")
     ap.add_argument("--seconds", type=float, default=1.0, help="length of one timed window")
     ap.add_argument("--repeats", type=int, default=15, help="timed windows per measurement (median reported)")
     ap.add_argument("--out", type=Path, default=Path("results/bench/kinematic.json"), help="JSON output path")
@@ -139,6 +200,19 @@ def main(argv: list[str] | None = None) -> dict:
             budgets[algo] = int(steps)
         out = args.out if args.out != Path("results/bench/kinematic.json") else Path("results/bench/learners.json")
         return learners(budgets, out)
+    if args.fidelity == "dynamic":
+        out = args.out if args.out != Path("results/bench/kinematic.json") else Path("results/bench/dynamic.json")
+        result = {"benchmark": "wildsim.bench --fidelity dynamic",
+                  "task": "paper-single, CRW, uniform random actions, rays and auto-resets included",
+                  "machine": machine(), "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "envs": []}
+        for n in args.envs or [1, 64, 256]:
+            r = dynamic(n, args.seconds, args.repeats, args.threads, overrides=parse_overrides(args.set))
+            r["overrides"] = args.set
+            result["envs"].append(r)
+            print(f"n_envs={n:4d}: {r['env_steps_per_s']:9,.0f} env-steps/s; raw mj_step {r['raw_mj_steps_per_s']:9,.0f}/s "
+                  f"/ {r['physics_steps_per_env_step']} = limit {r['physical_limit_env_steps_per_s']:9,.0f}; fraction "
+                  f"{r['fraction_of_physical_limit']:.2f}; {r['physics_failures']} physics failures")
+        return write_result(out, result)
     result = {
         "benchmark": "wildsim.bench", "fidelity": args.fidelity,
         "task": "paper-single, CRW, uniform random actions, auto-resets included",
@@ -146,7 +220,7 @@ def main(argv: list[str] | None = None) -> dict:
         "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "envs": [],
     }
-    for n in args.envs:
+    for n in args.envs or [1, 64, 256, 1024]:
         r = steps_per_second(n, args.seconds, args.repeats)
         r["bare_rays_per_s"] = ray_rate(n, args.seconds)["rays_per_s"]
         result["envs"].append(r)

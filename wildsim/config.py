@@ -225,23 +225,86 @@ class ReplayConfig:
                "movement.behaviour 'replay' needs a processed folder (replay.data=<folder>)")
 
 
-WIND_KINDS = ("none", "constant", "gusty")
+WIND_KINDS = ("none", "constant", "gusty", "dryden")
 
 
 @dataclass(frozen=True)
 class WindConfig:
-    """Wind added to the drones' velocity (kinematic) or as a force (dynamic)."""
+    """Wind, one vector per env (``wildsim.wind``): added to the drones' velocity (kinematic) or blowing on their
+    drag body in MuJoCo's fluid model (dynamic). The same seed gives the same wind in both fidelities.
 
-    kind: str = "none"  # none | constant | gusty
-    speed: float = 5.0  # m/s: constant speed (mild 5, strong 12) or the gusty base
+    kinds: ``constant`` (``speed`` from a uniform direction drawn at reset); ``gusty`` (the paper's AR(1) per step
+    around that base); ``dryden``: the base plus first-order Dryden-like turbulence per axis, with the
+    MIL-F-8785C low-altitude scales at ``dryden_altitude`` (sigma_w = 0.1 ``speed``, sigma_u = sigma_v =
+    sigma_w / (0.177 + 0.000823 h)^0.4, L_w = h, L_u = L_v = h / (0.177 + 0.000823 h)^1.2, h in ft) advected
+    past the drone at the mean wind speed (correlation time L / speed).
+    """
+
+    kind: str = "none"  # none | constant | gusty | dryden
+    speed: float = 5.0  # m/s: constant speed (mild 5, strong 12), the gusty / dryden base (wind at 20 ft)
     gust_retention: float = 0.9  # gusty: w <- r w + (1 - r) base + N(0, sigma^2)
     gust_sigma: float = 0.5  # m/s
+    dryden_altitude: float = 50.0  # m, altitude of the Dryden turbulence scales
 
     def validate(self) -> None:
         _check(self.kind in WIND_KINDS, "wind.kind", f"must be one of {WIND_KINDS}, got {self.kind!r}")
         _check(self.speed >= 0.0, "wind.speed", "must be >= 0")
+        _check(self.kind != "dryden" or self.speed > 0.0, "wind.speed", "dryden turbulence needs a speed > 0")
         _check(0.0 <= self.gust_retention <= 1.0, "wind.gust_retention", "must be in [0, 1]")
         _check(self.gust_sigma >= 0.0, "wind.gust_sigma", "must be >= 0")
+        _check(self.dryden_altitude > 0.0, "wind.dryden_altitude", "must be > 0")
+
+
+FIDELITIES = ("kinematic", "dynamic")
+
+
+@dataclass(frozen=True)
+class DynamicsConfig:
+    """The controller and health checks of ``fidelity="dynamic"`` (``wildsim.control``, ``wildsim.dynamics``).
+
+    The drone's physical constants (mass, inertia, rotor thrust limits and gears, motor lag, drag body, gimbal
+    servo, physics timestep) are in the MJCF (``assets/mjcf/quadrotor.xml``, ``flight.xml``), never here.
+    Controller stack, per ``control_every`` physics steps: commanded velocity (the action's direction and speed,
+    saturated to the limits below) -> desired acceleration (PI on the velocity error plus drag feed-forward,
+    limited) -> desired attitude and collective thrust -> attitude torque (PD on the rotation error) -> rotor
+    thrusts through the inverse mixer (roll and pitch first, then collective, yaw last).
+    """
+
+    quadrotor: str | None = None  # airframe MJCF file (None: assets/mjcf/quadrotor.xml)
+    control_every: int = 2  # physics steps per controller update (5 ms timestep: 100 Hz)
+    max_speed: float = 20.0  # m/s, horizontal ground-speed command limit (the command is scaled, keeping direction)
+    max_climb: float = 8.0  # m/s, upward speed command limit
+    max_descent: float = 6.0  # m/s, downward speed command limit
+    altitude_gain: float = 1.0  # 1/s, vertical speed limit near floor / ceiling = gain x distance to it
+    floor_margin: float = 2.0  # m, the controller keeps the drone this far above its type's z_min
+    vel_kp: float = 3.0  # 1/s, acceleration per m/s of velocity error
+    vel_ki: float = 2.0  # 1/s^2, integral gain on the velocity error (wind)
+    integral_max: float = 4.0  # m/s^2, limit of the integral term per axis
+    drag_feedforward: bool = True  # add the drag of the ground velocity (identified from the model in still air)
+    tilt_max_deg: float = 40.0  # deg, attitude limit (horizontal acceleration <= g tan(tilt))
+    accel_up: float = 6.0  # m/s^2, upward acceleration limit
+    accel_down: float = 6.0  # m/s^2, downward acceleration limit (< g)
+    att_omega: float = 16.0  # rad/s, natural frequency of roll and pitch
+    att_zeta: float = 0.8  # damping ratio of roll and pitch
+    yaw_omega: float = 4.0  # rad/s, natural frequency of the airframe yaw (the gimbal turns the camera faster)
+    yaw_zeta: float = 0.9
+    still_speed: float = 0.05  # m/s, ground speeds below this count as hovering in the disturbance's heading term
+    fail_speed: float = 100.0  # m/s, a faster drone is a physics failure
+    fail_rate: float = 60.0  # rad/s, a faster body rate is a physics failure
+    fail_tilt_deg: float = 90.0  # deg, a drone tilted past this (flipped) is a physics failure
+
+    def validate(self) -> None:
+        _check(self.control_every >= 1, "dynamics.control_every", "must be >= 1")
+        for name in ("max_speed", "max_climb", "max_descent", "altitude_gain", "vel_kp", "accel_up", "accel_down",
+                     "att_omega", "att_zeta", "yaw_omega", "yaw_zeta", "fail_speed", "fail_rate"):
+            _check(getattr(self, name) > 0.0 and math.isfinite(getattr(self, name)), f"dynamics.{name}",
+                   f"must be a finite number > 0, got {getattr(self, name)}")
+        for name in ("floor_margin", "vel_ki", "integral_max", "still_speed"):
+            _check(getattr(self, name) >= 0.0, f"dynamics.{name}", f"must be >= 0, got {getattr(self, name)}")
+        _check(0.0 < self.tilt_max_deg < 90.0, "dynamics.tilt_max_deg", f"must be in (0, 90), got {self.tilt_max_deg}")
+        _check(0.0 < self.fail_tilt_deg <= 180.0, "dynamics.fail_tilt_deg", "must be in (0, 180]")
+        _check(self.quadrotor is None or Path(self.quadrotor).is_file(), "dynamics.quadrotor",
+               f"no such file: {self.quadrotor}")
 
 
 @dataclass(frozen=True)
@@ -328,10 +391,11 @@ class EnvConfig:
     wind: WindConfig = WindConfig()
     reward: RewardConfig = RewardConfig()
     observation: ObservationConfig = ObservationConfig()
-    fidelity: str = "kinematic"
+    fidelity: str = "kinematic"  # kinematic (the paper's holonomic drone) | dynamic (MuJoCo quadrotor, ``dynamics``)
+    dynamics: DynamicsConfig = DynamicsConfig()
     line_of_sight: bool = True  # MuJoCo rays; False = the paper's purely geometric visibility
     occluders: tuple = ()  # wildsim.scene.Occluder boxes that block line of sight (default: none)
-    n_threads: int = 1  # MuJoCo batch threads for the rays (1: the calling thread; 0: all CPUs)
+    n_threads: int = 1  # MuJoCo batch threads for the rays and dynamic physics (1: the calling thread; 0: all CPUs)
 
     @property
     def n_drones(self) -> int:
@@ -345,10 +409,10 @@ class EnvConfig:
         _check(self.n_animals >= 1, "n_animals", f"must be >= 1, got {self.n_animals}")
         _check(self.animal_kind in ("mammal", "bird"), "animal_kind",
                f"must be mammal or bird, got {self.animal_kind!r}")
-        _check(self.fidelity == "kinematic", "fidelity", f"only 'kinematic' is implemented, got {self.fidelity!r}")
+        _check(self.fidelity in FIDELITIES, "fidelity", f"must be one of {FIDELITIES}, got {self.fidelity!r}")
         _check(self.n_threads >= 0, "n_threads", "must be >= 0")
         for part in (self.world, self.resources, self.movement, self.disturbance, self.response, self.wind,
-                     self.reward, self.observation):
+                     self.reward, self.observation, self.dynamics):
             part.validate()
         self.replay.validate(self.movement.behaviour)
         return self

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 # Files under assets/mjcf/.
 SCENE_XML = "scene.xml"
+FLIGHT_XML = "flight.xml"  # physics world of the dynamic fidelity (drones only)
 QUADROTOR_XML = "quadrotor.xml"
 ANIMAL_XML = {"mammal": "mammal.xml", "bird": "bird.xml"}
 
@@ -18,12 +19,16 @@ OVERVIEW_CAMERA = "overview"
 
 # Elements inside quadrotor.xml (before prefixing).
 DRONE_BODY = "drone"  # the airframe; mocap in kinematic fidelity
+FREE_JOINT = "root"  # the airframe's free joint (deleted in kinematic fidelity)
 GIMBAL_BODY = "gimbal"  # child of the airframe, turns about world z
 GIMBAL_JOINT = "gimbal_yaw"  # hinge, rad; camera yaw relative to the airframe
 CAMERA = "camera"  # pitched down; MuJoCo looks along its -z axis
 DRONE_CENTER_SITE = "center"
 IMU_SITE = "imu"
 ROTOR_SITES = ("rotor0", "rotor1", "rotor2", "rotor3")  # counter-clockwise from front-left
+ROTOR_ACTUATORS = ROTOR_SITES  # thrust actuators (N), one per rotor site
+GIMBAL_ACTUATOR = "gimbal"  # position servo on GIMBAL_JOINT (rad)
+DRAG_GEOM = "drag"  # the fluid-model ellipsoid (hidden, massless)
 
 # Elements inside mammal.xml / bird.xml (before prefixing).
 ANIMAL_BODY = "animal"  # mocap in every fidelity (animals are task logic, not physics)
@@ -36,6 +41,7 @@ GROUP_OCCLUDER = 1  # terrain, vegetation, walls
 GROUP_ANIMAL = 2
 GROUP_DRONE = 3
 GROUP_VISUAL = 4  # markers, gimbal housing: drawn, never hit by rays
+GROUP_AERO = 5  # the drone's drag ellipsoid: neither drawn nor hit by rays
 LOS_GROUPS = (GROUP_OCCLUDER, GROUP_ANIMAL, GROUP_DRONE)
 
 

@@ -70,8 +70,8 @@ def snapshot(sim, info: dict | None = None, env: int = 0) -> dict:
       env: which env.
 
     Returns:
-      dict with ``step`` (int), ``time`` (s), ``drone_pos`` (D, 3), ``drone_quat`` (D, 4),
-      ``drone_yaw`` (D,), ``target`` (D,) target animal of each drone, ``animal_pos`` (A, 3),
+      dict with ``step`` (int), ``time`` (s), ``drone_pos`` (D, 3), ``drone_quat`` (D, 4) airframe attitude
+      (dynamic fidelity: tilted), ``drone_yaw`` (D,) camera heading, ``gimbal`` (D,) rad, ``target`` (D,) target animal of each drone, ``animal_pos`` (A, 3),
       ``animal_quat`` (A, 4), ``response`` (A,) 0 calm / 1 avoid / 2 flee, ``disturbance`` (A,),
       ``reward`` (float), ``visible`` (D, A) bool, ``target_visible`` (D,) bool.
     """
@@ -84,6 +84,7 @@ def snapshot(sim, info: dict | None = None, env: int = 0) -> dict:
         "drone_pos": sim.drones.pos[e].copy(),
         "drone_quat": sim.drone_quat()[e].copy(),
         "drone_yaw": sim.drones.yaw[e].copy(),
+        "gimbal": sim.gimbal_angle()[e].copy(),
         "target": np.asarray(sim.target).copy(),
         "animal_pos": sim.animals.pos[e].copy(),
         "animal_quat": _yaw_quat(np.arctan2(heading[:, 1], heading[:, 0])),
@@ -219,7 +220,7 @@ class EpisodeRenderer:
         ids, m, d = self.ids, self.model, self.data
         d.mocap_pos[ids.drone_mocap] = snap["drone_pos"]
         d.mocap_quat[ids.drone_mocap] = snap["drone_quat"]
-        d.qpos[ids.gimbal_qpos] = 0.0  # the airframe quat already carries the camera yaw
+        d.qpos[ids.gimbal_qpos] = snap.get("gimbal", 0.0)  # kinematic: 0, the airframe quat carries the yaw
         d.mocap_pos[ids.animal_mocap] = snap["animal_pos"]
         d.mocap_quat[ids.animal_mocap] = snap["animal_quat"]
         m.geom_rgba[ids.animal_marker_geom] = RESPONSE_RGBA[np.clip(snap["response"], 0, 2)]

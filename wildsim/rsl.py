@@ -56,6 +56,8 @@ class RslRlVecEnv(VecEnv):
         self.episode_length_buf += 1
         self.episode_length_buf[torch.as_tensor(done)] = 0
         log = {f"/reward/{k}": float(np.mean(v)) for k, v in info.get("reward_terms", {}).items()}
+        log["/physics/failures"] = float(np.sum(info.get("physics_failure", 0)))  # dynamic fidelity
+        log["/physics/thrust_saturated"] = float(np.mean(info.get("thrust_saturated", 0)))
         if "episode" in info:
             for k in ("total_reward", "distance_reward", "disturbance_penalty", "length"):
                 if k in info["episode"]:

@@ -18,8 +18,8 @@ from wildsim import names
 
 ASSETS_DIR = Path(__file__).resolve().parent.parent / "assets" / "mjcf"
 
-# Fidelities build_spec knows. "dynamic" (free joint + rotor thrust) is planned, not implemented.
-FIDELITIES = ("kinematic",)
+# Fidelities build_spec knows: mocap drones, or free-flying ones (free joint + rotor thrust, wildsim.dynamics).
+FIDELITIES = ("kinematic", "dynamic")
 
 # Initial placement, so attached bodies never overlap; the env moves them via mocap_pos.
 _DRONE_START = np.array([0.0, 0.0, 20.0])
@@ -45,6 +45,28 @@ def _load(filename: str) -> mujoco.MjSpec:
     return mujoco.MjSpec.from_file(str(ASSETS_DIR / filename))
 
 
+def load_quadrotor(path: str | Path | None = None) -> mujoco.MjSpec:
+    """The airframe spec (default ``assets/mjcf/quadrotor.xml``); a clear error for a bad file.
+
+    Raises:
+      ValueError: the file is missing, not MJCF, or lacks the body ``names.DRONE_BODY`` with the free
+        joint ``names.FREE_JOINT``.
+    """
+    path = ASSETS_DIR / names.QUADROTOR_XML if path is None else Path(path)
+    if not path.is_file():
+        raise ValueError(f"quadrotor model {path}: no such file")
+    try:
+        spec = mujoco.MjSpec.from_file(str(path))
+    except ValueError as e:
+        raise ValueError(f"quadrotor model {path}: not a valid MJCF file: {e}") from e
+    if spec.body(names.DRONE_BODY) is None:
+        raise ValueError(f"quadrotor model {path}: no body named {names.DRONE_BODY!r}")
+    if spec.joint(names.FREE_JOINT) is None:
+        raise ValueError(f"quadrotor model {path}: body {names.DRONE_BODY!r} needs a free joint named "
+                         f"{names.FREE_JOINT!r}")
+    return spec
+
+
 def _check_args(
     drone_vfov_deg: Sequence[float], animal_kinds: Sequence[str], fidelity: str
 ) -> None:
@@ -67,6 +89,8 @@ def build_spec(
     animal_kinds: Sequence[str],
     occluders: Sequence[Occluder] = (),
     fidelity: str = "kinematic",
+    world_xml: str = names.SCENE_XML,
+    quadrotor_xml: str | Path | None = None,
 ) -> mujoco.MjSpec:
     """The scene spec: one quadrotor per fov entry, one animal per kind, plus occluder boxes.
 
@@ -74,24 +98,27 @@ def build_spec(
       drone_vfov_deg: (n_drones,) vertical field of view of each drone's camera, deg.
       animal_kinds: (n_animals,) each ``"mammal"`` or ``"bird"`` (keys of ``names.ANIMAL_XML``).
       occluders: boxes added to the world body in GROUP_OCCLUDER.
-      fidelity: ``"kinematic"``: drone and animal root bodies are mocap.
+      fidelity: ``"kinematic"``: drone and animal root bodies are mocap (the drone's free joint is
+        deleted); ``"dynamic"``: drones keep their free joint, actuators and sensors (animals stay mocap).
+      world_xml: the world file under ``assets/mjcf`` (``names.FLIGHT_XML``: the dynamic physics world).
+      quadrotor_xml: the airframe's MJCF (None: ``assets/mjcf/quadrotor.xml``).
 
     Raises:
       ValueError: empty drone list, bad fov, unknown animal kind or fidelity.
     """
     _check_args(drone_vfov_deg, animal_kinds, fidelity)
-    spec = _load(names.SCENE_XML)
+    spec = _load(world_xml)
     world = spec.worldbody
     frame = world.add_frame()  # attachment point at the world origin
 
     for i, fov in enumerate(drone_vfov_deg):
-        child = _load(names.QUADROTOR_XML)
+        child = load_quadrotor(quadrotor_xml)
+        if fidelity == "kinematic":
+            child.delete(child.joint(names.FREE_JOINT))
         prefix = names.drone_prefix(i)
         body = frame.attach_body(child.body(names.DRONE_BODY), prefix)
         body.pos = _DRONE_START + [0.0, _SPACING_Y * i, 0.0]
-        if fidelity == "kinematic":
-            body.mocap = True
-        # A "dynamic" fidelity would instead do body.add_freejoint() here (and add actuators).
+        body.mocap = fidelity == "kinematic"
         spec.camera(prefix + names.CAMERA).fovy = float(fov)
 
     for j, kind in enumerate(animal_kinds):
@@ -209,10 +236,15 @@ def compile_scene(
     animal_kinds: Sequence[str],
     occluders: Sequence[Occluder] = (),
     fidelity: str = "kinematic",
+    quadrotor_xml: str | Path | None = None,
 ) -> tuple[mujoco.MjModel, SceneIds]:
     """Compile :func:`build_spec` and resolve its ids; see there for the arguments."""
-    spec = build_spec(drone_vfov_deg, animal_kinds, occluders, fidelity)
-    model = spec.compile()
+    spec = build_spec(drone_vfov_deg, animal_kinds, occluders, fidelity, quadrotor_xml=quadrotor_xml)
+    try:
+        model = spec.compile()
+    except ValueError as e:
+        raise ValueError(f"scene: MuJoCo cannot compile the model "
+                         f"({quadrotor_xml or names.QUADROTOR_XML}): {e}") from e
     return model, SceneIds.from_model(model, len(drone_vfov_deg), animal_kinds)
 
 

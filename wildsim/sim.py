@@ -3,14 +3,15 @@
 Arrays are shaped ``(n_envs, n_drones, ...)`` for drones and ``(n_envs, n_animals, ...)`` for animals
 (E, D, A below). A step is a fixed pipeline of pure functions chosen at construction:
 
-1. drones: decode the action in the camera frame, move (kinematic: ``x += (v u + wind) dt``,
-   altitude clamped), smooth the camera yaw;
+1. drones: decode the action in the camera frame, advance the wind, fly (the *flight* chosen at construction
+   by ``cfg.fidelity``: ``wildsim.kinematics``, the paper's ``x += (v u + wind) dt`` with the altitude clamped,
+   or ``wildsim.dynamics``, a MuJoCo quadrotor under a velocity controller), smooth the camera yaw;
 2. disturbance of every drone on every animal, saturating aggregation, escape direction;
 3. animals: response state, then the movement chosen at construction: the models' behaviour switch,
    movement kernel, response layer and move (``_model_animals``), or the next position of a recorded GPS
    track (``_replay_animals``, ``cfg.replay``);
 4. sensing: camera-frame view, field of view and range, MuJoCo line-of-sight rays, memory;
-5. reward terms, termination (target lost past grace, hard safety) and truncation (2048 steps);
+5. reward terms, termination (target lost past grace, hard safety, physics failure) and truncation (2048 steps);
 6. per-env auto-reset of finished episodes (their final observation is kept in ``info``).
 
 Actions are ``(E, D, 5)`` in [-1, 1] (values outside are clipped): direction ``(fwd, lat, up)`` in the
@@ -26,9 +27,10 @@ import numpy as np
 
 from wildsim import disturbance as dist_model
 from wildsim import movement as mv
-from wildsim import resources, reward, scene
+from wildsim import resources, reward, scene, wind
 from wildsim.config import EnvConfig, dwell_steps
-from wildsim.geometry import camera_axes, view_direction
+from wildsim.geometry import view_direction
+from wildsim.kinematics import KinematicFlight
 from wildsim.rng import StepNoise, episode_seeds, normal_from_uniform
 from wildsim.sensing import LineOfSight, View, view
 
@@ -36,7 +38,7 @@ DRONE_FEATURES = ("view_x", "view_y", "view_z", "altitude", "alpha", "range", "h
 OTHER_FEATURES = ("rel_x", "rel_y", "rel_z", "rel_norm")
 ANIMAL_FEATURES = ("visible", "distance", "v_angle", "h_angle", "vel_x", "vel_y", "vel_z", "seen_distance",
                    "seen_v_angle", "seen_h_angle", "since_seen", "is_target")
-TERMINATION_REASONS = ("running", "lost", "hard", "time_limit")
+TERMINATION_REASONS = ("running", "lost", "hard", "time_limit", "physics_failure")
 
 
 def _mean1(x: np.ndarray) -> np.ndarray:
@@ -88,7 +90,7 @@ class DroneState:
     yaw: np.ndarray  # (E, D) rad, camera yaw
     speed: np.ndarray  # (E, D) m/s, commanded speed of the last step (0 when hovering)
     u: np.ndarray  # (E, D, 3) unit commanded direction of the last step (0 when hovering)
-    vel: np.ndarray  # (E, D, 3) m/s, ground velocity of the last step (including wind)
+    vel: np.ndarray  # (E, D, 3) m/s, ground velocity at the end of the last step (kinematic: including wind)
     theta: np.ndarray  # (E, D) rad, last camera yaw command
     lost: np.ndarray  # (E, D) int, consecutive steps without the target
     seen: np.ndarray  # (E, D, A, 3) last-seen (distance / range, v_norm, h_norm)
@@ -96,7 +98,7 @@ class DroneState:
 
 
 class Simulator:
-    """Batched kinematic simulator (see module docstring).
+    """Batched simulator of either fidelity (see module docstring).
 
     Args:
       cfg: a validated ``EnvConfig`` (``wildsim.config.resolve``).
@@ -138,9 +140,19 @@ class Simulator:
                                                    cfg.disturbance.s_z)))
         self.layout = ObsLayout(d, a)
         self.obs_size = self.layout.size
+        # The scene (mocap drones and animals): line of sight and rendering, in both fidelities.
         self.model, self.ids = scene.compile_scene([t.vfov_deg for t in dr], [cfg.animal_kind] * a,
-                                                   occluders=cfg.occluders)
+                                                   occluders=cfg.occluders, quadrotor_xml=cfg.dynamics.quadrotor)
         self.pitch = self.ids.camera_pitch
+        flight_args = (e, self.pitch, self._ed["z_min"], self._ed["z_max"], self._ed["yaw_rate"])
+        if cfg.fidelity == "dynamic":
+            from wildsim.dynamics import DynamicFlight
+
+            self.flight = DynamicFlight(cfg, *flight_args)
+            self._still = cfg.dynamics.still_speed  # m/s: slower counts as hovering for the heading term
+        else:
+            self.flight = KinematicFlight(e, d, cfg.world.dt, *flight_args[1:])
+            self._still = 1e-9
         # One drone over one animal spawns at >= spawn_min from it, at a height spawn * sin(pitch): then every spawn
         # is safe by construction and the per-reset check can be skipped.
         self._spawn_always_safe = bool(
@@ -174,8 +186,8 @@ class Simulator:
         if self.uses_pois:
             slots["choice"] = a
             slots["eps"] = a
-        if cfg.wind.kind == "gusty":
-            slots["wind"] = 2
+        if wind.DRAWS[cfg.wind.kind]:
+            slots["wind"] = wind.DRAWS[cfg.wind.kind]
         self.noise = StepNoise(slots)
         self._all = np.arange(e)
         # Per-env state.
@@ -195,7 +207,8 @@ class Simulator:
         self._obs64 = np.zeros((e, d, self.obs_size))  # assembled in float64, cast to ``obs`` once per pass
         self._constant_features()
         self.visible = np.zeros((e, d, a), bool)
-        self._axes = np.zeros((e, d, 3, 3))
+        self._axes = np.zeros((e, d, 3, 3))  # camera frames of the last observation (sensing)
+        self._cmd_axes = np.zeros((e, d, 3, 3))  # the frames the next action's direction is read in
         self._stats = np.zeros((e, 4))  # reward, distance metric, D_bar, steps
         self._resp_steps = np.zeros((e, a, 3))  # animal-steps calm, avoid, flee
         self._resp_codes = np.array([mv.CALM, mv.AVOID, mv.FLEE])
@@ -311,9 +324,10 @@ class Simulator:
         dr.seen[ids] = np.array([1.0, 0.0, 0.0])
         dr.since[ids] = 1.0
         if cfg.wind.kind != "none":
-            base = cfg.wind.speed * np.stack([np.cos(wind_dir), np.sin(wind_dir), np.zeros(len(ids))], -1)
+            base = wind.base(cfg.wind, wind_dir)
             self.wind_base[ids] = base
             self.wind[ids] = base
+        self.flight.reset(ids, dpos, yaw)
         self._stats[ids] = 0.0
         self._resp_steps[ids] = 0.0
 
@@ -321,7 +335,7 @@ class Simulator:
     # State snapshots (for resumable training).
 
     _STATE_ARRAYS = ("keys", "step_count", "tables", "pois", "wind", "wind_base", "obs", "_obs64", "visible",
-                     "_axes", "_stats", "_resp_steps")
+                     "_axes", "_cmd_axes", "_stats", "_resp_steps")
 
     def get_state(self) -> dict:
         """A copy of every per-env state (generators, drones, animals, episode statistics, observation):
@@ -330,6 +344,7 @@ class Simulator:
         state["gens"] = [g.bit_generator.state for g in self.gens]
         state["drones"] = {f: v.copy() for f, v in vars(self.drones).items()}
         state["animals"] = {f: v.copy() for f, v in vars(self.animals).items()}
+        state["flight"] = self.flight.get_state()
         return state
 
     def set_state(self, state: dict) -> None:
@@ -346,6 +361,7 @@ class Simulator:
         for obj, part in ((self.drones, state["drones"]), (self.animals, state["animals"])):
             for f, v in part.items():
                 setattr(obj, f, np.array(v, copy=True))
+        self.flight.set_state(state.get("flight", {}))
 
     # ------------------------------------------------------------------------------------------
     # Step.
@@ -379,8 +395,8 @@ class Simulator:
         dr, an = self.drones, self.animals
         noise = self.noise.draw(self.keys, self.step_count)
 
-        # 1. Drones: camera-frame direction -> world, speed mapping, kinematics, yaw smoothing.
-        axes = self._axes  # (E, D, 3, 3) camera frame of the last observation, which the action refers to
+        # 1. Drones: camera-frame direction -> world, speed mapping, wind, flight (with yaw smoothing).
+        axes = self._cmd_axes  # (E, D, 3, 3) camera frame of the last observation, which the action refers to
         dvec = act[..., :3]
         dn = _norm(dvec)
         moving = dn > 1e-9
@@ -389,25 +405,16 @@ class Simulator:
         c = self._ed
         speed = np.where(moving, (act[..., 3] + 1.0) * 0.5 * c["v_span"] + c["v_min"], 0.0)
         theta = act[..., 4] * c["theta_max"]
-        if cfg.wind.kind == "gusty":
-            g = noise["wind"]
-            r = np.sqrt(-2.0 * np.log(g[:, 0]))
-            gust = np.zeros((self.n_envs, 3))
-            gust[:, 0], gust[:, 1] = r * np.cos(2 * np.pi * g[:, 1]), r * np.sin(2 * np.pi * g[:, 1])
-            rho = cfg.wind.gust_retention
-            self.wind = rho * self.wind + (1.0 - rho) * self.wind_base + cfg.wind.gust_sigma * gust
-        new_pos = dr.pos + (speed[..., None] * u + self.wind[:, None, :]) * dt
-        new_pos[..., 2] = np.minimum(np.maximum(new_pos[..., 2], c["z_min"]), c["z_max"])
+        if "wind" in noise:
+            self.wind = wind.advance(cfg.wind, self.wind, self.wind_base, noise["wind"], dt)
         reversal = np.maximum(0.0, -np.einsum("...i,...i->...", u, dr.u))
-        dr.vel = (new_pos - dr.pos) / dt
-        dr.pos = new_pos
+        flags = self.flight.move(dr, u, speed, theta, self.wind)
         dr.u, dr.speed, dr.theta = u, speed, theta
-        dr.yaw = (dr.yaw + c["yaw_rate"] * theta + np.pi) % (2.0 * np.pi) - np.pi
 
         # 2. Disturbance of every drone on every animal.
         rel = dr.pos[:, None, :, :] - an.pos[:, :, None, :]  # (E, A, D, 3) drone - animal
         vn = _norm(dr.vel)[..., None]
-        ddir = np.where(vn > 1e-9, dr.vel / np.maximum(vn, 1e-9), 0.0)
+        ddir = np.where(vn > self._still, dr.vel / np.maximum(vn, 1e-9), 0.0)
         delta = dist_model.pairwise(rel, ddir[:, None, :, :], an.heading[:, :, None, :], cfg.disturbance,
                                     self.multiplier)  # (E, A, D)
         d_total, escape = dist_model.aggregate(delta, rel, an.heading)
@@ -428,7 +435,8 @@ class Simulator:
         terms, metric, d_bar, hard = self._reward_terms(vw, tv, d_total, reversal)
         rew = reward.total(terms, cfg.reward)
         lost_out = (dr.lost >= cfg.reward.lost_grace).any(axis=1)
-        terminated = lost_out | (hard & cfg.reward.terminate_on_hard)
+        failed = flags["physics_failure"]
+        terminated = lost_out | (hard & cfg.reward.terminate_on_hard) | failed
         truncated = (self.step_count >= cfg.world.max_steps) & ~terminated
         resp = an.response
         st = self._stats
@@ -438,9 +446,10 @@ class Simulator:
         st[:, 3] += 1.0
         self._resp_steps += resp[..., None] == self._resp_codes  # (E, A, 3) steps spent calm / avoid / flee
         info = self._info(terms, rew, metric, d_bar, d_total, d_single, delta, tv)
+        info.update(flags)
         done = terminated | truncated
         if done.any():
-            self._finish(info, done, lost_out, hard & cfg.reward.terminate_on_hard, truncated)
+            self._finish(info, done, lost_out, hard & cfg.reward.terminate_on_hard, failed)
         return self.obs, rew, terminated, truncated, info
 
     def _model_animals(self, noise: dict, d_total: np.ndarray, escape: np.ndarray) -> None:
@@ -534,9 +543,10 @@ class Simulator:
         cfg, dr, an = self.cfg, self.drones, self.animals
         full = ids is self._all
         sel = slice(None) if full else ids
-        pos, yaw, apos = dr.pos[sel], dr.yaw[sel], an.pos[sel]
-        axes = camera_axes(yaw, self.pitch)
+        pos, apos = dr.pos[sel], an.pos[sel]
+        axes, cmd_axes = self.flight.frames(None if full else ids, dr)
         self._axes[sel] = axes
+        self._cmd_axes[sel] = cmd_axes
         n = pos.shape[0]
         hh, hv, rr = (self._eda[k][:n] for k in ("half_hfov", "half_vfov", "range"))
         vw = view(pos, axes, apos, hh, hv, rr)
@@ -663,13 +673,13 @@ class Simulator:
             "step": self.step_count.copy(),
         }
 
-    def _finish(self, info: dict, done: np.ndarray, lost: np.ndarray, hard: np.ndarray, truncated: np.ndarray) -> None:
+    def _finish(self, info: dict, done: np.ndarray, lost: np.ndarray, hard: np.ndarray, failed: np.ndarray) -> None:
         """Episode records and per-env auto-reset of the finished envs."""
         ids = np.nonzero(done)[0]
         st = self._stats[ids]
         steps = st[:, 3]
         resp = _mean1(self._resp_steps[ids])  # (k, 3) mean over animals of steps in each state
-        reason = np.where(lost[ids], 1, np.where(hard[ids], 2, 3))
+        reason = np.where(failed[ids], 4, np.where(lost[ids], 1, np.where(hard[ids], 2, 3)))
         info["episode"] = {
             "total_reward": st[:, 0] / self.cfg.world.max_steps,
             "distance_reward": st[:, 1] / steps,
@@ -691,6 +701,9 @@ class Simulator:
     # State for rendering and tests.
 
     def drone_quat(self) -> np.ndarray:
-        """(E, D, 4) airframe orientation (w, x, y, z): kinematic drones face their camera yaw."""
-        h = self.drones.yaw / 2.0
-        return np.stack([np.cos(h), np.zeros_like(h), np.zeros_like(h), np.sin(h)], -1)
+        """(E, D, 4) airframe orientation (w, x, y, z): kinematic drones are level and face their camera yaw."""
+        return self.flight.quat(self.drones)
+
+    def gimbal_angle(self) -> np.ndarray:
+        """(E, D) gimbal yaw relative to the airframe, rad (0 in kinematic fidelity)."""
+        return self.flight.gimbal(self.drones)
