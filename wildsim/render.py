@@ -71,9 +71,10 @@ def snapshot(sim, info: dict | None = None, env: int = 0) -> dict:
 
     Returns:
       dict with ``step`` (int), ``time`` (s), ``drone_pos`` (D, 3), ``drone_quat`` (D, 4) airframe attitude
-      (dynamic fidelity: tilted), ``drone_yaw`` (D,) camera heading, ``gimbal`` (D,) rad, ``target`` (D,) target animal of each drone, ``animal_pos`` (A, 3),
-      ``animal_quat`` (A, 4), ``response`` (A,) 0 calm / 1 avoid / 2 flee, ``disturbance`` (A,),
-      ``reward`` (float), ``visible`` (D, A) bool, ``target_visible`` (D,) bool.
+      (dynamic fidelity: tilted), ``drone_yaw`` (D,) camera heading, ``gimbal`` (D,) rad, ``target`` (D,)
+      target animal of each drone, ``animal_pos`` (A, 3), ``animal_quat`` (A, 4), ``response`` (A,) 0 calm /
+      1 avoid / 2 flee, ``disturbance`` (A,), ``reward`` (float), ``visible`` (D, A) bool, ``target_visible``
+      (D,) bool.
     """
     e = int(env)
     heading = sim.animals.heading[e]
