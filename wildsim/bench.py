@@ -211,7 +211,8 @@ def main(argv: list[str] | None = None) -> dict:
             result["envs"].append(r)
             print(f"n_envs={n:4d}: {r['env_steps_per_s']:9,.0f} env-steps/s; raw mj_step "
                   f"{r['raw_mj_steps_per_s']:9,.0f}/s / {r['physics_steps_per_env_step']} = limit "
-                  f"{r['physical_limit_env_steps_per_s']:9,.0f}; fraction {r['fraction_of_physical_limit']:.2f}; {r['physics_failures']} physics failures")
+                  f"{r['physical_limit_env_steps_per_s']:9,.0f}; fraction {r['fraction_of_physical_limit']:.2f}; "
+                  f"{r['physics_failures']} physics failures")
         return write_result(out, result)
     result = {
         "benchmark": "wildsim.bench", "fidelity": args.fidelity,
