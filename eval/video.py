@@ -1,7 +1,11 @@
 """Render one monitoring episode to an .mp4: chase view | drone camera, with a text overlay.
 
     python -m eval.video --policy baseline|runs/<run> --out episode.mp4 [--preset paper-single] [--behaviour crw]
-        [--seed 42] [--steps N] [--width 640 --height 360] [--fps 10] [--every 1] [--msaa 0]
+        [--fidelity kinematic|dynamic] [--set KEY=VALUE ...] [--seed 42] [--steps N] [--width 640 --height 360]
+        [--fps 10] [--every 1] [--msaa 0] [--closeup]
+
+``--fidelity dynamic`` flies the MuJoCo quadrotor; its video adds a close-up of the tilting airframe (bottom left
+of the chase view; ``--no-closeup`` drops it) and each drone's tilt and gimbal angle in the text.
 
 The episode is rolled out first, then rendered and streamed to ffmpeg (``wildsim.render``). Default
 ``--steps``: the whole episode (up to 2048 frames = 204.8 s of video at 10 fps).
@@ -14,7 +18,7 @@ import time
 from pathlib import Path
 
 from eval.evaluate import load_policy, trained_env
-from wildsim.config import BEHAVIOURS, PRESETS, resolve
+from wildsim.config import BEHAVIOURS, FIDELITIES, PRESETS, ConfigError, parse_overrides, resolve
 from wildsim.render import EpisodeRenderer, record_episode, write_video
 
 
@@ -25,6 +29,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--preset", default=None, choices=sorted(PRESETS),
                    help="default: the preset a run was trained with, else paper-single")
     p.add_argument("--behaviour", default="crw", choices=BEHAVIOURS, help="animal movement model")
+    p.add_argument("--fidelity", default="kinematic", choices=FIDELITIES, help="drone model")
+    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="config overrides by dotted path")
+    p.add_argument("--closeup", action=argparse.BooleanOptionalAction, default=None,
+                   help="close-up of the drone (default: on in dynamic fidelity)")
     p.add_argument("--seed", type=int, default=42)
     p.add_argument("--steps", type=int, default=None, help="at most this many frames (default: whole episode)")
     p.add_argument("--width", type=int, default=640, help="width of each of the two panels, px")
@@ -39,12 +47,17 @@ def main(argv: list[str] | None = None) -> Path:
     args = parse_args(argv)
     if Path(args.out).suffix.lower() != ".mp4":
         raise SystemExit(f"eval.video: --out {args.out}: must end in .mp4")
-    preset, overrides = trained_env([args.policy], args.preset, {})
-    cfg = resolve(preset, behaviour=args.behaviour, **overrides)
+    try:
+        preset, overrides = trained_env([args.policy], args.preset, parse_overrides(args.set))
+        overrides["fidelity"] = args.fidelity
+        cfg = resolve(preset, behaviour=args.behaviour, **overrides)
+    except ConfigError as e:
+        raise SystemExit(f"config error: {e}") from e
     policy = load_policy(args.policy, cfg)
+    closeup = args.fidelity == "dynamic" if args.closeup is None else args.closeup
     t0 = time.perf_counter()
     sim, snaps = record_episode(cfg, policy, seed=args.seed, max_steps=args.steps, every=args.every)
-    with EpisodeRenderer(sim.model, sim.ids, args.width, args.height, samples=args.msaa) as r:
+    with EpisodeRenderer(sim.model, sim.ids, args.width, args.height, samples=args.msaa, closeup=closeup) as r:
         path = write_video(r.frames(snaps), args.out, fps=args.fps)
     dt = time.perf_counter() - t0
     print(f"{path}: {len(snaps)} frames ({len(snaps) / args.fps:.1f} s of video) in {dt:.1f} s "

@@ -164,13 +164,15 @@ class EpisodeRenderer:
       floor_grid: rendering grid spacing of the floor plane, m (the scene's 1 m subdivides the 4 km
         floor into as many quads as MuJoCo allows; 50 m renders the same image, mean pixel difference
         < 0.001, in about half the time with MSAA off). None keeps the scene's value.
+      closeup: add a close-up of the drone (a third of the panel, bottom left of the chase view) so that its
+        attitude can be seen: in dynamic fidelity the airframe tilts as it accelerates and the gimbal turns.
 
     Raises:
       RuntimeError: no OpenGL context could be created (``MUJOCO_GL``: egl, osmesa or glfw).
     """
 
     def __init__(self, model: mujoco.MjModel, ids: SceneIds, width: int = 640, height: int = 360, drone: int = 0,
-                 overlay: bool = True, samples: int = 0, floor_grid: float | None = 50.0):
+                 overlay: bool = True, samples: int = 0, floor_grid: float | None = 50.0, closeup: bool = False):
         if width < 16 or height < 16:
             raise ValueError(f"panel size: need width, height >= 16, got {width} x {height}")
         if height % 2:
@@ -193,6 +195,13 @@ class EpisodeRenderer:
             raise RuntimeError(f"cannot create an offscreen OpenGL context (MUJOCO_GL="
                                f"{os.environ.get('MUJOCO_GL')!r}; headless, it must be set, e.g. to egl, before "
                                f"mujoco is first imported): {e}") from e
+        self.closeup = None
+        if closeup:
+            ch = max(16, (self.height // 3) // 2 * 2)
+            self.closeup = mujoco.Renderer(m, ch, max(16, self.width // 3))
+            self.near = mujoco.MjvCamera()
+            self.near.type = mujoco.mjtCamera.mjCAMERA_FREE
+            self.near.elevation, self.near.distance = -12.0, 1.3
         self.option = mujoco.MjvOption()
         self.option.geomgroup[:5] = 1  # drones (3) and marker discs (4) too
         self.chase = mujoco.MjvCamera()
@@ -208,6 +217,9 @@ class EpisodeRenderer:
         if getattr(self, "renderer", None) is not None:
             self.renderer.close()
             self.renderer = None
+        if getattr(self, "closeup", None) is not None:
+            self.closeup.close()
+            self.closeup = None
 
     def __enter__(self) -> EpisodeRenderer:
         return self
@@ -268,6 +280,13 @@ class EpisodeRenderer:
         marks = self._project(np.concatenate([snap["drone_pos"], snap["animal_pos"]])) if self.overlay else None
         right = self._draw(int(self.ids.camera[self.drone]))
         frame = np.concatenate([left, right], axis=1)
+        if self.closeup is not None:  # the airframe from 1.3 m, behind and to the side of its camera heading
+            k = self.drone
+            self.near.lookat[:] = snap["drone_pos"][k] + [0.0, 0.0, 0.05]
+            self.near.azimuth = float(np.degrees(snap["drone_yaw"][k])) + 140.0
+            self.closeup.update_scene(self.data, camera=self.near, scene_option=self.option)
+            img = self.closeup.render()
+            frame[self.height - img.shape[0]:self.height, :img.shape[1]] = img
         if self.overlay:
             frame = self._annotate(frame, snap, marks)
         return frame
@@ -340,12 +359,21 @@ class EpisodeRenderer:
         for k in range(n_d):
             seen = "yes" if snap["target_visible"][k] else "no"
             lines.append((f"drone{k} sees animal{int(snap['target'][k])}: {seen}", (255, 255, 255, 255)))
+        q = np.asarray(snap["drone_quat"])
+        tilt = np.degrees(np.arccos(np.clip(1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2), -1.0, 1.0)))
+        if np.any(tilt > 0.05):  # dynamic fidelity: the airframe's tilt and the gimbal's turn
+            gimbal = np.degrees(np.asarray(snap.get("gimbal", np.zeros(n_d))))
+            for k in range(n_d):
+                lines.append((f"drone{k} tilt {tilt[k]:4.1f} deg, gimbal {gimbal[k]:+5.1f} deg", (200, 220, 255, 255)))
         sprites = [self._text_sprite(t, c, box=None) for t, c in lines]
         bw, bh = max(sp.shape[1] for sp in sprites), lh * len(lines) + 6
         region = frame[:bh, :bw]
         region[:] = (region.astype(np.uint16) * (255 - 140) // 255).astype(np.uint8)  # dark translucent box
         for i, sp in enumerate(sprites):
             self._blit(frame, sp, 0, 2 + i * lh)
+        if self.closeup is not None:
+            sp = self._text_sprite(f"drone{self.drone} close-up", box=None)
+            self._blit(frame, sp, 0, h - self.closeup.height)
         # Panel labels, bottom right of each panel.
         for x0, t in ((0, "chase"), (w, f"drone{self.drone} camera")):
             sp = self._text_sprite(t)

@@ -1,0 +1,341 @@
+"""Compare the kinematic and dynamic fidelities on the same work.
+
+    python -m eval.fidelity --policy baseline --episodes 50
+    python -m eval.fidelity --policy runs/<run> --episodes 50 --set wind.kind=constant --out results/fidelity-wind
+
+Runs the same episode seeds (42.. as ``eval.evaluate``) with the same policy in both fidelities, every episode to
+its end (one env per episode, no auto-reset), and reports side by side:
+
+* the paper's metrics per fidelity, and the paired difference of total reward (Wilcoxon signed-rank p);
+* velocity tracking: |ground velocity - commanded velocity| over every drone-step (RMS, 95th percentile); the
+  command is the action's, after the controller's saturation in dynamic fidelity; the kinematic drone is off by
+  the wind only;
+* time to reach a commanded speed: from hover, a horizontal forward command of 5, 10, 15 and 20 m/s; the first
+  time the ground speed is within 10 % of it (and the overshoot);
+* how far the drone trajectories drift apart over time: |p_dynamic(t) - p_kinematic(t)| on the same seed, median
+  and 90th percentile over the episodes still running in both;
+* camera attitude error: the angle between the camera's view direction (MuJoCo's camera frame) and the commanded
+  one (reference yaw at the nominal 35 deg pitch); zero by construction in kinematic fidelity;
+* saturation and physics failures; throughput of each fidelity (env-steps/s of these rollouts, every env stepped
+  until the last episode ends, policy included).
+
+Writes ``table.md``, ``fidelity.json``, ``episodes.parquet`` and plots ``trajectories.png`` (overlay of the first
+episodes), ``tracking_error.png`` (histogram) and ``divergence.png`` to ``--out`` (default ``results/fidelity``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from eval.evaluate import LABELS, load_policy, trained_env
+from wildsim import evaluation
+from wildsim.config import BEHAVIOURS, PRESETS, ConfigError, EnvConfig, parse_overrides, resolve
+from wildsim.geometry import camera_axes
+from wildsim.sim import TERMINATION_REASONS, Simulator
+
+FIDELITIES = ("kinematic", "dynamic")
+STEP_SPEEDS = (5.0, 10.0, 15.0, 20.0)  # m/s, step-response probe
+DIVERGENCE_TIMES = (1.0, 5.0, 10.0, 30.0, 60.0, 120.0, 200.0)  # s
+
+
+def rollout(cfg: EnvConfig, policy, episodes: int, first_seed: int) -> dict:
+    """One episode per env (seeds first_seed..), each to its end; per-step traces of every drone."""
+    sim = Simulator(cfg, n_envs=episodes, seed=first_seed, autoreset=False)
+    t_max, e, d = cfg.world.max_steps, episodes, cfg.n_drones
+    trace = {k: np.full((t_max, e, d, 3), np.nan) for k in ("pos", "vel", "cmd", "view", "ref")}
+    trace["animal"] = np.full((t_max, e, 2), np.nan)
+    alive = np.zeros((t_max, e), bool)
+    running = np.ones(e, bool)
+    records: dict[int, dict] = {}
+    cmd_sat = thrust_sat = failures = 0
+    obs, steps, stepped, t0 = sim.obs, 0, 0, time.perf_counter()
+    for t in range(t_max):
+        obs, _, term, trunc, info = sim.step(policy(obs))
+        steps += int(running.sum())
+        stepped += e  # finished envs are stepped too (no auto-reset): the throughput counts them
+        alive[t] = running
+        trace["pos"][t] = sim.drones.pos
+        trace["vel"][t] = sim.drones.vel
+        trace["cmd"][t] = info["velocity_command"]
+        trace["view"][t] = sim._axes[..., 0, :]
+        trace["ref"][t] = camera_axes(sim.flight.yaw_reference(sim.drones), sim.pitch)[..., 0, :]
+        trace["animal"][t] = sim.animals.pos[:, 0, :2]
+        cmd_sat += int(info["command_saturated"][running].sum())
+        thrust_sat += int(info["thrust_saturated"][running].sum())
+        failures += int(info["physics_failure"][running].sum())
+        if "episode" in info:
+            ep = info["episode"]
+            for k, i in enumerate(info["episode_ids"]):
+                if running[i]:
+                    records[int(i)] = {m: float(ep[m][k]) for m in evaluation.METRICS} | {
+                        "reason": TERMINATION_REASONS[int(ep["reason"][k])]}
+        running &= ~(term | trunc)
+        if not running.any():
+            break
+    wall = time.perf_counter() - t0
+    for k in trace:
+        trace[k][~alive] = np.nan
+    rows = [{"episode": i, "seed": first_seed + i} | records[i] for i in range(e)]
+    return {"episodes": pd.DataFrame(rows), "trace": trace, "alive": alive, "env_steps": steps,
+            "env_steps_per_s": stepped / wall, "drone_steps": steps * d, "command_saturated": cmd_sat,
+            "thrust_saturated": thrust_sat, "physics_failures": failures}
+
+
+def step_response(cfg: EnvConfig, speeds=STEP_SPEEDS, seconds: float = 8.0, seed: int = 0) -> list[dict]:
+    """From hover, a horizontal forward command of each speed (one env each): time to within 10 % and overshoot."""
+    cfg = resolve(cfg, **{"reward.lost_grace": 100_000})
+    sim = Simulator(cfg, n_envs=len(speeds), seed=seed, autoreset=False)
+    drone = cfg.drones[0]
+    pitch = sim.pitch
+    act = np.zeros((len(speeds), cfg.n_drones, 5))
+    act[..., 0], act[..., 2] = np.cos(pitch), np.sin(pitch)  # camera-frame direction of horizontal forward
+    v = np.minimum(np.asarray(speeds), drone.v_max)
+    act[..., 3] = (2.0 * (v - drone.v_min) / (drone.v_max - drone.v_min) - 1.0)[:, None]
+    out = []
+    speed = np.zeros((int(seconds / cfg.world.dt), len(speeds)))
+    for t in range(speed.shape[0]):
+        sim.step(act)
+        speed[t] = np.linalg.norm(sim.drones.vel[:, 0, :2], axis=-1)
+    for j, target in enumerate(v):
+        near = np.abs(speed[:, j] - target) <= 0.1 * target
+        reach = (int(np.argmax(near)) + 1) * cfg.world.dt if near.any() else None
+        out.append({"speed": float(target), "time_to_within_10pct_s": reach,
+                    "overshoot_pct": float(max(0.0, speed[:, j].max() - target) / target * 100.0),
+                    "final_speed": float(speed[-1, j])})
+    return out
+
+
+def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    cos = np.einsum("...i,...i->...", a, b) / (np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1))
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def _stats(x: np.ndarray) -> dict:
+    x = x[np.isfinite(x)]
+    return {"rms": float(np.sqrt(np.mean(x**2))) if x.size else float("nan"),
+            "p95": float(np.percentile(x, 95)) if x.size else float("nan"),
+            "mean": float(np.mean(x)) if x.size else float("nan"), "n": int(x.size)}
+
+
+def analyse(runs: dict[str, dict], dt: float) -> dict:
+    """Tracking error, camera error and trajectory divergence from the two rollouts."""
+    out: dict = {}
+    for f, r in runs.items():
+        tr = r["trace"]
+        out[f] = {"velocity_error": _stats(np.linalg.norm(tr["vel"] - tr["cmd"], axis=-1)),
+                  "camera_error_deg": _stats(_angle_deg(tr["view"], tr["ref"])),
+                  "env_steps_per_s": r["env_steps_per_s"], "env_steps": r["env_steps"],
+                  "command_saturated_fraction": r["command_saturated"] / max(r["drone_steps"], 1),
+                  "thrust_saturated_fraction": r["thrust_saturated"] / max(r["drone_steps"], 1),
+                  "physics_failures": r["physics_failures"]}
+    both = runs["kinematic"]["alive"] & runs["dynamic"]["alive"]
+    gap = np.linalg.norm(runs["dynamic"]["trace"]["pos"] - runs["kinematic"]["trace"]["pos"], axis=-1).max(axis=-1)
+    gap[~both] = np.nan  # (T, E) largest drone distance between the fidelities
+    curve = []
+    for t in DIVERGENCE_TIMES:
+        k = int(round(t / dt)) - 1
+        col = gap[k] if k < gap.shape[0] else np.array([])
+        col = col[np.isfinite(col)]
+        curve.append({"t_s": t, "episodes": int(col.size),
+                      "median_m": float(np.median(col)) if col.size else None,
+                      "p90_m": float(np.percentile(col, 90)) if col.size else None})
+    out["divergence"] = curve
+    out["_gap"] = gap
+    return out
+
+
+def paired(df: pd.DataFrame, metric: str = "total_reward") -> dict:
+    a = df[df.fidelity == "kinematic"].set_index("seed")[metric]
+    b = df[df.fidelity == "dynamic"].set_index("seed")[metric]
+    diff = (b - a.reindex(b.index)).dropna()
+    p = float(stats.wilcoxon(diff).pvalue) if len(diff) > 1 and (diff != 0).any() else 1.0
+    return {"n": int(len(diff)), "mean_diff": float(diff.mean()), "p_wilcoxon": p, "dynamic_better": int((diff > 0).sum())}
+
+
+def table(df: pd.DataFrame, res: dict, steps: dict, header: str) -> str:
+    f0, f1 = FIDELITIES
+    lines = [header, "", "| | kinematic | dynamic |", "|---|---|---|"]
+    for m in evaluation.METRICS:
+        cells = []
+        for f in FIDELITIES:
+            x = df[df.fidelity == f][m]
+            cells.append(f"{x.mean():.1f} ± {x.std(ddof=1):.1f}" if m == "length" else
+                         f"{x.mean():.3f} ± {x.std(ddof=1):.3f}")
+        lines.append(f"| {LABELS[m]} | " + " | ".join(cells) + " |")
+    for f in (f0, f1):
+        res[f]["reasons"] = df[df.fidelity == f].reason.value_counts().to_dict()
+    lines.append("| Episode ends | " + " | ".join(", ".join(f"{k} {v}" for k, v in res[f]["reasons"].items())
+                                                for f in FIDELITIES) + " |")
+    v = {f: res[f]["velocity_error"] for f in FIDELITIES}
+    c = {f: res[f]["camera_error_deg"] for f in FIDELITIES}
+    lines += [
+        f"| Velocity tracking error, RMS (m/s) | {v[f0]['rms']:.3f} | {v[f1]['rms']:.3f} |",
+        f"| Velocity tracking error, 95th pct (m/s) | {v[f0]['p95']:.3f} | {v[f1]['p95']:.3f} |",
+        f"| Camera attitude error, RMS (deg) | {c[f0]['rms']:.2f} | {c[f1]['rms']:.2f} |",
+        f"| Camera attitude error, 95th pct (deg) | {c[f0]['p95']:.2f} | {c[f1]['p95']:.2f} |",
+        "| Commanded speed saturated (drone-steps) | "
+        + " | ".join(f"{100 * res[f]['command_saturated_fraction']:.1f} %" for f in FIDELITIES) + " |",
+        "| Rotor thrust saturated (drone-steps) | "
+        + " | ".join(f"{100 * res[f]['thrust_saturated_fraction']:.1f} %" for f in FIDELITIES) + " |",
+        "| Physics failures | " + " | ".join(str(res[f]["physics_failures"]) for f in FIDELITIES) + " |",
+        "| Throughput (env-steps/s, policy included) | "
+        + " | ".join(f"{res[f]['env_steps_per_s']:,.0f}" for f in FIDELITIES) + " |",
+    ]
+    t = res["paired_total_reward"]
+    lines += ["", f"Paired difference of total reward, dynamic - kinematic: {t['mean_diff']:+.3f} "
+                  f"(Wilcoxon p = {t['p_wilcoxon']:.2g}; dynamic higher in {t['dynamic_better']} of {t['n']}).", "",
+              "Time to reach a commanded speed (horizontal forward step from hover; first time within 10 %):", "",
+              "| Command (m/s) | " + " | ".join(f"{s['speed']:.0f}" for s in steps["kinematic"]) + " |",
+              "|---|" + "---|" * len(steps["kinematic"])]
+    for f in FIDELITIES:
+        lines.append(f"| {f} (s; overshoot) | " + " | ".join(
+            ("never" if s["time_to_within_10pct_s"] is None else f"{s['time_to_within_10pct_s']:.1f}")
+            + f"; {s['overshoot_pct']:.0f} %" for s in steps[f]) + " |")
+    lines += ["", "Drone trajectories drifting apart on the same seed (largest drone distance between the fidelities, "
+                  "over the episodes still running in both):", "",
+              "| t (s) | " + " | ".join(f"{d['t_s']:g}" for d in res["divergence"]) + " |",
+              "|---|" + "---|" * len(res["divergence"]),
+              "| median (m) | " + " | ".join("-" if d["median_m"] is None else f"{d['median_m']:.1f}"
+                                           for d in res["divergence"]) + " |",
+              "| 90th pct (m) | " + " | ".join("-" if d["p90_m"] is None else f"{d['p90_m']:.1f}"
+                                             for d in res["divergence"]) + " |",
+              "| episodes | " + " | ".join(str(d["episodes"]) for d in res["divergence"]) + " |"]
+    return "\n".join(lines)
+
+
+def plots(runs: dict, res: dict, out: Path, dt: float, n_show: int = 4) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    paths = []
+    n_show = min(n_show, runs["kinematic"]["trace"]["pos"].shape[1])
+    fig, axes = plt.subplots(1, n_show, figsize=(4.2 * n_show, 4.2), squeeze=False)
+    for i, ax in enumerate(axes[0]):
+        for f, style in (("kinematic", "-"), ("dynamic", "--")):
+            tr = runs[f]["trace"]
+            ax.plot(tr["pos"][:, i, 0, 0], tr["pos"][:, i, 0, 1], style, lw=1.2, label=f"drone ({f})")
+            ax.plot(tr["animal"][:, i, 0], tr["animal"][:, i, 1], style, lw=0.8, color="0.5",
+                    label=f"animal ({f})")
+        ax.set_title(f"episode {i}")
+        ax.set_aspect("equal", "datalim")
+        ax.set_xlabel("x (m)")
+    axes[0][0].set_ylabel("y (m)")
+    axes[0][0].legend(fontsize=7)
+    fig.suptitle("Trajectories, same seed: kinematic (solid) and dynamic (dashed)")
+    fig.tight_layout()
+    paths.append(out / "trajectories.png")
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    for f in FIDELITIES:
+        tr = runs[f]["trace"]
+        err = np.linalg.norm(tr["vel"] - tr["cmd"], axis=-1).ravel()
+        err = err[np.isfinite(err)]
+        ax.hist(err, bins=np.linspace(0, max(1.0, np.percentile(err, 99.5)), 80), histtype="step", density=True,
+                label=f"{f} (RMS {res[f]['velocity_error']['rms']:.2f} m/s)")
+    ax.set_yscale("log")
+    ax.set_xlabel("|ground velocity - commanded velocity| (m/s)")
+    ax.set_ylabel("density (drone-steps)")
+    ax.legend()
+    ax.set_title("Velocity tracking error")
+    fig.tight_layout()
+    paths.append(out / "tracking_error.png")
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+
+    gap = res["_gap"]
+    t = (np.arange(gap.shape[0]) + 1) * dt
+    with np.errstate(all="ignore"):
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            med, lo, hi = (np.nanpercentile(gap, q, axis=1) for q in (50, 10, 90))
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    ax.plot(t, med, label="median")
+    ax.fill_between(t, lo, hi, alpha=0.3, label="10th-90th percentile")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("drone distance, dynamic vs kinematic (m)")
+    ax.set_title("Trajectory divergence on the same seed")
+    ax.legend()
+    fig.tight_layout()
+    paths.append(out / "divergence.png")
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+    return paths
+
+
+def run(policy: str, preset: str, behaviour: str, episodes: int, first_seed: int, overrides: dict, out: Path,
+        n_threads: int = 0) -> dict:
+    out.mkdir(parents=True, exist_ok=True)
+    runs, steps, frames = {}, {}, []
+    for f in FIDELITIES:
+        cfg = resolve(preset, behaviour=behaviour, fidelity=f, n_threads=n_threads, **overrides)
+        pol = load_policy(policy, cfg)
+        t0 = time.perf_counter()
+        runs[f] = rollout(cfg, pol, episodes, first_seed)
+        steps[f] = step_response(cfg)
+        df = runs[f]["episodes"]
+        df.insert(0, "fidelity", f)
+        frames.append(df)
+        print(f"{f:9s}: {episodes} episodes, {runs[f]['env_steps']:,} env-steps in {time.perf_counter() - t0:.1f} s")
+    df = pd.concat(frames, ignore_index=True)
+    res = analyse(runs, resolve(preset).world.dt)
+    res["paired_total_reward"] = paired(df)
+    header = (f"Fidelity comparison: {policy} on {preset}, {behaviour.upper()}, {episodes} episodes (seeds "
+              f"{first_seed}..{first_seed + episodes - 1}), the same seeds in both fidelities; mean ± sample std"
+              + (f"; overrides {overrides}" if overrides else ""))
+    text = table(df, res, steps, header)
+    pics = plots(runs, res, out, resolve(preset).world.dt)
+    gap = res.pop("_gap")
+    del gap
+    df.to_parquet(out / "episodes.parquet", index=False)
+    (out / "table.md").write_text(text + "\n")
+    summary = {f: df[df.fidelity == f][list(evaluation.METRICS)].agg(["mean", "std"]).to_dict() for f in FIDELITIES}
+    (out / "fidelity.json").write_text(json.dumps(
+        {"policy": policy, "preset": preset, "behaviour": behaviour, "episodes": episodes, "first_seed": first_seed,
+         "overrides": overrides, "metrics": summary, "step_response": steps, **res}, indent=2, default=str) + "\n")
+    print(text)
+    print(f"\nwrote {out}/table.md, fidelity.json, episodes.parquet, " + ", ".join(p.name for p in pics))
+    return {"table": text, "results": res, "episodes": df}
+
+
+def main(argv: list[str] | None = None) -> dict:
+    ap = argparse.ArgumentParser(prog="python -m eval.fidelity", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--policy", default="baseline", help="'baseline', a run folder or a checkpoint file")
+    ap.add_argument("--preset", default=None, choices=sorted(PRESETS),
+                    help="default: the preset a run was trained with, else paper-single")
+    ap.add_argument("--behaviour", default="crw", choices=BEHAVIOURS, help="animal movement model")
+    ap.add_argument("--episodes", type=int, default=50)
+    ap.add_argument("--first-seed", type=int, default=evaluation.PAPER_SEED)
+    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="config overrides for both fidelities, e.g. wind.kind=constant dynamics.max_speed=15")
+    ap.add_argument("--threads", type=int, default=0, help="MuJoCo batch threads (0: all CPUs)")
+    ap.add_argument("--out", type=Path, default=Path("results/fidelity"))
+    args = ap.parse_args(argv)
+    if args.episodes < 1:
+        raise SystemExit("--episodes: must be >= 1")
+    try:
+        overrides = parse_overrides(args.set)
+        if "fidelity" in overrides:
+            raise SystemExit("--set fidelity=...: the tool runs both fidelities")
+        preset, overrides = trained_env([args.policy], args.preset, overrides)
+        overrides.pop("fidelity", None)
+        return run(args.policy, preset, args.behaviour, args.episodes, args.first_seed, overrides, args.out,
+                   args.threads)
+    except ConfigError as e:
+        raise SystemExit(f"config error: {e}") from e
+
+
+if __name__ == "__main__":
+    main()
