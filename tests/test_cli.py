@@ -64,7 +64,44 @@ def test_bench_writes_json(tmp_path):
     assert res["envs"][0]["ratio_with_to_without"] > 0
 
 
-@pytest.mark.parametrize("module", ["eval.main", "eval.evaluate", "eval.video", "eval.table2", "train.ppo",
+def test_bench_dynamic_writes_json(tmp_path):
+    out = tmp_path / "d.json"
+    res = bench.main(["--fidelity", "dynamic", "--envs", "2", "--seconds", "0.05", "--repeats", "1", "--threads", "1",
+                      "--out", str(out)])
+    r = json.loads(out.read_text())["envs"][0]
+    assert r["n_envs"] == 2 and r["physics_steps_per_env_step"] == 20 and r["control_updates_per_env_step"] == 10
+    assert r["physical_limit_env_steps_per_s"] == pytest.approx(r["raw_mj_steps_per_s"] / 20)
+    assert 0 < res["envs"][0]["fraction_of_physical_limit"] < 1.5
+
+
+def test_fidelity_cli_compares_both_fidelities(tmp_path, capsys):
+    from eval import fidelity
+
+    fidelity.main(["--episodes", "2", "--out", str(tmp_path), "--threads", "1", "--set", "world.max_steps=120"])
+    table = (tmp_path / "table.md").read_text()
+    for row in ("Total reward", "Velocity tracking error, RMS", "Camera attitude error, 95th pct", "Throughput",
+                "Time to reach a commanded speed", "drifting apart"):
+        assert row in table, row
+    res = json.loads((tmp_path / "fidelity.json").read_text())
+    kin, dyn = res["kinematic"], res["dynamic"]
+    assert kin["velocity_error"]["rms"] == 0.0 and kin["camera_error_deg"]["rms"] == 0.0  # no wind: exact
+    assert dyn["velocity_error"]["rms"] > 0.0 and dyn["camera_error_deg"]["rms"] > 0.0
+    steps = {s["speed"]: s for s in res["step_response"]["dynamic"]}
+    assert steps[10.0]["time_to_within_10pct_s"] <= 2.0 and steps[10.0]["overshoot_pct"] < 20.0
+    assert all(s["time_to_within_10pct_s"] == pytest.approx(0.1) for s in res["step_response"]["kinematic"])
+    assert res["divergence"][0]["t_s"] == 1.0 and res["divergence"][0]["median_m"] > 0.0
+    df = pd.read_parquet(tmp_path / "episodes.parquet")
+    assert sorted(df.fidelity.unique()) == ["dynamic", "kinematic"] and list(df.seed[:2]) == [42, 43]
+    for png in ("trajectories.png", "tracking_error.png", "divergence.png"):
+        assert (tmp_path / png).stat().st_size > 1000
+    with pytest.raises(SystemExit, match="both fidelities"):
+        fidelity.main(["--episodes", "1", "--out", str(tmp_path), "--set", "fidelity=dynamic"])
+    with pytest.raises(SystemExit, match="unknown config key"):
+        fidelity.main(["--episodes", "1", "--out", str(tmp_path), "--set", "dynamics.kp=3"])
+
+
+@pytest.mark.parametrize("module", ["eval.main", "eval.evaluate", "eval.video", "eval.table2", "eval.fidelity",
+                                    "train.ppo",
                                     "train.sac", "train.dqn", "train.mappo", "wildsim.bench", "wildsim.baselines"])
 def test_every_command_runs_as_a_module(module):
     import subprocess

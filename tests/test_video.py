@@ -139,3 +139,25 @@ def test_cli(renderer, tmp_path, capsys):
         video.main(["--policy", "ppo", "--out", str(out)])
     with pytest.raises(SystemExit, match="mp4"):
         video.main(["--out", str(tmp_path / "ep.gif")])
+
+
+def test_dynamic_video_shows_the_tilting_drone(renderer, tmp_path, capsys):
+    from eval import video
+
+    cfg = resolve("paper-single", fidelity="dynamic")
+    layout = ObsLayout(cfg.n_drones, cfg.n_animals)
+    sim, snaps = record_episode(cfg, lambda obs: baselines.act(obs, layout), seed=42, max_steps=12)
+    tilt = [np.degrees(np.arccos(1 - 2 * (s["drone_quat"][0, 1] ** 2 + s["drone_quat"][0, 2] ** 2))) for s in snaps]
+    assert max(tilt) > 10.0  # the baseline's first manoeuvre tilts the airframe
+    with EpisodeRenderer(sim.model, sim.ids, W, H, closeup=True) as r, \
+            EpisodeRenderer(sim.model, sim.ids, W, H, closeup=False) as plain:
+        a, b = r.render(snaps[-1]), plain.render(snaps[-1])
+        inset = r.closeup.height, r.closeup.width
+    assert a.shape == b.shape == (H, 2 * W, 3)
+    corner = (slice(H - inset[0], H), slice(0, inset[1]))
+    assert np.abs(a[corner].astype(int) - b[corner].astype(int)).mean() > 5  # the close-up is drawn there
+    out = tmp_path / "dyn.mp4"
+    video.main(["--fidelity", "dynamic", "--out", str(out), "--steps", "4", "--width", "64", "--height", "48"])
+    assert read_video(out).shape[0] == 4
+    with pytest.raises(SystemExit, match="config error"):
+        video.main(["--out", str(out), "--set", "dynamics.tilt_max_deg=100"])
