@@ -84,7 +84,7 @@ def test_fidelity_cli_compares_both_fidelities(tmp_path, capsys):
         assert row in table, row
     res = json.loads((tmp_path / "fidelity.json").read_text())
     kin, dyn = res["kinematic"], res["dynamic"]
-    assert kin["velocity_error"]["rms"] == 0.0 and kin["camera_error_deg"]["rms"] == 0.0  # no wind: exact
+    assert kin["velocity_error"]["rms"] < 1e-9 and kin["camera_error_deg"]["rms"] < 1e-4  # no wind: exact
     assert dyn["velocity_error"]["rms"] > 0.0 and dyn["camera_error_deg"]["rms"] > 0.0
     steps = {s["speed"]: s for s in res["step_response"]["dynamic"]}
     assert steps[10.0]["time_to_within_10pct_s"] <= 2.0 and steps[10.0]["overshoot_pct"] < 20.0

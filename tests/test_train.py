@@ -338,6 +338,7 @@ def test_video_of_a_saved_policy(ppo_run, tmp_path, capsys):
     (dqn, ["--total-steps", "512", "--learning-starts", "256", "--num-envs", "16"]),
     (mappo, ["--total-steps", "2048", "--num-envs", "32", "--steps-per-env", "16", "--epochs", "1",
              "--set", "drones=D1,D2"]),  # a heterogeneous fleet
+    (ppo, ["--total-steps", "2048", "--num-envs", "64", "--set", "fidelity=dynamic"]),  # the physical drone
 ])
 def test_cli_smoke(tmp_path, mod, argv):
     run = mod.main(argv + ["--eval-episodes", "2", "--runs", str(tmp_path), "--no-progress"])

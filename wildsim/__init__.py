@@ -9,7 +9,8 @@ Entry points:
 
 Overrides are dotted config paths (``**{"reward.alpha": 0.5}``), ``behaviour="ee"``,
 ``drones="D1,D2"``, ``species="pigeon"`` (or a fitted preset: ``"pigeon_fitted"``, a JSON file), and
-``behaviour="replay"`` with ``**{"replay.data": <processed folder>}`` for recorded GPS tracks; see
+``behaviour="replay"`` with ``**{"replay.data": <processed folder>}`` for recorded GPS tracks, and
+``fidelity="dynamic"`` for MuJoCo quadrotors under a velocity controller (``wildsim.dynamics``); see
 ``wildsim.config`` and ``wildsim.data``.
 """
 

@@ -14,12 +14,12 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from wildsim import names
+from wildsim import config, names
 
 ASSETS_DIR = Path(__file__).resolve().parent.parent / "assets" / "mjcf"
 
 # Fidelities build_spec knows: mocap drones, or free-flying ones (free joint + rotor thrust, wildsim.dynamics).
-FIDELITIES = ("kinematic", "dynamic")
+FIDELITIES = config.FIDELITIES
 
 # Initial placement, so attached bodies never overlap; the env moves them via mocap_pos.
 _DRONE_START = np.array([0.0, 0.0, 20.0])
