@@ -156,7 +156,8 @@ def paired(df: pd.DataFrame, metric: str = "total_reward") -> dict:
     b = df[df.fidelity == "dynamic"].set_index("seed")[metric]
     diff = (b - a.reindex(b.index)).dropna()
     p = float(stats.wilcoxon(diff).pvalue) if len(diff) > 1 and (diff != 0).any() else 1.0
-    return {"n": int(len(diff)), "mean_diff": float(diff.mean()), "p_wilcoxon": p, "dynamic_better": int((diff > 0).sum())}
+    return {"n": int(len(diff)), "mean_diff": float(diff.mean()), "p_wilcoxon": p,
+            "dynamic_better": int((diff > 0).sum())}
 
 
 def table(df: pd.DataFrame, res: dict, steps: dict, header: str) -> str:
