@@ -331,7 +331,8 @@ def main(argv: list[str] | None = None) -> dict:
         if "fidelity" in overrides:
             raise SystemExit("--set fidelity=...: the tool runs both fidelities")
         preset, overrides = trained_env([args.policy], args.preset, overrides)
-        overrides.pop("fidelity", None)
+        overrides.pop("fidelity", None)  # a run trained in either fidelity is compared in both
+        overrides.pop("n_threads", None)  # --threads decides
         return run(args.policy, preset, args.behaviour, args.episodes, args.first_seed, overrides, args.out,
                    args.threads)
     except ConfigError as e:

@@ -351,7 +351,11 @@ class Simulator:
         """Restore a ``get_state`` snapshot; a clear error if it comes from another config or size."""
         if len(state.get("gens", ())) != self.n_envs:
             raise ValueError(f"state: snapshot of {len(state.get('gens', ()))} envs, simulator has {self.n_envs}")
+        if "_cmd_axes" not in state and "_axes" in state:  # snapshots from before the dynamic fidelity
+            state = dict(state, _cmd_axes=state["_axes"])
         for k in self._STATE_ARRAYS:
+            if k not in state:
+                raise ValueError(f"state: the snapshot has no {k!r} (not a Simulator.get_state snapshot?)")
             if np.shape(state[k]) != getattr(self, k).shape:
                 raise ValueError(f"state: {k} has shape {np.shape(state[k])}, expected {getattr(self, k).shape}")
         for k in self._STATE_ARRAYS:
