@@ -8,8 +8,11 @@
    (reused when that run already finished with the same budget and seed), evaluates its best
    checkpoint against the baseline on the same 100 CRW episodes, prints the comparison with the paired
    test and writes ``<out>/ppo_vs_baseline.md``.
-3. Renders one CRW episode (seed 42) of each policy: ``<out>/episode.mp4`` (baseline) and
-   ``<out>/ppo_episode.mp4``.
+3. Compares the kinematic and the dynamic fidelity (a MuJoCo quadrotor under a velocity controller) on the
+   baseline, CRW, ``--fidelity-episodes`` paired episodes (``eval.fidelity``): ``results/fidelity/``.
+4. Renders one CRW episode (seed 42) of each policy: ``<out>/episode.mp4`` (baseline) and
+   ``<out>/ppo_episode.mp4``; and the baseline's episode in dynamic fidelity, ``<out>/dynamic_episode.mp4``
+   (with a close-up of the tilting drone).
 """
 
 from __future__ import annotations
@@ -34,6 +37,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--no-video", action="store_true")
     ap.add_argument("--ppo-steps", type=int, default=1_000_000, help="PPO training budget on CRW (0: skip PPO)")
     ap.add_argument("--runs", type=Path, default=Path("runs"), help="where the PPO run folder goes")
+    ap.add_argument("--fidelity-episodes", type=int, default=50,
+                    help="episodes of the kinematic vs dynamic comparison (0: skip)")
+    ap.add_argument("--fidelity-out", type=Path, default=Path("results/fidelity"))
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     summaries = evaluate("baseline", "paper-single", list(BEHAVIOURS), args.episodes, 42, args.out, {})
@@ -54,6 +60,13 @@ def main(argv: list[str] | None = None) -> None:
                  f"at {'-' if passed is None else f'{passed:.0f} s'}.\n")
         (args.out / "ppo_vs_baseline.md").write_text(text)
         print("\n" + text)
+    if args.fidelity_episodes > 0:
+        from eval import fidelity
+
+        t1 = time.perf_counter()
+        print()
+        fidelity.run("baseline", "paper-single", "crw", args.fidelity_episodes, 42, {}, args.fidelity_out)
+        print(f"fidelity comparison: {time.perf_counter() - t1:.1f} s")
     if not args.no_video:
         from wildsim import baselines, render
         from wildsim.sim import ObsLayout
@@ -70,6 +83,10 @@ def main(argv: list[str] | None = None) -> None:
             frames = render.render_episode(cfg, policy, seed=42, max_steps=args.video_steps)
             path = render.write_video(frames, args.out / name)
             print(f"video: {len(frames)} frames -> {path}")
+        dyn = resolve("paper-single", behaviour="crw", fidelity="dynamic")
+        frames = render.render_episode(dyn, videos["episode.mp4"], seed=42, max_steps=args.video_steps, closeup=True)
+        path = render.write_video(frames, args.out / "dynamic_episode.mp4")
+        print(f"video: {len(frames)} frames -> {path} (dynamic fidelity)")
         print(f"videos: {time.perf_counter() - t1:.1f} s")
 
 
