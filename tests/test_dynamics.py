@@ -285,6 +285,9 @@ def test_physics_failure_terminates_the_env_and_is_counted():
     for _ in range(5):  # both envs were reset and fly on
         obs, rew, term, _, info = sim.step(hover(2))
         assert not info["physics_failure"].any() and np.isfinite(obs).all()
+    other = dynamic(n_envs=2, seed=4)  # a snapshot taken after failures restores without a false alarm
+    other.set_state(sim.get_state())
+    assert not other.step(hover(2))[4]["physics_failure"].any()
 
 
 def test_wind_kinds_the_same_in_both_fidelities():

@@ -274,7 +274,7 @@ class DynamicFlight:
 
     def get_state(self) -> dict:
         return {"physics": self.batch.state.copy(), "integral": self.integral.copy(), "yaw_ref": self.yaw_ref.copy(),
-                "warnings": self._warnings.copy(), "wind": self.wind.copy(), "axes": self._axes.copy()}
+                "wind": self.wind.copy(), "axes": self._axes.copy()}
 
     def set_state(self, state: dict) -> None:
         for k, arr in (("physics", self.batch.state), ("integral", self.integral), ("yaw_ref", self.yaw_ref)):
@@ -283,6 +283,6 @@ class DynamicFlight:
         self.batch.state[...] = state["physics"]
         self.integral[...] = state["integral"]
         self.yaw_ref[...] = state["yaw_ref"]
-        self._warnings[...] = state["warnings"]
+        self._warnings[...] = self.batch.warning[:, _INSTABILITY, 0]  # this batch's own counters (not in the state)
         self.wind[...] = state["wind"]
         self._axes[...] = state["axes"]
