@@ -210,6 +210,20 @@ def test_seeded_runs_give_identical_weights(tmp_path, algo):
     assert not _same(_weights(a / "last.pt"), _weights(c / "last.pt"))
 
 
+def test_evaluation_does_not_change_training(tmp_path):
+    # Building the evaluation policy must not draw torch's global generator: a run evaluated every 512 steps and one
+    # evaluated only at its end train the same weights.
+    often = ppo.train(_ppo_args(tmp_path / "often", total_steps=16 * 32 * 4, eval_every=16 * 32), task=toy.ToyReach)
+    rare = ppo.train(_ppo_args(tmp_path / "rare", total_steps=16 * 32 * 4, eval_every=10**6), task=toy.ToyReach)
+    assert len(pd.read_csv(often / "eval.csv")) > len(pd.read_csv(rare / "eval.csv"))
+    assert _same(_weights(often / "last.pt"), _weights(rare / "last.pt"))
+    from train.policy import build
+
+    state = torch.get_rng_state()
+    build(read_checkpoint(often / "best.pt")["policy"])
+    assert torch.equal(state, torch.get_rng_state())
+
+
 class _Killed(Exception):
     pass
 

@@ -103,10 +103,11 @@ def read_checkpoint(path: str | Path) -> dict:
 def build(section: dict) -> tuple[nn.Module, callable]:
     """Network and its deterministic action function ``(N, obs) float32 tensor -> (N, 5) numpy``."""
     kind, obs_dim, hidden = section["kind"], section["obs_dim"], tuple(section["hidden"])
-    if kind == "branching":
-        net = BranchingQNet(obs_dim, hidden)
-    else:
-        net = mlp(obs_dim, 10 if kind == "tanh_gaussian" else 5, hidden)
+    # The initial weights are overwritten at once: draw them from a forked generator, so that building a policy
+    # (periodic evaluation during training) leaves torch's global generator, and so the training run, untouched.
+    with torch.random.fork_rng(devices=[]):
+        net = BranchingQNet(obs_dim, hidden) if kind == "branching" else mlp(
+            obs_dim, 10 if kind == "tanh_gaussian" else 5, hidden)
     net.load_state_dict(section["state_dict"])
     net.eval()
     norm = section.get("obs_norm")
