@@ -32,9 +32,8 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy import stats
 
-from eval.evaluate import LABELS, load_policy, trained_env
+from eval.evaluate import LABELS, load_policy, paired_test, trained_env
 from wildsim import evaluation
 from wildsim.config import BEHAVIOURS, PRESETS, ConfigError, EnvConfig, parse_overrides, resolve
 from wildsim.geometry import camera_axes
@@ -151,13 +150,11 @@ def analyse(runs: dict[str, dict], dt: float) -> dict:
     return out
 
 
-def paired(df: pd.DataFrame, metric: str = "total_reward") -> dict:
-    a = df[df.fidelity == "kinematic"].set_index("seed")[metric]
-    b = df[df.fidelity == "dynamic"].set_index("seed")[metric]
-    diff = (b - a.reindex(b.index)).dropna()
-    p = float(stats.wilcoxon(diff).pvalue) if len(diff) > 1 and (diff != 0).any() else 1.0
-    return {"n": int(len(diff)), "mean_diff": float(diff.mean()), "p_wilcoxon": p,
-            "dynamic_better": int((diff > 0).sum())}
+def paired(df: pd.DataFrame, behaviour: str, metric: str = "total_reward") -> dict:
+    """Paired difference dynamic - kinematic on the same seeds (``eval.evaluate.paired_test``)."""
+    t = paired_test(df.assign(policy=df.fidelity, behaviour=behaviour), "kinematic", "dynamic", behaviour, metric)
+    t["dynamic_better"] = t.pop("wins")
+    return t
 
 
 def table(df: pd.DataFrame, res: dict, steps: dict, header: str) -> str:
@@ -292,14 +289,13 @@ def run(policy: str, preset: str, behaviour: str, episodes: int, first_seed: int
         print(f"{f:9s}: {episodes} episodes, {runs[f]['env_steps']:,} env-steps in {time.perf_counter() - t0:.1f} s")
     df = pd.concat(frames, ignore_index=True)
     res = analyse(runs, resolve(preset).world.dt)
-    res["paired_total_reward"] = paired(df)
+    res["paired_total_reward"] = paired(df, behaviour)
     header = (f"Fidelity comparison: {policy} on {preset}, {behaviour.upper()}, {episodes} episodes (seeds "
               f"{first_seed}..{first_seed + episodes - 1}), the same seeds in both fidelities; mean ± sample std"
               + (f"; overrides {overrides}" if overrides else ""))
     text = table(df, res, steps, header)
     pics = plots(runs, res, out, resolve(preset).world.dt)
-    gap = res.pop("_gap")
-    del gap
+    res.pop("_gap")  # the per-step distances, for the plot only
     df.to_parquet(out / "episodes.parquet", index=False)
     (out / "table.md").write_text(text + "\n")
     summary = {f: df[df.fidelity == f][list(evaluation.METRICS)].agg(["mean", "std"]).to_dict() for f in FIDELITIES}

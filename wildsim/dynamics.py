@@ -35,7 +35,7 @@ import numpy as np
 
 from wildsim import control, names, scene
 from wildsim.config import EnvConfig
-from wildsim.geometry import camera_axes, paper_axes_from_mujoco
+from wildsim.geometry import camera_axes, paper_axes_from_mujoco, yaw_quat
 from wildsim.quadrotor import PhysicsError, read_airframe
 
 _INSTABILITY = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
@@ -50,9 +50,14 @@ def _index(idx: np.ndarray) -> slice | np.ndarray:
     return idx
 
 
+def quadrotor_source(cfg: EnvConfig) -> str:
+    """The airframe MJCF file of ``cfg`` (the shipped one by default), as errors name it."""
+    return cfg.dynamics.quadrotor or str(scene.ASSETS_DIR / names.QUADROTOR_XML)
+
+
 def build_flight_model(cfg: EnvConfig) -> mujoco.MjModel:
     """The physics model of one env: ``flight.xml`` with ``cfg``'s drones (free joints kept)."""
-    src = cfg.dynamics.quadrotor or str(scene.ASSETS_DIR / names.QUADROTOR_XML)
+    src = quadrotor_source(cfg)
     spec = scene.build_spec([t.vfov_deg for t in cfg.drones], [], fidelity="dynamic", world_xml=names.FLIGHT_XML,
                             quadrotor_xml=cfg.dynamics.quadrotor)
     try:
@@ -76,7 +81,7 @@ class DynamicFlight:
     def __init__(self, cfg: EnvConfig, n_envs: int, pitch: float, z_min: np.ndarray, z_max: np.ndarray,
                  yaw_rate: np.ndarray):
         dyn = self.dyn = cfg.dynamics
-        src = dyn.quadrotor or str(scene.ASSETS_DIR / names.QUADROTOR_XML)
+        src = quadrotor_source(cfg)
         self.model = m = build_flight_model(cfg)
         e, d = n_envs, cfg.n_drones
         self.n_envs, self.n_drones, self.pitch = e, d, pitch
@@ -128,14 +133,12 @@ class DynamicFlight:
         self.qpos, self.qvel, self.ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
         self.act = b.bind("act") if m.na else None
         self.xfrc = b.bind("xfrc_applied")  # (E, nbody, 6) force, torque at the centre of mass, world frame
-        self.wind = np.zeros((e, 3))
         self.cam_xpos, self.cam_xmat = b.bind("cam_xpos"), b.bind("cam_xmat")
         self._warnings = np.zeros((e, len(_INSTABILITY)), np.int64)
         self.integral = np.zeros((e * d, 3))
         self.yaw_ref = np.zeros((e, d))
         self._hover = np.full(4, frame.hover_thrust)
         self._axes = np.zeros((e, d, 3, 3))
-        self._all = np.arange(e)
 
     # ---------------------------------------------------------------------------------------------
     def reset(self, ids: np.ndarray, pos: np.ndarray, yaw: np.ndarray) -> None:
@@ -145,8 +148,7 @@ class DynamicFlight:
             return
         self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE.value)
         n, d = len(ids), self.n_drones
-        h = yaw / 2.0
-        quat = np.stack([np.cos(h), np.zeros_like(h), np.zeros_like(h), np.sin(h)], -1)  # (n, D, 4)
+        quat = yaw_quat(yaw)  # (n, D, 4)
         qpos = self.qpos[ids]
         qpos[:, self._pos_idx] = pos.reshape(n, d * 3)
         qpos[:, self._quat_idx] = quat.reshape(n, d * 4)
@@ -180,7 +182,6 @@ class DynamicFlight:
                                                dyn.max_descent)
         self.yaw_ref = (self.yaw_ref + self.yaw_rate * theta + np.pi) % (2.0 * np.pi) - np.pi
         yaw_ref = self.yaw_ref.reshape(n)
-        self.wind = wind
         air_wind = np.repeat(wind, d, axis=0)  # (N, 3)
         drag = np.tile(self._drag, (e, 1))  # (N, 3)
         thrust_sat = np.zeros(n, bool)
@@ -274,7 +275,7 @@ class DynamicFlight:
 
     def get_state(self) -> dict:
         return {"physics": self.batch.state.copy(), "integral": self.integral.copy(), "yaw_ref": self.yaw_ref.copy(),
-                "wind": self.wind.copy(), "axes": self._axes.copy()}
+                "axes": self._axes.copy()}
 
     def set_state(self, state: dict) -> None:
         for k, arr in (("physics", self.batch.state), ("integral", self.integral), ("yaw_ref", self.yaw_ref)):
@@ -284,5 +285,4 @@ class DynamicFlight:
         self.integral[...] = state["integral"]
         self.yaw_ref[...] = state["yaw_ref"]
         self._warnings[...] = self.batch.warning[:, _INSTABILITY, 0]  # this batch's own counters (not in the state)
-        self.wind[...] = state["wind"]
         self._axes[...] = state["axes"]

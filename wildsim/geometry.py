@@ -52,6 +52,13 @@ def view_direction(yaw: np.ndarray, pitch: float) -> np.ndarray:
     return np.stack([cp * np.cos(yaw), cp * np.sin(yaw), np.full(yaw.shape, -np.sin(pitch))], -1)
 
 
+def yaw_quat(yaw: np.ndarray) -> np.ndarray:
+    """(..., 4) unit quaternions (w, x, y, z) of rotations by ``yaw`` (...) rad about world z."""
+    h = np.asarray(yaw, dtype=np.float64) / 2.0
+    z = np.zeros_like(h)
+    return np.stack([np.cos(h), z, z, np.sin(h)], -1)
+
+
 def paper_axes_from_mujoco(cam_xmat: np.ndarray) -> np.ndarray:
     """Paper camera axes (rows) from MuJoCo's ``cam_xmat``, (..., 9) or (..., 3, 3) -> (..., 3, 3)."""
     m = np.asarray(cam_xmat, dtype=np.float64)

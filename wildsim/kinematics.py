@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from wildsim.geometry import camera_axes
+from wildsim.geometry import camera_axes, yaw_quat
 
 
 class KinematicFlight:
@@ -62,8 +62,7 @@ class KinematicFlight:
 
     def quat(self, dr) -> np.ndarray:
         """Kinematic airframes are level and face their camera yaw (the gimbal stays at 0)."""
-        h = dr.yaw / 2.0
-        return np.stack([np.cos(h), np.zeros_like(h), np.zeros_like(h), np.sin(h)], -1)
+        return yaw_quat(dr.yaw)
 
     def gimbal(self, dr) -> np.ndarray:
         return np.zeros_like(dr.yaw)

@@ -34,6 +34,7 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from wildsim import names
+from wildsim.geometry import yaw_quat
 from wildsim.movement import RESPONSE_NAMES
 from wildsim.scene import SceneIds
 
@@ -47,13 +48,6 @@ RESPONSE_RGBA = np.array([
 # A policy maps (E, D, obs) observations to (E, D, 5) actions, e.g.
 # ``lambda obs: baselines.act(obs, ObsLayout(cfg.n_drones, cfg.n_animals))``.
 Policy = Callable[[np.ndarray], np.ndarray]
-
-
-def _yaw_quat(yaw: np.ndarray) -> np.ndarray:
-    """(..., 4) (w, x, y, z) rotations about world z."""
-    h = np.asarray(yaw, dtype=np.float64) / 2.0
-    z = np.zeros_like(h)
-    return np.stack([np.cos(h), z, z, np.sin(h)], -1)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -88,7 +82,7 @@ def snapshot(sim, info: dict | None = None, env: int = 0) -> dict:
         "gimbal": sim.gimbal_angle()[e].copy(),
         "target": np.asarray(sim.target).copy(),
         "animal_pos": sim.animals.pos[e].copy(),
-        "animal_quat": _yaw_quat(np.arctan2(heading[:, 1], heading[:, 0])),
+        "animal_quat": yaw_quat(np.arctan2(heading[:, 1], heading[:, 0])),
         "response": np.asarray(sim.animals.response[e]).astype(np.int64),
         "visible": np.asarray(sim.visible[e]).copy(),
     }
