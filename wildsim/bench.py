@@ -27,12 +27,16 @@ from wildsim.config import parse_overrides, resolve
 from wildsim.sim import Simulator
 
 
-def _window(sim: Simulator, actions: np.ndarray, seconds: float, k0: int) -> tuple[float, int, int]:
-    """Step ``sim`` for about ``seconds``; returns env-steps/s, steps taken and episodes ended."""
+def _window(sim: Simulator, actions: np.ndarray, seconds: float, k0: int, tally: tuple[str, ...] = (),
+            counts: dict | None = None) -> tuple[float, int, int]:
+    """Step ``sim`` for about ``seconds``; returns env-steps/s, steps taken and episodes ended. The ``info`` entries
+    named in ``tally`` are summed into ``counts``."""
     k, resets, t0 = 0, 0, time.perf_counter()
     while True:
-        _, _, term, trunc, _ = sim.step(actions[(k0 + k) % len(actions)])
+        _, _, term, trunc, info = sim.step(actions[(k0 + k) % len(actions)])
         resets += int(np.sum(term | trunc))
+        for key in tally:
+            counts[key] += int(np.sum(info[key]))
         k += 1
         dt = time.perf_counter() - t0
         if dt >= seconds:
@@ -113,19 +117,13 @@ def dynamic(n_envs: int, seconds: float, repeats: int, n_threads: int, seed: int
     for k in range(20):
         sim.step(actions[k % 64])
     env_rates, raw_rates, fractions = [], [], []
-    steps, resets, failures, saturated = 20, 0, 0, 0
+    steps, resets = 20, 0
+    counts = {"physics_failure": 0, "thrust_saturated": 0}
     for _ in range(repeats):
-        t0, k = time.perf_counter(), 0
-        while True:
-            _, _, term, trunc, info = sim.step(actions[(steps + k) % 64])
-            resets += int(np.sum(term | trunc))
-            failures += int(np.sum(info["physics_failure"]))
-            saturated += int(np.sum(info["thrust_saturated"]))
-            k += 1
-            if time.perf_counter() - t0 >= seconds:
-                break
-        env_rates.append(k * n_envs / (time.perf_counter() - t0))
+        rate, k, r = _window(sim, actions, seconds, steps, tuple(counts), counts)
+        env_rates.append(rate)
         steps += k
+        resets += r
         raw_rates.append(raw_physics_rate(sim, seconds))
         fractions.append(env_rates[-1] / (raw_rates[-1] / sim.flight.substeps))
     raw = statistics.median(raw_rates)
@@ -134,8 +132,8 @@ def dynamic(n_envs: int, seconds: float, repeats: int, n_threads: int, seed: int
             "physics_steps_per_env_step": sim.flight.substeps, "control_updates_per_env_step": sim.flight.n_control,
             "physical_limit_env_steps_per_s": raw / sim.flight.substeps,
             "fraction_of_physical_limit": statistics.median(fractions), "env_steps": steps * n_envs,
-            "episodes_ended": resets, "physics_failures": failures,
-            "thrust_saturated_drone_steps": saturated}
+            "episodes_ended": resets, "physics_failures": counts["physics_failure"],
+            "thrust_saturated_drone_steps": counts["thrust_saturated"]}
 
 
 LEARNER_BUDGETS = {"ppo": 2_000_000, "sac": 100_000, "dqn": 300_000, "mappo": 300_000}
