@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from train import common, dqn, mappo, ppo, sac, toy
+from train.checkpoint import load_checkpoint
 from train.policy import BRANCHES, DIRECTIONS, BranchingQNet, CheckpointError, decode_bins, load, read_checkpoint
 from wildsim.config import resolve
 from wildsim.sim import Simulator
@@ -248,13 +249,13 @@ def test_resume_continues_and_matches_an_uninterrupted_run(tmp_path, monkeypatch
         mod.train(args(tmp_path / "cut"), task=toy.ToyReach)
     monkeypatch.setattr(common.Run, "save_last", save_last)
     cut = tmp_path / "cut" / "run"
-    half = torch.load(cut / "last.pt", weights_only=False)["step"]
+    half = load_checkpoint(cut / "last.pt")["step"]
     assert 0 < half < args(tmp_path).total_steps
     again = mod.train(mod.Args(resume=cut, total_steps=args(tmp_path).total_steps, progress=False),
                       task=toy.ToyReach)
     assert again == cut
-    resumed = torch.load(cut / "last.pt", weights_only=False)
-    assert resumed["step"] == torch.load(full / "last.pt", weights_only=False)["step"]
+    resumed = load_checkpoint(cut / "last.pt")
+    assert resumed["step"] == load_checkpoint(full / "last.pt")["step"]
     assert _same(_weights(cut / "last.pt"), _weights(full / "last.pt"))
 
 
@@ -293,7 +294,7 @@ def test_nan_loss_stops_training_and_keeps_the_last_good_checkpoint(tmp_path):
         sac.train(_sac_args(tmp_path, total_steps=4000, save_every=400, eval_every=10**6, name="run"),
                   task=PoisonedToy)
     assert "last.pt" in str(err.value)
-    ckpt = torch.load(tmp_path / "run" / "last.pt", weights_only=False)
+    ckpt = load_checkpoint(tmp_path / "run" / "last.pt")
     assert 0 < ckpt["step"] <= 120 * 8
     assert all(torch.isfinite(v).all() for v in ckpt["policy"]["state_dict"].values())
 

@@ -11,8 +11,9 @@ Run folder ``runs/<preset>__<algo>__<behaviour>__s<seed>__<time>/``:
 Seeds: three disjoint sets of episodes. The paper's test episodes are env seeds 42..141
 (``eval.evaluate``); periodic evaluation during training uses ``VALIDATION_SEED`` + i; training env
 ``e`` of run seed ``s`` is seeded ``TRAIN_SEED + 10_000 s + e``. ``seed_everything`` seeds Python,
-numpy and torch from the run seed. Checkpoints are written to a temporary file and renamed, so a
-killed run never leaves a half-written one.
+numpy and torch from the run seed. Checkpoints (``train.checkpoint``) hold plain data and tensors only, load with
+``weights_only=True`` (no code in a shared run folder runs), carry a digest that reports corruption, and are
+written to a temporary file and renamed, so a killed run never leaves a half-written one.
 """
 
 from __future__ import annotations
@@ -20,7 +21,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import os
 import random
 import time
 from dataclasses import dataclass
@@ -31,6 +31,7 @@ import pandas as pd
 import torch
 from tqdm import tqdm
 
+from train.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from train.policy import batched
 from wildsim import baselines, evaluation
 from wildsim.config import BEHAVIOURS, PRESETS, ConfigError, EnvConfig, parse_overrides, resolve, to_dict
@@ -133,13 +134,6 @@ def set_rng_state(state: dict) -> None:
     random.setstate(state["python"])
     np.random.set_state(state["numpy"])
     torch.set_rng_state(state["torch"])
-
-
-def atomic_save(obj: dict, path: Path) -> None:
-    """``torch.save`` to a temporary file in the same folder, then rename over ``path``."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
 
 
 def resolve_resume(args_cls: type, args: CommonArgs) -> CommonArgs:
@@ -284,20 +278,20 @@ class Run:
     def save_best(self, score: float, policy: dict) -> bool:
         if score > self.best:
             self.best = score
-            atomic_save(self.checkpoint(policy, {}), self.dir / "best.pt")
+            save_checkpoint(self.checkpoint(policy, {}), self.dir / "best.pt")
             return True
         return False
 
     def save_last(self, policy: dict, state: dict) -> None:
-        atomic_save(self.checkpoint(policy, state), self.dir / "last.pt")
+        save_checkpoint(self.checkpoint(policy, state), self.dir / "last.pt")
 
     def load_last(self) -> dict:
         """The checkpoint to resume from; restores the step counter, wall-clock and RNG states."""
         path = self.dir / "last.pt"
         try:
-            ckpt = torch.load(path, map_location="cpu", weights_only=False)
-        except Exception as e:
-            raise ConfigError(f"resume: {path} is not a readable checkpoint ({type(e).__name__}: {e})") from e
+            ckpt = load_checkpoint(path)
+        except CheckpointError as e:
+            raise ConfigError(f"resume: {e}") from e
         if ckpt.get("algo") != self.algo or "train" not in ckpt:
             raise ConfigError(f"resume: {path} is not a {self.algo} training checkpoint")
         self.step, self.elapsed0, self.best = int(ckpt["step"]), float(ckpt["wall_clock_s"]), float(ckpt["best"])

@@ -1,7 +1,7 @@
 """Saved policies: the networks every learner exports, and loading a run as a batched policy.
 
-A checkpoint (``torch.save`` of a dict, written atomically by ``train.common``) holds a ``"policy"``
-section that needs no training code to run:
+A checkpoint (``train.checkpoint``: plain data and tensors only, loaded with ``weights_only=True`` and checked
+against the digest written with it) holds a ``"policy"`` section that needs no training code to run:
 
     kind        "gaussian" (PPO / MAPPO: action = clip(mean, -1, 1)), "tanh_gaussian" (SAC: action =
                 tanh(mean)) or "branching" (DQN: greedy bin of each branch, decoded to an action)
@@ -13,7 +13,8 @@ section that needs no training code to run:
 
 ``load(path, cfg)`` turns a run folder (its ``best.pt``) or a checkpoint file into
 ``policy(obs (E, D, obs)) -> action (E, D, 5)`` for ``wildsim.evaluation.run_episodes``, after
-checking that the checkpoint fits the config (observation size, drone count).
+checking that the section is well formed (kinds, sizes, finite weights of the expected shapes) and that it fits
+the config (observation size, drone count).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from train.checkpoint import CheckpointError, load_checkpoint
 from wildsim.config import EnvConfig
 from wildsim.sim import ObsLayout
 
@@ -37,10 +39,6 @@ DIRECTIONS = DIRECTIONS / np.linalg.norm(DIRECTIONS, axis=1, keepdims=True)
 SPEED_BINS = np.array([-1.0, -0.98, -0.96, -0.92, -0.88, -0.84, -0.76, -0.68, -0.56, -0.30, 0.10, 0.50, 1.00])
 YAW_BINS = np.array([-1.0, -0.5, -0.25, 0.0, 0.25, 0.5, 1.0])
 BRANCHES = (len(DIRECTIONS), len(SPEED_BINS), len(YAW_BINS))
-
-
-class CheckpointError(ValueError):
-    """A checkpoint that is missing, unreadable or does not fit the environment (names the file)."""
 
 
 def mlp(in_dim: int, out_dim: int, hidden: tuple[int, ...] = (256, 256)) -> nn.Sequential:
@@ -84,30 +82,70 @@ def policy_section(kind: str, net: nn.Module, obs_dim: int, n_drones: int, hidde
 
 
 def read_checkpoint(path: str | Path) -> dict:
-    """``torch.load`` a checkpoint with a clear error for a missing, corrupt or foreign file."""
+    """A checkpoint file (or a run folder's ``best.pt``), with a clear error naming the file when it is missing,
+    unsafe, corrupt or foreign, or when its policy section is malformed."""
     path = Path(path)
     if path.is_dir():
         path = path / "best.pt"
     if not path.is_file():
         raise CheckpointError(f"{path}: no such checkpoint (a run folder holds best.pt and last.pt)")
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as e:  # torch raises many types for truncated or foreign files
-        raise CheckpointError(f"{path}: not a readable checkpoint ({type(e).__name__}: {e})") from e
-    if not isinstance(ckpt, dict) or "policy" not in ckpt or ckpt["policy"].get("kind") not in KINDS:
+    ckpt = load_checkpoint(path)
+    if "policy" not in ckpt or not isinstance(ckpt["policy"], dict) or ckpt["policy"].get("kind") not in KINDS:
         raise CheckpointError(f"{path}: not a wildsim checkpoint (no 'policy' section of kind {KINDS})")
+    check_section(ckpt["policy"], path)
     ckpt["path"] = str(path)
     return ckpt
 
 
+def _positive_int(x) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool) and x > 0
+
+
+def check_section(section: dict, path: str | Path = "policy") -> None:
+    """``CheckpointError`` naming ``path`` unless ``section`` is a well-formed policy section: sizes are positive
+    integers, ``obs_norm`` is two finite arrays of ``obs_dim`` (scale > 0), and ``state_dict`` holds finite tensors
+    with exactly the names and shapes of the network its kind and sizes describe."""
+    for key in ("obs_dim", "n_drones"):
+        if not _positive_int(section.get(key)):
+            raise CheckpointError(f"{path}: policy {key} must be a positive integer, got {section.get(key)!r}")
+    hidden = section.get("hidden")
+    if not isinstance(hidden, list | tuple) or not hidden or not all(_positive_int(h) for h in hidden):
+        raise CheckpointError(f"{path}: policy hidden must be a non-empty list of positive integers, got {hidden!r}")
+    norm = section.get("obs_norm")
+    if norm is not None:
+        ok = isinstance(norm, list | tuple) and len(norm) == 2 and all(
+            isinstance(a, np.ndarray) and a.shape == (section["obs_dim"],) and np.isfinite(a).all() for a in norm)
+        if not ok or not (norm[1] > 0).all():
+            raise CheckpointError(f"{path}: policy obs_norm must be (shift, scale), finite arrays of size "
+                                  f"{section['obs_dim']} with scale > 0")
+    weights = section.get("state_dict")
+    if not isinstance(weights, dict) or not all(isinstance(v, torch.Tensor) for v in weights.values()):
+        raise CheckpointError(f"{path}: policy state_dict must map parameter names to tensors")
+    want = {k: tuple(v.shape) for k, v in _network(section).state_dict().items()}
+    got = {k: tuple(v.shape) for k, v in weights.items()}
+    if got != want:
+        diff = sorted(set(want.items()) ^ set(got.items()))[:3]
+        raise CheckpointError(f"{path}: policy weights do not fit a {section['kind']} network of obs_dim "
+                              f"{section['obs_dim']} and hidden {list(hidden)} (first differences: {diff})")
+    bad = [k for k, v in weights.items() if not torch.isfinite(v).all()]
+    if bad:
+        raise CheckpointError(f"{path}: policy weight {bad[0]} holds NaN or infinite values")
+
+
+def _network(section: dict) -> nn.Module:
+    """The network a policy section describes, with throw-away initial weights drawn from a forked generator, so
+    that building a policy (periodic evaluation during training) leaves torch's global generator, and so the
+    training run, untouched."""
+    kind, obs_dim, hidden = section["kind"], section["obs_dim"], tuple(section["hidden"])
+    with torch.random.fork_rng(devices=[]):
+        return BranchingQNet(obs_dim, hidden) if kind == "branching" else mlp(
+            obs_dim, 10 if kind == "tanh_gaussian" else 5, hidden)
+
+
 def build(section: dict) -> tuple[nn.Module, callable]:
     """Network and its deterministic action function ``(N, obs) float32 tensor -> (N, 5) numpy``."""
-    kind, obs_dim, hidden = section["kind"], section["obs_dim"], tuple(section["hidden"])
-    # The initial weights are overwritten at once: draw them from a forked generator, so that building a policy
-    # (periodic evaluation during training) leaves torch's global generator, and so the training run, untouched.
-    with torch.random.fork_rng(devices=[]):
-        net = BranchingQNet(obs_dim, hidden) if kind == "branching" else mlp(
-            obs_dim, 10 if kind == "tanh_gaussian" else 5, hidden)
+    kind = section["kind"]
+    net = _network(section)
     net.load_state_dict(section["state_dict"])
     net.eval()
     norm = section.get("obs_norm")
