@@ -29,6 +29,7 @@ import tyro
 from train import common
 from train.policy import BRANCHES, BranchingQNet, decode_bins, policy_section
 from train.sac import Replay, transitions
+from wildsim.contract import BatchedEnv
 from wildsim.sim import Simulator
 
 
@@ -64,13 +65,15 @@ def td_target(online: BranchingQNet, target: BranchingQNet, nxt: torch.Tensor, r
 
 
 def train(args: Args, task=None) -> Path:
-    """Train; returns the run folder. ``task``: a ``train.toy``-like class used instead of the simulator."""
+    """Train; returns the run folder. ``task``: a ``wildsim.contract.BatchedEnv`` class (``task(n_envs,
+    seed=...)``, e.g. ``train.toy.ToyReach``) used instead of the simulator."""
     args = common.resolve_resume(Args, args)
     common.check_args(args)
     cfg = common.env_config(args) if task is None else None
     common.seed_everything(args.seed, args.threads)
     seed = common.train_seed(args.seed)
-    env = Simulator(cfg, n_envs=args.num_envs, seed=seed) if task is None else task(args.num_envs, seed=seed)
+    env: BatchedEnv = Simulator(cfg, n_envs=args.num_envs, seed=seed) if task is None else task(
+        args.num_envs, seed=seed)
     if env.n_drones != 1:
         raise common.ConfigError(f"drones: DQN is single-drone, the config has {env.n_drones} (use train.mappo)")
     obs_dim = env.obs_size

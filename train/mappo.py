@@ -33,9 +33,8 @@ from torch import nn
 
 from train import common, ppo
 from train.policy import mlp, policy_section
+from wildsim.contract import ACTION_SIZE, BatchedEnv
 from wildsim.sim import Simulator
-
-ACT = 5
 
 
 @dataclass
@@ -81,8 +80,8 @@ class ActorCritic(nn.Module):
     def __init__(self, obs_dim: int, n_drones: int, hidden: tuple[int, ...], init_log_std: float):
         super().__init__()
         self.n_drones = n_drones
-        self.actor = mlp(obs_dim, ACT, hidden)
-        self.log_std = nn.Parameter(torch.full((ACT,), init_log_std))
+        self.actor = mlp(obs_dim, ACTION_SIZE, hidden)
+        self.log_std = nn.Parameter(torch.full((ACTION_SIZE,), init_log_std))
         self.critic = mlp(obs_dim * (n_drones + 1), 1, hidden)
 
     def critic_input(self, obs: torch.Tensor) -> torch.Tensor:
@@ -99,13 +98,15 @@ class ActorCritic(nn.Module):
 
 
 def train(args: Args, task=None) -> Path:
-    """Train; returns the run folder. ``task``: a ``train.toy``-like class used instead of the simulator."""
+    """Train; returns the run folder. ``task``: a ``wildsim.contract.BatchedEnv`` class (``task(n_envs,
+    seed=...)``, e.g. ``train.toy.ToyReach``) used instead of the simulator."""
     args = common.resolve_resume(Args, args)
     common.check_args(args)
     cfg = common.env_config(args) if task is None else None
     common.seed_everything(args.seed, args.threads)
     seed = common.train_seed(args.seed)
-    env = Simulator(cfg, n_envs=args.num_envs, seed=seed) if task is None else task(args.num_envs, seed=seed)
+    env: BatchedEnv = Simulator(cfg, n_envs=args.num_envs, seed=seed) if task is None else task(
+        args.num_envs, seed=seed)
     e, d, obs_dim = env.n_envs, env.n_drones, env.obs_size
     rollout = e * args.steps_per_env
     if (rollout * d) % args.minibatch:
@@ -126,7 +127,7 @@ def train(args: Args, task=None) -> Path:
 
     t_len = args.steps_per_env
     obs_buf = np.zeros((t_len, e, d, obs_dim), np.float32)
-    act_buf = np.zeros((t_len, e, d, ACT), np.float32)
+    act_buf = np.zeros((t_len, e, d, ACTION_SIZE), np.float32)
     logp_buf = np.zeros((t_len, e, d), np.float32)
     val_buf = np.zeros((t_len, e, d), np.float32)
     rew_buf = np.zeros((t_len, e, d), np.float32)
@@ -164,7 +165,8 @@ def train(args: Args, task=None) -> Path:
         run.advance(rollout)
         # Update: every (t, env, drone) sample is one drone's step with its own advantage.
         flat = {"obs": torch.as_tensor(obs_buf.reshape(t_len * e, d, obs_dim)),
-                "act": torch.as_tensor(act_buf.reshape(-1, ACT)), "logp": torch.as_tensor(logp_buf.reshape(-1)),
+                "act": torch.as_tensor(act_buf.reshape(-1, ACTION_SIZE)),
+                "logp": torch.as_tensor(logp_buf.reshape(-1)),
                 "adv": torch.as_tensor(adv.reshape(-1)), "ret": torch.as_tensor(ret.reshape(-1))}
         flat["adv"] = (flat["adv"] - flat["adv"].mean()) / (flat["adv"].std() + 1e-8)
         n = t_len * e * d

@@ -1,4 +1,4 @@
-"""PPO through rsl-rl-lib: ``rsl_rl.runners.OnPolicyRunner`` over the batched simulator.
+"""PPO through rsl-rl-lib's public interfaces: its ``PPO`` (built by ``OnPolicyRunner``) over the batched simulator.
 
     python -m train.ppo --preset paper-single --behaviour crw --total-steps 2000000 --seed 1
 
@@ -11,8 +11,8 @@ uses clip(mean)); the value loss is clipped (rsl-rl's default); and the two sche
 this file before every update (rsl-rl has only fixed or KL-adaptive learning rates). Time-outs are
 bootstrapped by rsl-rl from ``extras["time_outs"]``.
 
-Our additions around the runner (without changing rsl-rl): periodic deterministic evaluation on
-held-out seeds picks ``best.pt``; ``last.pt`` holds the runner state, the simulator state and the RNG
+Our additions around rsl-rl's PPO (without changing rsl-rl): periodic deterministic evaluation on
+held-out seeds picks ``best.pt``; ``last.pt`` holds the algorithm state, the env state and the RNG
 states, so ``--resume RUN`` continues exactly where a killed run stopped.
 """
 
@@ -107,12 +107,14 @@ class _LoggedEnv(RslRlVecEnv):
         return logs
 
 
-def actor_policy(runner: OnPolicyRunner, args: Args, obs_dim: int) -> dict:
-    return policy_section("gaussian", runner.alg.get_policy().mlp, obs_dim, 1, args.hidden)
+def actor_policy(alg, args: Args, obs_dim: int) -> dict:
+    """The deterministic actor of rsl-rl's ``PPO`` (its policy's MLP) as a checkpoint policy section."""
+    return policy_section("gaussian", alg.get_policy().mlp, obs_dim, 1, args.hidden)
 
 
 def train(args: Args, task=None) -> Path:
-    """Train; returns the run folder. ``task``: a ``train.toy``-like class used instead of the simulator."""
+    """Train; returns the run folder. ``task``: a single-drone ``wildsim.contract.BatchedEnv`` class
+    (``task(n_envs, seed=...)``, e.g. ``train.toy.ToyReach``) used instead of the simulator."""
     args = common.resolve_resume(Args, args)
     common.check_args(args)
     cfg = common.env_config(args) if task is None else None
@@ -120,31 +122,35 @@ def train(args: Args, task=None) -> Path:
     sim = None if task is None else task(args.num_envs, seed=common.train_seed(args.seed))
     env = _LoggedEnv(cfg, num_envs=args.num_envs, seed=common.train_seed(args.seed), sim=sim)
     with contextlib.redirect_stdout(io.StringIO()):  # rsl-rl prints the model summaries
-        runner = OnPolicyRunner(env, copy.deepcopy(runner_config(args)), log_dir=None, device="cpu")
-    alg, obs_dim = runner.alg, env.sim.obs_size
+        alg = OnPolicyRunner(env, copy.deepcopy(runner_config(args)), log_dir=None, device="cpu").alg
+    obs_dim = env.sim.obs_size
     run = common.Run("ppo", args, cfg, None if task is None else task.episodes)
     rollout = args.num_envs * args.steps_per_env
-    total_iters = max(1, math.ceil(args.total_steps / rollout))
+    total = max(1, math.ceil(args.total_steps / rollout)) * rollout
     if args.resume is not None:
         ckpt = run.load_last()
         alg.load(ckpt["train"]["runner"], None, strict=True)
-        env.sim.set_state(ckpt["train"]["sim"])
-        env.episode_length_buf[:] = torch.as_tensor(ckpt["train"]["episode_length_buf"])
-        env._obs = env._wrap(env.sim.obs)
-        runner.current_learning_iteration = run.step // rollout
-    update = alg.update
+        env.set_state(ckpt["train"]["env"])
 
     def state() -> dict:
-        return {"runner": alg.save(), "sim": env.sim.get_state(),
-                "episode_length_buf": env.episode_length_buf.clone()}
+        return {"runner": alg.save(), "env": env.get_state()}
 
-    def scheduled_update():
-        frac = min(1.0, run.step / max(1, total_iters * rollout))
+    # rsl-rl's own iteration (OnPolicyRunner.learn) through its public PPO interface, with the two schedules
+    # applied before every update and our evaluation and checkpoints after it.
+    obs = env.get_observations()
+    alg.train_mode()
+    while run.step < total:
+        with torch.inference_mode():
+            for _ in range(args.steps_per_env):
+                obs, rewards, dones, extras = env.step(alg.act(obs))
+                alg.process_env_step(obs, rewards, dones, extras)
+            alg.compute_returns(obs)
+        frac = min(1.0, run.step / total)
         alg.learning_rate = args.lr * (1.0 - (1.0 - args.lr_final) * frac)
         for group in alg.optimizer.param_groups:
             group["lr"] = alg.learning_rate
         alg.entropy_coef = args.entropy_start + (args.entropy_end - args.entropy_start) * frac
-        losses = update()
+        losses = alg.update()
         run.advance(rollout)
         run.check_finite(losses)
         dist = alg.get_policy().distribution
@@ -152,14 +158,7 @@ def train(args: Args, task=None) -> Path:
         run.log(env.pop_log() | {"loss/learning_rate": alg.learning_rate, "loss/entropy_coef": alg.entropy_coef,
                                  "loss/action_std": float(std.detach().mean())})
         run.log_perf()
-        run.periodic(lambda: actor_policy(runner, args, obs_dim), state,
-                     last=run.step >= total_iters * rollout)
-        return losses
-
-    alg.update = scheduled_update
-    remaining = total_iters - run.step // rollout
-    if remaining > 0:
-        runner.learn(num_learning_iterations=remaining)
+        run.periodic(lambda: actor_policy(alg, args, obs_dim), state, last=run.step >= total)
     run.finish()
     return run.dir
 

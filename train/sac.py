@@ -28,6 +28,7 @@ from torch import nn
 
 from train import common
 from train.policy import mlp, policy_section
+from wildsim.contract import ACTION_SIZE, BatchedEnv
 from wildsim.sim import Simulator
 
 
@@ -45,14 +46,13 @@ class Args(common.OffPolicyArgs):
     """initial temperature"""
 
 
-ACT = 5
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 
 
 class Actor(nn.Module):
     def __init__(self, obs_dim: int, hidden: tuple[int, ...]):
         super().__init__()
-        self.net = mlp(obs_dim, 2 * ACT, hidden)
+        self.net = mlp(obs_dim, 2 * ACTION_SIZE, hidden)
 
     def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Sampled tanh-squashed action and its log-probability (N,)."""
@@ -68,7 +68,7 @@ class Actor(nn.Module):
 class QNet(nn.Module):
     def __init__(self, obs_dim: int, hidden: tuple[int, ...]):
         super().__init__()
-        self.net = mlp(obs_dim + ACT, 1, hidden)
+        self.net = mlp(obs_dim + ACTION_SIZE, 1, hidden)
 
     def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
         return self.net(torch.cat([obs, act], -1)).squeeze(-1)
@@ -119,13 +119,15 @@ def transitions(obs: np.ndarray, act: np.ndarray, nxt: np.ndarray, rew: np.ndarr
 
 
 def train(args: Args, task=None) -> Path:
-    """Train; returns the run folder. ``task``: a ``train.toy``-like class used instead of the simulator."""
+    """Train; returns the run folder. ``task``: a ``wildsim.contract.BatchedEnv`` class (``task(n_envs,
+    seed=...)``, e.g. ``train.toy.ToyReach``) used instead of the simulator."""
     args = common.resolve_resume(Args, args)
     common.check_args(args)
     cfg = common.env_config(args) if task is None else None
     common.seed_everything(args.seed, args.threads)
     seed = common.train_seed(args.seed)
-    env = Simulator(cfg, n_envs=args.num_envs, seed=seed) if task is None else task(args.num_envs, seed=seed)
+    env: BatchedEnv = Simulator(cfg, n_envs=args.num_envs, seed=seed) if task is None else task(
+        args.num_envs, seed=seed)
     if env.n_drones != 1:
         raise common.ConfigError(f"drones: SAC is single-drone, the config has {env.n_drones} (use train.mappo)")
     obs_dim = env.obs_size
@@ -138,8 +140,8 @@ def train(args: Args, task=None) -> Path:
     q_opt = torch.optim.Adam(list(q1.parameters()) + list(q2.parameters()), lr=args.lr)
     a_opt = torch.optim.Adam(actor.parameters(), lr=args.lr)
     t_opt = torch.optim.Adam([log_alpha], lr=args.lr)
-    target_entropy = -float(ACT)
-    buffer = Replay(args.buffer_size, obs_dim, ACT)  # zero pages: memory grows as it fills
+    target_entropy = -float(ACTION_SIZE)
+    buffer = Replay(args.buffer_size, obs_dim, ACTION_SIZE)  # zero pages: memory grows as it fills
     rng = np.random.default_rng(args.seed)
     modules = {"actor": actor, "q1": q1, "q2": q2, "q1_t": q1_t, "q2_t": q2_t}
     optims = {"q": q_opt, "actor": a_opt, "alpha": t_opt}
@@ -200,7 +202,7 @@ def train(args: Args, task=None) -> Path:
     losses: dict[str, list[float]] = {}
     while run.step < args.total_steps:
         if run.step < args.learning_starts:
-            act = rng.uniform(-1.0, 1.0, (args.num_envs, ACT)).astype(np.float32)
+            act = rng.uniform(-1.0, 1.0, (args.num_envs, ACTION_SIZE)).astype(np.float32)
         else:
             with torch.no_grad():
                 act = actor(torch.as_tensor(obs))[0].numpy()

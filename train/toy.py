@@ -6,9 +6,8 @@
 (truncation). The observation is ``(x, 0, 0, 0)`` (the zero padding makes it 5 wide). A random
 policy scores about -0.8 per step, the optimum about -0.15 (20 steps).
 
-It implements what the learners use of ``wildsim.sim.Simulator``: ``n_envs``, ``n_drones``,
-``obs_size``, ``obs``, ``step`` (autoreset, ``info["final_obs"]`` / ``info["episode_ids"]``),
-``get_state`` / ``set_state``; and ``episodes`` for evaluation (like ``wildsim.evaluation.run_episodes``).
+It keeps the learners' env contract, ``wildsim.contract.BatchedEnv`` (as ``wildsim.sim.Simulator`` does), and
+adds ``episodes`` for evaluation (like ``wildsim.evaluation.run_episodes``).
 """
 
 from __future__ import annotations
@@ -29,6 +28,14 @@ class ToyReach:
         self.ret = np.zeros(n_envs)
         self.obs = np.zeros((n_envs, n_drones, 5), np.float32)
         self._write_obs()
+
+    def reset(self, seed: int | None = None) -> np.ndarray:
+        if seed is not None:
+            self.rng = np.random.default_rng(seed)
+        self.x = self.rng.uniform(-1, 1, (self.n_envs, self.n_drones, 2))
+        self.t[:], self.ret[:] = 0, 0.0
+        self._write_obs()
+        return self.obs
 
     def _write_obs(self) -> None:
         self.obs[..., :2] = self.x

@@ -4,6 +4,8 @@
 (num_envs, obs) tensor: the paper's critic sees what the actor sees). ``step`` auto-resets finished
 envs in the same call and reports ``extras["time_outs"]`` (truncation, where learners bootstrap)
 and ``extras["log"]`` (episode means, namespaced ``/episode/...``, and reward terms ``/reward/...``).
+``get_state`` / ``set_state`` snapshot and restore the wrapped env and the episode-length counters, so a
+resumed PPO run continues exactly.
 """
 
 from __future__ import annotations
@@ -16,19 +18,20 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from wildsim.config import ConfigError, EnvConfig, to_dict
+from wildsim.contract import ACTION_SIZE, BatchedEnv
 from wildsim.sim import Simulator
 
 
 class RslRlVecEnv(VecEnv):
     def __init__(self, cfg: EnvConfig | None, num_envs: int, seed: int | None = None, device: str = "cpu",
-                 sim=None):
-        """``sim``: an object with the ``Simulator`` interface to wrap instead (``cfg`` None; e.g. ``train.toy``)."""
+                 sim: BatchedEnv | None = None):
+        """``sim``: a single-drone ``wildsim.contract.BatchedEnv`` to wrap instead (``cfg`` None; ``train.toy``)."""
         if sim is None and cfg.n_drones != 1:
             raise ConfigError(f"drones: the rsl-rl adapter is single-drone, got {cfg.n_drones} drones")
-        self.sim = Simulator(cfg, n_envs=num_envs, seed=seed) if sim is None else sim
+        self.sim: BatchedEnv = Simulator(cfg, n_envs=num_envs, seed=seed) if sim is None else sim
         self.num_envs = num_envs
-        self.num_actions = 5
-        self.max_episode_length = cfg.world.max_steps if sim is None else sim.max_steps
+        self.num_actions = ACTION_SIZE
+        self.max_episode_length = self.sim.max_steps
         self.device = torch.device(device)
         self.episode_length_buf = torch.zeros(num_envs, dtype=torch.long, device=self.device)
         self.cfg = {} if cfg is None else to_dict(cfg) if dataclasses.is_dataclass(cfg) else cfg
@@ -45,6 +48,14 @@ class RslRlVecEnv(VecEnv):
         self._obs = self._wrap(self.sim.reset(seed=seed))
         self.episode_length_buf.zero_()
         return self._obs
+
+    def get_state(self) -> dict:
+        return {"sim": self.sim.get_state(), "episode_length_buf": self.episode_length_buf.clone()}
+
+    def set_state(self, state: dict) -> None:
+        self.sim.set_state(state["sim"])
+        self.episode_length_buf[:] = torch.as_tensor(state["episode_length_buf"])
+        self._obs = self._wrap(self.sim.obs)
 
     def step(self, actions: torch.Tensor):
         act = actions.detach().to("cpu").numpy().astype(np.float64)

@@ -140,6 +140,7 @@ class Simulator:
                                                    cfg.disturbance.s_z)))
         self.layout = ObsLayout(d, a)
         self.obs_size = self.layout.size
+        self.max_steps = cfg.world.max_steps  # truncation (the learners' contract, wildsim.contract)
         # The scene (mocap drones and animals): line of sight and rendering, in both fidelities.
         self.model, self.ids = scene.compile_scene([t.vfov_deg for t in dr], [cfg.animal_kind] * a,
                                                    occluders=cfg.occluders, quadrotor_xml=cfg.dynamics.quadrotor)
