@@ -50,10 +50,18 @@ def split_label(spec: str) -> tuple[str, str]:
 
 
 def run_config(path: str) -> dict | None:
-    """The ``config.json`` of a run folder (or of the folder holding a checkpoint), if there is one."""
+    """The ``config.json`` of a run folder (or of the folder holding a checkpoint), if there is one, checked
+    against the digest recorded in it (an edited file is refused, naming it)."""
+    from train.common import read_run_config
+
     p = Path(path)
-    f = (p if p.is_dir() else p.parent) / "config.json"
-    return json.loads(f.read_text()) if f.is_file() else None
+    folder = p if p.is_dir() else p.parent
+    if not (folder / "config.json").is_file():
+        return None
+    try:
+        return read_run_config(folder)
+    except ConfigError as e:
+        raise SystemExit(f"--policy: {e}") from e
 
 
 def load_policy(name: str, cfg: EnvConfig, params_file: str | None = None):
@@ -66,9 +74,14 @@ def load_policy(name: str, cfg: EnvConfig, params_file: str | None = None):
         from train.policy import CheckpointError, load
 
         try:
-            return load(name, cfg)
+            policy = load(name, cfg)
         except CheckpointError as e:
             raise SystemExit(f"--policy: {e}") from e
+        saved, recorded = run_config(name), policy.checkpoint.get("run", {}).get("config_sha256")
+        if saved is not None and recorded is not None and saved["sha256"] != recorded:
+            raise SystemExit(f"--policy: {policy.checkpoint['path']} was trained under another config.json than the "
+                             f"one beside it (sha256 {recorded[:12]}.. vs {saved['sha256'][:12]}..)")
+        return policy
     raise SystemExit(f"--policy {name!r}: not 'baseline' and no such run folder or checkpoint file")
 
 

@@ -19,9 +19,18 @@ written to a temporary file and renamed, so a killed run never leaves a half-wri
 from __future__ import annotations
 
 import dataclasses
+import fcntl
+import hashlib
+import itertools
 import json
 import math
+import os
 import random
+import shutil
+import signal
+import socket
+import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -100,15 +109,44 @@ class OffPolicyArgs(CommonArgs):
     """env steps before learning"""
 
 
+# Ranges of the learners' numeric arguments (a field not named here: an int must be >= 1, a float finite).
+_RANGES: dict[str, tuple[float, float, str]] = {
+    "seed": (0, 2**63 - 1, ">= 0"), "learning_starts": (0, 10**12, ">= 0"),
+    "num_envs": (1, 65_536, "in 1..65536"), "threads": (1, 1024, "in 1..1024"),
+    "buffer_size": (1, 50_000_000, "in 1..50,000,000 (a full buffer of that many transitions fits in memory)"),
+    "lr": (0, 1, "in (0, 1]"), "gamma": (0, 1, "in (0, 1]"), "tau": (0, 1, "in (0, 1]"),
+    "lam": (0, 1, "in [0, 1]"), "lr_final": (0, 1, "in [0, 1]"), "eps_start": (0, 1, "in [0, 1]"),
+    "eps_end": (0, 1, "in [0, 1]"), "clip": (0, 10, "in (0, 10]"), "alpha_init": (0, 100, "in (0, 100]"),
+    "max_grad_norm": (0, 1e6, "in (0, 1e6]"), "value_coef": (0, 100, "in [0, 100]"),
+    "entropy_start": (0, 10, "in [0, 10]"), "entropy_end": (0, 10, "in [0, 10]"),
+    "init_log_std": (-20, 5, "in [-20, 5]"),
+}
+_OPEN_BELOW = {"lr", "gamma", "tau", "clip", "alpha_init", "max_grad_norm"}  # 0 itself is refused
+
+
 def check_args(args: CommonArgs) -> None:
-    """Clear errors for arguments no run can use."""
+    """Clear errors for arguments no run can use: names, types, finiteness and ranges of every field."""
     if args.preset not in PRESETS:
         raise ConfigError(f"preset: unknown {args.preset!r}; choose from {sorted(PRESETS)}")
     if args.behaviour not in BEHAVIOURS:
         raise ConfigError(f"behaviour: unknown {args.behaviour!r}; choose from {BEHAVIOURS}")
-    for f in ("total_steps", "num_envs", "eval_every", "eval_episodes", "save_every", "threads"):
-        if getattr(args, f) < 1:
-            raise ConfigError(f"{f}: must be >= 1, got {getattr(args, f)}")
+    for f in dataclasses.fields(args):
+        value = getattr(args, f.name)
+        if f.type not in ("int", "float", int, float):
+            continue
+        if isinstance(value, bool) or not isinstance(value, int | float) or (f.type in ("int", int)
+                                                                            and not isinstance(value, int)):
+            raise ConfigError(f"{f.name}: must be {'an integer' if f.type in ('int', int) else 'a number'}, "
+                              f"got {value!r}")
+        if not math.isfinite(value):
+            raise ConfigError(f"{f.name}: must be finite, got {value}")
+        lo, hi, text = _RANGES.get(f.name, (1, 10**12, ">= 1") if f.type in ("int", int) else (-1e12, 1e12, "finite"))
+        if not (lo < value if f.name in _OPEN_BELOW else lo <= value) or value > hi:
+            raise ConfigError(f"{f.name}: must be {text}, got {value}")
+    if not args.hidden or not all(isinstance(h, int) and 1 <= h <= 8192 for h in args.hidden):
+        raise ConfigError(f"hidden: must be one or more layer sizes in 1..8192, got {list(args.hidden)}")
+    if getattr(args, "batch_size", 0) > getattr(args, "buffer_size", 10**12):
+        raise ConfigError(f"batch_size: {args.batch_size} is larger than buffer_size {args.buffer_size}")
 
 
 def env_config(args: CommonArgs) -> EnvConfig:
@@ -136,16 +174,47 @@ def set_rng_state(state: dict) -> None:
     torch.set_rng_state(state["torch"])
 
 
+class Interrupted(Exception):
+    """SIGINT or SIGTERM during training: ``last.pt`` was written at a consistent step, then training stopped."""
+
+
+def _normal(doc):
+    """``doc`` as JSON gives it back (tuples become lists, paths strings)."""
+    return json.loads(json.dumps(doc, default=str))
+
+
+def config_digest(doc: dict) -> str:
+    """SHA-256 of a run's ``config.json`` content without its ``sha256`` entry (keys sorted)."""
+    body = {k: v for k, v in doc.items() if k != "sha256"}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def read_run_config(run: str | Path) -> dict:
+    """A run folder's ``config.json``, checked against the digest recorded in it when the run was created:
+    ``ConfigError`` naming the file when it is missing, not JSON, not a run config, or was edited since."""
+    f = Path(run) / "config.json"
+    try:
+        doc = json.loads(f.read_text())
+    except FileNotFoundError as e:
+        raise ConfigError(f"{f}: no such file ({Path(run)} is not a run folder)") from e
+    except (ValueError, UnicodeDecodeError, RecursionError) as e:
+        raise ConfigError(f"{f}: not valid JSON ({type(e).__name__})") from e
+    if not isinstance(doc, dict) or not {"algo", "args", "env", "sha256"} <= doc.keys() or not isinstance(
+            doc["args"], dict):
+        raise ConfigError(f"{f}: not a wildsim run config (needs algo, args, env and sha256)")
+    if config_digest(doc) != doc["sha256"]:
+        raise ConfigError(f"{f}: edited after the run was created (its content no longer matches the sha256 "
+                          f"recorded in it); restore it, or start a new run (--set changes the env config)")
+    return doc
+
+
 def resolve_resume(args_cls: type, args: CommonArgs) -> CommonArgs:
     """With ``--resume RUN``: the run's saved arguments; ``--total-steps`` (when not the default) extends the
     run, ``--progress`` may change."""
     if args.resume is None:
         return args
     run = Path(args.resume)
-    cfg_file = run / "config.json"
-    if not (run / "last.pt").is_file() or not cfg_file.is_file():
-        raise ConfigError(f"resume: {run} is not a run folder with config.json and last.pt")
-    saved = json.loads(cfg_file.read_text())["args"]
+    saved = read_run_config(run)["args"]
     known = {f.name for f in dataclasses.fields(args_cls)}
     kw = {k: v for k, v in saved.items() if k in known}
     default_total = next(f.default for f in dataclasses.fields(args_cls) if f.name == "total_steps")
@@ -155,8 +224,65 @@ def resolve_resume(args_cls: type, args: CommonArgs) -> CommonArgs:
     return args_cls(**kw)
 
 
+_HELD_LOCKS: dict[Path, int] = {}  # run folder -> open, locked file descriptor of this process
+
+
+def lock_run_folder(folder: Path) -> int:
+    """An exclusive lock on ``folder/.lock`` for this process (released when the process ends, however it ends):
+    ``ConfigError`` naming the holder while another process writes the run. A process may reopen a run folder it
+    already holds (a training call that raised, then resumed in the same process)."""
+    key = folder.resolve()
+    if key in _HELD_LOCKS:
+        return _HELD_LOCKS[key]
+    path = folder / ".lock"
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        holder = os.read(fd, 200).decode(errors="replace").strip() or "another process"
+        os.close(fd)
+        raise ConfigError(f"run folder {folder} is in use by {holder} (lock {path}); wait for it to finish or "
+                          f"stop it first") from None
+    os.ftruncate(fd, 0)
+    os.write(fd, f"process {os.getpid()} on {socket.gethostname()}".encode())
+    _HELD_LOCKS[key] = fd
+    return fd
+
+
+def unlock_run_folder(folder: Path) -> None:
+    fd = _HELD_LOCKS.pop(folder.resolve(), None)
+    if fd is not None:
+        os.close(fd)  # closing the descriptor releases the lock
+
+
+def new_run_folder(runs: Path, name: str | None, default: str) -> Path:
+    """A fresh folder ``runs/name``; without ``name``, ``runs/default`` or ``default-2``, ``-3``, ... (runs started
+    in the same second); ``ConfigError`` when a given ``name`` exists."""
+    runs.mkdir(parents=True, exist_ok=True)
+    if name is not None:
+        try:
+            (runs / name).mkdir()
+        except FileExistsError:
+            raise ConfigError(f"name: run folder {runs / name} exists; continue it with --resume {runs / name}, "
+                              f"or choose another --name") from None
+        return runs / name
+    for i in itertools.count(1):
+        folder = runs / (default if i == 1 else f"{default}-{i}")
+        try:
+            folder.mkdir()
+            return folder
+        except FileExistsError:
+            continue
+    raise AssertionError("unreachable")
+
+
 class Run:
-    """A run folder: config, TensorBoard writer, progress bar, periodic evaluation and checkpoints."""
+    """A run folder: config, TensorBoard writer, progress bar, periodic evaluation and checkpoints.
+
+    The folder is locked for this process (``.lock``); SIGINT and SIGTERM make the next ``periodic`` finish the
+    work due at that step, write ``last.pt`` and raise ``Interrupted``. ``resuming`` tells a learner whether to
+    ``load_last``: a folder whose run was killed before its first ``last.pt`` starts again from step 0.
+    """
 
     def __init__(self, algo: str, args: CommonArgs, cfg: EnvConfig | None, episodes=None):
         """``cfg`` None with ``episodes(policy, n, first_seed) -> DataFrame`` runs on a custom task
@@ -165,23 +291,32 @@ class Run:
 
         self.algo, self.args, self.cfg = algo, args, cfg
         self.episodes = episodes or (lambda pol, n, s: evaluation.run_episodes(cfg, pol, n, first_seed=s))
+        env_doc = None if cfg is None else _normal(to_dict(cfg))
         if args.resume is not None:
             self.dir = Path(args.resume)
-            saved = json.loads((self.dir / "config.json").read_text())
+            saved = read_run_config(self.dir)
             if saved["algo"] != algo:
                 raise ConfigError(f"resume: {self.dir} is a {saved['algo']} run, not {algo}")
+            if saved["env"] != env_doc:
+                raise ConfigError(f"resume: the env config that {self.dir / 'config.json'} resolves to today differs "
+                                  f"from the one the run was created with (wildsim's defaults changed?)")
+            lock_run_folder(self.dir)
+            self.resuming = (self.dir / "last.pt").is_file()
+            if not self.resuming:
+                print(f"resume: {self.dir} has no last.pt (stopped before its first checkpoint): starting it "
+                      f"again from step 0 with its saved arguments")
+                self._clear_outputs()
         else:
-            name = args.name or (f"{args.preset}__{algo}__{args.behaviour}__s{args.seed}__"
-                                 f"{time.strftime('%Y%m%d-%H%M%S')}")
-            self.dir = Path(args.runs) / name
-            self.dir.mkdir(parents=True, exist_ok=False)
-            (self.dir / "config.json").write_text(json.dumps(
-                {"algo": algo, "args": {k: (str(v) if isinstance(v, Path) else v)
-                                        for k, v in dataclasses.asdict(args).items()},
-                 "env": None if cfg is None else to_dict(cfg)}, indent=2, default=str) + "\n")
+            default = f"{args.preset}__{algo}__{args.behaviour}__s{args.seed}__{time.strftime('%Y%m%d-%H%M%S')}"
+            self.dir = new_run_folder(Path(args.runs), args.name, default)
+            lock_run_folder(self.dir)
+            self.resuming = False
+            doc = _normal({"algo": algo, "args": dataclasses.asdict(args), "env": env_doc})
+            (self.dir / "config.json").write_text(json.dumps(doc | {"sha256": config_digest(doc)}, indent=2) + "\n")
+        self.config_sha256 = read_run_config(self.dir)["sha256"]
         self.writer = SummaryWriter(str(self.dir / "tb"), flush_secs=10)
         self.history: list[dict] = []
-        if args.resume is not None and (self.dir / "eval.csv").is_file():
+        if self.resuming and (self.dir / "eval.csv").is_file():
             self.history = pd.read_csv(self.dir / "eval.csv").to_dict("records")
         self.best = max((h["total_reward"] for h in self.history), default=-math.inf)
         self.step = 0
@@ -193,6 +328,45 @@ class Run:
         self._last_log = (0, time.perf_counter())
         self._next_eval = self._next_save = 0
         self._schedule()
+        self._stop: int | None = None  # the signal that asked training to stop
+        self._handlers = {}
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                prev = signal.signal(sig, self._on_signal)
+                if isinstance(getattr(prev, "__self__", None), Run):  # a run of this process that raised unclosed
+                    prev = prev.__self__._handlers.get(sig, signal.default_int_handler)
+                self._handlers[sig] = prev
+
+    def _on_signal(self, signum, frame) -> None:
+        if self._stop is not None:  # a second signal: stop at once (last.pt stays as last written)
+            self._restore_handlers()
+            raise KeyboardInterrupt
+        self._stop = signum
+        self.bar.write(f"{signal.Signals(signum).name}: finishing the work due at this step, then writing "
+                       f"{self.dir / 'last.pt'} (send it again to stop at once)")
+
+    def _restore_handlers(self) -> None:
+        for sig, handler in self._handlers.items():
+            signal.signal(sig, handler)
+        self._handlers = {}
+
+    def close(self) -> None:
+        """Close the writer and bar, give back the signal handlers and the run folder's lock."""
+        self._restore_handlers()
+        self.bar.close()
+        self.writer.close()
+        unlock_run_folder(self.dir)
+
+    def _clear_outputs(self) -> None:
+        """Remove what an attempt that never wrote last.pt left (it is redone from step 0)."""
+        for name in ("eval.csv", "best.pt", "summary.json", ".last.pt.tmp", ".best.pt.tmp"):
+            (self.dir / name).unlink(missing_ok=True)
+        shutil.rmtree(self.dir / "tb", ignore_errors=True)
+
+    def _last_good(self) -> str:
+        path = self.dir / "last.pt"
+        return (f"the last good checkpoint is {path}" if path.is_file() else
+                f"no checkpoint was written before it ({self.dir} keeps config.json and eval.csv)")
 
     def _schedule(self) -> None:
         self._next_eval = (self.step // self.args.eval_every + 1) * self.args.eval_every
@@ -225,8 +399,9 @@ class Run:
     def check_finite(self, losses: dict[str, float]) -> None:
         bad = [k for k, v in losses.items() if not math.isfinite(v)]
         if bad:
+            self.close()
             raise TrainingDiverged(f"loss {bad[0]} is {losses[bad[0]]} at step {self.step}: training stopped; "
-                                   f"the last good checkpoint is {self.dir / 'last.pt'}")
+                                   f"{self._last_good()}")
         self.log({f"loss/{k}": v for k, v in losses.items()})
 
     # Evaluation ---------------------------------------------------------------------------------
@@ -249,7 +424,9 @@ class Run:
             k: m[k] for k in ("total_reward", "distance_reward", "disturbance_penalty", "track_fraction") if k in m
         } | {"baseline_total_reward": self.baseline_score()}
         self.history.append(row)
-        pd.DataFrame(self.history).to_csv(self.dir / "eval.csv", index=False)
+        tmp = self.dir / ".eval.csv.tmp"
+        pd.DataFrame(self.history).to_csv(tmp, index=False)
+        os.replace(tmp, self.dir / "eval.csv")  # a killed run never leaves a half-written eval.csv
         self.log({f"eval/{k}": v for k, v in row.items() if k != "step" and v is not None} |
                  {"perf/eval_s": time.perf_counter() - t})
         return row["total_reward"]
@@ -264,16 +441,18 @@ class Run:
     # Checkpoints --------------------------------------------------------------------------------
 
     def checkpoint(self, policy: dict, state: dict) -> dict:
-        return {"format": 1, "algo": self.algo, "run": {"preset": self.args.preset, "behaviour": self.args.behaviour,
-                                                         "seed": self.args.seed, "dir": str(self.dir)},
+        return {"algo": self.algo, "run": {"preset": self.args.preset, "behaviour": self.args.behaviour,
+                                            "seed": self.args.seed, "dir": str(self.dir),
+                                            "config_sha256": self.config_sha256},
                 "step": self.step, "wall_clock_s": self.elapsed, "best": self.best, "policy": policy,
                 "train": state | {"rng": rng_state()}}
 
     def _check_weights(self, policy: dict) -> None:
         bad = [k for k, v in policy["state_dict"].items() if not torch.isfinite(v).all()]
         if bad:
-            raise TrainingDiverged(f"non-finite weights ({bad[0]}) at step {self.step}: training stopped; the last "
-                                   f"good checkpoint is {self.dir / 'last.pt'}")
+            self.close()
+            raise TrainingDiverged(f"non-finite weights ({bad[0]}) at step {self.step}: training stopped; "
+                                   f"{self._last_good()}")
 
     def save_best(self, score: float, policy: dict) -> bool:
         if score > self.best:
@@ -307,8 +486,10 @@ class Run:
         """Every ``eval_every`` steps, evaluate the ``policy()`` section deterministically (through
         ``train.policy.batched``, as a saved checkpoint runs) and keep the best; write ``last.pt`` with
         ``state()`` every ``save_every`` steps; both at the end. Non-finite weights stop training before
-        anything is written."""
+        anything is written. After SIGINT or SIGTERM: the work due now, then ``last.pt``, then ``Interrupted``."""
         do_eval, do_save = self.step >= self._next_eval or last, self.step >= self._next_save or last
+        if self._stop is not None:
+            do_save = True
         if not (do_eval or do_save):
             return
         pol = policy()
@@ -317,8 +498,14 @@ class Run:
             self._next_eval += self.args.eval_every
             self.save_best(self.evaluate(batched(pol)), pol)
         if do_save:
-            self._next_save += self.args.save_every
+            if self.step >= self._next_save:
+                self._next_save += self.args.save_every
             self.save_last(pol, state())
+        if self._stop is not None:
+            name = signal.Signals(self._stop).name
+            self.close()
+            raise Interrupted(f"{name} at step {self.step:,}: wrote {self.dir / 'last.pt'}; continue with "
+                              f"--resume {self.dir}")
 
     def gradient_steps(self, due: float, update, losses: dict[str, list[float]]) -> float:
         """Run the whole gradient steps of ``due`` (a fractional count carried between env steps) with
@@ -341,8 +528,7 @@ class Run:
 
     def finish(self) -> dict:
         """Close the writer and bar; write and return ``summary.json`` (steps, wall-clock, best, rates)."""
-        self.bar.close()
-        self.writer.close()
+        self.close()
         summary = {"algo": self.algo, "preset": self.args.preset, "behaviour": self.args.behaviour,
                    "seed": self.args.seed, "steps": self.step, "wall_clock_s": round(self.elapsed, 1),
                    "env_steps_per_s": round(self.step / max(self.elapsed, 1e-9), 1),
@@ -357,10 +543,16 @@ class Run:
 
 
 def run_main(train_fn, args: CommonArgs) -> Path:
-    """Shared CLI wrapper: clear messages for bad config and a diverged run (exit status 1)."""
+    """Shared CLI wrapper: one-line messages for bad config, a diverged run, a failed write (exit status 1) and an
+    interrupt (130, after ``last.pt`` was written)."""
     try:
         return train_fn(args)
     except ConfigError as e:
         raise SystemExit(f"config error: {e}") from e
     except TrainingDiverged as e:
         raise SystemExit(f"training diverged: {e}") from e
+    except Interrupted as e:
+        print(f"interrupted: {e}", file=sys.stderr)
+        raise SystemExit(130) from e
+    except OSError as e:  # a full or read-only disk: the previous checkpoints are intact (atomic writes)
+        raise SystemExit(f"I/O error: {e}") from e

@@ -84,7 +84,7 @@ def train(args: Args, task=None) -> Path:
     rng = np.random.default_rng(args.seed)
     run = common.Run("dqn", args, cfg, None if task is None else task.episodes)
     updates_due = 0.0
-    if args.resume is not None:
+    if run.resuming:
         tr = run.load_last()["train"]
         q.load_state_dict(tr["q"])
         q_t.load_state_dict(tr["q_t"])

@@ -116,7 +116,7 @@ def train(args: Args, task=None) -> Path:
     opt = torch.optim.Adam(model.parameters(), lr=args.lr)
     run = common.Run("mappo", args, cfg, None if task is None else task.episodes)
     total_iters = max(1, math.ceil(args.total_steps / rollout))
-    if args.resume is not None:
+    if run.resuming:
         tr = run.load_last()["train"]
         model.load_state_dict(tr["model"])
         opt.load_state_dict(tr["opt"])

@@ -127,7 +127,7 @@ def train(args: Args, task=None) -> Path:
     run = common.Run("ppo", args, cfg, None if task is None else task.episodes)
     rollout = args.num_envs * args.steps_per_env
     total = max(1, math.ceil(args.total_steps / rollout)) * rollout
-    if args.resume is not None:
+    if run.resuming:
         ckpt = run.load_last()
         alg.load(ckpt["train"]["runner"], None, strict=True)
         env.set_state(ckpt["train"]["env"])

@@ -147,7 +147,7 @@ def train(args: Args, task=None) -> Path:
     optims = {"q": q_opt, "actor": a_opt, "alpha": t_opt}
     run = common.Run("sac", args, cfg, None if task is None else task.episodes)
     updates_due = 0.0
-    if args.resume is not None:
+    if run.resuming:
         ckpt = run.load_last()
         tr = ckpt["train"]
         for k, m in modules.items():
