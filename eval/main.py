@@ -24,7 +24,7 @@ from pathlib import Path
 
 from eval.evaluate import compare, evaluate, format_table
 from eval.paper import PAPER_BASELINE, PAPER_ROWS
-from wildsim.config import BEHAVIOURS, resolve
+from wildsim.config import BEHAVIOURS, ConfigError, resolve
 
 TABLE_METRICS = ("total_reward", "distance_reward", "disturbance_penalty", "calm", "avoid", "flee", "length")
 
@@ -91,15 +91,23 @@ def main(argv: list[str] | None = None) -> None:
 
 
 def train_ppo(steps: int, runs: Path) -> Path:
-    """``runs/main-ppo-crw``: reused if it finished with this budget and seed 1, else trained afresh."""
+    """``runs/main-ppo-crw``: reused if it finished with this budget and seed 1 and its files check out, else
+    trained afresh."""
     import shutil
 
     from train import ppo
+    from train.checkpoint import CheckpointError, load_checkpoint
+    from train.common import read_run_config
 
     run = runs / "main-ppo-crw"
     if (run / "summary.json").is_file():
         s = json.loads((run / "summary.json").read_text())
-        if s["seed"] == 1 and json.loads((run / "config.json").read_text())["args"]["total_steps"] == steps:
+        try:
+            usable = read_run_config(run)["args"]["total_steps"] == steps and bool(load_checkpoint(run / "best.pt"))
+        except (ConfigError, CheckpointError) as e:  # an older wildsim's run folder, or a damaged one
+            print(f"\nPPO: not reusing {run}: {e}")
+            usable = False
+        if s["seed"] == 1 and usable:
             print(f"\nPPO: reusing {run} ({s['steps']:,} steps, trained in {s['wall_clock_s']:.0f} s)")
             return run
     if run.exists():

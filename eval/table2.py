@@ -56,11 +56,11 @@ def train_one(algo: str, behaviour: str, steps: int, seed: int, runs: Path) -> d
            "--total-steps", str(steps), "--seed", str(seed), "--runs", str(runs), "--name", run.name,
            "--no-progress"]
     if run.exists():
-        if (run / "last.pt").is_file():  # a killed run: continue it
+        if (run / "config.json").is_file():  # a killed run: continue it (from step 0 if it had no last.pt yet)
             cmd = [sys.executable, "-m", f"train.{algo}", "--resume", str(run), "--total-steps", str(steps),
                    "--no-progress"]
         else:
-            raise SystemExit(f"{run}: exists without last.pt or summary.json; remove it to retrain")
+            raise SystemExit(f"{run}: exists without config.json; remove it to retrain")
     t = time.perf_counter()
     out = subprocess.run(cmd, capture_output=True, text=True)
     if out.returncode != 0:
