@@ -21,20 +21,25 @@ and ``_(.+)$`` makes the bird the individual, so no bird is in both splits).
 
 Processed folder (``process(csv, out)``): ``fixes.parquet`` (segment, t s since segment start, x, y m centred),
 ``segments.parquet``, ``manifest.parquet`` (one row per episode: individual, track, split, start UTC, duration,
-fixes, extent, source file hash, fix range), ``ingest.json`` (report, configuration, source hash) and
-``summary.md`` (the dataset summary, like the paper's Table 1). Re-running on the same input and
-configuration reuses the folder.
+fixes, extent, source file hash, fix range), ``ingest.json`` (report, configuration, source hash, the SHA-256 of
+each table) and ``summary.md`` (the dataset summary, like the paper's Table 1). The folder is written whole beside
+``out`` and renamed into place, so a killed ingest never leaves a half-written folder; every load checks the tables
+against their recorded hashes. Re-running on the same input and configuration reuses the folder.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import gzip
 import hashlib
 import io
 import json
 import math
+import os
 import re
+import shutil
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -45,7 +50,7 @@ import pandas as pd
 from wildsim.config import ConfigError, override
 from wildsim.data import DataError
 
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3  # 3: ingest.json records each file's SHA-256; folders are written whole, then renamed
 TIMESTAMP, LON, LAT, TRACK = "timestamp", "location-long", "location-lat", "individual-local-identifier"
 REQUIRED = (TIMESTAMP, LON, LAT, TRACK)
 VISIBLE, OUTLIER = "visible", "manually-marked-outlier"
@@ -79,8 +84,19 @@ class PipelineConfig:
                 raise ConfigError(f"pipeline.{name}: {msg}")
 
         check(self.profile in PROFILES, "profile", f"must be one of {tuple(PROFILES)}, got {self.profile!r}")
-        for name in ("max_gap_s", "speed_limit", "episode_s", "kalman_accel_sigma", "kalman_gps_sigma"):
+        for name in ("max_gap_s", "speed_limit", "episode_s", "kalman_accel_sigma", "kalman_gps_sigma",
+                     "min_duration_s", "min_extent_m", "test_fraction"):
+            v = getattr(self, name)
+            check(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v), name,
+                  f"must be a finite number, got {v!r}")
+        for name in ("min_fixes", "split_seed"):
+            v = getattr(self, name)
+            check(isinstance(v, int) and not isinstance(v, bool), name, f"must be an integer, got {v!r}")
+        for name in ("max_gap_s", "speed_limit", "kalman_accel_sigma", "kalman_gps_sigma"):
             check(getattr(self, name) > 0, name, f"must be > 0, got {getattr(self, name)}")
+        # An episode shorter than a second holds at most a fix or two; cutting a track into them would not end.
+        check(1.0 <= self.episode_s <= 1e6, "episode_s", f"must be in [1, 1e6] s, got {self.episode_s}")
+        check(self.split_seed >= 0, "split_seed", f"must be >= 0, got {self.split_seed}")
         check(self.min_fixes >= 2, "min_fixes", f"must be >= 2, got {self.min_fixes}")
         check(self.min_duration_s >= 0 and self.min_extent_m >= 0, "min_duration_s", "filters must be >= 0")
         check(self.projection in ("utm", "aeqd"), "projection", f"must be utm or aeqd, got {self.projection!r}")
@@ -141,6 +157,10 @@ def _line(i: int) -> int:
     return int(i) + 2
 
 
+# Timestamps a tracking fix can carry (and pandas can hold at nanosecond resolution).
+TIME_RANGE = (pd.Timestamp("1900-01-01", tz="UTC"), pd.Timestamp("2200-01-01", tz="UTC"))
+
+
 def read_movebank(path: str | Path, columns: dict[str, str] | None = None) -> tuple[pd.DataFrame, dict]:
     """Read and clean a Movebank CSV; returns (fixes, report).
 
@@ -186,6 +206,11 @@ def read_movebank(path: str | Path, columns: dict[str, str] | None = None) -> tu
         raise DataError(f"{path}: line {_line(bad[0])}, column {names[TIMESTAMP]!r}: cannot parse timestamp "
                         f"{df[names[TIMESTAMP]].iloc[bad[0]]!r} ({bad.size} row(s) unparseable; expected "
                         f"YYYY-MM-DD HH:MM:SS[.fff], UTC)")
+    out_of_range = np.nonzero(((time < TIME_RANGE[0]) | (time >= TIME_RANGE[1])).to_numpy())[0]
+    if out_of_range.size:
+        raise DataError(f"{path}: line {_line(out_of_range[0])}, column {names[TIMESTAMP]!r}: timestamp "
+                        f"{df[names[TIMESTAMP]].iloc[out_of_range[0]]!r} is outside {TIME_RANGE[0].year}.."
+                        f"{TIME_RANGE[1].year - 1} ({out_of_range.size} row(s))")
     track = df[names[TRACK]].to_numpy()
     empty = np.nonzero(track == "")[0]
     if empty.size:
@@ -409,7 +434,7 @@ def cut_episodes(fixes: pd.DataFrame, segments: pd.DataFrame, episode_s: float) 
         ts = t[a:b]
         i = 0
         while True:
-            j = int(np.searchsorted(ts, ts[i] + episode_s - 1e-9))
+            j = max(i + 1, int(np.searchsorted(ts, ts[i] + episode_s - 1e-9)))  # always moves on
             if j >= len(ts):
                 break
             rows.append((s, a + i, a + j + 1, ts[i]))
@@ -436,9 +461,14 @@ def process(csv: str | Path, out: str | Path, cfg: PipelineConfig | None = None,
     key = {"format": FORMAT_VERSION, "source_sha256": sha, "pipeline": dataclasses.asdict(cfg),
            "columns": dict(sorted((columns or {}).items()))}
     record_path = out / "ingest.json"
+    if out.exists() and not record_path.is_file() and (not out.is_dir() or any(out.iterdir())):
+        raise DataError(f"{out}: exists and is not a processed track folder (no ingest.json); choose another --out")
     if not force and record_path.is_file():
-        old = json.loads(record_path.read_text())
-        if {k: old.get(k) for k in key} == key and all((out / f).is_file() for f in PARQUETS):
+        try:
+            old = _read_record(out)
+        except DataError:
+            old = {}  # damaged or from an older wildsim: process again
+        if {k: old.get(k) for k in key} == key:
             return old | {"cached": True}
     bar = tqdm(total=5, desc=f"ingest {csv.name}", unit="stage", disable=not progress)
     raw, report = read_movebank(csv, columns)
@@ -476,16 +506,18 @@ def process(csv: str | Path, out: str | Path, cfg: PipelineConfig | None = None,
         "start": sg.start.reset_index(drop=True) + pd.to_timedelta(episodes.t0.to_numpy(), unit="s"),
         "duration": t[i1 - 1] - t[i0], "fixes": i1 - i0, "extent_m": ext, "i0": i0, "i1": i1,
         "source_sha256": sha})
-    out.mkdir(parents=True, exist_ok=True)
     segments = segments.astype({"individual": str, "track": str})
-    fixes.to_parquet(out / "fixes.parquet", index=False)
-    segments.to_parquet(out / "segments.parquet", index=False)
-    manifest.astype({"individual": str, "track": str}).to_parquet(out / "manifest.parquet", index=False)
     summ = summary(raw, fixes, segments, manifest, report, cfg)
     record = key | {"source": str(csv), "crs": crs, "report": report, "summary": summ,
                     "split": {s: sorted(k for k, v in split.items() if v == s) for s in SPLITS}}
-    record_path.write_text(json.dumps(record, indent=2, default=str) + "\n")
-    (out / "summary.md").write_text(summary_markdown(record) + "\n")
+    tables = {"fixes.parquet": fixes, "segments.parquet": segments,
+              "manifest.parquet": manifest.astype({"individual": str, "track": str})}
+    with _new_folder(out) as tmp:
+        for name, table in tables.items():
+            table.to_parquet(tmp / name, index=False)
+        record["files"] = {name: file_sha256(tmp / name) for name in PARQUETS}
+        (tmp / "ingest.json").write_text(json.dumps(record, indent=2, default=str) + "\n")
+        (tmp / "summary.md").write_text(summary_markdown(record) + "\n")
     bar.update()
     bar.close()
     return record | {"cached": False}
@@ -552,6 +584,44 @@ def summary_markdown(record: dict) -> str:
     return "\n".join(lines)
 
 
+@contextlib.contextmanager
+def _new_folder(out: Path):
+    """A fresh sibling folder to write into; on success it replaces ``out`` (two renames), on any failure it is
+    removed and ``out`` is left as it was. A killed process leaves only a hidden ``.<name>.*`` sibling."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.new-", dir=out.parent))
+    try:
+        yield tmp
+        if out.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
+            os.replace(out, old / out.name)
+            os.replace(tmp, out)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def _read_record(folder: Path) -> dict:
+    """``ingest.json`` of a processed folder, after checking every table against the SHA-256 recorded in it."""
+    try:
+        record = json.loads((folder / "ingest.json").read_text())
+    except (ValueError, UnicodeDecodeError, RecursionError) as e:
+        raise DataError(f"{folder / 'ingest.json'}: not valid JSON ({type(e).__name__}); ingest again") from e
+    if not isinstance(record, dict):
+        raise DataError(f"{folder / 'ingest.json'}: not an ingest record; ingest again")
+    files = record.get("files")
+    if record.get("format") != FORMAT_VERSION or not isinstance(files, dict) or set(files) != set(PARQUETS):
+        raise DataError(f"{folder}: written by another wildsim version (format {record.get('format')!r}, this one "
+                        f"reads {FORMAT_VERSION}); ingest it again")
+    for name in PARQUETS:
+        if not (folder / name).is_file() or file_sha256(folder / name) != files[name]:
+            raise DataError(f"{folder / name}: missing, or changed since ingest (SHA-256 differs); ingest again")
+    return record
+
+
 def load_processed(folder: str | Path) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame, dict]:
     """(fixes, segments, manifest, ingest record) of a processed folder, with a clear error if it is not one."""
     folder = Path(folder)
@@ -559,6 +629,6 @@ def load_processed(folder: str | Path) -> tuple[pd.DataFrame, pd.DataFrame, pd.D
     if missing:
         raise DataError(f"{folder}: not a processed track folder (missing {', '.join(missing)}); make one with "
                         f"python -m wildsim.data.ingest <csv> --out {folder}")
-    record = json.loads((folder / "ingest.json").read_text())
+    record = _read_record(folder)
     return (pd.read_parquet(folder / "fixes.parquet"), pd.read_parquet(folder / "segments.parquet"),
             pd.read_parquet(folder / "manifest.parquet"), record)
