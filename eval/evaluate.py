@@ -252,6 +252,8 @@ def main(argv: list[str] | None = None) -> None:
             raise SystemExit(f"--behaviour {b!r}: unknown; choose from {BEHAVIOURS} or 'all'")
     if args.episodes < 1:
         raise SystemExit("--episodes: must be >= 1")
+    if not 0 <= args.first_seed <= 2**63 - 1 - args.episodes:
+        raise SystemExit(f"--first-seed {args.first_seed}: must be >= 0 (episode seeds are non-negative)")
     try:
         overrides = parse_overrides(args.set) | replay
         preset, overrides = trained_env(args.compare or [args.policy], args.preset, overrides)

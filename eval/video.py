@@ -14,6 +14,7 @@ The episode is rolled out first, then rendered and streamed to ffmpeg (``wildsim
 from __future__ import annotations
 
 import argparse
+import math
 import time
 from pathlib import Path
 
@@ -40,7 +41,19 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--fps", type=float, default=10.0)
     p.add_argument("--every", type=int, default=1, help="render every N-th step")
     p.add_argument("--msaa", type=int, default=0, help="MSAA samples (0 off; 4 is smoother, ~2x slower)")
-    return p.parse_args(argv)
+    args = p.parse_args(argv)
+    checks = (("--width", args.width, 16 <= args.width <= 4096, "in 16..4096 px"),
+              ("--height", args.height, 16 <= args.height <= 4096 and args.height % 2 == 0,
+               "even and in 16..4096 px (the video codec needs even sizes)"),
+              ("--fps", args.fps, math.isfinite(args.fps) and 0 < args.fps <= 240, "in (0, 240]"),
+              ("--every", args.every, args.every >= 1, ">= 1"),
+              ("--steps", args.steps, args.steps is None or args.steps >= 1, ">= 1"),
+              ("--seed", args.seed, args.seed >= 0, ">= 0"),
+              ("--msaa", args.msaa, args.msaa in (0, 1, 2, 4, 8, 16), "one of 0, 1, 2, 4, 8, 16"))
+    for flag, value, ok, want in checks:
+        if not ok:
+            p.error(f"{flag} {value}: must be {want}")
+    return args
 
 
 def main(argv: list[str] | None = None) -> Path:
