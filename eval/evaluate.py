@@ -28,7 +28,7 @@ import pandas as pd
 from scipy import stats
 from tqdm import tqdm
 
-from wildsim import baselines, evaluation
+from wildsim import baselines, evaluation, files
 from wildsim.config import BEHAVIOURS, PRESETS, ConfigError, EnvConfig, parse_overrides, resolve, to_dict
 from wildsim.data import DataError
 from wildsim.sim import ObsLayout
@@ -139,9 +139,10 @@ def evaluate(policy: str, preset: str, behaviours: list[str], episodes: int, fir
     out.mkdir(parents=True, exist_ok=True)
     df, configs = run_policy(policy, preset, behaviours, episodes, first_seed, overrides, params_file, quiet)
     summaries = {b: evaluation.summarise(df[df.behaviour == b]) for b in behaviours}
-    df.to_parquet(out / "episodes.parquet", index=False)
-    (out / "config.json").write_text(json.dumps(configs, indent=2, default=str) + "\n")
-    (out / "summary.json").write_text(json.dumps(
+    with files.replacing(out / "episodes.parquet") as tmp:
+        df.to_parquet(tmp, index=False)
+    files.write_text(out / "config.json", json.dumps(configs, indent=2, default=str) + "\n")
+    files.write_text(out / "summary.json", json.dumps(
         {b: s[["mean", "std"]].to_dict() for b, s in summaries.items()}, indent=2) + "\n")
     return summaries
 
@@ -206,11 +207,12 @@ def compare(specs: list[str], preset: str, behaviours: list[str], episodes: int,
     table, tests = compare_table(df, labels, behaviours, reference=reference)
     header = (f"{', '.join(labels)} on {preset}, {episodes} episodes per behaviour (seeds {first_seed}.."
               f"{first_seed + episodes - 1}), mean ± sample std\n\n")
-    df.to_parquet(out / "episodes.parquet", index=False)
-    (out / "compare.md").write_text(header + table + "\n")
+    with files.replacing(out / "episodes.parquet") as tmp:
+        df.to_parquet(tmp, index=False)
+    files.write_text(out / "compare.md", header + table + "\n")
     summary = {label: {b: df[(df.policy == label) & (df.behaviour == b)][list(COMPARE_METRICS)].agg(
         ["mean", "std"]).to_dict() for b in behaviours} for label in labels}
-    (out / "compare.json").write_text(json.dumps({"policies": dict(zip(labels, specs, strict=True)),
+    files.write_text(out / "compare.json", json.dumps({"policies": dict(zip(labels, specs, strict=True)),
                                                   "summary": summary, "paired_tests": tests}, indent=2) + "\n")
     if not quiet:
         print(header + table)
@@ -270,7 +272,7 @@ def main(argv: list[str] | None = None) -> None:
     table = format_table(summaries, evaluation.METRICS)
     header = (f"{args.policy} on {preset}, {args.episodes} episodes per behaviour (seeds {args.first_seed}.."
               f"{args.first_seed + args.episodes - 1}), mean ± sample std\n\n")
-    (out / "summary.md").write_text(header + table + "\n")
+    files.write_text(out / "summary.md", header + table + "\n")
     print(header + table)
     print(f"\nwrote {out}/episodes.parquet, summary.md, summary.json, config.json")
 

@@ -27,6 +27,7 @@ from pathlib import Path
 
 from eval.evaluate import compare
 from eval.paper import PAPER_ROWS
+from wildsim import files
 from wildsim.config import BEHAVIOURS
 
 DEFAULT_BUDGETS = {"ppo": 2_000_000, "sac": 300_000, "dqn": 1_000_000}
@@ -102,14 +103,14 @@ def main(argv: list[str] | None = None) -> None:
         rows.append(f"| {s['algo']} | {s['behaviour']} | {s['steps']:,} | {s['wall_clock_s']:.0f} | "
                     f"{s['env_steps_per_s']:,.0f} | {s['best_eval_total_reward']:.3f} | "
                     f"{s['baseline_eval_total_reward']:.3f} | {passed} |")
-    (args.out / "training.md").write_text(
+    files.write_text(args.out / "training.md",
         f"Training runs (paper-single, seed {args.seed}, {args.jobs} at a time on this machine)\n\n"
         + "\n".join(rows) + "\n")
-    (args.out / "training.json").write_text(json.dumps({"budgets": budgets, "runs": summaries}, indent=2) + "\n")
+    files.write_text(args.out / "training.json", json.dumps({"budgets": budgets, "runs": summaries}, indent=2) + "\n")
     specs = ["baseline"] + [f"{a}={args.runs}/{a}_{{behaviour}}" for a in algos]
     text, _ = compare(specs, "paper-single", behaviours, args.episodes, 42, args.out, {}, reference=PAPER_ROWS)
     budget_line = ", ".join(f"{a.upper()} {budgets[a]:,} steps" for a in algos)
-    (args.out / "table.md").write_text(f"Budgets: {budget_line} (seed {args.seed}); '(paper)' rows: the paper's "
+    files.write_text(args.out / "table.md", f"Budgets: {budget_line} (seed {args.seed}); '(paper)' rows: the paper's "
                                        f"Table 2.\n\n{text}\n")
     print(f"\nwrote {args.out}/table.md, training.md, compare.json")
 

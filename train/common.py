@@ -42,7 +42,7 @@ from tqdm import tqdm
 
 from train.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from train.policy import batched
-from wildsim import baselines, evaluation
+from wildsim import baselines, evaluation, files
 from wildsim.config import BEHAVIOURS, PRESETS, ConfigError, EnvConfig, parse_overrides, resolve, to_dict
 from wildsim.sim import ObsLayout
 
@@ -312,7 +312,8 @@ class Run:
             lock_run_folder(self.dir)
             self.resuming = False
             doc = _normal({"algo": algo, "args": dataclasses.asdict(args), "env": env_doc})
-            (self.dir / "config.json").write_text(json.dumps(doc | {"sha256": config_digest(doc)}, indent=2) + "\n")
+            doc["sha256"] = config_digest(doc)
+            files.write_text(self.dir / "config.json", json.dumps(doc, indent=2) + "\n")
         self.config_sha256 = read_run_config(self.dir)["sha256"]
         self.writer = SummaryWriter(str(self.dir / "tb"), flush_secs=10)
         self.history: list[dict] = []
@@ -424,9 +425,8 @@ class Run:
             k: m[k] for k in ("total_reward", "distance_reward", "disturbance_penalty", "track_fraction") if k in m
         } | {"baseline_total_reward": self.baseline_score()}
         self.history.append(row)
-        tmp = self.dir / ".eval.csv.tmp"
-        pd.DataFrame(self.history).to_csv(tmp, index=False)
-        os.replace(tmp, self.dir / "eval.csv")  # a killed run never leaves a half-written eval.csv
+        with files.replacing(self.dir / "eval.csv") as tmp:  # a killed run never leaves a half-written eval.csv
+            pd.DataFrame(self.history).to_csv(tmp, index=False)
         self.log({f"eval/{k}": v for k, v in row.items() if k != "step" and v is not None} |
                  {"perf/eval_s": time.perf_counter() - t})
         return row["total_reward"]
@@ -535,7 +535,7 @@ class Run:
                    "best_eval_total_reward": self.best,
                    "baseline_eval_total_reward": self._baseline,
                    "passed_baseline_at_s": self.passed_baseline_at()}
-        (self.dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        files.write_text(self.dir / "summary.json", json.dumps(summary, indent=2) + "\n")
         base = "" if self._baseline is None else f" (baseline on the same episodes {self._baseline:.3f})"
         print(f"{self.algo}: {self.step:,} steps in {self.elapsed:.0f} s ({summary['env_steps_per_s']:,.0f} "
               f"steps/s); best eval total reward {self.best:.3f}{base}; run folder {self.dir}")
