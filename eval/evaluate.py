@@ -28,7 +28,7 @@ import pandas as pd
 from scipy import stats
 from tqdm import tqdm
 
-from wildsim import baselines, evaluation, files
+from wildsim import baselines, cli, evaluation, files
 from wildsim.config import BEHAVIOURS, PRESETS, ConfigError, EnvConfig, parse_overrides, resolve, to_dict
 from wildsim.data import DataError
 from wildsim.sim import ObsLayout
@@ -278,4 +278,4 @@ def main(argv: list[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    cli.run(main)

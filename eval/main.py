@@ -24,6 +24,7 @@ from pathlib import Path
 
 from eval.evaluate import compare, evaluate, format_table
 from eval.paper import PAPER_BASELINE, PAPER_ROWS
+from wildsim import cli
 from wildsim.config import BEHAVIOURS, ConfigError, resolve
 
 TABLE_METRICS = ("total_reward", "distance_reward", "disturbance_penalty", "calm", "avoid", "flee", "length")
@@ -117,4 +118,4 @@ def train_ppo(steps: int, runs: Path) -> Path:
 
 
 if __name__ == "__main__":
-    main()
+    cli.run(main)

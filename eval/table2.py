@@ -27,7 +27,7 @@ from pathlib import Path
 
 from eval.evaluate import compare
 from eval.paper import PAPER_ROWS
-from wildsim import files
+from wildsim import cli, files
 from wildsim.config import BEHAVIOURS
 
 DEFAULT_BUDGETS = {"ppo": 2_000_000, "sac": 300_000, "dqn": 1_000_000}
@@ -116,4 +116,4 @@ def main(argv: list[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    cli.run(main)

@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 from eval.evaluate import load_policy, trained_env
+from wildsim import cli
 from wildsim.config import BEHAVIOURS, FIDELITIES, PRESETS, ConfigError, parse_overrides, resolve
 from wildsim.render import EpisodeRenderer, record_episode, write_video
 
@@ -79,4 +80,4 @@ def main(argv: list[str] | None = None) -> Path:
 
 
 if __name__ == "__main__":
-    main()
+    cli.run(main)

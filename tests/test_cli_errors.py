@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import re
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
 from eval import evaluate, video
+from wildsim import cli
 
 
 @pytest.mark.parametrize("flags, message", [
@@ -32,3 +36,40 @@ def test_evaluate_refuses_a_negative_first_seed(tmp_path):
     with pytest.raises(SystemExit, match="--first-seed -1: must be >= 0"):
         evaluate.main(["--first-seed", "-1", "--out", str(tmp_path / "ev")])
     assert not (tmp_path / "ev").exists()
+
+
+def _raiser(exc):
+    def main(argv):
+        raise exc
+
+    return main
+
+
+@pytest.mark.parametrize("exc, code, line", [
+    (ValueError("reward.alpha: must be in (0, 1]"), 2, "error: reward.alpha: must be in (0, 1]"),
+    (OSError(28, "No space left on device"), 2, "error: [Errno 28] No space left on device"),
+    (RuntimeError("boom"), 1, "internal error: RuntimeError: boom (set WILDSIM_DEBUG=1 for the traceback"),
+    (KeyboardInterrupt(), 130, "interrupted"),
+])
+def test_cli_run_turns_exceptions_into_one_line_and_an_exit_status(capsys, monkeypatch, exc, code, line):
+    monkeypatch.delenv("WILDSIM_DEBUG", raising=False)
+    with pytest.raises(SystemExit) as e:
+        cli.run(_raiser(exc))
+    assert e.value.code == code
+    err = capsys.readouterr().err
+    assert err.startswith(line) and err.count("\n") == 1
+
+
+def test_wildsim_debug_shows_the_traceback(monkeypatch):
+    monkeypatch.setenv("WILDSIM_DEBUG", "1")
+    with pytest.raises(RuntimeError, match="boom"):
+        cli.run(_raiser(RuntimeError("boom")))
+
+
+def test_a_tool_run_as_a_program_prints_no_traceback(tmp_path):
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"\x00" * 100)
+    out = subprocess.run([sys.executable, "-m", "eval.video", "--policy", str(bad), "--out", str(tmp_path / "v.mp4")],
+                         capture_output=True, text=True, cwd=Path(__file__).resolve().parents[1])
+    assert out.returncode != 0 and "Traceback" not in out.stderr
+    assert "bad.pt: not a readable checkpoint" in out.stderr

@@ -29,6 +29,7 @@ import tyro
 from train import common
 from train.policy import BRANCHES, BranchingQNet, decode_bins, policy_section
 from train.sac import Replay, transitions
+from wildsim import cli
 from wildsim.contract import BatchedEnv
 from wildsim.sim import Simulator
 
@@ -149,4 +150,4 @@ def main(argv: list[str] | None = None) -> Path:
 
 
 if __name__ == "__main__":
-    main()
+    cli.run(main)

@@ -33,6 +33,7 @@ from torch import nn
 
 from train import common, ppo
 from train.policy import mlp, policy_section
+from wildsim import cli
 from wildsim.contract import ACTION_SIZE, BatchedEnv
 from wildsim.sim import Simulator
 
@@ -213,4 +214,4 @@ def main(argv: list[str] | None = None) -> Path:
 
 
 if __name__ == "__main__":
-    main()
+    cli.run(main)

@@ -32,6 +32,7 @@ from rsl_rl.runners import OnPolicyRunner
 
 from train import common
 from train.policy import policy_section
+from wildsim import cli
 from wildsim.rsl import RslRlVecEnv
 
 
@@ -168,4 +169,4 @@ def main(argv: list[str] | None = None) -> Path:
 
 
 if __name__ == "__main__":
-    main()
+    cli.run(main)

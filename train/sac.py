@@ -28,6 +28,7 @@ from torch import nn
 
 from train import common
 from train.policy import mlp, policy_section
+from wildsim import cli
 from wildsim.contract import ACTION_SIZE, BatchedEnv
 from wildsim.sim import Simulator
 
@@ -227,4 +228,4 @@ def main(argv: list[str] | None = None) -> Path:
 
 
 if __name__ == "__main__":
-    main()
+    cli.run(main)

@@ -15,6 +15,7 @@ import sys
 import time
 from pathlib import Path
 
+from wildsim import cli
 from wildsim.config import ConfigError, parse_overrides
 from wildsim.data import DataError
 from wildsim.data.movebank import PROFILES, REQUIRED, PipelineConfig, pipeline_config, process, summary_markdown
@@ -57,4 +58,4 @@ def main(argv: list[str] | None = None) -> dict:
 
 
 if __name__ == "__main__":
-    main()
+    cli.run(main)
