@@ -87,8 +87,8 @@ def test_a_folder_of_other_files_is_never_replaced(tmp_path):
     ("episode_s", 1e-10, r"episode_s: must be in \[1, 1e6\] s"),
     ("episode_s", float("inf"), "episode_s: must be (a )?finite"),
     ("split_seed", -1, "split_seed: must be >= 0"),
-    ("split_seed", 1.5, "split_seed: must be an integer"),
-    ("min_fixes", 2.5, "min_fixes: must be an integer"),
+    ("split_seed", 1.5, "split_seed: (must be|expected) an integer"),
+    ("min_fixes", 2.5, "min_fixes: (must be|expected) an integer"),
     ("max_gap_s", float("nan"), "max_gap_s: must be (a )?finite"),
 ])
 def test_pipeline_values_are_checked_before_anything_runs(tmp_path, field, value, message):

@@ -10,8 +10,11 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import json
 import math
+import types
+import typing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -19,6 +22,10 @@ from typing import Any
 
 class ConfigError(ValueError):
     """A configuration value or key is invalid; the message names the field."""
+
+
+MAX_DRONES = 32  # per env; the observation and the pairwise terms grow with the square of the fleet
+MAX_ANIMALS = 256  # per env
 
 
 def _check(cond: bool, name: str, msg: str) -> None:
@@ -402,7 +409,12 @@ class EnvConfig:
         return len(self.drones)
 
     def validate(self) -> EnvConfig:
-        _check(len(self.drones) >= 1, "drones", "need at least one drone")
+        check_types(self)
+        _check(1 <= len(self.drones) <= MAX_DRONES, "drones", f"need 1..{MAX_DRONES} drones, got {len(self.drones)}")
+        _check(self.n_animals <= MAX_ANIMALS, "n_animals", f"must be at most {MAX_ANIMALS}, got {self.n_animals}")
+        for i, occ in enumerate(self.occluders):
+            _check(all(hasattr(occ, k) for k in ("name", "pos", "size", "euler_deg")), f"occluders[{i}]",
+                   f"must be a wildsim.scene.Occluder, got {occ!r}")
         for i, d in enumerate(self.drones):
             _check(isinstance(d, DroneType), f"drones[{i}]", f"must be a DroneType, got {type(d).__name__}")
             d.validate(f"drones[{i}]")
@@ -518,7 +530,7 @@ def _replace_path(obj: Any, path: list[str], value: Any, full: str) -> Any:
         raise ConfigError(f"unknown config key {full!r}" + (f"; did you mean {hint[0]!r}?" if hint else "")
                           + f" (fields here: {', '.join(names)})")
     if len(path) == 1:
-        return dataclasses.replace(obj, **{key: _coerce(getattr(obj, key), value, full)})
+        return dataclasses.replace(obj, **{key: _coerce(field_types(type(obj))[key], getattr(obj, key), value, full)})
     return dataclasses.replace(obj, **{key: _replace_path(getattr(obj, key), path[1:], value, full)})
 
 
@@ -529,33 +541,139 @@ def override(obj: Any, overrides: dict[str, Any], prefix: str = "") -> Any:
     return obj
 
 
-def _coerce(old: Any, value: Any, full: str) -> Any:
-    """Convert command-line strings and JSON lists to the field's type."""
-    if isinstance(old, bool):
+@functools.cache
+def field_types(cls: type) -> dict[str, Any]:
+    """The resolved type annotation of every field of a config dataclass."""
+    return typing.get_type_hints(cls)
+
+
+_NONE_WORDS = ("none", "null")
+MAX_INT = 10**9  # no count in a config needs more; larger ones are typing slips that would exhaust memory or time
+
+
+def _coerce(tp: Any, old: Any, value: Any, full: str) -> Any:
+    """A command-line string or JSON value converted to the field's type ``tp``; ``ConfigError`` naming the field
+    when it cannot be (``old`` is the current value, a dataclass whose fields a JSON object overrides)."""
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin in (types.UnionType, typing.Union):
+        if value is None or (isinstance(value, str) and value.lower() in _NONE_WORDS):
+            if type(None) in args:
+                return None
+        inner = [a for a in args if a is not type(None)]
+        return _coerce(inner[0], old, value, full)
+    if tp is bool:
+        if isinstance(value, str) and value.lower() in ("1", "true", "yes", "0", "false", "no"):
+            return value.lower() in ("1", "true", "yes")
+        if isinstance(value, bool) or (isinstance(value, int) and value in (0, 1)):
+            return bool(value)
+        raise ConfigError(f"{full}: expected a boolean (true or false), got {value!r}")
+    if tp is int:
         if isinstance(value, str):
-            if value.lower() in ("1", "true", "yes"):
-                return True
-            if value.lower() in ("0", "false", "no"):
-                return False
-            raise ConfigError(f"{full}: expected a boolean, got {value!r}")
-        return bool(value)
-    if isinstance(old, (int, float)) and not isinstance(old, bool) and old is not None:
+            try:
+                value = json.loads(value)
+            except ValueError:
+                pass
+        if isinstance(value, float) and math.isfinite(value) and value.is_integer():
+            value = int(value)
+        if not isinstance(value, int) or isinstance(value, bool):
+            raise ConfigError(f"{full}: expected an integer, got {value!r}")
+        return value
+    if tp is float:
         try:
-            out = type(old)(value) if not (isinstance(old, int) and isinstance(value, float)) else value
-        except (TypeError, ValueError) as e:
-            raise ConfigError(f"{full}: expected a number, got {value!r}") from e
-        if isinstance(out, float) and not math.isfinite(out):
+            out = float(value) if not isinstance(value, bool) else None
+        except (TypeError, ValueError):
+            out = None
+        if out is None:
+            raise ConfigError(f"{full}: expected a number, got {value!r}")
+        if not math.isfinite(out):
             raise ConfigError(f"{full}: must be finite, got {value!r}")
         return out
-    if isinstance(old, tuple) and isinstance(value, list):
-        return tuple(tuple(v) if isinstance(v, list) else v for v in value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{full}: expected a string, got {value!r}")
+        return value
+    if tp is tuple or origin is tuple:
+        if not isinstance(value, list | tuple):
+            raise ConfigError(f"{full}: expected a list (JSON, e.g. [1, 2]), got {value!r}")
+        if not args:
+            return tuple(value)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_coerce(args[0], None, v, f"{full}[{i}]") for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise ConfigError(f"{full}: expected {len(args)} entries, got {len(value)}")
+        return tuple(_coerce(a, None, v, f"{full}[{i}]") for i, (a, v) in enumerate(zip(args, value, strict=True)))
+    if dataclasses.is_dataclass(tp):
+        if isinstance(value, tp):
+            return value
+        if isinstance(value, dict):
+            base = old if isinstance(old, tp) else tp()
+            return override(base, {k: v for k, v in value.items()}, prefix=f"{full}.")
+        raise ConfigError(f"{full}: expected a {tp.__name__} (or a JSON object of its fields), got {value!r}")
     return value
+
+
+def _type_error(tp: Any, value: Any) -> str | None:
+    """Why ``value`` does not fit the annotation ``tp`` (None when it does)."""
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin in (types.UnionType, typing.Union):
+        errors = [_type_error(a, value) for a in args]
+        return None if any(e is None for e in errors) else next(e for e in errors if e)
+    if tp is type(None):
+        return None if value is None else f"expected None, got {value!r}"
+    if tp is bool:
+        return None if isinstance(value, bool) else f"expected a boolean, got {value!r}"
+    if tp is int:
+        if not isinstance(value, int) or isinstance(value, bool):
+            return f"expected an integer, got {value!r}"
+        return None if abs(value) <= MAX_INT else f"must be at most {MAX_INT:,} in size, got {value}"
+    if tp is float:
+        if not isinstance(value, int | float) or isinstance(value, bool):
+            return f"expected a number, got {value!r}"
+        return None if math.isfinite(value) else f"must be finite, got {value!r}"
+    if tp is str:
+        return None if isinstance(value, str) else f"expected a string, got {value!r}"
+    if tp is tuple or origin is tuple:
+        if not isinstance(value, tuple):
+            return f"expected a tuple, got {value!r}"
+        if len(args) == 2 and args[1] is Ellipsis:
+            items = [(args[0], v) for v in value]
+        elif args:
+            if len(value) != len(args):
+                return f"expected {len(args)} entries, got {len(value)}"
+            items = list(zip(args, value, strict=True))
+        else:
+            items = []
+        for i, (a, v) in enumerate(items):
+            if (e := _type_error(a, v)) is not None:
+                return f"entry {i}: {e}"
+        return None
+    if dataclasses.is_dataclass(tp):
+        return None if isinstance(value, tp) else f"expected a {tp.__name__}, got {type(value).__name__}"
+    return None
+
+
+def check_types(obj: Any, where: str = "") -> None:
+    """``ConfigError`` naming the first field of the config tree ``obj`` whose value does not fit its annotation:
+    integers are integers, numbers finite, strings strings, tuples of the declared entries (nested configs too)."""
+    for f in dataclasses.fields(obj):
+        value, name = getattr(obj, f.name), f"{where}{f.name}"
+        err = _type_error(field_types(type(obj))[f.name], value)
+        if err is not None:
+            raise ConfigError(f"{name}: {err}")
+        if dataclasses.is_dataclass(value):
+            check_types(value, f"{name}.")
+        elif isinstance(value, tuple):
+            for i, v in enumerate(value):
+                if dataclasses.is_dataclass(v):
+                    check_types(v, f"{name}[{i}].")
 
 
 def drones_from_names(names: str | list | tuple) -> tuple[DroneType, ...]:
     """``"D1,D2"`` or ``["D1", "D2"]`` -> drone types; DroneType entries pass through."""
     if isinstance(names, str):
         names = [n.strip() for n in names.split(",") if n.strip()]
+    if not isinstance(names, list | tuple):
+        raise ConfigError(f"drones: expected drone type names such as D1,D2, got {names!r}")
     out = []
     for n in names:
         if isinstance(n, DroneType):
@@ -594,6 +712,8 @@ def resolve(preset: str | EnvConfig = "paper-single", **overrides: Any) -> EnvCo
             continue
         cfg = _replace_path(cfg, key.split("."), value, key)
     if species is not None:
+        if not isinstance(species, str | dict):
+            raise ConfigError(f"species: expected a preset name or a JSON file, got {species!r}")
         mv, kind, speed_max = species_movement(species, cfg.movement.behaviour)
         cfg = dataclasses.replace(cfg, movement=mv, animal_kind=kind, species=str(species))
         if speed_max is not None:
@@ -628,4 +748,6 @@ def parse_overrides(items: list[str], flag: str = "--set") -> dict:
             out[k] = json.loads(v)
         except json.JSONDecodeError:
             out[k] = v
+        except RecursionError:
+            raise ConfigError(f"{flag} {k}: the value is nested too deeply") from None
     return out

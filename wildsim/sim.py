@@ -97,6 +97,11 @@ class DroneState:
     since: np.ndarray  # (E, D, A) time since seen in [0, 1]
 
 
+# Sanity bounds against typing slips (num_envs=10**9 allocated until memory ran out): far above any run here.
+MAX_ENVS = 65_536  # envs in one simulator
+MAX_PAIRS = 2**22  # envs x drones x animals: the per-step disturbance and visibility arrays have this many rows
+
+
 class Simulator:
     """Batched simulator of either fidelity (see module docstring).
 
@@ -109,9 +114,13 @@ class Simulator:
     """
 
     def __init__(self, cfg: EnvConfig, n_envs: int = 1, seed: int | None = None, autoreset: bool = True):
-        if n_envs < 1:
-            raise ValueError(f"n_envs: must be >= 1, got {n_envs}")
+        if not isinstance(n_envs, int | np.integer) or not 1 <= n_envs <= MAX_ENVS:
+            raise ValueError(f"n_envs: must be an integer in 1..{MAX_ENVS:,}, got {n_envs!r}")
         self.cfg = cfg = cfg.validate()
+        if n_envs * cfg.n_drones * cfg.n_animals > MAX_PAIRS:
+            raise ValueError(f"n_envs: {n_envs:,} envs of {cfg.n_drones} drone(s) and {cfg.n_animals} animal(s) are "
+                             f"{n_envs * cfg.n_drones * cfg.n_animals:,} drone-animal pairs, more than {MAX_PAIRS:,}; "
+                             f"use fewer envs")
         self.n_envs, self.n_drones, self.n_animals = n_envs, cfg.n_drones, cfg.n_animals
         self.autoreset = autoreset
         e, d, a = n_envs, self.n_drones, self.n_animals
