@@ -160,3 +160,29 @@ def test_buffer_and_batch_sizes_are_checked(tmp_path):
         sac.main(["--buffer-size", str(10**10), "--runs", str(tmp_path), "--no-progress"])
     with pytest.raises(SystemExit, match="batch_size: 512 is larger than buffer_size 100"):
         sac.main(["--buffer-size", "100", "--batch-size", "512", "--runs", str(tmp_path), "--no-progress"])
+
+
+def test_a_full_disk_during_a_checkpoint_is_one_line_and_the_run_resumes(tmp_path, monkeypatch):
+    import errno
+
+    from train import checkpoint
+
+    real = torch.save
+    calls = {"n": 0}
+
+    def fills_the_disk(obj, f, *a, **kw):
+        calls["n"] += 1
+        if calls["n"] == 3:  # last.pt at step 800 (after last.pt at 400 and the final best.pt went through)
+            f.write(b"\0" * 1024)
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(obj, f, *a, **kw)
+
+    monkeypatch.setattr(checkpoint.torch, "save", fills_the_disk)
+    with pytest.raises(SystemExit, match="I/O error: .*No space left on device"):
+        common.run_main(lambda a: sac.train(a, task=toy.ToyReach), _args(tmp_path, eval_every=10**6))
+    monkeypatch.undo()
+    run = tmp_path / "run"
+    assert sorted(p.name for p in run.iterdir() if p.name.startswith(".") and p.name != ".lock") == []
+    assert load_checkpoint(run / "last.pt")["step"] == 400
+    sac.train(sac.Args(resume=run, progress=False), task=toy.ToyReach)
+    assert load_checkpoint(run / "last.pt")["step"] == 800
