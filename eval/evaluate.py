@@ -28,8 +28,8 @@ import pandas as pd
 from scipy import stats
 from tqdm import tqdm
 
-from wildsim import baselines, evaluation
-from wildsim.config import BEHAVIOURS, PRESETS, ConfigError, EnvConfig, parse_overrides, resolve, to_dict
+from wildsim import animals, baselines, evaluation
+from wildsim.config import PRESETS, ConfigError, EnvConfig, parse_overrides, resolve, to_dict
 from wildsim.data import DataError
 from wildsim.sim import ObsLayout
 
@@ -45,7 +45,7 @@ def split_label(spec: str) -> tuple[str, str]:
         return label, path
     if spec == "baseline":
         return spec, spec
-    run_cfg = run_config(spec.replace("{behaviour}", BEHAVIOURS[0]))
+    run_cfg = run_config(spec.replace("{behaviour}", animals.synthetic()[0]))
     return (run_cfg["algo"] if run_cfg else Path(spec).name), spec
 
 
@@ -79,7 +79,7 @@ def trained_env(policies: list[str], preset: str | None, overrides: dict) -> tup
     for spec in policies:
         path = spec.split("=", 1)[1] if "=" in spec else spec  # split_label would also read the run's config
         if path != "baseline":
-            cfg = run_config(path.replace("{behaviour}", BEHAVIOURS[0]))
+            cfg = run_config(path.replace("{behaviour}", animals.synthetic()[0]))
             if cfg is not None:
                 return cfg["args"]["preset"], parse_overrides(list(cfg["args"]["set"])) | overrides
     return "paper-single", overrides
@@ -213,7 +213,7 @@ def main(argv: list[str] | None = None) -> None:
                     help="compare policies side by side on the same seeds (the first is the reference)")
     ap.add_argument("--preset", default=None, choices=sorted(PRESETS),
                     help="default: the preset a run was trained with, else paper-single")
-    ap.add_argument("--behaviour", default="crw", help=f"one of {BEHAVIOURS}, comma-separated, or 'all'")
+    ap.add_argument("--behaviour", default="crw", help=f"one of {animals.synthetic()}, comma-separated, or 'all'")
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--first-seed", type=int, default=evaluation.PAPER_SEED)
     ap.add_argument("--baseline-params", default=None, help="JSON from the grid search (python -m wildsim.baselines)")
@@ -226,17 +226,17 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     replay = {}
     if args.animals is not None:
-        from wildsim.data.replay import animals_option
+        from wildsim.animals.replay import animals_option
 
         try:
             replay = animals_option(args.animals)
         except ValueError as e:
             raise SystemExit(str(e)) from e
         args.behaviour = replay.pop("behaviour")
-    behaviours = list(BEHAVIOURS) if args.behaviour == "all" else args.behaviour.split(",")
+    behaviours = list(animals.synthetic()) if args.behaviour == "all" else args.behaviour.split(",")
     for b in behaviours:
-        if b not in BEHAVIOURS and not replay:
-            raise SystemExit(f"--behaviour {b!r}: unknown; choose from {BEHAVIOURS} or 'all'")
+        if b not in animals.synthetic() and not replay:
+            raise SystemExit(f"--behaviour {b!r}: unknown; choose from {animals.synthetic()} or 'all'")
     if args.episodes < 1:
         raise SystemExit("--episodes: must be >= 1")
     try:

@@ -34,8 +34,8 @@ import numpy as np
 import pandas as pd
 
 from eval.evaluate import LABELS, load_policy, paired_test, trained_env
-from wildsim import evaluation
-from wildsim.config import BEHAVIOURS, PRESETS, ConfigError, EnvConfig, parse_overrides, resolve
+from wildsim import animals, evaluation
+from wildsim.config import PRESETS, ConfigError, EnvConfig, parse_overrides, resolve
 from wildsim.geometry import camera_axes
 from wildsim.sim import TERMINATION_REASONS, Simulator
 
@@ -312,7 +312,7 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--policy", default="baseline", help="'baseline', a run folder or a checkpoint file")
     ap.add_argument("--preset", default=None, choices=sorted(PRESETS),
                     help="default: the preset a run was trained with, else paper-single")
-    ap.add_argument("--behaviour", default="crw", choices=BEHAVIOURS, help="animal movement model")
+    ap.add_argument("--behaviour", default="crw", choices=animals.synthetic(), help="animal movement model")
     ap.add_argument("--episodes", type=int, default=50)
     ap.add_argument("--first-seed", type=int, default=evaluation.PAPER_SEED)
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",

@@ -24,7 +24,8 @@ from pathlib import Path
 
 from eval.evaluate import compare, evaluate, format_table
 from eval.paper import PAPER_BASELINE, PAPER_ROWS
-from wildsim.config import BEHAVIOURS, resolve
+from wildsim import animals
+from wildsim.config import resolve
 
 TABLE_METRICS = ("total_reward", "distance_reward", "disturbance_penalty", "calm", "avoid", "flee", "length")
 
@@ -42,7 +43,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--fidelity-out", type=Path, default=Path("results/fidelity"))
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
-    summaries = evaluate("baseline", "paper-single", list(BEHAVIOURS), args.episodes, 42, args.out, {})
+    summaries = evaluate("baseline", "paper-single", list(animals.synthetic()), args.episodes, 42, args.out, {})
     table = format_table(summaries, TABLE_METRICS, PAPER_BASELINE)
     text = (f"Rule-based baseline, paper-single, {args.episodes} episodes per behaviour "
             f"(seeds 42..{41 + args.episodes}), mean ± sample std; '(paper)' rows: the paper's Table 2.\n\n{table}\n")

@@ -27,7 +27,7 @@ from pathlib import Path
 
 from eval.evaluate import compare
 from eval.paper import PAPER_ROWS
-from wildsim.config import BEHAVIOURS
+from wildsim import animals
 
 DEFAULT_BUDGETS = {"ppo": 2_000_000, "sac": 300_000, "dqn": 1_000_000}
 LEARNERS = ("ppo", "sac", "dqn")
@@ -72,7 +72,7 @@ def train_one(algo: str, behaviour: str, steps: int, seed: int, runs: Path) -> d
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--algos", default=",".join(LEARNERS), help=f"comma-separated subset of {LEARNERS}")
-    ap.add_argument("--behaviours", default="all", help=f"comma-separated subset of {BEHAVIOURS} or 'all'")
+    ap.add_argument("--behaviours", default="all", help=f"comma-separated subset of {animals.synthetic()} or 'all'")
     ap.add_argument("--budget", nargs="*", default=[], metavar="ALGO=STEPS", help=f"defaults {DEFAULT_BUDGETS}")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--episodes", type=int, default=100)
@@ -84,10 +84,10 @@ def main(argv: list[str] | None = None) -> None:
     for a in algos:
         if a not in LEARNERS:
             raise SystemExit(f"--algos: unknown algorithm {a!r}; choose from {LEARNERS}")
-    behaviours = list(BEHAVIOURS) if args.behaviours == "all" else args.behaviours.split(",")
+    behaviours = list(animals.synthetic()) if args.behaviours == "all" else args.behaviours.split(",")
     for b in behaviours:
-        if b not in BEHAVIOURS:
-            raise SystemExit(f"--behaviours: unknown {b!r}; choose from {BEHAVIOURS}")
+        if b not in animals.synthetic():
+            raise SystemExit(f"--behaviours: unknown {b!r}; choose from {animals.synthetic()}")
     budgets = parse_budgets(args.budget)
     args.runs.mkdir(parents=True, exist_ok=True)
     jobs = [(a, b) for a in algos for b in behaviours]

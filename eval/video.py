@@ -18,7 +18,8 @@ import time
 from pathlib import Path
 
 from eval.evaluate import load_policy, trained_env
-from wildsim.config import BEHAVIOURS, FIDELITIES, PRESETS, ConfigError, parse_overrides, resolve
+from wildsim import animals
+from wildsim.config import FIDELITIES, PRESETS, ConfigError, parse_overrides, resolve
 from wildsim.render import EpisodeRenderer, record_episode, write_video
 
 
@@ -28,7 +29,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--out", default="episode.mp4", help="output .mp4 path (parent folders are created)")
     p.add_argument("--preset", default=None, choices=sorted(PRESETS),
                    help="default: the preset a run was trained with, else paper-single")
-    p.add_argument("--behaviour", default="crw", choices=BEHAVIOURS, help="animal movement model")
+    p.add_argument("--behaviour", default="crw", choices=animals.synthetic(), help="animal movement model")
     p.add_argument("--fidelity", default="kinematic", choices=FIDELITIES, help="drone model")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="config overrides by dotted path")
     p.add_argument("--closeup", action=argparse.BooleanOptionalAction, default=None,

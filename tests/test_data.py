@@ -10,11 +10,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from wildsim.animals.replay import ReplayBank, animals_option
 from wildsim.config import ConfigError, resolve
 from wildsim.data import DataError
 from wildsim.data import ingest as ingest_cli
 from wildsim.data import movebank as mb
-from wildsim.data.replay import ReplayBank, animals_option
 from wildsim.sim import Simulator
 
 MOVEBANK = Path(__file__).resolve().parents[2] / "shared" / "data" / "movebank"
@@ -276,14 +276,14 @@ def _replay_cfg(folder: Path, **over):
 def test_replay_passes_exactly_through_the_recorded_fixes(processed):
     cfg = _replay_cfg(processed, **{"reward.lost_grace": 10_000})
     sim = Simulator(cfg, n_envs=3, seed=0)
-    bank = sim.replay
+    bank = sim.animal_params.bank
     pos = [sim.animals.pos[:, 0, :2].copy()]
     for _ in range(400):
         sim.step(np.zeros((3, 1, 5)))
         pos.append(sim.animals.pos[:, 0, :2].copy())
     pos = np.array(pos)  # (401, E, 2): after k steps, t = k * 0.1 s
     for e in range(3):
-        t, xy = bank.fixes(int(sim.episode_index[e, 0]))
+        t, xy = bank.fixes(int(sim.animal_params.episode_index[e, 0]))
         k = np.rint(t / 0.1).astype(int)
         sel = k <= 400
         np.testing.assert_allclose(pos[k[sel], e], xy[sel], atol=1e-9)  # the recorded (projected, centred) fixes
@@ -295,11 +295,12 @@ def test_replay_passes_exactly_through_the_recorded_fixes(processed):
 def test_replay_episodes_come_from_the_env_seed_and_the_split(processed):
     a = Simulator(_replay_cfg(processed), n_envs=4, seed=10)
     b = Simulator(_replay_cfg(processed), n_envs=1, seed=12)
-    assert a.episode_index[2, 0] == b.episode_index[0, 0]  # env 2 of seed 10 is seed 12 alone
+    # env 2 of seed 10 is seed 12 alone
+    assert a.animal_params.episode_index[2, 0] == b.animal_params.episode_index[0, 0]
     np.testing.assert_array_equal(a.animals.pos[2], b.animals.pos[0])
     test_only = Simulator(resolve("paper-single", **animals_option(f"replay:{processed}:test")), n_envs=8, seed=0)
     manifest = pd.read_parquet(processed / "manifest.parquet")
-    chosen = test_only.replay.episodes[test_only.episode_index[:, 0]]
+    chosen = test_only.animal_params.bank.episodes[test_only.animal_params.episode_index[:, 0]]
     assert set(manifest.set_index("episode").loc[chosen].split) == {"test"}
 
 
@@ -307,7 +308,7 @@ def test_replayed_animals_ignore_disturbance_unless_react(processed):
     def run(react: bool):
         sim = Simulator(_replay_cfg(processed, **{"replay.react": react}), n_envs=1, seed=3)
         start = sim.animals.pos.copy()
-        track = sim._track[0, 0]
+        track = sim.animal_params.track[0, 0]
         disturb = []
         for _ in range(30):
             sim.drones.pos[0, 0] = sim.animals.pos[0, 0] + np.array([0.0, 0.0, 4.0])  # hover 4 m over it: flee
@@ -336,7 +337,7 @@ def test_replay_state_snapshot_continues_exactly(processed):
         oa, *_ = a.step(act)
         ob, *_ = b.step(act)
         np.testing.assert_array_equal(oa, ob)
-    np.testing.assert_array_equal(a.episode_index, b.episode_index)
+    np.testing.assert_array_equal(a.animal_params.episode_index, b.animal_params.episode_index)
     np.testing.assert_array_equal(a.animals.pos, b.animals.pos)
 
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import wildsim
+from wildsim import animals, resources
 from wildsim import movement as mv
 from wildsim.config import ConfigError, Kernel, resolve
 from wildsim.data import fit, synthetic
@@ -121,6 +122,31 @@ def _crw_paths(steps: np.ndarray, k: Kernel, seed: int) -> np.ndarray:
     return out
 
 
+def _ee_paths(steps: np.ndarray, explore: Kernel, exploit: Kernel, dwell: int, seed: int) -> np.ndarray:
+    """Explore-exploit positions at the sample steps: encounters on a resource map, ``movement.update_ee`` and
+    ``movement.kernel_step`` stepped directly (independent of the fit and of the animal models)."""
+    rng = np.random.default_rng(seed)
+    n = steps.shape[0]
+    r = wildsim.config.ResourceConfig()
+    tables = resources.simplex_tables(rng.integers(0, 2**62, n))
+    h = np.zeros((n, 1, 3))
+    ang = rng.uniform(-np.pi, np.pi, n)
+    h[:, 0, 0], h[:, 0, 1] = np.cos(ang), np.sin(ang)
+    s = np.full((n, 1), explore.target_speed)
+    mode, timer = np.zeros((n, 1), np.int8), np.zeros((n, 1), np.int32)
+    rows = np.stack([mv.kernel_row(explore), mv.kernel_row(exploit)])
+    pos = np.zeros((n, 1, 2))
+    out = np.zeros(steps.shape + (2,))
+    for i in range(1, int(steps.max()) + 1):
+        p = resources.encounter_probability(pos, tables, r.wavelength, r.octave2_weight, r.scale, r.offset)
+        mode, timer = mv.update_ee(mode, timer, rng.random((n, 1)) < p, np.zeros((n, 1), bool), dwell)
+        h, s = mv.kernel_step(h, s, rows[mode], np.zeros((n, 1, 2)), rng.standard_normal((n, 1, 2)),
+                              rng.standard_normal((n, 1)), 12.0)
+        pos = pos + 0.1 * s[..., None] * h[..., :2]
+        out[steps == i] = pos[np.nonzero(steps == i)[0], 0]
+    return out
+
+
 def _ingest_and_fit(tmp_path, name: str, steps: np.ndarray, pos: np.ndarray, seed: int):
     rng = np.random.default_rng(seed)
     csv = tmp_path / f"{name}.csv"
@@ -129,7 +155,7 @@ def _ingest_and_fit(tmp_path, name: str, steps: np.ndarray, pos: np.ndarray, see
     mb.process(csv, folder, mb.pipeline_config(min_extent_m=100, test_fraction=0))
     data = fit.empirical(folder, SMALL)
     fitted = fit.fit_models(data, SMALL)
-    scores = {m: fit.score_model(data, fitted, m, SMALL)[0] for m in fit.MODELS}
+    scores = {m: fit.score_model(data, fitted, m, SMALL)[0] for m in animals.synthetic()}
     return folder, fitted, scores
 
 
@@ -142,9 +168,7 @@ def crw_fit(tmp_path_factory):
 @pytest.fixture(scope="module")
 def ee_fit(tmp_path_factory):
     steps = synthetic.gps_sample(6, 2000.0, GAPS, np.random.default_rng(4))
-    world = fit.World(np.zeros((6, 2)), np.full((6, 1, 2), np.nan), np.zeros((6, 1)), np.zeros(6))
-    kernels = np.stack([mv.kernel_row(EXPLORE), mv.kernel_row(EXPLOIT)])
-    pos = fit.simulate("ee", kernels, world, steps, 5, 0.1, 12.0, dwell=int(EE_DWELL_S / 0.1))
+    pos = _ee_paths(steps, EXPLORE, EXPLOIT, int(EE_DWELL_S / 0.1), 5)
     return _ingest_and_fit(tmp_path_factory.mktemp("ee"), "ee", steps, pos, 6)
 
 
@@ -190,7 +214,7 @@ def test_fit_cli_writes_a_preset_the_simulator_accepts(crw_fit, tmp_path, capsys
     fit.main([str(folder), "--out", str(out), "--split", "all", "--compare", "jackal", "--set", "sim_steps=2000",
               "search_paths=200"])
     preset = json.loads(out.read_text())
-    assert set(preset["fit"]["scores"]) == set(fit.MODELS) and preset["animal_kind"] == "bird"
+    assert set(preset["fit"]["scores"]) == set(animals.synthetic()) and preset["animal_kind"] == "bird"
     report = out.with_suffix(".md").read_text()
     assert "| CRW |" in report and "crw (jackal)" in report and out.with_suffix(".png").stat().st_size > 10_000
     assert "| LPOI |" in capsys.readouterr().out

@@ -32,8 +32,8 @@ import torch
 from tqdm import tqdm
 
 from train.policy import batched
-from wildsim import baselines, evaluation
-from wildsim.config import BEHAVIOURS, PRESETS, ConfigError, EnvConfig, parse_overrides, resolve, to_dict
+from wildsim import animals, baselines, evaluation
+from wildsim.config import PRESETS, ConfigError, EnvConfig, parse_overrides, resolve, to_dict
 from wildsim.sim import ObsLayout
 
 VALIDATION_SEED = 100_000
@@ -103,8 +103,8 @@ def check_args(args: CommonArgs) -> None:
     """Clear errors for arguments no run can use."""
     if args.preset not in PRESETS:
         raise ConfigError(f"preset: unknown {args.preset!r}; choose from {sorted(PRESETS)}")
-    if args.behaviour not in BEHAVIOURS:
-        raise ConfigError(f"behaviour: unknown {args.behaviour!r}; choose from {BEHAVIOURS}")
+    if args.behaviour not in animals.synthetic():
+        raise ConfigError(f"behaviour: unknown {args.behaviour!r}; choose from {animals.synthetic()}")
     for f in ("total_steps", "num_envs", "eval_every", "eval_episodes", "save_every", "threads"):
         if getattr(args, f) < 1:
             raise ConfigError(f"{f}: must be >= 1, got {getattr(args, f)}")

@@ -128,15 +128,18 @@ class Kernel:
         _check(self.bias >= 0.0, f"{where}.bias", "must be >= 0")
 
 
-BEHAVIOURS = ("crw", "ee", "poi", "lpoi")  # the synthetic movement models
-MOVEMENT_MODELS = BEHAVIOURS + ("replay",)  # replay: recorded GPS tracks (``ReplayConfig``)
+def _animal_models():
+    """The animal-model registry (imported here, not at the top: the models import this module)."""
+    from wildsim import animals
+
+    return animals
 
 
 @dataclass(frozen=True)
 class MovementConfig:
     """Animal movement models CRW, EE, POI and LPOI (``parameters.md``, Movement models)."""
 
-    behaviour: str = "crw"  # one of BEHAVIOURS
+    behaviour: str = "crw"  # a registered animal model (``wildsim.animals.names()``)
     crw: Kernel = Kernel()
     explore: Kernel = Kernel()
     exploit: Kernel = Kernel(turn_sigma=0.3, target_speed=3.0)
@@ -151,8 +154,8 @@ class MovementConfig:
     lpoi_initial_value: float = 0.0  # LPOI values V at the start of each episode (fitted presets: revisit rate)
 
     def validate(self) -> None:
-        _check(self.behaviour in MOVEMENT_MODELS, "movement.behaviour",
-               f"must be one of {MOVEMENT_MODELS}, got {self.behaviour!r}")
+        models = _animal_models().names()
+        _check(self.behaviour in models, "movement.behaviour", f"must be one of {models}, got {self.behaviour!r}")
         for name in ("crw", "explore", "exploit", "poi_explore"):
             getattr(self, name).validate(f"movement.{name}")
         for name in ("ee_dwell_s", "poi_dwell_s", "lpoi_dwell_s", "arrive_m"):
@@ -207,7 +210,7 @@ REPLAY_SPLITS = ("train", "test", "all")
 
 @dataclass(frozen=True)
 class ReplayConfig:
-    """Replayed GPS tracks (``movement.behaviour = "replay"``; ``wildsim.data.replay``).
+    """Replayed GPS tracks (``movement.behaviour = "replay"``; ``wildsim.animals.replay``).
 
     Each episode replays one processed episode of ``data`` (a folder made by ``python -m wildsim.data.ingest``),
     drawn from ``split`` by the env's generator, linearly interpolated at ``world.dt``. Disturbance and the
@@ -219,10 +222,8 @@ class ReplayConfig:
     split: str = "test"  # train | test | all
     react: bool = False
 
-    def validate(self, behaviour: str) -> None:
+    def validate(self) -> None:
         _check(self.split in REPLAY_SPLITS, "replay.split", f"must be one of {REPLAY_SPLITS}, got {self.split!r}")
-        _check(behaviour != "replay" or bool(self.data), "replay.data",
-               "movement.behaviour 'replay' needs a processed folder (replay.data=<folder>)")
 
 
 WIND_KINDS = ("none", "constant", "gusty", "dryden")
@@ -412,9 +413,9 @@ class EnvConfig:
         _check(self.fidelity in FIDELITIES, "fidelity", f"must be one of {FIDELITIES}, got {self.fidelity!r}")
         _check(self.n_threads >= 0, "n_threads", "must be >= 0")
         for part in (self.world, self.resources, self.movement, self.disturbance, self.response, self.wind,
-                     self.reward, self.observation, self.dynamics):
+                     self.reward, self.observation, self.dynamics, self.replay):
             part.validate()
-        self.replay.validate(self.movement.behaviour)
+        _animal_models().get(self.movement.behaviour).validate(self)
         return self
 
 
@@ -443,15 +444,27 @@ SPECIES_POI_BIAS = 0.2  # POI/LPOI explore bias for species presets
 SPECIES_LPOI_EPSILON = 0.2
 
 
-def species_movement(name_or_file: str, behaviour: str) -> tuple[MovementConfig, str, float | None]:
-    """Movement config, animal kind and speed clamp (None: keep the world's) of a species preset, a preset
-    shipped in ``wildsim/species/`` (by name, e.g. ``pigeon_fitted``) or a JSON file.
+def species_preset(raw: dict) -> dict[str, Any]:
+    """A species preset from its JSON form: ``crw``, ``explore``, ``exploit`` (``Kernel`` fields as dicts),
+    ``dwell_s``, ``arrive_m``, and optionally ``animal_kind``, ``lpoi_initial_value`` and ``animal_speed_max``
+    (fitted presets, ``python -m wildsim.data.fit``, have all of them); other keys are ignored."""
+    sp = {k: Kernel(**raw[k]) for k in ("crw", "explore", "exploit")}
+    sp.update(dwell_s=float(raw["dwell_s"]), arrive_m=float(raw["arrive_m"]),
+              animal_kind=raw.get("animal_kind", "mammal"),
+              lpoi_initial_value=float(raw.get("lpoi_initial_value", 0.0)))
+    if "animal_speed_max" in raw:
+        sp["animal_speed_max"] = float(raw["animal_speed_max"])
+    return sp
 
-    A preset file holds ``crw``, ``explore``, ``exploit`` (``Kernel`` fields), ``dwell_s``, ``arrive_m``, and
-    optionally ``animal_kind``, ``lpoi_initial_value`` and ``animal_speed_max`` (fitted presets,
-    ``python -m wildsim.data.fit``, write all of them); other keys are ignored.
+
+def species_movement(name_or_file: str | dict, behaviour: str) -> tuple[MovementConfig, str, float | None]:
+    """Movement config, animal kind and speed clamp (None: keep the world's) of a species preset, a preset
+    shipped in ``wildsim/species/`` (by name, e.g. ``pigeon_fitted``), a JSON file, or a preset's JSON form as
+    a dict (``species_preset``).
     """
-    if name_or_file in SPECIES:
+    if isinstance(name_or_file, dict):
+        sp = species_preset(name_or_file)
+    elif name_or_file in SPECIES:
         sp = SPECIES[name_or_file]
     else:
         path = Path(name_or_file)
@@ -461,13 +474,7 @@ def species_movement(name_or_file: str, behaviour: str) -> tuple[MovementConfig,
             shipped = tuple(sorted(p.stem for p in SPECIES_DIR.glob("*.json")))
             raise ConfigError(f"species: {name_or_file!r} is neither a preset {tuple(SPECIES) + shipped} nor a file")
         try:
-            raw = json.loads(path.read_text())
-            sp = {k: Kernel(**raw[k]) for k in ("crw", "explore", "exploit")}
-            sp.update(dwell_s=float(raw["dwell_s"]), arrive_m=float(raw["arrive_m"]),
-                      animal_kind=raw.get("animal_kind", "mammal"),
-                      lpoi_initial_value=float(raw.get("lpoi_initial_value", 0.0)))
-            if "animal_speed_max" in raw:
-                sp["animal_speed_max"] = float(raw["animal_speed_max"])
+            sp = species_preset(json.loads(path.read_text()))
         except (OSError, ValueError, KeyError, TypeError) as e:
             raise ConfigError(f"species: cannot read preset file {path}: {e}") from e
     explore = sp["explore"]
@@ -604,13 +611,6 @@ def resolve(preset: str | EnvConfig = "paper-single", **overrides: Any) -> EnvCo
 def to_dict(cfg: EnvConfig) -> dict:
     """JSON-ready dict of a config (written next to every run's results)."""
     return dataclasses.asdict(cfg)
-
-
-def dwell_steps(cfg: EnvConfig) -> int:
-    """Exploit dwell of the configured behaviour in steps."""
-    mv = cfg.movement
-    seconds = {"ee": mv.ee_dwell_s, "poi": mv.poi_dwell_s, "lpoi": mv.lpoi_dwell_s}.get(mv.behaviour, 0.0)
-    return int(round(seconds / cfg.world.dt))
 
 
 __all__ = ["ConfigError", "DroneType", "DRONE_TYPES", "EnvConfig", "Kernel", "MovementConfig", "PRESETS",

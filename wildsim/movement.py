@@ -1,21 +1,25 @@
 """Animal movement: the CRW kernel, the EE / POI / LPOI behaviour switches and the response layer.
 
-Animals are 2-D (z = 0). All functions are pure and batched over ``(n_envs, n_animals)``; the random
-numbers come in as arrays (see ``wildsim.rng``), so the same inputs give the same outputs.
+Animals move in the horizontal plane, on the ground (``wildsim.terrain.ground_height``). All functions are
+pure and batched over ``(n_envs, n_animals)``; the random numbers come in as arrays (see ``wildsim.rng``), so
+the same inputs give the same outputs.
 
 Per step, in order: the response state follows from the disturbance; unless fleeing (which freezes
 the behaviour timers), the behaviour state updates (encounters, POI arrival, dwell); the kernel of
 the current behaviour state proposes a heading and speed; the response layer blends in (avoid) or
-substitutes (flee) the escape direction; the animal moves.
+substitutes (flee) the escape direction; the animal moves. The models that put these together, one module each,
+are in ``wildsim.animals``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from wildsim.config import EnvConfig, Kernel
+if TYPE_CHECKING:  # annotations only
+    from wildsim.config import Kernel
 
 CALM, AVOID, FLEE = 0, 1, 2
 RESPONSE_NAMES = ("calm", "avoid", "flee")
@@ -26,22 +30,20 @@ K_PERSIST, K_TURN, K_TARGET, K_SIGMA, K_SMOOTH, K_BIAS = range(6)
 
 
 def kernel_row(k: Kernel) -> np.ndarray:
+    """(6,) the kernel's parameters in table column order (``K_PERSIST`` ... ``K_BIAS``)."""
     return np.array([k.persistence, k.turn_sigma, k.target_speed, k.speed_sigma, k.smooth, k.bias])
 
 
-def kernel_table(cfg: EnvConfig) -> np.ndarray:
-    """(2, 6) kernel parameters for [explore, exploit] of the configured behaviour (replay: the CRW's, unused)."""
-    mv = cfg.movement
-    rows = {"ee": (mv.explore, mv.exploit), "poi": (mv.poi_explore, mv.exploit),
-            "lpoi": (mv.poi_explore, mv.exploit)}.get(mv.behaviour, (mv.crw, mv.crw))
-    return np.stack([kernel_row(rows[0]), kernel_row(rows[1])])
+def kernel_table(explore: Kernel, exploit: Kernel) -> np.ndarray:
+    """(2, 6) kernel rows for [explore, exploit] (a one-state model passes its kernel twice)."""
+    return np.stack([kernel_row(explore), kernel_row(exploit)])
 
 
 @dataclass
 class AnimalState:
     """Arrays of every animal of every env (mutable container; functions return new arrays)."""
 
-    pos: np.ndarray  # (E, A, 3) m, world frame, z = 0
+    pos: np.ndarray  # (E, A, 3) m, world frame, z on the ground
     heading: np.ndarray  # (E, A, 3) unit, horizontal
     speed: np.ndarray  # (E, A) m/s
     mode: np.ndarray  # (E, A) int8, EXPLORE | EXPLOIT

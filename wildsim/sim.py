@@ -7,9 +7,9 @@ Arrays are shaped ``(n_envs, n_drones, ...)`` for drones and ``(n_envs, n_animal
    by ``cfg.fidelity``: ``wildsim.kinematics``, the paper's ``x += (v u + wind) dt`` with the altitude clamped,
    or ``wildsim.dynamics``, a MuJoCo quadrotor under a velocity controller), smooth the camera yaw;
 2. disturbance of every drone on every animal, saturating aggregation, escape direction;
-3. animals: response state, then the movement chosen at construction: the models' behaviour switch,
-   movement kernel, response layer and move (``_model_animals``), or the next position of a recorded GPS
-   track (``_replay_animals``, ``cfg.replay``);
+3. animals: the step of the animal model chosen at construction by ``cfg.movement.behaviour`` (``wildsim.animals``):
+   response state, behaviour switch, movement kernel, response layer and move (or the next position of a recorded
+   GPS track: ``wildsim.animals.replay``);
 4. sensing: camera-frame view, field of view and range, MuJoCo line-of-sight rays, memory;
 5. reward terms, termination (target lost past grace, hard safety, physics failure) and truncation (2048 steps);
 6. per-env auto-reset of finished episodes (their final observation is kept in ``info``).
@@ -25,14 +25,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wildsim import animals, resources, reward, scene, wind
 from wildsim import disturbance as dist_model
 from wildsim import movement as mv
-from wildsim import resources, reward, scene, wind
-from wildsim.config import EnvConfig, dwell_steps
+from wildsim.config import EnvConfig
 from wildsim.geometry import view_direction
 from wildsim.kinematics import KinematicFlight
-from wildsim.rng import StepNoise, episode_seeds, normal_from_uniform
+from wildsim.rng import StepNoise, episode_seeds
 from wildsim.sensing import LineOfSight, View, view
+from wildsim.terrain import ground_height
 
 DRONE_FEATURES = ("view_x", "view_y", "view_z", "altitude", "alpha", "range", "hfov", "vfov")
 OTHER_FEATURES = ("rel_x", "rel_y", "rel_z", "rel_norm")
@@ -153,39 +154,19 @@ class Simulator:
         else:
             self.flight = KinematicFlight(e, d, cfg.world.dt, *flight_args[1:])
             self._still = 1e-9
-        # One drone over one animal spawns at >= spawn_min from it, at a height spawn * sin(pitch): then every spawn
-        # is safe by construction and the per-reset check can be skipped.
+        # One drone over one animal spawns at >= spawn_min from it, at a height spawn * sin(pitch) above it: then (on
+        # flat ground) every spawn is safe by construction and the per-reset check can be skipped.
         self._spawn_always_safe = bool(
             d == 1 and a == 1 and self.spawn_min.min() >= cfg.reward.hard_radius + cfg.world.safe_margin
             and np.all(self.spawn_max * np.sin(self.pitch) <= self.z_max))
         self.los = (LineOfSight(self.model, e, self.ids.drone_body, self.ids.drone_mocap, self.ids.animal_body,
                                 self.ids.animal_mocap, cfg.n_threads) if cfg.line_of_sight else None)
-        behaviour = cfg.movement.behaviour
-        self.uses_map = behaviour in ("ee", "lpoi")
-        self.uses_pois = behaviour in ("poi", "lpoi")
-        self.kernels = mv.kernel_table(cfg)
-        self._two_state = behaviour != "crw"  # CRW has one kernel: its parameters are scalars
-        self.n_pois = cfg.resources.max_pois if self.uses_pois else 0
-        self.poi_params = mv.PoiParams(dwell_steps(cfg), cfg.movement.arrive_m, cfg.movement.n_nearest,
-                                       behaviour == "lpoi", cfg.movement.lpoi_epsilon, cfg.movement.lpoi_lr)
-        self.replay = None
-        if behaviour == "replay":  # recorded tracks: no kernel noise, one interpolated track per animal
-            from wildsim.data.replay import load_bank
-
-            self.replay = load_bank(cfg.replay.data, cfg.replay.split)
-            self._track = np.zeros((e, a, cfg.world.max_steps + 1, 2))  # (E, A, T + 1, 2) m, at k * dt
-            self._track_times = np.arange(cfg.world.max_steps + 1) * cfg.world.dt
-            self._offset = np.zeros((e, a, 2))  # m, react: displacement of the response from the track
-            self.episode_index = np.zeros((e, a), np.int64)  # bank entry replayed by each animal
-            self._STATE_ARRAYS = Simulator._STATE_ARRAYS + ("_track", "_offset", "episode_index")  # snapshots
-        self._move_animals = self._replay_animals if self.replay is not None else self._model_animals
-        # Uniforms per step: only the slots this configuration uses (replay draws none).
-        slots = {"turn": 2 * a, "speed": 2 * a} if self.replay is None else {}
-        if self.uses_map:
-            slots["encounter"] = a
-        if self.uses_pois:
-            slots["choice"] = a
-            slots["eps"] = a
+        self.animal_model = model = animals.get(cfg.movement.behaviour)
+        self.animal_params = model.setup(cfg, e)  # the model's constants and per-env arrays
+        self.uses_resource_map = model.uses_map or model.uses_pois
+        self.n_pois = cfg.resources.max_pois if model.uses_pois else 0
+        # Uniforms per step: the animal model's slots, then the wind's.
+        slots = dict(model.slots(a))
         if wind.DRAWS[cfg.wind.kind]:
             slots["wind"] = wind.DRAWS[cfg.wind.kind]
         self.noise = StepNoise(slots)
@@ -236,7 +217,7 @@ class Simulator:
     def _draw_starts(self, ids: np.ndarray, animals: tuple | None = None) -> list[np.ndarray]:
         """Start states of envs ``ids`` (``_start_state``), each from its own generator's uniforms, redrawn per
         env until every drone-drone and drone-animal distance is safe and every drone is below its ceiling.
-        ``animals``: given (position, heading, speed) of the animals (replay), else drawn."""
+        ``animals``: the animals' (position, heading, speed) given by the animal model, else drawn."""
         w, d = self.cfg.world, self.n_drones
         safe = self.cfg.reward.hard_radius + w.safe_margin
         width = 4 * self.n_animals + 3 * d + 1
@@ -249,7 +230,8 @@ class Simulator:
             apos, dpos = state[0][bad], state[3][bad]
             dd = _norm(dpos[:, :, None] - dpos[:, None]) + np.eye(d) * 1e9
             da = _norm(dpos[:, :, None] - apos[:, None])
-            ok = (dd.min(axis=(1, 2)) >= safe) & (da.min(axis=(1, 2)) >= safe) & np.all(dpos[..., 2] <= self.z_max, 1)
+            below = dpos[..., 2] - ground_height(dpos[..., :2]) <= self.z_max  # (n, D) under the ceiling
+            ok = (dd.min(axis=(1, 2)) >= safe) & (da.min(axis=(1, 2)) >= safe) & np.all(below, 1)
             bad = bad[~ok]
             if bad.size == 0:
                 return state
@@ -283,6 +265,7 @@ class Simulator:
         dspeed = u[:, o + 2 * d:o + 3 * d] * w.drone_spawn_speed_max
         wind_dir = (2.0 * u[:, -1] - 1.0) * np.pi
         apos = np.stack([radius * np.cos(bearing), radius * np.sin(bearing), np.zeros((k, a))], -1)
+        apos[..., 2] = ground_height(apos[..., :2])
         aheading = np.stack([np.cos(heading), np.sin(heading), np.zeros((k, a))], -1)
         if animals is not None:
             apos, aheading, aspeed = animals
@@ -295,15 +278,11 @@ class Simulator:
         keys = np.empty(len(ids), np.uint64)
         for j, i in enumerate(ids):
             keys[j], map_seed = episode_seeds(self.gens[i])
-            if self.uses_map or self.uses_pois:
+            if self.uses_resource_map:
                 self.tables[i] = resources.simplex_tables([map_seed])[0]
-            if self.replay is not None:
-                self.episode_index[i] = self.gens[i].integers(len(self.replay), size=self.n_animals)
-        start = None
-        if self.replay is not None:
-            start = self._replay_starts(ids)
+        start = self.animal_model.reset(self.animal_params, self.animals, ids, self.gens)  # behaviour state
         apos, aheading, aspeed, dpos, yaw, dspeed, wind_dir = self._draw_starts(ids, start)
-        if self.uses_pois:
+        if self.n_pois:
             r = cfg.resources
             pois, _, _ = resources.extract_pois(
                 self.tables[ids], half_width=cfg.world.animal_spawn_radius, grid=r.poi_grid,
@@ -315,9 +294,6 @@ class Simulator:
         an = self.animals
         an.pos[ids], an.heading[ids], an.speed[ids] = apos, aheading, aspeed
         an.response[ids] = mv.CALM
-        if self.cfg.movement.behaviour != "crw":  # CRW never leaves its initial behaviour state
-            an.mode[ids], an.timer[ids], an.target[ids], an.last_target[ids] = mv.EXPLORE, 0, -1, -1
-            an.value[ids], an.gain[ids] = self.cfg.movement.lpoi_initial_value, 0.0
         dr = self.drones
         dr.pos[ids], dr.yaw[ids], dr.speed[ids] = dpos, yaw, dspeed
         dr.u[ids], dr.vel[ids], dr.theta[ids], dr.lost[ids] = 0.0, 0.0, 0.0, 0
@@ -345,6 +321,7 @@ class Simulator:
         state["drones"] = {f: v.copy() for f, v in vars(self.drones).items()}
         state["animals"] = {f: v.copy() for f, v in vars(self.animals).items()}
         state["flight"] = self.flight.get_state()
+        state["animal_model"] = {k: v.copy() for k, v in self.animal_model.state_arrays(self.animal_params).items()}
         return state
 
     def set_state(self, state: dict) -> None:
@@ -358,8 +335,16 @@ class Simulator:
                 raise ValueError(f"state: the snapshot has no {k!r} (not a Simulator.get_state snapshot?)")
             if np.shape(state[k]) != getattr(self, k).shape:
                 raise ValueError(f"state: {k} has shape {np.shape(state[k])}, expected {getattr(self, k).shape}")
+        model_arrays = self.animal_model.state_arrays(self.animal_params)
+        saved = state.get("animal_model", {})
+        for k, v in model_arrays.items():
+            if np.shape(saved.get(k)) != v.shape:
+                raise ValueError(f"state: animal model array {k} has shape {np.shape(saved.get(k))}, "
+                                 f"expected {v.shape}")
         for k in self._STATE_ARRAYS:
             getattr(self, k)[...] = state[k]
+        for k, v in model_arrays.items():
+            v[...] = saved[k]
         for g, s in zip(self.gens, state["gens"], strict=True):
             g.bit_generator.state = s
         for obj, part in ((self.drones, state["drones"]), (self.animals, state["animals"])):
@@ -425,9 +410,8 @@ class Simulator:
         d_single = dist_model.single_max(delta)
 
         # 3. Animals.
-        rc = cfg.response
-        an.response = mv.response_state(d_total, d_single, rc.tau_avoid, rc.tau_flee, rc.avoid_on_max_single)
-        self._move_animals(noise, d_total, escape)
+        world = animals.Surroundings(noise, d_total, d_single, escape, self.tables, self.pois, self.step_count)
+        self.animal_model.step(self.animal_params, an, world)
         if cfg.world.bounds is not None:
             self._reflect(cfg.world.bounds)
 
@@ -456,80 +440,6 @@ class Simulator:
             self._finish(info, done, lost_out, hard & cfg.reward.terminate_on_hard, failed)
         return self.obs, rew, terminated, truncated, info
 
-    def _model_animals(self, noise: dict, d_total: np.ndarray, escape: np.ndarray) -> None:
-        """The movement models: behaviour switch (timers frozen while fleeing), kernel, response layer, move."""
-        cfg, an, rc, dt = self.cfg, self.animals, self.cfg.response, self.cfg.world.dt
-        frozen = an.response == mv.FLEE
-        encounter = np.zeros(an.speed.shape, bool)
-        if self.uses_map:
-            r = cfg.resources
-            p = resources.encounter_probability(an.pos[..., :2], self.tables, r.wavelength, r.octave2_weight, r.scale,
-                                                r.offset)
-            encounter = noise["encounter"] < p
-        bias_dir = self._behaviour(encounter, d_total, frozen, noise)
-        params = self.kernels[an.mode] if self._two_state else self.kernels[0]  # (E, A, 6), or (6,) for CRW
-        t = noise["turn"].reshape(self.n_envs, self.n_animals, 2)
-        rad = np.sqrt(-2.0 * np.log(t[..., 0]))
-        turn = np.stack([rad * np.cos(2 * np.pi * t[..., 1]), rad * np.sin(2 * np.pi * t[..., 1])], -1)
-        s = noise["speed"].reshape(self.n_envs, self.n_animals, 2)
-        heading, aspeed = mv.kernel_step(an.heading, an.speed, params, bias_dir, turn,
-                                         normal_from_uniform(s[..., 0], s[..., 1]), cfg.world.animal_speed_max)
-        heading, aspeed, move = mv.apply_response(heading, aspeed, an.response, escape, rc.eta, rc.renormalise_avoid,
-                                                  rc.flee_speed)
-        an.pos = an.pos + (aspeed * dt)[..., None] * move
-        an.heading, an.speed = heading, aspeed
-
-    def _replay_starts(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Interpolate the drawn episodes of envs ``ids`` at k * dt; their start position, heading and speed."""
-        for i in ids:
-            for j in range(self.n_animals):
-                self._track[i, j] = self.replay.positions(int(self.episode_index[i, j]), self._track_times)
-        self._offset[ids] = 0.0
-        tr = self._track[ids]  # (k, A, T + 1, 2)
-        pos = np.zeros(tr.shape[:2] + (3,))
-        pos[..., :2] = tr[:, :, 0]
-        heading, speed = self._track_motion(tr[:, :, 1] - tr[:, :, 0], np.tile([1.0, 0.0, 0.0], tr.shape[:2] + (1,)))
-        return pos, heading, speed
-
-    def _track_motion(self, step: np.ndarray, heading: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Heading (unit, kept where the track stands still) and speed (m/s) of a track step (..., 2) m."""
-        n = np.sqrt(step[..., 0] ** 2 + step[..., 1] ** 2)
-        ok = (n > 1e-12)[..., None]
-        new = heading.copy()
-        new[..., :2] = np.where(ok, step / np.where(ok, n[..., None], 1.0), heading[..., :2])
-        return new, n / self.cfg.world.dt
-
-    def _replay_animals(self, noise: dict, d_total: np.ndarray, escape: np.ndarray) -> None:
-        """Replay: each animal moves to its track's next position (``ReplayConfig``). Without ``react`` it ignores
-        the response state; with it the avoid / flee response moves it off the track, which it then follows
-        displaced."""
-        an, rc = self.animals, self.cfg.response
-        k = np.minimum(self.step_count + 1, self.cfg.world.max_steps)
-        prev = self._track[self._all, :, k - 1]  # (E, A, 2)
-        nxt = self._track[self._all, :, k]
-        heading, speed = self._track_motion(nxt - prev, an.heading)
-        if self.cfg.replay.react and an.response.any():
-            h2, s2, move = mv.apply_response(heading, speed, an.response, escape, rc.eta, rc.renormalise_avoid,
-                                             rc.flee_speed)
-            moved = (s2 * self.cfg.world.dt)[..., None] * move[..., :2]
-            self._offset += np.where((an.response != mv.CALM)[..., None], moved - (nxt - prev), 0.0)
-            heading, speed = h2, s2
-        an.pos = np.zeros_like(an.pos)
-        an.pos[..., :2] = nxt + self._offset
-        an.heading, an.speed = heading, speed
-
-    def _behaviour(self, encounter: np.ndarray, d_total: np.ndarray, frozen: np.ndarray, noise: dict
-                   ) -> np.ndarray:
-        """Behaviour switch of the configured model; returns the (E, A, 2) bias direction."""
-        an = self.animals
-        b = self.cfg.movement.behaviour
-        if b == "ee":
-            an.mode, an.timer = mv.update_ee(an.mode, an.timer, encounter, frozen, self.poi_params.dwell)
-        elif b in ("poi", "lpoi"):
-            return mv.update_poi(an, self.pois, encounter.astype(np.float64), d_total, frozen, noise["choice"],
-                                 noise["eps"], self.poi_params)
-        return np.zeros(an.pos.shape[:2] + (2,))
-
     def _reflect(self, b: float) -> None:
         an = self.animals
         for k in (0, 1):
@@ -538,6 +448,7 @@ class Simulator:
                 x = an.pos[..., k]
                 an.pos[..., k] = np.where(over, np.sign(x) * (2 * b - np.abs(x)), x)
                 an.heading[..., k] = np.where(over, -an.heading[..., k], an.heading[..., k])
+                an.pos[..., 2] = ground_height(an.pos[..., :2])
 
     def _sense(self, ids: np.ndarray, stepping: bool = False) -> tuple[np.ndarray, View]:
         """Visibility, memory and observations of envs ``ids``; returns (n, D) target-visible and the view.
@@ -596,7 +507,7 @@ class Simulator:
         cfg, lay = self.cfg, self.layout
         n, d, a = pos.shape[0], self.n_drones, self.n_animals
         out[..., 0:3] = axes[..., 0, :]
-        out[..., 3] = pos[..., 2] / self._ed["z_max"][:n]
+        out[..., 3] = (pos[..., 2] - ground_height(pos[..., :2])) / self._ed["z_max"][:n]  # altitude above ground
         if d > 1:
             rel = pos[:, None, :, :] - pos[:, :, None, :]  # (n, D, D, 3): [i, k] = pos_k - pos_i
             rc = np.einsum("nimj,nikj->nikm", axes, rel)  # (n, D, D, 3) in drone i camera axes

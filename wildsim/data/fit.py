@@ -1,4 +1,4 @@
-"""Fit the CRW, EE, POI and LPOI movement models to a processed track folder and score them against it.
+"""Fit the synthetic animal models (CRW, EE, POI, LPOI, ...) to a processed track folder and score them against it.
 
     python -m wildsim.data.fit data/processed/pigeons --out results/data/pigeons/pigeon_fitted.json --compare pigeon
 
@@ -20,10 +20,16 @@ Method (``parameters.md``, GPS data pipeline, Fit; choices where it is silent ar
 5. dwell = median duration of contiguous exploit runs; POIs = DBSCAN (``min_samples`` 20, *eps ``poi_eps_m``) on
    exploit fixes of each individual in projected coordinates; *arrival radius = eps; LPOI initial preference of
    a POI = its revisit rate (repeated entries / entries); *the preset's ``lpoi_initial_value`` is their mean;
-6. scores: each fitted model is simulated (``sim_paths`` seeds x ``sim_steps`` steps of 0.1 s, as the paper's
-   20 x 50,000), sampled like the data, against all fixes of the split. *Simulated animals start at an
-   individual's first fix and move among that individual's POIs (POI / LPOI targets, and the revisit count of
-   every model); EE and LPOI encounters come from a resource map seeded per path, as in the simulator.
+6. scores: each registered synthetic model (``wildsim.animals.synthetic()``) is simulated (``sim_paths`` seeds x
+   ``sim_steps`` steps of 0.1 s, as the paper's 20 x 50,000), sampled like the data, against all fixes of the
+   split. *Simulated animals start at an individual's first fix, heading anywhere, at a speed drawn from the
+   data's, and move among that individual's POIs (POI / LPOI targets, LPOI initial preferences, and the revisit
+   count of every model).
+
+Every simulated path is the simulator's animal: the fitted preset is read as the simulator reads it
+(``config.species_movement``), and the path steps through the model's own ``step`` (``wildsim.animals``) with the
+simulator's per-episode counter-based noise streams and resource maps (``wildsim.rng``), one episode per path;
+there are no drones, so no disturbance.
 """
 
 from __future__ import annotations
@@ -40,25 +46,25 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from wildsim import animals, resources
 from wildsim import movement as mv
-from wildsim import resources
 from wildsim.config import (
     SPECIES,
-    SPECIES_LPOI_EPSILON,
-    SPECIES_POI_BIAS,
     ConfigError,
+    EnvConfig,
     Kernel,
     MovementConfig,
-    ResourceConfig,
     WorldConfig,
     override,
     parse_overrides,
+    species_movement,
 )
 from wildsim.data import DataError
 from wildsim.data import tracks as tr
 from wildsim.data.movebank import load_processed
+from wildsim.rng import StepNoise, episode_seeds
 
-MODELS = ("crw", "ee", "poi", "lpoi")
+SEARCH_MODEL = "crw"  # the one-kernel model whose turning the kernel search fits
 SCORES = ("speed", "turn", "tortuosity", "revisit")
 
 
@@ -239,12 +245,13 @@ def ar1(speed: np.ndarray, dt: np.ndarray, seg: np.ndarray, mask: np.ndarray, si
 
 @dataclass
 class World:
-    """What a batch of simulated paths moves in: start points, POIs (NaN-padded) and LPOI initial values."""
+    """What a batch of simulated paths moves in: start points and speeds, POIs (NaN-padded) and their values."""
 
     start: np.ndarray  # (P, 2) m
     pois: np.ndarray  # (P, K, 2)
-    values: np.ndarray  # (P, K)
+    values: np.ndarray  # (P, K) LPOI initial preference of each POI
     group: np.ndarray  # (P,) individual whose POIs each path uses
+    speeds: np.ndarray  # (S,) m/s, start speeds are drawn from these (the data's)
 
 
 def make_world(data: Data, n_paths: int) -> World:
@@ -263,7 +270,7 @@ def make_world(data: Data, n_paths: int) -> World:
         pois[p, :len(c)] = c
         values[p, :len(c)] = data.poi_values[g]
         group[p] = g
-    return World(start, pois, values, group)
+    return World(start, pois, values, group, tr.finite(data.steps.speed))
 
 
 def sample_steps(dt: np.ndarray, n_paths: int, n_fixes: int, sim_dt: float, rng: np.random.Generator) -> np.ndarray:
@@ -272,58 +279,53 @@ def sample_steps(dt: np.ndarray, n_paths: int, n_fixes: int, sim_dt: float, rng:
     return np.concatenate([np.zeros((n_paths, 1), np.int64), np.cumsum(gaps, axis=1)], axis=1)
 
 
-def simulate(model: str, kernels: np.ndarray, world: World, sample: np.ndarray, seed: int, dt: float,
-             speed_max: float, dwell: int = 0, arrive: float = 10.0, resource: ResourceConfig | None = None
-             ) -> np.ndarray:
-    """Positions (P, F, 2) of ``model`` at the simulator steps ``sample`` (P, F), one animal per path.
+def fitted_config(movement: MovementConfig, dt: float, speed_max: float) -> EnvConfig:
+    """The simulator's config of a fitted movement, at step ``dt`` s with the speed clamp ``speed_max`` m/s."""
+    world = dataclasses.replace(WorldConfig(), dt=dt, animal_speed_max=speed_max)
+    return dataclasses.replace(EnvConfig(), movement=movement, world=world).validate()
 
-    ``kernels``: (2, 6) rows (``movement.kernel_row``) for [explore, exploit] (CRW: the same row twice). The
-    step is the simulator's (``movement``): behaviour switch, kernel, move; no drones, so no disturbance.
+
+def simulate(model: str, env: EnvConfig, world: World, sample: np.ndarray, seed: int) -> np.ndarray:
+    """Positions (P, F, 2) of animal model ``model`` of config ``env`` at the simulator steps ``sample`` (P, F).
+
+    One animal per path, each path one episode of the simulator: its generator (``seed``, path) gives the episode
+    key and resource map (``rng.episode_seeds``) and the start heading and speed; the model's own ``step`` moves
+    it, drawing from the per-episode counter-based stream. No drones, so no disturbance.
     """
-    rng = np.random.default_rng(seed)
+    animal = animals.get(model)
     n, f = sample.shape
+    ids = np.arange(n)
+    gens = [np.random.default_rng([seed, i]) for i in ids]
+    keys, map_seeds = zip(*(episode_seeds(g) for g in gens), strict=True)
+    keys = np.array(keys, np.uint64)
+    tables = np.zeros((n, resources.TABLE_SIZE), np.int64)
+    if animal.uses_map or animal.uses_pois:
+        tables = resources.simplex_tables(list(map_seeds))
+    params = animal.setup(env, n)
     st = mv.AnimalState.empty(n, 1, world.pois.shape[1])
-    st.pos[:, 0, :2] = world.start
-    ang = rng.uniform(-np.pi, np.pi, n)
-    st.heading[:, 0, 0], st.heading[:, 0, 1] = np.cos(ang), np.sin(ang)
-    k0 = kernels[0]
-    stat_sd = k0[mv.K_SIGMA] / math.sqrt(max(1 - (1 - k0[mv.K_SMOOTH]) ** 2, 1e-12))
-    st.speed[:, 0] = np.clip(k0[mv.K_TARGET] + stat_sd * rng.standard_normal(n), 0.0, speed_max)
-    if model == "lpoi":
-        st.value[:] = world.values[:, None, : st.value.shape[2]]
-    r = resource or ResourceConfig()
-    tables = resources.simplex_tables(rng.integers(0, 2**62, n)) if model in ("ee", "lpoi") else None
-    mcfg = MovementConfig()  # the simulator's defaults for what the fit does not estimate
-    poi_p = mv.PoiParams(dwell, arrive, mcfg.n_nearest, model == "lpoi", SPECIES_LPOI_EPSILON, mcfg.lpoi_lr)
+    start = animal.reset(params, st, ids, gens)
+    if start is None:  # the fit's start: the individual's first fix, any heading, a speed of the data
+        u = np.stack([g.random(2) for g in gens])  # (P, 2)
+        ang = (2.0 * u[:, 0] - 1.0) * np.pi
+        st.pos[:, 0, :2] = world.start
+        st.heading[:, 0, 0], st.heading[:, 0, 1] = np.cos(ang), np.sin(ang)
+        st.speed[:, 0] = np.quantile(world.speeds, u[:, 1])
+    else:
+        st.pos, st.heading, st.speed = start
+    st.value[:] = world.values[:, None, : st.value.shape[2]]
+    noise = StepNoise(animal.slots(1))
+    calm = np.zeros((n, 1))
+    away = np.zeros((n, 1, 3))
+    step = np.zeros(n, np.int64)
     out = np.zeros((n, f, 2))
-    out[:, 0] = world.start
+    out[:, 0] = st.pos[:, 0, :2]
     ptr = np.ones(n, np.int64)
-    rows = np.arange(n)
-    zeros_e = np.zeros((n, 1), bool)
-    no_bias = np.zeros((n, 1, 2))
-    chunk = 1024
     for k in range(1, int(sample[:, -1].max()) + 1):
-        if (k - 1) % chunk == 0:
-            m = min(chunk, int(sample[:, -1].max()) - k + 1)
-            noise = rng.standard_normal((m, n, 1, 3))
-            unif = rng.random((m, n, 3))
-        z, u = noise[(k - 1) % chunk], unif[(k - 1) % chunk]
-        enc = zeros_e
-        if tables is not None:
-            p = resources.encounter_probability(st.pos[..., :2], tables, r.wavelength, r.octave2_weight, r.scale,
-                                                r.offset)
-            enc = u[:, :1] < p
-        bias = no_bias
-        if model == "ee":
-            st.mode, st.timer = mv.update_ee(st.mode, st.timer, enc, zeros_e, dwell)
-        elif model in ("poi", "lpoi"):
-            bias = mv.update_poi(st, world.pois, enc.astype(np.float64), np.zeros((n, 1)), zeros_e, u[:, 1:2],
-                                 u[:, 2:3], poi_p)
-        params = kernels[st.mode]  # (P, 1, 6)
-        st.heading, st.speed = mv.kernel_step(st.heading, st.speed, params, bias, z[..., :2], z[..., 2], speed_max)
-        st.pos = st.pos + (st.speed * dt)[..., None] * st.heading
+        animal.step(params, st, animals.Surroundings(noise.draw(keys, step), calm, calm, away, tables, world.pois,
+                                                     step))
+        step += 1
         hit = ptr < f
-        hit[hit] = sample[rows[hit], ptr[hit]] == k
+        hit[hit] = sample[ids[hit], ptr[hit]] == k
         if hit.any():
             out[hit, ptr[hit]] = st.pos[hit, 0, :2]
             ptr[hit] += 1
@@ -337,21 +339,22 @@ def path_steps(pos: np.ndarray, sample: np.ndarray, dt: float) -> tuple[tr.Steps
     return tr.steps((sample * dt).ravel().astype(np.float64), pos[..., 0].ravel(), pos[..., 1].ravel(), seg), seg
 
 
-def fit_ratio(kernel: np.ndarray, emp_turn: np.ndarray, emp_dt: np.ndarray, cfg: FitConfig, speed_max: float
-              ) -> tuple[float, float]:
-    """turn_sigma / persistence minimising the circular W1 of turning angles; returns (ratio, distance)."""
+def fit_ratio(kernel: Kernel, emp_turn: np.ndarray, emp_dt: np.ndarray, emp_speed: np.ndarray, cfg: FitConfig,
+              speed_max: float) -> tuple[float, float]:
+    """turn_sigma / persistence of ``kernel`` minimising the circular W1 of turning angles of its one-kernel model
+    (``SEARCH_MODEL``) to ``emp_turn``; start speeds drawn from ``emp_speed``. Returns (ratio, distance)."""
     from scipy.optimize import minimize_scalar
 
     rng = np.random.default_rng(cfg.seed)
-    sample = sample_steps(emp_dt, cfg.search_paths, cfg.search_fixes, cfg.dt, rng)
-    world = World(np.zeros((cfg.search_paths, 2)), np.zeros((cfg.search_paths, 0, 2)),
-                  np.zeros((cfg.search_paths, 1)), np.zeros(cfg.search_paths))
+    n = cfg.search_paths
+    sample = sample_steps(emp_dt, n, cfg.search_fixes, cfg.dt, rng)
+    world = World(np.zeros((n, 2)), np.zeros((n, 0, 2)), np.zeros((n, 1)), np.zeros(n), tr.finite(emp_speed))
     hist = tr.turn_histogram(emp_turn)
 
     def loss(log_ratio: float) -> float:
-        k = kernel.copy()
-        k[mv.K_PERSIST], k[mv.K_TURN] = cfg.persistence, cfg.persistence * math.exp(log_ratio)
-        pos = simulate("crw", np.stack([k, k]), world, sample, cfg.seed + 1, cfg.dt, speed_max)
+        k = dataclasses.replace(kernel, persistence=cfg.persistence, turn_sigma=cfg.persistence * math.exp(log_ratio))
+        env = fitted_config(MovementConfig(behaviour=SEARCH_MODEL, crw=k), cfg.dt, speed_max)
+        pos = simulate(SEARCH_MODEL, env, world, sample, cfg.seed + 1)
         st, _ = path_steps(pos, sample, cfg.dt)
         return tr.circular_w1(tr.turn_histogram(st.turn), hist)
 
@@ -362,11 +365,11 @@ def fit_ratio(kernel: np.ndarray, emp_turn: np.ndarray, emp_dt: np.ndarray, cfg:
 
 def fit_kernel(data: Data, mask: np.ndarray, cfg: FitConfig, speed_max: float) -> tuple[Kernel, dict]:
     target, sigma, smooth, dt_obs = ar1(data.steps.speed, data.steps.dt, data.seg, mask, cfg.dt)
-    row = np.array([cfg.persistence, 0.0, target, sigma, smooth, 0.0])
+    base = Kernel(persistence=cfg.persistence, turn_sigma=0.0, target_speed=target, speed_sigma=sigma, smooth=smooth)
     turns = data.steps.turn[mask]
     if tr.finite(turns).size < 10:
         raise DataError(f"too few turning angles ({tr.finite(turns).size}) in a state to fit its turning noise")
-    ratio, dist = fit_ratio(row, turns, data.steps.dt[mask], cfg, speed_max)
+    ratio, dist = fit_ratio(base, turns, data.steps.dt[mask], data.steps.speed[mask], cfg, speed_max)
     k = Kernel(persistence=cfg.persistence, turn_sigma=cfg.persistence * ratio, target_speed=target,
                speed_sigma=sigma, smooth=smooth)
     return k, {"fixes": int(mask.sum()), "dt_obs": dt_obs, "turn_ratio": ratio, "turn_w1": dist}
@@ -407,12 +410,10 @@ def fit_models(data: Data, cfg: FitConfig, progress=None) -> Fit:
                float(vals.mean()) if vals.size else 0.0, details)
 
 
-def model_kernels(fit: Fit, model: str) -> np.ndarray:
-    """(2, 6) kernel rows of a fitted model as the simulator uses them (POI/LPOI explore with the species bias)."""
-    if model == "crw":
-        return np.stack([mv.kernel_row(fit.crw)] * 2)
-    explore = fit.explore if model == "ee" else dataclasses.replace(fit.explore, bias=SPECIES_POI_BIAS)
-    return np.stack([mv.kernel_row(explore), mv.kernel_row(fit.exploit)])
+def model_config(fit: Fit, model: str, dt: float) -> EnvConfig:
+    """The simulator's config of ``model`` with the fitted preset, read as ``species=<preset file>`` reads it."""
+    movement, _, speed_max = species_movement(preset_dict(fit, "bird", {}), model)
+    return fitted_config(movement, dt, fit.speed_max if speed_max is None else speed_max)
 
 
 def score_model(data: Data, fit: Fit, model: str, cfg: FitConfig) -> tuple[dict, tr.Steps]:
@@ -422,8 +423,7 @@ def score_model(data: Data, fit: Fit, model: str, cfg: FitConfig) -> tuple[dict,
     n_fixes = max(8, int(cfg.sim_steps * cfg.dt / dt_med) + 1)
     sample = sample_steps(data.steps.dt, cfg.sim_paths, n_fixes, cfg.dt, rng)
     world = make_world(data, cfg.sim_paths)
-    pos = simulate(model, model_kernels(fit, model), world, sample, cfg.seed + 11, cfg.dt, fit.speed_max,
-                   int(round(fit.dwell_s / cfg.dt)), fit.arrive_m)
+    pos = simulate(model, model_config(fit, model, cfg.dt), world, sample, cfg.seed + 11)
     st, seg = path_steps(pos, sample, cfg.dt)
     group = np.repeat(world.group, sample.shape[1])
     pois = {g: data.pois[g] for g in pd.unique(world.group)}
@@ -516,14 +516,15 @@ def run(folder: str | Path, out: str | Path, cfg: FitConfig, compare: str | None
     cfg = cfg.validate()
     out = Path(out)
     t0 = time.perf_counter()
-    bar = tqdm(total=4 + len(MODELS), desc="fit", unit="step", disable=not progress)
+    models = animals.synthetic()
+    bar = tqdm(total=4 + len(models), desc="fit", unit="step", disable=not progress)
     data = empirical(folder, cfg)
     bar.set_postfix_str("states and POIs")
     bar.update()
     fit = fit_models(data, cfg, progress=lambda s: (bar.set_postfix_str(s), bar.update()))
     t_fit = time.perf_counter() - t0
     scores, sims = {}, {}
-    for m in MODELS:
+    for m in models:
         scores[m], sims[m] = score_model(data, fit, m, cfg)
         bar.set_postfix_str(f"score {m}")
         bar.update()
