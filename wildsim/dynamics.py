@@ -37,6 +37,7 @@ from wildsim import control, names, scene
 from wildsim.config import EnvConfig
 from wildsim.geometry import camera_axes, paper_axes_from_mujoco, yaw_quat
 from wildsim.quadrotor import PhysicsError, read_airframe
+from wildsim.terrain import ground_height
 
 _INSTABILITY = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
                                  mujoco.mjtWarning.mjWARN_BADQPOS)]
@@ -199,8 +200,9 @@ class DynamicFlight:
             air = np.einsum("nji,nj->ni", rot, vel - air_wind)  # airspeed in body axes
             f_body = -drag * np.sqrt(np.einsum("ni,ni->n", air, air))[:, None] * air
             self.xfrc[:, self._bodies, :3] = np.einsum("nij,nj->ni", rot, f_body).reshape(e, d, 3)
-            cmd[:, 2], lim = control.altitude_limit(v_cmd[:, 2], pos[:, 2], self.z_floor, self.z_ceiling,
-                                                    dyn.altitude_gain)
+            ground = ground_height(pos[:, :2])  # (N,) m: the floor and ceiling are heights above it
+            cmd[:, 2], lim = control.altitude_limit(v_cmd[:, 2], pos[:, 2], ground + self.z_floor,
+                                                    ground + self.z_ceiling, dyn.altitude_gain)
             alt_sat |= lim
             acc, self.integral, _ = control.acceleration(cmd, vel, self.integral, g, self.dt_control)
             heading = control.view_heading(rot, gim, self._view_local)

@@ -21,10 +21,11 @@ from __future__ import annotations
 import numpy as np
 
 from wildsim.geometry import camera_axes, yaw_quat
+from wildsim.terrain import ground_height
 
 
 class KinematicFlight:
-    """``x <- x + (v u + wind) dt``, altitude clamped to [z_min, z_max]; yaw <- yaw + rate theta (smoothed).
+    """``x <- x + (v u + wind) dt``, altitude above the ground clamped to [z_min, z_max]; yaw <- yaw + rate theta.
 
     Args:
       n_envs, n_drones: sizes. dt: env step, s. pitch: camera pitch, rad.
@@ -47,7 +48,8 @@ class KinematicFlight:
         v_cmd = speed[..., None] * u
         new_pos = dr.pos + (v_cmd + wind[:, None, :]) * self.dt
         z = new_pos[..., 2]
-        clamped = np.minimum(np.maximum(z, self.z_min), self.z_max)
+        ground = ground_height(new_pos[..., :2])  # (E, D) m
+        clamped = np.minimum(np.maximum(z, ground + self.z_min), ground + self.z_max)
         saturated = clamped != z
         new_pos[..., 2] = clamped
         dr.vel = (new_pos - dr.pos) / self.dt

@@ -3,8 +3,8 @@
 An animal is visible to a drone when, in the drone camera's frame (``wildsim.geometry``), it lies in
 front (c_x > 0), within half the vertical and horizontal fields of view and within range (the paper's
 geometric rule), and a MuJoCo line-of-sight ray from the camera reaches it (``LineOfSight``): the
-ray's first hit, ignoring the drone's own body, is the animal itself or lies beyond it. With no
-occluders in the scene the two agree exactly.
+ray's first hit, ignoring the drone's own body, is the animal itself or lies beyond it, and the ray stays
+above the ground (``wildsim.terrain``). With no occluders in the scene the two agree exactly.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ import mujoco.batch
 import numpy as np
 
 from wildsim import names
+from wildsim.terrain import above_ground
 
 
 @dataclass(frozen=True)
@@ -120,4 +121,5 @@ class LineOfSight:
         # A miss (geom -1) reads the sentinel -2, which is no body; dist is in units of |vec| (1 = the animal).
         dist, geom = dist.reshape(n, d * a), geom.reshape(n, d * a)
         reach = (geom < 0) | (dist >= 1.0 - 1e-9) | (self._geom_body[geom] == self.target_body)
+        reach &= above_ground(pnt, pnt + vec)  # the terrain (not a MuJoCo geom) blocks rays that pass below it
         return reach.reshape(n, d, a) & candidates
