@@ -142,3 +142,23 @@ def test_ground_helper_is_flat_and_rays_above_it_are_clear():
     start = np.array([[0.0, 0.0, 30.0], [0.0, 0.0, 30.0]])
     end = np.array([[40.0, 0.0, 0.0], [40.0, 0.0, -5.0]])  # to an animal on the ground; to a point under it
     np.testing.assert_array_equal(above_ground(start, end), [True, False])
+
+
+def test_a_model_registered_in_a_test_is_scored_by_the_fit(wobble, tmp_path):
+    from wildsim.data import movebank as mb
+    from wildsim.data import synthetic
+
+    # Data: two walkers at 3 m/s turning by N(0, 0.2) rad per 1 s fix (an independent generator, here).
+    rng = np.random.default_rng(0)
+    steps = np.arange(400)[None, :].repeat(2, 0) * 10  # (2, 400) fixes every 10 steps of 0.1 s
+    ang = np.cumsum(rng.normal(0.0, 0.2, (2, 400)), axis=1)
+    pos = np.cumsum(3.0 * np.stack([np.cos(ang), np.sin(ang)], -1), axis=1)
+    synthetic.write_movebank(tmp_path / "w.csv", steps, pos, noise_m=0.1, rng=rng)
+    mb.process(tmp_path / "w.csv", tmp_path / "w", mb.pipeline_config(min_extent_m=100, test_fraction=0))
+    cfg = fit.FitConfig(split="all", sim_steps=2000, sim_paths=4)
+    data = fit.empirical(tmp_path / "w", cfg)
+    k = Kernel(target_speed=3.0)
+    fitted = fit.Fit(k, k, k, dwell_s=10.0, arrive_m=15.0, speed_max=12.0, lpoi_initial_value=0.0, details={})
+    scores, sim_steps = fit.score_model(data, fitted, wobble, cfg)
+    assert set(scores) == set(fit.SCORES) | {"mean"} and all(np.isfinite(v) for v in scores.values())
+    assert np.nanmedian(sim_steps.speed) == pytest.approx(3.0, rel=0.01)  # the fitted target speed, as simulated
