@@ -11,7 +11,7 @@ Overrides are dotted config paths (``**{"reward.alpha": 0.5}``), ``behaviour="ee
 ``drones="D1,D2"``, ``species="pigeon"`` (or a fitted preset: ``"pigeon_fitted"``, a JSON file), and
 ``behaviour="replay"`` with ``**{"replay.data": <processed folder>}`` for recorded GPS tracks, and
 ``fidelity="dynamic"`` for MuJoCo quadrotors under a velocity controller (``wildsim.dynamics``); see
-``wildsim.config`` and ``wildsim.data``.
+``wildsim.config``, ``wildsim.animals`` (the movement models, and how to register one) and ``wildsim.data``.
 """
 
 from __future__ import annotations

@@ -13,10 +13,12 @@ Method (``parameters.md``, GPS data pipeline, Fit; choices where it is silent ar
    (``ret_sim = phi^(0.1 / dt_obs)``, ``sigma_sim = sqrt(sigma^2 / (1 - phi^2) (1 - ret_sim^2))``);
 4. persistence and turning noise by a simulation search on the 72-bin circular Wasserstein distance of turning
    angles. *The kernel's heading update ``unit(lambda v + sigma eps)`` equals ``unit(v + (sigma / lambda) eps)``:
-   without a bias only the ratio sigma / lambda is identifiable, so the search is a bounded scalar optimisation
-   (Brent, ``scipy.optimize.minimize_scalar``) of log(sigma / lambda) with lambda fixed at ``persistence``
-   (the paper's 0.9); simulated tracks are sampled at intervals drawn from the data's and scored with the same
-   statistics as the data, with common random numbers across candidates;
+   without a bias only the ratio sigma / lambda is identifiable, so the search is a scalar optimisation of
+   log(sigma / lambda) with lambda fixed at ``persistence`` (the paper's 0.9): *a grid of ``search_grid``
+   log-spaced ratios, then bounded Brent (``scipy.optimize.minimize_scalar``) between the best one's neighbours
+   (at sparse fixes the distance has a narrow valley beside a wide plateau, where Brent alone can settle);
+   simulated tracks are sampled at intervals drawn from the data's and scored with the same statistics as the
+   data, with common random numbers across candidates;
 5. dwell = median duration of contiguous exploit runs; POIs = DBSCAN (``min_samples`` 20, *eps ``poi_eps_m``) on
    exploit fixes of each individual in projected coordinates; *arrival radius = eps; LPOI initial preference of
    a POI = its revisit rate (repeated entries / entries); *the preset's ``lpoi_initial_value`` is their mean;
@@ -80,6 +82,7 @@ class FitConfig:
     search_paths: int = 2000  # simulated paths per candidate of the search
     search_fixes: int = 8  # sampled fixes per path of the search
     search_tol: float = 0.01  # tolerance of log(ratio)
+    search_grid: int = 13  # log-spaced ratios tried first; Brent then refines between the best one's neighbours
     sim_paths: int = 20  # scoring: seeds (paper: 20)
     sim_steps: int = 50000  # scoring: steps of 0.1 s per seed (paper: 50,000)
     poi_eps_m: float = 15.0  # DBSCAN neighbourhood radius; also the POI arrival radius
@@ -100,6 +103,7 @@ class FitConfig:
         check(self.persistence > 0, "persistence", "must be > 0")
         for name in ("search_paths", "search_fixes", "sim_paths", "sim_steps", "poi_min_samples", "kmeans_n_init"):
             check(getattr(self, name) >= 1, name, "must be >= 1")
+        check(self.search_grid >= 3, "search_grid", "must be >= 3")
         check(self.search_fixes >= 3, "search_fixes", "must be >= 3 (a turn needs three fixes)")
         check(self.poi_eps_m > 0 and self.poi_grid_m > 0, "poi_eps_m", "must be > 0")
         return self
@@ -339,16 +343,25 @@ def path_steps(pos: np.ndarray, sample: np.ndarray, dt: float) -> tuple[tr.Steps
     return tr.steps((sample * dt).ravel().astype(np.float64), pos[..., 0].ravel(), pos[..., 1].ravel(), seg), seg
 
 
-def fit_ratio(kernel: Kernel, emp_turn: np.ndarray, emp_dt: np.ndarray, emp_speed: np.ndarray, cfg: FitConfig,
-              speed_max: float) -> tuple[float, float]:
+def stationary_speeds(k: Kernel, speed_max: float, n: int = 1024) -> np.ndarray:
+    """(n,) m/s, evenly spaced quantiles of the kernel's stationary AR(1) speed, clipped to [0, speed_max]."""
+    from scipy.stats import norm
+
+    sd = k.speed_sigma / math.sqrt(max(1 - (1 - k.smooth) ** 2, 1e-12))
+    return np.clip(k.target_speed + sd * norm.ppf((np.arange(n) + 0.5) / n), 0.0, speed_max)
+
+
+def fit_ratio(kernel: Kernel, emp_turn: np.ndarray, emp_dt: np.ndarray, cfg: FitConfig, speed_max: float
+              ) -> tuple[float, float]:
     """turn_sigma / persistence of ``kernel`` minimising the circular W1 of turning angles of its one-kernel model
-    (``SEARCH_MODEL``) to ``emp_turn``; start speeds drawn from ``emp_speed``. Returns (ratio, distance)."""
+    (``SEARCH_MODEL``, starting at the kernel's stationary speeds) to ``emp_turn``; returns (ratio, distance)."""
     from scipy.optimize import minimize_scalar
 
     rng = np.random.default_rng(cfg.seed)
     n = cfg.search_paths
     sample = sample_steps(emp_dt, n, cfg.search_fixes, cfg.dt, rng)
-    world = World(np.zeros((n, 2)), np.zeros((n, 0, 2)), np.zeros((n, 1)), np.zeros(n), tr.finite(emp_speed))
+    world = World(np.zeros((n, 2)), np.zeros((n, 0, 2)), np.zeros((n, 1)), np.zeros(n),
+                  stationary_speeds(kernel, speed_max))
     hist = tr.turn_histogram(emp_turn)
 
     def loss(log_ratio: float) -> float:
@@ -358,9 +371,13 @@ def fit_ratio(kernel: Kernel, emp_turn: np.ndarray, emp_dt: np.ndarray, emp_spee
         st, _ = path_steps(pos, sample, cfg.dt)
         return tr.circular_w1(tr.turn_histogram(st.turn), hist)
 
-    res = minimize_scalar(loss, bounds=(math.log(cfg.ratio_min), math.log(cfg.ratio_max)), method="bounded",
+    grid = np.linspace(math.log(cfg.ratio_min), math.log(cfg.ratio_max), cfg.search_grid)
+    losses = [loss(x) for x in grid]
+    i = int(np.argmin(losses))
+    res = minimize_scalar(loss, bounds=(grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]), method="bounded",
                           options={"xatol": cfg.search_tol})
-    return float(math.exp(res.x)), float(res.fun)
+    best = min((float(res.fun), float(res.x)), (losses[i], float(grid[i])))
+    return math.exp(best[1]), best[0]
 
 
 def fit_kernel(data: Data, mask: np.ndarray, cfg: FitConfig, speed_max: float) -> tuple[Kernel, dict]:
@@ -369,7 +386,7 @@ def fit_kernel(data: Data, mask: np.ndarray, cfg: FitConfig, speed_max: float) -
     turns = data.steps.turn[mask]
     if tr.finite(turns).size < 10:
         raise DataError(f"too few turning angles ({tr.finite(turns).size}) in a state to fit its turning noise")
-    ratio, dist = fit_ratio(base, turns, data.steps.dt[mask], data.steps.speed[mask], cfg, speed_max)
+    ratio, dist = fit_ratio(base, turns, data.steps.dt[mask], cfg, speed_max)
     k = Kernel(persistence=cfg.persistence, turn_sigma=cfg.persistence * ratio, target_speed=target,
                speed_sigma=sigma, smooth=smooth)
     return k, {"fixes": int(mask.sum()), "dt_obs": dt_obs, "turn_ratio": ratio, "turn_w1": dist}
