@@ -214,15 +214,15 @@ class Simulator:
         self._sense(ids)
         return self.obs
 
-    def _draw_starts(self, ids: np.ndarray, animals: tuple | None = None) -> list[np.ndarray]:
+    def _draw_starts(self, ids: np.ndarray, given: tuple | None = None) -> list[np.ndarray]:
         """Start states of envs ``ids`` (``_start_state``), each from its own generator's uniforms, redrawn per
         env until every drone-drone and drone-animal distance is safe and every drone is below its ceiling.
-        ``animals``: the animals' (position, heading, speed) given by the animal model, else drawn."""
+        ``given``: the animals' (position, heading, speed) from the animal model, else drawn."""
         w, d = self.cfg.world, self.n_drones
         safe = self.cfg.reward.hard_radius + w.safe_margin
         width = 4 * self.n_animals + 3 * d + 1
         u = np.stack([self.gens[i].random(width) for i in ids])
-        state = list(self._start_state(u, animals))
+        state = list(self._start_state(u, given))
         if self._spawn_always_safe:
             return state
         bad = np.arange(len(ids))
@@ -237,19 +237,19 @@ class Simulator:
                 return state
             for j in bad:
                 u[j] = self.gens[ids[j]].random(width)
-            part_animals = None if animals is None else tuple(v[bad] for v in animals)
-            for full, part in zip(state, self._start_state(u[bad], part_animals), strict=True):
+            part_given = None if given is None else tuple(v[bad] for v in given)
+            for full, part in zip(state, self._start_state(u[bad], part_given), strict=True):
                 full[bad] = part
         raise RuntimeError(
             f"env {int(ids[bad[0]])}: no safe spawn in {w.safe_tries} tries (every drone-drone and drone-animal "
             f"distance must be >= reward.hard_radius + world.safe_margin = {safe} m); widen "
             f"world.animal_spawn_radius or the drones' spawn distances")
 
-    def _start_state(self, u: np.ndarray, animals: tuple | None = None):
+    def _start_state(self, u: np.ndarray, given: tuple | None = None):
         """Start state of k envs from their uniforms (k, 4 A + 3 D + 1), vectorised.
 
         Animals: uniform-radius position within the spawn radius, uniform heading, speed U(0, max); or the
-        given ``animals`` (position (k, A, 3), heading (k, A, 3), speed (k, A)), the uniforms then unused.
+        ``given`` animals' (position (k, A, 3), heading (k, A, 3), speed (k, A)), the uniforms then unused.
         Drones: camera yaw U(-20, 20) deg, placed at target - view_dir * U(spawn_min, spawn_max) so
         that each starts looking at its target; speed U(0, 5). Wind: uniform direction.
         """
@@ -267,8 +267,8 @@ class Simulator:
         apos = np.stack([radius * np.cos(bearing), radius * np.sin(bearing), np.zeros((k, a))], -1)
         apos[..., 2] = ground_height(apos[..., :2])
         aheading = np.stack([np.cos(heading), np.sin(heading), np.zeros((k, a))], -1)
-        if animals is not None:
-            apos, aheading, aspeed = animals
+        if given is not None:
+            apos, aheading, aspeed = given
         dpos = apos[:, self.target] - view_direction(yaw, self.pitch) * stand[..., None]
         return apos, aheading, aspeed, dpos, yaw, dspeed, wind_dir
 
