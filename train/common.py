@@ -42,8 +42,8 @@ from tqdm import tqdm
 
 from train.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from train.policy import batched
-from wildsim import baselines, evaluation, files
-from wildsim.config import BEHAVIOURS, PRESETS, ConfigError, EnvConfig, parse_overrides, resolve, to_dict
+from wildsim import animals, baselines, evaluation, files
+from wildsim.config import PRESETS, ConfigError, EnvConfig, parse_overrides, resolve, to_dict
 from wildsim.sim import ObsLayout
 
 VALIDATION_SEED = 100_000
@@ -128,8 +128,8 @@ def check_args(args: CommonArgs) -> None:
     """Clear errors for arguments no run can use: names, types, finiteness and ranges of every field."""
     if args.preset not in PRESETS:
         raise ConfigError(f"preset: unknown {args.preset!r}; choose from {sorted(PRESETS)}")
-    if args.behaviour not in BEHAVIOURS:
-        raise ConfigError(f"behaviour: unknown {args.behaviour!r}; choose from {BEHAVIOURS}")
+    if args.behaviour not in animals.synthetic():
+        raise ConfigError(f"behaviour: unknown {args.behaviour!r}; choose from {animals.synthetic()}")
     for f in dataclasses.fields(args):
         value = getattr(args, f.name)
         if f.type not in ("int", "float", int, float):
