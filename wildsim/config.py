@@ -475,7 +475,11 @@ def species_movement(name_or_file: str | dict, behaviour: str) -> tuple[Movement
     a dict (``species_preset``).
     """
     if isinstance(name_or_file, dict):
-        sp = species_preset(name_or_file)
+        try:
+            sp = species_preset(name_or_file)
+        except (ValueError, KeyError, TypeError, AttributeError) as e:
+            raise ConfigError(f"species: not a species preset ({type(e).__name__}: {e}); it needs crw, explore, "
+                              f"exploit (kernel fields), dwell_s and arrive_m") from e
     elif name_or_file in SPECIES:
         sp = SPECIES[name_or_file]
     else:
@@ -487,7 +491,7 @@ def species_movement(name_or_file: str | dict, behaviour: str) -> tuple[Movement
             raise ConfigError(f"species: {name_or_file!r} is neither a preset {tuple(SPECIES) + shipped} nor a file")
         try:
             sp = species_preset(json.loads(path.read_text()))
-        except (OSError, ValueError, KeyError, TypeError) as e:
+        except (OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError) as e:
             raise ConfigError(f"species: cannot read preset file {path}: {e}") from e
     explore = sp["explore"]
     mv = MovementConfig(
