@@ -37,54 +37,68 @@ from eval.evaluate import LABELS, load_policy, paired_test, trained_env
 from wildsim import evaluation
 from wildsim.config import BEHAVIOURS, PRESETS, ConfigError, EnvConfig, parse_overrides, resolve
 from wildsim.geometry import camera_axes
-from wildsim.sim import TERMINATION_REASONS, Simulator
+from wildsim.rollout import Step, first_episodes, unroll
+from wildsim.sim import Simulator
 
 FIDELITIES = ("kinematic", "dynamic")
 STEP_SPEEDS = (5.0, 10.0, 15.0, 20.0)  # m/s, step-response probe
 DIVERGENCE_TIMES = (1.0, 5.0, 10.0, 30.0, 60.0, 120.0, 200.0)  # s
 
 
-def rollout(cfg: EnvConfig, policy, episodes: int, first_seed: int) -> dict:
-    """One episode per env (seeds first_seed..), each to its end; per-step traces of every drone."""
-    sim = Simulator(cfg, n_envs=episodes, seed=first_seed, autoreset=False)
-    t_max, e, d = cfg.world.max_steps, episodes, cfg.n_drones
-    trace = {k: np.full((t_max, e, d, 3), np.nan) for k in ("pos", "vel", "cmd", "view", "ref")}
-    trace["animal"] = np.full((t_max, e, 2), np.nan)
-    alive = np.zeros((t_max, e), bool)
-    running = np.ones(e, bool)
-    records: dict[int, dict] = {}
-    cmd_sat = thrust_sat = failures = 0
-    obs, steps, stepped, t0 = sim.obs, 0, 0, time.perf_counter()
-    for t in range(t_max):
-        obs, _, term, trunc, info = sim.step(policy(obs))
-        steps += int(running.sum())
-        stepped += e  # finished envs are stepped too (no auto-reset): the throughput counts them
-        alive[t] = running
+class Traces:
+    """Recorder for ``wildsim.rollout``: per-step traces of every drone of ``sim`` while its env's first episode
+    runs (NaN after), and the saturation and failure counts over those drone-steps.
+
+    ``trace``: ``pos``, ``vel`` (ground velocity), ``cmd`` (commanded velocity), ``view`` (camera view direction),
+    ``ref`` (commanded view direction) (T, E, D, 3) world frame, m and m/s; ``animal`` (T, E, 2) the first
+    animal's position, m. ``alive`` (T, E): the env's first episode was running at that step.
+    """
+
+    def __init__(self, sim: Simulator, t_max: int):
+        e, d = sim.n_envs, sim.n_drones
+        self.sim = sim
+        self.trace = {k: np.full((t_max, e, d, 3), np.nan) for k in ("pos", "vel", "cmd", "view", "ref")}
+        self.trace["animal"] = np.full((t_max, e, 2), np.nan)
+        self.alive = np.zeros((t_max, e), bool)
+        self.running = np.ones(e, bool)
+        self.steps = 0  # every env is stepped until the last episode ends (no auto-reset)
+        self.counts = {"env_steps": 0, "command_saturated": 0, "thrust_saturated": 0, "physics_failures": 0}
+
+    def __call__(self, step: Step) -> None:
+        sim, trace, t, info, running = self.sim, self.trace, step.t, step.info, self.running
+        self.alive[t] = running
         trace["pos"][t] = sim.drones.pos
         trace["vel"][t] = sim.drones.vel
         trace["cmd"][t] = info["velocity_command"]
-        trace["view"][t] = sim._axes[..., 0, :]
+        trace["view"][t] = sim.camera_frames[..., 0, :]
         trace["ref"][t] = camera_axes(sim.flight.yaw_reference(sim.drones), sim.pitch)[..., 0, :]
         trace["animal"][t] = sim.animals.pos[:, 0, :2]
-        cmd_sat += int(info["command_saturated"][running].sum())
-        thrust_sat += int(info["thrust_saturated"][running].sum())
-        failures += int(info["physics_failure"][running].sum())
-        if "episode" in info:
-            ep = info["episode"]
-            for k, i in enumerate(info["episode_ids"]):
-                if running[i]:
-                    records[int(i)] = {m: float(ep[m][k]) for m in evaluation.METRICS} | {
-                        "reason": TERMINATION_REASONS[int(ep["reason"][k])]}
-        running &= ~(term | trunc)
-        if not running.any():
-            break
+        c = self.counts
+        c["env_steps"] += int(running.sum())
+        c["command_saturated"] += int(info["command_saturated"][running].sum())
+        c["thrust_saturated"] += int(info["thrust_saturated"][running].sum())
+        c["physics_failures"] += int(info["physics_failure"][running].sum())
+        self.running = running & ~step.done
+        self.steps = t + 1
+
+    def finish(self) -> dict[str, np.ndarray]:
+        """The traces, NaN wherever the env's first episode was over."""
+        for k in self.trace:
+            self.trace[k][~self.alive] = np.nan
+        return self.trace
+
+
+def rollout(cfg: EnvConfig, policy, episodes: int, first_seed: int) -> dict:
+    """One episode per env (seeds first_seed..), each to its end; per-step traces of every drone."""
+    sim = Simulator(cfg, n_envs=episodes, seed=first_seed, autoreset=False)
+    traces = Traces(sim, cfg.world.max_steps)
+    t0 = time.perf_counter()
+    records = first_episodes(sim, policy, [traces], max_steps=cfg.world.max_steps)
     wall = time.perf_counter() - t0
-    for k in trace:
-        trace[k][~alive] = np.nan
-    rows = [{"episode": i, "seed": first_seed + i} | records[i] for i in range(e)]
-    return {"episodes": pd.DataFrame(rows), "trace": trace, "alive": alive, "env_steps": steps,
-            "env_steps_per_s": stepped / wall, "drone_steps": steps * d, "command_saturated": cmd_sat,
-            "thrust_saturated": thrust_sat, "physics_failures": failures}
+    stepped = traces.steps * episodes  # finished envs are stepped too: the throughput counts them
+    return {"episodes": pd.DataFrame(evaluation.episode_rows(records, first_seed)), "trace": traces.finish(),
+            "alive": traces.alive, "env_steps_per_s": stepped / wall, "drone_steps": traces.counts["env_steps"]
+            * cfg.n_drones, **traces.counts}
 
 
 def step_response(cfg: EnvConfig, speeds=STEP_SPEEDS, seconds: float = 8.0, seed: int = 0) -> list[dict]:
@@ -98,10 +112,12 @@ def step_response(cfg: EnvConfig, speeds=STEP_SPEEDS, seconds: float = 8.0, seed
     v = np.minimum(np.asarray(speeds), drone.v_max)
     act[..., 3] = (2.0 * (v - drone.v_min) / (drone.v_max - drone.v_min) - 1.0)[:, None]
     out = []
-    speed = np.zeros((int(seconds / cfg.world.dt), len(speeds)))
-    for t in range(speed.shape[0]):
-        sim.step(act)
-        speed[t] = np.linalg.norm(sim.drones.vel[:, 0, :2], axis=-1)
+    speed = np.zeros((int(seconds / cfg.world.dt), len(speeds)))  # (T, speeds) ground speed, m/s
+
+    def record(step: Step) -> None:
+        speed[step.t] = np.linalg.norm(sim.drones.vel[:, 0, :2], axis=-1)
+
+    unroll(sim, lambda _: act, [record], max_steps=speed.shape[0])
     for j, target in enumerate(v):
         near = np.abs(speed[:, j] - target) <= 0.1 * target
         reach = (int(np.argmax(near)) + 1) * cfg.world.dt if near.any() else None

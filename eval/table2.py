@@ -9,7 +9,7 @@ evaluates the baseline and every learner's ``best.pt`` on the paper's 100 test e
 42..141) with ``eval.evaluate.compare`` and writes ``<out>/table.md`` (beside the paper's rows),
 ``<out>/compare.json``, ``<out>/training.md`` / ``training.json`` (steps, wall-clock, env-steps/s of
 each training run; with ``--jobs 2`` two runs share the 2 cores, so these rates are lower than a run
-alone: ``python -m wildsim.bench --learners`` measures them alone).
+alone: ``python -m train.bench`` measures them alone).
 
 Default budgets fit this 2-core CPU machine in about an hour: PPO 2 M steps (the paper's), SAC 300 k
 (paper 800 k), DQN 1 M (paper 2 M, epsilon decay over 500 k as in the paper).

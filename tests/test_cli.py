@@ -102,7 +102,8 @@ def test_fidelity_cli_compares_both_fidelities(tmp_path, capsys):
 
 @pytest.mark.parametrize("module", ["eval.main", "eval.evaluate", "eval.video", "eval.table2", "eval.fidelity",
                                     "train.ppo",
-                                    "train.sac", "train.dqn", "train.mappo", "wildsim.bench", "wildsim.baselines"])
+                                    "train.sac", "train.dqn", "train.mappo", "train.bench", "wildsim.bench",
+                                    "wildsim.baselines"])
 def test_every_command_runs_as_a_module(module):
     import subprocess
     import sys

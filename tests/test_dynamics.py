@@ -140,7 +140,7 @@ def test_step_response_10_m_s_within_2_s_and_overshoot_below_20_percent():
     assert speeds[-10:] == pytest.approx(10.0, abs=0.3)
     # The airframe pitches forward at speed (drag 0.0165 x 100 N at 10 m/s: about 7 deg), so the MuJoCo camera
     # looks further down than the kinematic 35 deg, and the observation's view direction says so.
-    view = sim._axes[0, 0, 0]
+    view = sim.camera_frames[0, 0, 0]
     assert np.degrees(np.arcsin(-view[2])) > 35.0 + 3.0
     assert sim.obs[0, 0, 2] == pytest.approx(view[2], abs=1e-6)
 
@@ -231,7 +231,7 @@ def test_kinematic_and_dynamic_agree_when_still():
     kin = Simulator(resolve("paper-single", **over), n_envs=3, seed=5)
     dyn = Simulator(resolve("paper-single", fidelity="dynamic", **over), n_envs=3, seed=5)
     np.testing.assert_allclose(dyn.drones.pos, kin.drones.pos, atol=1e-9)
-    np.testing.assert_allclose(dyn._axes, kin._axes, atol=1e-9)  # MuJoCo's camera frame = the paper's
+    np.testing.assert_allclose(dyn.camera_frames, kin.camera_frames, atol=1e-9)  # MuJoCo's camera frame = the paper's
     np.testing.assert_allclose(dyn.obs, kin.obs, atol=1e-6)
     for _ in range(20):
         _, rk, _, _, ik = kin.step(hover(3))

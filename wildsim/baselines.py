@@ -104,26 +104,17 @@ def grid_search(cfg, episodes: int = 10, first_seed: int = 42, points: list[Base
     import pandas as pd
 
     from wildsim.evaluation import METRICS
+    from wildsim.rollout import first_episodes
     from wildsim.sim import Simulator
 
     points = grid_points() if points is None else points
     n = len(points) * episodes
     sim = Simulator(cfg, n_envs=n, seed=None, autoreset=False)
-    obs = sim.reset(seed=[first_seed + (e % episodes) for e in range(n)])
+    sim.reset(seed=[first_seed + (e % episodes) for e in range(n)])
     fields = [f.name for f in dataclasses.fields(BaselineParams)]
     per_env = {k: np.repeat([getattr(p, k) for p in points], episodes)[:, None] for k in fields}
-    done = np.zeros(n, bool)
-    scores = {m: np.zeros(n) for m in METRICS}
-    while not done.all():
-        obs, _, _, _, info = sim.step(act(obs, sim.layout, per_env))
-        if "episode" in info:
-            ids = info["episode_ids"]
-            new = ~done[ids]
-            for m in METRICS:
-                scores[m][ids[new]] = info["episode"][m][new]
-            done[ids] = True
-            if progress is not None:
-                progress(int(new.sum()))
+    records = first_episodes(sim, lambda obs: act(obs, sim.layout, per_env), progress=progress)
+    scores = {m: records.column(m) for m in METRICS}
     rows = []
     for i, p in enumerate(points):
         sl = slice(i * episodes, (i + 1) * episodes)

@@ -1,22 +1,20 @@
 """Throughput benchmark: ``python -m wildsim.bench [--envs 1 64 256] [--out results/bench/kinematic.json]``.
 
 ``python -m wildsim.bench --fidelity dynamic`` benchmarks the dynamic fidelity (see ``dynamic``) into
-``results/bench/dynamic.json``; ``python -m wildsim.bench --learners [ALGO=STEPS ...]`` benchmarks training
-instead (see ``learners``).
+``results/bench/dynamic.json``. (The learners' training benchmark is ``python -m train.bench``.)
 
 Measures env-steps per second of the batched simulator (single drone, CRW, uniform random actions,
 per-env auto-resets included, MuJoCo line-of-sight rays included) for each env count, as the median
 of several timed windows, alternating with the same step without rays (``line_of_sight=False``) so
 that their ratio is measured under the same load, and the bare batched ray call, so the JSON says
-what limits the step. Numbers are written as JSON.
+what limits the step. Numbers are written as JSON. Every window steps the simulator through the one rollout
+loop (``wildsim.rollout.unroll``), as evaluation does.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
+import itertools
 import statistics
 import time
 from pathlib import Path
@@ -24,23 +22,41 @@ from pathlib import Path
 import numpy as np
 
 from wildsim.config import parse_overrides, resolve
+from wildsim.report import machine, utc_now, write_result
+from wildsim.rollout import Policy, Step, Stopwatch, unroll
 from wildsim.sim import Simulator
 
 
-def _window(sim: Simulator, actions: np.ndarray, seconds: float, k0: int, tally: tuple[str, ...] = (),
-            counts: dict | None = None) -> tuple[float, int, int]:
-    """Step ``sim`` for about ``seconds``; returns env-steps/s, steps taken and episodes ended. The ``info`` entries
-    named in ``tally`` are summed into ``counts``."""
-    k, resets, t0 = 0, 0, time.perf_counter()
-    while True:
-        _, _, term, trunc, info = sim.step(actions[(k0 + k) % len(actions)])
-        resets += int(np.sum(term | trunc))
-        for key in tally:
-            counts[key] += int(np.sum(info[key]))
-        k += 1
-        dt = time.perf_counter() - t0
-        if dt >= seconds:
-            return k * sim.n_envs / dt, k, resets
+def cycle(actions: np.ndarray, start: int = 0) -> Policy:
+    """An open-loop policy: ``actions[(start + k) % len(actions)]`` at its ``k``-th call.
+
+    Args:
+      actions: (K, E, D, 5) actions, repeated in turn."""
+    count = itertools.count(start)
+    return lambda _: actions[next(count) % len(actions)]
+
+
+class Tally:
+    """Recorder: episodes ended (``ended``) and the sums of the ``info`` entries named in ``keys`` (``sums``)."""
+
+    def __init__(self, keys: tuple[str, ...] = ()):
+        self.ended = 0
+        self.sums = dict.fromkeys(keys, 0)
+
+    def __call__(self, step: Step) -> None:
+        self.ended += int(np.sum(step.done))
+        for key in self.sums:
+            self.sums[key] += int(np.sum(step.info[key]))
+
+
+def _window(sim: Simulator, actions: np.ndarray, seconds: float, k0: int, tally: tuple[str, ...] = ()
+            ) -> tuple[float, int, Tally]:
+    """Step ``sim`` for about ``seconds`` (actions ``actions[k0 % K]``, ... in turn); returns env-steps/s, steps
+    taken and the tally of the window (episodes ended, sums of the ``info`` entries named in ``tally``)."""
+    policy, counts = cycle(actions, k0), Tally(tally)
+    clock = Stopwatch(seconds)
+    k = unroll(sim, policy, [counts], until=clock)
+    return k * sim.n_envs / clock.elapsed, k, counts
 
 
 def steps_per_second(n_envs: int, seconds: float, repeats: int, behaviour: str = "crw", seed: int = 0) -> dict:
@@ -56,14 +72,13 @@ def steps_per_second(n_envs: int, seconds: float, repeats: int, behaviour: str =
     steps = {True: 20, False: 20}
     resets = {True: 0, False: 0}
     for sim in sims.values():
-        for k in range(20):
-            sim.step(actions[k % 64])
+        unroll(sim, cycle(actions), max_steps=20)
     for _ in range(repeats):
         for los, sim in sims.items():
-            rate, k, r = _window(sim, actions, seconds, steps[los])
+            rate, k, counts = _window(sim, actions, seconds, steps[los])
             rates[los].append(rate)
             steps[los] += k
-            resets[los] += r
+            resets[los] += counts.ended
     ratios = [a / b for a, b in zip(rates[True], rates[False], strict=True)]
 
     def record(los: bool) -> dict:
@@ -114,16 +129,16 @@ def dynamic(n_envs: int, seconds: float, repeats: int, n_threads: int, seed: int
     cfg = resolve("paper-single", fidelity="dynamic", n_threads=n_threads, **(overrides or {}))
     sim = Simulator(cfg, n_envs=n_envs, seed=seed)
     actions = np.random.default_rng(seed).uniform(-1.0, 1.0, (64, n_envs, 1, 5))
-    for k in range(20):
-        sim.step(actions[k % 64])
+    unroll(sim, cycle(actions), max_steps=20)
     env_rates, raw_rates, fractions = [], [], []
     steps, resets = 20, 0
-    counts = {"physics_failure": 0, "thrust_saturated": 0}
+    failures = {"physics_failure": 0, "thrust_saturated": 0}
     for _ in range(repeats):
-        rate, k, r = _window(sim, actions, seconds, steps, tuple(counts), counts)
+        rate, k, counts = _window(sim, actions, seconds, steps, tuple(failures))
         env_rates.append(rate)
         steps += k
-        resets += r
+        resets += counts.ended
+        failures = {key: n + counts.sums[key] for key, n in failures.items()}
         raw_rates.append(raw_physics_rate(sim, seconds))
         fractions.append(env_rates[-1] / (raw_rates[-1] / sim.flight.substeps))
     raw = statistics.median(raw_rates)
@@ -132,51 +147,12 @@ def dynamic(n_envs: int, seconds: float, repeats: int, n_threads: int, seed: int
             "physics_steps_per_env_step": sim.flight.substeps, "control_updates_per_env_step": sim.flight.n_control,
             "physical_limit_env_steps_per_s": raw / sim.flight.substeps,
             "fraction_of_physical_limit": statistics.median(fractions), "env_steps": steps * n_envs,
-            "episodes_ended": resets, "physics_failures": counts["physics_failure"],
-            "thrust_saturated_drone_steps": counts["thrust_saturated"]}
-
-
-LEARNER_BUDGETS = {"ppo": 2_000_000, "sac": 100_000, "dqn": 300_000, "mappo": 300_000}
-
-
-def learners(budgets: dict[str, int], out: Path) -> dict:
-    """Train each learner alone on CRW for its budget (``python -m train.<algo>``, one at a time, in a
-    temporary runs folder) and record its env-steps/s during training, wall-clock, and for each the
-    wall-clock at which its held-out evaluation first beat the baseline on the same episodes."""
-    import subprocess
-    import sys
-    import tempfile
-
-    result = {"benchmark": "wildsim.bench --learners", "task": "paper-single CRW (MAPPO: paper-multi, 2 x D2)",
-              "machine": machine(), "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "learners": {}}
-    with tempfile.TemporaryDirectory() as tmp:
-        for algo, steps in budgets.items():
-            cmd = [sys.executable, "-m", f"train.{algo}", "--total-steps", str(steps), "--runs", tmp, "--name", algo,
-                   "--no-progress"]
-            t = time.perf_counter()
-            subprocess.run(cmd, check=True, capture_output=True)
-            s = json.loads((Path(tmp) / algo / "summary.json").read_text())
-            s["process_wall_clock_s"] = round(time.perf_counter() - t, 1)  # including start-up and final save
-            result["learners"][algo] = s
-            print(f"{algo:6s}: {s['steps']:9,d} steps in {s['wall_clock_s']:7.1f} s = {s['env_steps_per_s']:8,.0f} "
-                  f"env-steps/s; best eval {s['best_eval_total_reward']:.3f} (baseline "
-                  f"{s['baseline_eval_total_reward']:.3f}), passed it at {s['passed_baseline_at_s']} s")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2) + "\n")
-    print(f"wrote {out}")
-    return result
-
-
-def machine() -> dict:
-    return {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
-            "processor": platform.processor(), "omp_num_threads": os.environ.get("OMP_NUM_THREADS")}
+            "episodes_ended": resets, "physics_failures": failures["physics_failure"],
+            "thrust_saturated_drone_steps": failures["thrust_saturated"]}
 
 
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--learners", nargs="*", default=None, metavar="ALGO=STEPS",
-                    help=f"benchmark the learners' training instead (defaults {LEARNER_BUDGETS}); JSON to "
-                         f"results/bench/learners.json")
     ap.add_argument("--fidelity", default="kinematic", choices=["kinematic", "dynamic"],
                     help="simulator fidelity (dynamic: JSON to results/bench/dynamic.json)")
     ap.add_argument("--envs", type=int, nargs="+", default=None,
@@ -189,20 +165,11 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--repeats", type=int, default=15, help="timed windows per measurement (median reported)")
     ap.add_argument("--out", type=Path, default=Path("results/bench/kinematic.json"), help="JSON output path")
     args = ap.parse_args(argv)
-    if args.learners is not None:
-        budgets = dict(LEARNER_BUDGETS)
-        for it in args.learners:
-            algo, _, steps = it.partition("=")
-            if algo not in budgets or not steps.isdigit():
-                raise SystemExit(f"--learners {it!r}: expected ALGO=STEPS with ALGO in {sorted(budgets)}")
-            budgets[algo] = int(steps)
-        out = args.out if args.out != Path("results/bench/kinematic.json") else Path("results/bench/learners.json")
-        return learners(budgets, out)
     if args.fidelity == "dynamic":
         out = args.out if args.out != Path("results/bench/kinematic.json") else Path("results/bench/dynamic.json")
         result = {"benchmark": "wildsim.bench --fidelity dynamic",
                   "task": "paper-single, CRW, uniform random actions, rays and auto-resets included",
-                  "machine": machine(), "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "envs": []}
+                  "machine": machine(), "time": utc_now(), "envs": []}
         for n in args.envs or [1, 64, 256]:
             r = dynamic(n, args.seconds, args.repeats, args.threads, overrides=parse_overrides(args.set))
             r["overrides"] = args.set
@@ -216,7 +183,7 @@ def main(argv: list[str] | None = None) -> dict:
         "benchmark": "wildsim.bench", "fidelity": args.fidelity,
         "task": "paper-single, CRW, uniform random actions, auto-resets included",
         "machine": machine(),
-        "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "time": utc_now(),
         "envs": [],
     }
     for n in args.envs or [1, 64, 256, 1024]:
@@ -227,13 +194,6 @@ def main(argv: list[str] | None = None) -> dict:
               f"{r['without_rays']['env_steps_per_s']:10,.0f} without (ratio {r['ratio_with_to_without']:.2f}); "
               f"bare rays {r['bare_rays_per_s']:11,.0f}/s")
     return write_result(args.out, result)
-
-
-def write_result(out: Path, result: dict) -> dict:
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2) + "\n")
-    print(f"wrote {out}")
-    return result
 
 
 if __name__ == "__main__":

@@ -11,13 +11,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-import numpy as np
 import pandas as pd
 
 from wildsim.config import EnvConfig
+from wildsim.rollout import EpisodeRecords, Policy, first_episodes
 from wildsim.sim import TERMINATION_REASONS, Simulator
 
-Policy = Callable[[np.ndarray], np.ndarray]  # (E, D, obs) -> (E, D, 5)
 METRICS = ("total_reward", "distance_reward", "disturbance_penalty", "calm", "avoid", "flee", "length",
            "track_fraction")
 PAPER_SEED = 42
@@ -33,23 +32,17 @@ def run_episodes(cfg: EnvConfig, policy: Policy, episodes: int,
     """
     rows = []
     for start in range(0, episodes, batch):
-        n = min(batch, episodes - start)
-        sim = Simulator(cfg, n_envs=n, seed=first_seed + start)
-        obs = sim.obs
-        record: dict[int, dict] = {}
-        while len(record) < n:
-            obs, _, _, _, info = sim.step(policy(obs))
-            if "episode" in info:
-                ep = info["episode"]
-                for k, i in enumerate(info["episode_ids"]):
-                    if int(i) not in record:
-                        record[int(i)] = {m: float(ep[m][k]) for m in METRICS} | {
-                            "reason": TERMINATION_REASONS[int(ep["reason"][k])]}
-                        if progress is not None:
-                            progress(1)
-        for i in range(n):
-            rows.append({"episode": start + i, "seed": first_seed + start + i} | record[i])
+        sim = Simulator(cfg, n_envs=min(batch, episodes - start), seed=first_seed + start)
+        rows += episode_rows(first_episodes(sim, policy, progress=progress), first_seed + start, start)
     return pd.DataFrame(rows)
+
+
+def episode_rows(records: EpisodeRecords, first_seed: int, first_episode: int = 0) -> list[dict]:
+    """One row per env: ``episode`` (``first_episode`` + env), ``seed`` (``first_seed`` + env), the ``METRICS``
+    and the termination ``reason``."""
+    return [{"episode": first_episode + env, "seed": first_seed + env}
+            | {m: float(rec[m]) for m in METRICS} | {"reason": TERMINATION_REASONS[int(rec["reason"])]}
+            for env, rec in sorted(records.records.items())]
 
 
 def summarise(df: pd.DataFrame, metrics: tuple[str, ...] = METRICS) -> pd.DataFrame:

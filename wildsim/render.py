@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import copy
 import os
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
@@ -36,6 +36,7 @@ from PIL import Image, ImageDraw, ImageFont
 from wildsim import names
 from wildsim.geometry import yaw_quat
 from wildsim.movement import RESPONSE_NAMES
+from wildsim.rollout import Policy, Step, unroll
 from wildsim.scene import SceneIds
 
 # Marker disc colours by response state (calm, avoid, flee), RGBA.
@@ -44,11 +45,6 @@ RESPONSE_RGBA = np.array([
     [1.0, 0.55, 0.0, 0.7],  # avoid: orange
     [0.95, 0.1, 0.1, 0.8],  # flee: red
 ])
-
-# A policy maps (E, D, obs) observations to (E, D, 5) actions, e.g.
-# ``lambda obs: baselines.act(obs, ObsLayout(cfg.n_drones, cfg.n_animals))``.
-Policy = Callable[[np.ndarray], np.ndarray]
-
 
 # ------------------------------------------------------------------------------------------------
 # Snapshots.
@@ -121,15 +117,14 @@ def record_episode(cfg, policy: Policy, seed: int = 42, max_steps: int | None = 
     if max_steps is not None and max_steps < 1:
         raise ValueError(f"max_steps: must be >= 1, got {max_steps}")
     sim = Simulator(cfg, n_envs=1, seed=seed, autoreset=False)
-    limit = sim.cfg.world.max_steps if max_steps is None else int(max_steps)
     snaps = []
-    obs = sim.obs
-    for step in range(1, limit + 1):
-        obs, _, terminated, truncated, info = sim.step(policy(obs))
-        if step % every == 0:
-            snaps.append(snapshot(sim, info))
-        if terminated[0] or truncated[0]:
-            break
+
+    def keep(step: Step) -> None:
+        if (step.t + 1) % every == 0:
+            snaps.append(snapshot(sim, step.info))
+
+    unroll(sim, policy, [keep], until=lambda step: bool(step.done[0]),
+           max_steps=sim.cfg.world.max_steps if max_steps is None else int(max_steps))
     return sim, snaps
 
 

@@ -708,6 +708,14 @@ class Simulator:
         """(E, D, 4) airframe orientation (w, x, y, z): kinematic drones are level and face their camera yaw."""
         return self.flight.quat(self.drones)
 
+    @property
+    def camera_frames(self) -> np.ndarray:
+        """(E, D, 3, 3) camera frames of the last observation, world frame; rows: the camera's x (view), y and z
+        axes (in dynamic fidelity, MuJoCo's camera on the tilting airframe). A read-only view."""
+        frames = self._axes.view()
+        frames.flags.writeable = False
+        return frames
+
     def gimbal_angle(self) -> np.ndarray:
         """(E, D) gimbal yaw relative to the airframe, rad (0 in kinematic fidelity)."""
         return self.flight.gimbal(self.drones)

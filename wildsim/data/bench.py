@@ -15,10 +15,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from wildsim.bench import machine, write_result
 from wildsim.config import override, parse_overrides
 from wildsim.data import fit as fit_mod
 from wildsim.data import movebank as mb
+from wildsim.report import machine, utc_now, write_result
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -56,7 +56,7 @@ def main(argv: list[str] | None = None) -> dict:
         "fit_all_models_s": {"median": statistics.median(fits), "runs": fits,
                              "fit_only_s": preset["fit"]["seconds"]["fit"]},
         "fit_config": preset["fit"]["config"], "pipeline": record["pipeline"],
-        "machine": machine(), "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "machine": machine(), "time": utc_now(),
     }
     return write_result(args.out, result)
 

@@ -1,0 +1,68 @@
+"""Training benchmark of the learners: ``python -m train.bench [ALGO=STEPS ...] [--out results/bench/learners.json]``.
+
+Trains each learner alone on CRW for its budget (``python -m train.<algo>``, one at a time, each in its own process,
+in a temporary runs folder) and records its env-steps/s during training, its wall-clock, and the wall-clock at
+which its held-out evaluation first beat the baseline on the same episodes. (The simulator's own throughput is
+``python -m wildsim.bench``.)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from wildsim.report import machine, utc_now, write_result
+
+BUDGETS = {"ppo": 2_000_000, "sac": 100_000, "dqn": 300_000, "mappo": 300_000}  # env-steps per learner
+
+
+def train_one(algo: str, steps: int, runs: Path) -> dict:
+    """Train ``algo`` for ``steps`` env-steps in a fresh process; its run summary plus the process wall-clock."""
+    cmd = [sys.executable, "-m", f"train.{algo}", "--total-steps", str(steps), "--runs", str(runs), "--name", algo,
+           "--no-progress"]
+    t = time.perf_counter()
+    subprocess.run(cmd, check=True, capture_output=True)
+    summary = json.loads((runs / algo / "summary.json").read_text())
+    summary["process_wall_clock_s"] = round(time.perf_counter() - t, 1)  # including start-up and final save
+    return summary
+
+
+def learners(budgets: dict[str, int], out: Path) -> dict:
+    """Train each learner in ``budgets`` (one at a time) and write the results to ``out`` as JSON."""
+    result = {"benchmark": "train.bench", "task": "paper-single CRW (MAPPO: paper-multi, 2 x D2)",
+              "machine": machine(), "time": utc_now(), "learners": {}}
+    with tempfile.TemporaryDirectory() as tmp:
+        for algo, steps in budgets.items():
+            s = result["learners"][algo] = train_one(algo, steps, Path(tmp))
+            print(f"{algo:6s}: {s['steps']:9,d} steps in {s['wall_clock_s']:7.1f} s = {s['env_steps_per_s']:8,.0f} "
+                  f"env-steps/s; best eval {s['best_eval_total_reward']:.3f} (baseline "
+                  f"{s['baseline_eval_total_reward']:.3f}), passed it at {s['passed_baseline_at_s']} s")
+    return write_result(out, result)
+
+
+def parse_budgets(items: list[str]) -> dict[str, int]:
+    """``BUDGETS`` with ``ALGO=STEPS`` items overriding it."""
+    budgets = dict(BUDGETS)
+    for it in items:
+        algo, _, steps = it.partition("=")
+        if algo not in budgets or not steps.isdigit():
+            raise SystemExit(f"train.bench {it!r}: expected ALGO=STEPS with ALGO in {sorted(budgets)}")
+        budgets[algo] = int(steps)
+    return budgets
+
+
+def main(argv: list[str] | None = None) -> dict:
+    ap = argparse.ArgumentParser(prog="python -m train.bench", description=__doc__.split("\n")[0])
+    ap.add_argument("budgets", nargs="*", metavar="ALGO=STEPS", help=f"training budgets (defaults {BUDGETS})")
+    ap.add_argument("--out", type=Path, default=Path("results/bench/learners.json"), help="JSON output path")
+    args = ap.parse_args(argv)
+    return learners(parse_budgets(args.budgets), args.out)
+
+
+if __name__ == "__main__":
+    main()

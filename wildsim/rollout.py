@@ -1,0 +1,132 @@
+"""The one rollout loop: the single place where a policy meets the ``Simulator``.
+
+:func:`unroll` steps a simulator under a policy and hands every transition (a :class:`Step`) to recorders,
+plain callables; it stops when ``until(step)`` says so or after ``max_steps`` steps (after brax's
+``training/acting.py``, ``actor_step`` / ``generate_unroll``). Everything that rolls a policy out is a
+recorder over this loop:
+
+* evaluation and grid search: :class:`EpisodeRecords` (the first episode record of each env) through
+  :func:`first_episodes` (``wildsim.evaluation``, ``wildsim.baselines``);
+* the fidelity tool: per-step traces of every drone (``eval.fidelity``);
+* rendering: per-step snapshots for the renderer (``wildsim.render.record_episode``);
+* the benchmarks: a :class:`Stopwatch` as ``until`` and a count of ended episodes (``wildsim.bench``).
+
+The module does not import the simulator: any object with ``obs`` and ``step(action)`` (the ``Simulator``
+contract) can be rolled out.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from typing import NamedTuple
+
+import numpy as np
+
+Policy = Callable[[np.ndarray], np.ndarray]  # (E, D, obs) observations -> (E, D, 5) actions
+
+
+class Step(NamedTuple):
+    """One transition, as the recorders see it (arrays are the simulator's: copy what you keep)."""
+
+    t: int  # steps taken before this one (0 for the first step of the rollout)
+    obs: np.ndarray  # (E, D, obs) after the step (the reset observation where an episode ended and auto-reset)
+    reward: np.ndarray  # (E,) team reward
+    terminated: np.ndarray  # (E,) bool
+    truncated: np.ndarray  # (E,) bool
+    info: dict  # the simulator's ``info`` (``info["episode"]`` where an episode ended)
+
+    @property
+    def done(self) -> np.ndarray:
+        """(E,) bool: the episode ended at this step (terminated or truncated)."""
+        return self.terminated | self.truncated
+
+
+Recorder = Callable[[Step], None]
+
+
+def unroll(sim, policy: Policy, recorders: Sequence[Recorder] = (), until: Callable[[Step], bool] | None = None,
+           max_steps: int | None = None) -> int:
+    """Step ``sim`` under ``policy``, handing every step to each recorder in turn.
+
+    Args:
+      sim: a ``wildsim.sim.Simulator`` (anything with ``obs`` and ``step(action)``); its current observation
+        is the policy's first input.
+      policy: ``policy(obs (E, D, obs)) -> (E, D, 5)`` actions.
+      recorders: called with each :class:`Step`, in order, before ``until``.
+      until: checked after each step (and its recorders); True stops the rollout.
+      max_steps: stop after this many steps at the latest (None: only ``until`` stops).
+
+    Returns:
+      the number of steps taken.
+    """
+    if until is None and max_steps is None:
+        raise ValueError("unroll: give until or max_steps (or both), else it never stops")
+    obs, t = sim.obs, 0
+    while max_steps is None or t < max_steps:
+        obs, reward, terminated, truncated, info = sim.step(policy(obs))
+        step = Step(t, obs, reward, terminated, truncated, info)
+        for record in recorders:
+            record(step)
+        t += 1
+        if until is not None and until(step):
+            break
+    return t
+
+
+class EpisodeRecords:
+    """Recorder: the first episode record of each of ``n_envs`` envs.
+
+    ``records[env]`` is ``{key: value}`` over the keys of ``info["episode"]`` (numpy scalars, e.g.
+    ``total_reward`` and the ``reason`` code); ``progress(k)`` is told of every ``k`` new records.
+    """
+
+    def __init__(self, n_envs: int, progress: Callable[[int], None] | None = None):
+        self.n_envs = n_envs
+        self.progress = progress
+        self.records: dict[int, dict] = {}
+
+    def __call__(self, step: Step) -> None:
+        if "episode" not in step.info:
+            return
+        episode, new = step.info["episode"], 0
+        for k, env in enumerate(step.info["episode_ids"]):
+            if int(env) not in self.records:
+                self.records[int(env)] = {key: value[k] for key, value in episode.items()}
+                new += 1
+        if new and self.progress is not None:
+            self.progress(new)
+
+    @property
+    def complete(self) -> bool:
+        """Every env has ended its first episode."""
+        return len(self.records) == self.n_envs
+
+    def column(self, key: str) -> np.ndarray:
+        """(n_envs,) float64 values of ``key``, env by env (every env must have a record)."""
+        return np.array([self.records[env][key] for env in range(self.n_envs)], dtype=np.float64)
+
+
+def first_episodes(sim, policy: Policy, recorders: Sequence[Recorder] = (), max_steps: int | None = None,
+                   progress: Callable[[int], None] | None = None) -> EpisodeRecords:
+    """Roll ``sim`` out until each env has ended its first episode (or ``max_steps``); the episode records.
+
+    With auto-reset the envs that ended first run on into their next episodes meanwhile (not recorded); without it
+    they stay finished and keep being stepped. ``recorders`` see every step too."""
+    records = EpisodeRecords(sim.n_envs, progress)
+    unroll(sim, policy, [records, *recorders], until=lambda _: records.complete, max_steps=max_steps)
+    return records
+
+
+class Stopwatch:
+    """``until`` for :func:`unroll`: true once ``seconds`` have passed since it was made (at the first check
+    after). ``elapsed`` is the time at the last check, s."""
+
+    def __init__(self, seconds: float):
+        self.seconds = seconds
+        self.elapsed = 0.0
+        self._t0 = time.perf_counter()
+
+    def __call__(self, step: Step) -> bool:
+        self.elapsed = time.perf_counter() - self._t0
+        return self.elapsed >= self.seconds
