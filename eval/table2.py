@@ -27,21 +27,12 @@ from pathlib import Path
 
 from eval.evaluate import compare
 from eval.paper import PAPER_ROWS
+from train.bench import parse_budgets
 from wildsim.config import BEHAVIOURS
 
 DEFAULT_BUDGETS = {"ppo": 2_000_000, "sac": 300_000, "dqn": 1_000_000}
 LEARNERS = ("ppo", "sac", "dqn")
 
-
-
-def parse_budgets(items: list[str]) -> dict[str, int]:
-    budgets = dict(DEFAULT_BUDGETS)
-    for it in items:
-        algo, _, steps = it.partition("=")
-        if algo not in LEARNERS or not steps.isdigit():
-            raise SystemExit(f"--budget {it!r}: expected ALGO=STEPS with ALGO in {LEARNERS}")
-        budgets[algo] = int(steps)
-    return budgets
 
 
 def train_one(algo: str, behaviour: str, steps: int, seed: int, runs: Path) -> dict:
@@ -88,7 +79,7 @@ def main(argv: list[str] | None = None) -> None:
     for b in behaviours:
         if b not in BEHAVIOURS:
             raise SystemExit(f"--behaviours: unknown {b!r}; choose from {BEHAVIOURS}")
-    budgets = parse_budgets(args.budget)
+    budgets = parse_budgets(args.budget, DEFAULT_BUDGETS, "--budget")
     args.runs.mkdir(parents=True, exist_ok=True)
     jobs = [(a, b) for a in algos for b in behaviours]
     print(f"training {len(jobs)} runs ({args.jobs} at a time) into {args.runs}/ ...")

@@ -45,13 +45,14 @@ def learners(budgets: dict[str, int], out: Path) -> dict:
     return write_result(out, result)
 
 
-def parse_budgets(items: list[str]) -> dict[str, int]:
-    """``BUDGETS`` with ``ALGO=STEPS`` items overriding it."""
-    budgets = dict(BUDGETS)
+def parse_budgets(items: list[str], defaults: dict[str, int] = BUDGETS, option: str = "train.bench") -> dict[str, int]:
+    """``defaults`` with ``ALGO=STEPS`` items overriding it (ALGO one of its keys); ``option`` names the items in
+    the error."""
+    budgets = dict(defaults)
     for it in items:
         algo, _, steps = it.partition("=")
-        if algo not in budgets or not steps.isdigit():
-            raise SystemExit(f"train.bench {it!r}: expected ALGO=STEPS with ALGO in {sorted(budgets)}")
+        if algo not in defaults or not steps.isdigit():
+            raise SystemExit(f"{option} {it!r}: expected ALGO=STEPS with ALGO in {sorted(defaults)}")
         budgets[algo] = int(steps)
     return budgets
 
