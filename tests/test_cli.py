@@ -110,3 +110,13 @@ def test_every_command_runs_as_a_module(module):
 
     out = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0 and "usage" in out.stdout.lower(), out.stderr[-500:]
+
+
+def test_train_bench_budgets_override_the_defaults():
+    from train import bench as train_bench
+
+    assert train_bench.parse_budgets(["sac=5"]) == train_bench.BUDGETS | {"sac": 5}
+    with pytest.raises(SystemExit, match="expected ALGO=STEPS"):
+        train_bench.parse_budgets(["a2c=5"])
+    with pytest.raises(SystemExit, match="--budget 'ppo=many'"):
+        train_bench.parse_budgets(["ppo=many"], {"ppo": 1}, "--budget")

@@ -139,3 +139,11 @@ def test_no_folder_level_import_loop_between_wildsim_and_wildsim_data():
     assert into_data <= KNOWN_LOOP_EDGES
     data = [p for p in LIBRARY if p.parent.name == "data"]
     assert not any(m.startswith("wildsim.bench") for p in data for m in imports(p))
+
+
+def test_camera_frames_are_a_read_only_view_of_the_observed_frames():
+    sim = short_sim(2)
+    frames = sim.camera_frames  # (E, D, 3, 3), row 0 the view direction, which the observation carries
+    assert frames.shape == (2, 1, 3, 3) and not frames.flags.writeable
+    view = [sim.layout.index(f) for f in ("view_x", "view_y", "view_z")]
+    np.testing.assert_allclose(sim.obs[..., view], frames[..., 0, :], atol=1e-6)
