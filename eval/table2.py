@@ -9,7 +9,7 @@ evaluates the baseline and every learner's ``best.pt`` on the paper's 100 test e
 42..141) with ``eval.evaluate.compare`` and writes ``<out>/table.md`` (beside the paper's rows),
 ``<out>/compare.json``, ``<out>/training.md`` / ``training.json`` (steps, wall-clock, env-steps/s of
 each training run; with ``--jobs 2`` two runs share the 2 cores, so these rates are lower than a run
-alone: ``python -m wildsim.bench --learners`` measures them alone).
+alone: ``python -m train.bench`` measures them alone).
 
 Default budgets fit this 2-core CPU machine in about an hour: PPO 2 M steps (the paper's), SAC 300 k
 (paper 800 k), DQN 1 M (paper 2 M, epsilon decay over 500 k as in the paper).
@@ -27,21 +27,12 @@ from pathlib import Path
 
 from eval.evaluate import compare
 from eval.paper import PAPER_ROWS
+from train.bench import parse_budgets
 from wildsim import animals, cli, files
 
 DEFAULT_BUDGETS = {"ppo": 2_000_000, "sac": 300_000, "dqn": 1_000_000}
 LEARNERS = ("ppo", "sac", "dqn")
 
-
-
-def parse_budgets(items: list[str]) -> dict[str, int]:
-    budgets = dict(DEFAULT_BUDGETS)
-    for it in items:
-        algo, _, steps = it.partition("=")
-        if algo not in LEARNERS or not steps.isdigit():
-            raise SystemExit(f"--budget {it!r}: expected ALGO=STEPS with ALGO in {LEARNERS}")
-        budgets[algo] = int(steps)
-    return budgets
 
 
 def train_one(algo: str, behaviour: str, steps: int, seed: int, runs: Path) -> dict:
@@ -88,7 +79,7 @@ def main(argv: list[str] | None = None) -> None:
     for b in behaviours:
         if b not in animals.synthetic():
             raise SystemExit(f"--behaviours: unknown {b!r}; choose from {animals.synthetic()}")
-    budgets = parse_budgets(args.budget)
+    budgets = parse_budgets(args.budget, DEFAULT_BUDGETS, "--budget")
     args.runs.mkdir(parents=True, exist_ok=True)
     jobs = [(a, b) for a in algos for b in behaviours]
     print(f"training {len(jobs)} runs ({args.jobs} at a time) into {args.runs}/ ...")
