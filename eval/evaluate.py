@@ -241,7 +241,7 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     replay = {}
     if args.animals is not None:
-        from wildsim.animals.replay import animals_option
+        from wildsim.data.replay import animals_option
 
         try:
             replay = animals_option(args.animals)

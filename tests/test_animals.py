@@ -162,3 +162,23 @@ def test_a_model_registered_in_a_test_is_scored_by_the_fit(wobble, tmp_path):
     scores, sim_steps = fit.score_model(data, fitted, wobble, cfg)
     assert set(scores) == set(fit.SCORES) | {"mean"} and all(np.isfinite(v) for v in scores.values())
     assert np.nanmedian(sim_steps.speed) == pytest.approx(3.0, rel=0.01)  # the fitted target speed, as simulated
+
+
+def test_the_replay_model_is_an_entry_point_imported_only_when_used():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = ("import sys, wildsim; from wildsim import animals\n"
+            "wildsim.Simulator(wildsim.resolve('paper-single', behaviour='ee'), n_envs=1)\n"
+            "print(animals.names(), animals.synthetic(), 'wildsim.data.replay' in sys.modules,"
+            " any(m.startswith('wildsim.data') for m in sys.modules))\n"
+            "print(type(animals.get('replay')).__module__)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=Path(__file__).resolve().parents[1])
+    assert out.returncode == 0, out.stderr[-2000:]
+    first, second = out.stdout.strip().splitlines()
+    assert first == "('crw', 'ee', 'poi', 'lpoi', 'replay') ('crw', 'ee', 'poi', 'lpoi') False False"
+    assert second == "wildsim.data.replay"
+    with pytest.raises(ValueError, match="needs synthetic="):
+        animals.register("lazy", "some.module:MODEL")

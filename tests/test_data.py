@@ -10,11 +10,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from wildsim.animals.replay import ReplayBank, animals_option
 from wildsim.config import ConfigError, resolve
 from wildsim.data import DataError
 from wildsim.data import ingest as ingest_cli
 from wildsim.data import movebank as mb
+from wildsim.data.replay import ReplayBank, animals_option
 from wildsim.sim import Simulator
 
 MOVEBANK = Path(__file__).resolve().parents[2] / "shared" / "data" / "movebank"

@@ -120,9 +120,9 @@ def test_importing_every_library_module_loads_no_train_or_eval():
     assert out.stdout.strip() == "[]"
 
 
-# Edges from the top-level modules into ``wildsim.data`` (which imports the top level: config, movement); each
-# one closes a folder-level loop. The one left is being removed on the movement refactor's branch.
-KNOWN_LOOP_EDGES = {("wildsim.sim", "wildsim.data.replay")}
+# Edges from the top-level modules or the animal models into ``wildsim.data`` (which imports both: config,
+# movement, the models' base); each would close a folder-level loop. The replay model is an entry point.
+KNOWN_LOOP_EDGES: set[tuple[str, str]] = set()
 
 
 def as_module(name: str) -> str:
@@ -134,7 +134,7 @@ def as_module(name: str) -> str:
 
 
 def test_no_folder_level_import_loop_between_wildsim_and_wildsim_data():
-    top = [p for p in LIBRARY if p.parent.name == "wildsim"]
+    top = [p for p in LIBRARY if p.parent.name in ("wildsim", "animals")]
     into_data = {(module_name(p), as_module(m)) for p in top for m in imports(p) if m.startswith("wildsim.data")}
     assert into_data <= KNOWN_LOOP_EDGES
     data = [p for p in LIBRARY if p.parent.name == "data"]

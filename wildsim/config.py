@@ -217,7 +217,7 @@ REPLAY_SPLITS = ("train", "test", "all")
 
 @dataclass(frozen=True)
 class ReplayConfig:
-    """Replayed GPS tracks (``movement.behaviour = "replay"``; ``wildsim.animals.replay``).
+    """Replayed GPS tracks (``movement.behaviour = "replay"``; ``wildsim.data.replay``).
 
     Each episode replays one processed episode of ``data`` (a folder made by ``python -m wildsim.data.ingest``),
     drawn from ``split`` by the env's generator, linearly interpolated at ``world.dt``. Disturbance and the

@@ -9,7 +9,7 @@ Arrays are shaped ``(n_envs, n_drones, ...)`` for drones and ``(n_envs, n_animal
 2. disturbance of every drone on every animal, saturating aggregation, escape direction;
 3. animals: the step of the animal model chosen at construction by ``cfg.movement.behaviour`` (``wildsim.animals``):
    response state, behaviour switch, movement kernel, response layer and move (or the next position of a recorded
-   GPS track: ``wildsim.animals.replay``);
+   GPS track: ``wildsim.data.replay``);
 4. sensing: camera-frame view, field of view and range, MuJoCo line-of-sight rays, memory;
 5. reward terms, termination (target lost past grace, hard safety, physics failure) and truncation (2048 steps);
 6. per-env auto-reset of finished episodes (their final observation is kept in ``info``).
