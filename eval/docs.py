@@ -26,6 +26,8 @@ import re
 import sys
 from pathlib import Path
 
+from wildsim import cli
+
 ROOT = Path(__file__).resolve().parent.parent
 # A fenced code block (left as it is, so markers can be shown in one), or a generated block.
 BLOCK = re.compile(r"(^```.*?^```)|<!-- (include|value): (.+?) -->(.*?)<!-- end -->", re.DOTALL | re.MULTILINE)
@@ -128,4 +130,4 @@ def main(argv: list[str] | None = None, root: Path = ROOT) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    cli.run(main)

@@ -34,7 +34,7 @@ import numpy as np
 import pandas as pd
 
 from eval.evaluate import LABELS, load_policy, paired_test, trained_env
-from wildsim import animals, evaluation
+from wildsim import animals, cli, evaluation, files
 from wildsim.config import PRESETS, ConfigError, EnvConfig, parse_overrides, resolve
 from wildsim.geometry import camera_axes
 from wildsim.rollout import Step, first_episodes, unroll
@@ -247,7 +247,8 @@ def plots(runs: dict, res: dict, out: Path, dt: float, n_show: int = 4) -> list[
     fig.suptitle("Trajectories, same seed: kinematic (solid) and dynamic (dashed)")
     fig.tight_layout()
     paths.append(out / "trajectories.png")
-    fig.savefig(paths[-1], dpi=110)
+    with files.replacing(paths[-1]) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(6.5, 4))
@@ -264,7 +265,8 @@ def plots(runs: dict, res: dict, out: Path, dt: float, n_show: int = 4) -> list[
     ax.set_title("Velocity tracking error")
     fig.tight_layout()
     paths.append(out / "tracking_error.png")
-    fig.savefig(paths[-1], dpi=110)
+    with files.replacing(paths[-1]) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
 
     gap = res["_gap"]
@@ -284,7 +286,8 @@ def plots(runs: dict, res: dict, out: Path, dt: float, n_show: int = 4) -> list[
     ax.legend()
     fig.tight_layout()
     paths.append(out / "divergence.png")
-    fig.savefig(paths[-1], dpi=110)
+    with files.replacing(paths[-1]) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
     return paths
 
@@ -312,10 +315,11 @@ def run(policy: str, preset: str, behaviour: str, episodes: int, first_seed: int
     text = table(df, res, steps, header)
     pics = plots(runs, res, out, resolve(preset).world.dt)
     res.pop("_gap")  # the per-step distances, for the plot only
-    df.to_parquet(out / "episodes.parquet", index=False)
-    (out / "table.md").write_text(text + "\n")
+    with files.replacing(out / "episodes.parquet") as tmp:
+        df.to_parquet(tmp, index=False)
+    files.write_text(out / "table.md", text + "\n")
     summary = {f: df[df.fidelity == f][list(evaluation.METRICS)].agg(["mean", "std"]).to_dict() for f in FIDELITIES}
-    (out / "fidelity.json").write_text(json.dumps(
+    files.write_text(out / "fidelity.json", json.dumps(
         {"policy": policy, "preset": preset, "behaviour": behaviour, "episodes": episodes, "first_seed": first_seed,
          "overrides": overrides, "metrics": summary, "step_response": steps, **res}, indent=2, default=str) + "\n")
     print(text)
@@ -352,4 +356,4 @@ def main(argv: list[str] | None = None) -> dict:
 
 
 if __name__ == "__main__":
-    main()
+    cli.run(main)

@@ -16,6 +16,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from wildsim import cli
 from wildsim.report import machine, utc_now, write_result
 
 BUDGETS = {"ppo": 2_000_000, "sac": 100_000, "dqn": 300_000, "mappo": 300_000}  # env-steps per learner
@@ -66,4 +67,4 @@ def main(argv: list[str] | None = None) -> dict:
 
 
 if __name__ == "__main__":
-    main()
+    cli.run(main)

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from wildsim import cli, files
 from wildsim.sim import ANIMAL_FEATURES, ObsLayout
 
 
@@ -145,15 +146,16 @@ def main(argv: list[str] | None = None) -> None:
     best = table.iloc[0]
     fields = [f.name for f in dataclasses.fields(BaselineParams)]
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps({"params": {k: float(best[k]) for k in fields},
+    files.write_text(args.out, json.dumps({"params": {k: float(best[k]) for k in fields},
                                     "total_reward": float(best["total_reward"]), "preset": args.preset,
                                     "behaviour": args.behaviour, "episodes": args.episodes,
                                     "first_seed": args.first_seed}, indent=2) + "\n")
-    table.to_csv(args.out.with_suffix(".csv"), index=False)
+    with files.replacing(args.out.with_suffix(".csv")) as tmp:
+        table.to_csv(tmp, index=False)
     print(table.head(10).to_string())
     print(f"best: {dict((k, float(best[k])) for k in fields[:4])} total reward {best['total_reward']:.4f}")
     print(f"wrote {args.out} and {args.out.with_suffix('.csv')}")
 
 
 if __name__ == "__main__":
-    main()
+    cli.run(main)

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from wildsim import cli
 from wildsim.config import parse_overrides, resolve
 from wildsim.report import machine, utc_now, write_result
 from wildsim.rollout import Policy, Step, Stopwatch, unroll
@@ -197,4 +198,4 @@ def main(argv: list[str] | None = None) -> dict:
 
 
 if __name__ == "__main__":
-    main()
+    cli.run(main)

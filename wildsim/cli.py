@@ -19,9 +19,10 @@ DEBUG_VARIABLE = "WILDSIM_DEBUG"
 
 
 def run(main: Callable[[list[str] | None], object], argv: list[str] | None = None) -> None:
-    """Call ``main(argv)`` as a command-line entry point (see the module docstring)."""
+    """Call ``main(argv)`` as a command-line entry point (see the module docstring); an ``int`` it returns is the
+    exit status."""
     try:
-        main(argv)
+        result = main(argv)
     except SystemExit:
         raise
     except KeyboardInterrupt:
@@ -38,3 +39,5 @@ def run(main: Callable[[list[str] | None], object], argv: list[str] | None = Non
         print(f"internal error: {type(e).__name__}: {e} (set {DEBUG_VARIABLE}=1 for the traceback, and please "
               f"report it)", file=sys.stderr)
         raise SystemExit(1) from None
+    if isinstance(result, int) and not isinstance(result, bool):
+        raise SystemExit(result)

@@ -11,6 +11,8 @@ import platform
 import time
 from pathlib import Path
 
+from wildsim import files
+
 
 def machine() -> dict:
     """CPU count, platform, Python, processor and ``OMP_NUM_THREADS`` of this machine."""
@@ -24,8 +26,8 @@ def utc_now() -> str:
 
 
 def write_result(out: Path, result: dict) -> dict:
-    """Write ``result`` as indented JSON to ``out`` (parent folders created); returns it."""
+    """Write ``result`` as indented JSON to ``out`` atomically (parent folders created); returns it."""
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2) + "\n")
+    files.write_text(out, json.dumps(result, indent=2) + "\n")
     print(f"wrote {out}")
     return result

@@ -15,6 +15,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from wildsim import cli
 from wildsim.config import override, parse_overrides
 from wildsim.data import fit as fit_mod
 from wildsim.data import movebank as mb
@@ -62,4 +63,4 @@ def main(argv: list[str] | None = None) -> dict:
 
 
 if __name__ == "__main__":
-    main()
+    cli.run(main)

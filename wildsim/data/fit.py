@@ -48,7 +48,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from wildsim import animals, resources
+from wildsim import animals, cli, files, resources
 from wildsim import movement as mv
 from wildsim.config import (
     SPECIES,
@@ -515,7 +515,8 @@ def histograms(data: Data, sims: dict[str, tr.Steps], path: Path) -> None:
         ax.set_xlabel(label)
     axes[0].legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=80)
+    with files.replacing(path) as tmp:
+        fig.savefig(tmp, dpi=80, format="png")
     plt.close(fig)
 
 
@@ -555,7 +556,7 @@ def run(folder: str | Path, out: str | Path, cfg: FitConfig, compare: str | None
             "config": dataclasses.asdict(cfg), "seconds": {"fit": t_fit, "fit_and_score": t_all}}
     preset = preset_dict(fit, kind, meta)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(preset, indent=2) + "\n")
+    files.write_text(out, json.dumps(preset, indent=2) + "\n")
     report = Path(report or out.with_suffix(".md"))
     report.parent.mkdir(parents=True, exist_ok=True)
     fig = report.with_suffix(".png")
@@ -574,7 +575,7 @@ def run(folder: str | Path, out: str | Path, cfg: FitConfig, compare: str | None
             + "; ".join(f"{k} {d[k]['fixes']:,} fixes, dt {d[k]['dt_obs']:.3g} s, ratio {d[k]['turn_ratio']:.4g}, "
                         f"W1 {d[k]['turn_w1']:.3f}" for k in ("crw", "explore", "exploit")) + ".", "",
             f"Fit {t_fit:.1f} s, fit and scores {t_all:.1f} s. Preset: `{out}`.", "", f"![histograms]({fig.name})"]
-    report.write_text("\n".join(text) + "\n")
+    files.write_text(report, "\n".join(text) + "\n")
     return preset
 
 
@@ -607,4 +608,4 @@ def main(argv: list[str] | None = None) -> dict:
 
 
 if __name__ == "__main__":
-    main()
+    cli.run(main)
