@@ -1,7 +1,8 @@
 """Throughput benchmark: ``python -m wildsim.bench [--envs 1 64 256] [--out results/bench/kinematic.json]``.
 
 ``python -m wildsim.bench --fidelity dynamic`` benchmarks the dynamic fidelity (see ``dynamic``) into
-``results/bench/dynamic.json``. (The learners' training benchmark is ``python -m train.bench``.)
+``results/bench/dynamic.json``; ``--soak`` measures memory over long runs (``wildsim.soak``) into
+``results/bench/soak.json``. (The learners' training benchmark is ``python -m train.bench``.)
 
 Measures env-steps per second of the batched simulator (single drone, CRW, uniform random actions,
 per-env auto-resets included, MuJoCo line-of-sight rays included) for each env count, as the median
@@ -165,7 +166,20 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--seconds", type=float, default=1.0, help="length of one timed window")
     ap.add_argument("--repeats", type=int, default=15, help="timed windows per measurement (median reported)")
     ap.add_argument("--out", type=Path, default=Path("results/bench/kinematic.json"), help="JSON output path")
+    ap.add_argument("--soak", action="store_true",
+                    help="RSS over 10 M kinematic and 1 M dynamic env-steps and a full video render (wildsim.soak; "
+                         "JSON to results/bench/soak.json)")
+    ap.add_argument("--soak-steps", type=int, nargs=3, default=[10_000_000, 1_000_000, 2048],
+                    metavar=("KINEMATIC", "DYNAMIC", "FRAMES"), help="--soak: env-steps of each run, video frames")
     args = ap.parse_args(argv)
+    if args.soak:
+        from wildsim.soak import soak
+
+        if min(args.soak_steps) < 1:
+            ap.error(f"--soak-steps {args.soak_steps}: each must be >= 1")
+        out = args.out if args.out != Path("results/bench/kinematic.json") else Path("results/bench/soak.json")
+        return write_result(out, {"benchmark": "wildsim.bench --soak", "machine": machine(), "time": utc_now()}
+                            | soak(*args.soak_steps))
     if args.fidelity == "dynamic":
         out = args.out if args.out != Path("results/bench/kinematic.json") else Path("results/bench/dynamic.json")
         result = {"benchmark": "wildsim.bench --fidelity dynamic",
