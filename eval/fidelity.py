@@ -35,12 +35,11 @@ import pandas as pd
 
 from eval.evaluate import LABELS, load_policy, paired_test, trained_env
 from wildsim import animals, cli, evaluation, files
-from wildsim.config import PRESETS, ConfigError, EnvConfig, parse_overrides, resolve
+from wildsim.config import FIDELITIES, PRESETS, ConfigError, EnvConfig, parse_overrides, resolve
 from wildsim.geometry import camera_axes
 from wildsim.rollout import Step, first_episodes, unroll
 from wildsim.sim import Simulator
 
-FIDELITIES = ("kinematic", "dynamic")
 STEP_SPEEDS = (5.0, 10.0, 15.0, 20.0)  # m/s, step-response probe
 DIVERGENCE_TIMES = (1.0, 5.0, 10.0, 30.0, 60.0, 120.0, 200.0)  # s
 

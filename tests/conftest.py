@@ -1,7 +1,8 @@
-"""Shared test set-up: headless rendering and one thread per numerical library."""
+"""Shared test set-up: one thread per numerical library, and headless rendering (``wildsim/__init__.py`` chooses the
+backend, so it is imported before any test imports MuJoCo)."""
 
 import os
 
-if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
-    os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import wildsim  # noqa: E402, F401  (sets MUJOCO_GL before MuJoCo loads)

@@ -28,6 +28,7 @@ from torch import nn
 
 from train.checkpoint import CheckpointError, load_checkpoint
 from wildsim.config import EnvConfig
+from wildsim.contract import ACTION_SIZE
 from wildsim.sim import ObsLayout
 
 KINDS = ("gaussian", "tanh_gaussian", "branching")
@@ -139,7 +140,7 @@ def _network(section: dict) -> nn.Module:
     kind, obs_dim, hidden = section["kind"], section["obs_dim"], tuple(section["hidden"])
     with torch.random.fork_rng(devices=[]):
         return BranchingQNet(obs_dim, hidden) if kind == "branching" else mlp(
-            obs_dim, 10 if kind == "tanh_gaussian" else 5, hidden)
+            obs_dim, 2 * ACTION_SIZE if kind == "tanh_gaussian" else ACTION_SIZE, hidden)
 
 
 def build(section: dict) -> tuple[nn.Module, callable]:
@@ -160,7 +161,7 @@ def build(section: dict) -> tuple[nn.Module, callable]:
             return decode_bins(np.stack([q.argmax(-1).numpy() for q in net(x)], axis=1))
         out = net(x)
         if kind == "tanh_gaussian":
-            return torch.tanh(out[:, :5]).numpy()
+            return torch.tanh(out[:, :ACTION_SIZE]).numpy()  # the means (SAC's net outputs means, log-stds)
         return out.clamp(-1.0, 1.0).numpy()
 
     return net, act
@@ -194,6 +195,6 @@ def batched(section: dict):
 
     def policy(obs: np.ndarray) -> np.ndarray:
         e, d, n = obs.shape
-        return act(torch.as_tensor(obs.reshape(e * d, n), dtype=torch.float32)).reshape(e, d, 5)
+        return act(torch.as_tensor(obs.reshape(e * d, n), dtype=torch.float32)).reshape(e, d, ACTION_SIZE)
 
     return policy

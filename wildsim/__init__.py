@@ -18,8 +18,10 @@ from __future__ import annotations
 
 import os
 
+# The rendering backend, chosen here once for every module (MuJoCo reads MUJOCO_GL when it is first imported):
+# headless (no display) renders through EGL (Mesa, or a GPU's driver); a user's own MUJOCO_GL is kept.
 if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
-    os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering through Mesa / EGL
+    os.environ.setdefault("MUJOCO_GL", "egl")
 
 from wildsim.config import PRESETS, ConfigError, EnvConfig, resolve  # noqa: E402
 from wildsim.sim import ObsLayout, Simulator  # noqa: E402

@@ -23,7 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from wildsim import cli
-from wildsim.config import parse_overrides, resolve
+from wildsim.config import FIDELITIES, parse_overrides, resolve
+from wildsim.contract import ACTION_SIZE
 from wildsim.report import machine, utc_now, write_result
 from wildsim.rollout import Policy, Step, Stopwatch, unroll
 from wildsim.sim import Simulator
@@ -69,7 +70,7 @@ def steps_per_second(n_envs: int, seconds: float, repeats: int, behaviour: str =
     """
     sims = {los: Simulator(resolve("paper-single", behaviour=behaviour, line_of_sight=los), n_envs=n_envs, seed=seed)
             for los in (True, False)}
-    actions = np.random.default_rng(seed).uniform(-1.0, 1.0, (64, n_envs, 1, 5))
+    actions = np.random.default_rng(seed).uniform(-1.0, 1.0, (64, n_envs, 1, ACTION_SIZE))
     rates: dict[bool, list[float]] = {True: [], False: []}
     steps = {True: 20, False: 20}
     resets = {True: 0, False: 0}
@@ -130,7 +131,7 @@ def dynamic(n_envs: int, seconds: float, repeats: int, n_threads: int, seed: int
     physics steps per env step) and the env's fraction of it are measured under the same load."""
     cfg = resolve("paper-single", fidelity="dynamic", n_threads=n_threads, **(overrides or {}))
     sim = Simulator(cfg, n_envs=n_envs, seed=seed)
-    actions = np.random.default_rng(seed).uniform(-1.0, 1.0, (64, n_envs, 1, 5))
+    actions = np.random.default_rng(seed).uniform(-1.0, 1.0, (64, n_envs, 1, ACTION_SIZE))
     unroll(sim, cycle(actions), max_steps=20)
     env_rates, raw_rates, fractions = [], [], []
     steps, resets = 20, 0
@@ -155,7 +156,7 @@ def dynamic(n_envs: int, seconds: float, repeats: int, n_threads: int, seed: int
 
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--fidelity", default="kinematic", choices=["kinematic", "dynamic"],
+    ap.add_argument("--fidelity", default="kinematic", choices=FIDELITIES,
                     help="simulator fidelity (dynamic: JSON to results/bench/dynamic.json)")
     ap.add_argument("--envs", type=int, nargs="+", default=None,
                     help="env counts to measure (default 1 64 256 1024; dynamic: 1 64 256)")

@@ -24,6 +24,7 @@ from gymnasium.vector.utils import batch_space
 from pettingzoo import ParallelEnv
 
 from wildsim.config import ConfigError, EnvConfig
+from wildsim.contract import ACTION_SIZE
 from wildsim.sim import ObsLayout, Simulator
 
 
@@ -34,7 +35,7 @@ def _obs_space(layout: ObsLayout) -> spaces.Box:
     return spaces.Box(low, -low, (layout.size,), np.float32)
 
 
-def _act_space(shape: tuple[int, ...] = (5,)) -> spaces.Box:
+def _act_space(shape: tuple[int, ...] = (ACTION_SIZE,)) -> spaces.Box:
     return spaces.Box(-1.0, 1.0, shape, np.float32)
 
 
@@ -103,8 +104,8 @@ class MonitoringEnv(_Rendering, gym.Env):
 
     def step(self, action):
         act = np.asarray(action, dtype=np.float64)
-        if act.shape != (5,):
-            raise ValueError(f"action: expected shape (5,), got {act.shape}")
+        if act.shape != (ACTION_SIZE,):
+            raise ValueError(f"action: expected shape ({ACTION_SIZE},), got {act.shape}")
         obs, rew, term, trunc, info = self.sim.step(act[None, None])
         self._last_info = info
         return obs[0, 0].copy(), float(rew[0]), bool(term[0]), bool(trunc[0]), _env_info(info, 0)
@@ -125,7 +126,7 @@ class MonitoringVectorEnv(VectorEnv):
         one = _obs_space(self.sim.layout)
         self.single_observation_space = (one if d == 1 else spaces.Box(
             np.broadcast_to(one.low, self._shape), np.broadcast_to(one.high, self._shape), self._shape, np.float32))
-        self.single_action_space = _act_space((5,) if d == 1 else (d, 5))
+        self.single_action_space = _act_space((ACTION_SIZE,) if d == 1 else (d, ACTION_SIZE))
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
 
@@ -138,7 +139,7 @@ class MonitoringVectorEnv(VectorEnv):
         want = (self.num_envs,) + self.single_action_space.shape
         if act.shape != want:
             raise ValueError(f"action: expected shape {want}, got {act.shape}")
-        obs, rew, term, trunc, info = self.sim.step(act.reshape(self.num_envs, self.cfg.n_drones, 5))
+        obs, rew, term, trunc, info = self.sim.step(act.reshape(self.num_envs, self.cfg.n_drones, ACTION_SIZE))
         out = {k: v for k, v in info.items() if k not in ("episode", "episode_ids", "final_obs", "_final")}
         if "episode" in info:
             ids = info["episode_ids"]
@@ -186,12 +187,12 @@ class MonitoringParallelEnv(_Rendering, ParallelEnv):
         missing = [a for a in self.agents if a not in actions]
         if missing:
             raise ValueError(f"action: missing actions for agents {missing}")
-        act = np.zeros((1, self.cfg.n_drones, 5))
+        act = np.zeros((1, self.cfg.n_drones, ACTION_SIZE))
         for i, a in enumerate(self.possible_agents):
             if a in actions:
                 x = np.asarray(actions[a], dtype=np.float64)
-                if x.shape != (5,):
-                    raise ValueError(f"action: agent {a} expected shape (5,), got {x.shape}")
+                if x.shape != (ACTION_SIZE,):
+                    raise ValueError(f"action: agent {a} expected shape ({ACTION_SIZE},), got {x.shape}")
                 act[0, i] = x
         obs, rew, term, trunc, info = self.sim.step(act)
         self._last_info = info

@@ -26,10 +26,7 @@ import os
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
-if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
-    os.environ.setdefault("MUJOCO_GL", "egl")
-
-import mujoco
+import mujoco  # the rendering backend (MUJOCO_GL) is chosen once, in wildsim/__init__.py, before MuJoCo loads
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 

@@ -19,7 +19,6 @@ from wildsim import config, names
 ASSETS_DIR = Path(__file__).resolve().parent.parent / "assets" / "mjcf"
 
 # Fidelities build_spec knows: mocap drones, or free-flying ones (free joint + rotor thrust, wildsim.dynamics).
-FIDELITIES = config.FIDELITIES
 
 # Initial placement, so attached bodies never overlap; the env moves them via mocap_pos.
 _DRONE_START = np.array([0.0, 0.0, 20.0])
@@ -70,8 +69,8 @@ def load_quadrotor(path: str | Path | None = None) -> mujoco.MjSpec:
 def _check_args(
     drone_vfov_deg: Sequence[float], animal_kinds: Sequence[str], fidelity: str
 ) -> None:
-    if fidelity not in FIDELITIES:
-        raise ValueError(f"unknown fidelity {fidelity!r}; expected one of {FIDELITIES}")
+    if fidelity not in config.FIDELITIES:
+        raise ValueError(f"unknown fidelity {fidelity!r}; expected one of {config.FIDELITIES}")
     if len(drone_vfov_deg) == 0:
         raise ValueError("drone_vfov_deg is empty: a scene needs at least one drone")
     for i, fov in enumerate(drone_vfov_deg):
