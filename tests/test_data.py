@@ -319,7 +319,7 @@ def test_replayed_animals_ignore_disturbance_unless_react(processed):
     calm, start, track, d = run(False)
     assert d.min() > 0.7  # disturbance is still computed (and scored): above the flee threshold
     np.testing.assert_allclose(calm.animals.pos[0, 0, :2], track[30], atol=1e-9)  # ...but the track is followed
-    assert calm._resp_steps[0, 0, 2] == 30  # every step counted as flee
+    assert calm.episodes.response_steps[0, 0, 2] == 30  # every step counted as flee
     react, _, track_r, _ = run(True)
     assert np.linalg.norm(react.animals.pos[0, 0, :2] - track_r[30]) > 10.0  # fled off the track
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from wildsim.config import DisturbanceConfig
+from wildsim.geometry import norm
 
 _DEFAULT = DisturbanceConfig()
 
@@ -102,3 +103,23 @@ def aggregate(deltas: np.ndarray, rels: np.ndarray, animal_heading: np.ndarray
 def single_max(deltas: np.ndarray) -> np.ndarray:
     """D_single = max over drones, (..., n_drones) -> (...)."""
     return np.max(deltas, axis=-1)
+
+
+def of_fleet(drone_pos: np.ndarray, drone_vel: np.ndarray, animal_pos: np.ndarray, animal_heading: np.ndarray,
+             still_speed: float, cfg: DisturbanceConfig, multiplier: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Every drone's disturbance on every animal, aggregated.
+
+    Args:
+      drone_pos, drone_vel: (E, D, 3) world frame, m and m/s (slower than ``still_speed`` counts as hovering).
+      animal_pos, animal_heading: (E, A, 3) world frame, m and unit. multiplier: (D,) per-drone multipliers.
+
+    Returns:
+      pairwise (E, A, D), total (E, A) (``aggregate``), escape direction (E, A, 3), single-drone maximum (E, A).
+    """
+    rel = drone_pos[:, None, :, :] - animal_pos[:, :, None, :]  # (E, A, D, 3) drone - animal, m
+    vn = norm(drone_vel)[..., None]  # (E, D, 1) m/s
+    ddir = np.where(vn > still_speed, drone_vel / np.maximum(vn, 1e-9), 0.0)  # (E, D, 3) unit or 0
+    delta = pairwise(rel, ddir[:, None, :, :], animal_heading[:, :, None, :], cfg, multiplier)  # (E, A, D)
+    total, escape = aggregate(delta, rel, animal_heading)
+    return delta, total, escape, single_max(delta)

@@ -19,7 +19,7 @@ camera frame the gimbal is commanded to hold: the reference camera yaw (the pape
 commands) at the nominal pitch. Reading it in the tilted frame instead closes a loop through the airframe
 (rolling turns a pitched-down camera's heading, which turns the command, which rolls the airframe) that
 oscillates at cruise.
-The interface is that of ``wildsim.kinematics`` (see there).
+The interface is ``wildsim.flight.Flight``, as for ``wildsim.kinematics``.
 
 Physics health: after every env step a drone with a non-finite state, a speed above ``dynamics.fail_speed``, a
 body rate above ``fail_rate``, a tilt beyond ``fail_tilt_deg``, or a MuJoCo instability warning marks its env
@@ -68,7 +68,7 @@ def build_flight_model(cfg: EnvConfig) -> mujoco.MjModel:
 
 
 class DynamicFlight:
-    """Batched quadrotor physics for ``n_envs`` envs of ``cfg`` (interface: ``wildsim.kinematics``).
+    """Batched quadrotor physics for ``n_envs`` envs of ``cfg`` (interface: ``wildsim.flight.Flight``).
 
     Args:
       cfg: the validated config (``cfg.dynamics`` for the controller). n_envs: envs.
@@ -82,6 +82,7 @@ class DynamicFlight:
     def __init__(self, cfg: EnvConfig, n_envs: int, pitch: float, z_min: np.ndarray, z_max: np.ndarray,
                  yaw_rate: np.ndarray):
         dyn = self.dyn = cfg.dynamics
+        self.still_speed = dyn.still_speed  # m/s: slower counts as hovering for the disturbance's heading term
         src = quadrotor_source(cfg)
         self.model = m = build_flight_model(cfg)
         e, d = n_envs, cfg.n_drones

@@ -65,3 +65,15 @@ def paper_axes_from_mujoco(cam_xmat: np.ndarray) -> np.ndarray:
     if m.shape[-1] == 9:
         m = m.reshape(m.shape[:-1] + (3, 3))
     return np.stack([-m[..., :, 2], -m[..., :, 0], m[..., :, 1]], axis=-2)
+
+
+def norm(x: np.ndarray) -> np.ndarray:
+    """Euclidean norm over the last axis (einsum is the cheapest short-axis reduction in numpy here)."""
+    return np.sqrt(np.einsum("...i,...i->...", x, x))
+
+
+def mean1(x: np.ndarray) -> np.ndarray:
+    """Mean over axis 1 as float64, without ``np.mean``'s per-call overhead (hot path)."""
+    if x.shape[1] == 1:  # one drone or one animal: the mean is the only entry
+        return x[:, 0].astype(np.float64, copy=False)
+    return np.add.reduce(x, axis=1) * (1.0 / x.shape[1])

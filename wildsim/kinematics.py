@@ -1,25 +1,13 @@
 """The kinematic fidelity: the paper's holonomic drone, moved at its commanded velocity plus the wind.
 
-A *flight* is the part of a ``Simulator`` step that moves the drones and says where their cameras look; the
-simulator picks one at construction (``cfg.fidelity``) and never branches on it inside ``step``. Every
-flight has the same methods:
-
-* ``reset(ids, pos, yaw)``: start envs ``ids`` with drones at rest at ``pos`` (n, D, 3), camera yaw (n, D);
-* ``move(dr, u, speed, theta, wind)``: advance one env step from the decoded action (world unit directions
-  ``u`` (E, D, 3), speeds (E, D), camera yaw commands (E, D) rad) and the wind (E, 3); writes the drones'
-  ``pos``, ``vel`` and ``yaw`` in ``dr`` (``wildsim.sim.DroneState``) and returns the step's flags: (E, D)
-  ``command_saturated`` and ``thrust_saturated``, (E,) ``physics_failure``, and the (E, D, 3)
-  ``velocity_command`` it flew;
-* ``frames(ids, dr)``: camera axes (n, D, 3, 3) used for sensing, and the frame (n, D, 3, 3) the next action's
-  direction is read in;
-* ``quat(dr)`` (E, D, 4) airframe orientations and ``gimbal()`` (E, D) gimbal angles, for rendering;
-* ``yaw_reference(dr)`` (E, D): where the camera is commanded to look; ``get_state()`` / ``set_state()``.
+It implements ``wildsim.flight.Flight`` (the interface every fidelity shares).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from wildsim.config import EnvConfig
 from wildsim.geometry import camera_axes, yaw_quat
 from wildsim.terrain import ground_height
 
@@ -27,14 +15,17 @@ from wildsim.terrain import ground_height
 class KinematicFlight:
     """``x <- x + (v u + wind) dt``, altitude above the ground clamped to [z_min, z_max]; yaw <- yaw + rate theta.
 
-    Args:
-      n_envs, n_drones: sizes. dt: env step, s. pitch: camera pitch, rad.
+    Args (those of every ``wildsim.flight.Flight``):
+      cfg: the validated config (``cfg.world.dt`` the env step, s). n_envs: envs. pitch: camera pitch, rad.
       z_min, z_max, yaw_rate: (E, D) per-drone constants at full shape (hot path: same-shape operands).
     """
 
-    def __init__(self, n_envs: int, n_drones: int, dt: float, pitch: float, z_min: np.ndarray, z_max: np.ndarray,
+    still_speed = 1e-9  # m/s: only a drone at rest counts as hovering
+
+    def __init__(self, cfg: EnvConfig, n_envs: int, pitch: float, z_min: np.ndarray, z_max: np.ndarray,
                  yaw_rate: np.ndarray):
-        self.dt, self.pitch = dt, pitch
+        n_drones = cfg.n_drones
+        self.dt, self.pitch = cfg.world.dt, pitch
         self.z_min, self.z_max, self.yaw_rate = z_min, z_max, yaw_rate
         self._no_failure = np.zeros(n_envs, bool)
         self._no_failure.flags.writeable = False

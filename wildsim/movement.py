@@ -18,6 +18,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from wildsim.terrain import ground_height
+
 if TYPE_CHECKING:  # annotations only
     from wildsim.config import Kernel
 
@@ -226,3 +228,14 @@ def update_poi(st: AnimalState, pois: np.ndarray, encounter: np.ndarray, disturb
     st.gain = np.where(arrive, 0.0, st.gain)
     toward = has & (st.mode == EXPLORE) & (dist > 1e-9)
     return np.where(toward[..., None], to / np.where(toward, dist, 1.0)[..., None], 0.0)
+
+
+def reflect(an: AnimalState, bound: float) -> None:
+    """Reflect animals (in place) that left the square |x|, |y| <= ``bound`` m back inside, heading mirrored."""
+    for k in (0, 1):
+        over = np.abs(an.pos[..., k]) > bound
+        if over.any():
+            x = an.pos[..., k]
+            an.pos[..., k] = np.where(over, np.sign(x) * (2 * bound - np.abs(x)), x)
+            an.heading[..., k] = np.where(over, -an.heading[..., k], an.heading[..., k])
+            an.pos[..., 2] = ground_height(an.pos[..., :2])

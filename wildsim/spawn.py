@@ -1,0 +1,136 @@
+"""Spawning: the start state of new episodes, drawn from each env's own generator and redrawn until safe.
+
+k envs start at once, vectorised; A animals, D drones per env.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from wildsim import resources
+from wildsim.config import EnvConfig
+from wildsim.fleet import DroneConstants
+from wildsim.geometry import norm, view_direction
+from wildsim.terrain import ground_height
+
+
+class Start(NamedTuple):
+    """The start state of k envs."""
+
+    apos: np.ndarray  # (k, A, 3) animal positions, world frame, m (on the ground)
+    aheading: np.ndarray  # (k, A, 3) unit headings, world frame
+    aspeed: np.ndarray  # (k, A) m/s
+    dpos: np.ndarray  # (k, D, 3) drone positions, world frame, m
+    yaw: np.ndarray  # (k, D) camera yaw, rad
+    dspeed: np.ndarray  # (k, D) m/s
+    wind_dir: np.ndarray  # (k,) rad
+
+
+@dataclass(frozen=True)
+class SpawnSpec:
+    """What spawning needs of the config, built once (``spawn_spec``)."""
+
+    cfg: EnvConfig
+    n_drones: int
+    n_animals: int
+    target: np.ndarray  # (D,) each drone's animal
+    pitch: float  # rad, camera pitch
+    spawn_min: np.ndarray  # (D,) m from the target
+    spawn_max: np.ndarray  # (D,) m
+    z_max: np.ndarray  # (D,) m above the ground
+    safe: float  # m, the smallest drone-drone and drone-animal distance at a start
+    always_safe: bool  # every start is safe by construction: the check is skipped
+
+
+def spawn_spec(cfg: EnvConfig, consts: DroneConstants, target: np.ndarray, pitch: float) -> SpawnSpec:
+    """The ``SpawnSpec`` of ``cfg``'s fleet.
+
+    One drone over one animal spawns at >= spawn_min from it, at a height spawn * sin(pitch) above it: then (on
+    flat ground) every spawn is safe by construction and the per-reset check can be skipped."""
+    safe = cfg.reward.hard_radius + cfg.world.safe_margin
+    always = bool(cfg.n_drones == 1 and cfg.n_animals == 1 and consts.spawn_min.min() >= safe
+                  and np.all(consts.spawn_max * np.sin(pitch) <= consts.z_max))
+    return SpawnSpec(cfg, cfg.n_drones, cfg.n_animals, target, pitch, consts.spawn_min, consts.spawn_max,
+                     consts.z_max, safe, always)
+
+
+def uniforms_per_env(spec: SpawnSpec) -> int:
+    """Uniforms one start draws: 4 per animal, 3 per drone, 1 for the wind."""
+    return 4 * spec.n_animals + 3 * spec.n_drones + 1
+
+
+def start_state(spec: SpawnSpec, u: np.ndarray, given: tuple | None = None) -> Start:
+    """Start state of k envs from their uniforms (k, 4 A + 3 D + 1), vectorised.
+
+    Animals: uniform-radius position within the spawn radius, uniform heading, speed U(0, max); or the
+    ``given`` animals' (position (k, A, 3), heading (k, A, 3), speed (k, A)), the uniforms then unused.
+    Drones: camera yaw U(-20, 20) deg, placed at target - view_dir * U(spawn_min, spawn_max) so
+    that each starts looking at its target; speed U(0, 5). Wind: uniform direction.
+    """
+    w, d, a = spec.cfg.world, spec.n_drones, spec.n_animals
+    k = u.shape[0]
+    radius = u[:, 0:a] * w.animal_spawn_radius
+    bearing = (2.0 * u[:, a:2 * a] - 1.0) * np.pi
+    heading = (2.0 * u[:, 2 * a:3 * a] - 1.0) * np.pi
+    aspeed = u[:, 3 * a:4 * a] * w.animal_speed_max
+    o = 4 * a
+    yaw = np.radians((2.0 * u[:, o:o + d] - 1.0) * w.drone_spawn_yaw_deg)
+    stand = spec.spawn_min + u[:, o + d:o + 2 * d] * (spec.spawn_max - spec.spawn_min)
+    dspeed = u[:, o + 2 * d:o + 3 * d] * w.drone_spawn_speed_max
+    wind_dir = (2.0 * u[:, -1] - 1.0) * np.pi
+    apos = np.stack([radius * np.cos(bearing), radius * np.sin(bearing), np.zeros((k, a))], -1)
+    apos[..., 2] = ground_height(apos[..., :2])
+    aheading = np.stack([np.cos(heading), np.sin(heading), np.zeros((k, a))], -1)
+    if given is not None:
+        apos, aheading, aspeed = given
+    dpos = apos[:, spec.target] - view_direction(yaw, spec.pitch) * stand[..., None]
+    return Start(apos, aheading, aspeed, dpos, yaw, dspeed, wind_dir)
+
+
+def _is_safe(spec: SpawnSpec, apos: np.ndarray, dpos: np.ndarray) -> np.ndarray:
+    """(n,) every drone-drone and drone-animal distance is safe and every drone is below its ceiling."""
+    d = spec.n_drones
+    dd = norm(dpos[:, :, None] - dpos[:, None]) + np.eye(d) * 1e9  # (n, D, D) m
+    da = norm(dpos[:, :, None] - apos[:, None])  # (n, D, A) m
+    below = dpos[..., 2] - ground_height(dpos[..., :2]) <= spec.z_max  # (n, D) under the ceiling
+    return (dd.min(axis=(1, 2)) >= spec.safe) & (da.min(axis=(1, 2)) >= spec.safe) & np.all(below, 1)
+
+
+def draw_starts(spec: SpawnSpec, gens: list[np.random.Generator], ids: np.ndarray, given: tuple | None = None
+                ) -> Start:
+    """Start states of envs ``ids`` (``start_state``), each from its own generator ``gens[i]``'s uniforms, redrawn
+    per env until safe (``_is_safe``). ``given``: the animals' (position, heading, speed) from the animal model,
+    else drawn."""
+    w = spec.cfg.world
+    width = uniforms_per_env(spec)
+    u = np.stack([gens[i].random(width) for i in ids])
+    state = list(start_state(spec, u, given))
+    if spec.always_safe:
+        return Start(*state)
+    bad = np.arange(len(ids))
+    for _ in range(w.safe_tries):
+        bad = bad[~_is_safe(spec, state[0][bad], state[3][bad])]
+        if bad.size == 0:
+            return Start(*state)
+        for j in bad:
+            u[j] = gens[ids[j]].random(width)
+        part_given = None if given is None else tuple(v[bad] for v in given)
+        for full, part in zip(state, start_state(spec, u[bad], part_given), strict=True):
+            full[bad] = part
+    raise RuntimeError(
+        f"env {int(ids[bad[0]])}: no safe spawn in {w.safe_tries} tries (every drone-drone and drone-animal "
+        f"distance must be >= reward.hard_radius + world.safe_margin = {spec.safe} m); widen "
+        f"world.animal_spawn_radius or the drones' spawn distances")
+
+
+def episode_pois(tables: np.ndarray, cfg: EnvConfig, n_pois: int) -> np.ndarray:
+    """(k, n_pois, 2) the points of interest of k new episodes' resource maps (``tables`` (k, TABLE_SIZE)), m."""
+    r = cfg.resources
+    pois, _, _ = resources.extract_pois(
+        tables, half_width=cfg.world.animal_spawn_radius, grid=r.poi_grid, filter_size_m=r.poi_filter,
+        min_p=r.poi_min_p, max_pois=n_pois, wavelength=r.wavelength, octave2_weight=r.octave2_weight,
+        scale=r.scale, offset=r.offset)
+    return pois
