@@ -17,7 +17,7 @@ each in its own module:
 5. reward terms (``wildsim.reward_terms``), termination (target lost past grace, hard safety, physics failure) and
    truncation (2048 steps);
 6. episode statistics (``wildsim.episode``) and per-env auto-reset of finished episodes (their final observation
-   is kept in ``info``); new episodes start from ``wildsim.spawn``.
+   is kept in ``info``); new episodes start from ``wildsim.spawn``. Snapshots: ``wildsim.snapshot``.
 
 Actions are ``(E, D, ACTION_SIZE)`` in [-1, 1] (``wildsim.fleet``). Observation layout: ``ObsLayout``.
 """
@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from wildsim import animals, resources, reward, scene, wind
+from wildsim import animals, resources, reward, scene, snapshot, wind
 from wildsim import disturbance as dist_model
 from wildsim import movement as mv
 from wildsim.config import EnvConfig
@@ -196,41 +196,14 @@ class Simulator:
     def get_state(self) -> dict:
         """A copy of every per-env state (generators, drones, animals, episode statistics, observation):
         ``set_state`` on a simulator of the same config and size continues exactly from here."""
-        state = {k: v.copy() for k, v in self._state_arrays().items()}
-        state["gens"] = [g.bit_generator.state for g in self.gens]
-        state["drones"] = {f: v.copy() for f, v in vars(self.drones).items()}
-        state["animals"] = {f: v.copy() for f, v in vars(self.animals).items()}
-        state["flight"] = self.flight.get_state()
-        state["animal_model"] = {k: v.copy() for k, v in self.animal_model.state_arrays(self.animal_params).items()}
-        return state
+        return snapshot.capture(self._state_arrays(), self.gens, self.drones, self.animals, self.flight.get_state(),
+                                self.animal_model.state_arrays(self.animal_params))
 
     def set_state(self, state: dict) -> None:
         """Restore a ``get_state`` snapshot; a clear error if it comes from another config or size."""
-        if len(state.get("gens", ())) != self.n_envs:
-            raise ValueError(f"state: snapshot of {len(state.get('gens', ()))} envs, simulator has {self.n_envs}")
-        if "_cmd_axes" not in state and "_axes" in state:  # snapshots from before the dynamic fidelity
-            state = dict(state, _cmd_axes=state["_axes"])
-        arrays = self._state_arrays()
-        for k, v in arrays.items():
-            if k not in state:
-                raise ValueError(f"state: the snapshot has no {k!r} (not a Simulator.get_state snapshot?)")
-            if np.shape(state[k]) != v.shape:
-                raise ValueError(f"state: {k} has shape {np.shape(state[k])}, expected {v.shape}")
-        model_arrays = self.animal_model.state_arrays(self.animal_params)
-        saved = state.get("animal_model", {})
-        for k, v in model_arrays.items():
-            if np.shape(saved.get(k)) != v.shape:
-                raise ValueError(f"state: animal model array {k} has shape {np.shape(saved.get(k))}, "
-                                 f"expected {v.shape}")
-        for k, v in arrays.items():
-            v[...] = state[k]
-        for k, v in model_arrays.items():
-            v[...] = saved[k]
-        for g, s in zip(self.gens, state["gens"], strict=True):
-            g.bit_generator.state = s
-        for obj, part in ((self.drones, state["drones"]), (self.animals, state["animals"])):
-            for f, v in part.items():
-                setattr(obj, f, np.array(v, copy=True))
+        arrays, model_arrays = self._state_arrays(), self.animal_model.state_arrays(self.animal_params)
+        state = snapshot.check(state, self.n_envs, arrays, model_arrays)
+        snapshot.restore(state, arrays, self.gens, self.drones, self.animals, model_arrays)
         self.flight.set_state(state.get("flight", {}))
 
     # ------------------------------------------------------------------------------------------
