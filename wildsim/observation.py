@@ -18,6 +18,8 @@ OTHER_FEATURES = ("rel_x", "rel_y", "rel_z", "rel_norm")
 ANIMAL_FEATURES = ("visible", "distance", "v_angle", "h_angle", "vel_x", "vel_y", "vel_z", "seen_distance",
                    "seen_v_angle", "seen_h_angle", "since_seen", "is_target")
 
+UNSEEN = (1.0, 0.0, 0.0)  # the last-seen memory of an animal not seen yet: (distance / range, v_norm, h_norm)
+
 
 def _span(features: tuple[str, ...], first: str, last: str) -> slice:
     """The slice of ``features`` from ``first`` to ``last``, both included."""

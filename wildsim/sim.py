@@ -37,6 +37,7 @@ from wildsim.observation import (
     ANIMAL_FEATURES,
     DRONE_FEATURES,
     OTHER_FEATURES,
+    UNSEEN,
     ObsLayout,
     remember,
     write_changing,
@@ -174,7 +175,7 @@ class Simulator:
         dr = self.drones
         dr.pos[ids], dr.yaw[ids], dr.speed[ids] = start.dpos, start.yaw, start.dspeed
         dr.u[ids], dr.vel[ids], dr.theta[ids], dr.lost[ids] = 0.0, 0.0, 0.0, 0
-        dr.seen[ids] = np.array([1.0, 0.0, 0.0])
+        dr.seen[ids] = np.array(UNSEEN)
         dr.since[ids] = 1.0
         if cfg.wind.kind != "none":
             base = wind.base(cfg.wind, start.wind_dir)
