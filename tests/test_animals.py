@@ -13,7 +13,7 @@ from wildsim.animals.common import respond
 from wildsim.config import ConfigError, Kernel, MovementConfig, resolve
 from wildsim.data import fit
 from wildsim.sim import Simulator
-from wildsim.terrain import above_ground, ground_height
+from wildsim.terrain import above_ground, ground_height, sampled_above
 
 
 class Wobble:
@@ -142,6 +142,10 @@ def test_ground_helper_is_flat_and_rays_above_it_are_clear():
     start = np.array([[0.0, 0.0, 30.0], [0.0, 0.0, 30.0]])
     end = np.array([[40.0, 0.0, 0.0], [40.0, 0.0, -5.0]])  # to an animal on the ground; to a point under it
     np.testing.assert_array_equal(above_ground(start, end), [True, False])
+    rng = np.random.default_rng(0)  # on the flat ground the exact end-point test agrees with the sampled one
+    a, b = rng.uniform(-5, 50, (2, 1000, 3))
+    np.testing.assert_array_equal(above_ground(a, b), sampled_above(a, b))
+    assert not above_ground(a, b).all() and above_ground(a, b).any()
 
 
 def test_a_model_registered_in_a_test_is_scored_by_the_fit(wobble, tmp_path):

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 GROUND_CLEARANCE = 1e-6  # m: a ray point this far below the ground still counts as above it (rounding)
-RAY_SAMPLES = 8  # interior points tested per line-of-sight ray
+RAY_SAMPLES = 8  # interior points tested per ray by ``sampled_above`` (a terrain's ray check)
 
 
 def ground_height(xy: np.ndarray) -> np.ndarray:
@@ -18,9 +18,18 @@ def ground_height(xy: np.ndarray) -> np.ndarray:
     return np.zeros(np.shape(xy)[:-1])
 
 
-def above_ground(start: np.ndarray, end: np.ndarray, n_samples: int = RAY_SAMPLES) -> np.ndarray:
-    """Whether the segments from ``start`` to ``end`` (..., 3) world frame, m stay above the ground at
-    ``n_samples`` evenly spaced interior points; (...) bool."""
-    t = (np.arange(1, n_samples + 1) / (n_samples + 1))[:, None]  # (S, 1) fractions along the segment
-    pts = start[..., None, :] + t * (end - start)[..., None, :]  # (..., S, 3)
-    return np.all(pts[..., 2] >= ground_height(pts[..., :2]) - GROUND_CLEARANCE, axis=-1)
+def above_ground(start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """Whether the straight segments from ``start`` to ``end`` (..., 3) world frame, m stay above the ground;
+    (...) bool. On the flat ground this is exact from the two ends (a segment's lowest point above a plane is one
+    of its ends), and costs one comparison per ray in the step's hot path; a terrain replaces it, e.g. with
+    ``sampled_above(start, end, its_height)``."""
+    return np.minimum(start[..., 2], end[..., 2]) >= -GROUND_CLEARANCE
+
+
+def sampled_above(start: np.ndarray, end: np.ndarray, height=ground_height, n_samples: int = RAY_SAMPLES
+                  ) -> np.ndarray:
+    """``above_ground`` for any ``height(xy) -> z``: the segments tested at ``n_samples`` evenly spaced interior
+    points and both ends; (...) bool."""
+    t = (np.arange(0, n_samples + 2) / (n_samples + 1))[:, None]  # (S + 2, 1) fractions along the segment
+    pts = start[..., None, :] + t * (end - start)[..., None, :]  # (..., S + 2, 3)
+    return np.all(pts[..., 2] >= height(pts[..., :2]) - GROUND_CLEARANCE, axis=-1)
