@@ -9,7 +9,9 @@ PY=.venv/bin/python
 MB=${MOVEBANK:-../shared/data/movebank}
 
 # Pigeons: 1 Hz flights 'ff1_A' = flight ff1 of bird A; the bird is the individual of the train/test split.
-$PY -m wildsim.data.ingest "$MB/pigeons_nagy2010_1hz.csv.gz" --out data/processed/pigeons --individual-regex '_(.+)$'
+# Perched fixes are dropped by the data README's rule (landed: moved less than 50 m within 10 s on either side).
+$PY -m wildsim.data.ingest "$MB/pigeons_nagy2010_1hz.csv.gz" --out data/processed/pigeons --individual-regex '_(.+)$' \
+  --set drop_stationary_m=50 drop_stationary_s=10
 cp data/processed/pigeons/summary.md results/data/pigeons/summary.md
 $PY -m wildsim.data.fit data/processed/pigeons --out wildsim/species/pigeon_fitted.json \
   --report results/data/pigeons/fit.md --compare pigeon

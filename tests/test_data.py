@@ -95,8 +95,8 @@ def test_every_dropped_row_is_counted_and_all_dropped_is_an_error(tmp_path):
     fixes, rep = mb.read_movebank(_write(tmp_path, "\n".join([head] + rows) + "\n"))
     assert rep["rows_read"] == 7
     assert rep["dropped"] == {"missing_coordinates": 1, "not_visible": 1, "marked_outlier": 1,
-                              "duplicate_timestamp": 1, "segment_too_few_fixes": 0, "segment_too_short": 0,
-                              "segment_too_small": 0}
+                              "duplicate_timestamp": 1, "stationary": 0, "segment_too_few_fixes": 0,
+                              "segment_too_short": 0, "segment_too_small": 0}
     assert len(fixes) == 3 and fixes.lon.max() < 15.1  # the first of the duplicates is kept
     with pytest.raises(DataError, match=r"all 3 rows were dropped \(not visible: 3\)"):
         mb.read_movebank(_write(tmp_path, "\n".join([head] + [h + ",false," for h in _line_track(3)]) + "\n",
@@ -107,6 +107,63 @@ def test_an_individual_with_too_few_fixes_is_reported(tmp_path):
     p = _write(tmp_path, "\n".join([HEADER] + _line_track(50)) + "\n")
     with pytest.raises(DataError, match=r"no segment passes the filters \(>= 100 fixes.*'A': 50"):
         mb.process(p, tmp_path / "out")
+
+
+def test_sparse_fixes_get_the_settings_that_would_pass(tmp_path):
+    # Three ground mammals fixed every 2-10 minutes (uniform) for two days at ~0.3 m/s: every step is a gap over
+    # the default 20 s, so nothing passes; the error names each individual's median interval (~360 s) and
+    # settings computed from the data (max_gap_s 2.5 x the largest median interval), and those settings pass.
+    rng = np.random.default_rng(0)
+    rows = []
+    for ident in "ABC":
+        t = np.cumsum(rng.uniform(120, 600, 480))
+        x = np.cumsum(rng.normal(0, 100, t.size))
+        y = np.cumsum(rng.normal(0, 100, t.size))
+        ts = pd.Timestamp("2024-05-01") + pd.to_timedelta(t, unit="s")
+        rows += [f"{a:%Y-%m-%d %H:%M:%S},{15 + b / 71_700:.8f},{50 + c / 111_200:.8f},{ident}"
+                 for a, b, c in zip(ts, x, y, strict=True)]
+    p = _write(tmp_path, "\n".join([HEADER] + rows) + "\n")
+    cfg = mb.pipeline_config("ground")
+    with pytest.raises(DataError, match="no segment passes") as err:
+        mb.process(p, tmp_path / "out", cfg)
+    msg = str(err.value)
+    assert "median fix interval per individual: 'A': 3" in msg and "'C': 3" in msg
+    hint = msg.split("settings that keep segments: ")[1]
+    assert hint.startswith("--profile ground --set max_gap_s=")
+    over = dict(kv.split("=") for kv in hint.split("--set ")[1].split())
+    listed = msg.split("median fix interval per individual: ")[1].split(";")[0].split(", ")
+    medians = [float(m.split(": ")[1].removesuffix(" s")) for m in listed]
+    assert 2.5 * max(medians) <= float(over["max_gap_s"]) <= 2.6 * max(medians)
+    rec = mb.process(p, tmp_path / "out", mb.pipeline_config("ground", **{k: float(v) for k, v in over.items()}
+                                                             | {"min_fixes": int(over.get("min_fixes", 100))}))
+    assert rec["summary"]["segments"] >= 1
+
+
+def test_stationary_fixes_are_dropped_by_the_landed_rule(tmp_path):
+    # 1 Hz: 60 s flying east at 10 m/s, 60 s perched (1 m jitter), 60 s flying again. Landed = every fix within
+    # 10 s before and after is within 50 m. The perched fixes (60..119, at x ~ 600 m) from t = 66 s on (at 65 s,
+    # the fix 10 s earlier is at 550 m: 50 m away) to 114 s (at 115 s, the fix at 125 s is at 650 m); every
+    # flight fix has one 100 m away within 10 s.
+    rng = np.random.default_rng(1)
+    x = np.r_[10.0 * np.arange(60), 600 + rng.normal(0, 1, 60), 600 + 10.0 * np.arange(1, 61)]
+    t = np.arange(x.size, dtype=float)
+    track = np.zeros(x.size, object)
+    still = mb.stationary(t, x, np.zeros(x.size), track, 50.0, 10.0)
+    assert not still[:66].any() and still[66:115].all() and not still[115:].any()
+    # A fix with nothing within the window on either side is not landed; other tracks do not count.
+    assert not mb.stationary(np.array([0.0, 100.0]), np.zeros(2), np.zeros(2), np.zeros(2, object), 50, 10).any()
+    two = np.r_[np.zeros(5, object), np.ones(5, object)]
+    assert mb.stationary(np.r_[np.arange(5.0), np.arange(5.0)], np.r_[np.zeros(5), np.full(5, 1e4)], np.zeros(10),
+                         two, 50, 10).all()
+    # Through the pipeline: off by default; on, the perched fixes are counted as stationary and leave a gap.
+    ts = pd.Timestamp("2024-05-01") + pd.to_timedelta(t, unit="s")
+    rows = [f"{a:%Y-%m-%d %H:%M:%S},{15 + b / 71_700:.8f},50.0,A" for a, b in zip(ts, x, strict=True)]
+    p = _write(tmp_path, "\n".join([HEADER] + rows * 1) + "\n")
+    loose = {"min_fixes": 10, "min_duration_s": 10.0, "min_extent_m": 10.0, "test_fraction": 0.0, "episode_s": 20.0}
+    off = mb.process(p, tmp_path / "off", mb.pipeline_config(**loose))
+    on = mb.process(p, tmp_path / "on", mb.pipeline_config(**loose, drop_stationary_m=50.0))
+    assert off["report"]["dropped"]["stationary"] == 0 and off["summary"]["segments"] == 1
+    assert on["report"]["dropped"]["stationary"] == int(still.sum()) and on["summary"]["segments"] == 2
 
 
 def test_pipeline_config_errors_name_the_field():

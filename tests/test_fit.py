@@ -100,7 +100,7 @@ CRW = Kernel(persistence=0.9, turn_sigma=0.09, target_speed=6.0, speed_sigma=0.3
 EXPLORE = Kernel(persistence=0.9, turn_sigma=0.045, target_speed=8.0, speed_sigma=0.3, smooth=0.02)
 EXPLOIT = Kernel(persistence=0.9, turn_sigma=0.45, target_speed=1.5, speed_sigma=0.1, smooth=0.05)
 EE_DWELL_S = 5.0
-SMALL = fit.FitConfig(split="all", sim_steps=5000, search_paths=500)
+SMALL = fit.FitConfig(split="all", sim_steps=5000, search_paths=500, gps_sigma_m=0.2)  # the noise added below
 
 
 def _crw_paths(steps: np.ndarray, k: Kernel, seed: int) -> np.ndarray:

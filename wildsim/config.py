@@ -159,6 +159,7 @@ class MovementConfig:
     lpoi_epsilon: float = 0.3  # LPOI epsilon-greedy (authors' code used 0.1: a bug)
     lpoi_lr: float = 0.3  # V <- V + lr (R - V)
     lpoi_initial_value: float = 0.0  # LPOI values V at the start of each episode (fitted presets: revisit rate)
+    encounter_rate: float | None = None  # 1/s, EE/LPOI Poisson encounters at this fixed rate; None: the resource map
 
     def validate(self) -> None:
         models = _animal_models().names()
@@ -170,6 +171,8 @@ class MovementConfig:
         _check(self.n_nearest >= 1, "movement.n_nearest", "must be >= 1")
         _check(0.0 <= self.lpoi_epsilon <= 1.0, "movement.lpoi_epsilon", "must be in [0, 1]")
         _check(0.0 <= self.lpoi_lr <= 1.0, "movement.lpoi_lr", "must be in [0, 1]")
+        _check(self.encounter_rate is None or self.encounter_rate >= 0.0, "movement.encounter_rate",
+               "must be >= 0 (or None: the resource map)")
 
 
 @dataclass(frozen=True)
@@ -458,14 +461,18 @@ SPECIES_LPOI_EPSILON = 0.2
 
 def species_preset(raw: dict) -> dict[str, Any]:
     """A species preset from its JSON form: ``crw``, ``explore``, ``exploit`` (``Kernel`` fields as dicts),
-    ``dwell_s``, ``arrive_m``, and optionally ``animal_kind``, ``lpoi_initial_value`` and ``animal_speed_max``
-    (fitted presets, ``python -m wildsim.data.fit``, have all of them); other keys are ignored."""
+    ``dwell_s``, ``arrive_m``, and optionally ``animal_kind``, ``lpoi_initial_value``, ``animal_speed_max``,
+    ``encounter_rate`` and ``ee_dwell_s`` (EE's dwell when it differs from ``dwell_s``; fitted presets,
+    ``python -m wildsim.data.fit``, have all of them); other keys are ignored."""
     sp = {k: Kernel(**raw[k]) for k in ("crw", "explore", "exploit")}
     sp.update(dwell_s=float(raw["dwell_s"]), arrive_m=float(raw["arrive_m"]),
               animal_kind=raw.get("animal_kind", "mammal"),
               lpoi_initial_value=float(raw.get("lpoi_initial_value", 0.0)))
     if "animal_speed_max" in raw:
         sp["animal_speed_max"] = float(raw["animal_speed_max"])
+    for key in ("encounter_rate", "ee_dwell_s"):
+        if raw.get(key) is not None:
+            sp[key] = float(raw[key])
     return sp
 
 
@@ -497,9 +504,9 @@ def species_movement(name_or_file: str | dict, behaviour: str) -> tuple[Movement
     mv = MovementConfig(
         behaviour=behaviour, crw=sp["crw"], explore=explore, exploit=sp["exploit"],
         poi_explore=dataclasses.replace(explore, bias=SPECIES_POI_BIAS),
-        ee_dwell_s=sp["dwell_s"], poi_dwell_s=sp["dwell_s"], lpoi_dwell_s=sp["dwell_s"],
+        ee_dwell_s=sp.get("ee_dwell_s", sp["dwell_s"]), poi_dwell_s=sp["dwell_s"], lpoi_dwell_s=sp["dwell_s"],
         arrive_m=sp["arrive_m"], lpoi_epsilon=SPECIES_LPOI_EPSILON,
-        lpoi_initial_value=sp.get("lpoi_initial_value", 0.0))
+        lpoi_initial_value=sp.get("lpoi_initial_value", 0.0), encounter_rate=sp.get("encounter_rate"))
     return mv, sp["animal_kind"], sp.get("animal_speed_max")
 
 

@@ -35,6 +35,7 @@ class KernelParams:
     speed_max: float  # m/s, kernel speed clamp
     response: ResponseConfig
     resources: ResourceConfig
+    encounter_p: float | None = None  # per-step encounter probability at a fixed rate; None: the resource map
 
 
 def respond(state: mv.AnimalState, rc: ResponseConfig, world: Surroundings) -> None:
@@ -94,8 +95,10 @@ class KernelModel:
         m = cfg.movement
         dwell = int(round(self.dwell_s(cfg) / cfg.world.dt))
         poi = mv.PoiParams(dwell, m.arrive_m, m.n_nearest, self.learns_values, m.lpoi_epsilon, m.lpoi_lr)
+        rate = m.encounter_rate
         return KernelParams(mv.kernel_table(*self.kernels(cfg)), dwell, poi, m.lpoi_initial_value, cfg.world.dt,
-                            cfg.world.animal_speed_max, cfg.response, cfg.resources)
+                            cfg.world.animal_speed_max, cfg.response, cfg.resources,
+                            None if rate is None else 1.0 - np.exp(-rate * cfg.world.dt))
 
     def slots(self, n_animals: int) -> dict[str, int]:
         return {"turn": 2 * n_animals, "speed": 2 * n_animals} | {k: n_animals for k in self.switch_slots}
@@ -112,7 +115,9 @@ class KernelModel:
         respond(state, p.response, world)
         frozen = state.response == mv.FLEE
         encounter = np.zeros(state.speed.shape, bool)
-        if self.uses_map:
+        if self.uses_map and p.encounter_p is not None:  # Poisson encounters at a fixed rate (fitted presets)
+            encounter = world.noise["encounter"] < p.encounter_p
+        elif self.uses_map:
             r = p.resources
             prob = resources.encounter_probability(state.pos[..., :2], world.tables, r.wavelength, r.octave2_weight,
                                                    r.scale, r.offset)

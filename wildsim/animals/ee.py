@@ -1,8 +1,9 @@
 """EE: explore-exploit (area-restricted search) on the resource map.
 
 An encounter (probability from the map at the animal's position, ``wildsim.resources``) starts or restarts
-``movement.ee_dwell_s`` of exploit; without encounters the animal explores again. Kernels ``movement.explore``
-and ``movement.exploit``.
+``movement.ee_dwell_s`` of exploit; without encounters the animal explores again. With
+``movement.encounter_rate`` set (fitted presets), encounters are Poisson at that fixed rate instead of the map's.
+Kernels ``movement.explore`` and ``movement.exploit``.
 """
 
 from __future__ import annotations

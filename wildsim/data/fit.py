@@ -63,7 +63,7 @@ from wildsim.config import (
 )
 from wildsim.data import DataError
 from wildsim.data import tracks as tr
-from wildsim.data.movebank import load_processed
+from wildsim.data.movebank import kalman_smooth, load_processed
 from wildsim.rng import StepNoise, episode_seeds
 
 SEARCH_MODEL = "crw"  # the one-kernel model whose turning the kernel search fits
@@ -90,6 +90,9 @@ class FitConfig:
     poi_grid_m: float = 1.0  # exploit fixes are binned to this grid (weighted) before DBSCAN
     speed_max: float | None = None  # m/s clamp of simulated speeds; None: the world's (12) or the data's quantile
     speed_max_quantile: float = 0.999  # ... this quantile of the data's speeds, rounded up, if it is higher
+    gps_sigma_m: float | None = None  # m, GPS noise added to simulated fixes; None: estimated (smoothed: pipeline's)
+    speed_rounds: int = 2  # rounds of (turning search, simulated speed calibration) per kernel
+    noise_lags: int = 3  # fix lags of the GPS-noise regression
     seed: int = 0
 
     def validate(self) -> FitConfig:
@@ -106,6 +109,8 @@ class FitConfig:
         check(self.search_grid >= 3, "search_grid", "must be >= 3")
         check(self.search_fixes >= 3, "search_fixes", "must be >= 3 (a turn needs three fixes)")
         check(self.poi_eps_m > 0 and self.poi_grid_m > 0, "poi_eps_m", "must be > 0")
+        check(self.gps_sigma_m is None or self.gps_sigma_m >= 0, "gps_sigma_m", "must be >= 0 (or None)")
+        check(self.speed_rounds >= 1 and self.noise_lags >= 1, "speed_rounds", "must be >= 1")
         return self
 
 
@@ -127,6 +132,45 @@ class Data:
     poi_values: dict  # individual -> (K,) revisit rates
     entries: int
     repeats: int
+    obs: Observation
+
+
+@dataclass(frozen=True)
+class Observation:
+    """How the data's fixes were observed, applied to simulated fixes before their statistics (like with like):
+    Gaussian noise of ``gps_sigma`` m per coordinate, then the pipeline's Kalman/RTS smoother if it ran."""
+
+    gps_sigma: float  # m
+    source: str  # estimated | ingest (raw fixes of smoothed data) | pipeline (kalman_gps_sigma) | set (fit.gps_sigma_m)
+    smooth: tuple[float, float] | None = None  # (accel_sigma, gps_sigma) of the pipeline's smoother, if on
+
+    def apply(self, t: np.ndarray, x: np.ndarray, y: np.ndarray, seg: np.ndarray, rng: np.random.Generator
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """Observed (x, y) (n,) of true fixes at times ``t`` (n,) s in segments ``seg``."""
+        if self.gps_sigma > 0:
+            x = x + self.gps_sigma * rng.standard_normal(x.shape)
+            y = y + self.gps_sigma * rng.standard_normal(y.shape)
+        if self.smooth is not None:
+            x, y = kalman_smooth(t, x, y, seg, *self.smooth)
+        return x, y
+
+
+def observation(folder: str | Path, t: np.ndarray, x: np.ndarray, y: np.ndarray, seg: np.ndarray,
+                cfg: FitConfig) -> Observation:
+    """The data's observation model. Noise: ``fit.gps_sigma_m`` when set; for data the pipeline smoothed, the
+    noise the ingest estimated on the raw fixes (``report.gps_sigma_m``; the smoothed fixes' residual noise is not
+    white), or the pipeline's ``kalman_gps_sigma`` for folders without it; else estimated from the fixes
+    (``tracks.gps_noise``). Smoothed data: simulated fixes go through the same smoother."""
+    record = load_processed(folder)[3]
+    pipe = record["pipeline"]
+    smooth = (pipe["kalman_accel_sigma"], pipe["kalman_gps_sigma"]) if pipe.get("smooth") else None
+    if cfg.gps_sigma_m is not None:
+        return Observation(cfg.gps_sigma_m, "set", smooth)
+    if smooth is not None:
+        raw = record["report"].get("gps_sigma_m")
+        return (Observation(float(raw), "ingest", smooth) if raw is not None
+                else Observation(float(pipe["kalman_gps_sigma"]), "pipeline", smooth))
+    return Observation(tr.gps_noise(t, x, y, seg, cfg.noise_lags), "estimated")
 
 
 def load_split(folder: str | Path, split: str) -> pd.DataFrame:
@@ -176,6 +220,20 @@ def rolling_median(state: np.ndarray, seg: np.ndarray, window: int) -> np.ndarra
     return (votes > h).astype(np.int8)
 
 
+def interior(state: np.ndarray, seg: np.ndarray, h: int) -> np.ndarray:
+    """(n,) True at fixes whose ``h`` neighbours each side (within the segment) share their state: the kernels
+    are fitted away from the switches, where the classified states mix the two (and a chord spans both)."""
+    n = len(state)
+    idx = np.arange(n)
+    starts = np.flatnonzero(np.r_[True, seg[1:] != seg[:-1]])
+    lo = np.repeat(starts, np.diff(np.r_[starts, n]))
+    hi = np.repeat(np.r_[starts[1:], n] - 1, np.diff(np.r_[starts, n]))
+    out = np.ones(n, bool)
+    for k in range(-h, h + 1):
+        out &= state[np.clip(idx + k, lo, hi)] == state
+    return out
+
+
 def runs(mask: np.ndarray, seg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(start, stop) indices of contiguous True runs that do not cross segments."""
     m = np.asarray(mask, bool)
@@ -221,7 +279,8 @@ def empirical(folder: str | Path, cfg: FitConfig) -> Data:
         n = per_poi[i:i + len(c)]
         values[k] = np.where(n > 0, (n - 1) / np.maximum(n, 1), 0.0)
         i += len(c)
-    return Data(t, x, y, seg, ind, st, state, pois, values, entries, repeats)
+    obs = observation(folder, t, x - x.mean(), y - y.mean(), seg, cfg)
+    return Data(t, x, y, seg, ind, st, state, pois, values, entries, repeats, obs)
 
 
 def ar1(speed: np.ndarray, dt: np.ndarray, seg: np.ndarray, mask: np.ndarray, sim_dt: float
@@ -237,7 +296,9 @@ def ar1(speed: np.ndarray, dt: np.ndarray, seg: np.ndarray, mask: np.ndarray, si
     resid = b - (c + phi * a)
     sigma = float(np.sqrt(np.sum(resid**2) / max(len(a) - 2, 1)))
     phi = float(np.clip(phi, 1e-6, 1 - 1e-6))
-    target = float(c / (1 - phi)) if abs(1 - phi) > 1e-9 else float(np.mean(a))
+    # GPS noise makes consecutive chord speeds anti-correlated (they share a fix): phi is clipped, c is then no
+    # mean; the mean speed is the start of the simulated calibration (``calibrate_speed``).
+    target = float(c / (1 - phi)) if 1e-6 < phi < 0.99 else float(np.mean(a))
     dt_obs = float(np.median(dt[ok]))
     ret = phi ** (sim_dt / dt_obs)
     sig = math.sqrt(sigma**2 / (1 - phi**2) * (1 - ret**2))
@@ -336,11 +397,16 @@ def simulate(model: str, env: EnvConfig, world: World, sample: np.ndarray, seed:
     return out
 
 
-def path_steps(pos: np.ndarray, sample: np.ndarray, dt: float) -> tuple[tr.Steps, np.ndarray]:
-    """Statistics of sampled paths (each path one segment) and the concatenated segment ids."""
+def path_steps(pos: np.ndarray, sample: np.ndarray, dt: float, obs: Observation | None = None, seed: int = 0
+               ) -> tuple[tr.Steps, np.ndarray]:
+    """Statistics of sampled paths (each path one segment), observed as the data were (``obs``: noise with the
+    generator ``seed``, smoother), and the concatenated segment ids."""
     n, f = sample.shape
     seg = np.repeat(np.arange(n), f)
-    return tr.steps((sample * dt).ravel().astype(np.float64), pos[..., 0].ravel(), pos[..., 1].ravel(), seg), seg
+    t, x, y = (sample * dt).ravel().astype(np.float64), pos[..., 0].ravel(), pos[..., 1].ravel()
+    if obs is not None:
+        x, y = obs.apply(t, x, y, seg, np.random.default_rng([seed, 99]))
+    return tr.steps(t, x, y, seg), seg
 
 
 def stationary_speeds(k: Kernel, speed_max: float, n: int = 1024) -> np.ndarray:
@@ -351,25 +417,31 @@ def stationary_speeds(k: Kernel, speed_max: float, n: int = 1024) -> np.ndarray:
     return np.clip(k.target_speed + sd * norm.ppf((np.arange(n) + 0.5) / n), 0.0, speed_max)
 
 
-def fit_ratio(kernel: Kernel, emp_turn: np.ndarray, emp_dt: np.ndarray, cfg: FitConfig, speed_max: float
-              ) -> tuple[float, float]:
-    """turn_sigma / persistence of ``kernel`` minimising the circular W1 of turning angles of its one-kernel model
-    (``SEARCH_MODEL``, starting at the kernel's stationary speeds) to ``emp_turn``; returns (ratio, distance)."""
-    from scipy.optimize import minimize_scalar
-
+def search_steps(kernel: Kernel, emp_dt: np.ndarray, cfg: FitConfig, speed_max: float, obs: Observation | None
+                 ) -> tr.Steps:
+    """Statistics of ``cfg.search_paths`` paths of ``kernel``'s one-kernel model (``SEARCH_MODEL``, starting at
+    the kernel's stationary speeds), sampled at intervals of ``emp_dt`` and observed through ``obs``; the same
+    random numbers for every kernel."""
     rng = np.random.default_rng(cfg.seed)
     n = cfg.search_paths
     sample = sample_steps(emp_dt, n, cfg.search_fixes, cfg.dt, rng)
     world = World(np.zeros((n, 2)), np.zeros((n, 0, 2)), np.zeros((n, 1)), np.zeros(n),
                   stationary_speeds(kernel, speed_max))
+    env = fitted_config(MovementConfig(behaviour=SEARCH_MODEL, crw=kernel), cfg.dt, speed_max)
+    return path_steps(simulate(SEARCH_MODEL, env, world, sample, cfg.seed + 1), sample, cfg.dt, obs, cfg.seed)[0]
+
+
+def fit_ratio(kernel: Kernel, emp_turn: np.ndarray, emp_dt: np.ndarray, cfg: FitConfig, speed_max: float,
+              obs: Observation | None = None) -> tuple[float, float]:
+    """turn_sigma / persistence of ``kernel`` minimising the circular W1 of turning angles of its one-kernel model
+    (``search_steps``) to ``emp_turn``; returns (ratio, distance)."""
+    from scipy.optimize import minimize_scalar
+
     hist = tr.turn_histogram(emp_turn)
 
     def loss(log_ratio: float) -> float:
         k = dataclasses.replace(kernel, persistence=cfg.persistence, turn_sigma=cfg.persistence * math.exp(log_ratio))
-        env = fitted_config(MovementConfig(behaviour=SEARCH_MODEL, crw=k), cfg.dt, speed_max)
-        pos = simulate(SEARCH_MODEL, env, world, sample, cfg.seed + 1)
-        st, _ = path_steps(pos, sample, cfg.dt)
-        return tr.circular_w1(tr.turn_histogram(st.turn), hist)
+        return tr.circular_w1(tr.turn_histogram(search_steps(k, emp_dt, cfg, speed_max, obs).turn), hist)
 
     grid = np.linspace(math.log(cfg.ratio_min), math.log(cfg.ratio_max), cfg.search_grid)
     losses = [loss(x) for x in grid]
@@ -380,16 +452,43 @@ def fit_ratio(kernel: Kernel, emp_turn: np.ndarray, emp_dt: np.ndarray, cfg: Fit
     return math.exp(best[1]), best[0]
 
 
+def calibrate_speed(k: Kernel, emp_speed: np.ndarray, emp_dt: np.ndarray, cfg: FitConfig, speed_max: float,
+                    obs: Observation) -> Kernel:
+    """``k`` with target speed and speed noise scaled until its simulated, observed chord speeds (``search_steps``)
+    have the median and interquartile range of ``emp_speed`` (robust to a state's mislabelled fixes): GPS noise
+    lengthens chords, winding between fixes shortens them, a smoother cuts corners; the AR(1) fit on the
+    recorded chords sees all of it."""
+    def where(v: np.ndarray) -> tuple[float, float]:  # robust location and spread (median, interquartile range)
+        q1, q2, q3 = np.quantile(v, (0.25, 0.5, 0.75))
+        return float(q2), float(q3 - q1)
+
+    mid, spread_emp = where(emp_speed)
+    for _ in range(3):
+        sim = tr.finite(search_steps(k, emp_dt, cfg, speed_max, obs).speed)
+        if sim.size == 0:
+            break
+        mid_sim, spread_sim = where(sim)
+        if mid_sim <= 0:
+            break
+        scale = float(np.clip(mid / mid_sim, 0.5, 2.0))
+        spread = float(np.clip(spread_emp / max(spread_sim, 1e-9), 0.5, 2.0))
+        k = dataclasses.replace(k, target_speed=k.target_speed * scale, speed_sigma=k.speed_sigma * spread)
+    return k
+
+
 def fit_kernel(data: Data, mask: np.ndarray, cfg: FitConfig, speed_max: float) -> tuple[Kernel, dict]:
     target, sigma, smooth, dt_obs = ar1(data.steps.speed, data.steps.dt, data.seg, mask, cfg.dt)
-    base = Kernel(persistence=cfg.persistence, turn_sigma=0.0, target_speed=target, speed_sigma=sigma, smooth=smooth)
+    k = Kernel(persistence=cfg.persistence, turn_sigma=0.0, target_speed=target, speed_sigma=sigma, smooth=smooth)
     turns = data.steps.turn[mask]
     if tr.finite(turns).size < 10:
         raise DataError(f"too few turning angles ({tr.finite(turns).size}) in a state to fit its turning noise")
-    ratio, dist = fit_ratio(base, turns, data.steps.dt[mask], cfg, speed_max)
-    k = Kernel(persistence=cfg.persistence, turn_sigma=cfg.persistence * ratio, target_speed=target,
-               speed_sigma=sigma, smooth=smooth)
-    return k, {"fixes": int(mask.sum()), "dt_obs": dt_obs, "turn_ratio": ratio, "turn_w1": dist}
+    dts, speeds = data.steps.dt[mask], tr.finite(data.steps.speed[mask])
+    for _ in range(cfg.speed_rounds):
+        ratio, dist = fit_ratio(k, turns, dts, cfg, speed_max, data.obs)
+        k = dataclasses.replace(k, turn_sigma=cfg.persistence * ratio)
+        k = calibrate_speed(k, speeds, dts, cfg, speed_max, data.obs)
+    return k, {"fixes": int(mask.sum()), "dt_obs": dt_obs, "turn_ratio": ratio, "turn_w1": dist,
+               "ar1_target_speed": target}
 
 
 @dataclass
@@ -402,6 +501,8 @@ class Fit:
     speed_max: float
     lpoi_initial_value: float
     details: dict
+    encounter_rate: float | None = None  # 1/s, EE / LPOI Poisson encounters (``state_process``)
+    ee_dwell_s: float | None = None  # s, EE exploit after the last encounter
 
 
 def fit_models(data: Data, cfg: FitConfig, progress=None) -> Fit:
@@ -411,7 +512,9 @@ def fit_models(data: Data, cfg: FitConfig, progress=None) -> Fit:
     every = np.ones(len(data.t), bool)
     details = {}
     kernels = {}
-    for name, mask in (("crw", every), ("explore", data.state == mv.EXPLORE), ("exploit", data.state == mv.EXPLOIT)):
+    inner = interior(data.state, data.seg, cfg.median_window // 2)
+    for name, mask in (("crw", every), ("explore", inner & (data.state == mv.EXPLORE)),
+                       ("exploit", inner & (data.state == mv.EXPLOIT))):
         kernels[name], details[name] = fit_kernel(data, mask, cfg, speed_max)
         if progress:
             progress(f"kernel {name}")
@@ -421,10 +524,39 @@ def fit_models(data: Data, cfg: FitConfig, progress=None) -> Fit:
                     for a, b in zip(starts, stops, strict=True)])
     dwell = float(np.median(dur)) if dur.size else 0.0
     vals = np.concatenate([v for v in data.poi_values.values()] + [np.zeros(0)])
+    proc = state_process(data)
     details.update(exploit_runs=int(dur.size), pois=int(sum(len(v) for v in data.pois.values())),
-                   exploit_fraction=float(np.mean(data.state == mv.EXPLOIT)), median_dt_s=dt_med)
+                   exploit_fraction=float(np.mean(data.state == mv.EXPLOIT)), median_dt_s=dt_med,
+                   gps_sigma_m=data.obs.gps_sigma, gps_sigma_source=data.obs.source, **proc)
     return Fit(kernels["crw"], kernels["explore"], kernels["exploit"], dwell, cfg.poi_eps_m, speed_max,
-               float(vals.mean()) if vals.size else 0.0, details)
+               float(vals.mean()) if vals.size else 0.0, details, proc["encounter_rate"], proc["ee_dwell_s"])
+
+
+def state_process(data: Data) -> dict:
+    """The EE state process of the data's states: Poisson encounters at ``encounter_rate`` (1/s) and exploit for
+    ``ee_dwell_s`` after the last one.
+
+    In that process explore runs are exponential with mean 1 / rate, and an exploit run (encounters closer than the
+    dwell D chain) has mean (exp(rate D) - 1) / rate, so the exploit fraction is 1 - exp(-rate D). From the data's
+    states (per segment, runs cut by a segment's ends count their time but no switch): rate = explore -> exploit
+    switches / explore time, and D = ln(1 + rate T) / rate with T = exploit time / exploit -> explore switches.
+    """
+    dt = np.where(np.isfinite(data.steps.dt), data.steps.dt, 0.0)
+    x = data.state == mv.EXPLOIT
+    same = np.r_[data.seg[1:] == data.seg[:-1], False]
+    nxt = np.r_[x[1:], False]
+    to_x, to_e = int(np.sum(same & ~x & nxt)), int(np.sum(same & x & ~nxt))
+    t_e, t_x = float(dt[~x].sum()), float(dt[x].sum())
+    rate = to_x / t_e if to_x and t_e > 0 else 0.0
+    mean_x = t_x / max(to_e, 1)
+    dwell = math.log1p(rate * mean_x) / rate if rate > 0 else mean_x
+    return {"encounter_rate": rate, "ee_dwell_s": dwell, "mean_explore_run_s": t_e / max(to_x, 1),
+            "mean_exploit_run_s": mean_x}
+
+
+def ee_fraction(details: dict) -> float:
+    """Exploit fraction of the fitted EE state process, 1 - exp(-rate dwell) (``state_process``)."""
+    return 1.0 - math.exp(-details["encounter_rate"] * details["ee_dwell_s"])
 
 
 def model_config(fit: Fit, model: str, dt: float) -> EnvConfig:
@@ -441,7 +573,7 @@ def score_model(data: Data, fit: Fit, model: str, cfg: FitConfig) -> tuple[dict,
     sample = sample_steps(data.steps.dt, cfg.sim_paths, n_fixes, cfg.dt, rng)
     world = make_world(data, cfg.sim_paths)
     pos = simulate(model, model_config(fit, model, cfg.dt), world, sample, cfg.seed + 11)
-    st, seg = path_steps(pos, sample, cfg.dt)
+    st, seg = path_steps(pos, sample, cfg.dt, data.obs, cfg.seed + 13)
     group = np.repeat(world.group, sample.shape[1])
     pois = {g: data.pois[g] for g in pd.unique(world.group)}
     entries, repeats, _ = tr.zone_entries(pos[..., 0].ravel(), pos[..., 1].ravel(), seg, group, pois, fit.arrive_m)
@@ -460,7 +592,8 @@ def preset_dict(fit: Fit, animal_kind: str, meta: dict) -> dict:
     """A species preset that ``wildsim.make(..., species=<file>)`` accepts (``config.species_movement``)."""
     k = {name: dataclasses.asdict(getattr(fit, name)) for name in ("crw", "explore", "exploit")}
     return k | {"dwell_s": fit.dwell_s, "arrive_m": fit.arrive_m, "animal_kind": animal_kind,
-                "lpoi_initial_value": fit.lpoi_initial_value, "animal_speed_max": fit.speed_max, "fit": meta}
+                "lpoi_initial_value": fit.lpoi_initial_value, "animal_speed_max": fit.speed_max,
+                "encounter_rate": fit.encounter_rate, "ee_dwell_s": fit.ee_dwell_s, "fit": meta}
 
 
 def score_table(scores: dict[str, dict], reference: dict | None = None) -> str:
@@ -571,6 +704,12 @@ def run(folder: str | Path, out: str | Path, cfg: FitConfig, compare: str | None
             score_table(scores, PAPER_FIT.get(compare) if compare else None), "",
             "Fitted parameters" + (f" beside the authors' `{compare}` preset" if compare else "") + ":", "",
             parameter_table(fit, compare), "",
+            f"EE state process (Poisson encounters): rate {d['encounter_rate']:.4g} /s, dwell after the last "
+            f"encounter {d['ee_dwell_s']:.4g} s (preset `encounter_rate`, `ee_dwell_s`): exploit fraction "
+            f"{ee_fraction(d):.3f} and mean exploit run {d['mean_exploit_run_s']:.4g} s, from the data's states "
+            f"({d['exploit_fraction']:.3f}, {d['mean_exploit_run_s']:.4g} s; mean explore run "
+            f"{d['mean_explore_run_s']:.4g} s). Simulated fixes get GPS noise {d['gps_sigma_m']:.3g} m "
+            f"({d['gps_sigma_source']})" + (" and the pipeline's smoother" if data.obs.smooth else "") + ".", "",
             "Turning-noise search (circular W1 of the state's turning angles at the optimum): "
             + "; ".join(f"{k} {d[k]['fixes']:,} fixes, dt {d[k]['dt_obs']:.3g} s, ratio {d[k]['turn_ratio']:.4g}, "
                         f"W1 {d[k]['turn_w1']:.3f}" for k in ("crw", "explore", "exploit")) + ".", "",

@@ -49,12 +49,13 @@ import pandas as pd
 
 from wildsim.config import ConfigError, override
 from wildsim.data import DataError
+from wildsim.data.tracks import gps_noise
 
 FORMAT_VERSION = 3  # 3: ingest.json records each file's SHA-256; folders are written whole, then renamed
 TIMESTAMP, LON, LAT, TRACK = "timestamp", "location-long", "location-lat", "individual-local-identifier"
 REQUIRED = (TIMESTAMP, LON, LAT, TRACK)
 VISIBLE, OUTLIER = "visible", "manually-marked-outlier"
-DROP_REASONS = ("missing_coordinates", "not_visible", "marked_outlier", "duplicate_timestamp",
+DROP_REASONS = ("missing_coordinates", "not_visible", "marked_outlier", "duplicate_timestamp", "stationary",
                 "segment_too_few_fixes", "segment_too_short", "segment_too_small")
 SPLITS = ("train", "test")
 
@@ -71,6 +72,8 @@ class PipelineConfig:
     min_extent_m: float = 250.0  # m, bounding-box diagonal
     episode_s: float = 204.7  # s, consecutive replay episodes (2048 positions at 0.1 s)
     projection: str = "utm"  # utm (zone of the median position) | aeqd (centred on it)
+    drop_stationary_m: float = 0.0  # m, drop fixes that moved less than this within drop_stationary_s; 0: off
+    drop_stationary_s: float = 10.0  # s, ... on either side (pigeons: landed, 50 m within 10 s)
     smooth: bool = False  # constant-velocity Kalman (RTS) smoothing of each piece between gaps
     kalman_accel_sigma: float = 2.0  # m/s^2, white-acceleration process noise
     kalman_gps_sigma: float = 5.0  # m, position noise of a fix
@@ -85,7 +88,7 @@ class PipelineConfig:
 
         check(self.profile in PROFILES, "profile", f"must be one of {tuple(PROFILES)}, got {self.profile!r}")
         for name in ("max_gap_s", "speed_limit", "episode_s", "kalman_accel_sigma", "kalman_gps_sigma",
-                     "min_duration_s", "min_extent_m", "test_fraction"):
+                     "min_duration_s", "min_extent_m", "test_fraction", "drop_stationary_m", "drop_stationary_s"):
             v = getattr(self, name)
             check(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v), name,
                   f"must be a finite number, got {v!r}")
@@ -99,6 +102,8 @@ class PipelineConfig:
         check(self.split_seed >= 0, "split_seed", f"must be >= 0, got {self.split_seed}")
         check(self.min_fixes >= 2, "min_fixes", f"must be >= 2, got {self.min_fixes}")
         check(self.min_duration_s >= 0 and self.min_extent_m >= 0, "min_duration_s", "filters must be >= 0")
+        check(self.drop_stationary_m >= 0, "drop_stationary_m", f"must be >= 0, got {self.drop_stationary_m}")
+        check(self.drop_stationary_s > 0, "drop_stationary_s", f"must be > 0, got {self.drop_stationary_s}")
         check(self.projection in ("utm", "aeqd"), "projection", f"must be utm or aeqd, got {self.projection!r}")
         check(0.0 <= self.test_fraction < 1.0, "test_fraction", f"must be in [0, 1), got {self.test_fraction}")
         if self.individual_regex is not None:
@@ -347,6 +352,29 @@ def kalman_smooth(t: np.ndarray, x: np.ndarray, y: np.ndarray, seg: np.ndarray, 
     return out[:, 0], out[:, 1]
 
 
+def stationary(t: np.ndarray, x: np.ndarray, y: np.ndarray, track: np.ndarray, radius_m: float, window_s: float
+               ) -> np.ndarray:
+    """(n,) True at fixes that moved less than ``radius_m`` within ``window_s`` on either side: every fix of the
+    same track within ``window_s`` before and after lies within ``radius_m`` of it (the pigeon data's "landed"
+    rule), and there is at least one such fix. ``t`` s sorted within each track, ``x``, ``y`` m."""
+    n = len(t)
+    far = np.zeros(n, bool)  # some fix within the window is farther than the radius
+    seen = np.zeros(n, bool)
+    for sign in (1, -1):
+        k = 1
+        while True:
+            j = np.arange(n) + sign * k
+            ok = (j >= 0) & (j < n)
+            jj = np.clip(j, 0, n - 1)
+            ok &= (track[jj] == track) & (np.abs(t[jj] - t) <= window_s)
+            if not ok.any():
+                break
+            seen |= ok
+            far |= ok & (np.hypot(x[jj] - x, y[jj] - y) >= radius_m)
+            k += 1
+    return seen & ~far
+
+
 def segment(fixes: pd.DataFrame, cfg: PipelineConfig) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
     """Split projected fixes (``track``, ``time``, ``x``, ``y`` sorted) into filtered, centred segments.
 
@@ -360,6 +388,8 @@ def segment(fixes: pd.DataFrame, cfg: PipelineConfig) -> tuple[pd.DataFrame, pd.
     dt = np.r_[np.inf, np.diff(t_abs)]
     gap = ~new_track & (dt > cfg.max_gap_s)
     piece = _ids(new_track | gap)
+    gps_sigma = gps_noise(t_abs - t_abs[0] if n else t_abs, x - x.mean() if n else x, y - y.mean() if n else y,
+                          piece, 3) if n else 0.0
     if cfg.smooth:
         x, y = kalman_smooth(t_abs, x, y, piece, cfg.kalman_accel_sigma, cfg.kalman_gps_sigma)
     inside = ~(new_track | gap)
@@ -368,7 +398,8 @@ def segment(fixes: pd.DataFrame, cfg: PipelineConfig) -> tuple[pd.DataFrame, pd.
     fast = inside & ~nonpos & (step > cfg.speed_limit * np.where(dt > 0, dt, 1.0))
     seg = _ids(new_track | gap | nonpos | fast)
     report = {"tracks": int(new_track.sum()), "gaps_over_max_gap": int(gap.sum()), "non_positive_dt": int(nonpos.sum()),
-              "implausible_speed": int(fast.sum()), "segments_before_filters": int(seg[-1] + 1) if n else 0}
+              "implausible_speed": int(fast.sum()), "segments_before_filters": int(seg[-1] + 1) if n else 0,
+              "gps_sigma_m": gps_sigma}
     g = pd.DataFrame({"seg": seg, "t": t_abs, "x": x, "y": y}).groupby("seg", sort=True)
     st = g.agg(n=("t", "size"), t0=("t", "min"), t1=("t", "max"), xmin=("x", "min"), xmax=("x", "max"),
                ymin=("y", "min"), ymax=("y", "max"), cx=("x", "mean"), cy=("y", "mean"))
@@ -394,6 +425,43 @@ def segment(fixes: pd.DataFrame, cfg: PipelineConfig) -> tuple[pd.DataFrame, pd.
     out = pd.DataFrame({"segment": sid[keep].astype(np.int32), "t": t_abs[keep] - ks.t0.to_numpy()[sid[keep]],
                         "x": x[keep] - ks.cx.to_numpy()[sid[keep]], "y": y[keep] - ks.cy.to_numpy()[sid[keep]]})
     return out, segments, report
+
+
+def _round_sig(v: float, up: bool) -> float:
+    """``v`` > 0 rounded up (or down) to two significant digits."""
+    if v <= 0:
+        return 0.0
+    q = 10.0 ** (math.floor(math.log10(v)) - 1)
+    return (math.ceil(v / q - 1e-9) if up else math.floor(v / q + 1e-9)) * q
+
+
+def advice(raw: pd.DataFrame, cfg: PipelineConfig) -> str:
+    """What to tell a user whose data keep no segment: each individual's median fix interval and, computed from
+    the data, settings under which segments pass: ``max_gap_s`` 2.5 x the largest median interval (two
+    significant digits, never below the current), and the filters relaxed (never tightened) to the median
+    segment at that gap, or lower quantiles until some segment passes."""
+    t, tracks = epoch_seconds(raw.time), raw.track.to_numpy()
+    same = tracks[1:] == tracks[:-1]
+    ind = individual_of(tracks[1:][same], cfg.individual_regex)
+    med = pd.Series(np.diff(t)[same]).groupby(ind).median()
+    text = "median fix interval per individual: " + ", ".join(
+        f"{k!r}: {v:.4g} s" for k, v in med.head(10).items()) + (" ..." if len(med) > 10 else "")
+    if med.empty:
+        return text + " (no individual has two fixes)"
+    gap = max(cfg.max_gap_s, _round_sig(2.5 * float(med.max()), up=True))
+    loose = dataclasses.replace(cfg, max_gap_s=gap, min_fixes=2, min_duration_s=0.0, min_extent_m=0.0)
+    _, segs, _ = segment(raw, loose)
+    for q in (0.5, 0.25, 0.0):
+        if len(segs) == 0:
+            break
+        over = {"max_gap_s": gap, "min_fixes": min(cfg.min_fixes, max(2, int(np.quantile(segs.fixes, q)))),
+                "min_duration_s": min(cfg.min_duration_s, _round_sig(float(np.quantile(segs.duration, q)), False)),
+                "min_extent_m": min(cfg.min_extent_m, _round_sig(float(np.quantile(segs.extent_m, q)), False))}
+        trial = dataclasses.replace(cfg, **over)
+        if len(segment(raw, trial)[1]):
+            sets = " ".join(f"{k}={v:g}" for k, v in over.items() if v != getattr(cfg, k))
+            return text + f"; settings that keep segments: --profile {cfg.profile} --set {sets}"
+    return text + f"; no setting keeps a segment (even max_gap_s={gap:g} with the filters off)"
 
 
 def individual_of(tracks: np.ndarray, regex: str | None) -> np.ndarray:
@@ -476,6 +544,14 @@ def process(csv: str | Path, out: str | Path, cfg: PipelineConfig | None = None,
     crs = projection_crs(raw.lon.to_numpy(), raw.lat.to_numpy(), cfg.projection)
     raw["x"], raw["y"] = project(raw.lon.to_numpy(), raw.lat.to_numpy(), crs)
     bar.update()
+    if cfg.drop_stationary_m > 0:
+        still = stationary(epoch_seconds(raw.time), raw.x.to_numpy(), raw.y.to_numpy(), raw.track.to_numpy(),
+                           cfg.drop_stationary_m, cfg.drop_stationary_s)
+        report["dropped"]["stationary"] = int(still.sum())
+        raw = raw[~still].reset_index(drop=True)
+        if len(raw) == 0:
+            raise DataError(f"{csv}: every fix is stationary (drop_stationary_m={cfg.drop_stationary_m:g}, "
+                            f"drop_stationary_s={cfg.drop_stationary_s:g})")
     fixes, segments, seg_report = segment(raw, cfg)
     bar.update()
     report["dropped"].update(seg_report.pop("dropped"))
@@ -489,7 +565,8 @@ def process(csv: str | Path, out: str | Path, cfg: PipelineConfig | None = None,
         raise DataError(f"{csv}: no segment passes the filters (>= {cfg.min_fixes} fixes, >= {cfg.min_duration_s} s, "
                         f">= {cfg.min_extent_m} m, gaps <= {cfg.max_gap_s} s); fixes per individual: "
                         + ", ".join(f"{k!r}: {v}" for k, v in counts.head(10).items())
-                        + (" ..." if len(counts) > 10 else "") + f"; dropped: {_reasons(report['dropped'])}")
+                        + (" ..." if len(counts) > 10 else "") + f"; dropped: {_reasons(report['dropped'])}; "
+                        + advice(raw, cfg))
     segments["individual"] = individual_of(segments.track.to_numpy(), cfg.individual_regex)
     split = split_individuals(list(segments.individual), cfg.test_fraction, cfg.split_seed)
     segments["split"] = segments.individual.map(split)

@@ -16,6 +16,7 @@ frac = repeated entries / entries into points of interest.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -76,6 +77,38 @@ def steps(t: np.ndarray, x: np.ndarray, y: np.ndarray, seg: np.ndarray) -> Steps
     with np.errstate(invalid="ignore", divide="ignore"):
         tort = np.where(ok, path / np.where(ok, disp, 1.0), np.nan)
     return Steps(speed=speed, turn=turn, tortuosity=tort, dt=dt)
+
+
+def gps_noise(t: np.ndarray, x: np.ndarray, y: np.ndarray, seg: np.ndarray, lags: int) -> float:
+    """m, GPS noise per coordinate estimated from the lag structure of position increments.
+
+    For fixes i - k, i, i + k (k = 1..``lags``, one segment) with chord velocities u1 = (z_i - z_{i-k}) / d1 and
+    u2 = (z_{i+k} - z_i) / d2, white noise of variance s^2 per coordinate adds s^2 (1/d1^2 + (1/d1 + 1/d2)^2 +
+    1/d2^2) to E|u2 - u1|^2 / 2, while the animal's own velocity change grows with the time between the chords'
+    middles ((d1 + d2) / 2). s^2 is the coefficient of the noise term in a least-squares fit of |u2 - u1|^2 / 2 on
+    both; several lags make it identifiable at regular intervals. Returns 0 when the fit gives no noise. On
+    tracks with 1-3 m noise at 1-3 s fixes it is within about 5 % (``tests/test_fit_recovery.py``).
+    """
+    rows, ys = [], []
+    for k in range(1, lags + 1):
+        ok = _shift_ok(seg, k) & _shift_ok(seg, -k)
+        d1, d2 = (t - _shift(t, -k))[ok], (_shift(t, k) - t)[ok]
+        good = (d1 > 0) & (d2 > 0)
+        if not good.any():
+            continue
+        u = [((a - _shift(a, -k)) / (t - _shift(t, -k)), (_shift(a, k) - a) / (_shift(t, k) - t))
+             for a in (x, y)]
+        du2 = sum((u2[ok] - u1[ok]) ** 2 for u1, u2 in u)[good] / 2
+        d1, d2 = d1[good], d2[good]
+        rows.append(np.stack([(d1 + d2) / 2, 1 / d1**2 + (1 / d1 + 1 / d2) ** 2 + 1 / d2**2], -1))
+        ys.append(du2)
+    if not rows:
+        return 0.0
+    a, b = np.concatenate(rows), np.concatenate(ys)
+    keep = np.isfinite(b)
+    keep &= b <= 100 * np.median(b[keep])  # gross outliers only: trimming the tail would bias the noise low
+    coef = np.linalg.lstsq(a[keep], b[keep], rcond=None)[0]
+    return float(math.sqrt(max(coef[1], 0.0)))
 
 
 def finite(a: np.ndarray) -> np.ndarray:
