@@ -19,9 +19,11 @@ Method (``parameters.md``, GPS data pipeline, Fit; choices where it is silent ar
    (at sparse fixes the distance has a narrow valley beside a wide plateau, where Brent alone can settle);
    simulated tracks are sampled at intervals drawn from the data's and scored with the same statistics as the
    data, with common random numbers across candidates;
-5. dwell = median duration of contiguous exploit runs; POIs = DBSCAN (``min_samples`` 20, *eps ``poi_eps_m``) on
-   exploit fixes of each individual in projected coordinates; *arrival radius = eps; LPOI initial preference of
-   a POI = its revisit rate (repeated entries / entries); *the preset's ``lpoi_initial_value`` is their mean;
+5. dwell = median duration of contiguous exploit runs (POI / LPOI); *EE: Poisson encounters at a rate and a dwell
+   after the last one that give the data's explore and exploit run lengths (``state_process``); POIs = DBSCAN
+   (``min_samples`` 20, *eps ``poi_eps_m``) on exploit fixes of each individual in projected coordinates;
+   *arrival radius = eps; LPOI initial preference of a POI = its revisit rate (repeated entries / entries); *the
+   preset's ``lpoi_initial_value`` is their mean;
 6. scores: each registered synthetic model (``wildsim.animals.synthetic()``) is simulated (``sim_paths`` seeds x
    ``sim_steps`` steps of 0.1 s, as the paper's 20 x 50,000), sampled like the data, against all fixes of the
    split. *Simulated animals start at an individual's first fix, heading anywhere, at a speed drawn from the
@@ -31,7 +33,9 @@ Method (``parameters.md``, GPS data pipeline, Fit; choices where it is silent ar
 Every simulated path is the simulator's animal: the fitted preset is read as the simulator reads it
 (``config.species_movement``), and the path steps through the model's own ``step`` (``wildsim.animals``) with the
 simulator's per-episode counter-based noise streams and resource maps (``wildsim.rng``), one episode per path;
-there are no drones, so no disturbance.
+there are no drones, so no disturbance. *Simulated fixes are observed as the data's were (``Observation``: GPS
+noise estimated by ``tracks.gps_noise``, and the pipeline's smoother if it ran), and each kernel's speed is
+calibrated by simulation to the data's chord speeds (``calibrate_speed``).
 """
 
 from __future__ import annotations
