@@ -27,4 +27,5 @@ $PY -m eval.evaluate --policy baseline --animals replay:data/processed/bats:test
   --out results/data/bats/baseline_replay_test
 
 # Timings: ingest + segment the 480,820-row pigeon file (median of 3), fit + score all four models.
-$PY -m wildsim.data.bench "$MB/pigeons_nagy2010_1hz.csv.gz" --individual-regex '_(.+)$' --out results/bench/data.json
+$PY -m wildsim.data.bench "$MB/pigeons_nagy2010_1hz.csv.gz" --individual-regex '_(.+)$' \
+  --set drop_stationary_m=50 drop_stationary_s=10 --out results/bench/data.json
