@@ -528,16 +528,9 @@ def process(csv: str | Path, out: str | Path, cfg: PipelineConfig | None = None,
     sha = file_sha256(csv)
     key = {"format": FORMAT_VERSION, "source_sha256": sha, "pipeline": dataclasses.asdict(cfg),
            "columns": dict(sorted((columns or {}).items()))}
-    record_path = out / "ingest.json"
-    if out.exists() and not record_path.is_file() and (not out.is_dir() or any(out.iterdir())):
-        raise DataError(f"{out}: exists and is not a processed track folder (no ingest.json); choose another --out")
-    if not force and record_path.is_file():
-        try:
-            old = _read_record(out)
-        except DataError:
-            old = {}  # damaged or from an older wildsim: process again
-        if {k: old.get(k) for k in key} == key:
-            return old | {"cached": True}
+    cached = None if force else _cached_record(out, key)
+    if cached is not None:
+        return cached | {"cached": True}
     bar = tqdm(total=5, desc=f"ingest {csv.name}", unit="stage", disable=not progress)
     raw, report = read_movebank(csv, columns)
     bar.update()
@@ -572,32 +565,57 @@ def process(csv: str | Path, out: str | Path, cfg: PipelineConfig | None = None,
     segments["split"] = segments.individual.map(split)
     episodes = cut_episodes(fixes, segments, cfg.episode_s)
     bar.update()
+    manifest = episode_manifest(fixes, segments, episodes, sha)
+    segments = segments.astype({"individual": str, "track": str})
+    summ = summary(raw, fixes, segments, manifest, report, cfg)
+    record = key | {"source": str(csv), "crs": crs, "report": report, "summary": summ,
+                    "split": {s: sorted(k for k, v in split.items() if v == s) for s in SPLITS}}
+    _write_folder(out, record, {"fixes.parquet": fixes, "segments.parquet": segments,
+                                "manifest.parquet": manifest.astype({"individual": str, "track": str})})
+    bar.update()
+    bar.close()
+    return record | {"cached": False}
+
+
+def _cached_record(out: Path, key: dict) -> dict | None:
+    """The ingest record of ``out`` when it already holds this input processed the same way (``key``), else None;
+    ``DataError`` when ``out`` is a folder of other files (it is never replaced)."""
+    record_path = out / "ingest.json"
+    if out.exists() and not record_path.is_file() and (not out.is_dir() or any(out.iterdir())):
+        raise DataError(f"{out}: exists and is not a processed track folder (no ingest.json); choose another --out")
+    if not record_path.is_file():
+        return None
+    try:
+        old = _read_record(out)
+    except DataError:
+        return None  # damaged or from an older wildsim: process again
+    return old if {k: old.get(k) for k in key} == key else None
+
+
+def episode_manifest(fixes: pd.DataFrame, segments: pd.DataFrame, episodes: pd.DataFrame, sha: str) -> pd.DataFrame:
+    """One row per episode: individual, track, split, segment, start (UTC), duration, fixes, extent, fix range."""
     t = fixes.t.to_numpy()
     ex, ey = fixes.x.to_numpy(), fixes.y.to_numpy()
     i0, i1 = episodes.i0.to_numpy(), episodes.i1.to_numpy()
     ext = [math.hypot(np.ptp(ex[a:b]), np.ptp(ey[a:b])) for a, b in zip(i0, i1, strict=True)]
     sg = segments.iloc[episodes.segment.to_numpy()]
-    manifest = pd.DataFrame({
+    return pd.DataFrame({
         "episode": np.arange(len(episodes)), "individual": sg.individual.to_numpy(), "track": sg.track.to_numpy(),
         "split": sg.split.to_numpy(), "segment": episodes.segment.to_numpy(),
         "start": sg.start.reset_index(drop=True) + pd.to_timedelta(episodes.t0.to_numpy(), unit="s"),
         "duration": t[i1 - 1] - t[i0], "fixes": i1 - i0, "extent_m": ext, "i0": i0, "i1": i1,
         "source_sha256": sha})
-    segments = segments.astype({"individual": str, "track": str})
-    summ = summary(raw, fixes, segments, manifest, report, cfg)
-    record = key | {"source": str(csv), "crs": crs, "report": report, "summary": summ,
-                    "split": {s: sorted(k for k, v in split.items() if v == s) for s in SPLITS}}
-    tables = {"fixes.parquet": fixes, "segments.parquet": segments,
-              "manifest.parquet": manifest.astype({"individual": str, "track": str})}
+
+
+def _write_folder(out: Path, record: dict, tables: dict[str, pd.DataFrame]) -> None:
+    """The processed folder, written whole beside ``out`` and renamed into place; ``record`` gains the tables'
+    SHA-256."""
     with _new_folder(out) as tmp:
         for name, table in tables.items():
             table.to_parquet(tmp / name, index=False)
         record["files"] = {name: file_sha256(tmp / name) for name in PARQUETS}
         (tmp / "ingest.json").write_text(json.dumps(record, indent=2, default=str) + "\n")
         (tmp / "summary.md").write_text(summary_markdown(record) + "\n")
-    bar.update()
-    bar.close()
-    return record | {"cached": False}
 
 
 PARQUETS = ("fixes.parquet", "segments.parquet", "manifest.parquet")
