@@ -1,6 +1,11 @@
 """The main job: the rule-based baseline on CRW, EE, POI and LPOI, a PPO policy trained on CRW, videos.
 
-    python -m eval.main [--episodes 100] [--ppo-steps 1000000] [--out results/main] [--video-steps 600]
+    python -m eval.main [--episodes 100] [--ppo-steps 1000000] [--out outputs/main] [--video-steps 600]
+    python -m eval.main --out results/main --fidelity-out results/fidelity   # regenerate the committed results
+
+Outputs go to the untracked ``outputs/`` by default, so running the main job never rewrites a committed file;
+the committed ``results/main`` and ``results/fidelity`` change only when asked for with ``--out`` and
+``--fidelity-out``.
 
 1. Evaluates the baseline on ``paper-single`` on the paired episode seeds 42.., prints the paper-metric
    table beside the paper's Table 2 (rule-based rows) and writes it to ``<out>/baseline_table.md``.
@@ -9,7 +14,7 @@
    checkpoint against the baseline on the same 100 CRW episodes, prints the comparison with the paired
    test and writes ``<out>/ppo_vs_baseline.md``.
 3. Compares the kinematic and the dynamic fidelity (a MuJoCo quadrotor under a velocity controller) on the
-   baseline, CRW, ``--fidelity-episodes`` paired episodes (``eval.fidelity``): ``results/fidelity/``.
+   baseline, CRW, ``--fidelity-episodes`` paired episodes (``eval.fidelity``): ``<fidelity-out>/``.
 4. Renders one CRW episode (seed 42) of each policy: ``<out>/episode.mp4`` (baseline) and
    ``<out>/ppo_episode.mp4``; and the baseline's episode in dynamic fidelity, ``<out>/dynamic_episode.mp4``
    (with a close-up of the tilting drone).
@@ -33,14 +38,15 @@ TABLE_METRICS = ("total_reward", "distance_reward", "disturbance_penalty", "calm
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--episodes", type=int, default=100, help="episodes per behaviour (paper: 100)")
-    ap.add_argument("--out", type=Path, default=Path("results/main"))
+    ap.add_argument("--out", type=Path, default=Path("outputs/main"), help="output folder (untracked by default)")
     ap.add_argument("--video-steps", type=int, default=600, help="steps of the rendered episode (2048 = all)")
     ap.add_argument("--no-video", action="store_true")
     ap.add_argument("--ppo-steps", type=int, default=1_000_000, help="PPO training budget on CRW (0: skip PPO)")
     ap.add_argument("--runs", type=Path, default=Path("runs"), help="where the PPO run folder goes")
     ap.add_argument("--fidelity-episodes", type=int, default=50,
                     help="episodes of the kinematic vs dynamic comparison (0: skip)")
-    ap.add_argument("--fidelity-out", type=Path, default=Path("results/fidelity"))
+    ap.add_argument("--fidelity-out", type=Path, default=Path("outputs/fidelity"),
+                    help="output folder of the fidelity comparison (untracked by default)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     summaries = evaluate("baseline", "paper-single", list(animals.synthetic()), args.episodes, 42, args.out, {})
