@@ -26,6 +26,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from wildsim import files
+
 FORMAT = 2
 _NUMPY_TAG = "__numpy__"
 
@@ -48,8 +50,7 @@ def _encode(obj, where: str):
         arr = np.asarray(obj)
         if arr.dtype.hasobject:
             raise TypeError(f"checkpoint: {where} is a numpy array of Python objects, which cannot be stored safely")
-        data = torch.frombuffer(bytearray(np.ascontiguousarray(arr).tobytes()), dtype=torch.uint8) if arr.size \
-            else torch.zeros(0, dtype=torch.uint8)
+        data = torch.from_numpy(np.ascontiguousarray(arr).reshape(-1).view(np.uint8).copy())  # one copy of the bytes
         return {_NUMPY_TAG: data, "dtype": arr.dtype.str, "shape": list(arr.shape),
                 "scalar": isinstance(obj, np.generic)}
     if obj is None or isinstance(obj, bool | int | float | str | torch.Tensor):
@@ -61,8 +62,7 @@ def _encode(obj, where: str):
 def _decode(obj):
     if isinstance(obj, dict):
         if _NUMPY_TAG in obj:
-            arr = np.frombuffer(obj[_NUMPY_TAG].numpy().tobytes(), dtype=np.dtype(obj["dtype"]))
-            arr = arr.reshape(obj["shape"]).copy()
+            arr = obj[_NUMPY_TAG].numpy().view(np.dtype(obj["dtype"])).reshape(obj["shape"]).copy()
             return arr[()] if obj["scalar"] else arr
         return {k: _decode(v) for k, v in obj.items()}
     if isinstance(obj, list):
@@ -92,8 +92,9 @@ def _feed(h, obj) -> None:
     elif isinstance(obj, torch.Tensor):
         t = obj.detach().cpu().contiguous()
         head = f"{t.dtype}|{tuple(t.shape)}".encode()
-        raw = t.reshape(-1).view(torch.uint8).numpy().tobytes() if t.numel() else b""
-        h.update(b"t" + struct.pack("<q", len(head)) + head + struct.pack("<q", len(raw)) + raw)
+        raw = t.reshape(-1).view(torch.uint8).numpy()  # hashed in place, not copied
+        h.update(b"t" + struct.pack("<q", len(head)) + head + struct.pack("<q", raw.nbytes))
+        h.update(raw)
     elif isinstance(obj, dict):
         h.update(b"d" + struct.pack("<q", len(obj)))
         for k, v in obj.items():
@@ -121,16 +122,10 @@ def save_checkpoint(tree: dict, path: str | Path) -> None:
     """Write ``tree`` (plain types, tensors and numpy arrays) atomically to ``path`` with its digest."""
     path = Path(path)
     content = _encode(tree, "checkpoint")
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        with open(tmp, "wb") as f:
-            torch.save({"format": FORMAT, "sha256": digest(content), "content": content}, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)  # a full disk or an interrupt leaves no partial file behind
-        raise
+    with files.replacing(path) as tmp, open(tmp, "wb") as f:  # a full disk or an interrupt leaves no partial file
+        torch.save({"format": FORMAT, "sha256": digest(content), "content": content}, f)
+        f.flush()
+        os.fsync(f.fileno())
 
 
 def load_checkpoint(path: str | Path) -> dict:
