@@ -301,6 +301,7 @@ class Run:
                 raise ConfigError(f"resume: the env config that {self.dir / 'config.json'} resolves to today differs "
                                   f"from the one the run was created with (wildsim's defaults changed?)")
             lock_run_folder(self.dir)
+            self.config_sha256 = saved["sha256"]
             self.resuming = (self.dir / "last.pt").is_file()
             if not self.resuming:
                 print(f"resume: {self.dir} has no last.pt (stopped before its first checkpoint): starting it "
@@ -312,9 +313,8 @@ class Run:
             lock_run_folder(self.dir)
             self.resuming = False
             doc = _normal({"algo": algo, "args": dataclasses.asdict(args), "env": env_doc})
-            doc["sha256"] = config_digest(doc)
+            doc["sha256"] = self.config_sha256 = config_digest(doc)
             files.write_text(self.dir / "config.json", json.dumps(doc, indent=2) + "\n")
-        self.config_sha256 = read_run_config(self.dir)["sha256"]
         self.writer = SummaryWriter(str(self.dir / "tb"), flush_secs=10)
         self.history: list[dict] = []
         if self.resuming and (self.dir / "eval.csv").is_file():
@@ -360,8 +360,10 @@ class Run:
 
     def _clear_outputs(self) -> None:
         """Remove what an attempt that never wrote last.pt left (it is redone from step 0)."""
-        for name in ("eval.csv", "best.pt", "summary.json", ".last.pt.tmp", ".best.pt.tmp"):
+        for name in ("eval.csv", "best.pt", "summary.json"):
             (self.dir / name).unlink(missing_ok=True)
+        for tmp in self.dir.glob(".*.tmp-*"):  # wildsim.files' temporary files of a killed write
+            tmp.unlink(missing_ok=True)
         shutil.rmtree(self.dir / "tb", ignore_errors=True)
 
     def _last_good(self) -> str:
