@@ -23,7 +23,7 @@ import psutil
 from wildsim.config import resolve
 from wildsim.contract import ACTION_SIZE
 from wildsim.rollout import unroll
-from wildsim.sim import Simulator
+from wildsim.sim import ObsLayout, Simulator
 
 TOLERANCE = 0.05
 
@@ -65,7 +65,7 @@ def rendering(frames: int = 2048, samples: int = 16, width: int = 640, height: i
     from wildsim import baselines, render
 
     cfg = resolve("paper-single", behaviour="crw")
-    layout = Simulator(cfg, n_envs=1).layout
+    layout = ObsLayout(cfg.n_drones, cfg.n_animals)
     sim, snaps = render.record_episode(cfg, lambda o: baselines.act(o, layout, baselines.BaselineParams()),
                                        seed=42, max_steps=frames)
     every = max(1, len(snaps) // samples)
