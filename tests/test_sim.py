@@ -449,12 +449,17 @@ def test_species_preset_file(tmp_path):
         resolve("paper-single", species="unicorn")
 
 
-def test_unsafe_spawn_raises_a_clear_error():
-    # Two drones on one animal that spawn 1-2 m from it cannot keep 25 m from the animal.
-    from wildsim.config import DroneType
+def test_unsafe_spawn_raises_a_clear_error(monkeypatch):
+    # Two drones on one animal that spawn 1-2 m from it cannot keep 25 m from the animal: refused at construction
+    from wildsim import spawn
+    from wildsim.config import ConfigError, DroneType
 
     near = DroneType("near", spawn_min=1.0, spawn_max=2.0)
     cfg = resolve("paper-multi", drones=[near, near], **{"world.safe_tries": 3})
+    with pytest.raises(ConfigError, match=r"only 0\.00% of start draws are safe"):
+        Simulator(cfg, n_envs=1, seed=0)
+    # and should a reset still find no safe start (the construction-time estimate let it through), it says so
+    monkeypatch.setattr(spawn, "check_feasible", lambda spec: None)
     with pytest.raises(RuntimeError, match="no safe spawn in 3 tries"):
         Simulator(cfg, n_envs=1, seed=0)
 

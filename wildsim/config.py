@@ -74,6 +74,9 @@ DRONE_TYPES: dict[str, DroneType] = {
 }
 
 
+DRONE_SPAWNS = ("same-side", "spread")
+
+
 @dataclass(frozen=True)
 class WorldConfig:
     dt: float = 0.1  # s per env step
@@ -85,6 +88,8 @@ class WorldConfig:
     bounds: float | None = None  # m, optional square world half-width (animals reflect); paper: none
     safe_margin: float = 20.0  # m, fleets: spawn distances >= hard radius + margin
     safe_tries: int = 100  # fleets: reset attempts before a clear error
+    drone_spawn: str = "same-side"  # same-side (the authors': every drone at camera yaw U(-x, x) from its target) |
+    # spread (drones sharing a target at yaws spread evenly around it, 360 / n deg apart, each with the same jitter)
 
     def validate(self) -> None:
         _check(self.dt > 0.0, "world.dt", "must be > 0")
@@ -93,6 +98,8 @@ class WorldConfig:
         _check(self.animal_speed_max > 0.0, "world.animal_speed_max", "must be > 0")
         _check(self.bounds is None or self.bounds > 0.0, "world.bounds", "must be None or > 0")
         _check(self.safe_tries >= 1, "world.safe_tries", "must be >= 1")
+        _check(self.drone_spawn in DRONE_SPAWNS, "world.drone_spawn",
+               f"must be one of {DRONE_SPAWNS}, got {self.drone_spawn!r}")
 
 
 @dataclass(frozen=True)
@@ -334,6 +341,8 @@ class ObservationConfig:
 
 REWARD_TERMS = ("trade", "align", "sep", "bonus", "speed", "yaw", "turn", "lost", "state",
                 "prox_drone", "prox_animal", "hard")
+SEP_BEARINGS = ("horizontal", "3d")
+PROXIMITY_MEANS = ("pairs", "nearest")
 
 
 @dataclass(frozen=True)
@@ -364,10 +373,24 @@ class RewardConfig:
     prox_animal_k: float = 1.5
     hard_radius: float = 5.0  # m, drone-drone and drone-animal
     terminate_on_hard: bool = False
-    sep_min_xy: float = 5.0  # m, drone pairs closer than this horizontally are ignored by sep
+    sep_bearing: str = "horizontal"  # sep's bearings: horizontal (the authors': z zeroed) | 3d (animal -> drone)
+    sep_require_visible: bool = False  # sep counts only drones that see their target (authors: off)
+    sep_min_xy: float = 5.0  # m, sep skips a drone this close horizontally to the animal
+    proximity_mean: str = "pairs"  # pairs (the authors': mean over every drone-drone and every drone-animal
+    # pair) | nearest (per drone, its nearest other drone and nearest animal, then the mean over drones)
+    one_drone_weights: tuple[tuple[str, float], ...] | None = None  # used instead of ``weights`` (and no hard
+    # stop) when the fleet has one drone: paper-multi's authors switch to the single-drone reward there
 
     def weight(self, term: str) -> float:
         return dict(self.weights).get(term, 0.0)
+
+    def for_fleet(self, n_drones: int) -> RewardConfig:
+        """The reward a fleet of ``n_drones`` is scored by: with one drone and ``one_drone_weights`` set, those
+        weights and no hard-safety stop (the authors' switch to the single-drone reward), else this one."""
+        if n_drones == 1 and self.one_drone_weights is not None:
+            return dataclasses.replace(self, weights=self.one_drone_weights, one_drone_weights=None,
+                                       terminate_on_hard=False)
+        return self
 
     def validate(self) -> None:
         _check(0.0 <= self.alpha <= 1.0, "reward.alpha", f"must be in [0, 1], got {self.alpha}")
@@ -375,9 +398,15 @@ class RewardConfig:
         for name in ("beta_speed", "beta_yaw", "beta_turn"):
             _check(getattr(self, name) >= 0.0, f"reward.{name}", "must be >= 0")
         _check(self.exponent > 0.0, "reward.exponent", "must be > 0")
-        for k, w in self.weights:
-            _check(k in REWARD_TERMS, "reward.weights", f"unknown term {k!r}; terms are {REWARD_TERMS}")
-            _check(math.isfinite(w), "reward.weights", f"weight of {k!r} must be finite")
+        for field in ("weights", "one_drone_weights"):
+            for k, w in getattr(self, field) or ():
+                _check(k in REWARD_TERMS, f"reward.{field}", f"unknown term {k!r}; terms are {REWARD_TERMS}")
+                _check(math.isfinite(w), f"reward.{field}", f"weight of {k!r} must be finite")
+        _check(self.sep_bearing in SEP_BEARINGS, "reward.sep_bearing",
+               f"must be one of {SEP_BEARINGS}, got {self.sep_bearing!r}")
+        _check(self.proximity_mean in PROXIMITY_MEANS, "reward.proximity_mean",
+               f"must be one of {PROXIMITY_MEANS}, got {self.proximity_mean!r}")
+        _check(self.sep_min_xy >= 0.0, "reward.sep_min_xy", "must be >= 0")
         _check(self.lost_grace >= 1, "reward.lost_grace", "must be >= 1")
         for name in ("prox_drone_radius", "prox_animal_radius", "hard_radius"):
             _check(getattr(self, name) > 0.0, f"reward.{name}", "must be > 0")
@@ -385,11 +414,17 @@ class RewardConfig:
             _check(getattr(self, name) > 0.0, f"reward.{name}", "must be > 0")
 
 
+TEAM_ASSIGNMENTS = ("fixed", "random")
+RANDOM_TEAM = "random:"  # ``drones=random:D1,D2,D3``: these types, dealt to the drones afresh each episode
+
+
 @dataclass(frozen=True)
 class EnvConfig:
     """The whole simulator configuration."""
 
     drones: tuple[DroneType, ...] = (DRONE_TYPES["D2-single"],)
+    team_assignment: str = "fixed"  # fixed (drone k is drones[k]) | random (the types of ``drones`` dealt to the
+    # drones afresh each episode, seeded by the episode: the paper's mixed teams; CLI ``drones=random:D1,D2,D3``)
     n_animals: int = 1
     animal_kind: str = "mammal"  # MJCF model of the animals: mammal | bird
     species: str | None = None  # species preset applied to movement (jackal | pigeon | lapwing | file)
@@ -427,6 +462,12 @@ class EnvConfig:
                f"must be mammal or bird, got {self.animal_kind!r}")
         _check(self.fidelity in FIDELITIES, "fidelity", f"must be one of {FIDELITIES}, got {self.fidelity!r}")
         _check(self.n_threads >= 0, "n_threads", "must be >= 0")
+        _check(self.team_assignment in TEAM_ASSIGNMENTS, "team_assignment",
+               f"must be one of {TEAM_ASSIGNMENTS}, got {self.team_assignment!r}")
+        if self.team_assignment == "random":
+            flight = {(d.z_min, d.z_max, d.yaw_rate) for d in self.drones}
+            _check(len(flight) == 1, "team_assignment",
+                   "random teams deal sensing and speed; their drone types must share z_min, z_max and yaw_rate")
         for part in (self.world, self.resources, self.movement, self.disturbance, self.response, self.wind,
                      self.reward, self.observation, self.dynamics, self.replay):
             part.validate()
@@ -528,6 +569,8 @@ def _paper_multi() -> EnvConfig:
             weights=(("trade", 0.7), ("align", 0.3), ("sep", 0.10), ("bonus", 0.10), ("speed", -1.0),
                      ("yaw", -1.0), ("turn", -1.0), ("lost", -0.01), ("state", -1.0),
                      ("prox_drone", -0.75), ("prox_animal", -0.30), ("hard", -1.5)),
+            one_drone_weights=(("trade", 0.9), ("align", 0.1), ("speed", -1.0), ("yaw", -1.0), ("turn", -1.0),
+                               ("lost", -0.01)),
             terminate_on_hard=True),
     )
 
@@ -712,7 +755,8 @@ def resolve(preset: str | EnvConfig = "paper-single", **overrides: Any) -> EnvCo
 
     Overrides are dotted paths (``**{"reward.alpha": 0.5}``), double-underscore paths
     (``reward__alpha=0.5``), top-level fields, or the aliases ``behaviour`` and ``wind_kind``.
-    ``drones`` accepts type names (``"D1,D2,D3"``); ``species`` applies a species preset's movement.
+    ``drones`` accepts type names (``"D1,D2,D3"``, or ``"random:D1,D2,D3"`` to deal them to the drones afresh
+    each episode, ``team_assignment``); ``species`` applies a species preset's movement.
     """
     if isinstance(preset, EnvConfig):
         cfg = preset
@@ -726,7 +770,10 @@ def resolve(preset: str | EnvConfig = "paper-single", **overrides: Any) -> EnvCo
     for raw_key, value in overrides.items():
         key = ALIASES.get(raw_key, raw_key.replace("__", "."))
         if key == "drones":
-            cfg = dataclasses.replace(cfg, drones=drones_from_names(value))
+            team = cfg.team_assignment
+            if isinstance(value, str) and value.startswith(RANDOM_TEAM):
+                value, team = value[len(RANDOM_TEAM):], "random"
+            cfg = dataclasses.replace(cfg, drones=drones_from_names(value), team_assignment=team)
             continue
         cfg = _replace_path(cfg, key.split("."), value, key)
     if species is not None:

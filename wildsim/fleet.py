@@ -8,6 +8,7 @@ yaw command ``a_theta`` times theta_max.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,11 +58,12 @@ class DroneConstants:
     spawn_max: np.ndarray  # (D,) m
     ed: FullShapeED
     eda: FullShape
+    by_type: FullShapeED  # the (D,) values of ``ed``'s fields, drone type k of the config at index k
 
 
 def _full(v, shape: tuple) -> np.ndarray:
-    """``v`` broadcast over leading axes to ``shape``, as a contiguous copy."""
-    return np.ascontiguousarray(np.broadcast_to(v, shape))
+    """``v`` broadcast over leading axes to ``shape``, as a contiguous, writable copy."""
+    return np.broadcast_to(np.asarray(v, dtype=np.float64), shape).copy()
 
 
 def drone_constants(cfg: EnvConfig, n_envs: int) -> DroneConstants:
@@ -74,18 +76,26 @@ def drone_constants(cfg: EnvConfig, n_envs: int) -> DroneConstants:
     v_min = np.array([t.v_min for t in dr])
     v_max = np.array([t.v_max for t in dr])
     z_max = np.array([t.z_max for t in dr])
-    ed = FullShapeED(
-        half_hfov=_full(half_hfov, (e, d)), half_vfov=_full(half_vfov, (e, d)), range=_full(view_range, (e, d)),
-        v_min=_full(v_min, (e, d)), v_span=_full(v_max - v_min, (e, d)), v_max=_full(v_max, (e, d)),
-        theta_max=_full(np.radians([t.theta_max_deg for t in dr]), (e, d)),
-        yaw_rate=_full([t.yaw_rate for t in dr], (e, d)), z_min=_full([t.z_min for t in dr], (e, d)),
-        z_max=_full(z_max, (e, d)))
+    by_type = FullShapeED(
+        half_hfov=half_hfov, half_vfov=half_vfov, range=view_range, v_min=v_min, v_span=v_max - v_min, v_max=v_max,
+        theta_max=np.radians([t.theta_max_deg for t in dr]), yaw_rate=np.array([t.yaw_rate for t in dr]),
+        z_min=np.array([t.z_min for t in dr]), z_max=z_max)
+    ed = FullShapeED(**{f.name: _full(getattr(by_type, f.name), (e, d)) for f in dataclasses.fields(FullShapeED)})
     eda = FullShape(half_hfov=_full(ed.half_hfov[:, :, None], (e, d, a)),
                     half_vfov=_full(ed.half_vfov[:, :, None], (e, d, a)), range=_full(ed.range[:, :, None], (e, d, a)))
     return DroneConstants(
         half_hfov=half_hfov, half_vfov=half_vfov, view_range=view_range, z_max=z_max,
         multiplier=np.array([t.multiplier for t in dr]), spawn_min=np.array([t.spawn_min for t in dr]),
-        spawn_max=np.array([t.spawn_max for t in dr]), ed=ed, eda=eda)
+        spawn_max=np.array([t.spawn_max for t in dr]), ed=ed, eda=eda, by_type=by_type)
+
+
+def deal(c: DroneConstants, ids: np.ndarray, team: np.ndarray) -> None:
+    """Give envs ``ids`` the drone types ``team`` (len(ids), D), indices into the config's drones: their rows of
+    ``c.ed`` and ``c.eda`` are rewritten in place (random teams, at each reset)."""
+    for f in dataclasses.fields(FullShapeED):
+        getattr(c.ed, f.name)[ids] = getattr(c.by_type, f.name)[team]
+    for f in dataclasses.fields(FullShape):
+        getattr(c.eda, f.name)[ids] = getattr(c.ed, f.name)[ids][..., None]
 
 
 def check_action(action: np.ndarray, n_envs: int, n_drones: int) -> np.ndarray:

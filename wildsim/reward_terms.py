@@ -6,15 +6,16 @@ term           (E,) value, mean over drones unless said
 =============  ===============================================================================================
 trade          clip((alpha (1 - D_bar) + (1 - alpha) mean r_dist) / s_r, 0, 1): disturbance-distance trade-off
 align          how centred each drone's target is in its camera (0 if not visible)
-sep            viewpoint separation of drone pairs watching the same animal (0 with one drone)
+sep            viewpoint separation of drone pairs around the animal they share (0 with one drone)
 bonus          1 if every drone sees its target
 speed          speed penalty (beta_speed v / v_max) ** q
 yaw            yaw penalty (beta_yaw |theta| / theta_max) ** q
 turn           direction reversal penalty
 lost           consecutive steps without the target
 state          fraction of animals not calm (mean over animals)
-prox_drone     proximity to the nearest other drone (0 with one drone)
-prox_animal    proximity to the nearest animal
+prox_drone     drone-drone proximity, mean over the pairs (0 with one drone; ``proximity_mean=nearest``: each
+               drone's nearest other drone, mean over drones)
+prox_animal    drone-animal proximity, mean over the pairs (``nearest``: each drone's nearest animal)
 hard           1 if any drone-animal or drone-drone distance is below ``reward.hard_radius``
 =============  ===============================================================================================
 """
@@ -64,31 +65,56 @@ def reward_terms(vw: View, tvis: np.ndarray, d_total: np.ndarray, reversal: np.n
         "lost": mean1(dr.lost),
         "state": mean1(an.response != mv.CALM),
         "prox_drone": zeros,
-        "prox_animal": mean1(np.maximum.reduce(reward.proximity(da, rc.prox_animal_radius, rc.prox_animal_k),
-                                               axis=2)),
+        "prox_animal": proximity_mean(reward.proximity(da, rc.prox_animal_radius, rc.prox_animal_k),
+                                      rc.proximity_mean),
     }
     hard = (da < rc.hard_radius).any(axis=(1, 2))
     if d > 1:
         dd = np.linalg.norm(dr.pos[:, :, None, :] - dr.pos[:, None, :, :], axis=-1) + np.eye(d) * 1e9  # (E, D, D)
-        terms["prox_drone"] = reward.proximity(dd, rc.prox_drone_radius, rc.prox_drone_k).max(axis=2).mean(axis=1)
+        terms["prox_drone"] = drone_proximity(reward.proximity(dd, rc.prox_drone_radius, rc.prox_drone_k),
+                                              rc.proximity_mean)
         hard = hard | np.any(dd < rc.hard_radius, axis=(1, 2))
-        terms["sep"] = separation_term(dr.pos, an.pos, tvis, target, rc.sep_min_xy)
+        terms["sep"] = separation_term(dr.pos, an.pos, tvis, target, rc)
     terms["hard"] = hard.astype(np.float64)
     metric = mean1(np.where(tvis, 1.0 - tdist / c.range, 0.0))
     return terms, metric, d_bar, hard
 
 
-def separation_term(pos: np.ndarray, apos: np.ndarray, tvis: np.ndarray, target: np.ndarray, sep_min_xy: float
+def proximity_mean(p: np.ndarray, how: str) -> np.ndarray:
+    """(E,) drone-animal proximity from its (E, D, A) pair values: ``pairs`` the mean over every pair (the
+    authors'), ``nearest`` each drone's largest (its nearest animal's), then the mean over drones."""
+    return p.mean(axis=(1, 2)) if how == "pairs" else mean1(p.max(axis=2))
+
+
+def drone_proximity(p: np.ndarray, how: str) -> np.ndarray:
+    """(E,) drone-drone proximity from its (E, D, D) pair values (the diagonal is 0): ``pairs`` the mean over the
+    D (D - 1) / 2 pairs (the authors'), ``nearest`` each drone's nearest other drone's, then the mean over drones."""
+    if how == "pairs":
+        i, j = np.triu_indices(p.shape[1], 1)
+        return p[:, i, j].mean(axis=1)
+    return p.max(axis=2).mean(axis=1)
+
+
+def separation_term(pos: np.ndarray, apos: np.ndarray, tvis: np.ndarray, target: np.ndarray, rc: RewardConfig
                     ) -> np.ndarray:
-    """(E,) ``reward.separation`` of drones (E, D, 3) watching their targets among animals (E, A, 3), world frame
-    m; pairs closer than ``sep_min_xy`` m horizontally do not count."""
+    """(E,) ``reward.separation`` of the drones (E, D, 3) around their targets among the animals (E, A, 3), world
+    frame, m.
+
+    Bearings run from each animal to each drone: horizontal (z zeroed, the authors') or 3-D by
+    ``rc.sep_bearing``. A drone within ``rc.sep_min_xy`` m horizontally of the animal is skipped, and so, with
+    ``rc.sep_require_visible``, is one that does not see its target.
+    """
     d, a = pos.shape[1], apos.shape[1]
     q = pos[:, :, None, :] - apos[:, None, :, :]  # (E, D, A, 3) animal -> drone
+    far = np.hypot(q[..., 0], q[..., 1]) >= rc.sep_min_xy  # (E, D, A)
+    if rc.sep_bearing == "horizontal":
+        q = q.copy()
+        q[..., 2] = 0.0
     q = q / np.maximum(np.linalg.norm(q, axis=-1, keepdims=True), 1e-12)
     assigned = target[:, None] == np.arange(a)[None, :]  # (D, A)
-    watch = tvis[:, :, None] & assigned[None]  # (E, D, A)
+    watch = far & assigned[None]  # (E, D, A)
+    if rc.sep_require_visible:
+        watch = watch & tvis[:, :, None]
     pair = np.triu(np.ones((d, d), bool), 1)
-    dxy = np.linalg.norm(pos[:, :, None, :2] - pos[:, None, :, :2], axis=-1)  # (E, D, D)
-    valid = (watch[:, :, None, :] & watch[:, None, :, :] & pair[None, :, :, None]
-             & (dxy >= sep_min_xy)[..., None])
+    valid = watch[:, :, None, :] & watch[:, None, :, :] & pair[None, :, :, None]
     return reward.separation(q, valid)

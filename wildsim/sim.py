@@ -31,7 +31,7 @@ from wildsim import disturbance as dist_model
 from wildsim import movement as mv
 from wildsim.config import EnvConfig
 from wildsim.episode import TERMINATION_REASONS, EpisodeStats, termination_reason
-from wildsim.fleet import check_action, decode_action, drone_constants
+from wildsim.fleet import check_action, deal, decode_action, drone_constants
 from wildsim.flight import DroneState, make_flight
 from wildsim.observation import (
     ANIMAL_FEATURES,
@@ -83,11 +83,16 @@ class Simulator:
         self.n_envs, self.n_drones, self.n_animals = n_envs, cfg.n_drones, cfg.n_animals
         self.autoreset = autoreset
         e, d, a = n_envs, self.n_drones, self.n_animals
+        self.random_team = cfg.team_assignment == "random"
+        self.team = np.tile(np.arange(d), (e, 1))  # (E, D) which of cfg.drones each drone is this episode
         self.consts = c = drone_constants(cfg, e)  # per-drone constants, (D,) and at full shape
         self.half_hfov, self.half_vfov, self.view_range = c.half_hfov, c.half_vfov, c.view_range
-        self.z_max, self.multiplier, self.spawn_min, self.spawn_max = c.z_max, c.multiplier, c.spawn_min, c.spawn_max
+        self.z_max, self.spawn_min, self.spawn_max = c.z_max, c.spawn_min, c.spawn_max
+        # disturbance multipliers, (D,), or per env (E, 1, D) for random teams
+        self.multiplier = np.tile(c.multiplier, (e, 1, 1)) if self.random_team else c.multiplier
         self.target = np.arange(d) % a  # round-robin assignment a*_d = d mod N_a
         self._drone_idx = np.arange(d)
+        self.reward_cfg = cfg.reward.for_fleet(d)  # the reward this fleet is scored by (RewardConfig.for_fleet)
         self.s_r = float(np.mean(reward.normaliser(c.view_range, cfg.reward.alpha, cfg.disturbance.s_xy,
                                                    cfg.disturbance.s_z)))
         self.layout = ObsLayout(d, a)
@@ -164,7 +169,10 @@ class Simulator:
             if self.uses_resource_map:
                 self.tables[i] = resources.simplex_tables([map_seed])[0]
         given = self.animal_model.reset(self.animal_params, self.animals, ids, self.gens)  # behaviour state
-        start = draw_starts(self.spawn, self.gens, ids, given)
+        team = None
+        if self.random_team:
+            team = self._deal(ids)
+        start = draw_starts(self.spawn, self.gens, ids, given, team)
         if self.n_pois:
             self.pois[ids] = episode_pois(self.tables[ids], cfg, self.n_pois)
         self.keys[ids] = keys
@@ -184,6 +192,25 @@ class Simulator:
         self.flight.reset(ids, start.dpos, start.yaw)
         self.episodes.reset(ids)
 
+    def _deal(self, ids: np.ndarray) -> np.ndarray:
+        """Random teams: deal the config's drone types to the drones of envs ``ids`` afresh, each env from its own
+        generator; their constants, multipliers and constant observation features follow. Returns the deal."""
+        team = np.stack([self.gens[i].permutation(self.n_drones) for i in ids])
+        self.team[ids] = team
+        c = self.consts
+        deal(c, ids, team)
+        self.multiplier[ids, 0] = c.multiplier[team]
+        out = self._obs64[ids]
+        write_constant(out, self.layout, self.cfg.reward.alpha, c.ed.range[ids], c.ed.half_hfov[ids],
+                       c.ed.half_vfov[ids], self.target)
+        self._obs64[ids] = out
+        return team
+
+    @property
+    def drone_types(self) -> np.ndarray:
+        """(E, D) the type name of each drone this episode (``cfg.drones``, dealt afresh for random teams)."""
+        return np.array([t.name for t in self.cfg.drones])[self.team]
+
     # ------------------------------------------------------------------------------------------
     # State snapshots (for resumable training).
 
@@ -192,7 +219,7 @@ class Simulator:
         return {"keys": self.keys, "step_count": self.step_count, "tables": self.tables, "pois": self.pois,
                 "wind": self.wind, "wind_base": self.wind_base, "obs": self.obs, "_obs64": self._obs64,
                 "visible": self.visible, "_axes": self._axes, "_cmd_axes": self._cmd_axes,
-                "_stats": self.episodes.sums, "_resp_steps": self.episodes.response_steps}
+                "_stats": self.episodes.sums, "_resp_steps": self.episodes.response_steps, "team": self.team}
 
     def get_state(self) -> dict:
         """A copy of every per-env state (generators, drones, animals, episode statistics, observation):
@@ -205,6 +232,9 @@ class Simulator:
         arrays, model_arrays = self._state_arrays(), self.animal_model.state_arrays(self.animal_params)
         state = snapshot.check(state, self.n_envs, arrays, model_arrays)
         snapshot.restore(state, arrays, self.gens, self.drones, self.animals, model_arrays)
+        if self.random_team:  # the dealt types' constants (the observation's part is in ``_obs64``)
+            deal(self.consts, self._all, self.team)
+            self.multiplier[:, 0] = self.consts.multiplier[self.team]
         self.flight.set_state(state.get("flight", {}))
 
     # ------------------------------------------------------------------------------------------
@@ -251,7 +281,7 @@ class Simulator:
         tv, vw = self._sense(self._all, stepping=True)
 
         # 5. Reward and termination.
-        rc = cfg.reward
+        rc = self.reward_cfg
         terms, metric, d_bar, hard = reward_terms(vw, tv, d_total, reversal, dr, an, self.target, self.consts.ed,
                                                   self.s_r, rc)
         rew = reward.total(terms, rc)

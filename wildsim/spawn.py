@@ -11,7 +11,7 @@ from typing import NamedTuple
 import numpy as np
 
 from wildsim import resources
-from wildsim.config import EnvConfig
+from wildsim.config import ConfigError, EnvConfig
 from wildsim.fleet import DroneConstants
 from wildsim.geometry import norm, view_direction
 from wildsim.terrain import ground_height
@@ -43,6 +43,11 @@ class SpawnSpec:
     z_max: np.ndarray  # (D,) m above the ground
     safe: float  # m, the smallest drone-drone and drone-animal distance at a start
     always_safe: bool  # every start is safe by construction: the check is skipped
+    yaw_offset: np.ndarray  # (D,) rad added to each drone's spawn yaw (``world.drone_spawn``)
+
+
+FEASIBILITY_DRAWS = 4096  # starts drawn at construction to estimate how often a start is safe
+MAX_SPAWN_FAILURE = 1e-6  # largest accepted chance that a reset finds no safe start in ``world.safe_tries``
 
 
 def spawn_spec(cfg: EnvConfig, consts: DroneConstants, target: np.ndarray, pitch: float) -> SpawnSpec:
@@ -53,8 +58,41 @@ def spawn_spec(cfg: EnvConfig, consts: DroneConstants, target: np.ndarray, pitch
     safe = cfg.reward.hard_radius + cfg.world.safe_margin
     always = bool(cfg.n_drones == 1 and cfg.n_animals == 1 and consts.spawn_min.min() >= safe
                   and np.all(consts.spawn_max * np.sin(pitch) <= consts.z_max))
-    return SpawnSpec(cfg, cfg.n_drones, cfg.n_animals, target, pitch, consts.spawn_min, consts.spawn_max,
-                     consts.z_max, safe, always)
+    spec = SpawnSpec(cfg, cfg.n_drones, cfg.n_animals, target, pitch, consts.spawn_min, consts.spawn_max,
+                     consts.z_max, safe, always, spawn_yaw_offsets(target, cfg.world.drone_spawn))
+    if not always:
+        check_feasible(spec)
+    return spec
+
+
+def spawn_yaw_offsets(target: np.ndarray, how: str) -> np.ndarray:
+    """(D,) rad added to the spawn yaws: 0 for ``same-side``; for ``spread`` the k-th of the n drones sharing a
+    target gets 2 pi k / n, so they start around it, evenly spread (a drone alone on its target gets 0)."""
+    offset = np.zeros(target.shape[0])
+    if how == "spread":
+        for animal in np.unique(target):
+            mine = np.nonzero(target == animal)[0]
+            offset[mine] = 2.0 * np.pi * np.arange(mine.size) / mine.size
+    return offset
+
+
+def check_feasible(spec: SpawnSpec) -> None:
+    """``ConfigError`` when a reset would too often find no safe start in ``world.safe_tries`` draws (the chance,
+    estimated from ``FEASIBILITY_DRAWS`` fixed-seed draws, above ``MAX_SPAWN_FAILURE``), so a run fails now, at
+    construction, rather than at some reset hours in."""
+    u = np.random.default_rng(0).random((FEASIBILITY_DRAWS, uniforms_per_env(spec)))
+    start = start_state(spec, u)
+    p = float(np.mean(_is_safe(spec, start.apos, start.dpos)))
+    tries = spec.cfg.world.safe_tries
+    if p == 1.0 or (p > 0.0 and tries * np.log1p(-p) < np.log(MAX_SPAWN_FAILURE)):
+        return
+    hint = ("; world.drone_spawn=spread starts the drones sharing a target around it" if
+            spec.cfg.world.drone_spawn == "same-side" and len(np.unique(spec.target)) < spec.n_drones else "")
+    raise ConfigError(
+        f"world.drone_spawn: only {p:.2%} of start draws are safe (every drone-drone and drone-animal distance >= "
+        f"reward.hard_radius + world.safe_margin = {spec.safe} m), so a reset would fail its "
+        f"world.safe_tries = {tries} draws too often{hint}, or widen the drones' spawn distances or lower "
+        f"world.safe_margin")
 
 
 def uniforms_per_env(spec: SpawnSpec) -> int:
@@ -62,13 +100,15 @@ def uniforms_per_env(spec: SpawnSpec) -> int:
     return 4 * spec.n_animals + 3 * spec.n_drones + 1
 
 
-def start_state(spec: SpawnSpec, u: np.ndarray, given: tuple | None = None) -> Start:
+def start_state(spec: SpawnSpec, u: np.ndarray, given: tuple | None = None, team: np.ndarray | None = None
+                ) -> Start:
     """Start state of k envs from their uniforms (k, 4 A + 3 D + 1), vectorised.
 
     Animals: uniform-radius position within the spawn radius, uniform heading, speed U(0, max); or the
     ``given`` animals' (position (k, A, 3), heading (k, A, 3), speed (k, A)), the uniforms then unused.
     Drones: camera yaw U(-20, 20) deg, placed at target - view_dir * U(spawn_min, spawn_max) so
-    that each starts looking at its target; speed U(0, 5). Wind: uniform direction.
+    that each starts looking at its target; speed U(0, 5). Wind: uniform direction. ``team``: (k, D) which of
+    the config's drone types each drone is this episode (random teams), else drone k is type k.
     """
     w, d, a = spec.cfg.world, spec.n_drones, spec.n_animals
     k = u.shape[0]
@@ -78,7 +118,10 @@ def start_state(spec: SpawnSpec, u: np.ndarray, given: tuple | None = None) -> S
     aspeed = u[:, 3 * a:4 * a] * w.animal_speed_max
     o = 4 * a
     yaw = np.radians((2.0 * u[:, o:o + d] - 1.0) * w.drone_spawn_yaw_deg)
-    stand = spec.spawn_min + u[:, o + d:o + 2 * d] * (spec.spawn_max - spec.spawn_min)
+    if spec.yaw_offset.any():
+        yaw = np.angle(np.exp(1j * (yaw + spec.yaw_offset)))  # wrapped to (-pi, pi]
+    lo, hi = (spec.spawn_min, spec.spawn_max) if team is None else (spec.spawn_min[team], spec.spawn_max[team])
+    stand = lo + u[:, o + d:o + 2 * d] * (hi - lo)
     dspeed = u[:, o + 2 * d:o + 3 * d] * w.drone_spawn_speed_max
     wind_dir = (2.0 * u[:, -1] - 1.0) * np.pi
     apos = np.stack([radius * np.cos(bearing), radius * np.sin(bearing), np.zeros((k, a))], -1)
@@ -99,15 +142,15 @@ def _is_safe(spec: SpawnSpec, apos: np.ndarray, dpos: np.ndarray) -> np.ndarray:
     return (dd.min(axis=(1, 2)) >= spec.safe) & (da.min(axis=(1, 2)) >= spec.safe) & np.all(below, 1)
 
 
-def draw_starts(spec: SpawnSpec, gens: list[np.random.Generator], ids: np.ndarray, given: tuple | None = None
-                ) -> Start:
+def draw_starts(spec: SpawnSpec, gens: list[np.random.Generator], ids: np.ndarray, given: tuple | None = None,
+                team: np.ndarray | None = None) -> Start:
     """Start states of envs ``ids`` (``start_state``), each from its own generator ``gens[i]``'s uniforms, redrawn
     per env until safe (``_is_safe``). ``given``: the animals' (position, heading, speed) from the animal model,
-    else drawn."""
+    else drawn. ``team``: (len(ids), D) each drone's type this episode (``start_state``)."""
     w = spec.cfg.world
     width = uniforms_per_env(spec)
     u = np.stack([gens[i].random(width) for i in ids])
-    state = list(start_state(spec, u, given))
+    state = list(start_state(spec, u, given, team))
     if spec.always_safe:
         return Start(*state)
     bad = np.arange(len(ids))
@@ -118,7 +161,8 @@ def draw_starts(spec: SpawnSpec, gens: list[np.random.Generator], ids: np.ndarra
         for j in bad:
             u[j] = gens[ids[j]].random(width)
         part_given = None if given is None else tuple(v[bad] for v in given)
-        for full, part in zip(state, start_state(spec, u[bad], part_given), strict=True):
+        part_team = None if team is None else team[bad]
+        for full, part in zip(state, start_state(spec, u[bad], part_given, part_team), strict=True):
             full[bad] = part
     raise RuntimeError(
         f"env {int(ids[bad[0]])}: no safe spawn in {w.safe_tries} tries (every drone-drone and drone-animal "
