@@ -59,9 +59,9 @@ def snapshot(sim, info: dict | None = None, env: int = 0) -> dict:
     Returns:
       dict with ``step`` (int), ``time`` (s), ``drone_pos`` (D, 3), ``drone_quat`` (D, 4) airframe attitude
       (dynamic fidelity: tilted), ``drone_yaw`` (D,) camera heading, ``gimbal`` (D,) rad, ``target`` (D,)
-      target animal of each drone, ``animal_pos`` (A, 3), ``animal_quat`` (A, 4), ``response`` (A,) 0 calm /
-      1 avoid / 2 flee, ``disturbance`` (A,), ``reward`` (float), ``visible`` (D, A) bool, ``target_visible``
-      (D,) bool.
+      target animal of each drone, ``vfov_deg`` (D,) each camera's vertical field of view, ``animal_pos``
+      (A, 3), ``animal_quat`` (A, 4), ``response`` (A,) 0 calm / 1 avoid / 2 flee, ``disturbance`` (A,),
+      ``reward`` (float), ``visible`` (D, A) bool, ``target_visible`` (D,) bool.
     """
     e = int(env)
     heading = sim.animals.heading[e]
@@ -74,6 +74,7 @@ def snapshot(sim, info: dict | None = None, env: int = 0) -> dict:
         "drone_yaw": sim.drones.yaw[e].copy(),
         "gimbal": sim.gimbal_angle()[e].copy(),
         "target": np.asarray(sim.target).copy(),
+        "vfov_deg": np.degrees(2.0 * sim.consts.ed.half_vfov[e]),  # this episode's types (random teams deal them)
         "animal_pos": sim.animals.pos[e].copy(),
         "animal_quat": yaw_quat(np.arctan2(heading[:, 1], heading[:, 0])),
         "response": np.asarray(sim.animals.response[e]).astype(np.int64),
@@ -222,6 +223,8 @@ class EpisodeRenderer:
         d.qpos[ids.gimbal_qpos] = snap.get("gimbal", 0.0)  # kinematic: 0, the airframe quat carries the yaw
         d.mocap_pos[ids.animal_mocap] = snap["animal_pos"]
         d.mocap_quat[ids.animal_mocap] = snap["animal_quat"]
+        if "vfov_deg" in snap:
+            m.cam_fovy[ids.camera] = snap["vfov_deg"]
         m.geom_rgba[ids.animal_marker_geom] = RESPONSE_RGBA[np.clip(snap["response"], 0, 2)]
         mujoco.mj_kinematics(m, d)
         mujoco.mj_camlight(m, d)
