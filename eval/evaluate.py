@@ -31,7 +31,6 @@ from tqdm import tqdm
 from wildsim import animals, baselines, cli, evaluation, files
 from wildsim.config import PRESETS, ConfigError, EnvConfig, parse_overrides, resolve, to_dict
 from wildsim.data import DataError
-from wildsim.sim import ObsLayout
 
 LABELS = {"total_reward": "Total reward", "distance_reward": "Distance reward",
           "disturbance_penalty": "Disturbance penalty", "calm": "Calm fraction", "avoid": "Avoid fraction",
@@ -68,8 +67,7 @@ def load_policy(name: str, cfg: EnvConfig, params_file: str | None = None):
     """A batched policy ``obs (E, D, obs) -> action (E, D, 5)``: 'baseline', a run folder or a checkpoint."""
     if name == "baseline":
         params = baselines.BaselineParams.load(params_file) if params_file else baselines.BaselineParams()
-        layout = ObsLayout(cfg.n_drones, cfg.n_animals)
-        return lambda obs: baselines.act(obs, layout, params)
+        return baselines.policy(cfg, params)
     if Path(name).exists():
         from train.policy import CheckpointError, load
 

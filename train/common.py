@@ -44,7 +44,6 @@ from train.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from train.policy import batched
 from wildsim import animals, baselines, evaluation, files
 from wildsim.config import PRESETS, ConfigError, EnvConfig, parse_overrides, resolve, to_dict
-from wildsim.sim import ObsLayout
 
 VALIDATION_SEED = 100_000
 TRAIN_SEED = 1_000_000
@@ -412,9 +411,8 @@ class Run:
     def baseline_score(self) -> float | None:
         """The rule-based baseline's total reward on the same held-out episodes (computed once)."""
         if self._baseline is None and self.cfg is not None:
-            layout = ObsLayout(self.cfg.n_drones, self.cfg.n_animals)
-            df = evaluation.run_episodes(self.cfg, lambda o: baselines.act(o, layout, baselines.BaselineParams()),
-                                         self.args.eval_episodes, first_seed=VALIDATION_SEED)
+            df = evaluation.run_episodes(self.cfg, baselines.policy(self.cfg), self.args.eval_episodes,
+                                         first_seed=VALIDATION_SEED)
             self._baseline = float(df["total_reward"].mean())
         return self._baseline
 
