@@ -11,7 +11,10 @@ behaviour, as in the paper's Table 2); ``label=path`` names it in tables. Withou
 is evaluated on the preset and overrides it was trained with.
 
 Prints mean +- std of total reward (sum of rewards / 2048), distance reward, disturbance penalty,
-calm / avoid / flee fractions and track length; writes per-episode rows to ``<out>/episodes.parquet``,
+calm / avoid / flee fractions and track length, and for fleets the mean drone-to-target distance (m; per drone
+type when the types differ), the mean angular separation (the authors' uniformity score of the drones' bearings,
+``wildsim.fleet_metrics``) and each animal's calm / avoid / flee fractions (several animals); writes per-episode
+rows (every metric, fleet ones included) to ``<out>/episodes.parquet``,
 the summary to ``<out>/summary.md`` and ``summary.json``, and the resolved config to
 ``<out>/config.json``. ``--compare`` writes ``compare.md`` / ``compare.json``: every policy beside the
 first (the reference), mean +- std, and the paired difference of total reward with its Wilcoxon
@@ -22,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 
 import pandas as pd
@@ -34,7 +38,45 @@ from wildsim.data import DataError
 
 LABELS = {"total_reward": "Total reward", "distance_reward": "Distance reward",
           "disturbance_penalty": "Disturbance penalty", "calm": "Calm fraction", "avoid": "Avoid fraction",
-          "flee": "Flee fraction", "length": "Track length (steps)", "track_fraction": "Track fraction"}
+          "flee": "Flee fraction", "length": "Track length (steps)", "track_fraction": "Track fraction",
+          "distance_m": "Mean distance (m)", "angular_separation": "Mean angular sep."}
+
+
+def label(metric: str) -> str:
+    """The table label of a metric column (``distance_m_D1``: per drone type; ``calm_a0``: per animal)."""
+    if metric in LABELS:
+        return LABELS[metric]
+    if metric.startswith("distance_m_"):
+        return f"Mean distance {metric.removeprefix('distance_m_')} (m)"
+    state, _, animal = metric.rpartition("_a")
+    return f"{LABELS[state]}, animal {animal}"
+
+
+def table_metrics(cfg: EnvConfig) -> tuple[str, ...]:
+    """The metrics printed for an env: the paper's single-drone ones; fleets add the mean distance (per type when
+    the types differ), the angular separation, and per-animal response fractions when there are several animals."""
+    if cfg.n_drones == 1:
+        return evaluation.METRICS
+    types = list(dict.fromkeys(t.name for t in cfg.drones))
+    per_type = tuple(f"distance_m_{t}" for t in types) if len(types) > 1 else ()
+    per_animal = tuple(f"{s}_a{j}" for j in range(cfg.n_animals) for s in ("calm", "avoid", "flee")
+                       ) if cfg.n_animals > 1 else ()
+    return evaluation.METRICS + ("distance_m",) + per_type + ("angular_separation",) + per_animal
+
+
+def _cell(mean: float, std: float, metric: str) -> str:
+    """``mean ± std`` (``-`` where undefined, e.g. the angular separation of one drone)."""
+    if not math.isfinite(mean):
+        return "-"
+    fmt = "{:.1f} ± {:.1f}" if metric == "length" or metric.startswith("distance_m") else "{:.3f} ± {:.3f}"
+    return fmt.format(mean, std)
+
+
+def _finite(x):
+    """``x`` (nested dicts of numbers) with NaN as None, for strict JSON."""
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    return None if isinstance(x, float) and not math.isfinite(x) else x
 
 
 def split_label(spec: str) -> tuple[str, str]:
@@ -102,14 +144,10 @@ def format_table(summaries: dict[str, pd.DataFrame], metrics: tuple[str, ...], r
     head = "| Metric | " + " | ".join(c.upper() for c in cols) + " |"
     lines = [head, "|" + "---|" * (len(cols) + 1)]
     for m in metrics:
-        cells = []
-        for c in cols:
-            s = summaries[c]
-            fmt = "{:.1f} ± {:.1f}" if m == "length" else "{:.3f} ± {:.3f}"
-            cells.append(fmt.format(s.loc[m, "mean"], s.loc[m, "std"]))
-        lines.append(f"| {LABELS[m]} | " + " | ".join(cells) + " |")
+        cells = [_cell(summaries[c].loc[m, "mean"], summaries[c].loc[m, "std"], m) for c in cols]
+        lines.append(f"| {label(m)} | " + " | ".join(cells) + " |")
         if reference and m in reference:
-            lines.append(f"| {LABELS[m]} (paper) | " + " | ".join(reference[m].get(c, "") for c in cols) + " |")
+            lines.append(f"| {label(m)} (paper) | " + " | ".join(reference[m].get(c, "") for c in cols) + " |")
     return "\n".join(lines)
 
 
@@ -141,7 +179,7 @@ def evaluate(policy: str, preset: str, behaviours: list[str], episodes: int, fir
         df.to_parquet(tmp, index=False)
     files.write_text(out / "config.json", json.dumps(configs, indent=2, default=str) + "\n")
     files.write_text(out / "summary.json", json.dumps(
-        {b: s[["mean", "std"]].to_dict() for b, s in summaries.items()}, indent=2) + "\n")
+        _finite({b: s[["mean", "std"]].to_dict() for b, s in summaries.items()}), indent=2, allow_nan=False) + "\n")
     return summaries
 
 
@@ -164,27 +202,25 @@ def compare_table(df: pd.DataFrame, labels: list[str], behaviours: list[str],
     ``reference[label][metric][behaviour]``: optional rows quoted from the paper."""
     head = "| Model | Metric | " + " | ".join(b.upper() for b in behaviours) + " |"
     lines, tests = [head, "|---|---|" + "---|" * len(behaviours)], {}
-    for label in labels:
+    for name in labels:
         for i, m in enumerate(metrics):
-            cells = []
-            for b in behaviours:
-                x = df[(df.policy == label) & (df.behaviour == b)][m]
-                cells.append(f"{x.mean():.3f} ± {x.std(ddof=1):.3f}")
-            lines.append(f"| {label if i == 0 else ''} | {LABELS[m]} | " + " | ".join(cells) + " |")
-        paper = (reference or {}).get(label)
+            xs = [df[(df.policy == name) & (df.behaviour == b)][m] for b in behaviours]
+            cells = [_cell(x.mean(), x.std(ddof=1), m) for x in xs]
+            lines.append(f"| {name if i == 0 else ''} | {label(m)} | " + " | ".join(cells) + " |")
+        paper = (reference or {}).get(name)
         if paper:
             for m in metrics:
-                lines.append(f"| {label} (paper) | {LABELS[m]} | " + " | ".join(paper[m].get(b, "") for b in behaviours)
+                lines.append(f"| {name} (paper) | {label(m)} | " + " | ".join(paper[m].get(b, "") for b in behaviours)
                              + " |")
     if len(labels) > 1:
         lines += ["", f"Paired difference of total reward against {labels[0]} on the same seeds "
                       f"(mean; Wilcoxon signed-rank p; episodes won):", "",
                   "| Model | " + " | ".join(b.upper() for b in behaviours) + " |", "|---|" + "---|" * len(behaviours)]
-        for label in labels[1:]:
-            tests[label] = {b: paired_test(df, labels[0], label, b) for b in behaviours}
-            lines.append(f"| {label} | " + " | ".join(
+        for name in labels[1:]:
+            tests[name] = {b: paired_test(df, labels[0], name, b) for b in behaviours}
+            lines.append(f"| {name} | " + " | ".join(
                 f"{t['mean_diff']:+.3f} (p={t['p_wilcoxon']:.1g}; {t['wins']}/{t['n']})"
-                for t in tests[label].values()) + " |")
+                for t in tests[name].values()) + " |")
     return "\n".join(lines), tests
 
 
@@ -202,16 +238,19 @@ def compare(specs: list[str], preset: str, behaviours: list[str], episodes: int,
         frames.append(run_policy(path, preset, behaviours, episodes, first_seed, overrides, params_file, quiet,
                                  label)[0])
     df = pd.concat(frames, ignore_index=True)
-    table, tests = compare_table(df, labels, behaviours, reference=reference)
+    fleet = resolve(preset, behaviour=behaviours[0], **overrides).n_drones > 1
+    metrics = COMPARE_METRICS + (evaluation.FLEET_METRICS if fleet else ())
+    table, tests = compare_table(df, labels, behaviours, metrics, reference=reference)
     header = (f"{', '.join(labels)} on {preset}, {episodes} episodes per behaviour (seeds {first_seed}.."
               f"{first_seed + episodes - 1}), mean ± sample std\n\n")
     with files.replacing(out / "episodes.parquet") as tmp:
         df.to_parquet(tmp, index=False)
     files.write_text(out / "compare.md", header + table + "\n")
-    summary = {label: {b: df[(df.policy == label) & (df.behaviour == b)][list(COMPARE_METRICS)].agg(
+    summary = {label: {b: df[(df.policy == label) & (df.behaviour == b)][list(metrics)].agg(
         ["mean", "std"]).to_dict() for b in behaviours} for label in labels}
-    files.write_text(out / "compare.json", json.dumps({"policies": dict(zip(labels, specs, strict=True)),
-                                                  "summary": summary, "paired_tests": tests}, indent=2) + "\n")
+    files.write_text(out / "compare.json", json.dumps(_finite({"policies": dict(zip(labels, specs, strict=True)),
+                                                          "summary": summary, "paired_tests": tests}),
+                                                  indent=2, allow_nan=False) + "\n")
     if not quiet:
         print(header + table)
         print(f"\nwrote {out}/compare.md, compare.json, episodes.parquet")
@@ -267,7 +306,7 @@ def main(argv: list[str] | None = None) -> None:
                              overrides, args.baseline_params)
     except (ConfigError, DataError) as e:
         raise SystemExit(f"config error: {e}") from e
-    table = format_table(summaries, evaluation.METRICS)
+    table = format_table(summaries, table_metrics(resolve(preset, behaviour=behaviours[0], **overrides)))
     header = (f"{args.policy} on {preset}, {args.episodes} episodes per behaviour (seeds {args.first_seed}.."
               f"{args.first_seed + args.episodes - 1}), mean ± sample std\n\n")
     files.write_text(out / "summary.md", header + table + "\n")

@@ -5,8 +5,11 @@ restarts the finished envs after reading their records here).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
+from wildsim import fleet_metrics as fm
 from wildsim import movement as mv
 from wildsim.geometry import mean1
 
@@ -17,6 +20,7 @@ REASON = {name: code for code, name in enumerate(TERMINATION_REASONS)}
 
 RESPONSES = (mv.CALM, mv.AVOID, mv.FLEE)  # animal response codes counted per episode, in ``EpisodeStats`` order
 SUMS = ("reward", "distance_reward", "disturbance_penalty", "steps")  # columns of ``EpisodeStats.sums``
+RESPONSE_NAMES = ("calm", "avoid", "flee")  # record keys of the ``RESPONSES`` fractions (``calm_a0``: animal 0)
 
 
 def termination_reason(lost: np.ndarray, hard: np.ndarray, failed: np.ndarray) -> np.ndarray:
@@ -30,30 +34,54 @@ class EpisodeStats:
     """Sums over the running episode of every env, and the records of finished ones.
 
     ``sums`` (E, 4): reward, distance metric, D_bar and steps (``SUMS``); ``response_steps`` (E, A, 3): the
-    animal-steps spent calm, avoiding and fleeing (``RESPONSES``). Both are updated in place (snapshots read them).
+    animal-steps spent calm, avoiding and fleeing (``RESPONSES``); ``fleet`` (E, D + 1): each drone's distance to
+    its target, m, then the angular uniformity score (``wildsim.fleet_metrics``; fleets only). All are updated in
+    place (snapshots read them).
+
+    Args:
+      n_envs, n_animals, max_steps: the simulator's. target: (D,) each drone's animal. drone_types: (D,) the drones'
+        type names (per-type distances are recorded by name).
     """
 
-    def __init__(self, n_envs: int, n_animals: int, max_steps: int):
+    def __init__(self, n_envs: int, n_animals: int, max_steps: int, target: np.ndarray, drone_types: Sequence[str]):
         self.max_steps = max_steps
+        self.target = np.asarray(target)
+        d = self.target.shape[0]
         self.sums = np.zeros((n_envs, len(SUMS)))
         self.response_steps = np.zeros((n_envs, n_animals, len(RESPONSES)))
+        self.fleet = np.zeros((n_envs, d + 1))
         self._codes = np.array(RESPONSES)
+        self._types = {name: np.array([i for i, t in enumerate(drone_types) if t == name])
+                       for name in dict.fromkeys(drone_types)}
 
-    def add(self, rew: np.ndarray, metric: np.ndarray, d_bar: np.ndarray, response: np.ndarray) -> None:
-        """Count one step: (E,) reward, distance metric and D_bar, (E, A) animal response codes."""
+    def add(self, rew: np.ndarray, metric: np.ndarray, d_bar: np.ndarray, response: np.ndarray, dist: np.ndarray,
+            dpos: np.ndarray, apos: np.ndarray) -> None:
+        """Count one step: (E,) reward, distance metric and D_bar, (E, A) animal response codes, (E, D, A)
+        drone-animal distances m, (E, D, 3) drone and (E, A, 3) animal positions, world frame m."""
         st = self.sums
         st[:, 0] += rew
         st[:, 1] += metric
         st[:, 2] += d_bar
         st[:, 3] += 1.0
         self.response_steps += response[..., None] == self._codes  # (E, A, 3)
+        d = self.target.shape[0]
+        self.fleet[:, :d] += fm.target_distance(dist, self.target)
+        if d > 1:
+            self.fleet[:, d] += fm.angular_uniformity(fm.bearings_around_closest(dpos, apos, dist))
 
     def records(self, ids: np.ndarray, reason: np.ndarray) -> dict:
-        """``info["episode"]``: per-episode arrays of the finished envs ``ids`` (k,) with their reason codes."""
+        """``info["episode"]``: per-episode (k,) arrays of the finished envs ``ids`` (k,) with their reason codes.
+
+        Besides the paper's single-drone metrics: ``distance_m`` (mean over steps and drones of the drone-to-target
+        distance, m), ``distance_m_<type>`` (the same over the drones of each type), ``angular_separation`` (mean
+        over steps of the uniformity score; NaN with one drone) and each animal's ``calm_a<j>``, ``avoid_a<j>``,
+        ``flee_a<j>`` (fractions of steps)."""
         st = self.sums[ids]
         steps = st[:, 3]
         resp = mean1(self.response_steps[ids])  # (k, 3) mean over animals of steps in each state
-        return {
+        d = self.target.shape[0]
+        dist = self.fleet[ids, :d] / steps[:, None]  # (k, D) m, per drone
+        out = {
             "total_reward": st[:, 0] / self.max_steps,
             "distance_reward": st[:, 1] / steps,
             "disturbance_penalty": st[:, 2] / steps,
@@ -61,9 +89,17 @@ class EpisodeStats:
             "length": steps.astype(np.int64),
             "track_fraction": steps / self.max_steps,
             "reason": reason,
+            "distance_m": dist.mean(axis=1),
         }
+        out.update({f"distance_m_{name}": dist[:, idx].mean(axis=1) for name, idx in self._types.items()})
+        out["angular_separation"] = self.fleet[ids, d] / steps if d > 1 else np.full(len(ids), np.nan)
+        per_animal = self.response_steps[ids] / steps[:, None, None]  # (k, A, 3)
+        for j in range(per_animal.shape[1]):
+            out.update({f"{name}_a{j}": per_animal[:, j, s] for s, name in enumerate(RESPONSE_NAMES)})
+        return out
 
     def reset(self, ids: np.ndarray) -> None:
         """Envs ``ids`` start a new episode."""
         self.sums[ids] = 0.0
         self.response_steps[ids] = 0.0
+        self.fleet[ids] = 0.0

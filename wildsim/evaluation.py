@@ -4,7 +4,10 @@ Episode ``i`` of an evaluation is env seed ``first_seed + i`` (42.. by default),
 any learned policy see identical episodes. Metrics per episode (``Simulator`` episode records):
 total reward = sum of rewards / 2048 (even when an episode ends early), distance reward = per-step
 mean of (1 - d / range) while visible, disturbance penalty = per-step mean of D_bar, calm / avoid /
-flee fractions of animal-steps, length and track fraction.
+flee fractions of animal-steps, length and track fraction; and the fleet metrics of Tables 3-5
+(``wildsim.fleet_metrics``): mean drone-to-target distance in m (``distance_m``, and ``distance_m_<type>`` per
+drone type), the angular uniformity score ``angular_separation`` (NaN with one drone) and each animal's
+calm / avoid / flee fractions (``calm_a0``, ...).
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from wildsim.sim import TERMINATION_REASONS, Simulator
 
 METRICS = ("total_reward", "distance_reward", "disturbance_penalty", "calm", "avoid", "flee", "length",
            "track_fraction")
+FLEET_METRICS = ("distance_m", "angular_separation")  # besides the per-type and per-animal columns
 PAPER_SEED = 42
 
 
@@ -38,14 +42,23 @@ def run_episodes(cfg: EnvConfig, policy: Policy, episodes: int,
 
 
 def episode_rows(records: EpisodeRecords, first_seed: int, first_episode: int = 0) -> list[dict]:
-    """One row per env: ``episode`` (``first_episode`` + env), ``seed`` (``first_seed`` + env), the ``METRICS``
-    and the termination ``reason``."""
+    """One row per env: ``episode`` (``first_episode`` + env), ``seed`` (``first_seed`` + env), the ``METRICS``,
+    the termination ``reason``, then the fleet metrics (every other key of the episode records)."""
     return [{"episode": first_episode + env, "seed": first_seed + env}
             | {m: float(rec[m]) for m in METRICS} | {"reason": TERMINATION_REASONS[int(rec["reason"])]}
+            | {k: float(v) for k, v in rec.items() if k not in METRICS and k != "reason"}
             for env, rec in sorted(records.records.items())]
 
 
-def summarise(df: pd.DataFrame, metrics: tuple[str, ...] = METRICS) -> pd.DataFrame:
-    """Mean and sample std of each metric (rows: metric; columns: mean, std, n)."""
-    return pd.DataFrame({"mean": df[list(metrics)].mean(), "std": df[list(metrics)].std(ddof=1),
-                         "n": len(df)})
+def metric_columns(df: pd.DataFrame) -> tuple[str, ...]:
+    """The metric columns of per-episode rows: ``METRICS``, then the other numeric columns (the fleet metrics) in
+    row order; not the ``episode`` and ``seed`` numbers."""
+    extra = [c for c in df.select_dtypes("number").columns if c not in METRICS and c not in ("episode", "seed")]
+    return METRICS + tuple(extra)
+
+
+def summarise(df: pd.DataFrame, metrics: tuple[str, ...] | None = None) -> pd.DataFrame:
+    """Mean and sample std of each metric (rows: metric; columns: mean, std, n); default: ``metric_columns``.
+    A metric undefined in every episode (``angular_separation`` of one drone) has NaN mean and std."""
+    cols = list(metric_columns(df) if metrics is None else metrics)
+    return pd.DataFrame({"mean": df[cols].mean(), "std": df[cols].std(ddof=1), "n": len(df)})

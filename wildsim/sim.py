@@ -134,7 +134,7 @@ class Simulator:
         self.visible = np.zeros((e, d, a), bool)
         self._axes = np.zeros((e, d, 3, 3))  # camera frames of the last observation (sensing)
         self._cmd_axes = np.zeros((e, d, 3, 3))  # the frames the next action's direction is read in
-        self.episodes = EpisodeStats(e, a, self.cfg.world.max_steps)
+        self.episodes = EpisodeStats(e, a, self.cfg.world.max_steps, self.target, [t.name for t in self.cfg.drones])
 
     # ------------------------------------------------------------------------------------------
     # Reset.
@@ -192,7 +192,8 @@ class Simulator:
         return {"keys": self.keys, "step_count": self.step_count, "tables": self.tables, "pois": self.pois,
                 "wind": self.wind, "wind_base": self.wind_base, "obs": self.obs, "_obs64": self._obs64,
                 "visible": self.visible, "_axes": self._axes, "_cmd_axes": self._cmd_axes,
-                "_stats": self.episodes.sums, "_resp_steps": self.episodes.response_steps}
+                "_stats": self.episodes.sums, "_resp_steps": self.episodes.response_steps,
+                "_fleet_stats": self.episodes.fleet}
 
     def get_state(self) -> dict:
         """A copy of every per-env state (generators, drones, animals, episode statistics, observation):
@@ -260,7 +261,7 @@ class Simulator:
         failed = flags["physics_failure"]
         terminated = lost_out | hard_out | failed
         truncated = (self.step_count >= cfg.world.max_steps) & ~terminated
-        self.episodes.add(rew, metric, d_bar, an.response)
+        self.episodes.add(rew, metric, d_bar, an.response, vw.dist, dr.pos, an.pos)
         info = self._info(terms, rew, metric, d_bar, d_total, d_single, delta, tv)
         info.update(flags)
         done = terminated | truncated

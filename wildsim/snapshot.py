@@ -25,11 +25,14 @@ def capture(arrays: dict[str, np.ndarray], gens: list[np.random.Generator], dron
 
 def check(state: dict, n_envs: int, arrays: dict[str, np.ndarray], model_arrays: dict[str, np.ndarray]) -> dict:
     """``state`` if it fits a simulator of ``n_envs`` envs with these arrays (snapshots from before the dynamic
-    fidelity gain their ``_cmd_axes``); a clear ValueError naming the first mismatch otherwise."""
+    fidelity gain their ``_cmd_axes``, from before the fleet metrics zero sums of them); a clear ValueError naming
+    the first mismatch otherwise."""
     if len(state.get("gens", ())) != n_envs:
         raise ValueError(f"state: snapshot of {len(state.get('gens', ()))} envs, simulator has {n_envs}")
     if "_cmd_axes" not in state and "_axes" in state:  # snapshots from before the dynamic fidelity
         state = dict(state, _cmd_axes=state["_axes"])
+    if "_fleet_stats" not in state and "_fleet_stats" in arrays:  # from before the fleet metrics: they restart at 0
+        state = dict(state, _fleet_stats=np.zeros_like(arrays["_fleet_stats"]))
     for k, v in arrays.items():
         if k not in state:
             raise ValueError(f"state: the snapshot has no {k!r} (not a Simulator.get_state snapshot?)")
