@@ -66,10 +66,11 @@ def test_episode_records_of_the_fleet_metrics_by_hand():
     assert not st.fleet.any()
 
 
-def test_simulator_records_the_mean_target_distance_and_uniformity_of_its_steps():
-    cfg = resolve("paper-multi", drones="D1,D2", n_animals=2, **{"world.max_steps": 6})
-    sim = Simulator(cfg, n_envs=3, seed=11, autoreset=False)
-    act = np.zeros((3, 2, 5))
+@pytest.mark.parametrize("drones", ["D1,D2,D2", "random:D1,D2,D2"])
+def test_simulator_records_the_mean_target_distance_and_uniformity_of_its_steps(drones):
+    cfg = resolve("paper-multi", drones=drones, n_animals=2, **{"world.max_steps": 6})
+    sim = Simulator(cfg, n_envs=4, seed=11, autoreset=False)
+    act = np.zeros((4, 3, 5))
     act[..., 0], act[..., 3] = 1.0, 0.0  # fly forward at half speed
     dist, score = [], []
     for _ in range(6):
@@ -77,14 +78,19 @@ def test_simulator_records_the_mean_target_distance_and_uniformity_of_its_steps(
         d = np.linalg.norm(sim.drones.pos - sim.animals.pos[:, sim.target], axis=-1)  # (E, D)
         dist.append(d)
         all_d = np.linalg.norm(sim.drones.pos[:, :, None] - sim.animals.pos[:, None], axis=-1)
-        near = sim.animals.pos[np.arange(3)[:, None], all_d.argmin(-1)]  # (E, D, 3)
+        near = sim.animals.pos[np.arange(4)[:, None], all_d.argmin(-1)]  # (E, D, 3)
         q = sim.drones.pos - near
         score.append(fm.angular_uniformity(np.arctan2(q[..., 1], q[..., 0])))
     rec = info["episode"]
-    np.testing.assert_array_equal(info["episode_ids"], [0, 1, 2])
-    np.testing.assert_allclose(rec["distance_m"], np.mean(dist, axis=(0, 2)))
-    np.testing.assert_allclose(rec["distance_m_D1"], np.mean(dist, axis=0)[:, 0])
+    np.testing.assert_array_equal(info["episode_ids"], [0, 1, 2, 3])
+    per_drone = np.mean(dist, axis=0)  # (E, D)
+    np.testing.assert_allclose(rec["distance_m"], per_drone.mean(axis=1))
+    is_d1 = sim.drone_types == "D1"  # (E, D): one D1 per env, wherever the deal put it
+    np.testing.assert_allclose(rec["distance_m_D1"], per_drone[is_d1])
+    np.testing.assert_allclose(rec["distance_m_D2"], per_drone[~is_d1].reshape(4, 2).mean(axis=1))
     np.testing.assert_allclose(rec["angular_separation"], np.mean(score, axis=0))
+    if drones.startswith("random"):
+        assert len({tuple(r) for r in sim.drone_types}) > 1  # the deals differ between envs
 
 
 def test_evaluate_cli_writes_the_fleet_columns(tmp_path, capsys):

@@ -39,11 +39,14 @@ class EpisodeStats:
     place (snapshots read them).
 
     Args:
-      n_envs, n_animals, max_steps: the simulator's. target: (D,) each drone's animal. drone_types: (D,) the drones'
-        type names (per-type distances are recorded by name).
+      n_envs, n_animals, max_steps: the simulator's. target: (D,) each drone's animal. drone_types: the type names
+        of the config's drones (per-type distances are recorded by name). team: (E, D) which of them each drone is
+        this episode (the simulator's buffer, read when an episode ends: random teams deal them per episode);
+        None: drone k is type k.
     """
 
-    def __init__(self, n_envs: int, n_animals: int, max_steps: int, target: np.ndarray, drone_types: Sequence[str]):
+    def __init__(self, n_envs: int, n_animals: int, max_steps: int, target: np.ndarray, drone_types: Sequence[str],
+                 team: np.ndarray | None = None):
         self.max_steps = max_steps
         self.target = np.asarray(target)
         d = self.target.shape[0]
@@ -51,8 +54,9 @@ class EpisodeStats:
         self.response_steps = np.zeros((n_envs, n_animals, len(RESPONSES)))
         self.fleet = np.zeros((n_envs, d + 1))
         self._codes = np.array(RESPONSES)
-        self._types = {name: np.array([i for i, t in enumerate(drone_types) if t == name])
-                       for name in dict.fromkeys(drone_types)}
+        self.team = np.tile(np.arange(d), (n_envs, 1)) if team is None else team
+        self._type_names = tuple(dict.fromkeys(drone_types))  # distinct, in config order
+        self._type_of = np.array([self._type_names.index(t) for t in drone_types])  # config drone -> its name
 
     def add(self, rew: np.ndarray, metric: np.ndarray, d_bar: np.ndarray, response: np.ndarray, dist: np.ndarray,
             dpos: np.ndarray, apos: np.ndarray) -> None:
@@ -91,7 +95,10 @@ class EpisodeStats:
             "reason": reason,
             "distance_m": dist.mean(axis=1),
         }
-        out.update({f"distance_m_{name}": dist[:, idx].mean(axis=1) for name, idx in self._types.items()})
+        kind = self._type_of[self.team[ids]]  # (k, D) each drone's type this episode
+        for i, name in enumerate(self._type_names):
+            mine = kind == i  # every type of the config flies in every episode (a deal is a permutation)
+            out[f"distance_m_{name}"] = np.where(mine, dist, 0.0).sum(axis=1) / mine.sum(axis=1)
         out["angular_separation"] = self.fleet[ids, d] / steps if d > 1 else np.full(len(ids), np.nan)
         per_animal = self.response_steps[ids] / steps[:, None, None]  # (k, A, 3)
         for j in range(per_animal.shape[1]):
