@@ -108,9 +108,9 @@ def test_sac_log_prob_is_the_tanh_change_of_variables():
     obs = torch.randn(64, 4)
     torch.manual_seed(1)
     a, logp = actor(obs)
-    mean, log_std = actor.net(obs).chunk(2, -1)
+    mean, log_std = actor.mean_log_std(obs)
     dist = torch.distributions.TransformedDistribution(
-        torch.distributions.Normal(mean, log_std.clamp(sac.LOG_STD_MIN, sac.LOG_STD_MAX).exp()),
+        torch.distributions.Normal(mean, log_std.exp()),
         [torch.distributions.TanhTransform()])
     a = a.clamp(-0.999, 0.999)
     np.testing.assert_allclose(logp.detach(), dist.log_prob(a).sum(-1).detach(), atol=2e-2)

@@ -32,6 +32,7 @@ import socket
 import sys
 import threading
 import time
+import typing
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -119,7 +120,8 @@ _RANGES: dict[str, tuple[float, float, str]] = {
     "eps_end": (0, 1, "in [0, 1]"), "clip": (0, 10, "in (0, 10]"), "alpha_init": (0, 100, "in (0, 100]"),
     "max_grad_norm": (0, 1e6, "in (0, 1e6]"), "value_coef": (0, 100, "in [0, 100]"),
     "entropy_start": (0, 10, "in [0, 10]"), "entropy_end": (0, 10, "in [0, 10]"),
-    "init_log_std": (-20, 5, "in [-20, 5]"),
+    "init_log_std": (-20, 5, "in [-20, 5]"), "grad_clip": (0, 1e6, "in [0, 1e6] (0: no clipping)"),
+    "log_std_min": (-50, 1, "in [-50, 1] (the maximum is 2)"),
 }
 _OPEN_BELOW = {"lr", "gamma", "tau", "clip", "alpha_init", "max_grad_norm"}  # 0 itself is refused
 
@@ -130,8 +132,13 @@ def check_args(args: CommonArgs) -> None:
         raise ConfigError(f"preset: unknown {args.preset!r}; choose from {sorted(PRESETS)}")
     if args.behaviour not in animals.synthetic():
         raise ConfigError(f"behaviour: unknown {args.behaviour!r}; choose from {animals.synthetic()}")
+    hints = typing.get_type_hints(type(args))
     for f in dataclasses.fields(args):
         value = getattr(args, f.name)
+        if typing.get_origin(hints[f.name]) is typing.Literal:
+            if value not in typing.get_args(hints[f.name]):
+                raise ConfigError(f"{f.name}: unknown {value!r}; choose from {list(typing.get_args(hints[f.name]))}")
+            continue
         if f.type not in ("int", "float", int, float):
             continue
         if isinstance(value, bool) or not isinstance(value, int | float) or (f.type in ("int", int)
@@ -147,6 +154,17 @@ def check_args(args: CommonArgs) -> None:
         raise ConfigError(f"hidden: must be one or more layer sizes in 1..8192, got {list(args.hidden)}")
     if getattr(args, "batch_size", 0) > getattr(args, "buffer_size", 10**12):
         raise ConfigError(f"batch_size: {args.batch_size} is larger than buffer_size {args.buffer_size}")
+
+
+def optimise(opt: torch.optim.Optimizer, loss: torch.Tensor, params: list[torch.nn.Parameter],
+             max_norm: float) -> None:
+    """One gradient step: zero the gradients, back-propagate ``loss``, scale the gradients of ``params`` to a total
+    (L2) norm of at most ``max_norm`` (0: no clipping), step ``opt``."""
+    opt.zero_grad()
+    loss.backward()
+    if max_norm > 0:
+        torch.nn.utils.clip_grad_norm_(params, max_norm)
+    opt.step()
 
 
 def env_config(args: CommonArgs) -> EnvConfig:
@@ -210,13 +228,19 @@ def read_run_config(run: str | Path) -> dict:
 
 def resolve_resume(args_cls: type, args: CommonArgs) -> CommonArgs:
     """With ``--resume RUN``: the run's saved arguments; ``--total-steps`` (when not the default) extends the
-    run, ``--progress`` may change."""
+    run, ``--progress`` may change. An option the run's ``config.json`` lacks (the run was created before the
+    option existed) takes the value in ``args_cls.BEFORE``, the behaviour such runs had, not today's default."""
     if args.resume is None:
         return args
     run = Path(args.resume)
     saved = read_run_config(run)["args"]
     known = {f.name for f in dataclasses.fields(args_cls)}
     kw = {k: v for k, v in saved.items() if k in known}
+    older = {k: v for k, v in getattr(args_cls, "BEFORE", {}).items() if k not in saved}
+    if older:
+        print(f"resume: {run} was created before the options {', '.join(sorted(older))}; continuing with the "
+              f"behaviour it had then: " + ", ".join(f"{k}={v}" for k, v in sorted(older.items())))
+        kw.update(older)
     default_total = next(f.default for f in dataclasses.fields(args_cls) if f.name == "total_steps")
     total = saved["total_steps"] if args.total_steps == default_total else args.total_steps  # given: extend
     kw.update(resume=run, total_steps=total, progress=args.progress, runs=Path(saved["runs"]),

@@ -7,10 +7,17 @@ The paper's discretisation (``train.policy``): a direction branch of 26 camera-f
 (``BranchingQNet``) has a shared 2 x 256 LeakyReLU trunk, a scalar value V and one advantage head per
 branch: Q_b = V + A_b - mean(A_b). The target is Double DQN on the branch mean: each branch's next
 action is the online network's argmax, valued by the target network, and the per-branch values are
-averaged, ``y = r + gamma (1 - terminated) mean_b Q'_b(s', argmax_a Q_b(s', a))``; every branch's
-Q_b(s, a_b) regresses on y with the Huber loss (averaged over branches). Soft target updates
-(tau 0.005), epsilon-greedy per branch from 1 to 0.05 over 500 k steps, replay 200 k, learning after
-10 k steps, one gradient step per 10 env steps, minibatch 256, Adam 3e-4, gamma 0.99.
+averaged, ``y = r + gamma (1 - terminated) mean_b Q'_b(s', argmax_a Q_b(s', a))``.
+
+As the authors did (the defaults): the branch mean ``Q(s, a) = mean_b Q_b(s, a_b)`` regresses on y with the
+Huber loss (``--loss branch-mean``); one epsilon coin per env step decides for all branches together, every
+branch random or every branch greedy (``--exploration joint``); gradients are clipped at norm 1
+(``--grad-clip 1.0``). Ours before (still there by name): every branch's Q_b(s, a_b) regresses on y, Huber
+averaged over branches, as in Tavakoli et al. (``--loss per-branch``); one coin per branch
+(``--exploration per-branch``); no clipping (``--grad-clip 0``).
+
+Soft target updates (tau 0.005), epsilon from 1 to 0.05 over 500 k steps, replay 200 k, learning after
+10 k steps, one gradient step per 10 env steps, minibatch 256, Adam 3e-4, gamma 0.99, 2 M steps.
 
 ``last.pt`` holds networks, optimiser, the filled part of the replay buffer, the simulator state and
 RNG states: ``--resume`` continues the same run.
@@ -20,6 +27,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import ClassVar, Literal
 
 import numpy as np
 import torch
@@ -38,6 +46,8 @@ from wildsim.sim import Simulator
 class Args(common.OffPolicyArgs):
     """Branching dueling DQN on the batched simulator."""
 
+    total_steps: int = 2_000_000
+    """environment steps to train for (paper: 2 M)"""
     buffer_size: int = 200_000
     """replay buffer capacity (transitions)"""
     learn_every: int = 10
@@ -45,11 +55,20 @@ class Args(common.OffPolicyArgs):
     tau: float = 0.005
     """soft target update factor (per gradient step)"""
     eps_start: float = 1.0
-    """initial exploration rate (per branch)"""
+    """initial exploration rate"""
     eps_end: float = 0.05
     """final exploration rate"""
     eps_decay_steps: int = 500_000
     """env steps of the linear epsilon decay"""
+    loss: Literal["branch-mean", "per-branch"] = "branch-mean"
+    """branch-mean: Huber(mean_b Q_b(s, a_b), y) (the authors'); per-branch: mean_b Huber(Q_b(s, a_b), y)"""
+    exploration: Literal["joint", "per-branch"] = "joint"
+    """joint: one epsilon coin for all branches (the authors'); per-branch: one coin per branch"""
+    grad_clip: float = 1.0
+    """gradient norm clip (the authors' 1.0; 0: no clipping)"""
+
+    BEFORE: ClassVar[dict] = {"loss": "per-branch", "exploration": "per-branch", "grad_clip": 0.0}
+    """the behaviour of runs created before these options existed (``common.resolve_resume``)"""
 
 
 def epsilon(step: int, args: Args) -> float:
@@ -63,6 +82,29 @@ def td_target(online: BranchingQNet, target: BranchingQNet, nxt: torch.Tensor, r
         best = [q.argmax(-1, keepdim=True) for q in online(nxt)]
         q_next = torch.stack([q.gather(-1, a).squeeze(-1) for q, a in zip(target(nxt), best, strict=True)], -1)
         return rew + gamma * (1.0 - term) * q_next.mean(-1)
+
+
+def td_loss(online: BranchingQNet, target: BranchingQNet, batch: dict[str, torch.Tensor], gamma: float,
+            mode: str) -> tuple[torch.Tensor, torch.Tensor]:
+    """Huber loss of a minibatch (``obs`` (N, obs), ``act`` (N, branches) bin indices, ``rew``, ``next``, ``term``)
+    and the taken actions' values Q_b(s, a_b) (N, branches). ``mode`` "branch-mean": Huber(mean_b Q_b(s, a_b), y)
+    averaged over the batch; "per-branch": Huber(Q_b(s, a_b), y) averaged over the batch, then over branches."""
+    y = td_target(online, target, batch["next"], batch["rew"], batch["term"], gamma)
+    idx = batch["act"].long()
+    taken = torch.stack([qb.gather(-1, idx[:, i:i + 1]).squeeze(-1) for i, qb in enumerate(online(batch["obs"]))],
+                        -1)
+    if mode == "branch-mean":
+        return F.smooth_l1_loss(taken.mean(-1), y), taken
+    return torch.stack([F.smooth_l1_loss(qb, y) for qb in taken.unbind(-1)]).mean(), taken
+
+
+def explore(greedy: np.ndarray, eps: float, rng: np.random.Generator, mode: str,
+            branches: tuple[int, ...] = BRANCHES) -> np.ndarray:
+    """Epsilon-greedy bin indices (N, branches) from the greedy ones: ``mode`` "joint": with probability ``eps``
+    a row's every branch is drawn uniformly, else the row stays greedy; "per-branch": each entry on its own coin."""
+    n, k = greedy.shape
+    coin = rng.random((n, 1) if mode == "joint" else (n, k)) < eps
+    return np.where(coin, rng.integers(0, branches, (n, k)), greedy)
 
 
 def train(args: Args, task=None) -> Path:
@@ -107,27 +149,19 @@ def train(args: Args, task=None) -> Path:
             return np.stack([b.argmax(-1).numpy() for b in q(torch.as_tensor(o))], axis=1)
 
     def update() -> dict[str, float]:
-        b = buffer.sample(args.batch_size, rng)
-        y = td_target(q, q_t, b["next"], b["rew"], b["term"], args.gamma)
-        idx = b["act"].long()
-        qs = [qb.gather(-1, idx[:, i:i + 1]).squeeze(-1) for i, qb in enumerate(q(b["obs"]))]
-        loss = torch.stack([F.smooth_l1_loss(qb, y) for qb in qs]).mean()
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
+        loss, taken = td_loss(q, q_t, buffer.sample(args.batch_size, rng), args.gamma, args.loss)
+        common.optimise(opt, loss, list(q.parameters()), args.grad_clip)
         with torch.no_grad():
             for p, pt in zip(q.parameters(), q_t.parameters(), strict=True):
                 pt.mul_(1.0 - args.tau).add_(p, alpha=args.tau)
-        return {"td": loss.item(), "q_mean": float(torch.stack(qs).mean().detach())}
+        return {"td": loss.item(), "q_mean": float(taken.mean().detach())}
 
     next_log = run.step + 100 * args.num_envs
     obs = env.obs[:, 0].copy()
     losses: dict[str, list[float]] = {}
     n = args.num_envs
     while run.step < args.total_steps:
-        idx = greedy(obs)
-        explore = rng.random((n, len(BRANCHES))) < epsilon(run.step, args)
-        idx = np.where(explore, rng.integers(0, BRANCHES, (n, len(BRANCHES))), idx)
+        idx = explore(greedy(obs), epsilon(run.step, args), rng, args.exploration)
         nxt, rew, term, _trunc, info = env.step(decode_bins(idx)[:, None])
         buffer.add(**transitions(obs, idx.astype(np.float32), nxt, rew, term, info))
         obs = nxt[:, 0].copy()

@@ -16,8 +16,11 @@ the critic's value of the true final observation (``info["final_obs"]``); termin
 
 Hyperparameters (the paper's): 2 x 256 LeakyReLU networks, Adam 3e-4 decayed linearly to 10 %, clip
 0.2, GAE 0.95, gamma 0.99, value coefficient 0.5, grad clip 0.5, entropy 0.02 -> 0.002, rollout 2048
-env steps (64 envs x 32), 10 epochs, minibatch 256 (drone-samples), log-std initialised at -1,
-actions clipped to [-1, 1] by the simulator (evaluation uses clip(mean)).
+env steps (64 envs x 32), 10 epochs, minibatch 256 (drone-samples), log-std initialised at -1, 3 M steps.
+Actions are tanh-squashed with the log-prob correction, as PPO's (``--distribution tanh-gaussian``, the
+default, ``train.squashed``: the rollout stores the squashed action and both log-probabilities are computed
+from it; evaluation uses tanh(mean)); ``--distribution gaussian`` is ours before: the Gaussian's samples,
+clipped to [-1, 1] by the simulator (evaluation uses clip(mean)). The entropy bonus is the base Gaussian's.
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ import torch
 import tyro
 from torch import nn
 
-from train import common, ppo
+from train import common, ppo, squashed
 from train.policy import mlp, policy_section
 from wildsim import cli
 from wildsim.contract import ACTION_SIZE, BatchedEnv
@@ -78,9 +81,10 @@ def gae(rewards: np.ndarray, values: np.ndarray, dones: np.ndarray, last_values:
 
 
 class ActorCritic(nn.Module):
-    def __init__(self, obs_dim: int, n_drones: int, hidden: tuple[int, ...], init_log_std: float):
+    def __init__(self, obs_dim: int, n_drones: int, hidden: tuple[int, ...], init_log_std: float,
+                 squash: bool = True):
         super().__init__()
-        self.n_drones = n_drones
+        self.n_drones, self.squash = n_drones, squash
         self.actor = mlp(obs_dim, ACTION_SIZE, hidden)
         self.log_std = nn.Parameter(torch.full((ACTION_SIZE,), init_log_std))
         self.critic = mlp(obs_dim * (n_drones + 1), 1, hidden)
@@ -95,7 +99,17 @@ class ActorCritic(nn.Module):
         return self.critic(self.critic_input(obs)).squeeze(-1)
 
     def dist(self, local: torch.Tensor) -> torch.distributions.Normal:
+        """The Gaussian before the squash (its entropy is the entropy bonus)."""
         return torch.distributions.Normal(self.actor(local), self.log_std.exp())
+
+    def sample(self, dist: torch.distributions.Normal) -> torch.Tensor:
+        """An action (..., A): tanh of a Gaussian sample when squashed."""
+        u = dist.sample()
+        return torch.tanh(u) if self.squash else u
+
+    def log_prob(self, dist: torch.distributions.Normal, act: torch.Tensor) -> torch.Tensor:
+        """Log-probability (...,) of actions (..., A), with the tanh correction when squashed."""
+        return squashed.log_prob(dist, act) if self.squash else dist.log_prob(act).sum(-1)
 
 
 def train(args: Args, task=None) -> Path:
@@ -113,7 +127,7 @@ def train(args: Args, task=None) -> Path:
     if (rollout * d) % args.minibatch:
         raise common.ConfigError(f"minibatch: {rollout * d} drone-samples per rollout is not a multiple of "
                                  f"{args.minibatch}")
-    model = ActorCritic(obs_dim, d, args.hidden, args.init_log_std)
+    model = ActorCritic(obs_dim, d, args.hidden, args.init_log_std, squash=args.distribution == "tanh-gaussian")
     opt = torch.optim.Adam(model.parameters(), lr=args.lr)
     run = common.Run("mappo", args, cfg, None if task is None else task.episodes)
     total_iters = max(1, math.ceil(args.total_steps / rollout))
@@ -124,7 +138,7 @@ def train(args: Args, task=None) -> Path:
         env.set_state(tr["sim"])
 
     def policy_sec() -> dict:
-        return policy_section("gaussian", model.actor, obs_dim, d, args.hidden)
+        return policy_section("gaussian", model.actor, obs_dim, d, args.hidden, squash=ppo.SQUASH[args.distribution])
 
     t_len = args.steps_per_env
     obs_buf = np.zeros((t_len, e, d, obs_dim), np.float32)
@@ -145,9 +159,9 @@ def train(args: Args, task=None) -> Path:
             for t in range(t_len):
                 o = torch.as_tensor(obs)
                 dist = model.dist(o)
-                a = dist.sample()
+                a = model.sample(dist)
                 obs_buf[t], act_buf[t] = obs, a.numpy()
-                logp_buf[t] = dist.log_prob(a).sum(-1).numpy()
+                logp_buf[t] = model.log_prob(dist, a).numpy()
                 val_buf[t] = model.value(o).numpy()
                 nxt, rew, term, trunc, info = env.step(a.numpy())
                 r = np.repeat(rew[:, None], d, 1).astype(np.float32)
@@ -181,7 +195,7 @@ def train(args: Args, task=None) -> Path:
                 joint_obs = flat["obs"][step_i]  # (B, D, obs): the env-step each sample belongs to
                 local = joint_obs[torch.arange(len(idx)), drone_i]
                 dist = model.dist(local)
-                logp = dist.log_prob(flat["act"][idx]).sum(-1)
+                logp = model.log_prob(dist, flat["act"][idx])
                 ratio = torch.exp(logp - flat["logp"][idx])
                 a_ = flat["adv"][idx]
                 surrogate = -torch.min(ratio * a_, ratio.clamp(1 - args.clip, 1 + args.clip) * a_).mean()

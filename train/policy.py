@@ -3,8 +3,10 @@
 A checkpoint (``train.checkpoint``: plain data and tensors only, loaded with ``weights_only=True`` and checked
 against the digest written with it) holds a ``"policy"`` section that needs no training code to run:
 
-    kind        "gaussian" (PPO / MAPPO: action = clip(mean, -1, 1)), "tanh_gaussian" (SAC: action =
-                tanh(mean)) or "branching" (DQN: greedy bin of each branch, decoded to an action)
+    kind        "gaussian" (PPO / MAPPO: the net outputs the mean), "tanh_gaussian" (SAC: action = tanh(mean),
+                the net outputs means and log-stds) or "branching" (DQN: greedy bin of each branch, decoded)
+    squash      "gaussian" only: "tanh" (action = tanh(mean), a tanh-squashed Gaussian, ``train.squashed``) or
+                "clip" (action = clip(mean, -1, 1)); absent in runs saved before the option existed: "clip"
     obs_dim     size of one drone's observation (``wildsim.sim.ObsLayout``)
     n_drones    drones the policy was trained with (1, or the fleet size for MAPPO)
     hidden      hidden layer sizes; activation is LeakyReLU (the paper's)
@@ -32,6 +34,7 @@ from wildsim.contract import ACTION_SIZE
 from wildsim.sim import ObsLayout
 
 KINDS = ("gaussian", "tanh_gaussian", "branching")
+SQUASHES = ("clip", "tanh")  # how a "gaussian" section turns its mean into an action
 
 # DQN's discretisation (the paper's appendix): 26 camera-frame directions ({-1, 0, 1}^3 without 0,
 # normalised), 13 speed bins, 7 camera-yaw bins.
@@ -75,11 +78,14 @@ def decode_bins(idx: np.ndarray) -> np.ndarray:
 
 
 def policy_section(kind: str, net: nn.Module, obs_dim: int, n_drones: int, hidden: tuple[int, ...],
-                   obs_norm: tuple[np.ndarray, np.ndarray] | None = None) -> dict:
-    """The self-contained ``"policy"`` section of a checkpoint."""
-    return {"kind": kind, "obs_dim": int(obs_dim), "n_drones": int(n_drones), "hidden": list(hidden),
-            "obs_norm": None if obs_norm is None else (np.asarray(obs_norm[0]), np.asarray(obs_norm[1])),
-            "state_dict": {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}}
+                   obs_norm: tuple[np.ndarray, np.ndarray] | None = None, squash: str | None = None) -> dict:
+    """The self-contained ``"policy"`` section of a checkpoint (``squash``: "gaussian" sections only)."""
+    section = {"kind": kind, "obs_dim": int(obs_dim), "n_drones": int(n_drones), "hidden": list(hidden),
+               "obs_norm": None if obs_norm is None else (np.asarray(obs_norm[0]), np.asarray(obs_norm[1])),
+               "state_dict": {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}}
+    if squash is not None:
+        section["squash"] = squash
+    return section
 
 
 def read_checkpoint(path: str | Path) -> dict:
@@ -109,6 +115,9 @@ def check_section(section: dict, path: str | Path = "policy") -> None:
     for key in ("obs_dim", "n_drones"):
         if not _positive_int(section.get(key)):
             raise CheckpointError(f"{path}: policy {key} must be a positive integer, got {section.get(key)!r}")
+    if "squash" in section and (section["kind"] != "gaussian" or section["squash"] not in SQUASHES):
+        raise CheckpointError(f"{path}: policy squash must be one of {SQUASHES} for a gaussian policy, got "
+                              f"{section['squash']!r} for a {section['kind']} one")
     hidden = section.get("hidden")
     if not isinstance(hidden, list | tuple) or not hidden or not all(_positive_int(h) for h in hidden):
         raise CheckpointError(f"{path}: policy hidden must be a non-empty list of positive integers, got {hidden!r}")
@@ -145,7 +154,7 @@ def _network(section: dict) -> nn.Module:
 
 def build(section: dict) -> tuple[nn.Module, callable]:
     """Network and its deterministic action function ``(N, obs) float32 tensor -> (N, 5) numpy``."""
-    kind = section["kind"]
+    kind, squash = section["kind"], section.get("squash", "clip")
     net = _network(section)
     net.load_state_dict(section["state_dict"])
     net.eval()
@@ -162,6 +171,8 @@ def build(section: dict) -> tuple[nn.Module, callable]:
         out = net(x)
         if kind == "tanh_gaussian":
             return torch.tanh(out[:, :ACTION_SIZE]).numpy()  # the means (SAC's net outputs means, log-stds)
+        if squash == "tanh":
+            return torch.tanh(out).numpy()
         return out.clamp(-1.0, 1.0).numpy()
 
     return net, act

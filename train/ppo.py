@@ -5,9 +5,12 @@
 The paper's hyperparameters where rsl-rl allows them: actor and critic 2 x 256 LeakyReLU MLPs, Adam
 lr 3e-4 decayed linearly to 10 %, clip 0.2, GAE lambda 0.95, gamma 0.99, value coefficient 0.5, grad
 clip 0.5, entropy coefficient 0.02 -> 0.001 (linear), rollout 8192 (256 envs x 32 steps), minibatch
-256, 4 epochs, state-independent log-std initialised at -1. Differences, because rsl-rl 5.5.1 has
-no such option: its Gaussian has no tanh squash (the simulator clips actions to [-1, 1]; evaluation
-uses clip(mean)); the value loss is clipped (rsl-rl's default); and the two schedules are applied by
+256, 4 epochs, state-independent log-std initialised at -1, 2 M steps. Actions are tanh-squashed with
+the log-prob correction, as in the paper (``--distribution tanh-gaussian``, the default: rsl-rl 5.5.1 has
+no such distribution, ``train.squashed.TanhGaussianDistribution`` adds it through rsl-rl's ``module:Class``
+names; evaluation uses tanh(mean)); ``--distribution gaussian`` is rsl-rl's own Gaussian, ours before
+(the simulator clips actions to [-1, 1]; evaluation uses clip(mean)). Differences, because rsl-rl
+has no such option: the value loss is clipped (rsl-rl's default); and the two schedules are applied by
 this file before every update (rsl-rl has only fixed or KL-adaptive learning rates). Time-outs are
 bootstrapped by rsl-rl from ``extras["time_outs"]``.
 
@@ -24,6 +27,7 @@ import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import ClassVar, Literal
 
 import numpy as np
 import torch
@@ -62,6 +66,16 @@ class Args(common.CommonArgs):
     """gradient norm clip"""
     init_log_std: float = -1.0
     """initial log standard deviation of the Gaussian policy"""
+    distribution: Literal["tanh-gaussian", "gaussian"] = "tanh-gaussian"
+    """tanh-gaussian: actions tanh(u), u Gaussian, with the log-prob correction (the paper's); gaussian: the
+    Gaussian's samples, clipped to [-1, 1] by the simulator"""
+
+    BEFORE: ClassVar[dict] = {"distribution": "gaussian"}
+    """the behaviour of runs created before these options existed (``common.resolve_resume``)"""
+
+
+DISTRIBUTIONS = {"tanh-gaussian": "train.squashed:TanhGaussianDistribution", "gaussian": "GaussianDistribution"}
+SQUASH = {"tanh-gaussian": "tanh", "gaussian": "clip"}  # the saved policy's action from its mean
 
 
 def runner_config(args: Args) -> dict:
@@ -82,8 +96,8 @@ def runner_config(args: Args) -> dict:
                       "desired_kl": None, "use_clipped_value_loss": True},
         "actor": {"class_name": "MLPModel", "hidden_dims": list(args.hidden), "activation": "lrelu",
                   "obs_normalization": False,
-                  "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": math.exp(args.init_log_std),
-                                       "std_type": "log"}},
+                  "distribution_cfg": {"class_name": DISTRIBUTIONS[args.distribution],
+                                       "init_std": math.exp(args.init_log_std), "std_type": "log"}},
         "critic": {"class_name": "MLPModel", "hidden_dims": list(args.hidden), "activation": "lrelu",
                    "obs_normalization": False},
     }
@@ -110,7 +124,8 @@ class _LoggedEnv(RslRlVecEnv):
 
 def actor_policy(alg, args: Args, obs_dim: int) -> dict:
     """The deterministic actor of rsl-rl's ``PPO`` (its policy's MLP) as a checkpoint policy section."""
-    return policy_section("gaussian", alg.get_policy().mlp, obs_dim, 1, args.hidden)
+    return policy_section("gaussian", alg.get_policy().mlp, obs_dim, 1, args.hidden,
+                          squash=SQUASH[args.distribution])
 
 
 def train(args: Args, task=None) -> Path:

@@ -6,9 +6,14 @@ Twin Q-networks with Polyak-averaged targets (tau 0.005), a tanh-squashed Gaussi
 log-prob correction ``log pi(a) = log N(u) - sum log(1 - tanh(u)^2)``, automatic temperature from 0.2
 with target entropy -|A| = -5, a uniform replay buffer (1 M), minibatch 256, one gradient step per
 8 env steps (``update_every``) after ``learning_starts`` uniformly random steps; 2 x 256 LeakyReLU
-networks, Adam 3e-4, gamma 0.99. Envs are stepped together by the batched simulator; time-outs
-bootstrap (only termination cuts the target), the true last observation of a finished episode comes
-from ``info["final_obs"]``.
+networks, Adam 3e-4, gamma 0.99, 800 k steps. Envs are stepped together by the batched simulator;
+time-outs bootstrap (only termination cuts the target), the true last observation of a finished
+episode comes from ``info["final_obs"]``.
+
+As the authors did (the defaults): learning starts after 256 random steps (``--learning-starts 256``), the
+actor's log-std is clamped to [-20, 2] (``--log-std-min -20``), and the gradients of the critics (both together)
+and of the actor are clipped at norm 1 (``--grad-clip 1.0``; the temperature's are not). Ours before (still there
+by name): ``--learning-starts 10000 --log-std-min -5 --grad-clip 0``.
 
 ``last.pt`` holds networks, optimisers, temperature, the filled part of the replay buffer, the
 simulator state and RNG states: ``--resume`` continues the same run.
@@ -19,6 +24,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 import torch
@@ -45,20 +51,34 @@ class Args(common.OffPolicyArgs):
     """target network Polyak factor"""
     alpha_init: float = 0.2
     """initial temperature"""
+    learning_starts: int = 256
+    """env steps of uniformly random actions before learning (the authors' 256)"""
+    log_std_min: float = -20.0
+    """lower clamp of the actor's log-std (the authors' -20; the upper one is 2)"""
+    grad_clip: float = 1.0
+    """gradient norm clip of the critics and of the actor (the authors' 1.0; 0: no clipping)"""
+
+    BEFORE: ClassVar[dict] = {"log_std_min": -5.0, "grad_clip": 0.0}
+    """the behaviour of runs created before these options existed (``common.resolve_resume``)"""
 
 
-LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
+LOG_STD_MAX = 2.0
 
 
 class Actor(nn.Module):
-    def __init__(self, obs_dim: int, hidden: tuple[int, ...]):
+    def __init__(self, obs_dim: int, hidden: tuple[int, ...], log_std_min: float = -20.0):
         super().__init__()
         self.net = mlp(obs_dim, 2 * ACTION_SIZE, hidden)
+        self.log_std_min = log_std_min
+
+    def mean_log_std(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Means and log-stds (N, A) of the Gaussian before the squash, log-std clamped to [log_std_min, 2]."""
+        mean, log_std = self.net(obs).chunk(2, dim=-1)
+        return mean, log_std.clamp(self.log_std_min, LOG_STD_MAX)
 
     def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Sampled tanh-squashed action and its log-probability (N,)."""
-        mean, log_std = self.net(obs).chunk(2, dim=-1)
-        log_std = log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
+        mean, log_std = self.mean_log_std(obs)
         normal = torch.distributions.Normal(mean, log_std.exp())
         u = normal.rsample()
         a = torch.tanh(u)
@@ -132,13 +152,14 @@ def train(args: Args, task=None) -> Path:
     if env.n_drones != 1:
         raise common.ConfigError(f"drones: SAC is single-drone, the config has {env.n_drones} (use train.mappo)")
     obs_dim = env.obs_size
-    actor = Actor(obs_dim, args.hidden)
+    actor = Actor(obs_dim, args.hidden, args.log_std_min)
     q1, q2 = QNet(obs_dim, args.hidden), QNet(obs_dim, args.hidden)
     q1_t, q2_t = QNet(obs_dim, args.hidden), QNet(obs_dim, args.hidden)
     q1_t.load_state_dict(q1.state_dict())
     q2_t.load_state_dict(q2.state_dict())
     log_alpha = torch.tensor(math.log(args.alpha_init), requires_grad=True)
-    q_opt = torch.optim.Adam(list(q1.parameters()) + list(q2.parameters()), lr=args.lr)
+    q_params = list(q1.parameters()) + list(q2.parameters())
+    q_opt = torch.optim.Adam(q_params, lr=args.lr)
     a_opt = torch.optim.Adam(actor.parameters(), lr=args.lr)
     t_opt = torch.optim.Adam([log_alpha], lr=args.lr)
     target_entropy = -float(ACTION_SIZE)
@@ -179,14 +200,10 @@ def train(args: Args, task=None) -> Path:
             q_next = torch.min(q1_t(b["next"], a2), q2_t(b["next"], a2)) - alpha * logp2
             y = b["rew"] + args.gamma * (1.0 - b["term"]) * q_next
         q_loss = F.mse_loss(q1(b["obs"], b["act"]), y) + F.mse_loss(q2(b["obs"], b["act"]), y)
-        q_opt.zero_grad()
-        q_loss.backward()
-        q_opt.step()
+        common.optimise(q_opt, q_loss, q_params, args.grad_clip)
         a, logp = actor(b["obs"])
         actor_loss = (alpha * logp - torch.min(q1(b["obs"], a), q2(b["obs"], a))).mean()
-        a_opt.zero_grad()
-        actor_loss.backward()
-        a_opt.step()
+        common.optimise(a_opt, actor_loss, list(actor.parameters()), args.grad_clip)
         alpha_loss = -(log_alpha * (logp.detach() + target_entropy)).mean()
         t_opt.zero_grad()
         alpha_loss.backward()
