@@ -98,8 +98,9 @@ def main(argv: list[str] | None = None) -> None:
 
 
 def train_ppo(steps: int, runs: Path) -> Path:
-    """``runs/main-ppo-crw``: reused if it finished with this budget and seed 1 and its files check out, else
-    trained afresh."""
+    """``runs/main-ppo-crw``: reused if it finished with this budget and seed 1, records every option of today's
+    PPO (a run from before ``ppo.Args.BEFORE``'s options was trained with the earlier behaviour) and its files
+    check out, else trained afresh."""
     import shutil
 
     from train import ppo
@@ -110,7 +111,11 @@ def train_ppo(steps: int, runs: Path) -> Path:
     if (run / "summary.json").is_file():
         s = json.loads((run / "summary.json").read_text())
         try:
-            usable = read_run_config(run)["args"]["total_steps"] == steps and bool(load_checkpoint(run / "best.pt"))
+            saved = read_run_config(run)["args"]
+            older = sorted(set(ppo.Args.BEFORE) - set(saved))
+            if older:
+                print(f"\nPPO: not reusing {run}: trained before the options {', '.join(older)}")
+            usable = saved["total_steps"] == steps and not older and bool(load_checkpoint(run / "best.pt"))
         except (ConfigError, CheckpointError) as e:  # an older wildsim's run folder, or a damaged one
             print(f"\nPPO: not reusing {run}: {e}")
             usable = False

@@ -18,6 +18,7 @@ Default budgets fit this 2-core CPU machine in about an hour: PPO 2 M steps (the
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import subprocess
 import sys
@@ -28,11 +29,22 @@ from pathlib import Path
 from eval.evaluate import compare
 from eval.paper import PAPER_ROWS
 from train.bench import parse_budgets
+from train.common import read_run_config
 from wildsim import animals, cli, files
+from wildsim.config import ConfigError
 
 DEFAULT_BUDGETS = {"ppo": 2_000_000, "sac": 300_000, "dqn": 1_000_000}
 LEARNERS = ("ppo", "sac", "dqn")
 
+
+
+def _predates(run: Path, algo: str) -> list[str]:
+    """The options of today's ``train.<algo>`` that ``run``'s config.json lacks (it was created before them)."""
+    try:
+        saved = read_run_config(run)["args"]
+    except ConfigError:
+        return []
+    return sorted(set(importlib.import_module(f"train.{algo}").Args.BEFORE) - set(saved))
 
 
 def train_one(algo: str, behaviour: str, steps: int, seed: int, runs: Path) -> dict:
@@ -42,6 +54,10 @@ def train_one(algo: str, behaviour: str, steps: int, seed: int, runs: Path) -> d
     if summary_file.is_file():
         s = json.loads(summary_file.read_text())
         if s["steps"] >= steps and s["seed"] == seed:
+            older = _predates(run, algo)
+            if older:
+                print(f"  reusing {run}, trained before the options {', '.join(older)} (the earlier behaviour); "
+                      f"remove it to retrain with today's defaults")
             return s
     cmd = [sys.executable, "-m", f"train.{algo}", "--preset", "paper-single", "--behaviour", behaviour,
            "--total-steps", str(steps), "--seed", str(seed), "--runs", str(runs), "--name", run.name,

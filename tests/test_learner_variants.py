@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 import torch
 
+from eval import table2
 from train import common, dqn, mappo, ppo, sac, squashed, toy
 from train.checkpoint import save_checkpoint
 from train.policy import CheckpointError, load, mlp, policy_section, read_checkpoint
@@ -315,15 +316,17 @@ def test_an_old_ppo_run_folder_resumes_with_the_gaussian_it_was_trained_with(tmp
 @pytest.mark.parametrize("mod", [dqn, sac, mappo])
 def test_old_run_folders_resume_with_the_behaviour_they_had(tmp_path, mod):
     # A fake run folder (config.json only): resolve_resume reads nothing else.
-    args = mod.Args(runs=tmp_path, name="run", total_steps=64)
+    algo, args = mod.__name__.split(".")[-1], mod.Args(runs=tmp_path, name="run", total_steps=64)
     run = tmp_path / "run"
     run.mkdir()
-    doc = common._normal({"algo": mod.__name__.split(".")[-1], "args": dataclasses.asdict(args), "env": None})
+    doc = common._normal({"algo": algo, "args": dataclasses.asdict(args), "env": None})
     doc["sha256"] = common.config_digest(doc)
     (run / "config.json").write_text(json.dumps(doc))
     new = common.resolve_resume(mod.Args, mod.Args(resume=run))
     assert all(getattr(new, k) == getattr(args, k) for k in mod.Args.BEFORE)  # a new run keeps what it saved
+    assert table2._predates(run, algo) == []
     _make_old(run, mod.Args.BEFORE)
+    assert table2._predates(run, algo) == sorted(mod.Args.BEFORE)  # eval.table2 says so when it reuses one
     old = common.resolve_resume(mod.Args, mod.Args(resume=run))
     assert {k: getattr(old, k) for k in mod.Args.BEFORE} == mod.Args.BEFORE
     assert old.total_steps == 64
