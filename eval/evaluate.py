@@ -35,6 +35,7 @@ from tqdm import tqdm
 from wildsim import animals, baselines, cli, evaluation, files
 from wildsim.config import PRESETS, ConfigError, EnvConfig, parse_overrides, resolve, to_dict
 from wildsim.data import DataError
+from wildsim.episode import TERMINATION_REASONS
 
 LABELS = {"total_reward": "Total reward", "distance_reward": "Distance reward",
           "disturbance_penalty": "Disturbance penalty", "calm": "Calm fraction", "avoid": "Avoid fraction",
@@ -178,9 +179,24 @@ def evaluate(policy: str, preset: str, behaviours: list[str], episodes: int, fir
     with files.replacing(out / "episodes.parquet") as tmp:
         df.to_parquet(tmp, index=False)
     files.write_text(out / "config.json", json.dumps(configs, indent=2, default=str) + "\n")
-    files.write_text(out / "summary.json", json.dumps(
-        _finite({b: s[["mean", "std"]].to_dict() for b, s in summaries.items()}), indent=2, allow_nan=False) + "\n")
+    record = {b: s[["mean", "std"]].to_dict() for b, s in summaries.items()}
+    for b in behaviours:
+        record[b]["endings"] = endings(df[df.behaviour == b])
+    files.write_text(out / "summary.json", json.dumps(_finite(record), indent=2, allow_nan=False) + "\n")
     return summaries
+
+
+def endings(df: pd.DataFrame) -> dict[str, int]:
+    """How many of the episodes in ``df`` ended for each reason (``wildsim.episode.TERMINATION_REASONS``)."""
+    counts = df["reason"].value_counts()
+    return {r: int(counts.get(r, 0)) for r in TERMINATION_REASONS if r != "running"}
+
+
+def endings_line(df: pd.DataFrame, behaviours: list[str]) -> str:
+    """One line per behaviour: the episode endings by reason, e.g. ``CRW: 100 time limit, 0 lost, ...``."""
+    def part(b):
+        return ", ".join(f"{n} {r.replace('_', ' ')}" for r, n in endings(df[df.behaviour == b]).items())
+    return "Episodes ended by: " + "; ".join(f"{b.upper()}: {part(b)}" for b in behaviours)
 
 
 COMPARE_METRICS = ("total_reward", "distance_reward", "disturbance_penalty")
@@ -307,6 +323,7 @@ def main(argv: list[str] | None = None) -> None:
     except (ConfigError, DataError) as e:
         raise SystemExit(f"config error: {e}") from e
     table = format_table(summaries, table_metrics(resolve(preset, behaviour=behaviours[0], **overrides)))
+    table += "\n\n" + endings_line(pd.read_parquet(out / "episodes.parquet"), behaviours)
     header = (f"{args.policy} on {preset}, {args.episodes} episodes per behaviour (seeds {args.first_seed}.."
               f"{args.first_seed + args.episodes - 1}), mean ± sample std\n\n")
     files.write_text(out / "summary.md", header + table + "\n")

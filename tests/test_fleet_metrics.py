@@ -109,6 +109,11 @@ def test_evaluate_cli_writes_the_fleet_columns(tmp_path, capsys):
         assert row in out and row in (tmp_path / "summary.md").read_text()
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["crw"]["mean"]["distance_m"] == pytest.approx(df.distance_m.mean())
+    # endings by reason: 50-step episodes all hit the time limit unless lost or stopped earlier
+    ends = summary["crw"]["endings"]
+    assert set(ends) == {"lost", "hard", "time_limit", "physics_failure"} and sum(ends.values()) == 2
+    assert ends["time_limit"] == int((df.reason == "time_limit").sum())
+    assert f"CRW: {ends['lost']} lost, {ends['hard']} hard, {ends['time_limit']} time limit" in out
 
 
 def test_one_drone_has_no_angular_separation(tmp_path, capsys):
