@@ -27,3 +27,9 @@ def write_text(path: str | Path, text: str) -> None:
     """``Path.write_text``, atomically."""
     with replacing(path) as tmp:
         tmp.write_text(text)
+
+
+def write_bytes(path: str | Path, data: bytes) -> None:
+    """``Path.write_bytes``, atomically."""
+    with replacing(path) as tmp:
+        tmp.write_bytes(data)

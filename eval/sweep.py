@@ -1,0 +1,336 @@
+"""Sweeps: cells of work with stable ids, run on a local process pool or a dask.distributed cluster.
+
+A **cell** is one unit of work (a training run, an evaluation, a fit, a figure): a function ``fn``
+(``"module:function"``), JSON parameters, and the names of the cells whose results it needs. Its **id** is the
+SHA-256 of ``fn``, the parameters and its dependencies' ids, so a changed configuration re-runs exactly the cells it
+affects and the cells that depend on them.
+
+A cell's function runs on a worker as ``fn(params, inputs) -> {"data": JSON, "files": {relative path: bytes}}``,
+where ``inputs`` maps each dependency's name to its result in the same form. The result comes back to the client,
+which writes it, so workers need no shared filesystem. Printed output is captured as the cell's log.
+
+The store is ``<out>/cells/<name>/``: ``cell.json`` (id, fn, params, deps), the result's files, ``log.txt`` and,
+written last, ``result.json``. A cell whose ``result.json`` carries its current id is done and is skipped on the
+next run. A killed sweep therefore resumes where it stopped. A failing cell is recorded in ``error.txt`` and
+reported; the cells that need it are skipped, and the rest go on.
+
+Engines: ``local`` (a process pool over this machine's cores, the default), ``dask`` (a ``distributed.Client`` on
+``tcp://HOST:PORT``, or a local dask cluster). A dask task whose worker dies is rescheduled on another worker.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import contextlib
+import hashlib
+import importlib
+import io
+import json
+import multiprocessing
+import os
+import re
+import shutil
+import time
+import traceback
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from wildsim import files
+
+CONNECT_TIMEOUT_S = 8.0  # s: an unreachable scheduler is reported within 10 s
+NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._=+-]*(/[A-Za-z0-9][A-Za-z0-9._=+-]*)*$")
+
+
+class SweepError(ValueError):
+    """A malformed plan (unknown dependency, cycle, bad name) or an unreachable scheduler."""
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One unit of work: ``fn(params, inputs)`` once every cell named in ``deps`` is done."""
+
+    name: str  # unique in the plan, a relative path such as "table2/train/ppo/crw/s1"
+    fn: str  # "module:function", importable on every worker
+    params: dict = field(default_factory=dict)  # JSON values only
+    deps: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        if not NAME.match(self.name) or ".." in self.name.split("/"):
+            raise SweepError(f"cell name {self.name!r}: use letters, digits and . _ = + - in /-separated parts")
+        if ":" not in self.fn:
+            raise SweepError(f"cell {self.name}: fn {self.fn!r} must be 'module:function'")
+        try:
+            json.dumps(self.params, sort_keys=True, allow_nan=False)
+        except (TypeError, ValueError) as e:
+            raise SweepError(f"cell {self.name}: params are not plain JSON ({e})") from e
+
+
+def canonical(obj: Any) -> str:
+    """The JSON text that ids hash: sorted keys, no spaces, no NaN."""
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+def order(cells: Iterable[Cell]) -> list[Cell]:
+    """The cells in dependency order; ``SweepError`` for a duplicate name, an unknown dependency or a cycle."""
+    by_name: dict[str, Cell] = {}
+    for c in cells:
+        if c.name in by_name:
+            raise SweepError(f"two cells are named {c.name!r}")
+        by_name[c.name] = c
+    for c in by_name.values():
+        for d in c.deps:
+            if d not in by_name:
+                raise SweepError(f"cell {c.name}: unknown dependency {d!r}")
+        parts = c.name.split("/")
+        for k in range(1, len(parts)):
+            if "/".join(parts[:k]) in by_name:
+                raise SweepError(f"cell {c.name}: its folder lies inside cell {'/'.join(parts[:k])}'s")
+    out, state = [], {}
+
+    def visit(name: str, path: tuple[str, ...]) -> None:
+        if state.get(name) == "done":
+            return
+        if state.get(name) == "open":
+            raise SweepError(f"dependency cycle: {' -> '.join(path + (name,))}")
+        state[name] = "open"
+        for d in by_name[name].deps:
+            visit(d, path + (name,))
+        state[name] = "done"
+        out.append(by_name[name])
+
+    for name in by_name:
+        visit(name, ())
+    return out
+
+
+def cell_ids(cells: Iterable[Cell]) -> dict[str, str]:
+    """Each cell's id (16 hex digits): SHA-256 of its fn, params and its dependencies' ids."""
+    ids: dict[str, str] = {}
+    for c in order(cells):
+        text = canonical({"fn": c.fn, "params": c.params, "deps": {d: ids[d] for d in c.deps}})
+        ids[c.name] = hashlib.sha256(text.encode()).hexdigest()[:16]
+    return ids
+
+
+# ---------------------------------------------------------------------------------------------------
+# Executing one cell (on a worker).
+
+def execute(fn: str, params: dict, inputs: dict) -> dict:
+    """Run ``fn(params, inputs)`` with its printed output captured; returns ``{"data", "files", "log",
+    "seconds"}``, or ``{"error", "log", "seconds"}`` when it raised."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):  # one thread per cell (torch reads these at import)
+        os.environ.setdefault(var, "1")
+    buf = io.StringIO()
+    t0 = time.perf_counter()
+    try:
+        module, name = fn.split(":", 1)
+        func = getattr(importlib.import_module(module), name)
+        with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(buf):
+            out = func(params, inputs) or {}
+        data, blobs = out.get("data", {}), out.get("files", {})
+        canonical(data)  # JSON, or the cell fails here rather than in the store
+        if not all(isinstance(k, str) and isinstance(v, bytes) for k, v in blobs.items()):
+            raise TypeError("files must map relative paths to bytes")
+        return {"data": data, "files": blobs, "log": buf.getvalue(), "seconds": time.perf_counter() - t0}
+    except Exception:  # noqa: BLE001  (a cell's failure is data: reported, the sweep goes on)
+        return {"error": traceback.format_exc(), "log": buf.getvalue(), "seconds": time.perf_counter() - t0}
+
+
+# ---------------------------------------------------------------------------------------------------
+# The store.
+
+RESERVED = ("cell.json", "result.json", "log.txt", "error.txt")
+
+
+class Store:
+    """Cell folders under ``<out>/cells/``."""
+
+    def __init__(self, out: Path):
+        self.root = Path(out) / "cells"
+
+    def folder(self, name: str) -> Path:
+        return self.root / name
+
+    def is_done(self, name: str, cid: str) -> bool:
+        try:
+            return json.loads((self.folder(name) / "result.json").read_text()).get("id") == cid
+        except (OSError, ValueError):
+            return False
+
+    def load(self, name: str) -> dict:
+        """A done cell's result as ``{"data", "files"}`` (files as bytes)."""
+        folder = self.folder(name)
+        result = json.loads((folder / "result.json").read_text())
+        return {"data": result["data"],
+                "files": {rel: (folder / rel).read_bytes() for rel in result.get("files", [])}}
+
+    def write(self, cell: Cell, cid: str, result: dict) -> None:
+        """Replace the cell's folder with this result (``result.json`` last, so a half-written cell is not done)."""
+        folder = self.folder(cell.name)
+        if folder.exists():
+            shutil.rmtree(folder)
+        folder.mkdir(parents=True)
+        files.write_text(folder / "cell.json", json.dumps(
+            {"id": cid, "fn": cell.fn, "params": cell.params, "deps": list(cell.deps)}, indent=2) + "\n")
+        files.write_text(folder / "log.txt", result.get("log", ""))
+        if "error" in result:
+            files.write_text(folder / "error.txt", result["error"])
+            return
+        for rel, blob in sorted(result["files"].items()):
+            parts = Path(rel).parts
+            if Path(rel).is_absolute() or ".." in parts or not parts or parts[-1] in RESERVED:
+                raise SweepError(f"cell {cell.name}: file name {rel!r} must be a relative path inside its folder "
+                                 f"and not one of {RESERVED}")
+            (folder / rel).parent.mkdir(parents=True, exist_ok=True)
+            files.write_bytes(folder / rel, blob)
+        files.write_text(folder / "result.json", json.dumps(
+            {"id": cid, "seconds": round(result["seconds"], 3), "data": result["data"],
+             "files": sorted(result["files"])}, indent=2, allow_nan=False) + "\n")
+
+
+# ---------------------------------------------------------------------------------------------------
+# Engines: submit(fn, params, inputs, key) -> future; wait(futures) -> the finished ones.
+
+class LocalEngine:
+    """A process pool over this machine's cores (``spawn``: each worker imports afresh)."""
+
+    def __init__(self, workers: int | None = None):
+        self.workers = workers or os.cpu_count() or 1
+        self.pool = cf.ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"))
+
+    def submit(self, fn: str, params: dict, inputs: dict, key: str):
+        return self.pool.submit(execute, fn, params, inputs)
+
+    @staticmethod
+    def wait(futures) -> set:
+        return cf.wait(futures, return_when=cf.FIRST_COMPLETED)[0]
+
+    @staticmethod
+    def result(future) -> dict:
+        try:
+            return future.result()
+        except Exception as e:  # noqa: BLE001  (a worker process died: the cell failed)
+            return {"error": f"the worker failed: {type(e).__name__}: {e}", "log": "", "seconds": 0.0}
+
+    def close(self) -> None:
+        self.pool.shutdown(cancel_futures=True)
+
+
+class DaskEngine:
+    """A ``distributed.Client`` on ``address`` (``tcp://HOST:PORT``), or on a local cluster of ``workers``
+    single-threaded worker processes on 127.0.0.1 when ``address`` is None."""
+
+    def __init__(self, address: str | None = None, workers: int | None = None, retries: int = 2):
+        import distributed
+
+        self.cluster = None
+        self.retries = retries
+        if address is None:
+            self.cluster = distributed.LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
+                                                    processes=True, host="127.0.0.1", dashboard_address=None)
+            address = self.cluster.scheduler_address
+        try:
+            self.client = distributed.Client(address, timeout=CONNECT_TIMEOUT_S)
+        except (OSError, TimeoutError) as e:
+            raise SweepError(f"--scheduler {address}: no dask scheduler answered within {CONNECT_TIMEOUT_S:.0f} s "
+                             f"({type(e).__name__}); start one with `dask scheduler` and workers with "
+                             f"`dask worker {address}`") from None
+
+    def submit(self, fn: str, params: dict, inputs: dict, key: str):
+        return self.client.submit(execute, fn, params, inputs, key=key, pure=False, retries=self.retries)
+
+    @staticmethod
+    def wait(futures) -> set:
+        import distributed
+
+        return distributed.wait(list(futures), return_when="FIRST_COMPLETED").done
+
+    @staticmethod
+    def result(future) -> dict:
+        try:
+            return future.result()
+        except Exception as e:  # noqa: BLE001  (workers lost past the retries: the cell failed)
+            return {"error": f"dask: {type(e).__name__}: {e}", "log": "", "seconds": 0.0}
+
+    def close(self) -> None:
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+
+def make_engine(scheduler: str | None, workers: int | None = None):
+    """``None``/``"local"``: the process pool; ``"dask-local"``: a local dask cluster; ``tcp://...``: a cluster."""
+    if scheduler in (None, "local"):
+        return LocalEngine(workers)
+    if scheduler == "dask-local":
+        return DaskEngine(None, workers)
+    if not re.match(r"^(tcp|tls)://[^/\s]+:\d+$", scheduler):
+        raise SweepError(f"--scheduler {scheduler!r}: expected local, dask-local or tcp://HOST:PORT")
+    return DaskEngine(scheduler)
+
+
+# ---------------------------------------------------------------------------------------------------
+# The sweep.
+
+@dataclass
+class Outcome:
+    done: list[str] = field(default_factory=list)  # ran now
+    skipped: list[str] = field(default_factory=list)  # already done with the same id
+    failed: dict[str, str] = field(default_factory=dict)  # name -> the error's last line
+    blocked: list[str] = field(default_factory=list)  # a dependency failed
+
+    @property
+    def ok(self) -> bool:
+        return not self.failed and not self.blocked
+
+
+def run(cells: list[Cell], out: Path, engine, progress: Callable[[int, int, str], None] | None = None) -> Outcome:
+    """Run every cell not yet done (dependencies first, as many at once as the engine takes); the outcome.
+
+    ``progress(done, total, name)`` is called as each cell finishes (skipped ones count at the start).
+    """
+    cells = order(cells)
+    ids = cell_ids(cells)
+    store = Store(out)
+    res = Outcome()
+    finished: set[str] = set()
+    for c in cells:
+        if store.is_done(c.name, ids[c.name]):
+            finished.add(c.name)
+            res.skipped.append(c.name)
+    total = len(cells)
+    if progress:
+        progress(len(finished), total, "")
+    pending = [c for c in cells if c.name not in finished]
+    running: dict[Any, Cell] = {}
+    bad: set[str] = set()
+    while pending or running:
+        for c in list(pending):
+            if any(d in bad for d in c.deps):
+                pending.remove(c)
+                bad.add(c.name)
+                res.blocked.append(c.name)
+                if progress:
+                    progress(len(finished) + len(bad), total, c.name)
+            elif all(d in finished for d in c.deps):
+                pending.remove(c)
+                inputs = {d: store.load(d) for d in c.deps}
+                running[engine.submit(c.fn, c.params, inputs, f"{c.name}-{ids[c.name]}")] = c
+        if not running:
+            continue
+        for fut in engine.wait(running):
+            c = running.pop(fut)
+            result = engine.result(fut)
+            store.write(c, ids[c.name], result)
+            if "error" in result:
+                bad.add(c.name)
+                res.failed[c.name] = result["error"].strip().splitlines()[-1]
+            else:
+                finished.add(c.name)
+                res.done.append(c.name)
+            if progress:
+                progress(len(finished) + len(bad), total, c.name)
+    return res

@@ -1,0 +1,190 @@
+"""The sweep engine (``eval.sweep``): stable cell ids, skip-on-rerun, re-running only what a change affects, failing
+cells reported while the rest go on, and the same results through a real dask scheduler and workers on 127.0.0.1
+(one killed mid-run)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from eval import sweep
+from eval.sweep import Cell, SweepError
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def plan(xs=(1, 2, 3), sleep=0.0, fn="sweep_cells:square"):
+    cells = [Cell(f"sq/x{x}", fn, {"x": x, "sleep": sleep}) for x in xs]
+    return cells + [Cell("total", "sweep_cells:total", {}, tuple(c.name for c in cells))]
+
+
+def result(out: Path, name: str) -> dict:
+    return json.loads((out / "cells" / name / "result.json").read_text())
+
+
+def test_ids_are_stable_and_follow_their_dependencies():
+    a, b = sweep.cell_ids(plan()), sweep.cell_ids(plan())
+    assert a == b and len(set(a.values())) == 4
+    changed = sweep.cell_ids(plan(xs=(1, 2, 4)))
+    assert changed["sq/x1"] == a["sq/x1"] and changed["sq/x2"] == a["sq/x2"]
+    assert changed["total"] != a["total"]  # a dependency changed
+    # key order does not matter
+    assert sweep.cell_ids([Cell("c", "m:f", {"a": 1, "b": 2})]) == sweep.cell_ids([Cell("c", "m:f", {"b": 2, "a": 1})])
+
+
+def test_a_local_sweep_runs_writes_and_skips_on_rerun(tmp_path):
+    engine = sweep.LocalEngine(2)
+    try:
+        seen = []
+        res = sweep.run(plan(), tmp_path, engine, progress=lambda d, t, n: seen.append((d, t)))
+        assert res.ok and sorted(res.done) == ["sq/x1", "sq/x2", "sq/x3", "total"]
+        assert seen[0] == (0, 4) and seen[-1] == (4, 4)
+        assert result(tmp_path, "total")["data"] == {"value": 14, "from_files": 14}
+        assert (tmp_path / "cells/sq/x3/value.txt").read_text() == "9"
+        assert "squaring 3" in (tmp_path / "cells/sq/x3/log.txt").read_text()
+        again = sweep.run(plan(), tmp_path, engine)
+        assert again.done == [] and len(again.skipped) == 4
+        # change one cell: it and its dependent re-run, the others are kept
+        changed = sweep.run(plan(xs=(1, 2, 5)), tmp_path, engine)
+        assert sorted(changed.done) == ["sq/x5", "total"] and sorted(changed.skipped) == ["sq/x1", "sq/x2"]
+        assert result(tmp_path, "total")["data"]["value"] == 30
+    finally:
+        engine.close()
+
+
+def test_a_failing_cell_is_reported_and_the_rest_go_on(tmp_path):
+    cells = [Cell("ok", "sweep_cells:square", {"x": 2}),
+             Cell("bad", "sweep_cells:boom", {"why": "on purpose"}),
+             Cell("after-bad", "sweep_cells:total", {}, ("bad",)),
+             Cell("after-ok", "sweep_cells:total", {}, ("ok",))]
+    engine = sweep.LocalEngine(2)
+    try:
+        res = sweep.run(cells, tmp_path, engine)
+    finally:
+        engine.close()
+    assert sorted(res.done) == ["after-ok", "ok"] and res.blocked == ["after-bad"]
+    assert res.failed == {"bad": "RuntimeError: boom: on purpose"} and not res.ok
+    assert "boom: on purpose" in (tmp_path / "cells/bad/error.txt").read_text()
+    assert not (tmp_path / "cells/bad/result.json").exists()
+
+
+def test_a_half_finished_sweep_resumes(tmp_path):
+    # a sweep stopped after two cells (their results written) picks up with the rest
+    engine = sweep.LocalEngine(1)
+    try:
+        sweep.run(plan()[:2], tmp_path, engine)
+        res = sweep.run(plan(), tmp_path, engine)
+    finally:
+        engine.close()
+    assert sorted(res.skipped) == ["sq/x1", "sq/x2"] and sorted(res.done) == ["sq/x3", "total"]
+
+
+@pytest.mark.parametrize("cells, match", [
+    ([Cell("a", "m:f"), Cell("a", "m:g")], "two cells are named 'a'"),
+    ([Cell("a", "m:f", deps=("b",))], "unknown dependency 'b'"),
+    ([Cell("a", "m:f", deps=("b",)), Cell("b", "m:f", deps=("a",))], "dependency cycle"),
+    ([Cell("a", "m:f"), Cell("a/b", "m:f")], "inside cell a"),
+])
+def test_malformed_plans_are_refused(cells, match):
+    with pytest.raises(SweepError, match=match):
+        sweep.order(cells)
+
+
+def test_bad_cells_and_schedulers_are_refused():
+    with pytest.raises(SweepError, match="cell name"):
+        Cell("../up", "m:f")
+    with pytest.raises(SweepError, match="plain JSON"):
+        Cell("a", "m:f", {"x": float("nan")})
+    with pytest.raises(SweepError, match="expected local, dask-local or tcp://HOST:PORT"):
+        sweep.make_engine("http://example.org")
+
+
+def test_an_unreachable_scheduler_is_a_clear_error_within_the_timeout():
+    t0 = time.monotonic()
+    with pytest.raises(SweepError, match=r"no dask scheduler answered within 8 s \(\w+\); start one with `dask sch"):
+        sweep.make_engine("tcp://127.0.0.1:9")
+    assert time.monotonic() - t0 < 30.0  # about 8 s; the bound only catches a hang
+
+
+# ---------------------------------------------------------------------------------------------------
+# A real dask scheduler and two workers on 127.0.0.1
+
+
+def _env():
+    return dict(os.environ, PYTHONPATH=f"{ROOT}{os.pathsep}{ROOT / 'tests'}",
+                DASK_DISTRIBUTED__WORKER__DAEMON="False")
+
+
+def start_cluster(tmp_path: Path, n_workers: int = 2):
+    """``dask scheduler`` and ``n_workers`` ``dask worker`` processes on 127.0.0.1; returns (address, procs)."""
+    bindir = Path(sys.executable).parent
+    sched_file = tmp_path / "scheduler.json"
+    sched = subprocess.Popen([bindir / "dask", "scheduler", "--host", "127.0.0.1", "--port", "0",
+                              "--no-dashboard", "--scheduler-file", sched_file], cwd=ROOT, env=_env(),
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    for _ in range(300):
+        if sched_file.is_file() and sched_file.stat().st_size:
+            break
+        time.sleep(0.1)
+    address = json.loads(sched_file.read_text())["address"]
+    workers = [subprocess.Popen([bindir / "dask", "worker", address, "--nthreads", "1", "--nworkers", "1",
+                                 "--no-dashboard", "--host", "127.0.0.1"], cwd=ROOT, env=_env(),
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+               for _ in range(n_workers)]
+    return address, sched, workers
+
+
+def stop(procs):
+    for p in procs:
+        if p.poll() is None:
+            with_group = p.pid
+            try:
+                os.killpg(with_group, signal.SIGTERM)
+            except (ProcessLookupError, PermissionError):
+                p.terminate()
+    for p in procs:
+        try:
+            p.wait(20)
+        except subprocess.TimeoutExpired:
+            p.kill()
+
+
+@pytest.mark.slow
+def test_dask_workers_give_the_local_results_even_when_one_is_killed(tmp_path):
+    cells = plan(xs=tuple(range(1, 9)), sleep=1.0)
+    local = sweep.LocalEngine(2)
+    try:
+        sweep.run(cells, tmp_path / "local", local)
+    finally:
+        local.close()
+    address, sched, workers = start_cluster(tmp_path)
+    try:
+        engine = sweep.make_engine(address)
+        try:
+            for _ in range(200):
+                if len(engine.client.scheduler_info()["workers"]) == 2:
+                    break
+                time.sleep(0.1)
+            killed = []
+
+            def kill_one(done, total, name):
+                if done >= 2 and not killed:  # mid-run: a worker dies with cells in flight
+                    os.killpg(workers[0].pid, signal.SIGKILL)
+                    killed.append(name)
+
+            res = sweep.run(cells, tmp_path / "dask", engine, progress=kill_one)
+        finally:
+            engine.close()
+    finally:
+        stop([*workers, sched])
+    assert killed and res.ok and len(res.done) == 9
+    for c in cells:
+        assert result(tmp_path / "dask", c.name)["data"] == result(tmp_path / "local", c.name)["data"]
+        assert result(tmp_path / "dask", c.name)["id"] == result(tmp_path / "local", c.name)["id"]
