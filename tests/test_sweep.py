@@ -7,17 +7,14 @@ from __future__ import annotations
 import json
 import os
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
+from dask_cluster import start_cluster, stop, wait_for_workers
 
 from eval import sweep
 from eval.sweep import Cell, SweepError
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def plan(xs=(1, 2, 3), sleep=0.0, fn="sweep_cells:square"):
@@ -117,45 +114,6 @@ def test_an_unreachable_scheduler_is_a_clear_error_within_the_timeout():
 # A real dask scheduler and two workers on 127.0.0.1
 
 
-def _env():
-    return dict(os.environ, PYTHONPATH=f"{ROOT}{os.pathsep}{ROOT / 'tests'}",
-                DASK_DISTRIBUTED__WORKER__DAEMON="False")
-
-
-def start_cluster(tmp_path: Path, n_workers: int = 2):
-    """``dask scheduler`` and ``n_workers`` ``dask worker`` processes on 127.0.0.1; returns (address, procs)."""
-    bindir = Path(sys.executable).parent
-    sched_file = tmp_path / "scheduler.json"
-    sched = subprocess.Popen([bindir / "dask", "scheduler", "--host", "127.0.0.1", "--port", "0",
-                              "--no-dashboard", "--scheduler-file", sched_file], cwd=ROOT, env=_env(),
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    for _ in range(300):
-        if sched_file.is_file() and sched_file.stat().st_size:
-            break
-        time.sleep(0.1)
-    address = json.loads(sched_file.read_text())["address"]
-    workers = [subprocess.Popen([bindir / "dask", "worker", address, "--nthreads", "1", "--nworkers", "1",
-                                 "--no-dashboard", "--host", "127.0.0.1"], cwd=ROOT, env=_env(),
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-               for _ in range(n_workers)]
-    return address, sched, workers
-
-
-def stop(procs):
-    for p in procs:
-        if p.poll() is None:
-            with_group = p.pid
-            try:
-                os.killpg(with_group, signal.SIGTERM)
-            except (ProcessLookupError, PermissionError):
-                p.terminate()
-    for p in procs:
-        try:
-            p.wait(20)
-        except subprocess.TimeoutExpired:
-            p.kill()
-
-
 @pytest.mark.slow
 def test_dask_workers_give_the_local_results_even_when_one_is_killed(tmp_path):
     cells = plan(xs=tuple(range(1, 9)), sleep=1.0)
@@ -168,10 +126,7 @@ def test_dask_workers_give_the_local_results_even_when_one_is_killed(tmp_path):
     try:
         engine = sweep.make_engine(address)
         try:
-            for _ in range(200):
-                if len(engine.client.scheduler_info()["workers"]) == 2:
-                    break
-                time.sleep(0.1)
+            wait_for_workers(engine.client, 2)
             killed = []
 
             def kill_one(done, total, name):

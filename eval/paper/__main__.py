@@ -1,0 +1,99 @@
+"""``python -m eval.paper --budget smoke|small|paper``: plan, run and report the paper's experiments.
+
+    python -m eval.paper --budget smoke                      # every cell at toy size, minutes
+    python -m eval.paper --budget small --out results/paper/small   # what this machine finishes; committed
+    python -m eval.paper --budget paper --list               # the paper's budgets: cells and CPU-hours, no run
+    python -m eval.paper --budget paper --scheduler tcp://HOST:8786  # on a dask cluster
+
+Writes ``<out>/cells/<cell>/`` (one folder per cell, with its log), ``<out>/tables/``, ``<out>/figures/`` (PNG and
+the data behind each as parquet) and ``<out>/REPORT.md`` (default ``outputs/paper/<budget>``, untracked). A re-run
+skips finished cells, and a changed configuration re-runs only the cells it changes (``eval.sweep``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+import time
+from pathlib import Path
+
+from tqdm import tqdm
+
+from eval import sweep
+from eval.paper import plan as P
+from eval.paper import report
+from wildsim import cli
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(prog="python -m eval.paper", description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    ap.add_argument("--budget", required=True, choices=list(P.BUDGETS), help="how big every cell is")
+    ap.add_argument("--experiments", default=",".join(P.EXPERIMENTS),
+                    help=f"comma-separated subset of {', '.join(P.EXPERIMENTS)}")
+    ap.add_argument("--out", type=Path, default=None, help="output folder (default outputs/paper/<budget>)")
+    ap.add_argument("--scheduler", default="local",
+                    help="local (a process pool), dask-local (a local dask cluster) or tcp://HOST:PORT (a dask "
+                         "scheduler; start workers with `dask worker tcp://HOST:PORT`)")
+    ap.add_argument("--workers", type=int, default=None, help="processes for local and dask-local (default: CPUs)")
+    ap.add_argument("--only", default=None, help="run only the cells whose names start with this (and what they "
+                                                 "need)")
+    ap.add_argument("--list", action="store_true", help="print the plan (cells, CPU-hours) and exit")
+    args = ap.parse_args(argv)
+    experiments = tuple(e for e in args.experiments.split(",") if e)
+    try:
+        cells = P.plan(args.budget, experiments)
+    except ValueError as e:
+        raise SystemExit(str(e)) from None
+    if args.only:
+        cells = needed(cells, args.only)
+    if args.workers is not None and args.workers < 1:
+        raise SystemExit("--workers: must be >= 1")
+    out = args.out or Path("outputs/paper") / args.budget
+    est = P.estimate(cells, P.measured_rates())
+    print(f"plan {args.budget}: {est['cells']} cells ({est['train_cells']} training runs, {est['eval_cells']} "
+          f"evaluations), about {est['train_cpu_hours']:.1f} CPU-hours of training (rates of "
+          f"results/bench/learners.json) -> {out}/")
+    if args.list:
+        for c in cells:
+            print(f"  {c.name}")
+        return
+    engine = sweep.make_engine(args.scheduler, args.workers)
+    t0 = time.perf_counter()
+    try:
+        with tqdm(total=len(cells), unit="cell", desc=f"paper {args.budget}") as bar:
+            def progress(done, total, name):
+                bar.n = done
+                bar.set_postfix_str(name[-40:])
+                bar.refresh()
+
+            outcome = sweep.run(cells, out, engine, progress)
+    finally:
+        engine.close()
+    command = "python -m eval.paper " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
+    path = report.write(out, args.budget, experiments, outcome, time.perf_counter() - t0, command)
+    print(f"{len(outcome.done)} cells run, {len(outcome.skipped)} reused, {len(outcome.failed)} failed; wrote {path}")
+    for name, err in outcome.failed.items():
+        print(f"  failed: {name}: {err} (see {out}/cells/{name}/error.txt)")
+    if not outcome.ok:
+        raise SystemExit(1)
+
+
+def needed(cells: list[sweep.Cell], prefix: str) -> list[sweep.Cell]:
+    """The cells named ``prefix``... and everything they depend on; a clear error when none matches."""
+    by_name = {c.name: c for c in cells}
+    keep, todo = set(), [c.name for c in cells if c.name.startswith(prefix)]
+    if not todo:
+        raise SystemExit(f"--only {prefix!r}: no cell starts with it; cells start with "
+                         f"{', '.join(sorted({c.name.split('/')[0] for c in cells}))}")
+    while todo:
+        n = todo.pop()
+        if n not in keep:
+            keep.add(n)
+            todo += list(by_name[n].deps)
+    return [c for c in cells if c.name in keep]
+
+
+if __name__ == "__main__":
+    cli.run(main)

@@ -1,0 +1,206 @@
+"""The paper's experiments as cells (``eval.sweep.Cell``), for a budget.
+
+Experiments (names for ``--experiments``):
+
+* ``synthetic`` (Table 2): the baseline and DQN, PPO, SAC on CRW/EE/POI/LPOI, several training seeds, paired
+  evaluation episodes;
+* ``sensing`` (Table 5, and one drone of each type): three drones on one animal in every team composition of
+  D1/D2/D3 (mixed teams dealt at random each episode), MAPPO and the fleet baseline;
+* ``fleets`` (Tables 3 and 4): 1, 2 and 3 D2 drones on one animal; 1:1, 2:2 and 3:3 drones to animals;
+* ``pareto`` (the Pareto figure): PPO trained and evaluated over a sweep of ``reward.alpha``, and the baseline;
+* ``maps`` (the resource-map and disturbance-field figures).
+
+Fleet cells use ``world.drone_spawn=spread`` throughout (three drones sharing an animal cannot be spawned the
+authors' way, ``docs/paper-differences.md``), and the one-drone ``paper-multi`` reward (the authors' switch), so the
+one-drone row is the same cell in Tables 3, 4 and 5's single rows.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from eval.sweep import Cell
+from wildsim import config as wcfg
+
+EXPERIMENTS = ("synthetic", "sensing", "fleets", "pareto", "maps")
+BEHAVIOURS = ("crw", "ee", "poi", "lpoi")
+LEARNERS = ("ppo", "sac", "dqn")
+TEAMS = tuple(",".join(t) for t in itertools.combinations_with_replacement(("D1", "D2", "D3"), 3))
+PAPER_ALPHA = 0.55
+PAPER_SEED = 42
+
+
+@dataclass(frozen=True)
+class Budget:
+    """How big every cell of a budget is."""
+
+    name: str
+    seeds: tuple[int, ...]  # training seeds of the synthetic experiment
+    fleet_seeds: tuple[int, ...]  # training seeds of the fleet experiments
+    steps: dict  # env steps per learner
+    episodes: int  # paired evaluation episodes
+    behaviours: tuple[str, ...] = BEHAVIOURS
+    teams: tuple[str, ...] = TEAMS
+    single_target: tuple[int, ...] = (1, 2, 3)  # D2 drones on one animal
+    joint: tuple[int, ...] = (1, 2, 3)  # N D2 drones on N animals
+    alphas: tuple[float, ...] = (0.25, 0.4, 0.55, 0.7, 0.85)
+    pareto_steps: int = 2_000_000  # PPO per alpha
+    args: dict = field(default_factory=dict)  # extra learner arguments per learner
+    overrides: tuple[str, ...] = ()  # env overrides of every cell (smoke: short episodes)
+
+
+BUDGETS = {
+    "smoke": Budget(
+        "smoke", seeds=(1, 2), fleet_seeds=(1,), episodes=4, behaviours=("crw", "ee"),
+        steps={"ppo": 2048, "sac": 512, "dqn": 512, "mappo": 1024}, teams=("D1,D1,D1", "D1,D2,D3"),
+        single_target=(1, 2, 3), joint=(1, 2), alphas=(0.3, 0.55, 0.8), pareto_steps=2048,
+        args={"ppo": ["--num-envs", "16", "--steps-per-env", "32", "--minibatch", "128", "--eval-every", "1024",
+                      "--eval-episodes", "2"],
+              "sac": ["--num-envs", "8", "--learning-starts", "256", "--eval-every", "256", "--eval-episodes", "2"],
+              "dqn": ["--num-envs", "8", "--learning-starts", "256", "--eval-every", "256", "--eval-episodes", "2"],
+              "mappo": ["--num-envs", "16", "--steps-per-env", "32", "--epochs", "1", "--minibatch", "128",
+                        "--eval-every", "512", "--eval-episodes", "2"]},
+        overrides=("world.max_steps=64",)),
+    "small": Budget(
+        "small", seeds=(1, 2), fleet_seeds=(1,), episodes=100,
+        steps={"ppo": 500_000, "sac": 40_000, "dqn": 200_000, "mappo": 300_000}, alphas=(0.25, 0.55, 0.85),
+        pareto_steps=300_000, args={k: ["--eval-episodes", "16"] for k in ("ppo", "sac", "dqn", "mappo")}),
+    "paper": Budget(
+        "paper", seeds=(1, 2, 3), fleet_seeds=(1, 2, 3), episodes=100,
+        steps={"ppo": 2_000_000, "sac": 800_000, "dqn": 2_000_000, "mappo": 3_000_000}),
+}
+
+
+def _sets(budget: Budget, extra: list[str]) -> list[str]:
+    items = list(budget.overrides) + extra
+    return ["--set", *items] if items else []
+
+
+def _overrides(items: list[str]) -> dict:
+    return wcfg.parse_overrides(items)
+
+
+def train_cell(name: str, budget: Budget, algo: str, preset: str, behaviour: str, seed: int, sets: list[str],
+               steps: int | None = None) -> Cell:
+    args = ["--preset", preset, "--behaviour", behaviour, "--total-steps", str(steps or budget.steps[algo]),
+            "--seed", str(seed), *budget.args.get(algo, []), *_sets(budget, sets)]
+    return Cell(name, "eval.paper.cells:train", {"algo": algo, "args": args})
+
+
+def eval_cell(name: str, budget: Budget, policy: str, label: str, preset: str, behaviour: str, sets: list[str]
+              ) -> Cell:
+    params = {"policy": policy, "label": label, "preset": preset, "behaviour": behaviour,
+              "overrides": _overrides(list(budget.overrides) + sets), "episodes": budget.episodes,
+              "first_seed": PAPER_SEED}
+    return Cell(name, "eval.paper.cells:evaluate", params, () if policy == "baseline" else (policy,))
+
+
+def synthetic(budget: Budget) -> list[Cell]:
+    cells, runs = [], []
+    for b in budget.behaviours:
+        cells.append(eval_cell(f"synthetic/eval/baseline/{b}", budget, "baseline", "baseline", "paper-single", b, []))
+        for algo in LEARNERS:
+            for s in budget.seeds:
+                t = f"synthetic/train/{algo}/{b}/s{s}"
+                cells.append(train_cell(t, budget, algo, "paper-single", b, s, []))
+                cells.append(eval_cell(f"synthetic/eval/{algo}/{b}/s{s}", budget, t, algo, "paper-single", b, []))
+                runs.append([t, algo, b, s])
+    cells.append(Cell("figures/training_curves", "eval.paper.cells:figure", {"kind": "training_curves", "runs": runs},
+                      tuple(r[0] for r in runs)))
+    return cells
+
+
+def team_key(drones: str, n_animals: int) -> str:
+    """A fleet's cell-name part: ``D1.D2.D3-a1``, ``random.D1.D2.D3-a1`` for a dealt team."""
+    return drones.replace(":", ".").replace(",", ".") + f"-a{n_animals}"
+
+
+def fleet(budget: Budget, drones: str, n_animals: int) -> list[Cell]:
+    """MAPPO (trained per seed) and the fleet baseline on one fleet, spawned spread."""
+    sets = [f"drones={drones}", f"n_animals={n_animals}", "world.drone_spawn=spread"]
+    key = team_key(drones, n_animals)
+    cells = [eval_cell(f"fleet/eval/baseline/{key}", budget, "baseline", "baseline", "paper-multi", "crw", sets)]
+    for s in budget.fleet_seeds:
+        t = f"fleet/train/mappo/{key}/s{s}"
+        cells.append(train_cell(t, budget, "mappo", "paper-multi", "crw", s, sets))
+        cells.append(eval_cell(f"fleet/eval/mappo/{key}/s{s}", budget, t, "mappo", "paper-multi", "crw", sets))
+    return cells
+
+
+def fleet_configs(budget: Budget, experiments: tuple[str, ...]) -> list[tuple[str, int]]:
+    """The (drones, n_animals) fleets the chosen experiments need, each once."""
+    out = []
+    if "fleets" in experiments:
+        out += [(",".join(["D2"] * n), 1) for n in budget.single_target]
+        out += [(",".join(["D2"] * n), n) for n in budget.joint]
+    if "sensing" in experiments:
+        out += [(t if len(set(t.split(","))) == 1 else f"random:{t}", 1) for t in budget.teams]
+        out += [(d, 1) for d in ("D1", "D2", "D3")]
+    return list(dict.fromkeys(out))
+
+
+def pareto(budget: Budget, reuse: set[str]) -> list[Cell]:
+    cells, points = [], []
+    for a in budget.alphas:
+        sets = [f"reward.alpha={a}"]
+        t = f"pareto/train/ppo/alpha{a}"
+        e = f"pareto/eval/ppo/alpha{a}"
+        if a == PAPER_ALPHA and budget.pareto_steps == budget.steps["ppo"] and "synthetic/train/ppo/crw/s1" in reuse:
+            t, sets = "synthetic/train/ppo/crw/s1", []  # the synthetic experiment's run at the paper's alpha
+        else:
+            cells.append(train_cell(t, budget, "ppo", "paper-single", "crw", 1, sets, budget.pareto_steps))
+        cells.append(eval_cell(e, budget, t, "ppo", "paper-single", "crw", sets))
+        points.append([e, "ppo", a])
+    cells.append(eval_cell("pareto/eval/baseline", budget, "baseline", "baseline", "paper-single", "crw", []))
+    points.append(["pareto/eval/baseline", "baseline", PAPER_ALPHA])
+    cells.append(Cell("figures/pareto", "eval.paper.cells:figure", {"kind": "pareto", "points": points},
+                      tuple(p[0] for p in points)))
+    return cells
+
+
+def maps() -> list[Cell]:
+    cfg = wcfg.resolve("paper-single")
+    r = wcfg.to_dict(cfg)["resources"]
+    return [Cell("figures/resource_map", "eval.paper.cells:figure",
+                 {"kind": "resource_map", "seed": 7, "half_width": cfg.world.animal_spawn_radius, "resources": r}),
+            Cell("figures/disturbance_field", "eval.paper.cells:figure",
+                 {"kind": "disturbance_field", "disturbance": wcfg.to_dict(cfg)["disturbance"]})]
+
+
+def plan(budget: str, experiments: tuple[str, ...] = EXPERIMENTS) -> list[Cell]:
+    """Every cell of the chosen experiments at ``budget``; a clear error naming the valid budgets and
+    experiments."""
+    if budget not in BUDGETS:
+        raise ValueError(f"--budget {budget!r}: unknown; budgets are {', '.join(BUDGETS)}")
+    bad = [e for e in experiments if e not in EXPERIMENTS]
+    if bad:
+        raise ValueError(f"--experiments: unknown {', '.join(bad)}; experiments are {', '.join(EXPERIMENTS)}")
+    b = BUDGETS[budget]
+    cells: list[Cell] = []
+    if "synthetic" in experiments:
+        cells += synthetic(b)
+    for drones, n in fleet_configs(b, experiments):
+        cells += fleet(b, drones, n)
+    if "pareto" in experiments:
+        cells += pareto(b, {c.name for c in cells})
+    if "maps" in experiments:
+        cells += maps()
+    return cells
+
+
+def estimate(cells: list[Cell], rates: dict[str, float]) -> dict:
+    """Cell counts and the training CPU-hours of a plan: each training cell's steps over its learner's env-steps/s
+    (``rates``, measured alone on one core). Evaluations are not counted: 100 episodes take well under a minute."""
+    train_s = sum(int(c.params["args"][c.params["args"].index("--total-steps") + 1]) / rates[c.params["algo"]]
+                  for c in cells if c.fn.endswith(":train"))
+    return {"cells": len(cells), "train_cells": sum(c.fn.endswith(":train") for c in cells),
+            "eval_cells": sum(c.fn.endswith(":evaluate") for c in cells), "train_cpu_hours": train_s / 3600.0}
+
+
+def measured_rates(path: Path = Path("results/bench/learners.json")) -> dict[str, float]:
+    """The learners' env-steps/s measured alone by ``python -m train.bench`` on this machine kind (committed)."""
+    learners = json.loads(path.read_text())["learners"]
+    return {k: float(v["env_steps_per_s"]) for k, v in learners.items()}

@@ -1,0 +1,358 @@
+"""Tables, figures and ``REPORT.md`` from the finished cells of ``eval.paper`` (client side, cheap: re-run on
+every sweep).
+
+Statistics: a learner's row pools its training seeds' evaluation episodes (mean ± sample std over episodes), with a
+95 % confidence interval of the mean over seeds (Student t; shown when there are at least two seeds). Paired tests
+(Wilcoxon signed-rank) compare two policies on the same episode seeds (a learner's per-episode reward averaged over
+its seeds); different fleets see different episodes, so they are compared unpaired (Mann-Whitney U).
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from eval.paper import plan as P
+from eval.paper.reference import PAPER_ROWS, PAPER_TABLE3, PAPER_TABLE4, PAPER_TABLE5
+from eval.sweep import Store
+from wildsim import files
+
+ALPHA = 0.05  # significance level of the findings' tests
+METRIC_LABELS = {"total_reward": "Total reward", "distance_reward": "Distance reward",
+                 "disturbance_penalty": "Disturbance penalty", "distance_m": "Mean distance (m)",
+                 "angular_separation": "Mean angular sep."}
+
+
+class Results:
+    """The finished cells of one output folder, by name."""
+
+    def __init__(self, out: Path):
+        self.store = Store(out)
+
+    def has(self, name: str) -> bool:
+        return (self.store.folder(name) / "result.json").is_file()
+
+    def episodes(self, name: str) -> pd.DataFrame:
+        return pd.read_parquet(self.store.folder(name) / "episodes.parquet")
+
+    def pooled(self, names: list[str]) -> pd.DataFrame | None:
+        """The episodes of these evaluation cells, with a ``run`` column; None if any is missing."""
+        if not names or not all(self.has(n) for n in names):
+            return None
+        return pd.concat([self.episodes(n).assign(run=i) for i, n in enumerate(names)], ignore_index=True)
+
+
+def cell(df: pd.DataFrame, metric: str) -> str:
+    """``mean ± std`` over episodes, and the 95 % CI over runs when there are several."""
+    x = df[metric].astype(float)
+    if x.isna().all():
+        return "undefined"
+    digits = 1 if metric.startswith("distance_m") else 3
+    text = f"{x.mean():.{digits}f} ± {x.std(ddof=1):.{digits}f}" if len(x) > 1 else f"{x.mean():.{digits}f}"
+    runs = df.groupby("run")[metric].mean()
+    if len(runs) >= 2:
+        half = stats.t.ppf(0.975, len(runs) - 1) * runs.std(ddof=1) / np.sqrt(len(runs))
+        text += f" (95 % CI over {len(runs)} seeds {runs.mean() - half:.{digits}f}..{runs.mean() + half:.{digits}f})"
+    return text
+
+
+def per_episode(df: pd.DataFrame, metric: str = "total_reward") -> pd.Series:
+    """The metric per episode seed, averaged over runs."""
+    return df.groupby("seed")[metric].mean()
+
+
+def paired(a: pd.DataFrame, b: pd.DataFrame, metric: str = "total_reward") -> dict:
+    """b - a on the same episode seeds: mean difference, Wilcoxon p, episodes won by b."""
+    x, y = per_episode(a, metric), per_episode(b, metric)
+    d = (y - x.reindex(y.index)).dropna()
+    p = float(stats.wilcoxon(d).pvalue) if len(d) > 1 and (d != 0).any() else 1.0
+    return {"diff": float(d.mean()), "p": p, "wins": int((d > 0).sum()), "n": int(len(d))}
+
+
+def unpaired(a: pd.DataFrame, b: pd.DataFrame, metric: str = "total_reward") -> dict:
+    """b against a on different episodes: difference of means and the Mann-Whitney U p."""
+    x, y = a[metric].astype(float), b[metric].astype(float)
+    p = float(stats.mannwhitneyu(y, x).pvalue) if len(x) > 1 and len(y) > 1 else 1.0
+    return {"diff": float(y.mean() - x.mean()), "p": p, "n": (int(len(x)), int(len(y)))}
+
+
+def fmt_test(t: dict) -> str:
+    wins = f"; {t['wins']}/{t['n']} won" if "wins" in t else ""
+    return f"{t['diff']:+.3f} (p={t['p']:.2g}{wins})"
+
+
+# ---------------------------------------------------------------------------------------------------
+# Tables
+
+
+def table2(res: Results, budget: P.Budget) -> tuple[str, dict]:
+    """Table 2 (markdown) and the frames behind it, by (policy, behaviour)."""
+    frames = {}
+    for b in budget.behaviours:
+        frames["baseline", b] = res.pooled([f"synthetic/eval/baseline/{b}"])
+        for algo in P.LEARNERS:
+            frames[algo, b] = res.pooled([f"synthetic/eval/{algo}/{b}/s{s}" for s in budget.seeds])
+    cols = [b for b in budget.behaviours]
+    lines = ["| Model | Metric | " + " | ".join(c.upper() for c in cols) + " |", "|---|---|" + "---|" * len(cols)]
+    for model in ("baseline", *P.LEARNERS):
+        for m in ("total_reward", "distance_reward", "disturbance_penalty"):
+            row = [cell(frames[model, b], m) if frames[model, b] is not None else "missing" for b in cols]
+            lines.append(f"| {model} | {METRIC_LABELS[m]} | " + " | ".join(row) + " |")
+            ref = PAPER_ROWS.get(model, {}).get(m)
+            if ref:
+                lines.append(f"| {model} (paper) | {METRIC_LABELS[m]} | " + " | ".join(ref.get(b, "") for b in cols)
+                             + " |")
+    lines += ["", "Paired difference of total reward against the baseline (per episode, averaged over seeds):", "",
+              "| Model | " + " | ".join(c.upper() for c in cols) + " |", "|---|" + "---|" * len(cols)]
+    for algo in P.LEARNERS:
+        row = [fmt_test(paired(frames["baseline", b], frames[algo, b]))
+               if frames[algo, b] is not None and frames["baseline", b] is not None else "missing" for b in cols]
+        lines.append(f"| {algo} | " + " | ".join(row) + " |")
+    return "\n".join(lines), frames
+
+
+def fleet_frames(res: Results, budget: P.Budget, drones: str, n_animals: int) -> dict:
+    key = P.team_key(drones, n_animals)
+    return {"baseline": res.pooled([f"fleet/eval/baseline/{key}"]),
+            "mappo": res.pooled([f"fleet/eval/mappo/{key}/s{s}" for s in budget.fleet_seeds])}
+
+
+def _fleet_rows(label: str, fr: dict, metrics: tuple[str, ...], ref: dict | None) -> list[str]:
+    out = []
+    for model in ("mappo", "baseline"):
+        df = fr[model]
+        out.append(f"| {label} | {model} | " + " | ".join(cell(df, m) if df is not None else "missing"
+                                                         for m in metrics) + " |")
+    if ref:
+        out.append(f"| {label} | paper (MAPPO) | " + " | ".join(str(ref.get(m, "")) for m in metrics) + " |")
+    return out
+
+
+def table3(res: Results, budget: P.Budget) -> tuple[str, dict]:
+    metrics = ("total_reward", "distance_m", "angular_separation")
+    lines = ["| D2 drones on one animal | Policy | " + " | ".join(METRIC_LABELS[m] for m in metrics) + " |",
+             "|---|---|" + "---|" * len(metrics)]
+    frames = {}
+    for n in budget.single_target:
+        frames[n] = fleet_frames(res, budget, ",".join(["D2"] * n), 1)
+        lines += _fleet_rows(str(n), frames[n], metrics, PAPER_TABLE3.get(n))
+    return "\n".join(lines), frames
+
+
+def table4(res: Results, budget: P.Budget) -> tuple[str, dict]:
+    metrics = ("total_reward", "distance_m")
+    lines = ["| D2 drones : animals | Policy | " + " | ".join(METRIC_LABELS[m] for m in metrics) + " |",
+             "|---|---|" + "---|" * len(metrics)]
+    frames = {}
+    for n in budget.joint:
+        frames[n] = fleet_frames(res, budget, ",".join(["D2"] * n), n)
+        lines += _fleet_rows(f"{n}:{n}", frames[n], metrics, PAPER_TABLE4.get(n))
+    return "\n".join(lines), frames
+
+
+def table5(res: Results, budget: P.Budget) -> tuple[str, dict]:
+    lines = ["| Team | Policy | Total reward | Mean angular sep. | Mean distance (m) by type |",
+             "|---|---|---|---|---|"]
+    frames = {}
+    for team in (*budget.teams, "D1", "D2", "D3"):
+        mixed = len(set(team.split(","))) > 1
+        frames[team] = fr = fleet_frames(res, budget, f"random:{team}" if mixed else team, 1)
+        types = sorted(set(team.split(",")))
+        for model in ("mappo", "baseline"):
+            df = fr[model]
+            if df is None:
+                lines.append(f"| {team} | {model} | missing | missing | missing |")
+                continue
+            dist = "; ".join(f"({t}) {cell(df, f'distance_m_{t}' if f'distance_m_{t}' in df else 'distance_m')}"
+                             for t in types)
+            lines.append(f"| {team} | {model} | {cell(df, 'total_reward')} | {cell(df, 'angular_separation')} | "
+                         f"{dist} |")
+        ref = PAPER_TABLE5.get(team)
+        if ref:
+            dist = "; ".join(f"({t}) {v}" for t, v in ref["distance_m"].items())
+            lines.append(f"| {team} | paper (MAPPO) | {ref['total_reward']} | {ref['angular_separation']} | {dist} |")
+    return "\n".join(lines), frames
+
+
+# ---------------------------------------------------------------------------------------------------
+# Findings: the paper's claims with our verdict and the test behind it
+
+
+def _verdict(ok: bool | None) -> str:
+    return {True: "holds", False: "does not hold", None: "inconclusive"}[ok]
+
+
+def findings_synthetic(t2: dict, budget: P.Budget) -> list[tuple[str, str, str]]:
+    out = []
+    behaviours = [b for b in budget.behaviours if all(t2[m, b] is not None for m in ("baseline", *P.LEARNERS))]
+    if not behaviours:
+        return [("Learned controllers beat the rule-based baseline", "not run", "")]
+    tests = {(a, b): paired(t2["baseline", b], t2[a, b]) for a in P.LEARNERS for b in behaviours}
+    sig = [t["p"] < ALPHA and t["diff"] > 0 for t in tests.values()]
+    worse = [t["p"] < ALPHA and t["diff"] < 0 for t in tests.values()]
+    out.append(("DQN, PPO and SAC beat the rule-based baseline on every movement model",
+                _verdict(True if all(sig) else False if any(worse) else None),
+                "paired Wilcoxon per learner and model: " + ", ".join(
+                    f"{a.upper()}/{b.upper()} {fmt_test(t)}" for (a, b), t in tests.items())))
+    best, sac_vs = {}, []
+    for b in behaviours:
+        means = {a: t2[a, b]["total_reward"].mean() for a in P.LEARNERS}
+        best[b] = max(means, key=means.get)
+        other = max((a for a in P.LEARNERS if a != "sac"), key=means.get)
+        sac_vs.append((b, other, paired(t2[other, b], t2["sac", b])))
+    stds = {b: {a: t2[a, b]["total_reward"].std(ddof=1) for a in P.LEARNERS} for b in behaviours}
+    holds = all(t["p"] < ALPHA and t["diff"] > 0 for _, _, t in sac_vs) and all(
+        min(s, key=s.get) == "sac" for s in stds.values())
+    fails = any(t["p"] < ALPHA and t["diff"] < 0 for _, _, t in sac_vs)
+    out.append(("SAC is the best and most consistent learner", _verdict(True if holds else False if fails else None),
+                "best learner per model: " + ", ".join(f"{b.upper()} {best[b].upper()}" for b in behaviours)
+                + "; SAC against the next best (paired): " + ", ".join(
+                    f"{b.upper()} vs {o.upper()} {fmt_test(t)}" for b, o, t in sac_vs)
+                + "; lowest episode std: " + ", ".join(f"{b.upper()} {min(s, key=s.get).upper()}"
+                                                      for b, s in stds.items())))
+    cons = []
+    for b in behaviours:
+        dist = {a: t2[a, b]["distance_reward"].mean() for a in P.LEARNERS}
+        pen = {a: t2[a, b]["disturbance_penalty"].mean() for a in P.LEARNERS}
+        cons.append((b, min(pen, key=pen.get) == "ppo" and min(dist, key=dist.get) == "ppo", pen, dist))
+    n = sum(c[1] for c in cons)
+    out.append(("PPO is the most conservative learner (lowest disturbance and lowest distance reward)",
+                _verdict(True if n == len(cons) else False if n == 0 else None),
+                f"PPO lowest on both in {n} of {len(cons)} models; lowest disturbance: " + ", ".join(
+                    f"{b.upper()} {min(p, key=p.get).upper()}" for b, _, p, _ in cons)))
+    return out
+
+
+def _ordered(frames: list[pd.DataFrame | None], labels: list[str], claim: list[int]) -> tuple[str, str]:
+    """Verdict for ``claim`` signs (+1: the next one is higher, -1: lower) between consecutive frames."""
+    if any(f is None for f in frames):
+        return "not run", ""
+    tests = [unpaired(a, b) for a, b in zip(frames, frames[1:], strict=False)]
+    ok = [t["p"] < ALPHA and np.sign(t["diff"]) == s for t, s in zip(tests, claim, strict=True)]
+    bad = [t["p"] < ALPHA and np.sign(t["diff"]) == -s for t, s in zip(tests, claim, strict=True)]
+    evidence = "; ".join(f"{labels[i + 1]} vs {labels[i]} {fmt_test(t)} (Mann-Whitney)" for i, t in enumerate(tests))
+    return _verdict(True if all(ok) else False if any(bad) else None), evidence
+
+
+def findings_fleets(t3: dict, t4: dict, t5: dict, budget: P.Budget) -> list[tuple[str, str, str]]:
+    out = []
+    if {1, 2, 3} <= set(t3):
+        v, e = _ordered([t3[n]["mappo"] for n in (1, 2, 3)], ["1 drone", "2 drones", "3 drones"], [+1, -1])
+        out.append(("Two D2 drones on one animal do better than one, three worse (MAPPO)", v, e))
+    ns = sorted(t4)
+    if len(ns) >= 2:
+        v, e = _ordered([t4[n]["mappo"] for n in ns], [f"{n}:{n}" for n in ns], [-1] * (len(ns) - 1))
+        out.append(("Joint scaling (N drones on N animals) degrades the reward (MAPPO)", v, e))
+    homo = [f"{t},{t},{t}" for t in ("D1", "D2", "D3")]
+    if all(h in t5 for h in homo):
+        v, e = _ordered([t5[h]["mappo"] for h in homo], homo, [+1, +1])
+        out.append(("Sensing dominates: D3 teams > D2 teams > D1 teams (MAPPO)", v, e))
+    mixed = [t for t in t5 if len(set(t.split(","))) > 1 and len(t.split(",")) == 3]
+    if mixed and all(h in t5 and t5[h]["mappo"] is not None for h in homo):
+        rows, synergy, worse = [], 0, 0
+        for t in mixed:
+            if t5[t]["mappo"] is None:
+                continue
+            members = [t5[f"{m},{m},{m}"]["mappo"]["total_reward"].mean() for m in t.split(",")]
+            x = t5[t]["mappo"]["total_reward"].astype(float)
+            p = float(stats.ttest_1samp(x, np.mean(members)).pvalue) if len(x) > 1 else 1.0
+            d = float(x.mean() - np.mean(members))
+            synergy += p < ALPHA and d > 0
+            worse += p < ALPHA and d < 0
+            rows.append(f"{t} {d:+.3f} (p={p:.2g})")
+        out.append(("Mixed teams show no synergy: their reward is not above the mean of their members' homogeneous "
+                    "teams (MAPPO)", _verdict(False if synergy else True if rows else None),
+                    "mixed team minus the mean of its members' homogeneous teams (one-sample t): " + ", ".join(rows)))
+    return out
+
+
+def finding_pareto(res: Results) -> list[tuple[str, str, str]]:
+    path = res.store.folder("figures/pareto") / "pareto.parquet"
+    if not path.is_file():
+        return []
+    df = pd.read_parquet(path)
+    front = df[df.pareto_optimal].sort_values("disturbance_penalty")
+    if len(front) < 3:
+        return [("The monitoring-disturbance trade-off has diminishing returns", "inconclusive",
+                 f"only {len(front)} Pareto-optimal policies")]
+    slopes = np.diff(front.distance_reward) / np.diff(front.disturbance_penalty)
+    ok = bool(np.all(np.diff(slopes) < 0))
+    return [("The monitoring-disturbance trade-off has diminishing returns (concave frontier)", _verdict(ok),
+             f"slopes between consecutive Pareto-optimal points {', '.join(f'{s:.2f}' for s in slopes)}; fitted "
+             f"frontier c={df.frontier_c.iloc[0]:.3f}, k={df.frontier_k.iloc[0]:.2f}")]
+
+
+NOT_IN_PLAN = [("Policies trained on synthetic priors transfer to real GPS tracks (Tables 6, 7)", "not run",
+                "the transfer experiment is not part of this plan yet (eval.transfer runs it on its own)"),
+               ("The better-fitting movement prior gives the better policy (Table 8)", "not run",
+                "needs the transfer experiment")]
+
+
+# ---------------------------------------------------------------------------------------------------
+# The report
+
+
+def write(out: Path, budget: str, experiments: tuple[str, ...], outcome, wall_s: float, command: str) -> Path:
+    """Write ``tables/``, ``figures/`` and ``REPORT.md`` under ``out``; returns the report's path."""
+    b = P.BUDGETS[budget]
+    res = Results(out)
+    (out / "tables").mkdir(parents=True, exist_ok=True)
+    (out / "figures").mkdir(parents=True, exist_ok=True)
+    sections, findings = [], []
+    if "synthetic" in experiments:
+        text, t2 = table2(res, b)
+        files.write_text(out / "tables/table2.md", text + "\n")
+        sections.append(("Table 2: synthetic generalisation", "tables/table2.md", text))
+        findings += findings_synthetic(t2, b)
+    t3 = t4 = t5 = {}
+    if "fleets" in experiments:
+        text, t3 = table3(res, b)
+        files.write_text(out / "tables/table3.md", text + "\n")
+        sections.append(("Table 3: D2 drones on one animal", "tables/table3.md", text))
+        text, t4 = table4(res, b)
+        files.write_text(out / "tables/table4.md", text + "\n")
+        sections.append(("Table 4: joint scaling", "tables/table4.md", text))
+    if "sensing" in experiments:
+        text, t5 = table5(res, b)
+        files.write_text(out / "tables/table5.md", text + "\n")
+        sections.append(("Table 5: sensing and team composition (three drones on one animal; one drone of each "
+                         "type)", "tables/table5.md", text))
+    findings += findings_fleets(t3, t4, t5, b)
+    if "pareto" in experiments:
+        findings += finding_pareto(res)
+    findings += NOT_IN_PLAN
+    figures = []
+    for folder in sorted(res.store.root.glob("figures/*")):
+        for png in sorted(folder.glob("*.png")):
+            shutil.copyfile(png, out / "figures" / png.name)
+            parquet = png.with_suffix(".parquet")
+            if parquet.is_file():
+                shutil.copyfile(parquet, out / "figures" / parquet.name)
+            figures.append(png.name)
+    lines = [f"# The paper's experiments, budget `{budget}`", "",
+             f"Command: `{command}`. Wall-clock of this sweep: {wall_s / 60:.1f} min on this machine; cells run now "
+             f"{len(outcome.done)}, reused {len(outcome.skipped)}, failed {len(outcome.failed)}, skipped after a "
+             f"failure {len(outcome.blocked)}.", "",
+             "Budget: " + ", ".join(f"{k.upper()} {v:,} steps" for k, v in b.steps.items())
+             + f"; synthetic seeds {list(b.seeds)}, fleet seeds {list(b.fleet_seeds)}; {b.episodes} paired "
+             f"evaluation episodes (seeds {P.PAPER_SEED}..{P.PAPER_SEED + b.episodes - 1})"
+             + (f"; every cell with {', '.join(b.overrides)}" if b.overrides else "") + ".", "",
+             "## Findings", "", "| The paper's finding | Verdict here | Evidence |", "|---|---|---|"]
+    lines += [f"| {claim} | {verdict} | {evidence} |" for claim, verdict, evidence in findings]
+    if outcome.failed:
+        lines += ["", "## Failed cells", ""] + [f"- `{n}`: {err} (log: `cells/{n}/error.txt`)"
+                                                for n, err in outcome.failed.items()]
+    for title, path, text in sections:
+        lines += ["", f"## {title}", "", f"[`{path}`]({path})", "", text]
+    if figures:
+        lines += ["", "## Figures", ""] + [f"![{f}](figures/{f})" for f in figures]
+    report = out / "REPORT.md"
+    files.write_text(report, "\n".join(lines) + "\n")
+    files.write_text(out / "findings.json", json.dumps(
+        [{"finding": c, "verdict": v, "evidence": e} for c, v, e in findings], indent=2) + "\n")
+    return report
