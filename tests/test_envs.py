@@ -31,7 +31,8 @@ def test_gymnasium_episode_ends_and_requires_reset():
     for _ in range(2):
         assert env.step(np.zeros(5))[3] is False
     _, _, term, trunc, info = env.step(np.zeros(5))
-    assert trunc and not term and info["episode"]["length"] == 3
+    rec = info["wildsim_episode"]
+    assert trunc and not term and rec["length"] == 3 and rec["reason"] == "time_limit" and "episode" not in info
 
 
 def test_make_rejects_fleet_and_bad_action():
@@ -70,7 +71,8 @@ def test_vector_env_same_step_autoreset():
     for _ in range(5):
         obs, rew, term, trunc, info = env.step(np.zeros((4, 5)))
     assert trunc.all() and info["_final_obs"].all() and info["final_obs"].shape == (4, 20)
-    assert np.all(info["episode"]["length"] == 5)
+    assert np.all(info["wildsim_episode"]["length"] == 5) and info["_wildsim_episode"].all()
+    assert list(info["wildsim_episode"]["reason"]) == ["time_limit"] * 4 and "episode" not in info
     assert not np.allclose(obs, info["final_obs"])  # the returned observation starts the next episode
 
 

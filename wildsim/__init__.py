@@ -5,6 +5,9 @@ Entry points:
   make_vec(preset, num_envs, **overrides)   -> gymnasium.vector.VectorEnv (batched core)
   make_parallel(preset, **overrides)        -> pettingzoo ParallelEnv (fleets)
   make_rsl(preset, num_envs, **overrides)   -> rsl-rl VecEnv
+  make_dm(preset, seed, **overrides)        -> dm_env.Environment (one env)
+  gymnasium.make("wildsim/PaperSingle-v0")  every preset as a Gymnasium id (``wildsim.registration``),
+                                            registered by ``import wildsim``
   Simulator(resolve(preset, **overrides), n_envs)  the batched core itself
 
 Overrides are dotted config paths (``**{"reward.alpha": 0.5}``), ``behaviour="ee"``,
@@ -24,16 +27,26 @@ if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
     os.environ.setdefault("MUJOCO_GL", "egl")
 
 from wildsim.config import PRESETS, ConfigError, EnvConfig, resolve  # noqa: E402
+from wildsim.registration import IDS as GYMNASIUM_IDS  # noqa: E402  (registers them)
 from wildsim.sim import ObsLayout, Simulator  # noqa: E402
 
 __version__ = "0.1.0"
 
 
 def make(preset: str = "paper-single", render_mode: str | None = None, **overrides):
-    """A single-drone ``gymnasium.Env`` of a preset (see ``wildsim.envs.MonitoringEnv``)."""
+    """A single-drone ``gymnasium.Env`` of a preset (see ``wildsim.envs.MonitoringEnv``), its ``spec`` that of
+    the preset's Gymnasium id with these overrides."""
+    from wildsim import registration
     from wildsim.envs import MonitoringEnv
 
-    return MonitoringEnv(resolve(preset, **overrides), render_mode=render_mode)
+    cfg = resolve(preset, **overrides)
+    if cfg.n_drones != 1:
+        raise ConfigError(f"drones: make() is single-drone, got {cfg.n_drones} drones; use make_parallel(), or "
+                          f"gymnasium.make({registration.env_id('paper-multi')!r}) for one controller of the fleet")
+    env = MonitoringEnv(cfg, render_mode=render_mode)
+    if isinstance(preset, str) and preset in PRESETS:
+        env.spec = registration.spec(preset, render_mode=render_mode, **overrides)
+    return env
 
 
 def make_vec(preset: str = "paper-single", num_envs: int = 16, **overrides):
@@ -58,5 +71,12 @@ def make_rsl(preset: str = "paper-single", num_envs: int = 64, seed: int | None 
     return RslRlVecEnv(resolve(preset, **overrides), num_envs, seed=seed, device=device)
 
 
-__all__ = ["ConfigError", "EnvConfig", "ObsLayout", "PRESETS", "Simulator", "make", "make_parallel", "make_rsl",
-           "make_vec", "resolve"]
+def make_dm(preset: str = "paper-single", seed: int | None = None, **overrides):
+    """A ``dm_env.Environment`` of one env (``wildsim.dm``; a fleet is one controller: ``(D, O)``, ``(D, 5)``)."""
+    from wildsim.dm import MonitoringDmEnv
+
+    return MonitoringDmEnv(resolve(preset, **overrides), seed=seed)
+
+
+__all__ = ["GYMNASIUM_IDS", "ConfigError", "EnvConfig", "ObsLayout", "PRESETS", "Simulator", "make", "make_dm",
+           "make_parallel", "make_rsl", "make_vec", "resolve"]

@@ -1,11 +1,20 @@
 """Gymnasium, PettingZoo and rsl-rl interfaces over the batched ``Simulator``.
 
-* ``MonitoringEnv``: one env, one drone (``gymnasium.Env``); observation ``(obs,)``, action ``(5,)``.
+* ``MonitoringEnv``: one env (``gymnasium.Env``); one drone: observation ``(obs,)``, action ``(5,)``; a fleet under
+  one controller: ``(D, obs)`` and ``(D, 5)``, the drones' observations stacked (``gymnasium.make`` of
+  ``wildsim/PaperMulti-v0``; ``wildsim.make`` is single-drone).
 * ``MonitoringVectorEnv``: ``num_envs`` envs (``gymnasium.vector.VectorEnv``, same-step autoreset: the
-  last observation of a finished episode is ``info["final_obs"]`` where ``info["_final_obs"]``).
-  With several drones the single spaces are ``(D, obs)`` and ``(D, 5)`` (one controller for the fleet).
+  last observation of a finished episode is ``info["final_obs"]`` where ``info["_final_obs"]``), with the single
+  spaces of ``MonitoringEnv``.
 * ``MonitoringParallelEnv``: a fleet as a PettingZoo ``ParallelEnv``, agents ``drone0``, ``drone1``, ...,
   each with its local observation and the team reward.
+
+``info`` holds the step's quantities (``reward_terms``, ``disturbance``, ``response``, ``visible``, ...); when an
+episode ends, its record (the paper's metrics and more: ``wildsim.episode.EpisodeStats.records``) is
+``info["wildsim_episode"]`` (``wildsim.episode.INFO_KEY``) with ``reason`` a name (``"time_limit"``, ``"lost"``,
+``"hard"``, ``"physics_failure"``); the vector env batches it as ``(num_envs,)`` arrays valid where
+``info["_wildsim_episode"]``. ``info["episode"]`` is left to Gymnasium's ``RecordEpisodeStatistics`` and SB3's
+``Monitor``.
 
 Actions outside [-1, 1] are clipped; NaN/inf or a wrong shape raise ``ValueError`` naming ``action``.
 See ``wildsim.sim.ObsLayout`` for the observation table.
@@ -23,9 +32,12 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from pettingzoo import ParallelEnv
 
-from wildsim.config import ConfigError, EnvConfig
+from wildsim.config import EnvConfig
 from wildsim.contract import ACTION_SIZE
+from wildsim.episode import INFO_KEY, named
 from wildsim.sim import ObsLayout, Simulator
+
+_RECORD_KEYS = ("episode", "episode_ids", "final_obs", "_final")  # the simulator's end-of-episode entries
 
 
 def _obs_space(layout: ObsLayout) -> spaces.Box:
@@ -39,11 +51,24 @@ def _act_space(shape: tuple[int, ...] = (ACTION_SIZE,)) -> spaces.Box:
     return spaces.Box(-1.0, 1.0, shape, np.float32)
 
 
+def _spaces(sim: Simulator) -> tuple[tuple[int, ...], spaces.Box, spaces.Box]:
+    """One env's observation shape and spaces: ``(O,)`` and ``(5,)`` for one drone, ``(D, O)`` and ``(D, 5)`` for
+    a fleet under one controller."""
+    one = _obs_space(sim.layout)
+    d = sim.n_drones
+    if d == 1:
+        return (sim.obs_size,), one, _act_space()
+    shape = (d, sim.obs_size)
+    box = spaces.Box(np.broadcast_to(one.low, shape), np.broadcast_to(one.high, shape), shape, np.float32)
+    return shape, box, _act_space((d, ACTION_SIZE))
+
+
 def _env_info(info: dict, i: int) -> dict:
-    """The info of env ``i`` of a batched info dict (scalars as floats)."""
+    """The info of env ``i`` of a batched info dict (scalars as Python numbers), with its episode record under
+    ``INFO_KEY`` if its episode ended."""
     out: dict[str, Any] = {}
     for k, v in info.items():
-        if k in ("episode", "episode_ids", "final_obs", "_final"):
+        if k in _RECORD_KEYS:
             continue
         if isinstance(v, dict):
             out[k] = {kk: float(vv[i]) for kk, vv in v.items()}
@@ -52,7 +77,8 @@ def _env_info(info: dict, i: int) -> dict:
     if "episode" in info:
         where = np.nonzero(info["episode_ids"] == i)[0]
         if where.size:
-            out["episode"] = {k: v[where[0]].item() for k, v in info["episode"].items()}
+            rec = named(info["episode"])
+            out[INFO_KEY] = {k: v[where[0]] if v.dtype == object else v[where[0]].item() for k, v in rec.items()}
     return out
 
 
@@ -80,40 +106,38 @@ class _Rendering:
 
 
 class MonitoringEnv(_Rendering, gym.Env):
-    """Single-drone monitoring as a Gymnasium env (observation table: ``wildsim.sim.ObsLayout``)."""
+    """Monitoring as a Gymnasium env: one drone, or a fleet under one controller (see the module docstring; the
+    observation table: ``wildsim.sim.ObsLayout``). The episode truncates itself at ``world.max_steps``."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(self, cfg: EnvConfig, render_mode: str | None = None):
-        if cfg.n_drones != 1:
-            raise ConfigError(f"drones: make() is single-drone, got {cfg.n_drones} drones; use make_parallel()")
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode: must be None or 'rgb_array', got {render_mode!r}")
         self.cfg = cfg
         self.render_mode = render_mode
         self.sim = Simulator(cfg, n_envs=1, seed=None, autoreset=False)
-        self.observation_space = _obs_space(self.sim.layout)
-        self.action_space = _act_space()
+        self._shape, self.observation_space, self.action_space = _spaces(self.sim)
         self._last_info: dict | None = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         obs = self.sim.reset(seed=seed)
         self._last_info = None
-        return obs[0, 0].copy(), {}
+        return obs[0].reshape(self._shape).copy(), {}
 
     def step(self, action):
         act = np.asarray(action, dtype=np.float64)
-        if act.shape != (ACTION_SIZE,):
-            raise ValueError(f"action: expected shape ({ACTION_SIZE},), got {act.shape}")
-        obs, rew, term, trunc, info = self.sim.step(act[None, None])
+        if act.shape != self.action_space.shape:
+            raise ValueError(f"action: expected shape {self.action_space.shape}, got {act.shape}")
+        obs, rew, term, trunc, info = self.sim.step(act.reshape(1, self.cfg.n_drones, ACTION_SIZE))
         self._last_info = info
-        return obs[0, 0].copy(), float(rew[0]), bool(term[0]), bool(trunc[0]), _env_info(info, 0)
-
+        return obs[0].reshape(self._shape).copy(), float(rew[0]), bool(term[0]), bool(trunc[0]), _env_info(info, 0)
 
 
 class MonitoringVectorEnv(VectorEnv):
-    """``num_envs`` episodes stepped by one batched simulator (same-step autoreset)."""
+    """``num_envs`` episodes stepped by one batched simulator (same-step autoreset); single spaces as
+    ``MonitoringEnv``'s."""
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
 
@@ -121,12 +145,7 @@ class MonitoringVectorEnv(VectorEnv):
         self.cfg = cfg
         self.sim = Simulator(cfg, n_envs=num_envs, seed=None)
         self.num_envs = num_envs
-        d = cfg.n_drones
-        self._shape = (self.sim.obs_size,) if d == 1 else (d, self.sim.obs_size)
-        one = _obs_space(self.sim.layout)
-        self.single_observation_space = (one if d == 1 else spaces.Box(
-            np.broadcast_to(one.low, self._shape), np.broadcast_to(one.high, self._shape), self._shape, np.float32))
-        self.single_action_space = _act_space((ACTION_SIZE,) if d == 1 else (d, ACTION_SIZE))
+        self._shape, self.single_observation_space, self.single_action_space = _spaces(self.sim)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
 
@@ -140,7 +159,7 @@ class MonitoringVectorEnv(VectorEnv):
         if act.shape != want:
             raise ValueError(f"action: expected shape {want}, got {act.shape}")
         obs, rew, term, trunc, info = self.sim.step(act.reshape(self.num_envs, self.cfg.n_drones, ACTION_SIZE))
-        out = {k: v for k, v in info.items() if k not in ("episode", "episode_ids", "final_obs", "_final")}
+        out = {k: v for k, v in info.items() if k not in _RECORD_KEYS}
         if "episode" in info:
             ids = info["episode_ids"]
             final = np.zeros((self.num_envs,) + self._shape, np.float32)
@@ -149,11 +168,11 @@ class MonitoringVectorEnv(VectorEnv):
             mask[ids] = True
             out["final_obs"], out["_final_obs"] = final, mask
             ep = {}
-            for k, v in info["episode"].items():
-                full = np.zeros(self.num_envs, v.dtype)
+            for k, v in named(info["episode"]).items():
+                full = np.full(self.num_envs, None, object) if v.dtype == object else np.zeros(self.num_envs, v.dtype)
                 full[ids] = v
                 ep[k] = full
-            out["episode"], out["_episode"] = ep, mask
+            out[INFO_KEY], out["_" + INFO_KEY] = ep, mask
         return obs.reshape((self.num_envs,) + self._shape).copy(), rew.copy(), term.copy(), trunc.copy(), out
 
 

@@ -1,6 +1,11 @@
 """Episode bookkeeping: termination reasons by name, the per-env statistics accumulated over an episode, and the
 ``info["episode"]`` records of finished episodes (the auto-reset itself is ``wildsim.sim.Simulator``'s: it
 restarts the finished envs after reading their records here).
+
+The batched ``Simulator`` (what the learners use) keeps its records in ``info["episode"]`` with integer reason
+codes; the Gymnasium, vector and PettingZoo wrappers (``wildsim.envs``) hand them on under ``INFO_KEY`` with the
+reason by name (``named``), leaving ``info["episode"]`` to Gymnasium's ``RecordEpisodeStatistics`` and SB3's
+``Monitor``.
 """
 
 from __future__ import annotations
@@ -17,6 +22,8 @@ TERMINATION_REASONS = ("running", "lost", "hard", "time_limit", "physics_failure
 """``info["episode"]["reason"]`` is an index into this tuple."""
 REASON = {name: code for code, name in enumerate(TERMINATION_REASONS)}
 """Termination reason name -> its code."""
+INFO_KEY = "wildsim_episode"
+"""Where the Gymnasium, vector and PettingZoo wrappers put a finished episode's record in ``info``."""
 
 RESPONSES = (mv.CALM, mv.AVOID, mv.FLEE)  # animal response codes counted per episode, in ``EpisodeStats`` order
 SUMS = ("reward", "distance_reward", "disturbance_penalty", "steps")  # columns of ``EpisodeStats.sums``
@@ -28,6 +35,14 @@ def termination_reason(lost: np.ndarray, hard: np.ndarray, failed: np.ndarray) -
     A physics failure wins over a lost target, which wins over a hard safety violation."""
     return np.where(failed, REASON["physics_failure"],
                     np.where(lost, REASON["lost"], np.where(hard, REASON["hard"], REASON["time_limit"])))
+
+
+def named(records: dict) -> dict:
+    """The records of ``EpisodeStats.records`` with ``reason`` as (k,) names (``"time_limit"``, ``"lost"``, ...)
+    in an object array, as Gymnasium's vector envs batch strings; the other (k,) arrays are the same objects."""
+    out = dict(records)
+    out["reason"] = np.array([TERMINATION_REASONS[int(c)] for c in records["reason"]], dtype=object)
+    return out
 
 
 class EpisodeStats:
