@@ -100,8 +100,8 @@ def test_fidelity_cli_compares_both_fidelities(tmp_path, capsys):
         fidelity.main(["--episodes", "1", "--out", str(tmp_path), "--set", "dynamics.kp=3"])
 
 
-@pytest.mark.parametrize("module", ["eval.main", "eval.evaluate", "eval.video", "eval.table2", "eval.fidelity",
-                                    "train.ppo",
+@pytest.mark.parametrize("module", ["eval.main", "eval.evaluate", "eval.video", "eval.view", "eval.table2",
+                                    "eval.fidelity", "train.ppo",
                                     "train.sac", "train.dqn", "train.mappo", "train.bench", "wildsim.bench",
                                     "wildsim.baselines"])
 def test_every_command_runs_as_a_module(module):

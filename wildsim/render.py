@@ -126,6 +126,41 @@ def record_episode(cfg, policy: Policy, seed: int = 42, max_steps: int | None = 
     return sim, snaps
 
 
+def write_state(model: mujoco.MjModel, data: mujoco.MjData, ids: SceneIds, snap: dict) -> None:
+    """Pose the scene as a snapshot says: drone and animal mocap poses and gimbal angles into ``data``, camera
+    fields of view and the response colours of the animal markers into ``model`` (so ``model`` should be a copy,
+    not the simulator's), then the kinematics and camera/light positions. Shared by :class:`EpisodeRenderer` and
+    the live viewer (``wildsim.viewer``)."""
+    data.mocap_pos[ids.drone_mocap] = snap["drone_pos"]
+    data.mocap_quat[ids.drone_mocap] = snap["drone_quat"]
+    data.qpos[ids.gimbal_qpos] = snap.get("gimbal", 0.0)  # kinematic: 0, the airframe quat carries the yaw
+    data.mocap_pos[ids.animal_mocap] = snap["animal_pos"]
+    data.mocap_quat[ids.animal_mocap] = snap["animal_quat"]
+    if "vfov_deg" in snap:
+        model.cam_fovy[ids.camera] = snap["vfov_deg"]
+    model.geom_rgba[ids.animal_marker_geom] = RESPONSE_RGBA[np.clip(snap["response"], 0, 2)]
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_camlight(model, data)
+
+
+def chase(cam: mujoco.MjvCamera, snap: dict, drone: int = 0) -> mujoco.MjvCamera:
+    """Aim a free camera behind ``drone`` (along its camera heading), looking at the midpoint of the drone and its
+    target, far enough back to show both; returns ``cam``. Its elevation is left as it is."""
+    p = snap["drone_pos"][drone]
+    a = snap["animal_pos"][int(snap["target"][drone])]
+    cam.lookat[:] = 0.5 * (p + a)
+    cam.distance = 1.2 * float(np.linalg.norm(p - a)) + 20.0
+    cam.azimuth = float(np.degrees(snap["drone_yaw"][drone]))
+    return cam
+
+
+def scene_option(option: mujoco.MjvOption) -> mujoco.MjvOption:
+    """Draw every geom group up to the drones and the markers (``names.GROUP_VISUAL``; MuJoCo draws 0-2 by
+    default), not the drag bodies (``names.GROUP_AERO``)."""
+    option.geomgroup[: names.GROUP_VISUAL + 1] = 1
+    return option
+
+
 # ------------------------------------------------------------------------------------------------
 # Rendering.
 
@@ -189,8 +224,7 @@ class EpisodeRenderer:
             self.near = mujoco.MjvCamera()
             self.near.type = mujoco.mjtCamera.mjCAMERA_FREE
             self.near.elevation, self.near.distance = -12.0, 1.3
-        self.option = mujoco.MjvOption()
-        self.option.geomgroup[:5] = 1  # drones (3) and marker discs (4) too
+        self.option = scene_option(mujoco.MjvOption())
         self.chase = mujoco.MjvCamera()
         self.chase.type = mujoco.mjtCamera.mjCAMERA_FREE
         self.chase.elevation = -25.0
@@ -217,28 +251,11 @@ class EpisodeRenderer:
     # Scene state.
     def set_state(self, snap: dict) -> None:
         """Write the snapshot's poses and marker colours into the renderer's model and data."""
-        ids, m, d = self.ids, self.model, self.data
-        d.mocap_pos[ids.drone_mocap] = snap["drone_pos"]
-        d.mocap_quat[ids.drone_mocap] = snap["drone_quat"]
-        d.qpos[ids.gimbal_qpos] = snap.get("gimbal", 0.0)  # kinematic: 0, the airframe quat carries the yaw
-        d.mocap_pos[ids.animal_mocap] = snap["animal_pos"]
-        d.mocap_quat[ids.animal_mocap] = snap["animal_quat"]
-        if "vfov_deg" in snap:
-            m.cam_fovy[ids.camera] = snap["vfov_deg"]
-        m.geom_rgba[ids.animal_marker_geom] = RESPONSE_RGBA[np.clip(snap["response"], 0, 2)]
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_camlight(m, d)
+        write_state(self.model, self.data, self.ids, snap)
 
     def chase_camera(self, snap: dict) -> mujoco.MjvCamera:
         """The free camera behind and above the drone, looking at the drone-target midpoint."""
-        k = self.drone
-        p = snap["drone_pos"][k]
-        a = snap["animal_pos"][int(snap["target"][k])]
-        cam = self.chase
-        cam.lookat[:] = 0.5 * (p + a)
-        cam.distance = 1.2 * float(np.linalg.norm(p - a)) + 20.0
-        cam.azimuth = float(np.degrees(snap["drone_yaw"][k]))
-        return cam
+        return chase(self.chase, snap, self.drone)
 
     def _draw(self, camera) -> np.ndarray:
         self.renderer.update_scene(self.data, camera=camera, scene_option=self.option)

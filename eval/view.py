@@ -1,0 +1,65 @@
+"""Fly a policy live in the MuJoCo scene, in MuJoCo's interactive viewer (needs a display).
+
+    python -m eval.view [--policy baseline|runs/<run>] [--preset paper-single] [--behaviour crw]
+        [--fidelity kinematic|dynamic] [--set KEY=VALUE ...] [--seed 42] [--speed 1.0]
+        [--camera chase|drone|overview|free] [--drone 0] [--steps N]
+
+One env step per frame at real time times ``--speed``; episodes follow one another (each one's record is printed)
+until the window is closed. The mouse moves the camera as in MuJoCo's viewer. Headless, it stops with one line
+saying so: render a video with ``python -m eval.video`` instead. The loop is ``wildsim.viewer``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from eval.evaluate import load_policy, trained_env
+from wildsim import animals, cli, viewer
+from wildsim.config import FIDELITIES, PRESETS, ConfigError, parse_overrides, resolve
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m eval.view", description=__doc__.split("\n\n")[0])
+    p.add_argument("--policy", default="baseline", help="'baseline', a run folder or a checkpoint file")
+    p.add_argument("--preset", default=None, choices=sorted(PRESETS),
+                   help="default: the preset a run was trained with, else paper-single")
+    p.add_argument("--behaviour", default="crw", choices=animals.synthetic(), help="animal movement model")
+    p.add_argument("--fidelity", default="kinematic", choices=FIDELITIES, help="drone model")
+    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="config overrides by dotted path")
+    p.add_argument("--seed", type=int, default=42, help="the first episode's seed")
+    p.add_argument("--speed", type=float, default=1.0, help="times real time (world.dt per step)")
+    p.add_argument("--camera", default="chase", choices=viewer.CAMERAS, help="where the view starts")
+    p.add_argument("--drone", type=int, default=0, help="the drone the chase and drone cameras follow")
+    p.add_argument("--steps", type=int, default=None, help="stop after this many steps (default: on closing)")
+    args = p.parse_args(argv)
+    if not (math.isfinite(args.speed) and 0 < args.speed <= 1000):
+        p.error(f"--speed {args.speed}: must be in (0, 1000]")
+    if args.steps is not None and args.steps < 1:
+        p.error(f"--steps {args.steps}: must be >= 1")
+    if args.seed < 0:
+        p.error(f"--seed {args.seed}: must be >= 0")
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        preset, overrides = trained_env([args.policy], args.preset, parse_overrides(args.set))
+        overrides["fidelity"] = args.fidelity
+        cfg = resolve(preset, behaviour=args.behaviour, **overrides)
+    except ConfigError as e:
+        raise SystemExit(f"config error: {e}") from e
+    if not 0 <= args.drone < cfg.n_drones:
+        raise SystemExit(f"--drone {args.drone}: the fleet has {cfg.n_drones} drone(s)")
+    try:
+        launch = viewer.launcher()  # before building anything: a missing display is told at once
+    except viewer.NoDisplayError as e:
+        raise SystemExit(f"eval.view: {e}") from None
+    live = viewer.LiveEpisode(cfg, load_policy(args.policy, cfg), seed=args.seed)
+    viewer.run(live, args.speed, args.camera, args.drone, args.steps, launch=launch)
+    return 0
+
+
+if __name__ == "__main__":
+    cli.run(main)
