@@ -3,6 +3,7 @@
     python -m eval.evaluate --policy baseline --preset paper-single --behaviour crw --episodes 100
     python -m eval.evaluate --policy runs/<run> --episodes 100
     python -m eval.evaluate --compare baseline ppo=runs/<ppo run> sac=runs/<sac run> --behaviour crw
+    python -m eval.evaluate --policy runs/<run> --animals replay:data/processed/pigeons:test   # recorded tracks
 
 Episode seeds are 42, 43, ... (``--first-seed``), identical for every policy, so comparisons are
 paired. A policy is ``baseline`` (the rule-based controller), a run folder (its ``best.pt``) or a
@@ -96,6 +97,38 @@ def trained_env(policies: list[str], preset: str | None, overrides: dict) -> tup
             if cfg is not None:
                 return cfg["args"]["preset"], parse_overrides(list(cfg["args"]["set"])) | overrides
     return "paper-single", overrides
+
+
+def trained_animals(policies: list[str]) -> str | None:
+    """The ``--animals`` (recorded tracks) the first run policy with a config was trained with, if any."""
+    for spec in policies:
+        path = spec.split("=", 1)[1] if "=" in spec else spec
+        if path != "baseline":
+            cfg = run_config(path.replace("{behaviour}", animals.synthetic()[0]))
+            if cfg is not None:
+                return cfg["args"].get("animals")
+    return None
+
+
+def animals_flag(animals_spec: str | None, behaviour: str | None, policies: list[str]) -> tuple[str, dict]:
+    """The behaviour and the replay overrides that ``--animals`` / ``--behaviour`` choose: the given one; neither
+    given, the recorded tracks a run policy was trained on (its ``--animals``), else crw. ``SystemExit`` naming
+    the flag for both given or for a bad track folder (``wildsim.data.replay.check_animals``)."""
+    from wildsim.data.replay import check_animals
+
+    if animals_spec is None and behaviour is None:
+        animals_spec = trained_animals(policies)
+        if animals_spec is not None:
+            print(f"--animals {animals_spec} (the tracks the run was trained on)")
+    if animals_spec is None:
+        return behaviour or "crw", {}
+    if behaviour is not None:
+        raise SystemExit(f"--behaviour {behaviour} and --animals {animals_spec} both choose the animals; give one")
+    try:
+        overrides, _ = check_animals(animals_spec)
+    except ValueError as e:
+        raise SystemExit(str(e)) from e
+    return overrides.pop("behaviour"), overrides
 
 
 def format_table(summaries: dict[str, pd.DataFrame], metrics: tuple[str, ...], reference: dict | None = None) -> str:
@@ -228,7 +261,9 @@ def main(argv: list[str] | None = None) -> None:
                     help="compare policies side by side on the same seeds (the first is the reference)")
     ap.add_argument("--preset", default=None, choices=sorted(PRESETS),
                     help="default: the preset a run was trained with, else paper-single")
-    ap.add_argument("--behaviour", default="crw", help=f"one of {animals.synthetic()}, comma-separated, or 'all'")
+    ap.add_argument("--behaviour", default=None,
+                    help=f"one of {animals.synthetic()}, comma-separated, or 'all' (default: crw, or the tracks a run "
+                         f"was trained on with --animals)")
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--first-seed", type=int, default=evaluation.PAPER_SEED)
     ap.add_argument("--baseline-params", default=None, help="JSON from the grid search (python -m wildsim.baselines)")
@@ -237,17 +272,10 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--out", type=Path, default=None, help="output folder (default results/eval/<policy>_<preset>)")
     ap.add_argument("--animals", default=None, metavar="replay:FOLDER[:SPLIT]",
                     help="replay recorded tracks of a processed folder (python -m wildsim.data.ingest) instead of "
-                         "--behaviour; SPLIT is train, test (default) or all")
+                         "--behaviour; SPLIT is train, test (default) or all; a run trained with --animals is "
+                         "evaluated on its own tracks unless --animals or --behaviour is given")
     args = ap.parse_args(argv)
-    replay = {}
-    if args.animals is not None:
-        from wildsim.data.replay import animals_option
-
-        try:
-            replay = animals_option(args.animals)
-        except ValueError as e:
-            raise SystemExit(str(e)) from e
-        args.behaviour = replay.pop("behaviour")
+    args.behaviour, replay = animals_flag(args.animals, args.behaviour, args.compare or [args.policy])
     behaviours = list(animals.synthetic()) if args.behaviour == "all" else args.behaviour.split(",")
     for b in behaviours:
         if b not in animals.synthetic() and not replay:

@@ -1,6 +1,7 @@
 """Render one monitoring episode to an .mp4: chase view | drone camera, with a text overlay.
 
     python -m eval.video --policy baseline|runs/<run> --out episode.mp4 [--preset paper-single] [--behaviour crw]
+        [--animals replay:data/processed/pigeons:test]
         [--fidelity kinematic|dynamic] [--set KEY=VALUE ...] [--seed 42] [--steps N] [--width 640 --height 360]
         [--fps 10] [--every 1] [--msaa 0] [--closeup]
 
@@ -18,7 +19,7 @@ import math
 import time
 from pathlib import Path
 
-from eval.evaluate import load_policy, trained_env
+from eval.evaluate import animals_flag, load_policy, trained_env
 from wildsim import animals, cli
 from wildsim.config import FIDELITIES, PRESETS, ConfigError, parse_overrides, resolve
 from wildsim.render import EpisodeRenderer, record_episode, write_video
@@ -30,7 +31,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--out", default="episode.mp4", help="output .mp4 path (parent folders are created)")
     p.add_argument("--preset", default=None, choices=sorted(PRESETS),
                    help="default: the preset a run was trained with, else paper-single")
-    p.add_argument("--behaviour", default="crw", choices=animals.synthetic(), help="animal movement model")
+    p.add_argument("--behaviour", default=None, choices=animals.synthetic(),
+                   help="animal movement model (default: crw, or the tracks a run was trained on with --animals)")
+    p.add_argument("--animals", default=None, metavar="replay:FOLDER[:SPLIT]",
+                   help="replay a recorded track of a processed folder (python -m wildsim.data.ingest) instead of "
+                        "--behaviour; SPLIT is train, test (default) or all; --seed picks the episode")
     p.add_argument("--fidelity", default="kinematic", choices=FIDELITIES, help="drone model")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="config overrides by dotted path")
     p.add_argument("--closeup", action=argparse.BooleanOptionalAction, default=None,
@@ -61,10 +66,11 @@ def main(argv: list[str] | None = None) -> Path:
     args = parse_args(argv)
     if Path(args.out).suffix.lower() != ".mp4":
         raise SystemExit(f"eval.video: --out {args.out}: must end in .mp4")
+    behaviour, replay = animals_flag(args.animals, args.behaviour, [args.policy])
     try:
-        preset, overrides = trained_env([args.policy], args.preset, parse_overrides(args.set))
+        preset, overrides = trained_env([args.policy], args.preset, parse_overrides(args.set) | replay)
         overrides["fidelity"] = args.fidelity
-        cfg = resolve(preset, behaviour=args.behaviour, **overrides)
+        cfg = resolve(preset, behaviour=behaviour, **overrides)
     except ConfigError as e:
         raise SystemExit(f"config error: {e}") from e
     policy = load_policy(args.policy, cfg)

@@ -141,6 +141,17 @@ def test_cli(renderer, tmp_path, capsys):
         video.main(["--out", str(tmp_path / "ep.gif")])
 
 
+def test_cli_on_a_recorded_track(renderer, tracks_folder, tmp_path, capsys):
+    from eval import video
+
+    out = tmp_path / "replay.mp4"
+    video.main(["--animals", f"replay:{tracks_folder}:test", "--out", str(out), "--steps", "6", "--width", "64",
+                "--height", "48"])
+    assert read_video(out).shape == (6, 48, 128, 3) and "6 frames" in capsys.readouterr().out
+    with pytest.raises(SystemExit, match="unknown split 'dev'"):
+        video.main(["--animals", f"replay:{tracks_folder}:dev", "--out", str(out)])
+
+
 def test_dynamic_video_shows_the_tilting_drone(renderer, tmp_path, capsys):
     from eval import video
 

@@ -2,7 +2,8 @@
 
 Run folder ``runs/<preset>__<algo>__<behaviour>__s<seed>__<time>/``:
 
-    config.json      the learner's arguments, the env overrides and the resolved env config
+    config.json      the learner's arguments, the env overrides and the resolved env config (``--animals``:
+                     also ``data``, the replayed folder, split, individuals and source SHA-256)
     tb/              TensorBoard scalars: reward/<term>, loss/<name>, eval/<metric>, perf/<name>
     eval.csv         every periodic evaluation (step, wall-clock, metrics, baseline on the same episodes)
     best.pt          the checkpoint with the best periodic evaluation (total reward on held-out seeds)
@@ -49,6 +50,7 @@ from wildsim.sim import ObsLayout
 VALIDATION_SEED = 100_000
 TRAIN_SEED = 1_000_000
 ALGOS = ("ppo", "sac", "dqn", "mappo")
+REPLAY = "replay"  # the behaviour of a run trained on recorded tracks (--animals)
 
 
 class TrainingDiverged(RuntimeError):
@@ -63,6 +65,9 @@ class CommonArgs:
     """environment preset: paper-single or paper-multi"""
     behaviour: str = "crw"
     """animal movement model to train on: crw, ee, poi or lpoi"""
+    animals: str | None = None
+    """train on recorded GPS tracks instead of --behaviour: replay:FOLDER:SPLIT, a folder made by python -m
+    wildsim.data.ingest and its train split (or test, all); evaluate on the test split's individuals"""
     total_steps: int = 2_000_000
     """environment steps to train for (summed over parallel envs)"""
     seed: int = 1
@@ -128,7 +133,10 @@ def check_args(args: CommonArgs) -> None:
     """Clear errors for arguments no run can use: names, types, finiteness and ranges of every field."""
     if args.preset not in PRESETS:
         raise ConfigError(f"preset: unknown {args.preset!r}; choose from {sorted(PRESETS)}")
-    if args.behaviour not in animals.synthetic():
+    if args.animals is not None:
+        if args.behaviour != REPLAY:
+            raise ConfigError(f"behaviour: {args.behaviour!r} with --animals (recorded tracks); give one of them")
+    elif args.behaviour not in animals.synthetic():
         raise ConfigError(f"behaviour: unknown {args.behaviour!r}; choose from {animals.synthetic()}")
     for f in dataclasses.fields(args):
         value = getattr(args, f.name)
@@ -149,8 +157,38 @@ def check_args(args: CommonArgs) -> None:
         raise ConfigError(f"batch_size: {args.batch_size} is larger than buffer_size {args.buffer_size}")
 
 
+def prepare(args_cls: type, args: CommonArgs) -> CommonArgs:
+    """The arguments a learner trains with: a resumed run's own (``resolve_resume``); with ``--animals`` the
+    behaviour ``replay`` (``--behaviour`` left at its default), after checking the track folder
+    (``replay_data``: ``DataError`` naming ``--animals``); then every field checked (``check_args``)."""
+    args = resolve_resume(args_cls, args)
+    if args.animals is not None:
+        default = next(f.default for f in dataclasses.fields(args_cls) if f.name == "behaviour")
+        if args.behaviour == default:
+            args = dataclasses.replace(args, behaviour=REPLAY)
+        replay_data(args)
+    check_args(args)
+    return args
+
+
+def replay_data(args: CommonArgs) -> dict | None:
+    """What ``--animals`` replays (``wildsim.data.replay.check_animals``: folder, split, source SHA-256 of the
+    ingested file, episodes, individuals), or None without it; ``DataError`` naming the flag for a missing folder,
+    a folder that is not ingested, an unknown split or an empty one. The split must be given."""
+    if args.animals is None:
+        return None
+    from wildsim.data.replay import check_animals
+
+    return check_animals(args.animals, "--animals", need_split=True)[1]
+
+
 def env_config(args: CommonArgs) -> EnvConfig:
-    return resolve(args.preset, behaviour=args.behaviour, **parse_overrides(list(args.set)))
+    overrides = parse_overrides(list(args.set))
+    if args.animals is not None:
+        from wildsim.data.replay import animals_option
+
+        return resolve(args.preset, **overrides | animals_option(args.animals))
+    return resolve(args.preset, behaviour=args.behaviour, **overrides)
 
 
 def seed_everything(seed: int, threads: int = 1) -> None:
@@ -292,6 +330,7 @@ class Run:
         self.algo, self.args, self.cfg = algo, args, cfg
         self.episodes = episodes or (lambda pol, n, s: evaluation.run_episodes(cfg, pol, n, first_seed=s))
         env_doc = None if cfg is None else _normal(to_dict(cfg))
+        data = None if cfg is None else replay_data(args)
         if args.resume is not None:
             self.dir = Path(args.resume)
             saved = read_run_config(self.dir)
@@ -300,6 +339,10 @@ class Run:
             if saved["env"] != env_doc:
                 raise ConfigError(f"resume: the env config that {self.dir / 'config.json'} resolves to today differs "
                                   f"from the one the run was created with (wildsim's defaults changed?)")
+            was = (saved.get("data") or {}).get("source_sha256")
+            if data is not None and was is not None and data["source_sha256"] != was:
+                raise ConfigError(f"resume: {data['folder']} was ingested from another file (SHA-256 "
+                                  f"{data['source_sha256'][:12]}..) than the run trained on ({was[:12]}..)")
             lock_run_folder(self.dir)
             self.config_sha256 = saved["sha256"]
             self.resuming = (self.dir / "last.pt").is_file()
@@ -312,7 +355,8 @@ class Run:
             self.dir = new_run_folder(Path(args.runs), args.name, default)
             lock_run_folder(self.dir)
             self.resuming = False
-            doc = _normal({"algo": algo, "args": dataclasses.asdict(args), "env": env_doc})
+            doc = _normal({"algo": algo, "args": dataclasses.asdict(args), "env": env_doc}
+                          | ({} if data is None else {"data": data}))
             doc["sha256"] = self.config_sha256 = config_digest(doc)
             files.write_text(self.dir / "config.json", json.dumps(doc, indent=2) + "\n")
         self.writer = SummaryWriter(str(self.dir / "tb"), flush_secs=10)

@@ -68,8 +68,7 @@ def td_target(online: BranchingQNet, target: BranchingQNet, nxt: torch.Tensor, r
 def train(args: Args, task=None) -> Path:
     """Train; returns the run folder. ``task``: a ``wildsim.contract.BatchedEnv`` class (``task(n_envs,
     seed=...)``, e.g. ``train.toy.ToyReach``) used instead of the simulator."""
-    args = common.resolve_resume(Args, args)
-    common.check_args(args)
+    args = common.prepare(Args, args)
     cfg = common.env_config(args) if task is None else None
     common.seed_everything(args.seed, args.threads)
     seed = common.train_seed(args.seed)

@@ -116,8 +116,7 @@ def actor_policy(alg, args: Args, obs_dim: int) -> dict:
 def train(args: Args, task=None) -> Path:
     """Train; returns the run folder. ``task``: a single-drone ``wildsim.contract.BatchedEnv`` class
     (``task(n_envs, seed=...)``, e.g. ``train.toy.ToyReach``) used instead of the simulator."""
-    args = common.resolve_resume(Args, args)
-    common.check_args(args)
+    args = common.prepare(Args, args)
     cfg = common.env_config(args) if task is None else None
     common.seed_everything(args.seed, args.threads)
     sim = None if task is None else task(args.num_envs, seed=common.train_seed(args.seed))

@@ -20,7 +20,7 @@ import numpy as np
 from wildsim import movement as mv
 from wildsim.animals.base import Start, Surroundings
 from wildsim.animals.common import respond
-from wildsim.config import ConfigError, EnvConfig, ResponseConfig
+from wildsim.config import REPLAY_SPLITS, ConfigError, EnvConfig, ResponseConfig
 from wildsim.data import DataError
 from wildsim.terrain import ground_height
 
@@ -74,18 +74,54 @@ def load_bank(folder: str, split: str) -> ReplayBank:
     return _cached(str(path), split, manifest.stat().st_mtime if manifest.is_file() else 0.0)
 
 
-def animals_option(spec: str) -> dict:
-    """``replay:<folder>:<split>`` (split train | test | all, default test) -> config overrides."""
+def parse_animals(spec: str, flag: str = "--animals") -> tuple[str, str | None]:
+    """``replay:<folder>[:<split>]`` -> (folder, split, None when not given); ``ValueError`` naming ``flag``."""
     if not spec.startswith("replay:"):
-        raise ValueError(f"--animals {spec!r}: expected replay:<processed folder>[:<train|test|all>]")
+        raise ValueError(f"{flag} {spec!r}: expected replay:<processed folder>[:<train|test|all>]")
     rest = spec[len("replay:"):]
-    folder, split = rest, "test"
     head, sep, tail = rest.rpartition(":")
-    if sep and tail in ("train", "test", "all"):
-        folder, split = head, tail
+    folder, split = (head, tail) if sep and tail in REPLAY_SPLITS else (rest, None)
     if not folder:
-        raise ValueError(f"--animals {spec!r}: no processed folder given")
-    return {"behaviour": "replay", "replay.data": folder, "replay.split": split}
+        raise ValueError(f"{flag} {spec!r}: no processed folder given")
+    return folder, split
+
+
+def animals_option(spec: str, flag: str = "--animals") -> dict:
+    """``replay:<folder>:<split>`` (split train | test | all, default test) -> config overrides."""
+    folder, split = parse_animals(spec, flag)
+    return {"behaviour": "replay", "replay.data": folder, "replay.split": split or "test"}
+
+
+def check_animals(spec: str, flag: str = "--animals", need_split: bool = False) -> tuple[dict, dict]:
+    """Config overrides of ``spec`` (``animals_option``) and what it replays (folder, split, source SHA-256 of the
+    ingested file, episodes and individuals of the split), after checking that the folder exists, is an ingested
+    folder (``python -m wildsim.data.ingest``) and has episodes in the split. ``DataError`` naming ``flag`` and
+    ``spec`` otherwise, e.g. for an unknown split (``replay:<folder>:dev``) or, with ``need_split``, none given."""
+    from wildsim.data.movebank import load_processed
+
+    folder, split = parse_animals(spec, flag)
+    where = f"{flag} {spec}"
+    if not Path(folder).is_dir():
+        head, sep, tail = folder.rpartition(":")
+        if sep and Path(head).is_dir():
+            raise DataError(f"{where}: unknown split {tail!r}; the split is train, test or all")
+        raise DataError(f"{where}: no such folder {folder}; make one with python -m wildsim.data.ingest <csv> "
+                        f"--out {folder}")
+    if split is None and need_split:
+        raise DataError(f"{where}: give the split, replay:{folder}:train (train, test or all)")
+    split = split or "test"
+    try:
+        _, _, manifest, record = load_processed(folder)
+    except DataError as e:
+        raise DataError(f"{where}: {e}") from e
+    sel = manifest if split == "all" else manifest[manifest.split == split]
+    if len(sel) == 0:
+        have = ", ".join(f"{n} {s}" for s, n in manifest.split.value_counts().items())
+        raise DataError(f"{where}: no {split!r} episodes in {folder} (it has {have})")
+    info = {"animals": spec, "folder": folder, "split": split, "source": record["source"],
+            "source_sha256": record["source_sha256"], "episodes": int(len(sel)),
+            "individuals": sorted(str(i) for i in sel.individual.unique())}
+    return {"behaviour": "replay", "replay.data": folder, "replay.split": split}, info
 
 
 @dataclass
