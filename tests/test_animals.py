@@ -164,7 +164,8 @@ def test_a_model_registered_in_a_test_is_scored_by_the_fit(wobble, tmp_path):
     k = Kernel(target_speed=3.0)
     fitted = fit.Fit(k, k, k, dwell_s=10.0, arrive_m=15.0, speed_max=12.0, lpoi_initial_value=0.0, details={})
     scores, sim_steps = fit.score_model(data, fitted, wobble, cfg)
-    assert set(scores) == set(fit.SCORES) | {"mean"} and all(np.isfinite(v) for v in scores.values())
+    assert set(scores) == set(fit.SCORES) | {"mean", "exploit_fraction"}
+    assert all(np.isfinite(v) for v in scores.values())
     assert np.nanmedian(sim_steps.speed) == pytest.approx(3.0, rel=0.01)  # the fitted target speed, as simulated
 
 

@@ -11,7 +11,7 @@ import pytest
 import wildsim
 from wildsim import animals, resources
 from wildsim import movement as mv
-from wildsim.config import ConfigError, Kernel, resolve
+from wildsim.config import ConfigError, Kernel, MovementConfig, resolve
 from wildsim.data import fit, synthetic
 from wildsim.data import movebank as mb
 from wildsim.data import tracks as tr
@@ -83,6 +83,19 @@ def test_ar1_rescaling_keeps_the_stationary_spread():
     assert dt_obs == 1.0 and target == pytest.approx(6.0, abs=0.02)
     assert smooth == pytest.approx(1 - ret, rel=0.02)
     assert sigma == pytest.approx(math.sqrt(1 - ret**2), rel=0.02)  # stationary std 1 kept at 0.1 s
+
+
+def test_simulated_exploit_fraction_of_the_ee_process():
+    # Poisson encounters at 0.02 /s, exploit for 20 s after the last one: in exploit 1 - exp(-0.02 * 20) = 0.330
+    # of the time (fit.state_process); 40 paths of 1,000 s, so the fraction is within about 0.02.
+    env = fit.fitted_config(MovementConfig(behaviour="ee", encounter_rate=0.02, ee_dwell_s=20.0), 0.1, 12.0)
+    n = 40
+    world = fit.World(np.zeros((n, 2)), np.zeros((n, 0, 2)), np.zeros((n, 1)), np.zeros(n), np.array([3.0]))
+    sample = np.tile(np.array([0, 5000, 10000]), (n, 1))
+    pos, frac = fit.simulate_paths("ee", env, world, sample, seed=3)
+    assert frac == pytest.approx(1 - math.exp(-0.4), abs=0.03)
+    np.testing.assert_array_equal(pos, fit.simulate("ee", env, world, sample, seed=3))
+    assert fit.simulate_paths("crw", env, world, sample[:, :2], seed=3)[1] == 0.0  # one state
 
 
 def test_fit_config_errors_name_the_field():
@@ -215,7 +228,10 @@ def test_fit_cli_writes_a_preset_the_simulator_accepts(crw_fit, tmp_path, capsys
               "search_paths=200"])
     preset = json.loads(out.read_text())
     assert set(preset["fit"]["scores"]) == set(animals.synthetic()) and preset["animal_kind"] == "bird"
+    simulated = preset["fit"]["details"]["simulated_exploit_fraction"]
+    assert set(simulated) == set(animals.synthetic()) and simulated["crw"] == 0.0 and 0 < simulated["ee"] < 1
     report = out.with_suffix(".md").read_text()
+    assert "of the simulated steps of each fitted model" in report and f"EE {simulated['ee']:.3f}" in report
     assert "| CRW |" in report and "crw (jackal)" in report and out.with_suffix(".png").stat().st_size > 10_000
     assert "| LPOI |" in capsys.readouterr().out
     cfg = resolve("paper-single", behaviour="lpoi", species=str(out))

@@ -28,7 +28,8 @@ Method (``parameters.md``, GPS data pipeline, Fit; choices where it is silent ar
    ``sim_steps`` steps of 0.1 s, as the paper's 20 x 50,000), sampled like the data, against all fixes of the
    split. *Simulated animals start at an individual's first fix, heading anywhere, at a speed drawn from the
    data's, and move among that individual's POIs (POI / LPOI targets, LPOI initial preferences, and the revisit
-   count of every model).
+   count of every model). The fraction of the simulated steps in exploit of each model is reported beside the
+   data's (``details.simulated_exploit_fraction``).
 
 Every simulated path is the simulator's animal: the fitted preset is read as the simulator reads it
 (``config.species_movement``), and the path steps through the model's own ``step`` (``wildsim.animals``) with the
@@ -355,7 +356,15 @@ def fitted_config(movement: MovementConfig, dt: float, speed_max: float) -> EnvC
 
 
 def simulate(model: str, env: EnvConfig, world: World, sample: np.ndarray, seed: int) -> np.ndarray:
-    """Positions (P, F, 2) of animal model ``model`` of config ``env`` at the simulator steps ``sample`` (P, F).
+    """Positions (P, F, 2) of animal model ``model`` of config ``env`` at the simulator steps ``sample`` (P, F)
+    (``simulate_paths``)."""
+    return simulate_paths(model, env, world, sample, seed)[0]
+
+
+def simulate_paths(model: str, env: EnvConfig, world: World, sample: np.ndarray, seed: int
+                   ) -> tuple[np.ndarray, float]:
+    """Positions (P, F, 2) of animal model ``model`` of config ``env`` at the simulator steps ``sample`` (P, F),
+    and the fraction of the simulated steps (all paths, steps 1 .. max of ``sample``) spent in exploit.
 
     One animal per path, each path one episode of the simulator: its generator (``seed``, path) gives the episode
     key and resource map (``rng.episode_seeds``) and the start heading and speed; the model's own ``step`` moves
@@ -389,16 +398,19 @@ def simulate(model: str, env: EnvConfig, world: World, sample: np.ndarray, seed:
     out = np.zeros((n, f, 2))
     out[:, 0] = st.pos[:, 0, :2]
     ptr = np.ones(n, np.int64)
-    for k in range(1, int(sample[:, -1].max()) + 1):
+    exploit = 0
+    last = int(sample[:, -1].max())
+    for k in range(1, last + 1):
         animal.step(params, st, animals.Surroundings(noise.draw(keys, step), calm, calm, away, tables, world.pois,
                                                      step))
         step += 1
+        exploit += int(np.count_nonzero(st.mode == mv.EXPLOIT))
         hit = ptr < f
         hit[hit] = sample[ids[hit], ptr[hit]] == k
         if hit.any():
             out[hit, ptr[hit]] = st.pos[hit, 0, :2]
             ptr[hit] += 1
-    return out
+    return out, exploit / max(n * last, 1)
 
 
 def path_steps(pos: np.ndarray, sample: np.ndarray, dt: float, obs: Observation | None = None, seed: int = 0
@@ -570,13 +582,14 @@ def model_config(fit: Fit, model: str, dt: float) -> EnvConfig:
 
 
 def score_model(data: Data, fit: Fit, model: str, cfg: FitConfig) -> tuple[dict, tr.Steps]:
-    """The four scores and their mean of one fitted model against the data; also the simulated statistics."""
+    """The four scores and their mean of one fitted model against the data, with ``exploit_fraction``: the
+    fraction of the simulated steps in exploit (0 for a one-state model); also the simulated statistics."""
     rng = np.random.default_rng(cfg.seed + 7)
     dt_med = float(np.nanmedian(data.steps.dt))
     n_fixes = max(8, int(cfg.sim_steps * cfg.dt / dt_med) + 1)
     sample = sample_steps(data.steps.dt, cfg.sim_paths, n_fixes, cfg.dt, rng)
     world = make_world(data, cfg.sim_paths)
-    pos = simulate(model, model_config(fit, model, cfg.dt), world, sample, cfg.seed + 11)
+    pos, exploit = simulate_paths(model, model_config(fit, model, cfg.dt), world, sample, cfg.seed + 11)
     st, seg = path_steps(pos, sample, cfg.dt, data.obs, cfg.seed + 13)
     group = np.repeat(world.group, sample.shape[1])
     pois = {g: data.pois[g] for g in pd.unique(world.group)}
@@ -586,6 +599,7 @@ def score_model(data: Data, fit: Fit, model: str, cfg: FitConfig) -> tuple[dict,
          "tortuosity": tr.normalised_wasserstein(st.tortuosity, data.steps.tortuosity),
          "revisit": abs(tr.revisit_fraction(entries, repeats) - tr.revisit_fraction(data.entries, data.repeats))}
     s["mean"] = float(np.mean([s[k] for k in SCORES]))
+    s["exploit_fraction"] = exploit
     return s, st
 
 
@@ -685,6 +699,7 @@ def run(folder: str | Path, out: str | Path, cfg: FitConfig, compare: str | None
         bar.update()
     t_all = time.perf_counter() - t0
     bar.close()
+    fit.details["simulated_exploit_fraction"] = {m: scores[m].pop("exploit_fraction") for m in models}
     _, _, _, record = load_processed(folder)
     kind = animal_kind or ("mammal" if record["pipeline"]["profile"] == "ground" else "bird")
     best = min(scores, key=lambda m: scores[m]["mean"])
@@ -710,9 +725,14 @@ def run(folder: str | Path, out: str | Path, cfg: FitConfig, compare: str | None
             parameter_table(fit, compare), "",
             f"EE state process (Poisson encounters): rate {d['encounter_rate']:.4g} /s, dwell after the last "
             f"encounter {d['ee_dwell_s']:.4g} s (preset `encounter_rate`, `ee_dwell_s`): exploit fraction "
-            f"{ee_fraction(d):.3f} and mean exploit run {d['mean_exploit_run_s']:.4g} s, from the data's states "
+            f"{ee_fraction(d):.3f} (analytic) and mean exploit run {d['mean_exploit_run_s']:.4g} s, from the data's "
+            f"states "
             f"({d['exploit_fraction']:.3f}, {d['mean_exploit_run_s']:.4g} s; mean explore run "
-            f"{d['mean_explore_run_s']:.4g} s). Simulated fixes get GPS noise {d['gps_sigma_m']:.3g} m "
+            f"{d['mean_explore_run_s']:.4g} s). Exploit fraction of the data's fixes "
+            f"{d['exploit_fraction']:.3f}; of the simulated steps of each fitted model (the scores' paths, "
+            f"CRW has one state): "
+            + ", ".join(f"{m.upper()} {v:.3f}" for m, v in d["simulated_exploit_fraction"].items())
+            + f". Simulated fixes get GPS noise {d['gps_sigma_m']:.3g} m "
             f"({d['gps_sigma_source']})" + (" and the pipeline's smoother" if data.obs.smooth else "") + ".", "",
             "Turning-noise search (circular W1 of the state's turning angles at the optimum): "
             + "; ".join(f"{k} {d[k]['fixes']:,} fixes, dt {d[k]['dt_obs']:.3g} s, ratio {d[k]['turn_ratio']:.4g}, "
