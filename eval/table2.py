@@ -19,14 +19,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
-import sys
-import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from eval.evaluate import compare
 from eval.paper import PAPER_ROWS
+from eval.runs import train_run
 from train.bench import parse_budgets
 from wildsim import animals, cli, files
 
@@ -34,30 +32,11 @@ DEFAULT_BUDGETS = {"ppo": 2_000_000, "sac": 300_000, "dqn": 1_000_000}
 LEARNERS = ("ppo", "sac", "dqn")
 
 
-
 def train_one(algo: str, behaviour: str, steps: int, seed: int, runs: Path) -> dict:
-    """Train (or reuse) ``<runs>/<algo>_<behaviour>`` in a subprocess; returns its summary."""
-    run = runs / f"{algo}_{behaviour}"
-    summary_file = run / "summary.json"
-    if summary_file.is_file():
-        s = json.loads(summary_file.read_text())
-        if s["steps"] >= steps and s["seed"] == seed:
-            return s
-    cmd = [sys.executable, "-m", f"train.{algo}", "--preset", "paper-single", "--behaviour", behaviour,
-           "--total-steps", str(steps), "--seed", str(seed), "--runs", str(runs), "--name", run.name,
-           "--no-progress"]
-    if run.exists():
-        if (run / "config.json").is_file():  # a killed run: continue it (from step 0 if it had no last.pt yet)
-            cmd = [sys.executable, "-m", f"train.{algo}", "--resume", str(run), "--total-steps", str(steps),
-                   "--no-progress"]
-        else:
-            raise SystemExit(f"{run}: exists without config.json; remove it to retrain")
-    t = time.perf_counter()
-    out = subprocess.run(cmd, capture_output=True, text=True)
-    if out.returncode != 0:
-        raise SystemExit(f"training {algo} on {behaviour} failed:\n{out.stderr[-3000:]}")
-    print(f"  trained {algo} on {behaviour}: {time.perf_counter() - t:.0f} s")
-    return json.loads(summary_file.read_text())
+    """Train (or reuse, or continue) ``<runs>/<algo>_<behaviour>`` in a subprocess (``eval.runs.train_run``);
+    returns its summary."""
+    return train_run(algo, runs / f"{algo}_{behaviour}", steps,
+                     {"preset": "paper-single", "behaviour": behaviour, "seed": seed})
 
 
 def main(argv: list[str] | None = None) -> None:

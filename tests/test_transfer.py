@@ -5,6 +5,7 @@ four individuals, two in each split."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -92,3 +93,81 @@ def test_animals_and_behaviour_together_are_refused(tracks_folder, tmp_path):
 
 def test_replay_data_is_none_without_the_flag():
     assert common.replay_data(sac.Args()) is None
+
+
+# ---------------------------------------------------------------------------------------------------
+# The transfer experiment.
+
+@pytest.fixture(scope="module")
+def fitted(tracks_folder, tmp_path_factory):
+    """A fitted preset of the track folder's train split (a small fit: its numbers do not matter here)."""
+    from wildsim.data import fit
+
+    out = tmp_path_factory.mktemp("fit") / "fitted.json"
+    cfg = fit.FitConfig(sim_steps=500, sim_paths=2, search_paths=50, search_grid=3, speed_rounds=1, poi_eps_m=50)
+    fit.run(tracks_folder, out, cfg)
+    return out
+
+
+def test_the_transfer_plan_of_each_budget():
+    from eval import transfer
+
+    runs = transfer.plan("pigeons", "data/p", "pigeon_fitted", "crw", transfer.BUDGETS["paper"], seed=1)
+    assert list(runs)[:6] == ["dqn-crw", "dqn-ee", "dqn-poi", "dqn-lpoi", "dqn-fitted", "ppo-crw"]
+    assert [k for k in runs if k.endswith("-gps")] == ["sac-gps"]  # SAC alone trains on the GPS tracks
+    assert runs["sac-gps"][1]["animals"] == "replay:data/p:train"
+    assert runs["ppo-fitted"][1]["set"] == ["species=pigeon_fitted"] and runs["ppo-fitted"][1]["behaviour"] == "crw"
+    assert transfer.BUDGETS["paper"].steps == {  # the learners' defaults, the paper's budgets
+        "dqn": dqn.Args().total_steps, "ppo": ppo.Args().total_steps, "sac": sac.Args().total_steps}
+    assert transfer.run_folder(Path("r"), "sac-crw", "bats") == Path("r/sac_crw")  # shared by the datasets
+    assert transfer.run_folder(Path("r"), "sac-gps", "bats") == Path("r/sac_gps-bats")
+
+
+@pytest.mark.slow
+def test_transfer_command_trains_evaluates_on_test_individuals_and_reuses(tracks_folder, fitted, tmp_path):
+    from eval import transfer
+
+    argv = ["--data", str(tracks_folder), "--fitted", str(fitted), "--budget", "smoke", "--name", "tiny",
+            "--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "out")]
+    doc = transfer.main(argv)
+    assert set(doc["runs"]) == {"sac-crw", "sac-ee", "sac-poi", "sac-lpoi", "sac-fitted", "sac-gps"}
+    assert doc["test"]["individuals"] == sorted(set(ReplayBank(tracks_folder, "test").individuals))
+    assert set(doc["test"]["individuals"]).isdisjoint(doc["train"]["individuals"])
+    gps = json.loads((tmp_path / "runs" / "sac_gps-tiny" / "config.json").read_text())
+    assert gps["data"]["split"] == "train" and gps["env"]["world"]["max_steps"] == 64
+    text = (tmp_path / "out" / "transfer.md").read_text()
+    assert "Budget `smoke`: SAC 256 env steps per run" in text and "| SAC | GPS tracks (train split) |" in text
+    assert "| Rule-based | - |" in text and "Wilcoxon" in text
+    episodes = pd.read_csv(tmp_path / "out" / "episodes.csv")
+    assert len(episodes) == 7 * 3 and (episodes.groupby("policy").seed.apply(list) == [[42, 43, 44]] * 7).all()
+    assert (episodes.length == 64).all()  # evaluated with the budget's env overrides
+    assert set(doc["paired_tests"]["sac_gps_vs"]) == {"sac-crw", "sac-ee", "sac-poi", "sac-lpoi", "sac-fitted"}
+    mtime = (tmp_path / "runs" / "sac_crw" / "best.pt").stat().st_mtime
+    again = transfer.main(argv)  # finished runs are reused, not retrained; same episodes, same numbers
+    assert (tmp_path / "runs" / "sac_crw" / "best.pt").stat().st_mtime == mtime
+    assert again["summary"] == doc["summary"]
+
+
+def test_transfer_refuses_a_preset_of_other_data_or_split(tracks_folder, fitted, tmp_path):
+    from eval import transfer
+
+    argv = ["--data", str(tracks_folder), "--budget", "smoke", "--runs", str(tmp_path), "--out", str(tmp_path)]
+    with pytest.raises(SystemExit, match="--fitted pigeon_fitted: fitted on another file"):
+        transfer.main(argv + ["--fitted", "pigeon_fitted"])
+    preset = json.loads(fitted.read_text())
+    preset["fit"]["split"] = "all"
+    (tmp_path / "all.json").write_text(json.dumps(preset))
+    with pytest.raises(SystemExit, match="fitted on the 'all' split, which holds test individuals"):
+        transfer.main(argv + ["--fitted", str(tmp_path / "all.json")])
+    with pytest.raises(SystemExit, match="--data replay:.*nothing:test: no such folder"):
+        transfer.main(["--data", str(tmp_path / "nothing"), "--fitted", str(fitted)])
+
+
+def test_a_run_folder_trained_otherwise_is_refused(tracks_folder, tmp_path):
+    from eval.runs import train_run
+
+    run = sac.main(["--total-steps", "64", "--learning-starts", "32", "--num-envs", "4", "--runs", str(tmp_path),
+                    "--name", "sac_crw"] + TINY)
+    with pytest.raises(SystemExit, match=r"trained with other settings \(behaviour: behaviour='crw'\)"):
+        train_run("sac", run, 64, {"behaviour": "ee"})
+    assert train_run("sac", run, 64, {"behaviour": "crw", "set": ["world.max_steps=64"]})["steps"] == 64  # reused
