@@ -84,6 +84,19 @@ def test_a_bad_animals_flag_exits_2_naming_it(tracks_folder, tmp_path, capsys, v
     assert not (tmp_path / "runs").exists()  # nothing written
 
 
+def test_a_split_without_episodes_is_refused(tmp_path, capsys):
+    from wildsim.data import movebank
+
+    t = pd.Timestamp("2024-05-01 06:00:00") + pd.to_timedelta(range(400), unit="s")
+    rows = [f"{ts:%Y-%m-%d %H:%M:%S},{15.0 + i * 6.0 / 71_700.0:.8f},50.0,A" for i, ts in enumerate(t)]
+    (tmp_path / "one.csv").write_text("timestamp,location-long,location-lat,individual-local-identifier\n"
+                                      + "\n".join(rows) + "\n")
+    movebank.process(tmp_path / "one.csv", tmp_path / "one", movebank.pipeline_config())  # one individual: train
+    with pytest.raises(SystemExit) as e:
+        cli.run(ppo.main, ["--animals", f"replay:{tmp_path / 'one'}:test", "--runs", str(tmp_path / "runs")])
+    assert e.value.code == 2 and "no 'test' episodes in" in capsys.readouterr().err
+
+
 def test_animals_and_behaviour_together_are_refused(tracks_folder, tmp_path):
     with pytest.raises(SystemExit, match="behaviour: 'ee' with --animals"):
         sac.main(["--behaviour", "ee", "--animals", f"replay:{tracks_folder}:train", "--runs", str(tmp_path)])
