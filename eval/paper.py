@@ -1,4 +1,4 @@
-"""Numbers quoted from the paper (Table 2), printed beside ours as '(paper)' rows."""
+"""Numbers quoted from the paper (Table 2; the pigeons' transfer, Tables 7-8), printed beside ours as '(paper)'."""
 
 # Paper Table 2, rule-based rows (mean +- std over 100 episodes).
 PAPER_BASELINE = {
@@ -31,3 +31,19 @@ PAPER_LEARNERS = {
                                     "lpoi": "0.189 ± 0.008"}},
 }
 PAPER_ROWS = {"baseline": PAPER_BASELINE} | PAPER_LEARNERS
+
+# Paper Table 7 (detailed transfer results), pigeons: total reward (mean +- std over 100 GPS replay episodes) of
+# each learner trained on each unfitted prior; Table 8: the learners' mean ("learned performance") per prior.
+PAPER_TRANSFER = {
+    "pigeons": {
+        "total_reward": {"baseline": "0.815 ± 0.038",
+                         "dqn-crw": "0.883 ± 0.040", "dqn-ee": "0.673 ± 0.321", "dqn-poi": "0.852 ± 0.156",
+                         "dqn-lpoi": "0.857 ± 0.026",
+                         "ppo-crw": "0.791 ± 0.223", "ppo-ee": "0.822 ± 0.187", "ppo-poi": "0.831 ± 0.163",
+                         "ppo-lpoi": "0.773 ± 0.234",
+                         "sac-crw": "0.739 ± 0.292", "sac-ee": "0.896 ± 0.108", "sac-poi": "0.894 ± 0.126",
+                         "sac-lpoi": "0.925 ± 0.015"},
+        "learned_performance": {"crw": 0.804, "ee": 0.797, "poi": 0.859, "lpoi": 0.852},
+        "fit_mean": {"crw": 0.245, "ee": 0.265, "poi": 0.169, "lpoi": 0.140},
+    },
+}

@@ -17,7 +17,8 @@ continued with ``--resume``) into ``<runs>/``, by default ``outputs/transfer/run
 then evaluates the rule-based baseline and every run's ``best.pt`` on the same ``episodes`` test-split episodes
 (env seeds 42.., each replaying a track of an individual that no run trained on; ``eval.evaluate.compare``) and
 writes ``<out>/``: ``transfer.md`` (the tables, with the budget and the wall-clock), ``transfer.json``,
-``episodes.csv`` (one row per policy and episode), ``compare.md`` / ``compare.json``. Differences are paired
+``episodes.csv`` (one row per policy and episode), ``compare.md`` / ``compare.json``, ``episodes.parquet`` (an
+evaluation of the same checkpoints on the same episodes is reused from it). Differences are paired
 on the episode seeds, with the Wilcoxon signed-rank test (``eval.evaluate.paired_test``): every policy against the
 baseline, and SAC on GPS tracks against every other SAC. Results go to the untracked ``outputs/transfer/<name>``
 unless ``--out`` says otherwise.
@@ -38,10 +39,12 @@ from pathlib import Path
 import pandas as pd
 
 from eval.evaluate import LABELS, compare, paired_test
+from eval.paper import PAPER_TRANSFER
 from eval.runs import train_run
 from wildsim import animals, cli, files
 from wildsim.config import SPECIES_DIR, parse_overrides
 from wildsim.data import DataError
+from wildsim.data.movebank import file_sha256
 from wildsim.data.replay import check_animals
 
 METRICS = ("total_reward", "distance_reward", "disturbance_penalty")
@@ -127,34 +130,46 @@ def test_cell(t: dict) -> str:
 
 
 def tables(df: pd.DataFrame, labels: list[str], tests: dict, gps_tests: dict, fit_scores: dict, best: str,
-           budget: Budget) -> tuple[str, dict]:
-    """Markdown of the transfer tables and the numbers behind them."""
+           budget: Budget, paper: dict | None = None) -> tuple[str, dict]:
+    """Markdown of the transfer tables and the numbers behind them; ``paper``: the paper's numbers for this animal
+    (``eval.paper.PAPER_TRANSFER``), in columns of their own."""
     def rows(label: str) -> pd.DataFrame:
         return df[df.policy == label]
 
     head = "| Learner | Trained on | " + " | ".join(LABELS[m] for m in METRICS) + " | Δ total reward vs rule-based |"
-    out = [head, "|---|---|" + "---|" * (len(METRICS) + 1)]
+    out = [head + (" Total reward (paper) |" if paper else ""), "|---|---|" + "---|" * (len(METRICS) + 1 + bool(paper))]
     for label in labels:
         algo, _, prior = label.partition("-")
         trained = {"": "-", "fitted": f"fitted {best.upper()}", "gps": "GPS tracks (train split)"}.get(
             prior, prior.upper())
         vs = test_cell(tests[label]) if label in tests else ""
+        ref = f" {paper['total_reward'].get(label, '')} |" if paper else ""
         out.append(f"| {'Rule-based' if algo == 'baseline' else algo.upper()} | {trained} | "
-                   + " | ".join(cell(rows(label)[m]) for m in METRICS) + f" | {vs} |")
+                   + " | ".join(cell(rows(label)[m]) for m in METRICS) + f" | {vs} |{ref}")
     mean = {label: float(rows(label).total_reward.mean()) for label in labels}
     best_prior = {a: max(animals.synthetic(), key=lambda p, a=a: mean[f"{a}-{p}"]) for a in budget.steps}
     out += ["", "Best synthetic prior per learner (highest mean total reward; the paper's Table 6):", "",
-            "| Learner | Prior | Total reward | Distance reward | Disturbance penalty |", "|---|---|---|---|---|"]
+            "| Learner | Prior | Total reward | Distance reward | Disturbance penalty |"
+            + (" Paper's best prior (total reward) |" if paper else ""), "|---|---|---|---|---|" + "---|" * bool(paper)]
     for a, p in best_prior.items():
-        out.append(f"| {a.upper()} | {p.upper()} | " + " | ".join(cell(rows(f"{a}-{p}")[m]) for m in METRICS) + " |")
+        ref = ""
+        if paper:
+            theirs = {q: paper["total_reward"][f"{a}-{q}"] for q in animals.synthetic()}
+            q = max(theirs, key=lambda q: float(theirs[q].split(" ")[0]))
+            ref = f" {q.upper()} ({theirs[q]}) |"
+        out.append(f"| {a.upper()} | {p.upper()} | " + " | ".join(cell(rows(f"{a}-{p}")[m]) for m in METRICS)
+                   + f" |{ref}")
     learned = {p: sum(mean[f"{a}-{p}"] for a in budget.steps) / len(budget.steps) for p in animals.synthetic()}
     out += ["", "Fit of each prior (`fit.scores`, lower is better) beside the mean total reward of the learners "
             "trained on it with its default parameters (the paper's Table 8):", "",
             "| Prior | Fit score (mean) | Learned performance (mean total reward over " + ", ".join(
-                a.upper() for a in budget.steps) + ") |", "|---|---|---|"]
+                a.upper() for a in budget.steps) + ") |" + (" Fit (paper) | Learned (paper; DQN, PPO, SAC) |"
+                                                             if paper else ""),
+            "|---|---|---|" + ("---|---|" if paper else "")]
     for p in animals.synthetic():
         fit = fit_scores.get(p, {}).get("mean")
-        out.append(f"| {p.upper()} | {'' if fit is None else f'{fit:.3f}'} | {learned[p]:.3f} |")
+        ref = f" {paper['fit_mean'][p]:.3f} | {paper['learned_performance'][p]:.3f} |" if paper else ""
+        out.append(f"| {p.upper()} | {'' if fit is None else f'{fit:.3f}'} | {learned[p]:.3f} |{ref}")
     gps = f"{GPS_LEARNER}-gps"
     if gps in labels:
         out += ["", f"{GPS_LEARNER.upper()} trained on the GPS tracks against {GPS_LEARNER.upper()} trained on each "
@@ -175,6 +190,18 @@ def training_table(summaries: dict[str, dict], folders: dict[str, Path]) -> str:
                      f"{s['env_steps_per_s']:,.0f} | {s['best_eval_total_reward']:.3f} | "
                      f"{s['baseline_eval_total_reward']:.3f} |")
     return "\n".join(lines)
+
+
+def evaluated(out: Path, key: dict) -> tuple[pd.DataFrame | None, float]:
+    """The per-episode rows of an earlier evaluation in ``out`` with the same ``key`` (checkpoints, episodes, env
+    overrides, test data) and its wall-clock, or (None, 0)."""
+    try:
+        doc = json.loads((out / "transfer.json").read_text())
+        if doc.get("evaluation_key") == json.loads(json.dumps(key)) and (out / "episodes.parquet").is_file():
+            return pd.read_parquet(out / "episodes.parquet"), float(doc["wall_clock_s"]["evaluation"])
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    return None, 0.0
 
 
 def run(data: str, fitted: str, budget_name: str, out: Path, runs: Path, name: str, seed: int = 1,
@@ -200,15 +227,23 @@ def run(data: str, fitted: str, budget_name: str, out: Path, runs: Path, name: s
     labels = ["baseline"] + list(todo)
     overrides = parse_overrides(list(budget.env)) | test_over
     overrides.pop("behaviour")
+    key = {"best_pt_sha256": {label: file_sha256(folders[label] / "best.pt") for label in todo},
+           "episodes": budget.episodes, "first_seed": 42, "env": list(budget.env),
+           "test_source_sha256": test_info["source_sha256"], "test_episodes": test_info["episodes"]}
     t1 = time.perf_counter()
-    _, df = compare(["baseline"] + [f"{label}={folders[label]}" for label in todo], "paper-single", ["replay"],
-                    budget.episodes, 42, out, overrides, quiet=True)
-    t_eval = time.perf_counter() - t1
+    df, t_eval = evaluated(out, key)
+    if df is None:
+        _, df = compare(["baseline"] + [f"{label}={folders[label]}" for label in todo], "paper-single", ["replay"],
+                        budget.episodes, 42, out, overrides, quiet=True)
+        t_eval = time.perf_counter() - t1
+    else:
+        print(f"reused the evaluation in {out}/episodes.parquet (same checkpoints, episodes and data)")
     tests = {label: paired_test(df, "baseline", label, "replay") for label in todo}
     gps = f"{GPS_LEARNER}-gps"
     gps_tests = {other: {m: paired_test(df, other, gps, "replay", m) for m in METRICS}
                  for other in todo if other.startswith(f"{GPS_LEARNER}-") and other != gps}
-    text, numbers = tables(df, labels, tests, gps_tests, preset["fit"].get("scores", {}), best, budget)
+    paper = PAPER_TRANSFER.get(name)
+    text, numbers = tables(df, labels, tests, gps_tests, preset["fit"].get("scores", {}), best, budget, paper)
     steps = ", ".join(f"{a.upper()} {n:,}" for a, n in budget.steps.items())
     env = f"; env overrides {' '.join(budget.env)}" if budget.env else ""
     train_wall = sum(s["wall_clock_s"] for s in summaries.values())
@@ -221,7 +256,9 @@ def run(data: str, fitted: str, budget_name: str, out: Path, runs: Path, name: s
               f"trained on), mean ± sample std; Δ: paired difference on the same episodes (mean; Wilcoxon "
               f"signed-rank p; episodes won). Fitted prior: `{fitted}` ({best.upper()}). Wall-clock on this machine: "
               f"training {train_wall:.0f} s summed over the runs (this invocation {t_train:.0f} s; finished runs "
-              f"are reused), evaluation {t_eval:.0f} s.\n\n")
+              f"are reused), evaluation {t_eval:.0f} s."
+              + (" 'Paper' columns: the paper's Tables 7 and 8 for its pigeons (its runs, its data and fit)."
+                 if paper else "") + "\n\n")
     files.write_text(out / "transfer.md", header + text + "\n\nTraining runs:\n\n"
                      + training_table(summaries, folders) + "\n")
     cols = [c for c in EPISODE_COLUMNS if c in df.columns]
@@ -235,7 +272,8 @@ def run(data: str, fitted: str, budget_name: str, out: Path, runs: Path, name: s
                        for label in labels},
            "paired_tests": {"vs_baseline": tests, f"{GPS_LEARNER}_gps_vs": gps_tests},
            "fit_scores": preset["fit"].get("scores", {}), **numbers,
-           "wall_clock_s": {"training_runs": train_wall, "this_training": t_train, "evaluation": t_eval}}
+           "wall_clock_s": {"training_runs": train_wall, "this_training": t_train, "evaluation": t_eval},
+           "evaluation_key": key}
     files.write_text(out / "transfer.json", json.dumps(doc, indent=2, default=str) + "\n")
     print(header + text)
     print(f"\nwrote {out}/transfer.md, transfer.json, episodes.csv, compare.md")
