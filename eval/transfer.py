@@ -290,7 +290,8 @@ def main(argv: list[str] | None = None) -> dict:
                          "file, or a name shipped in wildsim/species/")
     ap.add_argument("--fitted-behaviour", default=None, choices=animals.synthetic(),
                     help="model of the fitted prior (default: the preset's best fit, fit.best)")
-    ap.add_argument("--budget", default="small", choices=sorted(BUDGETS))
+    ap.add_argument("--budget", default="small", choices=list(BUDGETS),
+                    help="training steps and test episodes (below); default small")
     ap.add_argument("--name", default=None, help="dataset name in run folders and tables (default: the folder's)")
     ap.add_argument("--seed", type=int, default=1, help="run seed of every training run")
     ap.add_argument("--runs", type=Path, default=None,

@@ -101,7 +101,7 @@ def test_fidelity_cli_compares_both_fidelities(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("module", ["eval.main", "eval.evaluate", "eval.video", "eval.table2", "eval.fidelity",
-                                    "train.ppo",
+                                    "eval.transfer", "train.ppo",
                                     "train.sac", "train.dqn", "train.mappo", "train.bench", "wildsim.bench",
                                     "wildsim.baselines"])
 def test_every_command_runs_as_a_module(module):
