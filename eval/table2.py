@@ -20,14 +20,12 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
-import subprocess
-import sys
-import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from eval.evaluate import compare
 from eval.paper import PAPER_ROWS
+from eval.runs import train_run
 from train.bench import parse_budgets
 from train.common import read_run_config
 from wildsim import animals, cli, files
@@ -35,7 +33,6 @@ from wildsim.config import ConfigError
 
 DEFAULT_BUDGETS = {"ppo": 2_000_000, "sac": 300_000, "dqn": 1_000_000}
 LEARNERS = ("ppo", "sac", "dqn")
-
 
 
 def _predates(run: Path, algo: str) -> list[str]:
@@ -48,32 +45,14 @@ def _predates(run: Path, algo: str) -> list[str]:
 
 
 def train_one(algo: str, behaviour: str, steps: int, seed: int, runs: Path) -> dict:
-    """Train (or reuse) ``<runs>/<algo>_<behaviour>`` in a subprocess; returns its summary."""
+    """Train (or reuse, or continue) ``<runs>/<algo>_<behaviour>`` in a subprocess (``eval.runs.train_run``);
+    returns its summary. Reusing a run created before the learners' current options says so."""
     run = runs / f"{algo}_{behaviour}"
-    summary_file = run / "summary.json"
-    if summary_file.is_file():
-        s = json.loads(summary_file.read_text())
-        if s["steps"] >= steps and s["seed"] == seed:
-            older = _predates(run, algo)
-            if older:
-                print(f"  reusing {run}, trained before the options {', '.join(older)} (the earlier behaviour); "
-                      f"remove it to retrain with today's defaults")
-            return s
-    cmd = [sys.executable, "-m", f"train.{algo}", "--preset", "paper-single", "--behaviour", behaviour,
-           "--total-steps", str(steps), "--seed", str(seed), "--runs", str(runs), "--name", run.name,
-           "--no-progress"]
-    if run.exists():
-        if (run / "config.json").is_file():  # a killed run: continue it (from step 0 if it had no last.pt yet)
-            cmd = [sys.executable, "-m", f"train.{algo}", "--resume", str(run), "--total-steps", str(steps),
-                   "--no-progress"]
-        else:
-            raise SystemExit(f"{run}: exists without config.json; remove it to retrain")
-    t = time.perf_counter()
-    out = subprocess.run(cmd, capture_output=True, text=True)
-    if out.returncode != 0:
-        raise SystemExit(f"training {algo} on {behaviour} failed:\n{out.stderr[-3000:]}")
-    print(f"  trained {algo} on {behaviour}: {time.perf_counter() - t:.0f} s")
-    return json.loads(summary_file.read_text())
+    older = _predates(run, algo) if (run / "summary.json").is_file() else []
+    if older:
+        print(f"  reusing {run}, trained before the options {', '.join(older)} (the earlier behaviour); "
+              f"remove it to retrain with today's defaults")
+    return train_run(algo, run, steps, {"preset": "paper-single", "behaviour": behaviour, "seed": seed})
 
 
 def main(argv: list[str] | None = None) -> None:

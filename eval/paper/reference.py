@@ -1,4 +1,5 @@
-"""Numbers quoted from the paper (Tables 2-5), printed beside ours as '(paper)' rows and columns."""
+"""Numbers quoted from the paper (Tables 2-5; the pigeons' transfer, Tables 7-8), printed beside ours as
+'(paper)' rows and columns."""
 
 # Paper Table 2, rule-based rows (mean +- std over 100 episodes).
 PAPER_BASELINE = {
@@ -70,4 +71,20 @@ PAPER_TABLE5 = {
                  "distance_m": {"D2": "133.9 ± 13.57", "D3": "171.9 ± 16.36"}},
     "D1,D2,D3": {"total_reward": "0.626 ± 0.009", "angular_separation": "0.734 ± 0.048",
                  "distance_m": {"D1": "100.8 ± 4.596", "D2": "147.9 ± 11.27", "D3": "161.8 ± 9.393"}},
+}
+
+# Paper Table 7 (detailed transfer results), pigeons: total reward (mean +- std over 100 GPS replay episodes) of
+# each learner trained on each unfitted prior; Table 8: the learners' mean ("learned performance") per prior.
+PAPER_TRANSFER = {
+    "pigeons": {
+        "total_reward": {"baseline": "0.815 ± 0.038",
+                         "dqn-crw": "0.883 ± 0.040", "dqn-ee": "0.673 ± 0.321", "dqn-poi": "0.852 ± 0.156",
+                         "dqn-lpoi": "0.857 ± 0.026",
+                         "ppo-crw": "0.791 ± 0.223", "ppo-ee": "0.822 ± 0.187", "ppo-poi": "0.831 ± 0.163",
+                         "ppo-lpoi": "0.773 ± 0.234",
+                         "sac-crw": "0.739 ± 0.292", "sac-ee": "0.896 ± 0.108", "sac-poi": "0.894 ± 0.126",
+                         "sac-lpoi": "0.925 ± 0.015"},
+        "learned_performance": {"crw": 0.804, "ee": 0.797, "poi": 0.859, "lpoi": 0.852},
+        "fit_mean": {"crw": 0.245, "ee": 0.265, "poi": 0.169, "lpoi": 0.140},
+    },
 }
