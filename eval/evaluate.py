@@ -322,7 +322,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--baseline-params", default=None, help="JSON from the grid search (python -m wildsim.baselines)")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                     help="config overrides by dotted path, e.g. reward.alpha=0.5 drones=D1")
-    ap.add_argument("--out", type=Path, default=None, help="output folder (default results/eval/<policy>_<preset>)")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="output folder (default a fresh outputs/eval/<policy>_<preset>-<time>)")
     ap.add_argument("--animals", default=None, metavar="replay:FOLDER[:SPLIT]",
                     help="replay recorded tracks of a processed folder (python -m wildsim.data.ingest) instead of "
                          "--behaviour; SPLIT is train, test (default) or all; a run trained with --animals is "
@@ -341,11 +342,11 @@ def main(argv: list[str] | None = None) -> None:
         overrides = parse_overrides(args.set) | replay
         preset, overrides = trained_env(args.compare or [args.policy], args.preset, overrides)
         if args.compare:
-            out = args.out or Path("results/eval") / f"compare_{preset}"
+            out = args.out or files.fresh_folder("eval", f"compare_{preset}")
             compare(args.compare, preset, behaviours, args.episodes, args.first_seed, out, overrides,
                     args.baseline_params)
             return
-        out = args.out or Path("results/eval") / f"{Path(args.policy).name}_{preset}"
+        out = args.out or files.fresh_folder("eval", f"{Path(args.policy).name}_{preset}")
         summaries = evaluate(args.policy, preset, behaviours, args.episodes, args.first_seed, out,
                              overrides, args.baseline_params)
     except (ConfigError, DataError) as e:

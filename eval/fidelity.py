@@ -20,7 +20,8 @@ its end (one env per episode, no auto-reset), and reports side by side:
   until the last episode ends, policy included).
 
 Writes ``table.md``, ``fidelity.json``, ``episodes.parquet`` and plots ``trajectories.png`` (overlay of the first
-episodes), ``tracking_error.png`` (histogram) and ``divergence.png`` to ``--out`` (default ``results/fidelity``).
+episodes), ``tracking_error.png`` (histogram) and ``divergence.png`` to ``--out`` (default a fresh
+``outputs/fidelity/<time>``).
 """
 
 from __future__ import annotations
@@ -337,7 +338,7 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                     help="config overrides for both fidelities, e.g. wind.kind=constant dynamics.max_speed=15")
     ap.add_argument("--threads", type=int, default=0, help="MuJoCo batch threads (0: all CPUs)")
-    ap.add_argument("--out", type=Path, default=Path("results/fidelity"))
+    ap.add_argument("--out", type=Path, default=None, help="output folder (default outputs/fidelity/<time>)")
     args = ap.parse_args(argv)
     if args.episodes < 1:
         raise SystemExit("--episodes: must be >= 1")
@@ -348,7 +349,8 @@ def main(argv: list[str] | None = None) -> dict:
         preset, overrides = trained_env([args.policy], args.preset, overrides)
         overrides.pop("fidelity", None)  # a run trained in either fidelity is compared in both
         overrides.pop("n_threads", None)  # --threads decides
-        return run(args.policy, preset, args.behaviour, args.episodes, args.first_seed, overrides, args.out,
+        return run(args.policy, preset, args.behaviour, args.episodes, args.first_seed, overrides,
+                   args.out or files.fresh_folder("fidelity"),
                    args.threads)
     except ConfigError as e:
         raise SystemExit(f"config error: {e}") from e

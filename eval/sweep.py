@@ -160,6 +160,15 @@ class Store:
         except (OSError, ValueError):
             return False
 
+    def complete(self, name: str) -> bool:
+        """Every file a done cell's ``result.json`` lists is there (a committed store may leave out checkpoints)."""
+        folder = self.folder(name)
+        try:
+            listed = json.loads((folder / "result.json").read_text()).get("files", [])
+        except (OSError, ValueError):
+            return False
+        return all((folder / rel).is_file() for rel in listed)
+
     def load(self, name: str) -> dict:
         """A done cell's result as ``{"data", "files"}`` (files as bytes)."""
         folder = self.folder(name)
@@ -301,10 +310,22 @@ def run(cells: list[Cell], out: Path, engine, progress: Callable[[int, int, str]
         if store.is_done(c.name, ids[c.name]):
             finished.add(c.name)
             res.skipped.append(c.name)
+    pending_names = {c.name for c in cells if c.name not in finished}
+    changed = True
+    while changed:  # a done cell whose files are gone (left out of a commit) runs again if a pending cell needs it
+        changed = False
+        for c in cells:
+            if c.name in pending_names:
+                for d in c.deps:
+                    if d in finished and not store.complete(d):
+                        finished.discard(d)
+                        res.skipped.remove(d)
+                        pending_names.add(d)
+                        changed = True
+    pending = [c for c in cells if c.name in pending_names]
     total = len(cells)
     if progress:
         progress(len(finished), total, "")
-    pending = [c for c in cells if c.name not in finished]
     running: dict[Any, Cell] = {}
     bad: set[str] = set()
     while pending or running:

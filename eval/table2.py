@@ -64,7 +64,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--jobs", type=int, default=2, help="training runs at once")
     ap.add_argument("--runs", type=Path, default=Path("runs/table2"))
-    ap.add_argument("--out", type=Path, default=Path("results/table2"))
+    ap.add_argument("--out", type=Path, default=None,
+                    help="output folder (default outputs/table2/<time>; the committed one: results/table2)")
     args = ap.parse_args(argv)
     algos = args.algos.split(",")
     for a in algos:
@@ -80,6 +81,7 @@ def main(argv: list[str] | None = None) -> None:
     print(f"training {len(jobs)} runs ({args.jobs} at a time) into {args.runs}/ ...")
     with ThreadPoolExecutor(args.jobs) as pool:
         summaries = list(pool.map(lambda j: train_one(j[0], j[1], budgets[j[0]], args.seed, args.runs), jobs))
+    args.out = args.out or files.fresh_folder("table2")
     args.out.mkdir(parents=True, exist_ok=True)
     rows = ["| Learner | Behaviour | Steps | Wall-clock (s) | Env-steps/s | Best held-out eval | Baseline (same "
             "episodes) | Passed baseline at (s) |", "|---|---|---|---|---|---|---|---|"]

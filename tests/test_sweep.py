@@ -83,6 +83,20 @@ def test_a_half_finished_sweep_resumes(tmp_path):
     assert sorted(res.skipped) == ["sq/x1", "sq/x2"] and sorted(res.done) == ["sq/x3", "total"]
 
 
+def test_a_done_cell_without_its_files_runs_again_only_when_needed(tmp_path):
+    engine = sweep.LocalEngine(1)
+    try:
+        sweep.run(plan(), tmp_path, engine)
+        (tmp_path / "cells/sq/x1/value.txt").unlink()  # e.g. a checkpoint left out of a commit
+        res = sweep.run(plan(), tmp_path, engine)
+        assert res.done == [] and len(res.skipped) == 4  # nothing pending needs it
+        res = sweep.run(plan(xs=(1, 2, 4)), tmp_path, engine)  # "total" changes and needs sq/x1's file
+        assert sorted(res.done) == ["sq/x1", "sq/x4", "total"]
+        assert result(tmp_path, "total")["data"] == {"value": 21, "from_files": 21}
+    finally:
+        engine.close()
+
+
 @pytest.mark.parametrize("cells, match", [
     ([Cell("a", "m:f"), Cell("a", "m:g")], "two cells are named 'a'"),
     ([Cell("a", "m:f", deps=("b",))], "unknown dependency 'b'"),

@@ -1,4 +1,5 @@
-"""Training benchmark of the learners: ``python -m train.bench [ALGO=STEPS ...] [--out results/bench/learners.json]``.
+"""Training benchmark of the learners: ``python -m train.bench [ALGO=STEPS ...] [--out FILE.json]`` (default a fresh
+``outputs/bench/<time>/learners.json``; the committed one: ``--out results/bench/learners.json``).
 
 Trains each learner alone on CRW for its budget (``python -m train.<algo>``, one at a time, each in its own process,
 in a temporary runs folder) and records its env-steps/s during training, its wall-clock, and the wall-clock at
@@ -16,7 +17,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from wildsim import cli
+from wildsim import cli, files
 from wildsim.report import machine, utc_now, write_result
 
 BUDGETS = {"ppo": 2_000_000, "sac": 100_000, "dqn": 300_000, "mappo": 300_000}  # env-steps per learner
@@ -61,9 +62,11 @@ def parse_budgets(items: list[str], defaults: dict[str, int] = BUDGETS, option: 
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(prog="python -m train.bench", description=__doc__.split("\n")[0])
     ap.add_argument("budgets", nargs="*", metavar="ALGO=STEPS", help=f"training budgets (defaults {BUDGETS})")
-    ap.add_argument("--out", type=Path, default=Path("results/bench/learners.json"), help="JSON output path")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="JSON output path (default outputs/bench/<time>/learners.json)")
     args = ap.parse_args(argv)
-    return learners(parse_budgets(args.budgets), args.out)
+    budgets = parse_budgets(args.budgets)
+    return learners(budgets, args.out or files.fresh_folder("bench") / "learners.json")
 
 
 if __name__ == "__main__":

@@ -298,13 +298,16 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--episodes", type=int, default=10, help="episodes per grid point (seeds from --first-seed)")
     ap.add_argument("--first-seed", type=int, default=1000,
                     help="tuning seeds; keep them apart from the evaluation seeds 42..141")
-    ap.add_argument("--out", type=Path, default=Path("results/baseline/grid_best.json"))
+    ap.add_argument("--out", type=Path, default=None,
+                    help="JSON output (and its .csv) (default outputs/baseline/<time>/grid_best.json; the committed "
+                         "one: results/baseline/grid_best.json)")
     args = ap.parse_args(argv)
     cfg = resolve(args.preset, behaviour=args.behaviour)
     with tqdm(total=len(grid_points()) * args.episodes, desc="grid", unit="ep") as bar:
         table = grid_search(cfg, args.episodes, args.first_seed, progress=bar.update)
     best = table.iloc[0]
     fields = [f.name for f in dataclasses.fields(BaselineParams)]
+    args.out = args.out or files.fresh_folder("baseline") / "grid_best.json"
     args.out.parent.mkdir(parents=True, exist_ok=True)
     files.write_text(args.out, json.dumps({"params": {k: float(best[k]) for k in fields},
                                     "total_reward": float(best["total_reward"]), "preset": args.preset,

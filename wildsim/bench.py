@@ -1,8 +1,9 @@
-"""Throughput benchmark: ``python -m wildsim.bench [--envs 1 64 256] [--out results/bench/kinematic.json]``.
+"""Throughput benchmark: ``python -m wildsim.bench [--envs 1 64 256] [--out FILE.json]``.
 
 ``python -m wildsim.bench --fidelity dynamic`` benchmarks the dynamic fidelity (see ``dynamic``) into
-``results/bench/dynamic.json``; ``--soak`` measures memory over long runs (``wildsim.soak``) into
-``results/bench/soak.json``. (The learners' training benchmark is ``python -m train.bench``.)
+``dynamic.json``; ``--soak`` measures memory over long runs (``wildsim.soak``) into ``soak.json``, each in a fresh
+``outputs/bench/<time>/`` unless ``--out`` names the file (the committed ones: ``--out results/bench/NAME.json``).
+(The learners' training benchmark is ``python -m train.bench``.)
 
 Measures env-steps per second of the batched simulator (single drone, CRW, uniform random actions,
 per-env auto-resets included, MuJoCo line-of-sight rays included) for each env count, as the median
@@ -22,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from wildsim import cli
+from wildsim import cli, files
 from wildsim.config import FIDELITIES, parse_overrides, resolve
 from wildsim.contract import ACTION_SIZE
 from wildsim.report import machine, utc_now, write_result
@@ -157,7 +158,7 @@ def dynamic(n_envs: int, seconds: float, repeats: int, n_threads: int, seed: int
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--fidelity", default="kinematic", choices=FIDELITIES,
-                    help="simulator fidelity (dynamic: JSON to results/bench/dynamic.json)")
+                    help="simulator fidelity")
     ap.add_argument("--envs", type=int, nargs="+", default=None,
                     help="env counts to measure (default 1 64 256 1024; dynamic: 1 64 256)")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
@@ -166,10 +167,11 @@ def main(argv: list[str] | None = None) -> dict:
                     help="dynamic: MuJoCo batch threads for physics and rays (0: all CPUs)")
     ap.add_argument("--seconds", type=float, default=1.0, help="length of one timed window")
     ap.add_argument("--repeats", type=int, default=15, help="timed windows per measurement (median reported)")
-    ap.add_argument("--out", type=Path, default=Path("results/bench/kinematic.json"), help="JSON output path")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="JSON output path (default outputs/bench/<time>/{kinematic,dynamic,soak}.json)")
     ap.add_argument("--soak", action="store_true",
                     help="RSS over 10 M kinematic and 1 M dynamic env-steps and a full video render (wildsim.soak; "
-                         "JSON to results/bench/soak.json)")
+                         "soak.json)")
     ap.add_argument("--soak-steps", type=int, nargs=3, default=[10_000_000, 1_000_000, 2048],
                     metavar=("KINEMATIC", "DYNAMIC", "FRAMES"), help="--soak: env-steps of each run, video frames")
     args = ap.parse_args(argv)
@@ -178,11 +180,11 @@ def main(argv: list[str] | None = None) -> dict:
 
         if min(args.soak_steps) < 1:
             ap.error(f"--soak-steps {args.soak_steps}: each must be >= 1")
-        out = args.out if args.out != Path("results/bench/kinematic.json") else Path("results/bench/soak.json")
+        out = args.out or files.fresh_folder("bench") / "soak.json"
         return write_result(out, {"benchmark": "wildsim.bench --soak", "machine": machine(), "time": utc_now()}
                             | soak(*args.soak_steps))
     if args.fidelity == "dynamic":
-        out = args.out if args.out != Path("results/bench/kinematic.json") else Path("results/bench/dynamic.json")
+        out = args.out or files.fresh_folder("bench") / "dynamic.json"
         result = {"benchmark": "wildsim.bench --fidelity dynamic",
                   "task": "paper-single, CRW, uniform random actions, rays and auto-resets included",
                   "machine": machine(), "time": utc_now(), "envs": []}
@@ -209,7 +211,7 @@ def main(argv: list[str] | None = None) -> dict:
         print(f"n_envs={n:5d}: {r['with_rays']['env_steps_per_s']:10,.0f} env-steps/s with rays, "
               f"{r['without_rays']['env_steps_per_s']:10,.0f} without (ratio {r['ratio_with_to_without']:.2f}); "
               f"bare rays {r['bare_rays_per_s']:11,.0f}/s")
-    return write_result(args.out, result)
+    return write_result(args.out or files.fresh_folder("bench") / "kinematic.json", result)
 
 
 if __name__ == "__main__":

@@ -33,3 +33,23 @@ def write_bytes(path: str | Path, data: bytes) -> None:
     """``Path.write_bytes``, atomically."""
     with replacing(path) as tmp:
         tmp.write_bytes(data)
+
+
+OUTPUTS = Path("outputs")  # untracked (.gitignore): where tools write by default
+
+
+def fresh_folder(tool: str, label: str = "") -> Path:
+    """A new, empty folder ``outputs/<tool>/<label>-<UTC time>`` (``-2``, ``-3``... when that one exists): a tool's
+    default output, so that a run never overwrites an earlier one or a committed result."""
+    import time
+
+    stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
+    base = OUTPUTS / tool / (f"{label}-{stamp}" if label else stamp)
+    path, n = base, 1
+    while True:
+        try:
+            path.mkdir(parents=True)
+            return path
+        except FileExistsError:
+            n += 1
+            path = base.with_name(f"{base.name}-{n}")

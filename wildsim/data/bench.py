@@ -4,7 +4,8 @@
 
 Each ingest run reprocesses the file from scratch (no cache) in this process; the fit runs
 ``wildsim.data.fit.run`` with its defaults (paper budget: 20 x 50,000 simulated steps per model). Medians of
-``--repeats`` and ``--fit-repeats`` runs go to a JSON file (default ``results/bench/data.json``).
+``--repeats`` and ``--fit-repeats`` runs go to a JSON file (default a fresh ``outputs/bench/<time>/data.json``; the
+committed one: ``--out results/bench/data.json``).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from wildsim import cli
+from wildsim import cli, files
 from wildsim.config import override, parse_overrides
 from wildsim.data import fit as fit_mod
 from wildsim.data import movebank as mb
@@ -30,7 +31,7 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--repeats", type=int, default=3, help="ingest runs (median reported)")
     ap.add_argument("--fit-repeats", type=int, default=1, help="fit runs (median reported)")
     ap.add_argument("--fit-set", nargs="*", default=[], metavar="FIELD=VALUE", help="fit overrides (default: none)")
-    ap.add_argument("--out", type=Path, default=Path("results/bench/data.json"))
+    ap.add_argument("--out", type=Path, default=None, help="JSON output path (default outputs/bench/<time>/data.json)")
     args = ap.parse_args(argv)
     over = parse_overrides(args.set)
     if args.individual_regex:
@@ -59,7 +60,7 @@ def main(argv: list[str] | None = None) -> dict:
         "fit_config": preset["fit"]["config"], "pipeline": record["pipeline"],
         "machine": machine(), "time": utc_now(),
     }
-    return write_result(args.out, result)
+    return write_result(args.out or files.fresh_folder("bench") / "data.json", result)
 
 
 if __name__ == "__main__":
