@@ -66,7 +66,7 @@ BUDGETS = {
         overrides=("world.max_steps=64",)),
     "small": Budget(
         "small", seeds=(1, 2), fleet_seeds=(1,), episodes=100,
-        steps={"ppo": 500_000, "sac": 40_000, "dqn": 200_000, "mappo": 300_000}, alphas=(0.25, 0.55, 0.85),
+        steps={"ppo": 500_000, "sac": 40_000, "dqn": 200_000, "mappo": 200_000}, alphas=(0.25, 0.55, 0.85),
         pareto_steps=300_000, args={k: ["--eval-episodes", "16"] for k in ("ppo", "sac", "dqn", "mappo")}),
     "paper": Budget(
         "paper", seeds=(1, 2, 3), fleet_seeds=(1, 2, 3), episodes=100,
