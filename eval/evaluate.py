@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 
 import pandas as pd
@@ -194,6 +195,10 @@ def run_policy(policy: str, preset: str, behaviours: list[str], episodes: int, f
         cfg = resolve(preset, behaviour=b, **overrides)
         path = policy.replace("{behaviour}", b)
         pol = load_policy(path, cfg, params_file)
+        trained = (run_config(path) or {}).get("args", {}).get("behaviour") if path != "baseline" else None
+        if trained is not None and trained != b:
+            print(f"warning: {label or policy} was trained on {trained!r} and is evaluated on {b!r}",
+                  file=sys.stderr)
         with tqdm(total=episodes, desc=f"{label or policy} {preset} {b}", unit="ep", disable=quiet) as bar:
             df = evaluation.run_episodes(cfg, pol, episodes, first_seed=first_seed, progress=bar.update)
         df.insert(0, "behaviour", b)

@@ -340,6 +340,16 @@ def test_saved_policy_evaluates_and_rejects_another_preset(ppo_run, tmp_path, ca
                        str(tmp_path)])
 
 
+def test_compare_warns_when_a_run_is_evaluated_on_another_behaviour(ppo_run, tmp_path, capsys):
+    from eval import evaluate
+
+    evaluate.main(["--compare", "baseline", f"ppo={ppo_run}", "--behaviour", "crw,ee", "--episodes", "1",
+                   "--out", str(tmp_path), "--set", "world.max_steps=8"])
+    err = capsys.readouterr().err
+    assert "warning: ppo was trained on 'crw' and is evaluated on 'ee'" in err
+    assert "evaluated on 'crw'" not in err
+
+
 def test_video_of_a_saved_policy(ppo_run, tmp_path, capsys):
     from eval import video
 
