@@ -450,6 +450,8 @@ class Run:
 
     def advance(self, steps: int) -> None:
         self.step += steps
+        if self.step > self.bar.total:  # learners step in whole rollouts, so the last one can pass total_steps
+            self.bar.total = self.step
         self.bar.update(steps)
 
     def log(self, scalars: dict[str, float]) -> None:
@@ -463,7 +465,8 @@ class Run:
         if now > t0 and self.step > s0:
             rate = (self.step - s0) / (now - t0)
             self.log({"perf/env_steps_per_s": rate, "perf/wall_clock_s": self.elapsed})
-            self.bar.set_postfix_str(f"{rate:,.0f} steps/s best {self.best:.3f}")
+            best = f"{self.best:.3f}" if math.isfinite(self.best) else "- (no evaluation yet)"
+            self.bar.set_postfix_str(f"{rate:,.0f} steps/s best {best}")
         self._last_log = (self.step, now)
 
     def check_finite(self, losses: dict[str, float]) -> None:
