@@ -60,3 +60,29 @@ def wait_for_workers(client, n: int, timeout: float = 60.0) -> None:
         if time.monotonic() - t0 > timeout:
             raise TimeoutError(f"only {len(client.scheduler_info()['workers'])} of {n} dask workers joined")
         time.sleep(0.1)
+
+
+def run_killing_a_worker(cells, out: Path, tmp_path: Path, after: int):
+    """Run ``cells`` (``eval.sweep.run``) into ``out`` on a fresh two-worker cluster, SIGKILLing one worker once
+    ``after`` cells are done (mid-run, with cells in flight); returns (outcome, the cell being finished at the kill
+    or None if the kill never came)."""
+    from eval import sweep
+
+    address, sched, workers = start_cluster(tmp_path)
+    killed = []
+    try:
+        engine = sweep.make_engine(address)
+        try:
+            wait_for_workers(engine.client, 2)
+
+            def kill_one(done, total, name):
+                if done >= after and not killed:
+                    os.killpg(workers[0].pid, signal.SIGKILL)
+                    killed.append(name)
+
+            res = sweep.run(cells, out, engine, progress=kill_one)
+        finally:
+            engine.close()
+    finally:
+        stop([*workers, sched])
+    return res, (killed[0] if killed else None)

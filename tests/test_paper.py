@@ -5,13 +5,11 @@ report, re-runs reusing finished cells, and the smoke plan through a real dask s
 from __future__ import annotations
 
 import json
-import os
-import signal
 import struct
 
 import pandas as pd
 import pytest
-from dask_cluster import start_cluster, stop, wait_for_workers
+from dask_cluster import run_killing_a_worker
 
 from eval import sweep
 from eval.paper import __main__ as paper_cli
@@ -104,24 +102,8 @@ def _deterministic(result: dict) -> dict:
 @pytest.mark.slow
 def test_the_smoke_plan_through_dask_with_a_worker_killed_matches_the_local_run(smoke, tmp_path):
     cells = P.plan("smoke")
-    address, sched, workers = start_cluster(tmp_path)
-    killed = []
-    try:
-        engine = sweep.make_engine(address)
-        try:
-            wait_for_workers(engine.client, 2)
-
-            def kill_one(done, total, name):
-                if done >= 5 and not killed:
-                    os.killpg(workers[0].pid, signal.SIGKILL)
-                    killed.append(name)
-
-            res = sweep.run(cells, tmp_path / "dask", engine, progress=kill_one)
-        finally:
-            engine.close()
-    finally:
-        stop([*workers, sched])
-    assert killed and res.ok and len(res.done) == len(cells)
+    res, killed = run_killing_a_worker(cells, tmp_path / "dask", tmp_path, after=5)
+    assert killed is not None and res.ok and len(res.done) == len(cells)
     for c in cells:
         local = json.loads((smoke / "cells" / c.name / "result.json").read_text())
         remote = json.loads((tmp_path / "dask/cells" / c.name / "result.json").read_text())

@@ -5,13 +5,11 @@ cells reported while the rest go on, and the same results through a real dask sc
 from __future__ import annotations
 
 import json
-import os
-import signal
 import time
 from pathlib import Path
 
 import pytest
-from dask_cluster import start_cluster, stop, wait_for_workers
+from dask_cluster import run_killing_a_worker
 
 from eval import sweep
 from eval.sweep import Cell, SweepError
@@ -136,24 +134,8 @@ def test_dask_workers_give_the_local_results_even_when_one_is_killed(tmp_path):
         sweep.run(cells, tmp_path / "local", local)
     finally:
         local.close()
-    address, sched, workers = start_cluster(tmp_path)
-    try:
-        engine = sweep.make_engine(address)
-        try:
-            wait_for_workers(engine.client, 2)
-            killed = []
-
-            def kill_one(done, total, name):
-                if done >= 2 and not killed:  # mid-run: a worker dies with cells in flight
-                    os.killpg(workers[0].pid, signal.SIGKILL)
-                    killed.append(name)
-
-            res = sweep.run(cells, tmp_path / "dask", engine, progress=kill_one)
-        finally:
-            engine.close()
-    finally:
-        stop([*workers, sched])
-    assert killed and res.ok and len(res.done) == 9
+    res, killed = run_killing_a_worker(cells, tmp_path / "dask", tmp_path, after=2)
+    assert killed is not None and res.ok and len(res.done) == 9
     for c in cells:
         assert result(tmp_path / "dask", c.name)["data"] == result(tmp_path / "local", c.name)["data"]
         assert result(tmp_path / "dask", c.name)["id"] == result(tmp_path / "local", c.name)["id"]
