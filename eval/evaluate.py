@@ -209,19 +209,20 @@ def run_policy(policy: str, preset: str, behaviours: list[str], episodes: int, f
 
 
 def evaluate(policy: str, preset: str, behaviours: list[str], episodes: int, first_seed: int, out: Path,
-             overrides: dict, params_file: str | None = None, quiet: bool = False) -> dict[str, pd.DataFrame]:
-    """Run every behaviour, write the per-episode parquet and return summaries by behaviour."""
+             overrides: dict, params_file: str | None = None, quiet: bool = False
+             ) -> tuple[dict[str, pd.DataFrame], dict[str, dict[str, int]]]:
+    """Run every behaviour, write the per-episode parquet and summary; returns the summaries and the episode
+    endings (``endings``), each by behaviour."""
     out.mkdir(parents=True, exist_ok=True)
     df, configs = run_policy(policy, preset, behaviours, episodes, first_seed, overrides, params_file, quiet)
     summaries = {b: evaluation.summarise(df[df.behaviour == b]) for b in behaviours}
     with files.replacing(out / "episodes.parquet") as tmp:
         df.to_parquet(tmp, index=False)
     files.write_text(out / "config.json", json.dumps(configs, indent=2, default=str) + "\n")
-    record = {b: s[["mean", "std"]].to_dict() for b, s in summaries.items()}
-    for b in behaviours:
-        record[b]["endings"] = endings(df[df.behaviour == b])
+    ends = {b: endings(df[df.behaviour == b]) for b in behaviours}
+    record = {b: s[["mean", "std"]].to_dict() | {"endings": ends[b]} for b, s in summaries.items()}
     files.write_text(out / "summary.json", json.dumps(_finite(record), indent=2, allow_nan=False) + "\n")
-    return summaries
+    return summaries, ends
 
 
 def endings(df: pd.DataFrame) -> dict[str, int]:
@@ -230,11 +231,12 @@ def endings(df: pd.DataFrame) -> dict[str, int]:
     return {r: int(counts.get(r, 0)) for r in TERMINATION_REASONS if r != "running"}
 
 
-def endings_line(df: pd.DataFrame, behaviours: list[str]) -> str:
-    """One line per behaviour: the episode endings by reason, e.g. ``CRW: 100 time limit, 0 lost, ...``."""
-    def part(b):
-        return ", ".join(f"{n} {r.replace('_', ' ')}" for r, n in endings(df[df.behaviour == b]).items())
-    return "Episodes ended by: " + "; ".join(f"{b.upper()}: {part(b)}" for b in behaviours)
+def endings_line(ends: dict[str, dict[str, int]]) -> str:
+    """The episode endings by reason (``evaluate``'s, by behaviour) in one line, e.g.
+    ``Episodes ended by: CRW: 0 lost, 0 hard, 100 time limit, 0 physics failure``."""
+    def part(counts):
+        return ", ".join(f"{n} {r.replace('_', ' ')}" for r, n in counts.items())
+    return "Episodes ended by: " + "; ".join(f"{b.upper()}: {part(c)}" for b, c in ends.items())
 
 
 COMPARE_METRICS = ("total_reward", "distance_reward", "disturbance_penalty")
@@ -352,12 +354,12 @@ def main(argv: list[str] | None = None) -> None:
                     args.baseline_params)
             return
         out = args.out or files.fresh_folder("eval", f"{Path(args.policy).name}_{preset}")
-        summaries = evaluate(args.policy, preset, behaviours, args.episodes, args.first_seed, out,
+        summaries, ends = evaluate(args.policy, preset, behaviours, args.episodes, args.first_seed, out,
                              overrides, args.baseline_params)
     except (ConfigError, DataError) as e:
         raise SystemExit(f"config error: {e}") from e
     table = format_table(summaries, table_metrics(resolve(preset, behaviour=behaviours[0], **overrides)))
-    table += "\n\n" + endings_line(pd.read_parquet(out / "episodes.parquet"), behaviours)
+    table += "\n\n" + endings_line(ends)
     header = (f"{args.policy} on {preset}, {args.episodes} episodes per behaviour (seeds {args.first_seed}.."
               f"{args.first_seed + args.episodes - 1}), mean ± sample std\n\n")
     files.write_text(out / "summary.md", header + table + "\n")

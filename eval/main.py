@@ -29,6 +29,7 @@ from pathlib import Path
 
 from eval.evaluate import compare, evaluate, format_table
 from eval.paper import PAPER_BASELINE, PAPER_ROWS
+from eval.runs import options_missing
 from wildsim import animals, cli
 from wildsim.config import ConfigError, resolve
 
@@ -49,7 +50,7 @@ def main(argv: list[str] | None = None) -> None:
                     help="output folder of the fidelity comparison (untracked by default)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
-    summaries = evaluate("baseline", "paper-single", list(animals.synthetic()), args.episodes, 42, args.out, {})
+    summaries, _ = evaluate("baseline", "paper-single", list(animals.synthetic()), args.episodes, 42, args.out, {})
     table = format_table(summaries, TABLE_METRICS, PAPER_BASELINE)
     text = (f"Rule-based baseline, paper-single, {args.episodes} episodes per behaviour "
             f"(seeds 42..{41 + args.episodes}), mean ± sample std; '(paper)' rows: the paper's Table 2.\n\n{table}\n")
@@ -112,7 +113,7 @@ def train_ppo(steps: int, runs: Path) -> Path:
         s = json.loads((run / "summary.json").read_text())
         try:
             saved = read_run_config(run)["args"]
-            older = sorted(set(ppo.Args.BEFORE) - set(saved))
+            older = options_missing("ppo", saved)
             if older:
                 print(f"\nPPO: not reusing {run}: trained before the options {', '.join(older)}")
             usable = saved["total_steps"] == steps and not older and bool(load_checkpoint(run / "best.pt"))

@@ -28,6 +28,14 @@ def flags(args: dict[str, Any]) -> list[str]:
     return out
 
 
+def options_missing(algo: str, saved: dict) -> list[str]:
+    """The options of today's ``train.<algo>`` that a run's saved arguments lack: the run was created before them
+    and trained with the earlier behaviour (``Args.BEFORE``)."""
+    import importlib
+
+    return sorted(set(importlib.import_module(f"train.{algo}").Args.BEFORE) - set(saved))
+
+
 def mismatch(saved: dict, args: dict[str, Any]) -> list[str]:
     """The arguments of ``args`` that a run's saved arguments (its ``config.json``) differ in."""
     def norm(v):

@@ -18,14 +18,13 @@ Default budgets fit this 2-core CPU machine in about an hour: PPO 2 M steps (the
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from eval.evaluate import compare
 from eval.paper import PAPER_ROWS
-from eval.runs import train_run
+from eval.runs import options_missing, train_run
 from train.bench import parse_budgets
 from train.common import read_run_config
 from wildsim import animals, cli, files
@@ -41,7 +40,7 @@ def _predates(run: Path, algo: str) -> list[str]:
         saved = read_run_config(run)["args"]
     except ConfigError:
         return []
-    return sorted(set(importlib.import_module(f"train.{algo}").Args.BEFORE) - set(saved))
+    return options_missing(algo, saved)
 
 
 def train_one(algo: str, behaviour: str, steps: int, seed: int, runs: Path) -> dict:
