@@ -103,10 +103,11 @@ def test_ee_tracks_rank_ee_best_and_recover_the_state_process(fits):
     f, scores = fits["ee"]
     assert best(scores) == "ee", scores
     assert f.explore.target_speed == pytest.approx(EE.speed, rel=0.15)
-    # The exploit speed (1.5 m/s, winding) is within 15 % at 1 m noise only: at 1.5-2 m the noise swamps the
-    # exploit chords and the fit trades speed against turning (a known limit, docs/real-tracks.md).
-    assert f.exploit.target_speed == pytest.approx(EE.exploit_speed, rel=0.15 if f.details["gps_sigma_m"] < 1.2
-                                                   else 0.75)
+    # The exploit state (1.5 m/s, winding) moves 1.5-4.5 m between fixes, as much as the noise: its chord speeds
+    # are mostly noise (median above 1.9 m/s at 1.5-2 m), and the velocity model separates the two.
+    assert f.exploit.target_speed == pytest.approx(EE.exploit_speed, rel=0.15)
+    if f.details["gps_sigma_m"] > 1.4:
+        assert f.details["exploit"]["ar1_target_speed"] > 1.15 * EE.exploit_speed
     assert f.ee_dwell_s == pytest.approx(EE.dwell_s, rel=0.25)
     assert f.encounter_rate == pytest.approx(EE.rate, rel=0.25)
     # exploit fraction of the process: 1 - exp(-rate dwell) = 0.33

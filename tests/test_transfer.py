@@ -117,7 +117,7 @@ def fitted(tracks_folder, tmp_path_factory):
     from wildsim.data import fit
 
     out = tmp_path_factory.mktemp("fit") / "fitted.json"
-    cfg = fit.FitConfig(sim_steps=500, sim_paths=2, search_paths=50, search_grid=3, speed_rounds=1, poi_eps_m=50)
+    cfg = fit.FitConfig(sim_steps=500, sim_paths=2, search_paths=50, motion_rounds=2, speed_rounds=1, poi_eps_m=50)
     fit.run(tracks_folder, out, cfg)
     return out
 

@@ -8,17 +8,22 @@ Method (``parameters.md``, GPS data pipeline, Fit; choices where it is silent ar
 2. states: k-means (k = 2) on z-scored (speed, |turn|, tortuosity); exploit = the cluster with the larger mean
    |turn|; a centred rolling median of 5 fixes within each segment. *Fixes with an undefined feature (track
    ends, zero-length steps) are classified with that feature at its median.
-3. per kernel (CRW: all fixes; EE/POI/LPOI: the fixes of each state): AR(1) speed by OLS
-   ``v_{t+1} = c + phi v_t`` on consecutive fixes, rescaled to the simulator's 0.1 s
-   (``ret_sim = phi^(0.1 / dt_obs)``, ``sigma_sim = sqrt(sigma^2 / (1 - phi^2) (1 - ret_sim^2))``);
-4. persistence and turning noise by a simulation search on the 72-bin circular Wasserstein distance of turning
-   angles. *The kernel's heading update ``unit(lambda v + sigma eps)`` equals ``unit(v + (sigma / lambda) eps)``:
-   without a bias only the ratio sigma / lambda is identifiable, so the search is a scalar optimisation of
-   log(sigma / lambda) with lambda fixed at ``persistence`` (the paper's 0.9): *a grid of ``search_grid``
-   log-spaced ratios, then bounded Brent (``scipy.optimize.minimize_scalar``) between the best one's neighbours
-   (at sparse fixes the distance has a narrow valley beside a wide plateau, where Brent alone can settle);
-   simulated tracks are sampled at intervals drawn from the data's and scored with the same statistics as the
-   data, with common random numbers across candidates;
+3. per kernel (CRW: all fixes; EE/POI/LPOI: the fixes of each state, at least two fixes from a switch): AR(1)
+   speed by OLS ``v_{t+1} = c + phi v_t`` on consecutive fixes, rescaled to the simulator's 0.1 s
+   (``ret_sim = phi^(0.1 / dt_obs)``): the kernel's ``smooth`` = 1 - ret_sim;
+4. *target speed and turning noise by indirect inference on a correlated-velocity model (``wildsim.data.velocity``:
+   an integrated Ornstein-Uhlenbeck velocity observed with the data's GPS noise, fitted by Kalman likelihood to
+   the state's runs of fixes, gives an RMS speed and a velocity decay rate): the kernel's one-kernel model is
+   simulated on runs sampled like the data's (intervals and run lengths drawn from the data's), observed like
+   them, fitted with the same model, and its target speed and turning noise are scaled until the two fits agree
+   (``calibrate_motion``); the speed noise so that the simulated chord speeds have the data's interquartile
+   range (``calibrate_spread``; zero where GPS noise and winding already explain it); two rounds. The paper's
+   search on the circular Wasserstein distance of turning angles is what this replaces: where GPS noise is
+   comparable to a state's chords (a winding exploit state at 1-3 s fixes under 1.5-2 m noise) turning angles and
+   chord speeds are mostly noise, and speed and turning traded off there (up to +67 % on the exploit speed). The
+   kernel's heading update ``unit(lambda v + sigma eps)`` equals ``unit(v + (sigma / lambda) eps)``: without a
+   bias only the ratio sigma / lambda is identifiable, so lambda is fixed at ``persistence`` (the paper's 0.9).
+   Simulations use common random numbers across candidates; the turning angles' W1 at the result is reported.
 5. dwell = median duration of contiguous exploit runs (POI / LPOI); *EE: Poisson encounters at a rate and a dwell
    after the last one that give the data's explore and exploit run lengths (``state_process``); POIs = DBSCAN
    (``min_samples`` 20, *eps ``poi_eps_m``) on exploit fixes of each individual in projected coordinates;
@@ -35,8 +40,8 @@ Every simulated path is the simulator's animal: the fitted preset is read as the
 (``config.species_movement``), and the path steps through the model's own ``step`` (``wildsim.animals``) with the
 simulator's per-episode counter-based noise streams and resource maps (``wildsim.rng``), one episode per path;
 there are no drones, so no disturbance. *Simulated fixes are observed as the data's were (``Observation``: GPS
-noise estimated by ``tracks.gps_noise``, and the pipeline's smoother if it ran), and each kernel's speed is
-calibrated by simulation to the data's chord speeds (``calibrate_speed``).
+noise estimated by ``tracks.gps_noise``, and the pipeline's smoother if it ran) before any statistic of them is
+compared with the data's.
 """
 
 from __future__ import annotations
@@ -66,13 +71,15 @@ from wildsim.config import (
     parse_overrides,
     species_movement,
 )
-from wildsim.data import DataError
+from wildsim.data import DataError, velocity
 from wildsim.data import tracks as tr
 from wildsim.data.movebank import kalman_smooth, load_processed
 from wildsim.rng import StepNoise, episode_seeds
 
 SEARCH_MODEL = "crw"  # the one-kernel model whose turning the kernel search fits
 SCORES = ("speed", "turn", "tortuosity", "revisit")
+SPREAD_BOOTSTRAP = 200  # resamples of a state's chord speeds for the sampling error of their interquartile range
+SPREAD_Z = 2.0  # speed noise is fitted where the chord spread exceeds a constant speed's by this many errors
 
 
 @dataclass(frozen=True)
@@ -82,12 +89,13 @@ class FitConfig:
     median_window: int = 5  # fixes, centred rolling median of the states
     kmeans_n_init: int = 4
     persistence: float = 0.9  # lambda of every fitted kernel (only turn_sigma / persistence is identifiable)
-    ratio_min: float = 1e-3  # bounds of the turn_sigma / persistence search
+    ratio_min: float = 1e-3  # bounds of turn_sigma / persistence
     ratio_max: float = 10.0
-    search_paths: int = 2000  # simulated paths per candidate of the search
-    search_fixes: int = 8  # sampled fixes per path of the search
-    search_tol: float = 0.01  # tolerance of log(ratio)
-    search_grid: int = 13  # log-spaced ratios tried first; Brent then refines between the best one's neighbours
+    search_paths: int = 2000  # simulated paths per calibration step
+    search_fixes: int = 8  # sampled fixes per path of the chord-speed and turning statistics
+    run_fixes: int = 64  # longer runs of a state are cut into runs of this many fixes (velocity model)
+    motion_rounds: int = 8  # most indirect-inference steps of (target speed, turning noise) per round
+    motion_tol: float = 0.005  # ... stop when both multiplicative updates are within this of 1 (log)
     sim_paths: int = 20  # scoring: seeds (paper: 20)
     sim_steps: int = 50000  # scoring: steps of 0.1 s per seed (paper: 50,000)
     poi_eps_m: float = 15.0  # DBSCAN neighbourhood radius; also the POI arrival radius
@@ -111,7 +119,7 @@ class FitConfig:
         check(self.persistence > 0, "persistence", "must be > 0")
         for name in ("search_paths", "search_fixes", "sim_paths", "sim_steps", "poi_min_samples", "kmeans_n_init"):
             check(getattr(self, name) >= 1, name, "must be >= 1")
-        check(self.search_grid >= 3, "search_grid", "must be >= 3")
+        check(self.run_fixes >= 3 and self.motion_rounds >= 1, "run_fixes", "need run_fixes >= 3, motion_rounds >= 1")
         check(self.search_fixes >= 3, "search_fixes", "must be >= 3 (a turn needs three fixes)")
         check(self.poi_eps_m > 0 and self.poi_grid_m > 0, "poi_eps_m", "must be > 0")
         check(self.gps_sigma_m is None or self.gps_sigma_m >= 0, "gps_sigma_m", "must be >= 0 (or None)")
@@ -290,7 +298,8 @@ def empirical(folder: str | Path, cfg: FitConfig) -> Data:
 
 def ar1(speed: np.ndarray, dt: np.ndarray, seg: np.ndarray, mask: np.ndarray, sim_dt: float
         ) -> tuple[float, float, float, float]:
-    """(target_speed, speed_sigma, smooth) at ``sim_dt`` and dt_obs from OLS on consecutive fixes in ``mask``."""
+    """(target_speed, speed_sigma, smooth) at ``sim_dt`` and dt_obs from OLS on consecutive fixes in ``mask`` (the
+    fit keeps ``smooth``; target speed and speed noise are calibrated by simulation, ``fit_kernel``)."""
     nxt = np.r_[seg[1:] == seg[:-1], False]
     v0, v1 = speed, np.r_[speed[1:], np.nan]
     ok = mask & np.r_[mask[1:], False] & nxt & np.isfinite(v0) & np.isfinite(v1)
@@ -302,7 +311,7 @@ def ar1(speed: np.ndarray, dt: np.ndarray, seg: np.ndarray, mask: np.ndarray, si
     sigma = float(np.sqrt(np.sum(resid**2) / max(len(a) - 2, 1)))
     phi = float(np.clip(phi, 1e-6, 1 - 1e-6))
     # GPS noise makes consecutive chord speeds anti-correlated (they share a fix): phi is clipped, c is then no
-    # mean; the mean speed is the start of the simulated calibration (``calibrate_speed``).
+    # mean (reported as ``ar1_target_speed``; the kernel's target speed comes from ``calibrate_motion``).
     target = float(c / (1 - phi)) if 1e-6 < phi < 0.99 else float(np.mean(a))
     dt_obs = float(np.median(dt[ok]))
     ret = phi ** (sim_dt / dt_obs)
@@ -413,15 +422,23 @@ def simulate_paths(model: str, env: EnvConfig, world: World, sample: np.ndarray,
     return out, exploit / max(n * last, 1)
 
 
-def path_steps(pos: np.ndarray, sample: np.ndarray, dt: float, obs: Observation | None = None, seed: int = 0
-               ) -> tuple[tr.Steps, np.ndarray]:
-    """Statistics of sampled paths (each path one segment), observed as the data were (``obs``: noise with the
-    generator ``seed``, smoother), and the concatenated segment ids."""
+def observe(pos: np.ndarray, sample: np.ndarray, dt: float, obs: Observation | None, seed: int
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Times, observed x and y (P * F,) of paths ``pos`` (P, F, 2) at the steps ``sample`` (P, F) (each path one
+    segment; ``obs``: noise with the generator ``seed``, smoother), and the concatenated segment ids."""
     n, f = sample.shape
     seg = np.repeat(np.arange(n), f)
     t, x, y = (sample * dt).ravel().astype(np.float64), pos[..., 0].ravel(), pos[..., 1].ravel()
     if obs is not None:
         x, y = obs.apply(t, x, y, seg, np.random.default_rng([seed, 99]))
+    return t, x, y, seg
+
+
+def path_steps(pos: np.ndarray, sample: np.ndarray, dt: float, obs: Observation | None = None, seed: int = 0
+               ) -> tuple[tr.Steps, np.ndarray]:
+    """Statistics of sampled paths (each path one segment), observed as the data were (``observe``), and the
+    concatenated segment ids."""
+    t, x, y, seg = observe(pos, sample, dt, obs, seed)
     return tr.steps(t, x, y, seg), seg
 
 
@@ -433,78 +450,116 @@ def stationary_speeds(k: Kernel, speed_max: float, n: int = 1024) -> np.ndarray:
     return np.clip(k.target_speed + sd * norm.ppf((np.arange(n) + 0.5) / n), 0.0, speed_max)
 
 
-def search_steps(kernel: Kernel, emp_dt: np.ndarray, cfg: FitConfig, speed_max: float, obs: Observation | None
-                 ) -> tr.Steps:
-    """Statistics of ``cfg.search_paths`` paths of ``kernel``'s one-kernel model (``SEARCH_MODEL``, starting at
-    the kernel's stationary speeds), sampled at intervals of ``emp_dt`` and observed through ``obs``; the same
+@dataclass(frozen=True)
+class Sampling:
+    """How a state's fixes were taken, for simulated runs like them: the intervals (s) and the run lengths (fixes)
+    of the state's runs (``velocity.runs``)."""
+
+    dt: np.ndarray
+    lengths: np.ndarray
+
+
+def search_paths(kernel: Kernel, sampling: Sampling, cfg: FitConfig, speed_max: float
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Positions (P, F, 2) and steps (P, F) of ``cfg.search_paths`` paths of ``kernel``'s one-kernel model
+    (``SEARCH_MODEL``, starting at the kernel's stationary speeds), sampled at intervals of the data's; the same
     random numbers for every kernel."""
     rng = np.random.default_rng(cfg.seed)
     n = cfg.search_paths
-    sample = sample_steps(emp_dt, n, cfg.search_fixes, cfg.dt, rng)
+    f = max(cfg.search_fixes, int(sampling.lengths.max()))
+    sample = sample_steps(sampling.dt, n, f, cfg.dt, rng)
     world = World(np.zeros((n, 2)), np.zeros((n, 0, 2)), np.zeros((n, 1)), np.zeros(n),
                   stationary_speeds(kernel, speed_max))
     env = fitted_config(MovementConfig(behaviour=SEARCH_MODEL, crw=kernel), cfg.dt, speed_max)
-    return path_steps(simulate(SEARCH_MODEL, env, world, sample, cfg.seed + 1), sample, cfg.dt, obs, cfg.seed)[0]
+    return simulate(SEARCH_MODEL, env, world, sample, cfg.seed + 1), sample
 
 
-def fit_ratio(kernel: Kernel, emp_turn: np.ndarray, emp_dt: np.ndarray, cfg: FitConfig, speed_max: float,
-              obs: Observation | None = None) -> tuple[float, float]:
-    """turn_sigma / persistence of ``kernel`` minimising the circular W1 of turning angles of its one-kernel model
-    (``search_steps``) to ``emp_turn``; returns (ratio, distance)."""
-    from scipy.optimize import minimize_scalar
-
-    hist = tr.turn_histogram(emp_turn)
-
-    def loss(log_ratio: float) -> float:
-        k = dataclasses.replace(kernel, persistence=cfg.persistence, turn_sigma=cfg.persistence * math.exp(log_ratio))
-        return tr.circular_w1(tr.turn_histogram(search_steps(k, emp_dt, cfg, speed_max, obs).turn), hist)
-
-    grid = np.linspace(math.log(cfg.ratio_min), math.log(cfg.ratio_max), cfg.search_grid)
-    losses = [loss(x) for x in grid]
-    i = int(np.argmin(losses))
-    res = minimize_scalar(loss, bounds=(grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]), method="bounded",
-                          options={"xatol": cfg.search_tol})
-    best = min((float(res.fun), float(res.x)), (losses[i], float(grid[i])))
-    return math.exp(best[1]), best[0]
+def search_steps(kernel: Kernel, sampling: Sampling, cfg: FitConfig, speed_max: float, obs: Observation | None
+                 ) -> tr.Steps:
+    """Statistics of the first ``cfg.search_fixes`` fixes of ``search_paths``, observed through ``obs``."""
+    pos, sample = search_paths(kernel, sampling, cfg, speed_max)
+    f = cfg.search_fixes
+    return path_steps(pos[:, :f], sample[:, :f], cfg.dt, obs, cfg.seed)[0]
 
 
-def calibrate_speed(k: Kernel, emp_speed: np.ndarray, emp_dt: np.ndarray, cfg: FitConfig, speed_max: float,
-                    obs: Observation) -> Kernel:
-    """``k`` with target speed and speed noise scaled until its simulated, observed chord speeds (``search_steps``)
-    have the median and interquartile range of ``emp_speed`` (robust to a state's mislabelled fixes): GPS noise
-    lengthens chords, winding between fixes shortens them, a smoother cuts corners; the AR(1) fit on the
-    recorded chords sees all of it."""
-    def where(v: np.ndarray) -> tuple[float, float]:  # robust location and spread (median, interquartile range)
-        q1, q2, q3 = np.quantile(v, (0.25, 0.5, 0.75))
-        return float(q2), float(q3 - q1)
+def search_motion(kernel: Kernel, sampling: Sampling, cfg: FitConfig, speed_max: float, obs: Observation,
+                  start: tuple[float, float]) -> velocity.VelocityFit:
+    """The velocity model (``velocity.fit``) of ``search_paths`` cut to run lengths drawn from the data's, observed
+    through ``obs``: the simulated side of ``calibrate_motion``."""
+    pos, sample = search_paths(kernel, sampling, cfg, speed_max)
+    t, x, y, _ = observe(pos, sample, cfg.dt, obs, cfg.seed)
+    lengths = np.random.default_rng([cfg.seed, 5]).choice(sampling.lengths, len(pos))
+    runs_ = velocity.paths(t.reshape(sample.shape), np.stack([x, y], -1).reshape(pos.shape), lengths)
+    return velocity.fit(runs_, obs.gps_sigma, start)
 
-    mid, spread_emp = where(emp_speed)
-    for _ in range(3):
-        sim = tr.finite(search_steps(k, emp_dt, cfg, speed_max, obs).speed)
-        if sim.size == 0:
+
+def calibrate_motion(k: Kernel, aim: velocity.VelocityFit, sampling: Sampling, cfg: FitConfig, speed_max: float,
+                     obs: Observation) -> Kernel:
+    """``k`` with target speed and turning noise scaled until its simulated, observed runs (``search_motion``) give
+    the data's velocity model ``aim`` (indirect inference): the RMS speed follows the target speed, the velocity
+    decay rate the square of the turning noise (a heading diffusing by turn^2 per s decorrelates at turn^2 / 2)."""
+    for _ in range(cfg.motion_rounds):
+        got = search_motion(k, sampling, cfg, speed_max, obs, (aim.speed, aim.rate))
+        speed = float(np.clip(aim.speed / got.speed, 0.5, 2.0))
+        turn = float(np.clip(math.sqrt(aim.rate / got.rate), 0.5, 2.0))
+        ratio = float(np.clip(k.turn_sigma / k.persistence * turn, cfg.ratio_min, cfg.ratio_max))
+        k = dataclasses.replace(k, target_speed=k.target_speed * speed, turn_sigma=k.persistence * ratio)
+        if abs(math.log(speed)) < cfg.motion_tol and abs(math.log(turn)) < cfg.motion_tol:
             break
-        mid_sim, spread_sim = where(sim)
-        if mid_sim <= 0:
-            break
-        scale = float(np.clip(mid / mid_sim, 0.5, 2.0))
-        spread = float(np.clip(spread_emp / max(spread_sim, 1e-9), 0.5, 2.0))
-        k = dataclasses.replace(k, target_speed=k.target_speed * scale, speed_sigma=k.speed_sigma * spread)
     return k
 
 
+def calibrate_spread(k: Kernel, emp_speed: np.ndarray, sampling: Sampling, cfg: FitConfig, speed_max: float,
+                     obs: Observation) -> Kernel:
+    """``k`` with the speed noise whose simulated, observed chord speeds (``search_steps``) have the interquartile
+    range of ``emp_speed`` (robust to a state's mislabelled fixes): the root in [0, 4 target speed] (Brent, common
+    random numbers), or 0 where a constant speed spreads the chords as much as the data's to within ``SPREAD_Z``
+    sampling errors of the data's range (GPS noise and winding explain the spread: at noise comparable to a
+    state's chords the range hardly depends on the speed noise, and a noise fitted to sampling error would take
+    its share of the RMS speed from the target speed)."""
+    from scipy.optimize import brentq
+
+    def excess(sigma: float) -> float:
+        sim = tr.finite(search_steps(dataclasses.replace(k, speed_sigma=sigma), sampling, cfg, speed_max, obs).speed)
+        q1, q3 = np.quantile(sim, (0.25, 0.75))
+        return float(q3 - q1) - aim
+
+    e1, e3 = np.quantile(emp_speed, (0.25, 0.75))
+    aim = float(e3 - e1)
+    boot = np.random.default_rng([cfg.seed, 3]).choice(emp_speed, (SPREAD_BOOTSTRAP, emp_speed.size))
+    b1, b3 = np.quantile(boot, (0.25, 0.75), axis=1)
+    se = float(np.std(b3 - b1))  # the interquartile range's sampling error (fixes resampled)
+    hi = 4.0 * max(k.target_speed, 1e-3)
+    lo_excess, hi_excess = excess(0.0), excess(hi)
+    if lo_excess >= -SPREAD_Z * se:
+        return dataclasses.replace(k, speed_sigma=0.0)
+    if hi_excess <= 0:
+        return dataclasses.replace(k, speed_sigma=hi)
+    return dataclasses.replace(k, speed_sigma=float(brentq(excess, 0.0, hi, xtol=1e-3 * hi)))
+
+
 def fit_kernel(data: Data, mask: np.ndarray, cfg: FitConfig, speed_max: float) -> tuple[Kernel, dict]:
-    target, sigma, smooth, dt_obs = ar1(data.steps.speed, data.steps.dt, data.seg, mask, cfg.dt)
-    k = Kernel(persistence=cfg.persistence, turn_sigma=0.0, target_speed=target, speed_sigma=sigma, smooth=smooth)
-    turns = data.steps.turn[mask]
-    if tr.finite(turns).size < 10:
-        raise DataError(f"too few turning angles ({tr.finite(turns).size}) in a state to fit its turning noise")
-    dts, speeds = data.steps.dt[mask], tr.finite(data.steps.speed[mask])
+    """One kernel from the fixes in ``mask``: AR(1) speed noise and smoothing from the chord speeds (``ar1``); target
+    speed and turning noise by ``calibrate_motion`` to the fixes' velocity model; speed noise by
+    ``calibrate_spread``; ``cfg.speed_rounds`` rounds of the two."""
+    target, _, smooth, dt_obs = ar1(data.steps.speed, data.steps.dt, data.seg, mask, cfg.dt)
+    runs_ = velocity.runs(data.t, data.x - data.x.mean(), data.y - data.y.mean(), data.seg, mask,
+                          max_fixes=cfg.run_fixes)
+    if runs_.fixes < 10:
+        raise DataError(f"too few fixes in runs of 3 or more ({runs_.fixes}) in a state to fit its motion")
+    aim = velocity.fit(runs_, data.obs.gps_sigma)
+    ratio = float(np.clip(math.sqrt(2 * aim.rate * cfg.dt), cfg.ratio_min, cfg.ratio_max))  # turn sqrt(dt)
+    k = Kernel(persistence=cfg.persistence, turn_sigma=cfg.persistence * ratio, target_speed=aim.speed,
+               speed_sigma=0.0, smooth=smooth)  # from a constant speed at the RMS speed
+    sampling = Sampling(data.steps.dt[mask], runs_.valid.sum(1))
+    speeds = tr.finite(data.steps.speed[mask])
     for _ in range(cfg.speed_rounds):
-        ratio, dist = fit_ratio(k, turns, dts, cfg, speed_max, data.obs)
-        k = dataclasses.replace(k, turn_sigma=cfg.persistence * ratio)
-        k = calibrate_speed(k, speeds, dts, cfg, speed_max, data.obs)
-    return k, {"fixes": int(mask.sum()), "dt_obs": dt_obs, "turn_ratio": ratio, "turn_w1": dist,
-               "ar1_target_speed": target}
+        k = calibrate_motion(k, aim, sampling, cfg, speed_max, data.obs)
+        k = calibrate_spread(k, speeds, sampling, cfg, speed_max, data.obs)
+    k = calibrate_motion(k, aim, sampling, cfg, speed_max, data.obs)
+    w1 = tr.circular_turn_distance(search_steps(k, sampling, cfg, speed_max, data.obs).turn, data.steps.turn[mask])
+    return k, {"fixes": int(mask.sum()), "runs": aim.runs, "dt_obs": dt_obs, "turn_ratio": k.turn_sigma / k.persistence,
+               "turn_w1": w1, "ar1_target_speed": target, "velocity_speed": aim.speed, "velocity_rate": aim.rate}
 
 
 @dataclass
@@ -734,9 +789,12 @@ def run(folder: str | Path, out: str | Path, cfg: FitConfig, compare: str | None
             + ", ".join(f"{m.upper()} {v:.3f}" for m, v in d["simulated_exploit_fraction"].items())
             + f". Simulated fixes get GPS noise {d['gps_sigma_m']:.3g} m "
             f"({d['gps_sigma_source']})" + (" and the pipeline's smoother" if data.obs.smooth else "") + ".", "",
-            "Turning-noise search (circular W1 of the state's turning angles at the optimum): "
-            + "; ".join(f"{k} {d[k]['fixes']:,} fixes, dt {d[k]['dt_obs']:.3g} s, ratio {d[k]['turn_ratio']:.4g}, "
-                        f"W1 {d[k]['turn_w1']:.3f}" for k in ("crw", "explore", "exploit")) + ".", "",
+            "Kernels by indirect inference on the velocity model (RMS speed and velocity decay rate of the "
+            "state's runs under the GPS noise above; circular W1 of turning angles at the result): "
+            + "; ".join(f"{k} {d[k]['fixes']:,} fixes in {d[k]['runs']:,} runs, dt {d[k]['dt_obs']:.3g} s, RMS "
+                        f"speed {d[k]['velocity_speed']:.4g} m/s, decay {d[k]['velocity_rate']:.4g} /s, ratio "
+                        f"{d[k]['turn_ratio']:.4g}, W1 {d[k]['turn_w1']:.3f}" for k in ("crw", "explore", "exploit"))
+            + ".", "",
             f"Fit {t_fit:.1f} s, fit and scores {t_all:.1f} s. Preset: `{out}`.", "", f"![histograms]({fig.name})"]
     files.write_text(report, "\n".join(text) + "\n")
     return preset
