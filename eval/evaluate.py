@@ -96,7 +96,7 @@ def split_label(spec: str) -> tuple[str, str]:
 def run_config(path: str) -> dict | None:
     """The ``config.json`` of a run folder (or of the folder holding a checkpoint), if there is one, checked
     against the digest recorded in it (an edited file is refused, naming it)."""
-    from train.common import read_run_config
+    from wildsim.train.common import read_run_config
 
     p = Path(path)
     folder = p if p.is_dir() else p.parent
@@ -114,7 +114,7 @@ def load_policy(name: str, cfg: EnvConfig, params_file: str | None = None):
         params = baselines.BaselineParams.load(params_file) if params_file else baselines.BaselineParams()
         return baselines.policy(cfg, params)
     if Path(name).exists():
-        from train.policy import CheckpointError, load
+        from wildsim.train.policy import CheckpointError, load
 
         try:
             policy = load(name, cfg)

@@ -34,9 +34,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from eval.evaluate import LABELS, load_policy, paired_test, trained_env
 from wildsim import animals, cli, evaluation, files
 from wildsim.config import FIDELITIES, PRESETS, ConfigError, EnvConfig, parse_overrides, resolve
+from wildsim.eval.evaluate import LABELS, load_policy, paired_test, trained_env
 from wildsim.geometry import camera_axes
 from wildsim.rollout import Step, first_episodes, unroll
 from wildsim.sim import Simulator

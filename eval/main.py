@@ -27,11 +27,11 @@ import json
 import time
 from pathlib import Path
 
-from eval.evaluate import compare, evaluate, format_table
-from eval.paper import PAPER_BASELINE, PAPER_ROWS
-from eval.runs import options_missing
 from wildsim import animals, cli
 from wildsim.config import ConfigError, resolve
+from wildsim.eval.evaluate import compare, evaluate, format_table
+from wildsim.eval.paper import PAPER_BASELINE, PAPER_ROWS
+from wildsim.eval.runs import options_missing
 
 TABLE_METRICS = ("total_reward", "distance_reward", "disturbance_penalty", "calm", "avoid", "flee", "length")
 
@@ -69,7 +69,7 @@ def main(argv: list[str] | None = None) -> None:
         (args.out / "ppo_vs_baseline.md").write_text(text)
         print("\n" + text)
     if args.fidelity_episodes > 0:
-        from eval import fidelity
+        from wildsim.eval import fidelity
 
         t1 = time.perf_counter()
         print()
@@ -84,7 +84,7 @@ def main(argv: list[str] | None = None) -> None:
         layout = ObsLayout(cfg.n_drones, cfg.n_animals)
         videos = {"episode.mp4": lambda obs: baselines.act(obs, layout)}
         if ppo_run is not None:
-            from train.policy import load
+            from wildsim.train.policy import load
 
             videos["ppo_episode.mp4"] = load(ppo_run, cfg)
         for name, policy in videos.items():
@@ -104,9 +104,9 @@ def train_ppo(steps: int, runs: Path) -> Path:
     check out, else trained afresh."""
     import shutil
 
-    from train import ppo
-    from train.checkpoint import CheckpointError, load_checkpoint
-    from train.common import read_run_config
+    from wildsim.train import ppo
+    from wildsim.train.checkpoint import CheckpointError, load_checkpoint
+    from wildsim.train.common import read_run_config
 
     run = runs / "main-ppo-crw"
     if (run / "summary.json").is_file():

@@ -33,7 +33,7 @@ def options_missing(algo: str, saved: dict) -> list[str]:
     and trained with the earlier behaviour (``Args.BEFORE``)."""
     import importlib
 
-    return sorted(set(importlib.import_module(f"train.{algo}").Args.BEFORE) - set(saved))
+    return sorted(set(importlib.import_module(f"wildsim.train.{algo}").Args.BEFORE) - set(saved))
 
 
 def mismatch(saved: dict, args: dict[str, Any]) -> list[str]:
@@ -49,7 +49,7 @@ def train_run(algo: str, run: Path, steps: int, args: dict[str, Any]) -> dict:
     its ``summary.json``. A run that finished ``steps`` or more is reused; a killed or shorter one is continued with
     ``--resume`` (from step 0 if it had no ``last.pt`` yet). ``SystemExit`` when the folder holds a run trained with
     other arguments, or something that is not a run."""
-    from train.common import read_run_config
+    from wildsim.train.common import read_run_config
 
     summary_file = run / "summary.json"
     if run.exists():
@@ -67,7 +67,7 @@ def train_run(algo: str, run: Path, steps: int, args: dict[str, Any]) -> dict:
     else:
         cmd = flags(args) + ["--total-steps", str(steps), "--runs", str(run.parent), "--name", run.name]
     t = time.perf_counter()
-    out = subprocess.run([sys.executable, "-m", f"train.{algo}", *cmd, "--no-progress"], capture_output=True,
+    out = subprocess.run([sys.executable, "-m", f"wildsim.train.{algo}", *cmd, "--no-progress"], capture_output=True,
                          text=True)
     if out.returncode != 0:
         raise SystemExit(f"training {run} failed:\n{out.stderr[-3000:]}")

@@ -106,10 +106,13 @@ def order(cells: Iterable[Cell]) -> list[Cell]:
 
 
 def cell_ids(cells: Iterable[Cell]) -> dict[str, str]:
-    """Each cell's id (16 hex digits): SHA-256 of its fn, params and its dependencies' ids."""
+    """Each cell's id (16 hex digits): SHA-256 of its fn, params and its dependencies' ids. The fn is hashed without
+    a leading ``wildsim.``: the tools were the top-level package ``eval`` before they were ``wildsim.eval``, and the
+    stores written then (``"eval.paper.cells:train"``) keep their ids."""
     ids: dict[str, str] = {}
     for c in order(cells):
-        text = canonical({"fn": c.fn, "params": c.params, "deps": {d: ids[d] for d in c.deps}})
+        fn = c.fn.removeprefix("wildsim.")
+        text = canonical({"fn": fn, "params": c.params, "deps": {d: ids[d] for d in c.deps}})
         ids[c.name] = hashlib.sha256(text.encode()).hexdigest()[:16]
     return ids
 

@@ -22,13 +22,13 @@ import json
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from eval.evaluate import compare
-from eval.paper import PAPER_ROWS
-from eval.runs import options_missing, train_run
-from train.bench import parse_budgets
-from train.common import read_run_config
 from wildsim import animals, cli, files
 from wildsim.config import ConfigError
+from wildsim.eval.evaluate import compare
+from wildsim.eval.paper import PAPER_ROWS
+from wildsim.eval.runs import options_missing, train_run
+from wildsim.train.bench import parse_budgets
+from wildsim.train.common import read_run_config
 
 DEFAULT_BUDGETS = {"ppo": 2_000_000, "sac": 300_000, "dqn": 1_000_000}
 LEARNERS = ("ppo", "sac", "dqn")

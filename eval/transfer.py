@@ -38,14 +38,14 @@ from pathlib import Path
 
 import pandas as pd
 
-from eval.evaluate import LABELS, compare, paired_test
-from eval.paper import PAPER_TRANSFER
-from eval.runs import train_run
 from wildsim import animals, cli, files
 from wildsim.config import SPECIES_DIR, parse_overrides
 from wildsim.data import DataError
 from wildsim.data.movebank import file_sha256
 from wildsim.data.replay import check_animals
+from wildsim.eval.evaluate import LABELS, compare, paired_test
+from wildsim.eval.paper import PAPER_TRANSFER
+from wildsim.eval.runs import train_run
 
 METRICS = ("total_reward", "distance_reward", "disturbance_penalty")
 EPISODE_COLUMNS = ("policy", "seed", "total_reward", "distance_reward", "disturbance_penalty", "calm", "avoid",

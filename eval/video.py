@@ -19,9 +19,9 @@ import math
 import time
 from pathlib import Path
 
-from eval.evaluate import animals_flag, load_policy, trained_env
 from wildsim import animals, cli
 from wildsim.config import FIDELITIES, PRESETS, ConfigError, parse_overrides, resolve
+from wildsim.eval.evaluate import animals_flag, load_policy, trained_env
 from wildsim.render import EpisodeRenderer, record_episode, write_video
 
 

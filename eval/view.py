@@ -14,9 +14,9 @@ from __future__ import annotations
 import argparse
 import math
 
-from eval.evaluate import load_policy, trained_env
 from wildsim import animals, cli, viewer
 from wildsim.config import FIDELITIES, PRESETS, ConfigError, parse_overrides, resolve
+from wildsim.eval.evaluate import load_policy, trained_env
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:

@@ -66,7 +66,7 @@ def run_killing_a_worker(cells, out: Path, tmp_path: Path, after: int):
     """Run ``cells`` (``eval.sweep.run``) into ``out`` on a fresh two-worker cluster, SIGKILLing one worker once
     ``after`` cells are done (mid-run, with cells in flight); returns (outcome, the cell being finished at the kill
     or None if the kill never came)."""
-    from eval import sweep
+    from wildsim.eval import sweep
 
     address, sched, workers = start_cluster(tmp_path)
     killed = []

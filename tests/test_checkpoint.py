@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 import torch
 
-from eval import evaluate
-from train import policy, sac, toy
-from train.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from wildsim.config import ConfigError, resolve
+from wildsim.eval import evaluate
 from wildsim.sim import ObsLayout
+from wildsim.train import policy, sac, toy
+from wildsim.train.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 
 
 class Payload:

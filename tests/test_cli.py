@@ -5,9 +5,9 @@ import json
 import pandas as pd
 import pytest
 
-from eval import evaluate as ev
 from wildsim import baselines, bench
 from wildsim.config import resolve
+from wildsim.eval import evaluate as ev
 
 
 def test_evaluate_cli_writes_parquet_and_summary(tmp_path, capsys):
@@ -75,7 +75,7 @@ def test_bench_dynamic_writes_json(tmp_path):
 
 
 def test_fidelity_cli_compares_both_fidelities(tmp_path, capsys):
-    from eval import fidelity
+    from wildsim.eval import fidelity
 
     fidelity.main(["--episodes", "2", "--out", str(tmp_path), "--threads", "1", "--set", "world.max_steps=120"])
     table = (tmp_path / "table.md").read_text()
@@ -113,7 +113,7 @@ def test_every_command_runs_as_a_module(module):
 
 
 def test_train_bench_budgets_override_the_defaults():
-    from train import bench as train_bench
+    from wildsim.train import bench as train_bench
 
     assert train_bench.parse_budgets(["sac=5"]) == train_bench.BUDGETS | {"sac": 5}
     with pytest.raises(SystemExit, match="expected ALGO=STEPS"):

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from eval import evaluate, video
 from wildsim import cli
+from wildsim.eval import evaluate, video
 
 
 @pytest.mark.parametrize("flags, message", [

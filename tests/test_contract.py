@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from train import toy
 from wildsim.config import resolve
 from wildsim.contract import ACTION_SIZE, BatchedEnv, ContractError, check
 from wildsim.sim import Simulator
+from wildsim.train import toy
 
 
 @pytest.mark.parametrize("make", [

@@ -414,7 +414,7 @@ def test_replay_config_errors(processed, tmp_path):
 
 
 def test_evaluate_cli_on_replayed_tracks(processed, tmp_path):
-    from eval import evaluate as ev
+    from wildsim.eval import evaluate as ev
 
     ev.main(["--policy", "baseline", "--animals", f"replay:{processed}:test", "--episodes", "2",
              "--out", str(tmp_path / "ev"), "--set", "world.max_steps=50"])

@@ -10,11 +10,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from eval import evaluate as ev
 from wildsim import fleet_metrics as fm
 from wildsim import movement as mv
 from wildsim.config import resolve
 from wildsim.episode import EpisodeStats
+from wildsim.eval import evaluate as ev
 from wildsim.sim import Simulator
 
 

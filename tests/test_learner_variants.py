@@ -17,12 +17,12 @@ import numpy as np
 import pytest
 import torch
 
-from eval import table2
-from train import common, dqn, mappo, ppo, sac, squashed, toy
-from train.checkpoint import save_checkpoint
-from train.policy import CheckpointError, load, mlp, policy_section, read_checkpoint
 from wildsim.config import ConfigError, resolve
+from wildsim.eval import table2
 from wildsim.sim import ObsLayout
+from wildsim.train import common, dqn, mappo, ppo, sac, squashed, toy
+from wildsim.train.checkpoint import save_checkpoint
+from wildsim.train.policy import CheckpointError, load, mlp, policy_section, read_checkpoint
 
 torch.set_num_threads(1)
 

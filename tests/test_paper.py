@@ -11,9 +11,9 @@ import pandas as pd
 import pytest
 from dask_cluster import run_killing_a_worker
 
-from eval import sweep
-from eval.paper import __main__ as paper_cli
-from eval.paper import plan as P
+from wildsim.eval import sweep
+from wildsim.eval.paper import __main__ as paper_cli
+from wildsim.eval.paper import plan as P
 
 TABLES = ("table2.md", "table3.md", "table4.md", "table5.md")
 FIGURES = ("training_curves", "pareto", "resource_map", "disturbance_field")

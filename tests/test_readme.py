@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from eval import docs
+from wildsim.eval import docs
 
 ROOT = Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"

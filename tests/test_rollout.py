@@ -75,15 +75,24 @@ def test_stopwatch_stops_a_rollout_after_its_time():
 
 
 # ---------------------------------------------------------------------------------------------------
-# Import boundaries: ``wildsim`` never imports (or launches) ``train`` or ``eval``, and its folders import
-# each other one way only.
-
+# Import boundaries: the library (``wildsim`` itself: wildsim/*.py, wildsim/animals, wildsim/data) never imports
+# (or launches) the learners or the tools, ``wildsim.train`` and ``wildsim.eval`` (the checkout's train/ and eval/,
+# the top-level packages ``train`` and ``eval`` before they were installed under ``wildsim``), and its folders import
+# each other one way only. Two modules name them, by design, in strings: the ``wildsim`` command (wildsim/__main__.py),
+# which imports a tool only to run it, and wildsim/checkout.py, which says where a checkout keeps them.
 LIBRARY = sorted((ROOT / "wildsim").rglob("*.py"))
+NAMING_THEM = {ROOT / "wildsim" / "__main__.py", ROOT / "wildsim" / "checkout.py"}
 
 
 def module_name(path: Path) -> str:
     parts = path.relative_to(ROOT).with_suffix("").parts
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def learner_or_tool(module: str) -> bool:
+    """Whether ``module`` is (in) ``wildsim.train`` or ``wildsim.eval``, or their old names ``train``, ``eval``."""
+    parts = module.split(".")
+    return parts[0] in ("train", "eval") or parts[:2] in (["wildsim", "train"], ["wildsim", "eval"])
 
 
 def imports(path: Path) -> set[str]:
@@ -98,23 +107,28 @@ def imports(path: Path) -> set[str]:
 
 
 def test_the_library_imports_nothing_from_train_or_eval():
-    bad = {module_name(p): sorted(m for m in imports(p) if m.split(".")[0] in ("train", "eval")) for p in LIBRARY}
+    assert module_name(LIBRARY[0]).startswith("wildsim") and "wildsim.sim" in map(module_name, LIBRARY)
+    bad = {module_name(p): sorted(m for m in imports(p) if learner_or_tool(m)) for p in LIBRARY}
     assert {k: v for k, v in bad.items() if v} == {}
 
 
 def test_the_library_launches_no_train_or_eval_module():
-    # e.g. ``subprocess.run([sys.executable, "-m", f"train.{algo}"])``: the string constant "train."
-    launch = re.compile(r"^(train|eval)\.\w*$")
-    bad = [module_name(p) for p in LIBRARY for node in ast.walk(ast.parse(p.read_text()))
+    # e.g. ``subprocess.run([sys.executable, "-m", f"wildsim.train.{algo}"])``: the string constant "wildsim.train."
+    launch = re.compile(r"^(wildsim\.(train|eval)\b|(train|eval)\.)[\w.:]*$")
+    assert launch.match("wildsim.train.") and launch.match("train.ppo") and launch.match("wildsim.eval.paper.cells:x")
+    assert not launch.match("train") and not launch.match("wildsim.trainer")
+    bad = [module_name(p) for p in LIBRARY if p not in NAMING_THEM for node in ast.walk(ast.parse(p.read_text()))
            if isinstance(node, ast.Constant) and isinstance(node.value, str) and launch.match(node.value)]
     assert bad == []
 
 
 def test_importing_every_library_module_loads_no_train_or_eval():
-    names = [module_name(p) for p in LIBRARY if p.name != "__main__.py"]
+    # wildsim.__main__ included: its table names the tools, and ``wildsim --help`` imports none of them.
+    names = [module_name(p) for p in LIBRARY]
     code = ("import importlib, sys\n"
             f"for m in {names!r}: importlib.import_module(m)\n"
-            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('train', 'eval')))")
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('train', 'eval') or "
+            "m.split('.')[:2] in (['wildsim', 'train'], ['wildsim', 'eval'])))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip() == "[]"

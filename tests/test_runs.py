@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 import torch
 
-from eval import evaluate
-from train import common, ppo, sac, toy
-from train.checkpoint import load_checkpoint
-from train.policy import read_checkpoint
 from wildsim.config import ConfigError
+from wildsim.eval import evaluate
+from wildsim.train import common, ppo, sac, toy
+from wildsim.train.checkpoint import load_checkpoint
+from wildsim.train.policy import read_checkpoint
 
 
 def _args(runs, **kw) -> sac.Args:
@@ -73,7 +73,7 @@ def test_the_cli_exits_130_with_a_message_after_an_interrupt(tmp_path, monkeypat
 def test_a_second_writer_is_refused_naming_the_holder(tmp_path):
     run = sac.train(_args(tmp_path), task=toy.ToyReach)
     holder = subprocess.Popen([sys.executable, "-c", (
-        "import sys, time; from pathlib import Path; from train.common import lock_run_folder; "
+        "import sys, time; from pathlib import Path; from wildsim.train.common import lock_run_folder; "
         f"lock_run_folder(Path({str(run)!r})); print('locked', flush=True); time.sleep(60)")],
         stdout=subprocess.PIPE, text=True, cwd=os.getcwd())
     try:
@@ -165,7 +165,7 @@ def test_buffer_and_batch_sizes_are_checked(tmp_path):
 def test_a_full_disk_during_a_checkpoint_is_one_line_and_the_run_resumes(tmp_path, monkeypatch):
     import errno
 
-    from train import checkpoint
+    from wildsim.train import checkpoint
 
     real = torch.save
     calls = {"n": 0}

@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 from dask_cluster import run_killing_a_worker
 
-from eval import sweep
-from eval.sweep import Cell, SweepError
+from wildsim.eval import sweep
+from wildsim.eval.sweep import Cell, SweepError
 
 
 def plan(xs=(1, 2, 3), sleep=0.0, fn="sweep_cells:square"):

@@ -10,11 +10,19 @@ import pandas as pd
 import pytest
 import torch
 
-from train import common, dqn, mappo, ppo, sac, toy
-from train.checkpoint import load_checkpoint
-from train.policy import BRANCHES, DIRECTIONS, BranchingQNet, CheckpointError, decode_bins, load, read_checkpoint
 from wildsim.config import resolve
 from wildsim.sim import Simulator
+from wildsim.train import common, dqn, mappo, ppo, sac, toy
+from wildsim.train.checkpoint import load_checkpoint
+from wildsim.train.policy import (
+    BRANCHES,
+    DIRECTIONS,
+    BranchingQNet,
+    CheckpointError,
+    decode_bins,
+    load,
+    read_checkpoint,
+)
 
 # ---------------------------------------------------------------------------------------------
 # Advantage estimation by hand.
@@ -218,7 +226,7 @@ def test_evaluation_does_not_change_training(tmp_path):
     rare = ppo.train(_ppo_args(tmp_path / "rare", total_steps=16 * 32 * 4, eval_every=10**6), task=toy.ToyReach)
     assert len(pd.read_csv(often / "eval.csv")) > len(pd.read_csv(rare / "eval.csv"))
     assert _same(_weights(often / "last.pt"), _weights(rare / "last.pt"))
-    from train.policy import build
+    from wildsim.train.policy import build
 
     state = torch.get_rng_state()
     build(read_checkpoint(often / "best.pt")["policy"])
@@ -330,7 +338,7 @@ def test_ppo_cli_run_folder(ppo_run):
 
 
 def test_saved_policy_evaluates_and_rejects_another_preset(ppo_run, tmp_path, capsys):
-    from eval import evaluate
+    from wildsim.eval import evaluate
 
     evaluate.main(["--compare", "baseline", f"ppo={ppo_run}", "--episodes", "2", "--out", str(tmp_path)])
     text = (tmp_path / "compare.md").read_text()
@@ -341,7 +349,7 @@ def test_saved_policy_evaluates_and_rejects_another_preset(ppo_run, tmp_path, ca
 
 
 def test_compare_warns_when_a_run_is_evaluated_on_another_behaviour(ppo_run, tmp_path, capsys):
-    from eval import evaluate
+    from wildsim.eval import evaluate
 
     evaluate.main(["--compare", "baseline", f"ppo={ppo_run}", "--behaviour", "crw,ee", "--episodes", "1",
                    "--out", str(tmp_path), "--set", "world.max_steps=8"])
@@ -351,7 +359,7 @@ def test_compare_warns_when_a_run_is_evaluated_on_another_behaviour(ppo_run, tmp
 
 
 def test_video_of_a_saved_policy(ppo_run, tmp_path, capsys):
-    from eval import video
+    from wildsim.eval import video
 
     out = video.main(["--policy", str(ppo_run), "--out", str(tmp_path / "ppo.mp4"), "--steps", "4", "--width", "64",
                       "--height", "48"])
@@ -369,7 +377,7 @@ def test_cli_smoke(tmp_path, mod, argv):
     run = mod.main(argv + ["--eval-episodes", "2", "--runs", str(tmp_path), "--no-progress"])
     assert (run / "best.pt").is_file() and (run / "last.pt").is_file()
     if mod is mappo:  # a labelled fleet run is compared on the preset it was trained with (paper-multi)
-        from eval import evaluate
+        from wildsim.eval import evaluate
 
         evaluate.main(["--compare", "baseline", f"mappo={run}", "--episodes", "2", "--out", str(tmp_path / "cmp")])
         assert "on paper-multi" in (tmp_path / "cmp" / "compare.md").read_text()
@@ -390,7 +398,7 @@ def test_bad_cli_arguments_are_clear(tmp_path):
 
 @pytest.mark.slow
 def test_table2_command_trains_reuses_and_tabulates(tmp_path):
-    from eval import table2
+    from wildsim.eval import table2
 
     argv = ["--algos", "ppo,dqn", "--behaviours", "crw", "--budget", "ppo=4096", "dqn=512", "--episodes", "2",
             "--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "out")]

@@ -10,10 +10,10 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from eval import evaluate
-from train import common, dqn, mappo, ppo, sac
 from wildsim import cli
 from wildsim.data.replay import ReplayBank, check_animals
+from wildsim.eval import evaluate
+from wildsim.train import common, dqn, mappo, ppo, sac
 
 TINY = ["--eval-episodes", "2", "--no-progress", "--set", "world.max_steps=64"]
 
@@ -123,7 +123,7 @@ def fitted(tracks_folder, tmp_path_factory):
 
 
 def test_the_transfer_plan_of_each_budget():
-    from eval import transfer
+    from wildsim.eval import transfer
 
     runs = transfer.plan("pigeons", "data/p", "pigeon_fitted", "crw", transfer.BUDGETS["paper"], seed=1)
     assert list(runs)[:6] == ["dqn-crw", "dqn-ee", "dqn-poi", "dqn-lpoi", "dqn-fitted", "ppo-crw"]
@@ -138,7 +138,7 @@ def test_the_transfer_plan_of_each_budget():
 
 @pytest.mark.slow
 def test_transfer_command_trains_evaluates_on_test_individuals_and_reuses(tracks_folder, fitted, tmp_path):
-    from eval import transfer
+    from wildsim.eval import transfer
 
     argv = ["--data", str(tracks_folder), "--fitted", str(fitted), "--budget", "smoke", "--name", "tiny",
             "--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "out")]
@@ -162,7 +162,7 @@ def test_transfer_command_trains_evaluates_on_test_individuals_and_reuses(tracks
 
 
 def test_transfer_refuses_a_preset_of_other_data_or_split(tracks_folder, fitted, tmp_path):
-    from eval import transfer
+    from wildsim.eval import transfer
 
     argv = ["--data", str(tracks_folder), "--budget", "smoke", "--runs", str(tmp_path), "--out", str(tmp_path)]
     with pytest.raises(SystemExit, match="--fitted pigeon_fitted: fitted on another file"):
@@ -177,7 +177,7 @@ def test_transfer_refuses_a_preset_of_other_data_or_split(tracks_folder, fitted,
 
 
 def test_a_run_folder_trained_otherwise_is_refused(tracks_folder, tmp_path):
-    from eval.runs import train_run
+    from wildsim.eval.runs import train_run
 
     run = sac.main(["--total-steps", "64", "--learning-starts", "32", "--num-envs", "4", "--runs", str(tmp_path),
                     "--name", "sac_crw"] + TINY)

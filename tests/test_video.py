@@ -129,7 +129,7 @@ def test_renderer_rejects_odd_height(episode):
 
 
 def test_cli(renderer, tmp_path, capsys):
-    from eval import video
+    from wildsim.eval import video
 
     out = tmp_path / "cli" / "ep.mp4"
     video.main(["--policy", "baseline", "--out", str(out), "--steps", "5", "--width", "64", "--height", "48"])
@@ -142,7 +142,7 @@ def test_cli(renderer, tmp_path, capsys):
 
 
 def test_cli_on_a_recorded_track(renderer, tracks_folder, tmp_path, capsys):
-    from eval import video
+    from wildsim.eval import video
 
     out = tmp_path / "replay.mp4"
     video.main(["--animals", f"replay:{tracks_folder}:test", "--out", str(out), "--steps", "6", "--width", "64",
@@ -153,7 +153,7 @@ def test_cli_on_a_recorded_track(renderer, tracks_folder, tmp_path, capsys):
 
 
 def test_dynamic_video_shows_the_tilting_drone(renderer, tmp_path, capsys):
-    from eval import video
+    from wildsim.eval import video
 
     cfg = resolve("paper-single", fidelity="dynamic")
     layout = ObsLayout(cfg.n_drones, cfg.n_animals)

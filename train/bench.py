@@ -25,8 +25,8 @@ BUDGETS = {"ppo": 2_000_000, "sac": 100_000, "dqn": 300_000, "mappo": 300_000}  
 
 def train_one(algo: str, steps: int, runs: Path) -> dict:
     """Train ``algo`` for ``steps`` env-steps in a fresh process; its run summary plus the process wall-clock."""
-    cmd = [sys.executable, "-m", f"train.{algo}", "--total-steps", str(steps), "--runs", str(runs), "--name", algo,
-           "--no-progress"]
+    cmd = [sys.executable, "-m", f"wildsim.train.{algo}", "--total-steps", str(steps), "--runs", str(runs),
+           "--name", algo, "--no-progress"]
     t = time.perf_counter()
     subprocess.run(cmd, check=True, capture_output=True)
     summary = json.loads((runs / algo / "summary.json").read_text())

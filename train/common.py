@@ -42,10 +42,10 @@ import pandas as pd
 import torch
 from tqdm import tqdm
 
-from train.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from train.policy import batched
 from wildsim import animals, baselines, evaluation, files
 from wildsim.config import PRESETS, ConfigError, EnvConfig, parse_overrides, resolve, to_dict
+from wildsim.train.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from wildsim.train.policy import batched
 
 VALIDATION_SEED = 100_000
 TRAIN_SEED = 1_000_000

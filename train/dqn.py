@@ -34,12 +34,12 @@ import torch
 import torch.nn.functional as F
 import tyro
 
-from train import common
-from train.policy import BRANCHES, BranchingQNet, decode_bins, policy_section
-from train.sac import Replay, transitions
 from wildsim import cli
 from wildsim.contract import BatchedEnv
 from wildsim.sim import Simulator
+from wildsim.train import common
+from wildsim.train.policy import BRANCHES, BranchingQNet, decode_bins, policy_section
+from wildsim.train.sac import Replay, transitions
 
 
 @dataclass

@@ -18,7 +18,7 @@ Hyperparameters (the paper's): 2 x 256 LeakyReLU networks, Adam 3e-4 decayed lin
 0.2, GAE 0.95, gamma 0.99, value coefficient 0.5, grad clip 0.5, entropy 0.02 -> 0.002, rollout 2048
 env steps (64 envs x 32), 10 epochs, minibatch 256 (drone-samples), log-std initialised at -1, 3 M steps.
 Actions are tanh-squashed with the log-prob correction, as PPO's (``--distribution tanh-gaussian``, the
-default, ``train.squashed``: the rollout stores the squashed action and both log-probabilities are computed
+default, ``wildsim.train.squashed``: the rollout stores the squashed action and both log-probabilities are computed
 from it; evaluation uses tanh(mean)); ``--distribution gaussian`` is ours before: the Gaussian's samples,
 clipped to [-1, 1] by the simulator (evaluation uses clip(mean)). The entropy bonus is the base Gaussian's.
 """
@@ -34,11 +34,11 @@ import torch
 import tyro
 from torch import nn
 
-from train import common, ppo, squashed
-from train.policy import mlp, policy_section
 from wildsim import cli
 from wildsim.contract import ACTION_SIZE, BatchedEnv
 from wildsim.sim import Simulator
+from wildsim.train import common, ppo, squashed
+from wildsim.train.policy import mlp, policy_section
 
 
 @dataclass

@@ -5,7 +5,7 @@ against the digest written with it) holds a ``"policy"`` section that needs no t
 
     kind        "gaussian" (PPO / MAPPO: the net outputs the mean), "tanh_gaussian" (SAC: action = tanh(mean),
                 the net outputs means and log-stds) or "branching" (DQN: greedy bin of each branch, decoded)
-    squash      "gaussian" only: "tanh" (action = tanh(mean), a tanh-squashed Gaussian, ``train.squashed``) or
+    squash      "gaussian" only: "tanh" (action = tanh(mean), a tanh-squashed Gaussian, ``wildsim.train.squashed``) or
                 "clip" (action = clip(mean, -1, 1)); absent in runs saved before the option existed: "clip"
     obs_dim     size of one drone's observation (``wildsim.sim.ObsLayout``)
     n_drones    drones the policy was trained with (1, or the fleet size for MAPPO)
@@ -28,10 +28,10 @@ import numpy as np
 import torch
 from torch import nn
 
-from train.checkpoint import CheckpointError, load_checkpoint
 from wildsim.config import EnvConfig
 from wildsim.contract import ACTION_SIZE
 from wildsim.sim import ObsLayout
+from wildsim.train.checkpoint import CheckpointError, load_checkpoint
 
 KINDS = ("gaussian", "tanh_gaussian", "branching")
 SQUASHES = ("clip", "tanh")  # how a "gaussian" section turns its mean into an action

@@ -7,7 +7,7 @@ lr 3e-4 decayed linearly to 10 %, clip 0.2, GAE lambda 0.95, gamma 0.99, value c
 clip 0.5, entropy coefficient 0.02 -> 0.001 (linear), rollout 8192 (256 envs x 32 steps), minibatch
 256, 4 epochs, state-independent log-std initialised at -1, 2 M steps. Actions are tanh-squashed with
 the log-prob correction, as in the paper (``--distribution tanh-gaussian``, the default: rsl-rl 5.5.1 has
-no such distribution, ``train.squashed.TanhGaussianDistribution`` adds it through rsl-rl's ``module:Class``
+no such distribution, ``wildsim.train.squashed.TanhGaussianDistribution`` adds it through rsl-rl's ``module:Class``
 names; evaluation uses tanh(mean)); ``--distribution gaussian`` is rsl-rl's own Gaussian, ours before
 (the simulator clips actions to [-1, 1]; evaluation uses clip(mean)). Differences, because rsl-rl
 has no such option: the value loss is clipped (rsl-rl's default); and the two schedules are applied by
@@ -34,10 +34,10 @@ import torch
 import tyro
 from rsl_rl.runners import OnPolicyRunner
 
-from train import common
-from train.policy import policy_section
 from wildsim import cli
 from wildsim.rsl import RslRlVecEnv
+from wildsim.train import common
+from wildsim.train.policy import policy_section
 
 
 @dataclass
@@ -74,7 +74,7 @@ class Args(common.CommonArgs):
     """the behaviour of runs created before these options existed (``common.resolve_resume``)"""
 
 
-DISTRIBUTIONS = {"tanh-gaussian": "train.squashed:TanhGaussianDistribution", "gaussian": "GaussianDistribution"}
+DISTRIBUTIONS = {"tanh-gaussian": "wildsim.train.squashed:TanhGaussianDistribution", "gaussian": "GaussianDistribution"}
 SQUASH = {"tanh-gaussian": "tanh", "gaussian": "clip"}  # the saved policy's action from its mean
 
 

@@ -32,11 +32,11 @@ import torch.nn.functional as F
 import tyro
 from torch import nn
 
-from train import common
-from train.policy import mlp, policy_section
 from wildsim import cli
 from wildsim.contract import ACTION_SIZE, BatchedEnv
 from wildsim.sim import Simulator
+from wildsim.train import common
+from wildsim.train.policy import mlp, policy_section
 
 
 @dataclass

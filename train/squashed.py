@@ -51,9 +51,10 @@ def log_prob(base: torch.distributions.Normal, a: torch.Tensor) -> torch.Tensor:
 class TanhGaussianDistribution(GaussianDistribution):
     """rsl-rl's state-independent Gaussian (same parameters and options), squashed by tanh.
 
-    Name it in a model's ``distribution_cfg`` as ``{"class_name": "train.squashed:TanhGaussianDistribution", ...}``
-    (rsl-rl resolves ``module:Class`` strings with ``rsl_rl.utils.resolve_callable``). ``mean``, ``std`` and
-    ``params`` are the base Gaussian's; ``entropy`` is the base Gaussian's (see the module docstring).
+    Name it in a model's ``distribution_cfg`` as
+    ``{"class_name": "wildsim.train.squashed:TanhGaussianDistribution", ...}`` (rsl-rl resolves ``module:Class``
+    strings with ``rsl_rl.utils.resolve_callable``). ``mean``, ``std`` and ``params`` are the base Gaussian's;
+    ``entropy`` is the base Gaussian's (see the module docstring).
     """
 
     def sample(self) -> torch.Tensor:

@@ -26,6 +26,10 @@ import os
 if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
     os.environ.setdefault("MUJOCO_GL", "egl")
 
+from wildsim import checkout  # noqa: E402
+
+checkout.install()  # in a source checkout, wildsim.train and wildsim.eval are its folders train/ and eval/
+
 from wildsim.config import PRESETS, ConfigError, EnvConfig, resolve  # noqa: E402
 from wildsim.registration import IDS as GYMNASIUM_IDS  # noqa: E402  (registers them)
 from wildsim.sim import ObsLayout, Simulator  # noqa: E402

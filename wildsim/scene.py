@@ -16,7 +16,10 @@ import numpy as np
 
 from wildsim import config, names
 
-ASSETS_DIR = Path(__file__).resolve().parent.parent / "assets" / "mjcf"
+# The checkout's top-level assets/mjcf; installed from a wheel, wildsim/assets/mjcf (pyproject's package-dir).
+ASSETS_DIR = Path(__file__).resolve().parent / "assets" / "mjcf"
+if not ASSETS_DIR.is_dir():
+    ASSETS_DIR = ASSETS_DIR.parents[2] / "assets" / "mjcf"
 
 # Fidelities build_spec knows: mocap drones, or free-flying ones (free joint + rotor thrust, wildsim.dynamics).
 

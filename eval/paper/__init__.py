@@ -5,6 +5,6 @@ stable id; ``cells`` holds the functions the cells run on workers; ``report`` wr
 ``REPORT.md`` from the finished cells; ``reference`` holds the numbers quoted from the paper.
 """
 
-from eval.paper.reference import PAPER_BASELINE, PAPER_LEARNERS, PAPER_ROWS, PAPER_TRANSFER
+from wildsim.eval.paper.reference import PAPER_BASELINE, PAPER_LEARNERS, PAPER_ROWS, PAPER_TRANSFER
 
 __all__ = ["PAPER_BASELINE", "PAPER_LEARNERS", "PAPER_ROWS", "PAPER_TRANSFER"]

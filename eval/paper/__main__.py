@@ -20,10 +20,10 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from eval import sweep
-from eval.paper import plan as P
-from eval.paper import report
 from wildsim import cli
+from wildsim.eval import sweep
+from wildsim.eval.paper import plan as P
+from wildsim.eval.paper import report
 
 
 def main(argv: list[str] | None = None) -> None:

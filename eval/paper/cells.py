@@ -35,7 +35,7 @@ def _plain(x):
 
 def train(params: dict, inputs: dict) -> dict:
     """``params``: ``algo`` and ``args`` (the learner's command line, without ``--runs``/``--name``)."""
-    module = importlib.import_module(f"train.{params['algo']}")
+    module = importlib.import_module(f"wildsim.train.{params['algo']}")
     with tempfile.TemporaryDirectory() as tmp:
         run = Path(module.main([*params["args"], "--runs", tmp, "--name", "run", "--no-progress"]))
         blobs = {name: (run / name).read_bytes() for name in RUN_FILES if (run / name).is_file()}
@@ -45,8 +45,8 @@ def train(params: dict, inputs: dict) -> dict:
 def evaluate(params: dict, inputs: dict) -> dict:
     """``params``: ``policy`` ("baseline" or the name of the training cell among the inputs), ``label``,
     ``preset``, ``behaviour``, ``overrides`` (dotted config keys), ``episodes``, ``first_seed``."""
-    from eval.evaluate import endings, run_policy
     from wildsim import evaluation
+    from wildsim.eval.evaluate import endings, run_policy
 
     with tempfile.TemporaryDirectory() as tmp:
         policy = params["policy"]
@@ -68,7 +68,7 @@ def evaluate(params: dict, inputs: dict) -> dict:
 
 def figure(params: dict, inputs: dict) -> dict:
     """``params``: ``kind`` (a function of ``eval.paper.figures``) and its own parameters."""
-    from eval.paper import figures
+    from wildsim.eval.paper import figures
 
     png, table = getattr(figures, params["kind"])(params, inputs)
     buf = io.BytesIO()

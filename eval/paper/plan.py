@@ -22,8 +22,8 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from eval.sweep import Cell
 from wildsim import config as wcfg
+from wildsim.eval.sweep import Cell
 
 EXPERIMENTS = ("synthetic", "sensing", "fleets", "pareto", "maps")
 BEHAVIOURS = ("crw", "ee", "poi", "lpoi")
@@ -87,7 +87,7 @@ def train_cell(name: str, budget: Budget, algo: str, preset: str, behaviour: str
                steps: int | None = None) -> Cell:
     args = ["--preset", preset, "--behaviour", behaviour, "--total-steps", str(steps or budget.steps[algo]),
             "--seed", str(seed), *budget.args.get(algo, []), *_sets(budget, sets)]
-    return Cell(name, "eval.paper.cells:train", {"algo": algo, "args": args})
+    return Cell(name, "wildsim.eval.paper.cells:train", {"algo": algo, "args": args})
 
 
 def eval_cell(name: str, budget: Budget, policy: str, label: str, preset: str, behaviour: str, sets: list[str]
@@ -95,7 +95,7 @@ def eval_cell(name: str, budget: Budget, policy: str, label: str, preset: str, b
     params = {"policy": policy, "label": label, "preset": preset, "behaviour": behaviour,
               "overrides": _overrides(list(budget.overrides) + sets), "episodes": budget.episodes,
               "first_seed": PAPER_SEED}
-    return Cell(name, "eval.paper.cells:evaluate", params, () if policy == "baseline" else (policy,))
+    return Cell(name, "wildsim.eval.paper.cells:evaluate", params, () if policy == "baseline" else (policy,))
 
 
 def synthetic(budget: Budget) -> list[Cell]:
@@ -108,8 +108,8 @@ def synthetic(budget: Budget) -> list[Cell]:
                 cells.append(train_cell(t, budget, algo, "paper-single", b, s, []))
                 cells.append(eval_cell(f"synthetic/eval/{algo}/{b}/s{s}", budget, t, algo, "paper-single", b, []))
                 runs.append([t, algo, b, s])
-    cells.append(Cell("figures/training_curves", "eval.paper.cells:figure", {"kind": "training_curves", "runs": runs},
-                      tuple(r[0] for r in runs)))
+    cells.append(Cell("figures/training_curves", "wildsim.eval.paper.cells:figure",
+                      {"kind": "training_curves", "runs": runs}, tuple(r[0] for r in runs)))
     return cells
 
 
@@ -156,7 +156,7 @@ def pareto(budget: Budget, reuse: set[str]) -> list[Cell]:
         points.append([e, "ppo", a])
     cells.append(eval_cell("pareto/eval/baseline", budget, "baseline", "baseline", "paper-single", "crw", []))
     points.append(["pareto/eval/baseline", "baseline", PAPER_ALPHA])
-    cells.append(Cell("figures/pareto", "eval.paper.cells:figure", {"kind": "pareto", "points": points},
+    cells.append(Cell("figures/pareto", "wildsim.eval.paper.cells:figure", {"kind": "pareto", "points": points},
                       tuple(p[0] for p in points)))
     return cells
 
@@ -164,9 +164,9 @@ def pareto(budget: Budget, reuse: set[str]) -> list[Cell]:
 def maps() -> list[Cell]:
     cfg = wcfg.resolve("paper-single")
     r = wcfg.to_dict(cfg)["resources"]
-    return [Cell("figures/resource_map", "eval.paper.cells:figure",
+    return [Cell("figures/resource_map", "wildsim.eval.paper.cells:figure",
                  {"kind": "resource_map", "seed": 7, "half_width": cfg.world.animal_spawn_radius, "resources": r}),
-            Cell("figures/disturbance_field", "eval.paper.cells:figure",
+            Cell("figures/disturbance_field", "wildsim.eval.paper.cells:figure",
                  {"kind": "disturbance_field", "disturbance": wcfg.to_dict(cfg)["disturbance"]})]
 
 

@@ -17,10 +17,10 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from eval.paper import plan as P
-from eval.paper.reference import PAPER_ROWS, PAPER_TABLE3, PAPER_TABLE4, PAPER_TABLE5
-from eval.sweep import Store
 from wildsim import files
+from wildsim.eval.paper import plan as P
+from wildsim.eval.paper.reference import PAPER_ROWS, PAPER_TABLE3, PAPER_TABLE4, PAPER_TABLE5
+from wildsim.eval.sweep import Store
 
 ALPHA = 0.05  # significance level of the findings' tests
 METRIC_LABELS = {"total_reward": "Total reward", "distance_reward": "Distance reward",
