@@ -1,12 +1,18 @@
 #!/usr/bin/env bash
-# Real animal tracks: ingest the two shared Movebank datasets, fit the four movement models to each, evaluate the
-# rule-based baseline on replayed held-out tracks, and time the pipeline. Writes results/data/ and
-# results/bench/data.json (the README's "Real animal tracks" numbers); processed episodes go to data/processed/.
+# Real animal tracks: ingest the two public Movebank datasets (data/README.md says where to get them), fit the four
+# movement models to each, evaluate the rule-based baseline on replayed held-out tracks, and time the pipeline.
+# Writes results/data/ and results/bench/data.json (the README's "Real animal tracks" numbers); processed episodes
+# go to data/processed/. MOVEBANK=FOLDER names the folder holding the two CSVs (default ../shared/data/movebank,
+# beside the checkout): MOVEBANK=~/movebank bash scripts/real_tracks.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export OMP_NUM_THREADS=1
 PY=.venv/bin/python
 MB=${MOVEBANK:-../shared/data/movebank}
+if [ ! -f "$MB/pigeons_nagy2010_1hz.csv.gz" ] || [ ! -f "$MB/bats_omara2021_cc0.csv.gz" ]; then
+  echo "real_tracks: the two Movebank CSVs are not in $MB: set MOVEBANK to their folder (data/README.md)" >&2
+  exit 2
+fi
 
 # Pigeons: 1 Hz flights 'ff1_A' = flight ff1 of bird A; the bird is the individual of the train/test split.
 # Perched fixes are dropped by the data README's rule (landed: moved less than 50 m within 10 s on either side).

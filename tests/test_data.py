@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import gzip
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +18,9 @@ from wildsim.data import movebank as mb
 from wildsim.data.replay import ReplayBank, animals_option
 from wildsim.sim import Simulator
 
-MOVEBANK = Path(__file__).resolve().parents[2] / "shared" / "data" / "movebank"
+# The folder holding the two public Movebank CSVs (data/README.md): $MOVEBANK, else ../shared/data/movebank beside the
+# checkout (as scripts/real_tracks.sh); the tests that read them skip where they are absent.
+MOVEBANK = Path(os.environ.get("MOVEBANK") or Path(__file__).resolve().parents[2] / "shared" / "data" / "movebank")
 HEADER = "timestamp,location-long,location-lat,individual-local-identifier"
 
 
@@ -261,7 +264,7 @@ def test_split_keeps_individuals_apart_and_is_seeded():
 # ---------------------------------------------------------------------------------------------------
 # The two shared datasets.
 
-needs_movebank = pytest.mark.skipif(not MOVEBANK.is_dir(), reason=f"shared Movebank data not at {MOVEBANK}")
+needs_movebank = pytest.mark.skipif(not MOVEBANK.is_dir(), reason=f"no Movebank CSVs in {MOVEBANK} (set MOVEBANK)")
 
 
 @needs_movebank

@@ -1,6 +1,6 @@
 """Timings of the track pipeline: ingest + segment a Movebank CSV, and fit + score all four movement models.
 
-    python -m wildsim.data.bench ../shared/data/movebank/pigeons_nagy2010_1hz.csv.gz --individual-regex '_(.+)$'
+    python -m wildsim.data.bench $MOVEBANK/pigeons_nagy2010_1hz.csv.gz --individual-regex '_(.+)$'   # data/README.md
 
 Each ingest run reprocesses the file from scratch (no cache) in this process; the fit runs
 ``wildsim.data.fit.run`` with its defaults (paper budget: 20 x 50,000 simulated steps per model). Medians of
