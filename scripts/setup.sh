@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Set up wildsim on a Debian machine with Python 3.11: the Debian packages for headless (EGL) rendering,
 # a virtual environment in .venv/ with the locked dependencies (requirements.lock), and wildsim itself
-# (editable). Re-running is cheap: each step is skipped when already done for the same lock file.
+# (editable: the package wildsim, with train/ and eval/ as wildsim.train and wildsim.eval, and the wildsim command).
+# Re-running is cheap: each step is skipped when already done for the same lock file and pyproject.toml.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -16,8 +17,9 @@ if [ -n "$missing" ]; then
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq $missing >/dev/null
 fi
 
-# 2. The virtual environment (pip: it takes the CPU build of torch 2.13.0 kept on this machine kind's disk;
-#    elsewhere pip downloads torch 2.13.0 from PyPI).
+# 2. The virtual environment (pip: it follows pip's configuration, where a machine may keep the CPU build of
+#    torch 2.13.0; otherwise pip downloads torch 2.13.0 from PyPI, or the CPU build from PyTorch's index with
+#    PIP_EXTRA_INDEX_URL=https://download.pytorch.org/whl/cpu).
 PY="${PYTHON:-}"
 if [ -z "$PY" ]; then
   if command -v python3.11 >/dev/null 2>&1; then PY=python3.11; else PY=python3; fi
@@ -37,4 +39,4 @@ fi
 if .venv/bin/python -c "import importlib.util as u, sys; sys.exit(u.find_spec('triton') is None)"; then
   echo "setup: warning: triton is installed; it is unused on CPU and crashes with Mesa's GL: pip uninstall triton" >&2
 fi
-echo "setup: ready (.venv)"
+echo "setup: ready (.venv; .venv/bin/wildsim --help lists the tools)"
