@@ -61,12 +61,15 @@ def test_pyproject_installs_every_package_folder_under_wildsim_and_nothing_else(
 
 
 def test_a_checkout_gives_wildsim_train_and_eval_its_own_folders():
+    from importlib.machinery import PathFinder
+
     import wildsim.eval.paper
     import wildsim.train.common
 
-    assert checkout.in_checkout() and sys.meta_path[0] is checkout.CheckoutFinder
-    assert Path(wildsim.train.common.__file__) == ROOT / "train" / "common.py"
-    assert Path(wildsim.eval.paper.__file__) == ROOT / "eval" / "paper" / "__init__.py"
+    assert checkout.in_checkout()  # ahead of the path (and of any editable install's finder, which follows it)
+    assert sys.meta_path.index(checkout.CheckoutFinder) < sys.meta_path.index(PathFinder)
+    assert Path(wildsim.train.common.__file__).resolve() == ROOT / "train" / "common.py"
+    assert Path(wildsim.eval.paper.__file__).resolve() == ROOT / "eval" / "paper" / "__init__.py"
 
 
 OLD_NAME = re.compile(r"^(train|eval)\.[\w.:]*$")  # "train.squashed:TanhGaussianDistribution", f"train.{algo}"
