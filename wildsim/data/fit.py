@@ -459,14 +459,13 @@ class Sampling:
     lengths: np.ndarray
 
 
-def search_paths(kernel: Kernel, sampling: Sampling, cfg: FitConfig, speed_max: float
+def search_paths(kernel: Kernel, sampling: Sampling, cfg: FitConfig, speed_max: float, f: int
                  ) -> tuple[np.ndarray, np.ndarray]:
-    """Positions (P, F, 2) and steps (P, F) of ``cfg.search_paths`` paths of ``kernel``'s one-kernel model
-    (``SEARCH_MODEL``, starting at the kernel's stationary speeds), sampled at intervals of the data's; the same
-    random numbers for every kernel."""
+    """Positions (P, F, 2) and steps (P, F) of ``cfg.search_paths`` paths of ``f`` fixes of ``kernel``'s one-kernel
+    model (``SEARCH_MODEL``, starting at the kernel's stationary speeds), sampled at intervals of the data's; the
+    same random numbers for every kernel."""
     rng = np.random.default_rng(cfg.seed)
     n = cfg.search_paths
-    f = max(cfg.search_fixes, int(sampling.lengths.max()))
     sample = sample_steps(sampling.dt, n, f, cfg.dt, rng)
     world = World(np.zeros((n, 2)), np.zeros((n, 0, 2)), np.zeros((n, 1)), np.zeros(n),
                   stationary_speeds(kernel, speed_max))
@@ -476,17 +475,16 @@ def search_paths(kernel: Kernel, sampling: Sampling, cfg: FitConfig, speed_max: 
 
 def search_steps(kernel: Kernel, sampling: Sampling, cfg: FitConfig, speed_max: float, obs: Observation | None
                  ) -> tr.Steps:
-    """Statistics of the first ``cfg.search_fixes`` fixes of ``search_paths``, observed through ``obs``."""
-    pos, sample = search_paths(kernel, sampling, cfg, speed_max)
-    f = cfg.search_fixes
-    return path_steps(pos[:, :f], sample[:, :f], cfg.dt, obs, cfg.seed)[0]
+    """Statistics of ``search_paths`` of ``cfg.search_fixes`` fixes, observed through ``obs``."""
+    pos, sample = search_paths(kernel, sampling, cfg, speed_max, cfg.search_fixes)
+    return path_steps(pos, sample, cfg.dt, obs, cfg.seed)[0]
 
 
 def search_motion(kernel: Kernel, sampling: Sampling, cfg: FitConfig, speed_max: float, obs: Observation,
                   start: tuple[float, float]) -> velocity.VelocityFit:
     """The velocity model (``velocity.fit``) of ``search_paths`` cut to run lengths drawn from the data's, observed
     through ``obs``: the simulated side of ``calibrate_motion``."""
-    pos, sample = search_paths(kernel, sampling, cfg, speed_max)
+    pos, sample = search_paths(kernel, sampling, cfg, speed_max, int(sampling.lengths.max()))
     t, x, y, _ = observe(pos, sample, cfg.dt, obs, cfg.seed)
     lengths = np.random.default_rng([cfg.seed, 5]).choice(sampling.lengths, len(pos))
     runs_ = velocity.paths(t.reshape(sample.shape), np.stack([x, y], -1).reshape(pos.shape), lengths)
