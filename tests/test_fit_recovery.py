@@ -20,8 +20,8 @@ from wildsim.data import movebank as mb
 
 DT = 0.1  # s, generator step
 GAPS = tuple(np.round(np.arange(1.0, 3.01, 0.1), 1))  # s, fix intervals (uniform)
-SEEDS = (0, 1, 2)
-NOISE_M = {0: 1.0, 1: 1.5, 2: 2.0}  # m, per-coordinate GPS noise of each seed
+SEEDS = (0, 1, 2, 3)
+NOISE_M = {0: 1.0, 1: 1.5, 2: 2.0, 3: 3.0}  # m, per-coordinate GPS noise of each seed (the issue: 1-3 m)
 N_ANIMALS, DURATION_S = 4, 3000.0
 CFG = fit.FitConfig(split="all", sim_steps=4000, search_paths=400)
 
@@ -104,7 +104,7 @@ def test_ee_tracks_rank_ee_best_and_recover_the_state_process(fits):
     assert best(scores) == "ee", scores
     assert f.explore.target_speed == pytest.approx(EE.speed, rel=0.15)
     # The exploit state (1.5 m/s, winding) moves 1.5-4.5 m between fixes, as much as the noise: its chord speeds
-    # are mostly noise (median above 1.9 m/s at 1.5-2 m), and the velocity model separates the two.
+    # are mostly noise (their AR(1) mean is 25-50 % high at 1.5-3 m), and the velocity model separates the two.
     assert f.exploit.target_speed == pytest.approx(EE.exploit_speed, rel=0.15)
     if f.details["gps_sigma_m"] > 1.4:
         assert f.details["exploit"]["ar1_target_speed"] > 1.15 * EE.exploit_speed
