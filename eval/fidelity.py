@@ -88,12 +88,13 @@ class Traces:
         return self.trace
 
 
-def rollout(cfg: EnvConfig, policy, episodes: int, first_seed: int) -> dict:
-    """One episode per env (seeds first_seed..), each to its end; per-step traces of every drone."""
+def rollout(cfg: EnvConfig, policy, episodes: int, first_seed: int, progress=None) -> dict:
+    """One episode per env (seeds first_seed..), each to its end; per-step traces of every drone. ``progress(n)``:
+    called as episodes end (``wildsim.rollout.first_episodes``)."""
     sim = Simulator(cfg, n_envs=episodes, seed=first_seed, autoreset=False)
     traces = Traces(sim, cfg.world.max_steps)
     t0 = time.perf_counter()
-    records = first_episodes(sim, policy, [traces], max_steps=cfg.world.max_steps)
+    records = first_episodes(sim, policy, [traces], max_steps=cfg.world.max_steps, progress=progress)
     wall = time.perf_counter() - t0
     stepped = traces.steps * episodes  # finished envs are stepped too: the throughput counts them
     return {"episodes": pd.DataFrame(evaluation.episode_rows(records, first_seed)), "trace": traces.finish(),
@@ -224,7 +225,19 @@ def table(df: pd.DataFrame, res: dict, steps: dict, header: str) -> str:
     return "\n".join(lines)
 
 
-def plots(runs: dict, res: dict, out: Path, dt: float, n_show: int = 4) -> list[Path]:
+def setting(policy: str, preset: str, behaviour: str, episodes: int, first_seed: int, overrides: dict) -> str:
+    """What a comparison ran, for the plots' titles: policy, preset, movement model, episodes and seeds, overrides."""
+    text = (f"{policy} on {preset}, {behaviour.upper()}, {episodes} episodes (seeds {first_seed}.."
+            f"{first_seed + episodes - 1})")
+    if overrides:
+        text += "; " + " ".join(f"{k}={v}" for k, v in sorted(overrides.items()))
+    return text
+
+
+def plots(runs: dict, res: dict, out: Path, dt: float, n_show: int = 4, title: str = "",
+          first_seed: int = evaluation.PAPER_SEED) -> list[Path]:
+    """``trajectories.png``, ``tracking_error.png`` and ``divergence.png`` in ``out``; ``title``: the setting
+    (:func:`setting`), the second line of every figure's title."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -239,16 +252,17 @@ def plots(runs: dict, res: dict, out: Path, dt: float, n_show: int = 4) -> list[
             ax.plot(tr["pos"][:, i, 0, 0], tr["pos"][:, i, 0, 1], style, lw=1.2, label=f"drone ({f})")
             ax.plot(tr["animal"][:, i, 0], tr["animal"][:, i, 1], style, lw=0.8, color="0.5",
                     label=f"animal ({f})")
-        ax.set_title(f"episode {i}")
+        ax.set_title(f"episode {i} (seed {first_seed + i})")
         ax.set_aspect("equal", "datalim")
         ax.set_xlabel("x (m)")
     axes[0][0].set_ylabel("y (m)")
     axes[0][0].legend(fontsize=7)
-    fig.suptitle("Trajectories, same seed: kinematic (solid) and dynamic (dashed)")
+    fig.suptitle(f"Drone and animal paths, the same seed in both fidelities: kinematic (solid), dynamic (dashed)\n"
+                 f"{title}", fontsize=10)
     fig.tight_layout()
     paths.append(out / "trajectories.png")
     with files.replacing(paths[-1]) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
+        fig.savefig(tmp, dpi=110, format="png", metadata={"Title": f"Drone and animal paths: {title}"})
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(6.5, 4))
@@ -262,11 +276,11 @@ def plots(runs: dict, res: dict, out: Path, dt: float, n_show: int = 4) -> list[
     ax.set_xlabel("|ground velocity - commanded velocity| (m/s)")
     ax.set_ylabel("density (drone-steps)")
     ax.legend()
-    ax.set_title("Velocity tracking error")
+    ax.set_title(f"Velocity tracking error over all drone-steps\n{title}", fontsize=9)
     fig.tight_layout()
     paths.append(out / "tracking_error.png")
     with files.replacing(paths[-1]) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
+        fig.savefig(tmp, dpi=110, format="png", metadata={"Title": f"Velocity tracking error: {title}"})
     plt.close(fig)
 
     gap = res["_gap"]
@@ -277,35 +291,48 @@ def plots(runs: dict, res: dict, out: Path, dt: float, n_show: int = 4) -> list[
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             med, lo, hi = (np.nanpercentile(gap, q, axis=1) for q in (50, 10, 90))
-    fig, ax = plt.subplots(figsize=(6.5, 4))
-    ax.plot(t, med, label="median")
+    n = np.isfinite(gap).sum(axis=1)  # episodes still running in both fidelities at each step
+    fig, ax = plt.subplots(figsize=(7.0, 4.3))
+    ax.plot(t, med, label="median over the episodes running")
     ax.fill_between(t, lo, hi, alpha=0.3, label="10th-90th percentile")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("drone distance, dynamic vs kinematic (m)")
-    ax.set_title("Trajectory divergence on the same seed")
-    ax.legend()
+    ax.set_title(f"Trajectory divergence on the same seed\n{title}", fontsize=9)
+    ax2 = ax.twinx()
+    ax2.plot(t, n, color="0.35", lw=1.0, ls=":", label="n: episodes running in both")
+    ax2.set_ylabel("n, episodes still running in both")
+    ax2.set_ylim(0, max(int(n.max()) if n.size else 1, 1) * 1.05)
+    h1, l1 = ax.get_legend_handles_labels()
+    h2, l2 = ax2.get_legend_handles_labels()
+    ax.legend(h1 + h2, l1 + l2, fontsize=8, loc="upper left")
     fig.tight_layout()
     paths.append(out / "divergence.png")
     with files.replacing(paths[-1]) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
+        fig.savefig(tmp, dpi=110, format="png", metadata={"Title": f"Trajectory divergence: {title}"})
     plt.close(fig)
     return paths
 
 
 def run(policy: str, preset: str, behaviour: str, episodes: int, first_seed: int, overrides: dict, out: Path,
         n_threads: int = 0) -> dict:
+    from tqdm import tqdm
+
     out.mkdir(parents=True, exist_ok=True)
     runs, steps, frames = {}, {}, []
+    bar = tqdm(total=len(FIDELITIES) * episodes, desc=f"fidelity {policy} {behaviour}", unit="ep", dynamic_ncols=True)
     for f in FIDELITIES:
         cfg = resolve(preset, behaviour=behaviour, fidelity=f, n_threads=n_threads, **overrides)
         pol = load_policy(policy, cfg)
         t0 = time.perf_counter()
-        runs[f] = rollout(cfg, pol, episodes, first_seed)
+        bar.set_postfix_str(f)
+        runs[f] = rollout(cfg, pol, episodes, first_seed, progress=bar.update)
         steps[f] = step_response(cfg)
         df = runs[f]["episodes"]
         df.insert(0, "fidelity", f)
         frames.append(df)
-        print(f"{f:9s}: {episodes} episodes, {runs[f]['env_steps']:,} env-steps in {time.perf_counter() - t0:.1f} s")
+        bar.write(f"{f:9s}: {episodes} episodes, {runs[f]['env_steps']:,} env-steps in "
+                  f"{time.perf_counter() - t0:.1f} s")
+    bar.close()
     df = pd.concat(frames, ignore_index=True)
     res = analyse(runs, resolve(preset).world.dt)
     res["paired_total_reward"] = paired(df, behaviour)
@@ -313,7 +340,8 @@ def run(policy: str, preset: str, behaviour: str, episodes: int, first_seed: int
               f"{first_seed}..{first_seed + episodes - 1}), the same seeds in both fidelities; mean ± sample std"
               + (f"; overrides {overrides}" if overrides else ""))
     text = table(df, res, steps, header)
-    pics = plots(runs, res, out, resolve(preset).world.dt)
+    pics = plots(runs, res, out, resolve(preset).world.dt,
+                 title=setting(policy, preset, behaviour, episodes, first_seed, overrides), first_seed=first_seed)
     res.pop("_gap")  # the per-step distances, for the plot only
     with files.replacing(out / "episodes.parquet") as tmp:
         df.to_parquet(tmp, index=False)

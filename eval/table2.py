@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
-from concurrent.futures import ThreadPoolExecutor
+from functools import partial
 from pathlib import Path
 
 from eval.evaluate import compare
@@ -27,6 +27,7 @@ from eval.paper import PAPER_ROWS
 from eval.runs import options_missing, train_run
 from train.bench import parse_budgets
 from train.common import read_run_config
+from train.progress import train_all
 from wildsim import animals, cli, files
 from wildsim.config import ConfigError
 
@@ -78,8 +79,8 @@ def main(argv: list[str] | None = None) -> None:
     args.runs.mkdir(parents=True, exist_ok=True)
     jobs = [(a, b) for a in algos for b in behaviours]
     print(f"training {len(jobs)} runs ({args.jobs} at a time) into {args.runs}/ ...")
-    with ThreadPoolExecutor(args.jobs) as pool:
-        summaries = list(pool.map(lambda j: train_one(j[0], j[1], budgets[j[0]], args.seed, args.runs), jobs))
+    summaries = train_all([(partial(train_one, a, b, budgets[a], args.seed, args.runs), args.runs / f"{a}_{b}",
+                            budgets[a]) for a, b in jobs], args.jobs, f"table2: {len(jobs)} training runs")
     args.out = args.out or files.fresh_folder("table2")
     args.out.mkdir(parents=True, exist_ok=True)
     rows = ["| Learner | Behaviour | Steps | Wall-clock (s) | Env-steps/s | Best held-out eval | Baseline (same "

@@ -34,6 +34,7 @@ import argparse
 import json
 import time
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import pandas as pd
@@ -41,6 +42,7 @@ import pandas as pd
 from eval.evaluate import LABELS, compare, paired_test
 from eval.paper import PAPER_TRANSFER
 from eval.runs import train_run
+from train.progress import train_all
 from wildsim import animals, cli, files
 from wildsim.config import SPECIES_DIR, parse_overrides
 from wildsim.data import DataError
@@ -220,9 +222,10 @@ def run(data: str, fitted: str, budget_name: str, out: Path, runs: Path, name: s
     folders = {label: run_folder(runs, label, name) for label in todo}
     print(f"transfer {name} ({budget_name}): {len(todo)} training runs in {runs}/, then {budget.episodes} test "
           f"episodes each")
-    summaries = {}
-    for label, (algo, args) in todo.items():
-        summaries[label] = train_run(algo, folders[label], budget.steps[algo], args)
+    done = train_all([(partial(train_run, algo, folders[label], budget.steps[algo], args), folders[label],
+                       budget.steps[algo]) for label, (algo, args) in todo.items()], 1,
+                     f"transfer {name}: {len(todo)} training runs")
+    summaries = dict(zip(todo, done, strict=True))
     t_train = time.perf_counter() - t0
     labels = ["baseline"] + list(todo)
     overrides = parse_overrides(list(budget.env)) | test_over
@@ -234,7 +237,7 @@ def run(data: str, fitted: str, budget_name: str, out: Path, runs: Path, name: s
     df, t_eval = evaluated(out, key)
     if df is None:
         _, df = compare(["baseline"] + [f"{label}={folders[label]}" for label in todo], "paper-single", ["replay"],
-                        budget.episodes, 42, out, overrides, quiet=True)
+                        budget.episodes, 42, out, overrides)
         t_eval = time.perf_counter() - t1
     else:
         print(f"reused the evaluation in {out}/episodes.parquet (same checkpoints, episodes and data)")

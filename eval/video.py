@@ -3,13 +3,20 @@
     python -m eval.video --policy baseline|runs/<run> --out episode.mp4 [--preset paper-single] [--behaviour crw]
         [--animals replay:data/processed/pigeons:test]
         [--fidelity kinematic|dynamic] [--set KEY=VALUE ...] [--seed 42] [--steps N] [--width 640 --height 360]
-        [--fps 10] [--every 1] [--msaa 0] [--closeup]
+        [--fps 30] [--every 2] [--msaa 0] [--closeup]
 
 ``--fidelity dynamic`` flies the MuJoCo quadrotor; its video adds a close-up of the tilting airframe (bottom left
 of the chase view; ``--no-closeup`` drops it) and each drone's tilt and gimbal angle in the text.
 
-The episode is rolled out first, then rendered and streamed to ffmpeg (``wildsim.render``). Default
-``--steps``: the whole episode (up to 2048 frames = 204.8 s of video at 10 fps).
+The chase view follows the drone as close as keeps its target in view, draws the drone and the animals at a
+visible size (scaled-up stand-ins, the scale in their labels), their trails, the drone's altitude line, a top-down
+inset (the camera's footprint and the stand-off ring) and the distance, altitude and disturbance in numbers; the
+drone-camera panel boxes each animal in view (``wildsim.render.EpisodeRenderer``).
+
+The episode is rolled out first, then rendered and streamed to ffmpeg (``wildsim.render``), with a progress bar
+(stderr) for each. Default ``--steps``: the whole episode, 2048 steps of 0.1 s; by default every 2nd step is a
+frame at 30 fps, six times real time (the text says ``x6 speed``), so a whole episode is 1024 frames = 34 s of
+video. ``--every 1 --fps 10`` plays it in real time (204.8 s).
 """
 
 from __future__ import annotations
@@ -18,6 +25,8 @@ import argparse
 import math
 import time
 from pathlib import Path
+
+from tqdm import tqdm
 
 from eval.evaluate import animals_flag, load_policy, trained_env
 from wildsim import animals, cli
@@ -41,11 +50,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--closeup", action=argparse.BooleanOptionalAction, default=None,
                    help="close-up of the drone (default: on in dynamic fidelity)")
     p.add_argument("--seed", type=int, default=42)
-    p.add_argument("--steps", type=int, default=None, help="at most this many frames (default: whole episode)")
+    p.add_argument("--steps", type=int, default=None, help="at most this many env steps (default: whole episode)")
     p.add_argument("--width", type=int, default=640, help="width of each of the two panels, px")
     p.add_argument("--height", type=int, default=360, help="panel height, px (even)")
-    p.add_argument("--fps", type=float, default=10.0)
-    p.add_argument("--every", type=int, default=1, help="render every N-th step")
+    p.add_argument("--fps", type=float, default=30.0)
+    p.add_argument("--every", type=int, default=2, help="render every N-th step")
     p.add_argument("--msaa", type=int, default=0, help="MSAA samples (0 off; 4 is smoother, ~2x slower)")
     args = p.parse_args(argv)
     checks = (("--width", args.width, 16 <= args.width <= 4096, "in 16..4096 px"),
@@ -62,6 +71,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return args
 
 
+def bar_through(frames, bar):
+    """Yield ``frames``, advancing ``bar`` by one after each (it counts frames handed to the encoder)."""
+    for f in frames:
+        yield f
+        bar.update()
+
+
 def main(argv: list[str] | None = None) -> Path:
     args = parse_args(argv)
     if Path(args.out).suffix.lower() != ".mp4":
@@ -76,12 +92,15 @@ def main(argv: list[str] | None = None) -> Path:
     policy = load_policy(args.policy, cfg)
     closeup = args.fidelity == "dynamic" if args.closeup is None else args.closeup
     t0 = time.perf_counter()
-    sim, snaps = record_episode(cfg, policy, seed=args.seed, max_steps=args.steps, every=args.every)
-    with EpisodeRenderer(sim.model, sim.ids, args.width, args.height, samples=args.msaa, closeup=closeup) as r:
-        path = write_video(r.frames(snaps), args.out, fps=args.fps)
+    sim, snaps = record_episode(cfg, policy, seed=args.seed, max_steps=args.steps, every=args.every, progress=True)
+    speed = args.every * cfg.world.dt * args.fps  # simulated seconds per second of video
+    with EpisodeRenderer(sim.model, sim.ids, args.width, args.height, samples=args.msaa, closeup=closeup,
+                         speed=speed) as r, \
+            tqdm(total=len(snaps), desc="render", unit="frame", dynamic_ncols=True) as bar:
+        path = write_video(bar_through(r.frames(snaps), bar), args.out, fps=args.fps)
     dt = time.perf_counter() - t0
-    print(f"{path}: {len(snaps)} frames ({len(snaps) / args.fps:.1f} s of video) in {dt:.1f} s "
-          f"({len(snaps) / dt:.1f} frames/s)")
+    print(f"{path}: {len(snaps)} frames ({len(snaps) / args.fps:.1f} s of video at x{speed:.3g} real time) in "
+          f"{dt:.1f} s ({len(snaps) / dt:.1f} frames/s)")
     return path
 
 

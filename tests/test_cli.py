@@ -120,3 +120,24 @@ def test_train_bench_budgets_override_the_defaults():
         train_bench.parse_budgets(["a2c=5"])
     with pytest.raises(SystemExit, match="--budget 'ppo=many'"):
         train_bench.parse_budgets(["ppo=many"], {"ppo": 1}, "--budget")
+
+
+def test_fidelity_plots_name_their_setting_and_the_bar_reaches_its_total(tmp_path, capsys):
+    import re
+
+    from PIL import Image
+
+    from eval import fidelity
+
+    fidelity.main(["--episodes", "2", "--out", str(tmp_path), "--threads", "1", "--set", "world.max_steps=40",
+                   "wind.kind=constant"])
+    err = capsys.readouterr().err
+    assert re.findall(r"fidelity baseline crw: +\d+%\|[^|]*\| *(\d+)/(\d+)", err)[-1] == ("4", "4")
+    want = "baseline on paper-single, CRW, 2 episodes (seeds 42..43)"
+    titles = {png: Image.open(tmp_path / png).text["Title"]
+              for png in ("trajectories.png", "tracking_error.png", "divergence.png")}
+    for png, title in titles.items():
+        assert want in title and "wind.kind=constant" in title and "world.max_steps=40" in title, (png, title)
+    assert len(set(titles.values())) == 3  # each says what it shows
+    assert fidelity.setting("runs/ppo", "paper-single", "ee", 50, 42, {}) == \
+        "runs/ppo on paper-single, EE, 50 episodes (seeds 42..91)"

@@ -186,3 +186,27 @@ def test_a_full_disk_during_a_checkpoint_is_one_line_and_the_run_resumes(tmp_pat
     assert load_checkpoint(run / "last.pt")["step"] == 400
     sac.train(sac.Args(resume=run, progress=False), task=toy.ToyReach)
     assert load_checkpoint(run / "last.pt")["step"] == 800
+
+
+def test_one_bar_over_training_runs_reaches_the_sum_of_their_budgets(tmp_path, capsys):
+    import re
+    from pathlib import Path
+
+    from train.progress import steps_done, train_all
+
+    def fake(run: Path, steps: int, over: int = 0):
+        def train() -> dict:
+            run.mkdir(parents=True, exist_ok=True)
+            for s in range(0, steps + over + 1, 50):  # eval.csv rows as a run writes them
+                (run / "eval.csv").write_text("step,wall_clock_s,total_reward\n" + f"{s},1.0,0.5\n")
+                time.sleep(0.01)
+            return {"steps": steps + over, "run": run.name}
+        return train
+
+    jobs = [(fake(tmp_path / "a", 100), tmp_path / "a", 100), (fake(tmp_path / "b", 200, over=50), tmp_path / "b", 200)]
+    out = train_all(jobs, workers=2, desc="runs", poll_s=0.01)
+    assert [o["run"] for o in out] == ["a", "b"]
+    assert steps_done(tmp_path / "b") == 250 and steps_done(tmp_path / "missing") == 0
+    bars = re.findall(r"runs: +\d+%\|[^|]*\| *(\d+)/(\d+)", capsys.readouterr().err)
+    assert bars[-1] == ("300", "300")  # a run past its budget counts its budget: the bar ends at its total
+    assert all(int(n) <= int(t) for n, t in bars)

@@ -134,7 +134,7 @@ def test_cli(renderer, tmp_path, capsys):
     out = tmp_path / "cli" / "ep.mp4"
     video.main(["--policy", "baseline", "--out", str(out), "--steps", "5", "--width", "64", "--height", "48"])
     assert out.is_file() and out.stat().st_size > 0
-    assert "5 frames" in capsys.readouterr().out
+    assert "2 frames" in capsys.readouterr().out  # every 2nd of the 5 steps (default --every 2)
     with pytest.raises(SystemExit, match="no such run folder"):
         video.main(["--policy", "ppo", "--out", str(out)])
     with pytest.raises(SystemExit, match="mp4"):
@@ -147,7 +147,7 @@ def test_cli_on_a_recorded_track(renderer, tracks_folder, tmp_path, capsys):
     out = tmp_path / "replay.mp4"
     video.main(["--animals", f"replay:{tracks_folder}:test", "--out", str(out), "--steps", "6", "--width", "64",
                 "--height", "48"])
-    assert read_video(out).shape == (6, 48, 128, 3) and "6 frames" in capsys.readouterr().out
+    assert read_video(out).shape == (3, 48, 128, 3) and "3 frames" in capsys.readouterr().out
     with pytest.raises(SystemExit, match="unknown split 'dev'"):
         video.main(["--animals", f"replay:{tracks_folder}:dev", "--out", str(out)])
 
@@ -169,6 +169,126 @@ def test_dynamic_video_shows_the_tilting_drone(renderer, tmp_path, capsys):
     assert np.abs(a[corner].astype(int) - b[corner].astype(int)).mean() > 5  # the close-up is drawn there
     out = tmp_path / "dyn.mp4"
     video.main(["--fidelity", "dynamic", "--out", str(out), "--steps", "4", "--width", "64", "--height", "48"])
-    assert read_video(out).shape[0] == 4
+    assert read_video(out).shape[0] == 2
     with pytest.raises(SystemExit, match="config error"):
         video.main(["--out", str(out), "--set", "dynamics.tilt_max_deg=100"])
+
+
+# ------------------------------------------------------------------------------------------------
+# The overlay: boxes in the drone-camera panel, the top-down inset, the chase view's markers; defaults, progress.
+
+
+def _near(img: np.ndarray, rgb, tol: int = 12) -> np.ndarray:
+    return (np.abs(img.astype(int) - np.asarray(rgb, int)) <= tol).all(axis=-1)
+
+
+@pytest.fixture(scope="module")
+def overlay_frames(episode):
+    """The last snapshot drawn with and without the overlay (after the episode's frames, so trails exist)."""
+    _, sim, snaps = episode
+    with EpisodeRenderer(sim.model, sim.ids, 320, 180, speed=6.0) as r:
+        for s in snaps:
+            shown = r.render(s)
+        uv, depth = r.project_drone_camera(r.data.site_xpos[sim.ids.animal_center_site])
+        inset = r.inset_size
+    with EpisodeRenderer(sim.model, sim.ids, 320, 180, overlay=False) as r:
+        raw = r.render(snaps[-1])
+    return snaps[-1], shown, raw, uv[0], depth[0], inset
+
+
+def test_drone_camera_panel_boxes_the_animal(overlay_frames):
+    from wildsim.render import box_colour
+
+    snap, shown, raw, (u, v), depth, _ = overlay_frames
+    assert snap["target_visible"][0] and depth > 0 and 0 <= u < 320 and 0 <= v < 180
+    panel, bare = shown[:, 320:], raw[:, 320:]
+    win = (slice(max(int(v) - 40, 0), int(v) + 40), slice(max(int(u) - 40, 0), int(u) + 40))
+    colour = box_colour(int(snap["response"][0]))
+    boxed = _near(panel[win], colour).sum()
+    assert boxed >= 4 * 2 * 7  # at least the outline of the smallest box (half size BOX_MIN_PX = 7 px)
+    assert _near(bare[win], colour).sum() < boxed / 4  # the raw image has (almost) none of it
+    # The box is round the animal: its outline pixels surround the projected centre.
+    rows, cols = np.nonzero(_near(panel[win], colour))
+    r0, c0 = win[0].start, win[1].start
+    assert rows.min() + r0 < v < rows.max() + r0 and cols.min() + c0 < u < cols.max() + c0
+
+
+def test_top_down_inset_shows_the_camera_footprint(overlay_frames):
+    from wildsim.render import FOOTPRINT_RGBA, INSET_BG_RGBA
+
+    snap, shown, raw, _, _, s = overlay_frames
+    region = (slice(2, 2 + s), slice(320 - s - 2, 318))
+    assert np.abs(shown[region].astype(int) - raw[region].astype(int)).mean() > 20  # the inset is drawn there
+    # Blended over the scene at alpha 220/255 and 200/255: the footprint is bluer than the inset's background.
+    inset = shown[region].astype(int)
+    blue = inset[..., 2] - inset[..., 1]
+    assert FOOTPRINT_RGBA[2] - FOOTPRINT_RGBA[1] > 50 and INSET_BG_RGBA[2] - INSET_BG_RGBA[1] < 0
+    # The drone sees its target, which is the inset's centre: the ground round it lies in the footprint.
+    c = s // 2
+    assert (blue[c - 12:c + 12, c - 12:c + 12] > 40).mean() > 0.3
+    assert (blue > 40).mean() < 0.95  # ... and not the whole map
+
+
+def test_chase_view_draws_markers_and_trails(overlay_frames, episode):
+    snap, shown, raw, *_ = overlay_frames
+    left, bare = shown[:, :320].astype(int), raw[:, :320].astype(int)
+    cyan = (left[..., 2] > 200) & (left[..., 1] > 170) & (left[..., 0] < 120)  # drone trail and rotors
+    assert cyan.sum() > 20 and ((bare[..., 2] > 200) & (bare[..., 1] > 170) & (bare[..., 0] < 120)).sum() < 5
+
+
+def test_chase_keeps_drone_and_target_in_view(episode):
+    import mujoco
+
+    from wildsim.render import _free_camera_axes, chase
+
+    _, _, snaps = episode
+    for snap in snaps[::5]:
+        cam = mujoco.MjvCamera()
+        cam.elevation = -30.0
+        chase(cam, snap)
+        fwd, right, up = _free_camera_axes(cam.azimuth, cam.elevation)
+        eye = np.asarray(cam.lookat) - cam.distance * fwd
+        t = np.tan(np.radians(45.0) / 2)
+        for q in (snap["drone_pos"][0], snap["animal_pos"][0]):
+            rel = q - eye
+            z = rel @ fwd
+            assert z > 0 and abs(rel @ right) <= 0.76 * z * t * 16 / 9 and abs(rel @ up) <= 0.76 * z * t
+        # as close as that allows: 10 % nearer, one of them leaves the central 75 %
+        near = np.asarray(cam.lookat) - 0.9 * cam.distance * fwd
+        outside = [abs((q - near) @ up) > 0.75 * ((q - near) @ fwd) * t
+                   or abs((q - near) @ right) > 0.75 * ((q - near) @ fwd) * t * 16 / 9
+                   for q in (snap["drone_pos"][0], snap["animal_pos"][0])]
+        assert any(outside) or cam.distance <= 6.0 / 0.9
+
+
+def test_standoff_radius_is_where_the_disturbance_crosses_tau():
+    from wildsim import disturbance
+    from wildsim.config import DisturbanceConfig
+    from wildsim.render import standoff_radius
+
+    cfg = DisturbanceConfig()
+    for h in (10.0, 30.0, 58.0):
+        r = standoff_radius(h, cfg, 1.1, 0.5)
+        d = [float(disturbance.pairwise(np.array([x, 0.0, h]), np.zeros(3), np.array([0.0, 1.0, 0.0]), cfg, 1.1))
+             for x in (r, r + 1.0)]
+        assert r > 0 and d[0] >= 0.5 > d[1]
+    assert standoff_radius(400.0, cfg, 1.1, 0.5) == 0.0  # that high, nowhere above tau
+
+
+def test_video_defaults_are_30_fps_every_second_step():
+    from eval import video
+
+    args = video.parse_args([])
+    assert args.fps == 30.0 and args.every == 2  # a 2048-step episode: 1024 frames, 34 s of video at x6
+
+
+def test_cli_progress_bars_reach_their_totals(renderer, tmp_path, capsys):
+    import re
+
+    from eval import video
+
+    video.main(["--out", str(tmp_path / "p.mp4"), "--steps", "7", "--width", "64", "--height", "48"])
+    out = capsys.readouterr()
+    assert "3 frames" in out.out and "x6 real time" in out.out
+    last = {name: re.findall(rf"{name}: +\d+%\|[^|]*\| *(\d+)/(\d+)", out.err)[-1] for name in ("rollout", "render")}
+    assert last == {"rollout": ("7", "7"), "render": ("3", "3")}

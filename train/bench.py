@@ -38,9 +38,15 @@ def learners(budgets: dict[str, int], out: Path) -> dict:
     """Train each learner in ``budgets`` (one at a time) and write the results to ``out`` as JSON."""
     result = {"benchmark": "train.bench", "task": "paper-single CRW (MAPPO: paper-multi, 2 x D2)",
               "machine": machine(), "time": utc_now(), "learners": {}}
+    from functools import partial
+
+    from train.progress import train_all
+
     with tempfile.TemporaryDirectory() as tmp:
-        for algo, steps in budgets.items():
-            s = result["learners"][algo] = train_one(algo, steps, Path(tmp))
+        done = train_all([(partial(train_one, algo, steps, Path(tmp)), Path(tmp) / algo, steps)
+                          for algo, steps in budgets.items()], 1, f"train.bench: {len(budgets)} learners")
+        for algo, s in zip(budgets, done, strict=True):
+            result["learners"][algo] = s
             print(f"{algo:6s}: {s['steps']:9,d} steps in {s['wall_clock_s']:7.1f} s = {s['env_steps_per_s']:8,.0f} "
                   f"env-steps/s; best eval {s['best_eval_total_reward']:.3f} (baseline "
                   f"{s['baseline_eval_total_reward']:.3f}), passed it at {s['passed_baseline_at_s']} s")

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import os
 import statistics
 import time
 from pathlib import Path
@@ -155,6 +156,36 @@ def dynamic(n_envs: int, seconds: float, repeats: int, n_threads: int, seed: int
             "thrust_saturated_drone_steps": failures["thrust_saturated"]}
 
 
+def dynamic_threads(n_envs: int, seconds: float, repeats: int, thread_counts: list[int], seed: int = 0,
+                    overrides: dict | None = None) -> dict:
+    """Dynamic fidelity env-steps/s for several MuJoCo batch thread counts (0: all CPUs), one simulator each,
+    measured in alternating windows (one window of each count in turn, ``repeats`` rounds) so that every count
+    sees the same load on a shared machine; medians, and each count's ratio to the first one's median, and the
+    median of the per-round ratios (the fairer one under changing load)."""
+    cpus = os.cpu_count() or 1
+    sims = {}
+    for t in thread_counts:
+        cfg = resolve("paper-single", fidelity="dynamic", n_threads=t, **(overrides or {}))
+        sims[t] = Simulator(cfg, n_envs=n_envs, seed=seed)
+    actions = np.random.default_rng(seed).uniform(-1.0, 1.0, (64, n_envs, 1, ACTION_SIZE))
+    rates: dict[int, list[float]] = {t: [] for t in sims}
+    steps = dict.fromkeys(sims, 20)
+    for sim in sims.values():
+        unroll(sim, cycle(actions), max_steps=20)
+    for _ in range(repeats):
+        for t, sim in sims.items():
+            rate, k, _ = _window(sim, actions, seconds, steps[t])
+            rates[t].append(rate)
+            steps[t] += k
+    base = thread_counts[0]
+    return {"n_envs": n_envs, "cpus": cpus, "baseline_threads": base, "threads": [
+        {"n_threads": t, "threads_used": t or cpus, "env_steps_per_s": statistics.median(rates[t]),
+         "ratio_to_baseline": statistics.median(rates[t]) / statistics.median(rates[base]),
+         "median_round_ratio_to_baseline": statistics.median(a / b for a, b in zip(rates[t], rates[base],
+                                                                                   strict=True)),
+         "windows": rates[t], "env_steps": steps[t] * n_envs} for t in sims]}
+
+
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--fidelity", default="kinematic", choices=FIDELITIES,
@@ -163,8 +194,9 @@ def main(argv: list[str] | None = None) -> dict:
                     help="env counts to measure (default 1 64 256 1024; dynamic: 1 64 256)")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                     help="dynamic: config overrides, e.g. dynamics.control_every=4")
-    ap.add_argument("--threads", type=int, default=0,
-                    help="dynamic: MuJoCo batch threads for physics and rays (0: all CPUs)")
+    ap.add_argument("--threads", type=int, nargs="+", default=[0],
+                    help="dynamic: MuJoCo batch threads for physics and rays (0: all CPUs); several values: "
+                         "measured in alternating windows (thread_counts in the JSON)")
     ap.add_argument("--seconds", type=float, default=1.0, help="length of one timed window")
     ap.add_argument("--repeats", type=int, default=15, help="timed windows per measurement (median reported)")
     ap.add_argument("--out", type=Path, default=None,
@@ -188,8 +220,18 @@ def main(argv: list[str] | None = None) -> dict:
         result = {"benchmark": "wildsim.bench --fidelity dynamic",
                   "task": "paper-single, CRW, uniform random actions, rays and auto-resets included",
                   "machine": machine(), "time": utc_now(), "envs": []}
+        if len(args.threads) > 1:
+            result["benchmark"] += " --threads " + " ".join(map(str, args.threads))
+            result["thread_counts"] = []
+            for n in args.envs or [256]:
+                r = dynamic_threads(n, args.seconds, args.repeats, args.threads, overrides=parse_overrides(args.set))
+                result["thread_counts"].append(r)
+                print(f"n_envs={n:4d}: " + "; ".join(f"{t['n_threads']} threads ({t['threads_used']} used) "
+                                                     f"{t['env_steps_per_s']:9,.0f} env-steps/s"
+                                                     for t in r["threads"]))
+            return write_result(out, result)
         for n in args.envs or [1, 64, 256]:
-            r = dynamic(n, args.seconds, args.repeats, args.threads, overrides=parse_overrides(args.set))
+            r = dynamic(n, args.seconds, args.repeats, args.threads[0], overrides=parse_overrides(args.set))
             r["overrides"] = args.set
             result["envs"].append(r)
             print(f"n_envs={n:4d}: {r['env_steps_per_s']:9,.0f} env-steps/s; raw mj_step "

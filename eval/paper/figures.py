@@ -13,6 +13,7 @@ data behind the figure, saved beside it as parquet by ``eval.paper.cells.figure`
 from __future__ import annotations
 
 import io
+import json
 
 import matplotlib
 
@@ -34,9 +35,12 @@ def _png(fig) -> bytes:
 
 def training_curves(params: dict, inputs: dict) -> tuple[bytes, dict]:
     """``params["runs"]``: [cell name, learner, behaviour, seed] of each training cell among the inputs."""
-    rows = []
+    rows, presets = [], set()
     for name, algo, behaviour, seed in params["runs"]:
         curve = pd.read_csv(io.BytesIO(inputs[name]["files"]["eval.csv"]))
+        config = inputs[name]["files"].get("config.json")
+        if config:
+            presets.add(json.loads(config).get("args", {}).get("preset", "?"))
         for step, reward in zip(curve["step"], curve["total_reward"], strict=True):
             rows.append({"learner": algo, "behaviour": behaviour, "seed": seed, "step": int(step),
                          "total_reward": float(reward)})
@@ -49,10 +53,12 @@ def training_curves(params: dict, inputs: dict) -> tuple[bytes, dict]:
             colour = LEARNER_COLOURS.get(algo)
             ax.plot(stats.index, stats["mean"], color=colour, label=f"{algo.upper()} (n={int(stats['count'].max())})")
             ax.fill_between(stats.index, stats["min"], stats["max"], color=colour, alpha=0.2, linewidth=0)
-        ax.set_title(f"{b.upper()}: held-out evaluation during training")
+        n_seeds = df[df.behaviour == b].seed.nunique()
+        where = f" on {', '.join(sorted(presets))}" if presets else ""
+        ax.set_title(f"{b.upper()}{where}: held-out evaluation\nduring training ({n_seeds} seeds)", fontsize=10)
         ax.set_xlabel("environment steps")
         ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("total reward (mean over seeds; band: min-max)")
+    axes[0][0].set_ylabel("total reward per episode (mean over seeds; band: min-max)")
     axes[0][-1].legend(fontsize=8)
     return _png(fig), df.to_dict("list")
 
@@ -102,7 +108,8 @@ def pareto(params: dict, inputs: dict) -> tuple[bytes, dict]:
         ax.plot(xs, c * (1.0 - np.exp(-k * xs)), "k--", lw=1, label=f"frontier {c:.2f}(1-exp(-{k:.1f}x))")
     ax.set_xlabel("disturbance penalty (mean D per step)")
     ax.set_ylabel("monitoring reward (mean 1 - d/range while visible)")
-    ax.set_title(f"Pareto frontier over reward.alpha (n={len(df)} policies)")
+    ax.set_title(f"Pareto frontier over reward.alpha (n={len(df)} policies,\neach the mean over its evaluation "
+                 "episodes)", fontsize=10)
     fig.colorbar(sc, ax=ax, label="reward.alpha")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
@@ -127,7 +134,7 @@ def resource_map(params: dict, inputs: dict) -> tuple[bytes, dict]:
     fig.colorbar(im, ax=ax, label="encounter probability per step")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(f"Resource map, seed {params['seed']}")
+    ax.set_title(f"Resource map, seed {params['seed']} (wavelength {r['wavelength']:g} m)", fontsize=10)
     ax.legend(loc="upper right", fontsize=8)
     return _png(fig), {"x": pois[0, :n, 0].tolist(), "y": pois[0, :n, 1].tolist(), "p": values[0, :n].tolist()}
 
@@ -150,12 +157,13 @@ def disturbance_field(params: dict, inputs: dict) -> tuple[bytes, dict]:
         im = ax.contourf(rho, z, field, levels=np.linspace(0.0, 1.0, 21), cmap="magma_r")
         ax.set_xlabel("horizontal distance rho (m)")
         ax.set_ylabel("height above the animal z (m)")
-        ax.set_title(title, fontsize=10)
-        fig.colorbar(im, ax=ax)
+        ax.set_title(f"{title}\n(S_xy {cfg.s_xy:g} m, S_z {cfg.s_z:g} m)", fontsize=10)
+        fig.colorbar(im, ax=ax, label="gate (0-1)" if field is gate else "disturbance delta (0-1)")
     axes[1].plot(elevation, disturbance.g_angle(elevation, cfg), color="tab:red")
     axes[1].set_xlabel("elevation of the drone seen from the animal (deg)")
     axes[1].set_ylabel("vertical-angle term g_angle")
-    axes[1].set_title("angular gain", fontsize=10)
+    axes[1].set_title(f"vertical-angle gain (low {cfg.angle_low_deg:g} deg, high {cfg.angle_high_deg:g} deg)",
+                      fontsize=10)
     axes[1].grid(alpha=0.3)
     table = {"rho_m": rho.ravel().tolist(), "z_m": z.ravel().tolist(), "gate": gate.ravel().tolist(),
              "delta": delta.ravel().tolist()}

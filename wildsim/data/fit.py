@@ -644,7 +644,9 @@ def parameter_table(fit: Fit, compare: str | None) -> str:
     return "\n".join(lines)
 
 
-def histograms(data: Data, sims: dict[str, tr.Steps], path: Path) -> None:
+def histograms(data: Data, sims: dict[str, tr.Steps], path: Path, title: str = "") -> None:
+    """Step speed, turning angle and tortuosity of the data and of each fitted model's simulated tracks; ``title``
+    (the dataset and split) heads the figure."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -652,8 +654,10 @@ def histograms(data: Data, sims: dict[str, tr.Steps], path: Path) -> None:
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4))
     emp = data.steps
-    spec = (("speed", "speed (m/s)", None), ("turn", "turning angle (rad)", (-np.pi, np.pi)),
-            ("tortuosity", "tortuosity (clipped at the 99th percentile)", None))
+    spec = (("speed", "step speed (m/s)", None), ("turn", "turning angle (rad)", (-np.pi, np.pi)),
+            ("tortuosity", "tortuosity (6-step path / displacement; clipped at the 99th pct)", None))
+    units = {"speed": "probability density (per m/s)", "turn": "probability density (per rad)",
+             "tortuosity": "probability density (per unit tortuosity)"}
     for ax, (key, label, rng) in zip(axes, spec, strict=True):
         e = tr.finite(getattr(emp, key))
         if rng is None:
@@ -664,7 +668,11 @@ def histograms(data: Data, sims: dict[str, tr.Steps], path: Path) -> None:
             ax.hist(np.clip(tr.finite(getattr(s, key)), *rng), bins=bins, density=True, histtype="step",
                     label=m.upper())
         ax.set_xlabel(label)
+        ax.set_ylabel(units[key])
+        ax.set_title(f"{label.split(' (')[0]}: data (n={e.size:,} steps) vs models", fontsize=10)
     axes[0].legend()
+    if title:
+        fig.suptitle(title, fontsize=11)
     fig.tight_layout()
     with files.replacing(path) as tmp:
         fig.savefig(tmp, dpi=80, format="png")
@@ -712,7 +720,8 @@ def run(folder: str | Path, out: str | Path, cfg: FitConfig, compare: str | None
     report = Path(report or out.with_suffix(".md"))
     report.parent.mkdir(parents=True, exist_ok=True)
     fig = report.with_suffix(".png")
-    histograms(data, sims, fig)
+    histograms(data, sims, fig, f"{Path(record['source']).name} ({cfg.split} split, {len(data.t):,} fixes): "
+                                f"empirical steps and each fitted movement model's simulated steps")
     d = fit.details
     text = [f"# Movement-model fit: `{Path(record['source']).name}` ({cfg.split} split)", "",
             f"{len(data.t):,} fixes, median interval {d['median_dt_s']:.3g} s; exploit fraction "
