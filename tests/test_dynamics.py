@@ -257,6 +257,26 @@ def test_dynamic_episodes_are_deterministic():
     assert not np.array_equal(other.step(acts[0])[0], runs[0][0])
 
 
+def test_the_automatic_thread_count_uses_every_cpu_for_large_batches_and_changes_nothing():
+    import os
+
+    from wildsim.config import AUTO_THREADS_MIN_SIMS, mujoco_threads
+
+    cpus = len(os.sched_getaffinity(0))
+    assert mujoco_threads(None, AUTO_THREADS_MIN_SIMS) == cpus and mujoco_threads(None, 64) == 1
+    assert mujoco_threads(1, 1024) == 1 and mujoco_threads(0, 4) == 0 and mujoco_threads(3, 4) == 3
+    assert resolve("paper-single").n_threads is None  # the default: automatic
+    n = AUTO_THREADS_MIN_SIMS
+    acts = np.random.default_rng(5).uniform(-1, 1, (12, n, 1, 5))
+    runs = []
+    for threads in (1, None, 2):
+        sim = dynamic(n_envs=n, seed=3, n_threads=threads)
+        assert sim.flight.n_threads == (cpus if threads is None else threads)
+        runs.append(np.stack([np.concatenate([sim.step(a)[0].ravel(), sim.drones.pos.ravel()]) for a in acts]))
+    np.testing.assert_array_equal(runs[0], runs[1])  # 1 thread, every CPU, 2 threads: bit-identical
+    np.testing.assert_array_equal(runs[0], runs[2])
+
+
 def test_state_snapshot_continues_exactly():
     acts = np.random.default_rng(4).uniform(-1, 1, (20, 2, 1, 5))
     sim = dynamic(n_envs=2, seed=7, wind_kind="dryden")

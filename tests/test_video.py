@@ -190,16 +190,16 @@ def overlay_frames(episode):
         for s in snaps:
             shown = r.render(s)
         uv, depth = r.project_drone_camera(r.data.site_xpos[sim.ids.animal_center_site])
-        inset = r.inset_size
+        inset, marks = r.inset_size, r.last_marks
     with EpisodeRenderer(sim.model, sim.ids, 320, 180, overlay=False) as r:
         raw = r.render(snaps[-1])
-    return snaps[-1], shown, raw, uv[0], depth[0], inset
+    return snaps[-1], shown, raw, uv[0], depth[0], inset, marks
 
 
 def test_drone_camera_panel_boxes_the_animal(overlay_frames):
     from wildsim.render import box_colour
 
-    snap, shown, raw, (u, v), depth, _ = overlay_frames
+    snap, shown, raw, (u, v), depth, *_ = overlay_frames
     assert snap["target_visible"][0] and depth > 0 and 0 <= u < 320 and 0 <= v < 180
     panel, bare = shown[:, 320:], raw[:, 320:]
     win = (slice(max(int(v) - 40, 0), int(v) + 40), slice(max(int(u) - 40, 0), int(u) + 40))
@@ -216,7 +216,7 @@ def test_drone_camera_panel_boxes_the_animal(overlay_frames):
 def test_top_down_inset_shows_the_camera_footprint(overlay_frames):
     from wildsim.render import FOOTPRINT_RGBA, INSET_BG_RGBA
 
-    snap, shown, raw, _, _, s = overlay_frames
+    snap, shown, raw, _, _, s, _ = overlay_frames
     region = (slice(2, 2 + s), slice(320 - s - 2, 318))
     assert np.abs(shown[region].astype(int) - raw[region].astype(int)).mean() > 20  # the inset is drawn there
     # Blended over the scene at alpha 220/255 and 200/255: the footprint is bluer than the inset's background.
@@ -229,11 +229,15 @@ def test_top_down_inset_shows_the_camera_footprint(overlay_frames):
     assert (blue > 40).mean() < 0.95  # ... and not the whole map
 
 
-def test_chase_view_draws_markers_and_trails(overlay_frames, episode):
-    snap, shown, raw, *_ = overlay_frames
+def test_chase_view_draws_markers_and_trails(overlay_frames):
+    snap, shown, raw, *_, marks = overlay_frames
     left, bare = shown[:, :320].astype(int), raw[:, :320].astype(int)
-    cyan = (left[..., 2] > 200) & (left[..., 1] > 170) & (left[..., 0] < 120)  # drone trail and rotors
-    assert cyan.sum() > 20 and ((bare[..., 2] > 200) & (bare[..., 1] > 170) & (bare[..., 0] < 120)).sum() < 5
+    (u, v), ok = marks[0][0], marks[1][0]  # the drone's pixel in the chase view
+    assert ok and 0 <= u < 320 and 40 <= v < 180  # below the text block and the inset (centre_y)
+    win = (slice(max(int(v) - 15, 0), int(v) + 15), slice(max(int(u) - 15, 0), int(u) + 15))
+    assert np.abs(left[win] - bare[win]).mean() > 10  # the stand-in drone, its altitude line and trail are drawn
+    cyan = (left[..., 2] > 200) & (left[..., 1] > 150) & (left[..., 0] < 140)  # the drone's trail and rotors
+    assert cyan.sum() > 10 and ((bare[..., 2] > 200) & (bare[..., 1] > 150) & (bare[..., 0] < 140)).sum() < 5
 
 
 def test_chase_keeps_drone_and_target_in_view(episode):

@@ -114,7 +114,7 @@ def raw_physics_rate(sim: Simulator, seconds: float) -> float:
     import mujoco.batch
 
     fl = sim.flight
-    batch = mujoco.batch.Batch(fl.model, fl.n_envs, nthread=sim.cfg.n_threads)
+    batch = mujoco.batch.Batch(fl.model, fl.n_envs, nthread=fl.n_threads)
     start = fl.batch.state.copy()  # the simulator's current states (airborne drones), restored before each call:
     k, t0 = 0, time.perf_counter()  # open loop, the drones would tumble and fall
     while True:

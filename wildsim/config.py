@@ -13,6 +13,7 @@ import difflib
 import functools
 import json
 import math
+import os
 import types
 import typing
 from dataclasses import dataclass
@@ -31,6 +32,28 @@ MAX_ANIMALS = 256  # per env
 def _check(cond: bool, name: str, msg: str) -> None:
     if not cond:
         raise ConfigError(f"{name}: {msg}")
+
+
+# The automatic MuJoCo batch thread count (``EnvConfig.n_threads = None``): all CPUs for a batch of at least this many
+# simulations, 1 below. Measured with ``python -m wildsim.bench --fidelity dynamic --threads 1 2 0`` on a 2-CPU
+# machine (results/bench/mujoco_threads_idle.json, mujoco_threads.json): with the CPUs otherwise idle both threads
+# step 256 envs 1.46x and 64 envs 1.21x as fast as one; with the other CPU busy (other processes), 256 envs ran
+# 0.96-1.06x, 64 envs 0.74-0.94x and 16 envs 0.70-0.89x. At 256 and more, all CPUs win or tie; below, one can lose.
+AUTO_THREADS_MIN_SIMS = 256
+
+
+def mujoco_threads(n_threads: int | None, n_sims: int) -> int:
+    """The ``nthread`` of a ``mujoco.batch.Batch`` of ``n_sims`` simulations for ``EnvConfig.n_threads``: an int is
+    used as it is (0: MuJoCo's all CPUs); None: the CPUs this process may run on when ``n_sims`` is at least
+    ``AUTO_THREADS_MIN_SIMS``, else 1. Any thread count gives bit-identical results (tests/test_dynamics.py)."""
+    if n_threads is not None:
+        return int(n_threads)
+    if n_sims < AUTO_THREADS_MIN_SIMS:
+        return 1
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
 
 
 @dataclass(frozen=True)
@@ -441,7 +464,9 @@ class EnvConfig:
     dynamics: DynamicsConfig = DynamicsConfig()
     line_of_sight: bool = True  # MuJoCo rays; False = the paper's purely geometric visibility
     occluders: tuple = ()  # wildsim.scene.Occluder boxes that block line of sight (default: none)
-    n_threads: int = 1  # MuJoCo batch threads for the rays and dynamic physics (1: the calling thread; 0: all CPUs)
+    # MuJoCo batch threads for the rays and dynamic physics: None (default) all CPUs for batches of at least
+    # AUTO_THREADS_MIN_SIMS simulations, else 1 (``mujoco_threads``); 1: the calling thread; 0: all CPUs; N: N.
+    n_threads: int | None = None
 
     @property
     def n_drones(self) -> int:
@@ -461,7 +486,7 @@ class EnvConfig:
         _check(self.animal_kind in ("mammal", "bird"), "animal_kind",
                f"must be mammal or bird, got {self.animal_kind!r}")
         _check(self.fidelity in FIDELITIES, "fidelity", f"must be one of {FIDELITIES}, got {self.fidelity!r}")
-        _check(self.n_threads >= 0, "n_threads", "must be >= 0")
+        _check(self.n_threads is None or self.n_threads >= 0, "n_threads", "must be >= 0 (or None: automatic)")
         _check(self.team_assignment in TEAM_ASSIGNMENTS, "team_assignment",
                f"must be one of {TEAM_ASSIGNMENTS}, got {self.team_assignment!r}")
         if self.team_assignment == "random":

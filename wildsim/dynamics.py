@@ -34,7 +34,7 @@ import mujoco.batch
 import numpy as np
 
 from wildsim import control, names, scene
-from wildsim.config import EnvConfig
+from wildsim.config import EnvConfig, mujoco_threads
 from wildsim.geometry import camera_axes, paper_axes_from_mujoco, yaw_quat
 from wildsim.quadrotor import PhysicsError, read_airframe
 from wildsim.terrain import ground_height
@@ -130,7 +130,8 @@ class DynamicFlight:
         mujoco.mju_quat2Mat(cam_mat, m.cam_quat[self._cams[0]])
         self._view_local = -cam_mat.reshape(3, 3)[:, 2]  # view direction in the gimbal frame
 
-        self.batch = mujoco.batch.Batch(m, n_envs, nthread=cfg.n_threads)
+        self.n_threads = mujoco_threads(cfg.n_threads, n_envs)
+        self.batch = mujoco.batch.Batch(m, n_envs, nthread=self.n_threads)
         b = self.batch
         self.qpos, self.qvel, self.ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
         self.act = b.bind("act") if m.na else None

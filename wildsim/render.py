@@ -36,6 +36,7 @@ from wildsim.geometry import yaw_quat
 from wildsim.movement import RESPONSE_NAMES
 from wildsim.rollout import Policy, Step, unroll
 from wildsim.scene import SceneIds
+from wildsim.terrain import ground_height
 
 # Marker disc colours by response state (calm, avoid, flee), RGBA.
 RESPONSE_RGBA = np.array([
@@ -222,28 +223,39 @@ def _free_camera_axes(azimuth_deg: float, elevation_deg: float) -> tuple[np.ndar
 
 
 def chase(cam: mujoco.MjvCamera, snap: dict, drone: int = 0, fovy: float = 45.0, aspect: float = 16 / 9,
-          margin: float = 0.75, min_distance: float = 6.0) -> mujoco.MjvCamera:
-    """Aim a free camera behind ``drone`` (along its camera heading) at the midpoint of the drone and its target,
+          margin: float = 0.75, min_distance: float = 6.0, centre_y: float = 0.0,
+          width_margin: float | None = None) -> mujoco.MjvCamera:
+    """Aim a free camera behind ``drone`` (looking along the horizontal bearing from it to its target, or its camera
+    heading when it is within 1 m of straight above the target) at the midpoint of the drone and its target,
     from the smallest distance (at least ``min_distance`` m) at which both lie inside the central ``margin`` of a
     view of vertical field of view ``fovy`` deg and width / height ``aspect``, so that it follows as close as both
-    allow; returns ``cam``. Its elevation is left as it is."""
+    allow; returns ``cam``. Its elevation is left as it is. ``centre_y`` (-1..1, image heights / 2 up from the
+    centre) puts the midpoint there instead of the centre and the band of the margin with it (the videos use -0.4:
+    both stay in the lower part, below the text and the inset); ``width_margin``: the margin across (None: the
+    same)."""
     p = np.asarray(snap["drone_pos"][drone], dtype=np.float64)
     a = np.asarray(snap["animal_pos"][int(snap["target"][drone])], dtype=np.float64)
     look = 0.5 * (p + a)
-    cam.azimuth = float(np.degrees(snap["drone_yaw"][drone]))
+    bearing = a[:2] - p[:2]
+    cam.azimuth = float(np.degrees(np.arctan2(bearing[1], bearing[0]) if np.hypot(*bearing) > 1.0
+                                   else snap["drone_yaw"][drone]))
     fwd, right, up = _free_camera_axes(cam.azimuth, cam.elevation)
     dists = np.geomspace(min_distance, min_distance + 50.0 * (float(np.linalg.norm(p - a)) + 10.0), 400)
-    eye = look[None, :] - dists[:, None] * fwd[None, :]  # (K, 3) candidate camera positions
     t = np.tan(np.radians(fovy) / 2.0)
+    aims = look[None, :] - centre_y * dists[:, None] * t * up[None, :]  # lookat: the midpoint shows at centre_y
+    eye = aims - dists[:, None] * fwd[None, :]  # (K, 3) candidate camera positions
     ok = np.ones(dists.shape, bool)
     for q in (p, a):
         rel = q[None, :] - eye
         z = rel @ fwd
         zs = np.maximum(z, 1e-6)
-        ok &= (z > 0.5 * min_distance) & (np.abs(rel @ right) <= margin * zs * t * aspect) \
-            & (np.abs(rel @ up) <= margin * zs * t)
-    cam.lookat[:] = look
-    cam.distance = float(dists[int(np.argmax(ok))] if ok.any() else dists[-1])
+        y = (rel @ up) / (zs * t)
+        wm = margin if width_margin is None else width_margin
+        ok &= (z > 0.5 * min_distance) & (np.abs(rel @ right) <= wm * zs * t * aspect) \
+            & (y >= centre_y - margin) & (y <= centre_y + margin)
+    k = int(np.argmax(ok)) if ok.any() else len(dists) - 1
+    cam.lookat[:] = aims[k]
+    cam.distance = float(dists[k])
     return cam
 
 
@@ -399,12 +411,14 @@ class EpisodeRenderer:
     def chase_camera(self, snap: dict) -> mujoco.MjvCamera:
         """The free camera behind and above the drone, looking at the drone-target midpoint from as close as keeps
         both in view (:func:`chase`), smoothed over consecutive frames so that it does not jitter."""
-        cam = chase(self.chase, snap, self.drone, self.fovy, self.width / self.height)
+        cam = chase(self.chase, snap, self.drone, self.fovy, self.width / self.height, margin=0.375, centre_y=-0.325,
+                    width_margin=0.8)
         if self._cam is not None and len(self._trail) > 1:
-            look, dist = self._cam
+            look, dist, az = self._cam
             cam.lookat[:] = 0.5 * look + 0.5 * np.asarray(cam.lookat)
             cam.distance = 0.5 * dist + 0.5 * cam.distance
-        self._cam = (np.asarray(cam.lookat).copy(), float(cam.distance))
+            cam.azimuth = az + 0.5 * ((cam.azimuth - az + 180.0) % 360.0 - 180.0)  # the short way round
+        self._cam = (np.asarray(cam.lookat).copy(), float(cam.distance), float(cam.azimuth))
         return cam
 
     def _draw(self, camera) -> np.ndarray:
@@ -449,7 +463,8 @@ class EpisodeRenderer:
         self.renderer.update_scene(self.data, camera=self.chase_camera(snap), scene_option=self.option)
         scale = self._decorate(snap) if self.overlay else None
         left = self.renderer.render()
-        marks = self._project(np.concatenate([snap["drone_pos"], snap["animal_pos"]])) if self.overlay else None
+        marks = self._project(np.concatenate([snap["drone_pos"], snap["animal_pos"]]))
+        self.last_marks = marks  # (u, v) of the drones, then the animals, in the chase view; in-front flags
         right = self._draw(int(self.ids.camera[self.drone]))
         frame = np.concatenate([left, right], axis=1)
         if self.closeup is not None:  # the airframe from 1.3 m, behind and to the side of its camera heading
@@ -515,7 +530,7 @@ class EpisodeRenderer:
             r0 = float(self.drone_radius[k])
             r = max(r0, 0.5 * self.marker_px * depth * m_per_px)
             scale[("drone", k)] = s = r / max(r0, 1e-6)
-            ground = np.array([p[0], p[1], 0.0])
+            ground = np.array([p[0], p[1], float(ground_height(p[:2]))])
             self._line(p, ground, (1.0, 1.0, 1.0, 0.55), 1.5)  # altitude
             self._geom(mujoco.mjtGeom.mjGEOM_CYLINDER, [r, r, 0.02], ground + [0.0, 0.0, 0.05], eye3,
                        (0.0, 0.0, 0.0, 0.35))  # shadow
@@ -619,7 +634,8 @@ class EpisodeRenderer:
             seen = "sees it" if snap["target_visible"][k] else "does not see it"
             lines.append((f"drone{k} -> animal{j}: {np.linalg.norm(rel):.1f} m ({np.hypot(rel[0], rel[1]):.1f} m "
                           f"horiz.)", (255, 255, 255, 255)))
-            lines.append((f"  altitude {snap['drone_pos'][k][2]:.1f} m, {seen}",
+            alt = float(snap["drone_pos"][k][2] - ground_height(np.asarray(snap["drone_pos"][k][:2], float)))
+            lines.append((f"  altitude {alt:.1f} m, {seen}",
                           (160, 255, 170, 255) if snap["target_visible"][k] else (255, 190, 190, 255)))
         for j, (dist, resp) in enumerate(zip(snap["disturbance"], snap["response"], strict=True)):
             ds = "-" if not np.isfinite(dist) else f"{dist:.2f}"
@@ -714,7 +730,8 @@ class EpisodeRenderer:
         half_v = np.radians(np.asarray(snap["vfov_deg"], float)[k:k + 1] / 2.0)
         seen = view(dp[None, k:k + 1], np.asarray(snap["camera_axes"], float)[None, k:k + 1], pts[None],
                     half_h, half_v, np.asarray(snap["view_range"], float)[k:k + 1]).in_fov[0, 0].reshape(n, n)
-        seen = np.repeat(np.repeat(seen, -(-s // n), 0), -(-s // n), 1)[:s, :s]
+        cell = (np.arange(s) * n) // s  # the grid cell under each inset pixel
+        seen = seen[cell][:, cell]
         arr = np.empty((s, s, 4), np.uint8)
         arr[:] = INSET_BG_RGBA
         arr[seen] = FOOTPRINT_RGBA
@@ -742,7 +759,7 @@ class EpisodeRenderer:
                    (u + 0.6 * r * np.cos(yaw + 2.4), v - 0.6 * r * np.sin(yaw + 2.4)),
                    (u + 0.6 * r * np.cos(yaw - 2.4), v - 0.6 * r * np.sin(yaw - 2.4))]
             d.polygon(tri, fill=(255, 255, 255, 255) if i == k else (190, 190, 190, 255), outline=(0, 0, 0, 255))
-        d.text((3, 1), f"top-down, N up, {2 * half:.0f} m", fill=(255, 255, 255, 255), font=self.small)
+        d.text((3, 1), f"top-down, N up, {2 * half:.0f} m across", fill=(255, 255, 255, 255), font=self.small)
         d.text((3, s - 2 * self.small_h - 1), "blue: camera view", fill=(140, 180, 255, 255), font=self.small)
         d.text((3, s - self.small_h - 1), f"orange: stand-off {ring:.0f} m", fill=STANDOFF_RGB + (255,),
                font=self.small)

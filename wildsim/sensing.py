@@ -16,6 +16,7 @@ import mujoco.batch
 import numpy as np
 
 from wildsim import names
+from wildsim.config import mujoco_threads
 from wildsim.terrain import above_ground
 
 
@@ -64,7 +65,8 @@ class LineOfSight:
     """
 
     def __init__(self, model: mujoco.MjModel, n_envs: int, drone_body: np.ndarray, drone_mocap: np.ndarray,
-                 animal_body: np.ndarray, animal_mocap: np.ndarray, n_threads: int = 0, share_static: bool = True):
+                 animal_body: np.ndarray, animal_mocap: np.ndarray, n_threads: int | None = None,
+                 share_static: bool = True):
         d, a = len(drone_body), len(animal_body)
         groups = [g for g in names.LOS_GROUPS
                   if not (g == names.GROUP_ANIMAL and a == 1) and not (g == names.GROUP_DRONE and d == 1)]
@@ -72,7 +74,9 @@ class LineOfSight:
         self.geomgroup[groups] = 1
         self.static = share_static and names.GROUP_ANIMAL not in groups and names.GROUP_DRONE not in groups
         self.n_envs = n_envs
-        self.batch = mujoco.batch.Batch(model, nsim=1 if self.static else n_envs, nthread=n_threads)
+        nsim = 1 if self.static else n_envs
+        self.n_threads = mujoco_threads(n_threads, nsim)
+        self.batch = mujoco.batch.Batch(model, nsim=nsim, nthread=self.n_threads)
         self.mocap_pos = None if self.static else self.batch.bind("mocap_pos")  # (E, nmocap, 3), live
         self.drone_mocap = np.asarray(drone_mocap)
         self.animal_mocap = np.asarray(animal_mocap)
