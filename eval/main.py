@@ -76,7 +76,8 @@ def main(argv: list[str] | None = None) -> None:
         fidelity.run("baseline", "paper-single", "crw", args.fidelity_episodes, 42, {}, args.fidelity_out)
         print(f"fidelity comparison: {time.perf_counter() - t1:.1f} s")
     if not args.no_video:
-        from wildsim import baselines, render
+        from eval.video import render_video
+        from wildsim import baselines
         from wildsim.sim import ObsLayout
 
         t1 = time.perf_counter()
@@ -88,13 +89,12 @@ def main(argv: list[str] | None = None) -> None:
 
             videos["ppo_episode.mp4"] = load(ppo_run, cfg)
         for name, policy in videos.items():
-            frames = render.render_episode(cfg, policy, seed=42, max_steps=args.video_steps)
-            path = render.write_video(frames, args.out / name)
-            print(f"video: {len(frames)} frames -> {path}")
+            path, n, speed = render_video(cfg, policy, args.out / name, seed=42, steps=args.video_steps)
+            print(f"video: {n} frames (x{speed:.3g} real time) -> {path}")
         dyn = resolve("paper-single", behaviour="crw", fidelity="dynamic")
-        frames = render.render_episode(dyn, videos["episode.mp4"], seed=42, max_steps=args.video_steps, closeup=True)
-        path = render.write_video(frames, args.out / "dynamic_episode.mp4")
-        print(f"video: {len(frames)} frames -> {path} (dynamic fidelity)")
+        path, n, speed = render_video(dyn, videos["episode.mp4"], args.out / "dynamic_episode.mp4", seed=42,
+                                      steps=args.video_steps, closeup=True)
+        print(f"video: {n} frames (x{speed:.3g} real time) -> {path} (dynamic fidelity)")
         print(f"videos: {time.perf_counter() - t1:.1f} s")
 
 

@@ -33,6 +33,9 @@ from wildsim import animals, cli
 from wildsim.config import FIDELITIES, PRESETS, ConfigError, parse_overrides, resolve
 from wildsim.render import EpisodeRenderer, record_episode, write_video
 
+FPS = 30.0  # frames per second of video
+EVERY = 2  # a frame every EVERY-th env step: at 30 fps, 6 x real time, a 2048-step episode in 34 s
+
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m eval.video", description=__doc__.split("\n\n")[0])
@@ -53,8 +56,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--steps", type=int, default=None, help="at most this many env steps (default: whole episode)")
     p.add_argument("--width", type=int, default=640, help="width of each of the two panels, px")
     p.add_argument("--height", type=int, default=360, help="panel height, px (even)")
-    p.add_argument("--fps", type=float, default=30.0)
-    p.add_argument("--every", type=int, default=2, help="render every N-th step")
+    p.add_argument("--fps", type=float, default=FPS)
+    p.add_argument("--every", type=int, default=EVERY, help="render every N-th step")
     p.add_argument("--msaa", type=int, default=0, help="MSAA samples (0 off; 4 is smoother, ~2x slower)")
     args = p.parse_args(argv)
     checks = (("--width", args.width, 16 <= args.width <= 4096, "in 16..4096 px"),
@@ -78,6 +81,20 @@ def bar_through(frames, bar):
         bar.update()
 
 
+def render_video(cfg, policy, out: str | Path, seed: int = 42, steps: int | None = None, every: int = EVERY,
+                 fps: float = FPS, width: int = 640, height: int = 360, samples: int = 0, closeup: bool = False,
+                 progress: bool = True) -> tuple[Path, int, float]:
+    """Roll out one episode and stream it to the .mp4 ``out``, every ``every``-th step a frame at ``fps``, with a
+    progress bar for the rollout and one for the frames (stderr); returns (path, frames, playback speed: simulated
+    seconds per second of video). Used by ``eval.video`` and ``eval.main``."""
+    sim, snaps = record_episode(cfg, policy, seed=seed, max_steps=steps, every=every, progress=progress)
+    speed = every * cfg.world.dt * fps
+    with EpisodeRenderer(sim.model, sim.ids, width, height, samples=samples, closeup=closeup, speed=speed) as r, \
+            tqdm(total=len(snaps), desc="render", unit="frame", dynamic_ncols=True, disable=not progress) as bar:
+        path = write_video(bar_through(r.frames(snaps), bar), out, fps=fps)
+    return path, len(snaps), speed
+
+
 def main(argv: list[str] | None = None) -> Path:
     args = parse_args(argv)
     if Path(args.out).suffix.lower() != ".mp4":
@@ -92,15 +109,12 @@ def main(argv: list[str] | None = None) -> Path:
     policy = load_policy(args.policy, cfg)
     closeup = args.fidelity == "dynamic" if args.closeup is None else args.closeup
     t0 = time.perf_counter()
-    sim, snaps = record_episode(cfg, policy, seed=args.seed, max_steps=args.steps, every=args.every, progress=True)
-    speed = args.every * cfg.world.dt * args.fps  # simulated seconds per second of video
-    with EpisodeRenderer(sim.model, sim.ids, args.width, args.height, samples=args.msaa, closeup=closeup,
-                         speed=speed) as r, \
-            tqdm(total=len(snaps), desc="render", unit="frame", dynamic_ncols=True) as bar:
-        path = write_video(bar_through(r.frames(snaps), bar), args.out, fps=args.fps)
+    path, n, speed = render_video(cfg, policy, args.out, seed=args.seed, steps=args.steps, every=args.every,
+                                  fps=args.fps, width=args.width, height=args.height, samples=args.msaa,
+                                  closeup=closeup)
     dt = time.perf_counter() - t0
-    print(f"{path}: {len(snaps)} frames ({len(snaps) / args.fps:.1f} s of video at x{speed:.3g} real time) in "
-          f"{dt:.1f} s ({len(snaps) / dt:.1f} frames/s)")
+    print(f"{path}: {n} frames ({n / args.fps:.1f} s of video at x{speed:.3g} real time) in "
+          f"{dt:.1f} s ({n / dt:.1f} frames/s)")
     return path
 
 

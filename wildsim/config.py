@@ -36,9 +36,9 @@ def _check(cond: bool, name: str, msg: str) -> None:
 
 # The automatic MuJoCo batch thread count (``EnvConfig.n_threads = None``): all CPUs for a batch of at least this many
 # simulations, 1 below. Measured with ``python -m wildsim.bench --fidelity dynamic --threads 1 2 0`` on a 2-CPU
-# machine (results/bench/mujoco_threads_idle.json, mujoco_threads.json): with the CPUs otherwise idle both threads
-# step 256 envs 1.46x and 64 envs 1.21x as fast as one; with the other CPU busy (other processes), 256 envs ran
-# 0.96-1.06x, 64 envs 0.74-0.94x and 16 envs 0.70-0.89x. At 256 and more, all CPUs win or tie; below, one can lose.
+# machine (results/bench/mujoco_threads_idle.json, mujoco_threads.json): with the machine otherwise nearly idle both
+# threads step 256 envs 1.46x and 64 envs 1.21x as fast as one; with three other jobs on the two CPUs, 256 envs ran
+# 1.06x, 64 envs 0.74x, 16 envs 0.70x and 1 env 1.02x. From 256 on, all CPUs win or tie; below, they can lose.
 AUTO_THREADS_MIN_SIMS = 256
 
 

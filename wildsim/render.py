@@ -677,7 +677,7 @@ class EpisodeRenderer:
         d = ImageDraw.Draw(img)
         drawn = False
         for j, ((u, v), z) in enumerate(zip(uv, depth, strict=True)):
-            half = max(BOX_MIN_PX, 1.6 * f * float(self.animal_radius[j]) / max(z, 1e-6))
+            half = max(BOX_MIN_PX, self.height / 36.0, 1.6 * f * float(self.animal_radius[j]) / max(z, 1e-6))
             if z <= 0.0 or not (-half < u < self.width + half and -half < v < self.height + half):
                 continue
             seen = bool(snap["visible"][k][j])
