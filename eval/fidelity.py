@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import textwrap
 import time
 from pathlib import Path
 
@@ -243,6 +244,7 @@ def plots(runs: dict, res: dict, out: Path, dt: float, n_show: int = 4, title: s
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    narrow = "\n".join(textwrap.wrap(title, 75))  # the setting, on as many lines as the narrow figures need
     paths = []
     n_show = min(n_show, runs["kinematic"]["trace"]["pos"].shape[1])
     fig, axes = plt.subplots(1, n_show, figsize=(4.2 * n_show, 4.2), squeeze=False)
@@ -274,9 +276,9 @@ def plots(runs: dict, res: dict, out: Path, dt: float, n_show: int = 4, title: s
                 label=f"{f} (RMS {res[f]['velocity_error']['rms']:.2f} m/s)")
     ax.set_yscale("log")
     ax.set_xlabel("|ground velocity - commanded velocity| (m/s)")
-    ax.set_ylabel("density (drone-steps)")
+    ax.set_ylabel("probability density over drone-steps (per m/s)")
     ax.legend()
-    ax.set_title(f"Velocity tracking error over all drone-steps\n{title}", fontsize=9)
+    ax.set_title(f"Velocity tracking error over all drone-steps\n{narrow}", fontsize=9)
     fig.tight_layout()
     paths.append(out / "tracking_error.png")
     with files.replacing(paths[-1]) as tmp:
@@ -297,7 +299,7 @@ def plots(runs: dict, res: dict, out: Path, dt: float, n_show: int = 4, title: s
     ax.fill_between(t, lo, hi, alpha=0.3, label="10th-90th percentile")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("drone distance, dynamic vs kinematic (m)")
-    ax.set_title(f"Trajectory divergence on the same seed\n{title}", fontsize=9)
+    ax.set_title(f"Trajectory divergence on the same seed\n{narrow}", fontsize=9)
     ax2 = ax.twinx()
     ax2.plot(t, n, color="0.35", lw=1.0, ls=":", label="n: episodes running in both")
     ax2.set_ylabel("n, episodes still running in both")

@@ -73,4 +73,3 @@ def train_run(algo: str, run: Path, steps: int, args: dict[str, Any]) -> dict:
         raise SystemExit(f"training {run} failed:\n{out.stderr[-3000:]}")
     print(f"  trained {run.name}: {time.perf_counter() - t:.0f} s")
     return json.loads(summary_file.read_text())
-

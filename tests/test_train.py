@@ -355,7 +355,7 @@ def test_video_of_a_saved_policy(ppo_run, tmp_path, capsys):
 
     out = video.main(["--policy", str(ppo_run), "--out", str(tmp_path / "ppo.mp4"), "--steps", "4", "--width", "64",
                       "--height", "48"])
-    assert out.stat().st_size > 0 and "4 frames" in capsys.readouterr().out
+    assert out.stat().st_size > 0 and "2 frames" in capsys.readouterr().out  # every 2nd of the 4 steps
 
 
 @pytest.mark.parametrize("mod,argv", [

@@ -464,8 +464,9 @@ class EnvConfig:
     dynamics: DynamicsConfig = DynamicsConfig()
     line_of_sight: bool = True  # MuJoCo rays; False = the paper's purely geometric visibility
     occluders: tuple = ()  # wildsim.scene.Occluder boxes that block line of sight (default: none)
-    # MuJoCo batch threads for the rays and dynamic physics: None (default) all CPUs for batches of at least
-    # AUTO_THREADS_MIN_SIMS simulations, else 1 (``mujoco_threads``); 1: the calling thread; 0: all CPUs; N: N.
+    # MuJoCo batch threads for the rays and dynamic physics: None (default) for the dynamic physics all CPUs for
+    # batches of at least AUTO_THREADS_MIN_SIMS simulations, else 1 (``mujoco_threads``), for the rays 1; 1: the
+    # calling thread; 0: all CPUs; N: N.
     n_threads: int | None = None
 
     @property

@@ -16,7 +16,6 @@ import mujoco.batch
 import numpy as np
 
 from wildsim import names
-from wildsim.config import mujoco_threads
 from wildsim.terrain import above_ground
 
 
@@ -75,7 +74,7 @@ class LineOfSight:
         self.static = share_static and names.GROUP_ANIMAL not in groups and names.GROUP_DRONE not in groups
         self.n_envs = n_envs
         nsim = 1 if self.static else n_envs
-        self.n_threads = mujoco_threads(n_threads, nsim)
+        self.n_threads = 1 if n_threads is None else n_threads  # automatic (None): 1, the rays' batch is unmeasured
         self.batch = mujoco.batch.Batch(model, nsim=nsim, nthread=self.n_threads)
         self.mocap_pos = None if self.static else self.batch.bind("mocap_pos")  # (E, nmocap, 3), live
         self.drone_mocap = np.asarray(drone_mocap)

@@ -151,7 +151,7 @@ def disturbance_field(params: dict, inputs: dict) -> tuple[bytes, dict]:
     # hovering (no heading term), beside the animal (no axis term): the angle-shaped distance gain
     delta = disturbance.pairwise(rel, np.zeros_like(rel), np.broadcast_to([0.0, 1.0, 0.0], rel.shape), cfg)
     elevation = np.linspace(-90.0, 90.0, 361)
-    fig, axes = plt.subplots(1, 3, figsize=(14, 3.8))
+    fig, axes = plt.subplots(1, 3, figsize=(14, 3.8), layout="constrained")
     for ax, field, title in ((axes[0], gate, "distance gate exp(-(rho/S_xy + z/S_z))"),
                              (axes[2], delta, "disturbance of a hovering drone, beside the animal")):
         im = ax.contourf(rho, z, field, levels=np.linspace(0.0, 1.0, 21), cmap="magma_r")
