@@ -141,3 +141,18 @@ def test_fidelity_plots_name_their_setting_and_the_bar_reaches_its_total(tmp_pat
     assert len(set(titles.values())) == 3  # each says what it shows
     assert fidelity.setting("runs/ppo", "paper-single", "ee", 50, 42, {}) == \
         "runs/ppo on paper-single, EE, 50 episodes (seeds 42..91)"
+
+
+def test_bench_compares_thread_counts_in_alternating_windows_and_its_bar_reaches_its_total(tmp_path, capsys):
+    import re
+
+    out = tmp_path / "t.json"
+    res = bench.main(["--fidelity", "dynamic", "--envs", "2", "--seconds", "0.05", "--repeats", "2", "--threads", "1",
+                      "2", "--out", str(out)])
+    (tc,) = json.loads(out.read_text())["thread_counts"]
+    assert tc["n_envs"] == 2 and [t["n_threads"] for t in tc["threads"]] == [1, 2] and tc["baseline_threads"] == 1
+    assert all(len(t["windows"]) == 2 and t["env_steps_per_s"] > 0 for t in tc["threads"])
+    assert tc["threads"][0]["ratio_to_baseline"] == 1.0 and res["thread_counts"] == [tc]
+    assert re.findall(r"bench dynamic: +\d+%\|[^|]*\| *(\d+)/(\d+)", capsys.readouterr().err)[-1] == ("4", "4")
+    bench.main(["--envs", "2", "--seconds", "0.05", "--repeats", "1", "--out", str(tmp_path / "k.json")])
+    assert re.findall(r"bench kinematic: +\d+%\|[^|]*\| *(\d+)/(\d+)", capsys.readouterr().err)[-1] == ("3", "3")

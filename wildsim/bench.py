@@ -64,11 +64,13 @@ def _window(sim: Simulator, actions: np.ndarray, seconds: float, k0: int, tally:
     return k * sim.n_envs / clock.elapsed, k, counts
 
 
-def steps_per_second(n_envs: int, seconds: float, repeats: int, behaviour: str = "crw", seed: int = 0) -> dict:
+def steps_per_second(n_envs: int, seconds: float, repeats: int, behaviour: str = "crw", seed: int = 0,
+                     progress=None) -> dict:
     """Env-steps/s with and without line-of-sight rays, in alternating windows of about ``seconds``.
 
     Alternating the two simulators window by window lets both see the same machine load, so the
-    ratio of their rates is meaningful on a noisy shared machine; medians over ``repeats`` windows.
+    ratio of their rates is meaningful on a noisy shared machine; medians over ``repeats`` windows. ``progress()``:
+    called after each window.
     """
     sims = {los: Simulator(resolve("paper-single", behaviour=behaviour, line_of_sight=los), n_envs=n_envs, seed=seed)
             for los in (True, False)}
@@ -84,6 +86,8 @@ def steps_per_second(n_envs: int, seconds: float, repeats: int, behaviour: str =
             rates[los].append(rate)
             steps[los] += k
             resets[los] += counts.ended
+            if progress:
+                progress()
     ratios = [a / b for a, b in zip(rates[True], rates[False], strict=True)]
 
     def record(los: bool) -> dict:
@@ -126,8 +130,8 @@ def raw_physics_rate(sim: Simulator, seconds: float) -> float:
             return k * fl.substeps * fl.n_envs / dt
 
 
-def dynamic(n_envs: int, seconds: float, repeats: int, n_threads: int, seed: int = 0, overrides: dict | None = None
-            ) -> dict:
+def dynamic(n_envs: int, seconds: float, repeats: int, n_threads: int, seed: int = 0, overrides: dict | None = None,
+            progress=None) -> dict:
     """Dynamic fidelity: env-steps/s (paper-single, CRW, uniform random actions, rays, auto-resets), alternating
     window by window with the raw ``mj_step`` rate of the same flight model, so the physical limit (raw rate /
     physics steps per env step) and the env's fraction of it are measured under the same load."""
@@ -146,6 +150,8 @@ def dynamic(n_envs: int, seconds: float, repeats: int, n_threads: int, seed: int
         failures = {key: n + counts.sums[key] for key, n in failures.items()}
         raw_rates.append(raw_physics_rate(sim, seconds))
         fractions.append(env_rates[-1] / (raw_rates[-1] / sim.flight.substeps))
+        if progress:
+            progress(2)
     raw = statistics.median(raw_rates)
     return {"n_envs": n_envs, "n_threads": n_threads, "env_steps_per_s": statistics.median(env_rates),
             "windows": env_rates, "raw_mj_steps_per_s": raw, "raw_windows": raw_rates,
@@ -157,7 +163,7 @@ def dynamic(n_envs: int, seconds: float, repeats: int, n_threads: int, seed: int
 
 
 def dynamic_threads(n_envs: int, seconds: float, repeats: int, thread_counts: list[int], seed: int = 0,
-                    overrides: dict | None = None) -> dict:
+                    overrides: dict | None = None, progress=None) -> dict:
     """Dynamic fidelity env-steps/s for several MuJoCo batch thread counts (0: all CPUs), one simulator each,
     measured in alternating windows (one window of each count in turn, ``repeats`` rounds) so that every count
     sees the same load on a shared machine; medians, and each count's ratio to the first one's median, and the
@@ -177,6 +183,8 @@ def dynamic_threads(n_envs: int, seconds: float, repeats: int, thread_counts: li
             rate, k, _ = _window(sim, actions, seconds, steps[t])
             rates[t].append(rate)
             steps[t] += k
+            if progress:
+                progress()
     base = thread_counts[0]
     return {"n_envs": n_envs, "cpus": cpus, "baseline_threads": base, "threads": [
         {"n_threads": t, "threads_used": t or cpus, "env_steps_per_s": statistics.median(rates[t]),
@@ -215,6 +223,11 @@ def main(argv: list[str] | None = None) -> dict:
         out = args.out or files.fresh_folder("bench") / "soak.json"
         return write_result(out, {"benchmark": "wildsim.bench --soak", "machine": machine(), "time": utc_now()}
                             | soak(*args.soak_steps))
+    from tqdm import tqdm
+
+    def bar(windows: int):  # one bar over every timed window (stderr)
+        return tqdm(total=windows, desc=f"bench {args.fidelity}", unit="window", dynamic_ncols=True)
+
     if args.fidelity == "dynamic":
         out = args.out or files.fresh_folder("bench") / "dynamic.json"
         result = {"benchmark": "wildsim.bench --fidelity dynamic",
@@ -223,21 +236,27 @@ def main(argv: list[str] | None = None) -> dict:
         if len(args.threads) > 1:
             result["benchmark"] += " --threads " + " ".join(map(str, args.threads))
             result["thread_counts"] = []
-            for n in args.envs or [256]:
-                r = dynamic_threads(n, args.seconds, args.repeats, args.threads, overrides=parse_overrides(args.set))
-                result["thread_counts"].append(r)
-                print(f"n_envs={n:4d}: " + "; ".join(f"{t['n_threads']} threads ({t['threads_used']} used) "
-                                                     f"{t['env_steps_per_s']:9,.0f} env-steps/s"
-                                                     for t in r["threads"]))
+            envs = args.envs or [256]
+            with bar(len(envs) * args.repeats * len(args.threads)) as b:
+                for n in envs:
+                    r = dynamic_threads(n, args.seconds, args.repeats, args.threads,
+                                        overrides=parse_overrides(args.set), progress=b.update)
+                    result["thread_counts"].append(r)
+                    b.write(f"n_envs={n:4d}: " + "; ".join(f"{t['n_threads']} threads ({t['threads_used']} used) "
+                                                         f"{t['env_steps_per_s']:9,.0f} env-steps/s"
+                                                         for t in r["threads"]))
             return write_result(out, result)
-        for n in args.envs or [1, 64, 256]:
-            r = dynamic(n, args.seconds, args.repeats, args.threads[0], overrides=parse_overrides(args.set))
-            r["overrides"] = args.set
-            result["envs"].append(r)
-            print(f"n_envs={n:4d}: {r['env_steps_per_s']:9,.0f} env-steps/s; raw mj_step "
-                  f"{r['raw_mj_steps_per_s']:9,.0f}/s / {r['physics_steps_per_env_step']} = limit "
-                  f"{r['physical_limit_env_steps_per_s']:9,.0f}; fraction {r['fraction_of_physical_limit']:.2f}; "
-                  f"{r['physics_failures']} physics failures")
+        envs = args.envs or [1, 64, 256]
+        with bar(len(envs) * args.repeats * 2) as b:
+            for n in envs:
+                r = dynamic(n, args.seconds, args.repeats, args.threads[0], overrides=parse_overrides(args.set),
+                            progress=b.update)
+                r["overrides"] = args.set
+                result["envs"].append(r)
+                b.write(f"n_envs={n:4d}: {r['env_steps_per_s']:9,.0f} env-steps/s; raw mj_step "
+                        f"{r['raw_mj_steps_per_s']:9,.0f}/s / {r['physics_steps_per_env_step']} = limit "
+                        f"{r['physical_limit_env_steps_per_s']:9,.0f}; fraction {r['fraction_of_physical_limit']:.2f}; "
+                        f"{r['physics_failures']} physics failures")
         return write_result(out, result)
     result = {
         "benchmark": "wildsim.bench", "fidelity": args.fidelity,
@@ -246,13 +265,16 @@ def main(argv: list[str] | None = None) -> dict:
         "time": utc_now(),
         "envs": [],
     }
-    for n in args.envs or [1, 64, 256, 1024]:
-        r = steps_per_second(n, args.seconds, args.repeats)
-        r["bare_rays_per_s"] = ray_rate(n, args.seconds)["rays_per_s"]
-        result["envs"].append(r)
-        print(f"n_envs={n:5d}: {r['with_rays']['env_steps_per_s']:10,.0f} env-steps/s with rays, "
-              f"{r['without_rays']['env_steps_per_s']:10,.0f} without (ratio {r['ratio_with_to_without']:.2f}); "
-              f"bare rays {r['bare_rays_per_s']:11,.0f}/s")
+    envs = args.envs or [1, 64, 256, 1024]
+    with bar(len(envs) * (2 * args.repeats + 1)) as b:
+        for n in envs:
+            r = steps_per_second(n, args.seconds, args.repeats, progress=b.update)
+            r["bare_rays_per_s"] = ray_rate(n, args.seconds)["rays_per_s"]
+            b.update()
+            result["envs"].append(r)
+            b.write(f"n_envs={n:5d}: {r['with_rays']['env_steps_per_s']:10,.0f} env-steps/s with rays, "
+                    f"{r['without_rays']['env_steps_per_s']:10,.0f} without (ratio {r['ratio_with_to_without']:.2f}); "
+                    f"bare rays {r['bare_rays_per_s']:11,.0f}/s")
     return write_result(args.out or files.fresh_folder("bench") / "kinematic.json", result)
 
 
