@@ -8,7 +8,7 @@ snapshots (:func:`snapshot`, plain dicts of copied arrays for one env), then dra
     layout = ObsLayout(cfg.n_drones, cfg.n_animals)
     sim, snaps = record_episode(cfg, lambda obs: baselines.act(obs, layout), seed=42)
     with EpisodeRenderer(sim.model, sim.ids) as r:
-        write_video(r.frames(snaps), "episode.mp4", fps=10)
+        write_video(r.frames(snaps), "episode.mp4", fps=30)
 
 Frame ``k`` shows the state after env step ``k`` (``k = 1 .. T`` for an episode of ``T`` steps, the
 terminal step included: the rollout runs the simulator with ``autoreset=False``), so a full truncated
@@ -16,7 +16,8 @@ episode gives exactly ``world.max_steps`` = 2048 frames.
 
 Speed (software GL, llvmpipe on CPU): the renderer draws on its own copy of the model with MSAA off
 and the floor's rendering grid coarsened (``floor_grid``); both are rendering-only settings that do
-not change the look of the flat textured ground (see :class:`EpisodeRenderer`).
+not change the look of the flat textured ground (see :class:`EpisodeRenderer`). Its overlay (markers, trails,
+the top-down inset, boxes) is drawn from the snapshots alone, in the rendering copy: the simulator is never touched.
 """
 
 from __future__ import annotations
@@ -775,7 +776,7 @@ class EpisodeRenderer:
 # Video.
 
 
-def write_video(frames: Iterable[np.ndarray], path: str | Path, fps: float = 10, preset: str | None = "veryfast"
+def write_video(frames: Iterable[np.ndarray], path: str | Path, fps: float = 30, preset: str | None = "veryfast"
                 ) -> Path:
     """Encode (H, W, 3) uint8 frames to an H.264 ``.mp4`` (mediapy + the imageio-ffmpeg binary).
 
