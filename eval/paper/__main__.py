@@ -4,6 +4,7 @@
     python -m eval.paper --budget small --out results/paper/small   # what this machine finishes; committed
     python -m eval.paper --budget paper --list               # the paper's budgets: cells and CPU-hours, no run
     python -m eval.paper --budget paper --scheduler tcp://HOST:8786  # on a dask cluster
+    python -m eval.paper --budget small --experiments transfer --data data/processed/bats --fit-set bats:poi_eps_m=100
 
 Writes ``<out>/cells/<cell>/`` (one folder per cell, with its log), ``<out>/tables/``, ``<out>/figures/`` (PNG and
 the data behind each as parquet) and ``<out>/REPORT.md`` (default ``outputs/paper/<budget>``, untracked). A re-run
@@ -39,13 +40,24 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--workers", type=int, default=None, help="processes for local and dask-local (default: CPUs)")
     ap.add_argument("--only", default=None, help="run only the cells whose names start with this (and what they "
                                                  "need)")
+    ap.add_argument("--data", nargs="+", default=None, metavar="FOLDER",
+                    help="processed track folders of the transfer experiment (python -m wildsim.data.ingest; every "
+                         "dask worker reads them from its own disk at the same path; default: every folder with an "
+                         f"ingest.json under {P.PROCESSED}/)")
+    ap.add_argument("--fit-set", nargs="+", default=[], metavar="DATASET:KEY=VALUE",
+                    help="a fit setting (wildsim.data.fit.FitConfig field) of one dataset's fit cell, e.g. "
+                         "bats:poi_eps_m=100 (the bats' published fit)")
     ap.add_argument("--list", action="store_true", help="print the plan (cells, CPU-hours) and exit")
     args = ap.parse_args(argv)
     experiments = tuple(e for e in args.experiments.split(",") if e)
     try:
-        cells = P.plan(args.budget, experiments)
+        data = P.datasets(args.data, args.fit_set) if "transfer" in experiments else []
+        cells = P.plan(args.budget, experiments, data)
     except ValueError as e:
         raise SystemExit(str(e)) from None
+    if "transfer" in experiments and not data:
+        print(f"transfer: skipped, no processed dataset under {P.PROCESSED}/ (a folder with ingest.json); make one "
+              f"with python -m wildsim.data.ingest <csv> --out {P.PROCESSED}/<name> (docs/real-tracks.md)")
     if args.only:
         cells = needed(cells, args.only)
     if args.workers is not None and args.workers < 1:
@@ -72,7 +84,7 @@ def main(argv: list[str] | None = None) -> None:
     finally:
         engine.close()
     command = "python -m eval.paper " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
-    path = report.write(out, args.budget, experiments, outcome, time.perf_counter() - t0, command)
+    path = report.write(out, args.budget, experiments, outcome, time.perf_counter() - t0, command, data)
     print(f"{len(outcome.done)} cells run, {len(outcome.skipped)} reused, {len(outcome.failed)} failed; wrote {path}")
     for name, err in outcome.failed.items():
         print(f"  failed: {name}: {err} (see {out}/cells/{name}/error.txt)")

@@ -4,6 +4,10 @@ it makes goes back in the result, so a worker needs no shared filesystem.
 
 * ``train``: one training run (``train.<algo>``) in a temporary folder; returns ``best.pt``, ``config.json``,
   ``summary.json`` and ``eval.csv``.
+* ``train_fitted``: ``train`` on the fitted prior of its one dependency, a ``fit`` cell: its preset written to a
+  temporary file for ``--set species=<file>`` and ``--behaviour`` its best-fitting model (known only once it ran);
+* ``fit``: ``wildsim.data.fit`` of the four models to a processed track folder's train split (read from the
+  worker's own disk); returns the preset ``fitted.json``, its report and histograms, and the fit scores;
 * ``evaluate``: one policy (the baseline, or the run of its one dependency) on paired episodes (seeds
   ``first_seed``..); returns the per-episode rows as ``episodes.parquet`` and their summary.
 * ``figure``: one of ``eval.paper.figures``' figures from its dependencies' results; returns the PNG and the data
@@ -33,13 +37,57 @@ def _plain(x):
     return x
 
 
-def train(params: dict, inputs: dict) -> dict:
-    """``params``: ``algo`` and ``args`` (the learner's command line, without ``--runs``/``--name``)."""
-    module = importlib.import_module(f"wildsim.train.{params['algo']}")
+def _train(algo: str, args: list[str]) -> dict:
+    module = importlib.import_module(f"wildsim.train.{algo}")
     with tempfile.TemporaryDirectory() as tmp:
-        run = Path(module.main([*params["args"], "--runs", tmp, "--name", "run", "--no-progress"]))
+        run = Path(module.main([*args, "--runs", tmp, "--name", "run", "--no-progress"]))
         blobs = {name: (run / name).read_bytes() for name in RUN_FILES if (run / name).is_file()}
     return {"data": {"summary": _plain(json.loads(blobs["summary.json"]))}, "files": blobs}
+
+
+def train(params: dict, inputs: dict) -> dict:
+    """``params``: ``algo`` and ``args`` (the learner's command line, without ``--runs``/``--name``)."""
+    return _train(params["algo"], params["args"])
+
+
+def train_fitted(params: dict, inputs: dict) -> dict:
+    """``params``: ``algo``, ``args`` (without ``--behaviour``) and ``fit``, the name of the ``fit`` cell among the
+    inputs, whose preset is the species (``--set species=<file>``) and whose best model the behaviour."""
+    fit = inputs[params["fit"]]
+    args = list(params["args"])
+    with tempfile.TemporaryDirectory() as tmp:
+        preset = Path(tmp) / "fitted.json"
+        preset.write_bytes(fit["files"]["fitted.json"])
+        if "--set" in args:
+            args.insert(args.index("--set") + 1, f"species={preset}")
+        else:
+            args += ["--set", f"species={preset}"]
+        result = _train(params["algo"], ["--behaviour", fit["data"]["best"], *args])
+    result["data"]["fitted_behaviour"] = fit["data"]["best"]
+    return result
+
+
+def fit(params: dict, inputs: dict) -> dict:
+    """``params``: ``folder`` (a processed track folder on this worker's disk), ``split`` and ``fit`` (FitConfig
+    fields); ``source_sha256`` must match the folder's (the data the plan was made for)."""
+    import dataclasses
+
+    from wildsim.data import fit as wfit
+    from wildsim.data.movebank import load_processed
+
+    record = load_processed(params["folder"])[3]
+    if record["source_sha256"] != params["source_sha256"]:
+        raise RuntimeError(f"{params['folder']}: ingested from another file (SHA-256 {record['source_sha256'][:12]}..) "
+                           f"than the plan's ({params['source_sha256'][:12]}..); plan again")
+    cfg = dataclasses.replace(wfit.FitConfig(), split=params["split"], **params["fit"])
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "fitted.json"
+        preset = wfit.run(params["folder"], out, cfg, report=Path(tmp) / "fit.md")
+        blobs = {name: (Path(tmp) / name).read_bytes() for name in ("fitted.json", "fit.md", "fit.png")
+                 if (Path(tmp) / name).is_file()}
+    f = preset["fit"]
+    return {"data": _plain({"best": f["best"], "scores": f["scores"], "split": f["split"],
+                            "source_sha256": f["source_sha256"], "fixes": f["fixes"]}), "files": blobs}
 
 
 def evaluate(params: dict, inputs: dict) -> dict:
@@ -67,11 +115,14 @@ def evaluate(params: dict, inputs: dict) -> dict:
 
 
 def figure(params: dict, inputs: dict) -> dict:
-    """``params``: ``kind`` (a function of ``eval.paper.figures``) and its own parameters."""
+    """``params``: ``kind`` (a function of ``eval.paper.figures``) and its own parameters; the files are named
+    ``<kind>.png`` and ``.parquet``, or ``<kind>_<dataset>`` for a figure of one dataset."""
     from wildsim.eval.paper import figures
 
     png, table = getattr(figures, params["kind"])(params, inputs)
     buf = io.BytesIO()
-    pd.DataFrame(table).to_parquet(buf, index=False)
-    return {"data": {"kind": params["kind"], "rows": int(len(table))},
-            "files": {f"{params['kind']}.png": png, f"{params['kind']}.parquet": buf.getvalue()}}
+    frame = pd.DataFrame(table)
+    frame.to_parquet(buf, index=False)
+    stem = params["kind"] + (f"_{params['dataset']}" if "dataset" in params else "")
+    return {"data": {"kind": params["kind"], "rows": int(len(frame))},
+            "files": {f"{stem}.png": png, f"{stem}.parquet": buf.getvalue()}}

@@ -6,6 +6,8 @@ data behind the figure, saved beside it as parquet by ``eval.paper.cells.figure`
 * ``pareto``: monitoring (distance) reward against disturbance penalty over a sweep of ``reward.alpha``, the
   Pareto-optimal points and a fitted frontier ``y = c (1 - exp(-k x))``;
 * ``resource_map``: one episode's encounter-probability map with its points of interest;
+* ``sac_vs_gps``: SAC trained on a dataset's fitted prior against SAC trained on its train-split GPS tracks, on the
+  same test-split episodes: split violins of total reward, monitoring (distance) reward and disturbance penalty;
 * ``disturbance_field``: the static disturbance of a hovering drone beside a standing animal: the distance gate,
   the vertical-angle term and the disturbance over (horizontal distance, height).
 """
@@ -160,3 +162,47 @@ def disturbance_field(params: dict, inputs: dict) -> tuple[bytes, dict]:
     table = {"rho_m": rho.ravel().tolist(), "z_m": z.ravel().tolist(), "gate": gate.ravel().tolist(),
              "delta": delta.ravel().tolist()}
     return _png(fig), table
+
+
+SAC_VS_GPS_METRICS = {"total_reward": "total reward", "distance_reward": "monitoring (distance) reward",
+                      "disturbance_penalty": "disturbance penalty"}
+
+
+def sac_vs_gps(params: dict, inputs: dict) -> tuple[bytes, dict]:
+    """``params``: ``dataset``, ``budget`` and the evaluation cells of SAC on the fitted prior (``fitted``) and on
+    the GPS tracks (``gps``), one per seed, all on the same episodes; each side pools its seeds' episodes."""
+    frames = []
+    for kind in ("fitted", "gps"):
+        for run, name in enumerate(params[kind]):
+            df = pd.read_parquet(io.BytesIO(inputs[name]["files"]["episodes.parquet"]))
+            frames.append(df[["seed", *SAC_VS_GPS_METRICS]].assign(trained_on=kind, run=run))
+    df = pd.concat(frames, ignore_index=True)
+    sides = {"fitted": ("SAC on the fitted prior", "tab:orange"), "gps": ("SAC on GPS tracks (train split)",
+                                                                           "tab:cyan")}
+    fig, axes = plt.subplots(1, len(SAC_VS_GPS_METRICS), figsize=(4.2 * len(SAC_VS_GPS_METRICS), 3.8))
+    for ax, (metric, label) in zip(axes, SAC_VS_GPS_METRICS.items(), strict=True):
+        for kind, (text, colour) in sides.items():
+            x = df.loc[df.trained_on == kind, metric].astype(float).to_numpy()
+            if len(x) < 2 or np.ptp(x) == 0:  # a violin needs spread: a line at the value
+                ax.hlines(x.mean(), -0.3 if kind == "fitted" else 0.0, 0.0 if kind == "fitted" else 0.3,
+                          color=colour, lw=2, label=f"{text} (n={len(x)})")
+                continue
+            v = ax.violinplot([x], positions=[0.0], widths=0.6, showmeans=True, showextrema=False)
+            for body in v["bodies"]:  # the left half for the fitted prior, the right for GPS
+                verts = body.get_paths()[0].vertices
+                verts[:, 0] = np.clip(verts[:, 0], -np.inf, 0.0) if kind == "fitted" else np.clip(verts[:, 0], 0.0,
+                                                                                                   np.inf)
+                body.set_facecolor(colour)
+                body.set_edgecolor("k")
+                body.set_alpha(0.7)
+                body.set_label(f"{text} (n={len(x)})")
+            v["cmeans"].set_color(colour)
+        ax.set_xticks([])
+        ax.set_xlim(-0.45, 0.45)
+        ax.set_ylabel(f"{label} per episode")
+        ax.set_title(label, fontsize=10)
+        ax.grid(alpha=0.3, axis="y")
+    axes[0].legend(fontsize=7, loc="lower left")
+    fig.suptitle(f"{params['dataset']}: SAC on the fitted prior vs SAC on GPS tracks, the same test-split "
+                 f"episodes (budget {params['budget']})", fontsize=11)
+    return _png(fig), df.to_dict("list")

@@ -8,7 +8,10 @@ Experiments (names for ``--experiments``):
   D1/D2/D3 (mixed teams dealt at random each episode), MAPPO and the fleet baseline;
 * ``fleets`` (Tables 3 and 4): 1, 2 and 3 D2 drones on one animal; 1:1, 2:2 and 3:3 drones to animals;
 * ``pareto`` (the Pareto figure): PPO trained and evaluated over a sweep of ``reward.alpha``, and the baseline;
-* ``maps`` (the resource-map and disturbance-field figures).
+* ``maps`` (the resource-map and disturbance-field figures);
+* ``transfer`` (Tables 6-8, the SAC-vs-GPS figure): the synthetic experiment's policies (planned with it) on the
+  replayed test-split tracks of every processed dataset (``datasets``), the baseline on the same episodes, a fit of
+  the four models to each dataset's train split, SAC trained on the fitted prior and on the train-split tracks.
 
 Fleet cells use ``world.drone_spawn=spread`` throughout (three drones sharing an animal cannot be spawned the
 authors' way, ``docs/paper-differences.md``), and the one-drone ``paper-multi`` reward (the authors' switch), so the
@@ -25,7 +28,7 @@ from pathlib import Path
 from wildsim import config as wcfg
 from wildsim.eval.sweep import Cell
 
-EXPERIMENTS = ("synthetic", "sensing", "fleets", "pareto", "maps")
+EXPERIMENTS = ("synthetic", "sensing", "fleets", "pareto", "maps", "transfer")
 BEHAVIOURS = ("crw", "ee", "poi", "lpoi")
 LEARNERS = ("ppo", "sac", "dqn")
 TEAMS = tuple(",".join(t) for t in itertools.combinations_with_replacement(("D1", "D2", "D3"), 3))
@@ -50,6 +53,8 @@ class Budget:
     pareto_steps: int = 2_000_000  # PPO per alpha
     args: dict = field(default_factory=dict)  # extra learner arguments per learner
     overrides: tuple[str, ...] = ()  # env overrides of every cell (smoke: short episodes)
+    fit: dict = field(default_factory=dict)  # wildsim.data.fit.FitConfig fields of the transfer fits (default: its)
+    transfer_seeds: tuple[int, ...] | None = None  # seeds of SAC on the fitted prior and on GPS (default: seeds)
 
 
 BUDGETS = {
@@ -63,7 +68,8 @@ BUDGETS = {
               "dqn": ["--num-envs", "8", "--learning-starts", "256", "--eval-every", "256", "--eval-episodes", "2"],
               "mappo": ["--num-envs", "16", "--steps-per-env", "32", "--epochs", "1", "--minibatch", "128",
                         "--eval-every", "512", "--eval-episodes", "2"]},
-        overrides=("world.max_steps=64",)),
+        overrides=("world.max_steps=64",), transfer_seeds=(1,),
+        fit={"sim_steps": 500, "sim_paths": 2, "search_paths": 50, "motion_rounds": 2, "speed_rounds": 1}),
     "small": Budget(
         "small", seeds=(1, 2), fleet_seeds=(1,), episodes=100,
         steps={"ppo": 500_000, "sac": 40_000, "dqn": 200_000, "mappo": 200_000}, alphas=(0.25, 0.55, 0.85),
@@ -170,9 +176,103 @@ def maps() -> list[Cell]:
                  {"kind": "disturbance_field", "disturbance": wcfg.to_dict(cfg)["disturbance"]})]
 
 
-def plan(budget: str, experiments: tuple[str, ...] = EXPERIMENTS) -> list[Cell]:
+PROCESSED = Path("data/processed")  # where ``python -m wildsim.data.ingest`` writes by convention
+GPS_LEARNER = "sac"  # trained on the fitted prior and on the GPS tracks (the paper's sac_vs_gps figure)
+
+
+@dataclass(frozen=True)
+class Dataset:
+    """A processed track folder of the transfer experiment: its name (the folder's, in cell names), the folder as
+    workers read it, the SHA-256 of the file it was ingested from (in the cells' params: new data, new ids) and the
+    fit overrides (``--fit-set``)."""
+
+    name: str
+    folder: str
+    source_sha256: str
+    fit: dict = field(default_factory=dict)
+
+
+def datasets(folders: list[str] | None = None, fit_sets: list[str] = ()) -> list[Dataset]:
+    """The datasets of ``folders`` (default: every ingested folder, one with ``ingest.json``, under
+    ``data/processed/``), with ``fit_sets`` (``DATASET:KEY=VALUE``) as their fit overrides; ``ValueError`` naming
+    the option for a folder that is not ingested, a duplicate name or a fit override of no dataset."""
+    if folders is None:
+        folders = [str(p.parent) for p in sorted(PROCESSED.glob("*/ingest.json"))]
+    out = []
+    for f in folders:
+        record = Path(f) / "ingest.json"
+        try:
+            sha = json.loads(record.read_text())["source_sha256"]
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            raise ValueError(f"--data {f}: not an ingested track folder ({type(e).__name__} reading {record}); "
+                             f"make one with python -m wildsim.data.ingest <csv> --out {f}") from None
+        out.append(Dataset(Path(f).resolve().name, str(f), str(sha)))
+    names = [d.name for d in out]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ValueError(f"--data: two folders named {', '.join(dup)} (the folder's name names its cells)")
+    fits: dict[str, list[str]] = {}
+    for item in fit_sets:
+        name, sep, kv = item.partition(":")
+        if not sep or "=" not in kv:
+            raise ValueError(f"--fit-set {item!r}: expected DATASET:KEY=VALUE, e.g. bats:poi_eps_m=100")
+        if name not in names:
+            raise ValueError(f"--fit-set {item!r}: no dataset {name!r}; datasets are {', '.join(names) or 'none'}")
+        fits.setdefault(name, []).append(kv)
+    return [Dataset(d.name, d.folder, d.source_sha256, _overrides(fits.get(d.name, []))) for d in out]
+
+
+def _replay(ds: Dataset, split: str) -> list[str]:
+    return [f"replay.data={ds.folder}", f"replay.split={split}"]
+
+
+def transfer_eval(name: str, budget: Budget, policy: str, label: str, ds: Dataset) -> Cell:
+    """``policy`` on the dataset's replayed test-split tracks: the same ``budget.episodes`` episodes for all."""
+    c = eval_cell(name, budget, policy, label, "paper-single", "replay", [])
+    params = c.params | {"overrides": c.params["overrides"] | {"replay.data": ds.folder, "replay.split": "test"},
+                         "source_sha256": ds.source_sha256}
+    return Cell(name, c.fn, params, c.deps)
+
+
+def transfer(budget: Budget, sources: list[list], data: list[Dataset]) -> list[Cell]:
+    """Per dataset: its fit, the baseline and every synthetic run (``sources``: [train cell, algo, prior, seed]) on
+    its test tracks, SAC on its fitted prior and on its train-split tracks with their evaluations, and the
+    SAC-vs-GPS figure."""
+    cells = []
+    algo = GPS_LEARNER
+    for ds in data:
+        fit = f"transfer/fit/{ds.name}"
+        cells.append(Cell(fit, "wildsim.eval.paper.cells:fit", {"folder": ds.folder, "source_sha256": ds.source_sha256,
+                                                                 "split": "train", "fit": budget.fit | ds.fit}))
+        cells.append(transfer_eval(f"transfer/eval/baseline/{ds.name}", budget, "baseline", "baseline", ds))
+        for t, a, prior, s in sources:
+            cells.append(transfer_eval(f"transfer/eval/{a}/{prior}/s{s}/{ds.name}", budget, t, a, ds))
+        evals = {"fitted": [], "gps": []}
+        for s in budget.transfer_seeds or budget.seeds:
+            common = ["--total-steps", str(budget.steps[algo]), "--seed", str(s), *budget.args.get(algo, [])]
+            t = f"transfer/train/{algo}/fitted/{ds.name}/s{s}"
+            cells.append(Cell(t, "wildsim.eval.paper.cells:train_fitted",
+                              {"algo": algo, "args": ["--preset", "paper-single", *common, *_sets(budget, [])],
+                               "fit": fit}, (fit,)))
+            g = f"transfer/train/{algo}/gps/{ds.name}/s{s}"
+            cells.append(Cell(g, "wildsim.eval.paper.cells:train",
+                              {"algo": algo, "args": ["--preset", "paper-single", "--animals",
+                                                      f"replay:{ds.folder}:train", *common, *_sets(budget, [])],
+                               "source_sha256": ds.source_sha256}))
+            for kind, run in (("fitted", t), ("gps", g)):
+                e = f"transfer/eval/{algo}/{kind}/s{s}/{ds.name}"
+                cells.append(transfer_eval(e, budget, run, f"{algo}-{kind}", ds))
+                evals[kind].append(e)
+        cells.append(Cell(f"figures/sac_vs_gps/{ds.name}", "wildsim.eval.paper.cells:figure",
+                          {"kind": "sac_vs_gps", "dataset": ds.name, "budget": budget.name, **evals},
+                          tuple(evals["fitted"] + evals["gps"])))
+    return cells
+
+
+def plan(budget: str, experiments: tuple[str, ...] = EXPERIMENTS, data: list[Dataset] | None = None) -> list[Cell]:
     """Every cell of the chosen experiments at ``budget``; a clear error naming the valid budgets and
-    experiments."""
+    experiments. ``transfer`` plans the synthetic experiment's training cells too, and runs on ``data`` (default:
+    ``datasets()``; none: no transfer cells)."""
     if budget not in BUDGETS:
         raise ValueError(f"--budget {budget!r}: unknown; budgets are {', '.join(BUDGETS)}")
     bad = [e for e in experiments if e not in EXPERIMENTS]
@@ -180,14 +280,18 @@ def plan(budget: str, experiments: tuple[str, ...] = EXPERIMENTS) -> list[Cell]:
         raise ValueError(f"--experiments: unknown {', '.join(bad)}; experiments are {', '.join(EXPERIMENTS)}")
     b = BUDGETS[budget]
     cells: list[Cell] = []
-    if "synthetic" in experiments:
-        cells += synthetic(b)
+    if "synthetic" in experiments or "transfer" in experiments:
+        syn = synthetic(b)
+        cells += syn if "synthetic" in experiments else [c for c in syn if c.name.startswith("synthetic/train/")]
     for drones, n in fleet_configs(b, experiments):
         cells += fleet(b, drones, n)
     if "pareto" in experiments:
         cells += pareto(b, {c.name for c in cells})
     if "maps" in experiments:
         cells += maps()
+    if "transfer" in experiments:
+        sources = next(c for c in syn if c.name == "figures/training_curves").params["runs"]
+        cells += transfer(b, sources, datasets() if data is None else data)
     return cells
 
 
