@@ -45,6 +45,7 @@ from wildsim.data.movebank import file_sha256
 from wildsim.data.replay import check_animals
 from wildsim.eval.evaluate import LABELS, compare, paired_test
 from wildsim.eval.paper import PAPER_TRANSFER
+from wildsim.eval.paper.reference import paper_best_prior
 from wildsim.eval.runs import train_run
 
 METRICS = ("total_reward", "distance_reward", "disturbance_penalty")
@@ -154,9 +155,8 @@ def tables(df: pd.DataFrame, labels: list[str], tests: dict, gps_tests: dict, fi
     for a, p in best_prior.items():
         ref = ""
         if paper:
-            theirs = {q: paper["total_reward"][f"{a}-{q}"] for q in animals.synthetic()}
-            q = max(theirs, key=lambda q: float(theirs[q].split(" ")[0]))
-            ref = f" {q.upper()} ({theirs[q]}) |"
+            q, theirs = paper_best_prior(paper, a)
+            ref = f" {q.upper()} ({theirs}) |"
         out.append(f"| {a.upper()} | {p.upper()} | " + " | ".join(cell(rows(f"{a}-{p}")[m]) for m in METRICS)
                    + f" |{ref}")
     learned = {p: sum(mean[f"{a}-{p}"] for a in budget.steps) / len(budget.steps) for p in animals.synthetic()}

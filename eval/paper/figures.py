@@ -179,7 +179,7 @@ def sac_vs_gps(params: dict, inputs: dict) -> tuple[bytes, dict]:
     df = pd.concat(frames, ignore_index=True)
     sides = {"fitted": ("SAC on the fitted prior", "tab:orange"), "gps": ("SAC on GPS tracks (train split)",
                                                                            "tab:cyan")}
-    fig, axes = plt.subplots(1, len(SAC_VS_GPS_METRICS), figsize=(4.2 * len(SAC_VS_GPS_METRICS), 3.8))
+    fig, axes = plt.subplots(1, len(SAC_VS_GPS_METRICS), figsize=(4.6 * len(SAC_VS_GPS_METRICS), 3.8))
     for ax, (metric, label) in zip(axes, SAC_VS_GPS_METRICS.items(), strict=True):
         for kind, (text, colour) in sides.items():
             x = df.loc[df.trained_on == kind, metric].astype(float).to_numpy()
@@ -196,13 +196,17 @@ def sac_vs_gps(params: dict, inputs: dict) -> tuple[bytes, dict]:
                 body.set_edgecolor("k")
                 body.set_alpha(0.7)
                 body.set_label(f"{text} (n={len(x)})")
-            v["cmeans"].set_color(colour)
-        ax.set_xticks([])
+            half = (-0.3, 0.0) if kind == "fitted" else (0.0, 0.3)
+            v["cmeans"].set_segments([[(half[0], x.mean()), (half[1], x.mean())]])  # the mean on its own half
+            v["cmeans"].set_color("k")
+        ax.set_xticks([-0.15, 0.15], ["fitted prior", "GPS tracks"])
         ax.set_xlim(-0.45, 0.45)
-        ax.set_ylabel(f"{label} per episode")
+        ax.set_ylabel(f"{label} (per episode)")
         ax.set_title(label, fontsize=10)
         ax.grid(alpha=0.3, axis="y")
-    axes[0].legend(fontsize=7, loc="lower left")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=8, bbox_to_anchor=(0.5, -0.06))
+    fig.tight_layout()
     fig.suptitle(f"{params['dataset']}: SAC on the fitted prior vs SAC on GPS tracks, the same test-split "
-                 f"episodes (budget {params['budget']})", fontsize=11)
+                 f"episodes (budget {params['budget']}; line: mean)", fontsize=11, y=1.03)
     return _png(fig), df.to_dict("list")

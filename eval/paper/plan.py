@@ -216,6 +216,11 @@ def datasets(folders: list[str] | None = None, fit_sets: list[str] = ()) -> list
         name, sep, kv = item.partition(":")
         if not sep or "=" not in kv:
             raise ValueError(f"--fit-set {item!r}: expected DATASET:KEY=VALUE, e.g. bats:poi_eps_m=100")
+        from wildsim.data.fit import FitConfig
+
+        if kv.split("=", 1)[0] not in FitConfig.__dataclass_fields__:
+            raise ValueError(f"--fit-set {item!r}: no fit setting {kv.split('=', 1)[0]!r}; they are "
+                             f"{', '.join(FitConfig.__dataclass_fields__)}")
         if name not in names:
             raise ValueError(f"--fit-set {item!r}: no dataset {name!r}; datasets are {', '.join(names) or 'none'}")
         fits.setdefault(name, []).append(kv)
@@ -295,12 +300,15 @@ def plan(budget: str, experiments: tuple[str, ...] = EXPERIMENTS, data: list[Dat
     return cells
 
 
+TRAIN_FNS = (":train", ":train_fitted")
+
+
 def estimate(cells: list[Cell], rates: dict[str, float]) -> dict:
     """Cell counts and the training CPU-hours of a plan: each training cell's steps over its learner's env-steps/s
     (``rates``, measured alone on one core). Evaluations are not counted: 100 episodes take well under a minute."""
     train_s = sum(int(c.params["args"][c.params["args"].index("--total-steps") + 1]) / rates[c.params["algo"]]
-                  for c in cells if c.fn.endswith(":train"))
-    return {"cells": len(cells), "train_cells": sum(c.fn.endswith(":train") for c in cells),
+                  for c in cells if c.fn.endswith(TRAIN_FNS))
+    return {"cells": len(cells), "train_cells": sum(c.fn.endswith(TRAIN_FNS) for c in cells),
             "eval_cells": sum(c.fn.endswith(":evaluate") for c in cells), "train_cpu_hours": train_s / 3600.0}
 
 

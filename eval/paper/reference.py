@@ -88,3 +88,15 @@ PAPER_TRANSFER = {
         "fit_mean": {"crw": 0.245, "ee": 0.265, "poi": 0.169, "lpoi": 0.140},
     },
 }
+
+
+def paper_best_prior(paper: dict | None, algo: str) -> tuple[str, str] | None:
+    """The paper's best unfitted prior of a learner (highest mean total reward in its Table 7) and that total
+    reward, from ``paper`` (one dataset's ``PAPER_TRANSFER``), or None where the paper has no such numbers."""
+    if paper is None:
+        return None
+    theirs = {k.split("-", 1)[1]: v for k, v in paper["total_reward"].items() if k.startswith(f"{algo}-")}
+    if not theirs:
+        return None
+    best = max(theirs, key=lambda q: float(theirs[q].split(" ")[0]))
+    return best, theirs[best]

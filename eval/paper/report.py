@@ -9,7 +9,9 @@ its seeds); different fleets see different episodes, so they are compared unpair
 
 from __future__ import annotations
 
+import itertools
 import json
+import math
 import shutil
 from pathlib import Path
 
@@ -19,7 +21,14 @@ from scipy import stats
 
 from wildsim import files
 from wildsim.eval.paper import plan as P
-from wildsim.eval.paper.reference import PAPER_ROWS, PAPER_TABLE3, PAPER_TABLE4, PAPER_TABLE5
+from wildsim.eval.paper.reference import (
+    PAPER_ROWS,
+    PAPER_TABLE3,
+    PAPER_TABLE4,
+    PAPER_TABLE5,
+    PAPER_TRANSFER,
+    paper_best_prior,
+)
 from wildsim.eval.sweep import Store
 
 ALPHA = 0.05  # significance level of the findings' tests
@@ -36,6 +45,10 @@ class Results:
 
     def has(self, name: str) -> bool:
         return (self.store.folder(name) / "result.json").is_file()
+
+    def data(self, name: str) -> dict | None:
+        """A finished cell's ``data``, or None."""
+        return json.loads((self.store.folder(name) / "result.json").read_text())["data"] if self.has(name) else None
 
     def episodes(self, name: str) -> pd.DataFrame:
         return pd.read_parquet(self.store.folder(name) / "episodes.parquet")
@@ -287,17 +300,193 @@ def finding_pareto(res: Results) -> list[tuple[str, str, str]]:
              f"frontier c={df.frontier_c.iloc[0]:.3f}, k={df.frontier_k.iloc[0]:.2f}")]
 
 
-NOT_IN_PLAN = [("Policies trained on synthetic priors transfer to real GPS tracks (Tables 6, 7)", "not run",
-                "the transfer experiment is not part of this plan yet (eval.transfer runs it on its own)"),
-               ("The better-fitting movement prior gives the better policy (Table 8)", "not run",
-                "needs the transfer experiment")]
+TRANSFER_CLAIMS = ("Policies trained on synthetic priors transfer to real GPS tracks (Tables 6, 7)",
+                   "The better-fitting movement prior gives the better policy (Table 8)")
+NO_DATA = (f"no processed dataset: make one with python -m wildsim.data.ingest <csv> --out {P.PROCESSED}/<name> "
+           "(docs/real-tracks.md), or name folders with --data")
+METRICS3 = ("total_reward", "distance_reward", "disturbance_penalty")
+
+
+def transfer_frames(res: Results, budget: P.Budget, ds: str) -> dict:
+    """One dataset's evaluations on its test tracks: ``baseline``, (learner, prior) pooled over seeds, (sac,
+    fitted), (sac, gps); and ``fit``, the fit cell's data (None if it has not run)."""
+    fr = {"baseline": res.pooled([f"transfer/eval/baseline/{ds}"]), "fit": res.data(f"transfer/fit/{ds}")}
+    for algo in P.LEARNERS:
+        for prior in budget.behaviours:
+            fr[algo, prior] = res.pooled([f"transfer/eval/{algo}/{prior}/s{s}/{ds}" for s in budget.seeds])
+    for kind in ("fitted", "gps"):
+        fr[P.GPS_LEARNER, kind] = res.pooled([f"transfer/eval/{P.GPS_LEARNER}/{kind}/s{s}/{ds}"
+                                              for s in budget.transfer_seeds or budget.seeds])
+    return fr
+
+
+def _mean(df: pd.DataFrame | None) -> float:
+    return float(df["total_reward"].mean()) if df is not None else float("nan")
+
+
+def best_priors(fr: dict, budget: P.Budget) -> dict[str, str]:
+    """Learner -> its prior with the highest mean total reward on the test tracks (among those evaluated)."""
+    out = {}
+    for algo in P.LEARNERS:
+        have = [p for p in budget.behaviours if fr[algo, p] is not None]
+        if have:
+            out[algo] = max(have, key=lambda p, a=algo: _mean(fr[a, p]))
+    return out
+
+
+def table6(frames: dict[str, dict], budget: P.Budget) -> str:
+    lines = ["| Dataset | Learner | Best prior | " + " | ".join(METRIC_LABELS[m] for m in METRICS3)
+             + " | The paper's best prior (total reward) |", "|---|---|---|" + "---|" * (len(METRICS3) + 1)]
+    for ds, fr in frames.items():
+        best = best_priors(fr, budget)
+        for algo in P.LEARNERS:
+            if algo not in best:
+                lines.append(f"| {ds} | {algo} | missing |" + " |" * (len(METRICS3) + 1))
+                continue
+            ref = paper_best_prior(PAPER_TRANSFER.get(ds), algo)
+            df = fr[algo, best[algo]]
+            lines.append(f"| {ds} | {algo} | {best[algo].upper()} | " + " | ".join(cell(df, m) for m in METRICS3)
+                         + f" | {f'{ref[0].upper()} ({ref[1]})' if ref else ''} |")
+    return "\n".join(lines)
+
+
+def _rows7(fr: dict, budget: P.Budget) -> list[tuple[str, str, pd.DataFrame | None]]:
+    best = (fr["fit"] or {}).get("best", "?").upper()
+    rows = [("baseline", "-", fr["baseline"])]
+    rows += [(a, p, fr[a, p]) for a in P.LEARNERS for p in budget.behaviours]
+    rows += [(P.GPS_LEARNER, f"fitted {best}", fr[P.GPS_LEARNER, "fitted"]),
+             (P.GPS_LEARNER, "GPS tracks (train split)", fr[P.GPS_LEARNER, "gps"])]
+    return rows
+
+
+def table7(frames: dict[str, dict], budget: P.Budget) -> str:
+    lines = []
+    for ds, fr in frames.items():
+        paper = PAPER_TRANSFER.get(ds)
+        lines += [f"**{ds}** (test-split tracks; Δ: paired difference of total reward against the baseline on the "
+                  "same episodes, mean; Wilcoxon p; episodes won)", "",
+                  "| Learner | Trained on | " + " | ".join(METRIC_LABELS[m] for m in METRICS3)
+                  + " | Δ total reward vs baseline |" + (" Total reward (paper) |" if paper else ""),
+                  "|---|---|" + "---|" * (len(METRICS3) + 1 + bool(paper))]
+        for algo, prior, df in _rows7(fr, budget):
+            vals = [cell(df, m) if df is not None else "missing" for m in METRICS3]
+            vs = (fmt_test(paired(fr["baseline"], df)) if algo != "baseline" and df is not None
+                  and fr["baseline"] is not None else "")
+            key = "baseline" if algo == "baseline" else f"{algo}-{prior}"
+            ref = f" {paper['total_reward'].get(key, '')} |" if paper else ""
+            lines.append(f"| {algo} | {prior.upper() if prior in budget.behaviours else prior} | "
+                         + " | ".join(vals) + f" | {vs} |{ref}")
+        lines.append("")
+    return "\n".join(lines).rstrip()
+
+
+def spearman(fit: list[float], learned: list[float]) -> dict:
+    """Spearman's rho of fit score (lower is better) against learned transfer reward, scipy's p (t approximation)
+    and the exact permutation p (two-sided, every ordering; <= 8 priors): rho < 0 means the better fit gave the
+    better policy."""
+    n = len(fit)
+    if n < 3 or len(set(fit)) < 2 or len(set(learned)) < 2:
+        return {"n": n, "rho": float("nan"), "p": float("nan"), "p_exact": float("nan")}
+    r = stats.spearmanr(fit, learned)
+    rho = float(r.statistic)
+    exact = float("nan")
+    if n <= 8:
+        perms = [stats.spearmanr(fit, q).statistic for q in itertools.permutations(learned)]
+        exact = float(np.mean([abs(x) >= abs(rho) - 1e-12 for x in perms]))
+    return {"n": n, "rho": rho, "p": float(r.pvalue), "p_exact": exact}
+
+
+def table8(frames: dict[str, dict], budget: P.Budget) -> tuple[str, dict]:
+    """Fit score of each prior beside the mean transfer reward of the learners trained on it, per dataset, and the
+    rank correlation."""
+    lines, tests = [], {}
+    for ds, fr in frames.items():
+        paper = PAPER_TRANSFER.get(ds)
+        scores = (fr["fit"] or {}).get("scores", {})
+        lines += [f"**{ds}** (fit score: the mean of the four scores of `wildsim.data.fit` on the train split, lower "
+                  "is better; learned performance: the mean over DQN, PPO and SAC of their mean total reward on the "
+                  "test tracks, seeds pooled)", "",
+                  "| Prior | Fit score (mean) | Learned performance |"
+                  + (" Fit (paper) | Learned (paper) |" if paper else ""), "|---|---|---|" + "---|---|" * bool(paper)]
+        fit, learned = [], []
+        for p in budget.behaviours:
+            f = (scores.get(p) or {}).get("mean")
+            runs = [fr[a, p] for a in P.LEARNERS]
+            mean = float(np.mean([_mean(d) for d in runs])) if all(d is not None for d in runs) else None
+            if f is not None and mean is not None:
+                fit.append(float(f))
+                learned.append(mean)
+            ref = f" {paper['fit_mean'][p]:.3f} | {paper['learned_performance'][p]:.3f} |" if paper else ""
+            lines.append(f"| {p.upper()} | {'missing' if f is None else f'{f:.3f}'} | "
+                         f"{'missing' if mean is None else f'{mean:.3f}'} |{ref}")
+        t = tests[ds] = spearman(fit, learned)
+        lines += ["", f"Spearman's rank correlation of fit score and learned performance over {t['n']} priors: "
+                  + (f"rho = {t['rho']:+.2f} (scipy p = {t['p']:.2g}; exact permutation p = {t['p_exact']:.2g}); "
+                     if np.isfinite(t["rho"]) else "undefined (fewer than 3 priors or no spread); ")
+                  + "a negative rho means the better-fitting prior gave the better policy."
+                  + (f" With {t['n']} priors the test has little power: the smallest exact two-sided p is "
+                     f"2/{math.factorial(t['n'])} = {2 / math.factorial(t['n']):.2g}"
+                     + (", so no order of them is significant at 0.05." if 2 / math.factorial(t["n"]) > ALPHA
+                        else ".") if t["n"] >= 3 else ""), ""]
+    return "\n".join(lines).rstrip(), tests
+
+
+def sac_vs_gps_table(frames: dict[str, dict]) -> tuple[str, dict]:
+    a = P.GPS_LEARNER.upper()
+    lines = [f"{a} trained on the GPS tracks (train split) minus {a} trained on the fitted prior, paired on the same "
+             "test-split episodes (mean; Wilcoxon p; episodes where GPS is higher):", "",
+             "| Dataset | " + " | ".join(METRIC_LABELS[m] for m in METRICS3) + " |", "|---|" + "---|" * len(METRICS3)]
+    tests = {}
+    for ds, fr in frames.items():
+        f, g = fr[P.GPS_LEARNER, "fitted"], fr[P.GPS_LEARNER, "gps"]
+        if f is None or g is None:
+            lines.append(f"| {ds} |" + " missing |" * len(METRICS3))
+            continue
+        tests[ds] = {m: paired(f, g, m) for m in METRICS3}
+        lines.append(f"| {ds} | " + " | ".join(fmt_test(tests[ds][m]) for m in METRICS3) + " |")
+    return "\n".join(lines), tests
+
+
+def findings_transfer(frames: dict[str, dict], t8: dict, budget: P.Budget) -> list[tuple[str, str, str]]:
+    if not frames:
+        return [(c, "not run", NO_DATA) for c in TRANSFER_CLAIMS]
+    tests = {}
+    for ds, fr in frames.items():
+        for algo in P.LEARNERS:
+            runs = [fr[algo, p] for p in budget.behaviours]
+            if fr["baseline"] is not None and all(d is not None for d in runs):
+                tests[ds, algo] = paired(fr["baseline"], pd.concat(runs, ignore_index=True))
+    if tests:
+        sig = [t["p"] < ALPHA and t["diff"] > 0 for t in tests.values()]
+        worse = [t["p"] < ALPHA and t["diff"] < 0 for t in tests.values()]
+        out = [(TRANSFER_CLAIMS[0], _verdict(True if all(sig) else False if any(worse) else None),
+                "paired Wilcoxon per dataset and learner on the held-out individuals' tracks (the learner's "
+                "per-episode reward averaged over its priors and seeds, against the baseline): " + ", ".join(
+                    f"{ds} {a.upper()} {fmt_test(t)}" for (ds, a), t in tests.items()))]
+    else:
+        out = [(TRANSFER_CLAIMS[0], "not run", "the transfer evaluations did not finish")]
+    done = {ds: t for ds, t in t8.items() if np.isfinite(t["rho"])}
+    if not done:
+        out.append((TRANSFER_CLAIMS[1], "inconclusive" if t8 else "not run",
+                    "fewer than 3 priors with a fit score and transfer results" + (
+                        f" (budget {budget.name}: {', '.join(b.upper() for b in budget.behaviours)})" if t8 else "")))
+        return out
+    holds = all(t["rho"] < 0 and t["p_exact"] < ALPHA for t in done.values())
+    fails = any(t["rho"] > 0 and t["p_exact"] < ALPHA for t in done.values())
+    out.append((TRANSFER_CLAIMS[1], _verdict(True if holds else False if fails else None),
+                "Spearman's rho of fit score (lower is better) and learned transfer reward, per dataset (exact "
+                "permutation p; little power with 4 priors): " + ", ".join(
+                    f"{ds} rho={t['rho']:+.2f} over {t['n']} priors (p={t['p_exact']:.2g}; scipy "
+                    f"p={t['p']:.2g})" for ds, t in done.items())))
+    return out
 
 
 # ---------------------------------------------------------------------------------------------------
 # The report
 
 
-def write(out: Path, budget: str, experiments: tuple[str, ...], outcome, wall_s: float, command: str) -> Path:
+def write(out: Path, budget: str, experiments: tuple[str, ...], outcome, wall_s: float, command: str,
+          data: list | None = None) -> Path:
     """Write ``tables/``, ``figures/`` and ``REPORT.md`` under ``out``; returns the report's path."""
     b = P.BUDGETS[budget]
     res = Results(out)
@@ -325,9 +514,26 @@ def write(out: Path, budget: str, experiments: tuple[str, ...], outcome, wall_s:
     findings += findings_fleets(t3, t4, t5, b)
     if "pareto" in experiments:
         findings += finding_pareto(res)
-    findings += NOT_IN_PLAN
+    if "transfer" in experiments:
+        frames = {d.name: transfer_frames(res, b, d.name) for d in data or []}
+        t8 = {}
+        if frames:
+            for key, title, fn in (("table6", "Table 6: transfer to real tracks, the best prior per learner", table6),
+                                   ("table7", "Table 7: every learner and prior on the real tracks", table7)):
+                text = fn(frames, b)
+                files.write_text(out / f"tables/{key}.md", text + "\n")
+                sections.append((title, f"tables/{key}.md", text))
+            text, t8 = table8(frames, b)
+            files.write_text(out / "tables/table8.md", text + "\n")
+            sections.append(("Table 8: model fit against transfer", "tables/table8.md", text))
+            text, _ = sac_vs_gps_table(frames)
+            files.write_text(out / "tables/sac_vs_gps.md", text + "\n")
+            sections.append(("SAC on GPS tracks against SAC on the fitted prior", "tables/sac_vs_gps.md", text))
+        findings += findings_transfer(frames, t8, b)
+    else:
+        findings += [(c, "not run", "not among --experiments") for c in TRANSFER_CLAIMS]
     figures = []
-    for folder in sorted(res.store.root.glob("figures/*")):
+    for folder in sorted(res.store.root.glob("figures/**/")):
         for png in sorted(folder.glob("*.png")):
             shutil.copyfile(png, out / "figures" / png.name)
             parquet = png.with_suffix(".parquet")
