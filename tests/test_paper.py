@@ -1,10 +1,13 @@
 """``python -m eval.paper``: the plan's names and errors, the smoke budget producing every table, figure and the
-report, re-runs reusing finished cells, and the smoke plan through a real dask scheduler and two workers on
-127.0.0.1 (one killed mid-run) giving the local run's results."""
+report, re-runs reusing finished cells, the smoke plan through a real dask scheduler and two workers on
+127.0.0.1 (one killed mid-run) giving the local run's results, and the transfer experiment on a small ingested
+track folder (``conftest.tracks_folder``): its cells, their ids, and (slow) Tables 6-8, the SAC-vs-GPS figure and
+the two findings."""
 
 from __future__ import annotations
 
 import json
+import shutil
 import struct
 
 import pandas as pd
@@ -14,13 +17,15 @@ from dask_cluster import run_killing_a_worker
 from wildsim.eval import sweep
 from wildsim.eval.paper import __main__ as paper_cli
 from wildsim.eval.paper import plan as P
+from wildsim.eval.paper import report
 
+CORE = ("synthetic", "sensing", "fleets", "pareto", "maps")  # all but transfer, whose datasets vary by machine
 TABLES = ("table2.md", "table3.md", "table4.md", "table5.md")
 FIGURES = ("training_curves", "pareto", "resource_map", "disturbance_field")
 
 
 def test_plan_ids_are_stable_and_cells_are_shared():
-    a, b = P.plan("smoke"), P.plan("smoke")
+    a, b = P.plan("smoke", CORE), P.plan("smoke", CORE)
     assert sweep.cell_ids(a) == sweep.cell_ids(b)
     names = [c.name for c in a]
     assert len(names) == len(set(names))
@@ -32,7 +37,7 @@ def test_plan_ids_are_stable_and_cells_are_shared():
     mixed = next(c for c in a if c.name == "fleet/train/mappo/random.D1.D2.D3-a1/s1")
     assert "drones=random:D1,D2,D3" in mixed.params["args"] and "world.drone_spawn=spread" in mixed.params["args"]
     # the paper budget: 3 seeds of 3 learners on 4 models, the paper's steps
-    paper = P.plan("paper")
+    paper = P.plan("paper", CORE)
     assert sum(c.name.startswith("synthetic/train/") for c in paper) == 36
     sac = next(c for c in paper if c.name == "synthetic/train/sac/lpoi/s3")
     assert sac.params["args"][sac.params["args"].index("--total-steps") + 1] == "800000"
@@ -42,14 +47,15 @@ def test_unknown_budget_experiment_and_cell_are_clear_errors(capsys):
     with pytest.raises(SystemExit):
         paper_cli.main(["--budget", "huge"])
     assert "invalid choice: 'huge' (choose from 'smoke', 'small', 'paper')" in capsys.readouterr().err
-    with pytest.raises(SystemExit, match="unknown tables; experiments are synthetic, sensing, fleets, pareto, maps"):
+    with pytest.raises(SystemExit, match="unknown tables; experiments are synthetic, sensing, fleets, pareto, maps, "
+                                         "transfer"):
         paper_cli.main(["--budget", "smoke", "--experiments", "synthetic,tables"])
     with pytest.raises(SystemExit, match="no cell starts with it; cells start with figures, fleet, pareto"):
         paper_cli.main(["--budget", "smoke", "--only", "nothing", "--list"])
 
 
 def test_list_prints_the_plan_and_its_cost_without_running(tmp_path, capsys):
-    paper_cli.main(["--budget", "paper", "--list", "--out", str(tmp_path)])
+    paper_cli.main(["--budget", "paper", "--experiments", ",".join(CORE), "--list", "--out", str(tmp_path)])
     out = capsys.readouterr().out
     assert "plan paper: 202 cells (88 training runs, 110 evaluations)" in out and "CPU-hours" in out
     assert not (tmp_path / "cells").exists()
@@ -66,7 +72,7 @@ def _is_png(path) -> bool:
 @pytest.fixture(scope="module")
 def smoke(tmp_path_factory):
     out = tmp_path_factory.mktemp("paper") / "smoke"
-    paper_cli.main(["--budget", "smoke", "--out", str(out), "--workers", "2"])
+    paper_cli.main(["--budget", "smoke", "--experiments", ",".join(CORE), "--out", str(out), "--workers", "2"])
     return out
 
 
@@ -87,7 +93,7 @@ def test_the_smoke_budget_writes_every_table_figure_and_the_report(smoke, capsys
     assert "| sac | Total reward |" in t2 and "95 % CI over 2 seeds" in t2 and "| sac (paper) |" in t2
     # a re-run reuses every cell
     capsys.readouterr()
-    paper_cli.main(["--budget", "smoke", "--out", str(smoke)])
+    paper_cli.main(["--budget", "smoke", "--experiments", ",".join(CORE), "--out", str(smoke)])
     assert "0 cells run, 60 reused, 0 failed" in capsys.readouterr().out
 
 
@@ -101,7 +107,7 @@ def _deterministic(result: dict) -> dict:
 
 @pytest.mark.slow
 def test_the_smoke_plan_through_dask_with_a_worker_killed_matches_the_local_run(smoke, tmp_path):
-    cells = P.plan("smoke")
+    cells = P.plan("smoke", CORE)
     res, killed = run_killing_a_worker(cells, tmp_path / "dask", tmp_path, after=5)
     assert killed is not None and res.ok and len(res.done) == len(cells)
     for c in cells:
@@ -109,3 +115,107 @@ def test_the_smoke_plan_through_dask_with_a_worker_killed_matches_the_local_run(
         remote = json.loads((tmp_path / "dask/cells" / c.name / "result.json").read_text())
         assert remote["id"] == local["id"]
         assert _deterministic(remote) == _deterministic(local), c.name
+
+
+# ---------------------------------------------------------------------------------------------------
+# The transfer experiment
+
+
+@pytest.fixture
+def birds(tracks_folder, tmp_path):
+    """A copy of the small ingested track folder, named ``birds`` (its cells' dataset name)."""
+    return shutil.copytree(tracks_folder, tmp_path / "birds")
+
+
+def _ids(cells):
+    return sweep.cell_ids(cells)
+
+
+def test_the_transfer_plan_its_cells_and_ids(birds):
+    data = P.datasets([str(birds)])
+    assert [(d.name, d.folder) for d in data] == [("birds", str(birds))]
+    cells = P.plan("smoke", ("transfer",), data)
+    names = [c.name for c in cells]
+    b = P.BUDGETS["smoke"]
+    synthetic = [f"synthetic/train/{a}/{p}/s{s}" for p in b.behaviours for a in P.LEARNERS for s in b.seeds]
+    evals = [f"transfer/eval/{a}/{p}/s{s}/birds" for p in b.behaviours for a in P.LEARNERS for s in b.seeds]
+    assert names == synthetic + ["transfer/fit/birds", "transfer/eval/baseline/birds"] + evals + [
+        "transfer/train/sac/fitted/birds/s1", "transfer/train/sac/gps/birds/s1", "transfer/eval/sac/fitted/s1/birds",
+        "transfer/eval/sac/gps/s1/birds", "figures/sac_vs_gps/birds"]
+    by = {c.name: c for c in cells}
+    ev = by["transfer/eval/sac/ee/s2/birds"]
+    assert ev.deps == ("synthetic/train/sac/ee/s2",) and ev.params["behaviour"] == "replay"
+    assert ev.params["overrides"] == {"world.max_steps": 64, "replay.data": str(birds), "replay.split": "test"}
+    assert ev.params["first_seed"] == by["transfer/eval/baseline/birds"].params["first_seed"]  # paired episodes
+    gps = by["transfer/train/sac/gps/birds/s1"].params["args"]
+    assert gps[gps.index("--animals") + 1] == f"replay:{birds}:train" and "--behaviour" not in gps
+    fitted = by["transfer/train/sac/fitted/birds/s1"]
+    assert fitted.deps == ("transfer/fit/birds",) and "--behaviour" not in fitted.params["args"]  # from the fit
+    assert by["transfer/fit/birds"].params["fit"] == b.fit and by["transfer/fit/birds"].params["split"] == "train"
+    # the synthetic experiment's training cells are planned once, shared with it (same ids)
+    planned = P.plan("smoke", ("synthetic", "transfer"), data)
+    both = _ids(planned)
+    assert len(both) == len(planned) and all(both[n] == i for n, i in _ids(P.plan("smoke", ("synthetic",))).items())
+    # stable ids; new data (another source file) changes exactly the transfer cells' ids
+    before = _ids(cells)
+    assert _ids(P.plan("smoke", ("transfer",), P.datasets([str(birds)]))) == before
+    record = json.loads((birds / "ingest.json").read_text())
+    record["source_sha256"] = "0" * 64
+    (birds / "ingest.json").write_text(json.dumps(record))
+    after = _ids(P.plan("smoke", ("transfer",), P.datasets([str(birds)])))
+    changed = {n for n in before if before[n] != after[n]}
+    assert changed == {n for n in before if n.startswith(("transfer/", "figures/sac_vs_gps/"))}
+    # a dataset's own fit settings
+    fit = next(c for c in P.plan("smoke", ("transfer",), P.datasets([str(birds)], ["birds:poi_eps_m=100"]))
+               if c.name == "transfer/fit/birds")
+    assert fit.params["fit"] == b.fit | {"poi_eps_m": 100}
+
+
+def test_transfer_options_and_no_data_are_clear(birds, tmp_path, monkeypatch, capsys):
+    with pytest.raises(SystemExit, match=r"--data .*nothing: not an ingested track folder .*wildsim.data.ingest"):
+        paper_cli.main(["--budget", "smoke", "--experiments", "transfer", "--data", str(tmp_path / "nothing")])
+    for item, message in (("birds", "expected DATASET:KEY=VALUE"), ("bats:poi_eps_m=100", "no dataset 'bats'"),
+                          ("birds:eps=1", "no fit setting 'eps'")):
+        with pytest.raises(SystemExit, match=message):
+            paper_cli.main(["--budget", "smoke", "--experiments", "transfer", "--data", str(birds),
+                            "--fit-set", item, "--list"])
+    monkeypatch.setattr(P, "PROCESSED", tmp_path / "processed")  # no ingested folder: the experiment is skipped
+    capsys.readouterr()
+    paper_cli.main(["--budget", "smoke", "--experiments", "transfer", "--list"])
+    out = capsys.readouterr().out
+    assert "transfer: skipped, no processed dataset" in out and "python -m wildsim.data.ingest" in out
+    assert not any(line.strip().startswith("transfer/") for line in out.splitlines())
+    verdicts = report.findings_transfer({}, {}, P.BUDGETS["smoke"])
+    assert [v for _, v, _ in verdicts] == ["not run", "not run"] and "wildsim.data.ingest" in verdicts[0][2]
+
+
+def test_the_rank_correlation_of_fit_and_transfer():
+    t = report.spearman([0.1, 0.2, 0.3, 0.4], [0.9, 0.8, 0.7, 0.6])  # better fit, better policy, in order
+    assert t["rho"] == pytest.approx(-1.0) and t["p_exact"] == pytest.approx(2 / 24)  # little power: > 0.05
+    assert report.spearman([0.1, 0.2], [0.9, 0.8])["n"] == 2  # undefined below three priors
+
+
+@pytest.mark.slow
+def test_the_smoke_transfer_plan_writes_tables_6_to_8_the_figure_and_the_findings(smoke, birds, tmp_path):
+    out = tmp_path / "transfer"
+    shutil.copytree(smoke / "cells" / "synthetic" / "train", out / "cells" / "synthetic" / "train")  # reused
+    paper_cli.main(["--budget", "smoke", "--experiments", "transfer", "--data", str(birds), "--out", str(out),
+                    "--workers", "2"])
+    text = (out / "REPORT.md").read_text()
+    for t in ("table6.md", "table7.md", "table8.md", "sac_vs_gps.md"):
+        body = (out / "tables" / t).read_text()
+        assert body.strip() and "missing" not in body and f"tables/{t}" in text
+    assert "| birds | sac |" in (out / "tables/table6.md").read_text()
+    assert "GPS tracks (train split)" in (out / "tables/table7.md").read_text() and "Spearman" in text
+    assert _is_png(out / "figures/sac_vs_gps_birds.png") and "figures/sac_vs_gps_birds.png" in text
+    frame = pd.read_parquet(out / "figures/sac_vs_gps_birds.parquet")
+    assert set(frame.trained_on) == {"fitted", "gps"} and len(frame) == 2 * P.BUDGETS["smoke"].episodes
+    findings = {f["finding"]: f["verdict"] for f in json.loads((out / "findings.json").read_text())}
+    for claim in report.TRANSFER_CLAIMS:
+        assert findings[claim] in ("holds", "does not hold", "inconclusive") and claim in text
+    # the fitted prior's run trained on the fit's best model with its preset
+    fit = json.loads((out / "cells/transfer/fit/birds/result.json").read_text())["data"]
+    run = json.loads((out / "cells/transfer/train/sac/fitted/birds/s1/config.json").read_text())["args"]
+    assert run["behaviour"] == fit["best"] and any(s.startswith("species=") for s in run["set"])
+    episodes = pd.read_parquet(out / "cells/transfer/eval/sac/gps/s1/birds/episodes.parquet")
+    assert list(episodes.seed) == list(range(P.PAPER_SEED, P.PAPER_SEED + P.BUDGETS["smoke"].episodes))
