@@ -206,7 +206,7 @@ def datasets(folders: list[str] | None = None, fit_sets: list[str] = ()) -> list
         except (OSError, ValueError, KeyError, TypeError) as e:
             raise ValueError(f"--data {f}: not an ingested track folder ({type(e).__name__} reading {record}); "
                              f"make one with python -m wildsim.data.ingest <csv> --out {f}") from None
-        out.append(Dataset(Path(f).resolve().name, str(f), str(sha)))
+        out.append(Dataset(Path(f).resolve().name, str(Path(f)), str(sha)))
     names = [d.name for d in out]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
