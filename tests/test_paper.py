@@ -152,7 +152,8 @@ def test_the_transfer_plan_its_cells_and_ids(birds):
     fitted = by["transfer/train/sac/fitted/birds/s1"]
     assert fitted.deps == ("transfer/fit/birds",) and "--behaviour" not in fitted.params["args"]  # from the fit
     assert by["transfer/fit/birds"].params["fit"] == b.fit and by["transfer/fit/birds"].params["split"] == "train"
-    # the synthetic experiment's training cells are planned once, shared with it (same ids)
+    # the synthetic experiment's training cells are planned once, shared with it (same ids); no data, no cells
+    assert P.plan("smoke", ("transfer",), []) == []
     planned = P.plan("smoke", ("synthetic", "transfer"), data)
     both = _ids(planned)
     assert len(both) == len(planned) and all(both[n] == i for n, i in _ids(P.plan("smoke", ("synthetic",))).items())
@@ -184,7 +185,7 @@ def test_transfer_options_and_no_data_are_clear(birds, tmp_path, monkeypatch, ca
     paper_cli.main(["--budget", "smoke", "--experiments", "transfer", "--list"])
     out = capsys.readouterr().out
     assert "transfer: skipped, no processed dataset" in out and "python -m wildsim.data.ingest" in out
-    assert not any(line.strip().startswith("transfer/") for line in out.splitlines())
+    assert "plan smoke: 0 cells" in out  # nor the synthetic runs it would need
     verdicts = report.findings_transfer({}, {}, P.BUDGETS["smoke"])
     assert [v for _, v, _ in verdicts] == ["not run", "not run"] and "wildsim.data.ingest" in verdicts[0][2]
 

@@ -227,10 +227,6 @@ def datasets(folders: list[str] | None = None, fit_sets: list[str] = ()) -> list
     return [Dataset(d.name, d.folder, d.source_sha256, _overrides(fits.get(d.name, []))) for d in out]
 
 
-def _replay(ds: Dataset, split: str) -> list[str]:
-    return [f"replay.data={ds.folder}", f"replay.split={split}"]
-
-
 def transfer_eval(name: str, budget: Budget, policy: str, label: str, ds: Dataset) -> Cell:
     """``policy`` on the dataset's replayed test-split tracks: the same ``budget.episodes`` episodes for all."""
     c = eval_cell(name, budget, policy, label, "paper-single", "replay", [])
@@ -277,7 +273,7 @@ def transfer(budget: Budget, sources: list[list], data: list[Dataset]) -> list[C
 def plan(budget: str, experiments: tuple[str, ...] = EXPERIMENTS, data: list[Dataset] | None = None) -> list[Cell]:
     """Every cell of the chosen experiments at ``budget``; a clear error naming the valid budgets and
     experiments. ``transfer`` plans the synthetic experiment's training cells too, and runs on ``data`` (default:
-    ``datasets()``; none: no transfer cells)."""
+    ``datasets()``; none: no cells at all)."""
     if budget not in BUDGETS:
         raise ValueError(f"--budget {budget!r}: unknown; budgets are {', '.join(BUDGETS)}")
     bad = [e for e in experiments if e not in EXPERIMENTS]
@@ -285,7 +281,8 @@ def plan(budget: str, experiments: tuple[str, ...] = EXPERIMENTS, data: list[Dat
         raise ValueError(f"--experiments: unknown {', '.join(bad)}; experiments are {', '.join(EXPERIMENTS)}")
     b = BUDGETS[budget]
     cells: list[Cell] = []
-    if "synthetic" in experiments or "transfer" in experiments:
+    data = (datasets() if data is None else data) if "transfer" in experiments else []
+    if "synthetic" in experiments or data:
         syn = synthetic(b)
         cells += syn if "synthetic" in experiments else [c for c in syn if c.name.startswith("synthetic/train/")]
     for drones, n in fleet_configs(b, experiments):
@@ -294,9 +291,9 @@ def plan(budget: str, experiments: tuple[str, ...] = EXPERIMENTS, data: list[Dat
         cells += pareto(b, {c.name for c in cells})
     if "maps" in experiments:
         cells += maps()
-    if "transfer" in experiments:
+    if data:
         sources = next(c for c in syn if c.name == "figures/training_curves").params["runs"]
-        cells += transfer(b, sources, datasets() if data is None else data)
+        cells += transfer(b, sources, data)
     return cells
 
 

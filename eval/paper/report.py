@@ -4,7 +4,9 @@ every sweep).
 Statistics: a learner's row pools its training seeds' evaluation episodes (mean ± sample std over episodes), with a
 95 % confidence interval of the mean over seeds (Student t; shown when there are at least two seeds). Paired tests
 (Wilcoxon signed-rank) compare two policies on the same episode seeds (a learner's per-episode reward averaged over
-its seeds); different fleets see different episodes, so they are compared unpaired (Mann-Whitney U).
+its seeds); different fleets see different episodes, so they are compared unpaired (Mann-Whitney U). The
+transfer experiment's fit-against-transfer test is Spearman's rank correlation over the priors, with the exact
+permutation p beside scipy's (with four priors no order reaches p < 0.05).
 """
 
 from __future__ import annotations
@@ -547,7 +549,11 @@ def write(out: Path, budget: str, experiments: tuple[str, ...], outcome, wall_s:
              "Budget: " + ", ".join(f"{k.upper()} {v:,} steps" for k, v in b.steps.items())
              + f"; synthetic seeds {list(b.seeds)}, fleet seeds {list(b.fleet_seeds)}; {b.episodes} paired "
              f"evaluation episodes (seeds {P.PAPER_SEED}..{P.PAPER_SEED + b.episodes - 1})"
-             + (f"; every cell with {', '.join(b.overrides)}" if b.overrides else "") + ".", "",
+             + (f"; every cell with {', '.join(b.overrides)}" if b.overrides else "") + "."
+             + ("" if "transfer" not in experiments else " Transfer datasets: " + (", ".join(
+                 f"{d.name} (`{d.folder}`, source SHA-256 {d.source_sha256[:12]}..; fit settings "
+                 f"{json.dumps(b.fit | d.fit) if b.fit | d.fit else 'the defaults'})" for d in data or [])
+                 or "none (" + NO_DATA + ")") + "."), "",
              "## Findings", "", "| The paper's finding | Verdict here | Evidence |", "|---|---|---|"]
     lines += [f"| {claim} | {verdict} | {evidence} |" for claim, verdict, evidence in findings]
     if outcome.failed:
