@@ -72,6 +72,7 @@ def fit(params: dict, inputs: dict) -> dict:
     fields); ``source_sha256`` must match the folder's (the data the plan was made for)."""
     import dataclasses
 
+    from wildsim.config import override
     from wildsim.data import fit as wfit
     from wildsim.data.movebank import load_processed
 
@@ -79,7 +80,7 @@ def fit(params: dict, inputs: dict) -> dict:
     if record["source_sha256"] != params["source_sha256"]:
         raise RuntimeError(f"{params['folder']}: ingested from another file (SHA-256 {record['source_sha256'][:12]}..) "
                            f"than the plan's ({params['source_sha256'][:12]}..); plan again")
-    cfg = dataclasses.replace(wfit.FitConfig(), split=params["split"], **params["fit"])
+    cfg = override(dataclasses.replace(wfit.FitConfig(), split=params["split"]), params["fit"], "fit.")  # typed
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "fitted.json"
         preset = wfit.run(params["folder"], out, cfg, report=Path(tmp) / "fit.md")
