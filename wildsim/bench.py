@@ -64,6 +64,27 @@ def _window(sim: Simulator, actions: np.ndarray, seconds: float, k0: int, tally:
     return k * sim.n_envs / clock.elapsed, k, counts
 
 
+def _alternate(sims: dict, actions: np.ndarray, seconds: float, repeats: int, progress=None
+               ) -> tuple[dict, dict, dict]:
+    """Windows of about ``seconds`` of each simulator of ``sims`` in turn, ``repeats`` rounds (after 20 warm-up
+    steps each), so that all see the same machine load: per key, the window rates (env-steps/s), the steps taken
+    and the episodes ended. ``progress()``: called after each window."""
+    rates = {key: [] for key in sims}
+    steps = dict.fromkeys(sims, 20)
+    resets = dict.fromkeys(sims, 0)
+    for sim in sims.values():
+        unroll(sim, cycle(actions), max_steps=20)
+    for _ in range(repeats):
+        for key, sim in sims.items():
+            rate, k, counts = _window(sim, actions, seconds, steps[key])
+            rates[key].append(rate)
+            steps[key] += k
+            resets[key] += counts.ended
+            if progress:
+                progress()
+    return rates, steps, resets
+
+
 def steps_per_second(n_envs: int, seconds: float, repeats: int, behaviour: str = "crw", seed: int = 0,
                      progress=None) -> dict:
     """Env-steps/s with and without line-of-sight rays, in alternating windows of about ``seconds``.
@@ -75,19 +96,7 @@ def steps_per_second(n_envs: int, seconds: float, repeats: int, behaviour: str =
     sims = {los: Simulator(resolve("paper-single", behaviour=behaviour, line_of_sight=los), n_envs=n_envs, seed=seed)
             for los in (True, False)}
     actions = np.random.default_rng(seed).uniform(-1.0, 1.0, (64, n_envs, 1, ACTION_SIZE))
-    rates: dict[bool, list[float]] = {True: [], False: []}
-    steps = {True: 20, False: 20}
-    resets = {True: 0, False: 0}
-    for sim in sims.values():
-        unroll(sim, cycle(actions), max_steps=20)
-    for _ in range(repeats):
-        for los, sim in sims.items():
-            rate, k, counts = _window(sim, actions, seconds, steps[los])
-            rates[los].append(rate)
-            steps[los] += k
-            resets[los] += counts.ended
-            if progress:
-                progress()
+    rates, steps, resets = _alternate(sims, actions, seconds, repeats, progress)
     ratios = [a / b for a, b in zip(rates[True], rates[False], strict=True)]
 
     def record(los: bool) -> dict:
@@ -174,17 +183,7 @@ def dynamic_threads(n_envs: int, seconds: float, repeats: int, thread_counts: li
         cfg = resolve("paper-single", fidelity="dynamic", n_threads=t, **(overrides or {}))
         sims[t] = Simulator(cfg, n_envs=n_envs, seed=seed)
     actions = np.random.default_rng(seed).uniform(-1.0, 1.0, (64, n_envs, 1, ACTION_SIZE))
-    rates: dict[int, list[float]] = {t: [] for t in sims}
-    steps = dict.fromkeys(sims, 20)
-    for sim in sims.values():
-        unroll(sim, cycle(actions), max_steps=20)
-    for _ in range(repeats):
-        for t, sim in sims.items():
-            rate, k, _ = _window(sim, actions, seconds, steps[t])
-            rates[t].append(rate)
-            steps[t] += k
-            if progress:
-                progress()
+    rates, steps, _ = _alternate(sims, actions, seconds, repeats, progress)
     base = thread_counts[0]
     return {"n_envs": n_envs, "cpus": cpus, "baseline_threads": base, "threads": [
         {"n_threads": t, "threads_used": t or cpus, "env_steps_per_s": statistics.median(rates[t]),
