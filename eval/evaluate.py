@@ -15,7 +15,9 @@ Prints mean +- std of total reward (sum of rewards / 2048), distance reward, dis
 calm / avoid / flee fractions and track length, and for fleets the mean drone-to-target distance (m; per drone
 type when the types differ), the mean angular separation (the authors' uniformity score of the drones' bearings,
 ``wildsim.fleet_metrics``) and each animal's calm / avoid / flee fractions (several animals); writes per-episode
-rows (every metric, fleet ones included) to ``<out>/episodes.parquet``,
+rows (every metric, fleet ones included) to ``<out>/episodes.parquet``, every 10th step's drone positions relative to
+the target animal in its heading frame (forward, left, up, radial distance, altitude, m; whether the drone sees it) to
+``<out>/positions.parquet``,
 the summary to ``<out>/summary.md`` and ``summary.json``, and the resolved config to
 ``<out>/config.json``. ``--compare`` writes ``compare.md`` / ``compare.json``: every policy beside the
 first (the reference), mean +- std, and the paired difference of total reward with its Wilcoxon
@@ -187,9 +189,13 @@ def format_table(summaries: dict[str, pd.DataFrame], metrics: tuple[str, ...], r
 
 
 def run_policy(policy: str, preset: str, behaviours: list[str], episodes: int, first_seed: int, overrides: dict,
-               params_file: str | None = None, quiet: bool = False, label: str | None = None
-               ) -> tuple[pd.DataFrame, dict]:
-    """Per-episode rows of one policy on every behaviour, and the resolved configs by behaviour."""
+               params_file: str | None = None, quiet: bool = False, label: str | None = None,
+               positions: list[pd.DataFrame] | None = None) -> tuple[pd.DataFrame, dict]:
+    """Per-episode rows of one policy on every behaviour, and the resolved configs by behaviour.
+
+    ``positions``: a list to which each behaviour's recorded drone positions are appended (every
+    ``evaluation.POSITIONS_EVERY``-th step, ``evaluation.run_episodes_recorded``, with ``policy`` and ``behaviour``
+    columns first); None records none. The episode rows are the same either way."""
     frames, configs = [], {}
     for b in behaviours:
         cfg = resolve(preset, behaviour=b, **overrides)
@@ -200,10 +206,14 @@ def run_policy(policy: str, preset: str, behaviours: list[str], episodes: int, f
             print(f"warning: {label or policy} was trained on {trained!r} and is evaluated on {b!r}",
                   file=sys.stderr)
         with tqdm(total=episodes, desc=f"{label or policy} {preset} {b}", unit="ep", disable=quiet) as bar:
-            df = evaluation.run_episodes(cfg, pol, episodes, first_seed=first_seed, progress=bar.update)
-        df.insert(0, "behaviour", b)
-        df.insert(0, "policy", label or policy)
+            df, pos = evaluation.run_episodes_recorded(cfg, pol, episodes, first_seed=first_seed, progress=bar.update,
+                                                       every=None if positions is None else evaluation.POSITIONS_EVERY)
+        for frame in (df, pos) if pos is not None else (df,):
+            frame.insert(0, "behaviour", b)
+            frame.insert(0, "policy", label or policy)
         frames.append(df)
+        if pos is not None:
+            positions.append(pos)
         configs[b] = to_dict(cfg)
     return pd.concat(frames, ignore_index=True), configs
 
@@ -211,13 +221,18 @@ def run_policy(policy: str, preset: str, behaviours: list[str], episodes: int, f
 def evaluate(policy: str, preset: str, behaviours: list[str], episodes: int, first_seed: int, out: Path,
              overrides: dict, params_file: str | None = None, quiet: bool = False
              ) -> tuple[dict[str, pd.DataFrame], dict[str, dict[str, int]]]:
-    """Run every behaviour, write the per-episode parquet and summary; returns the summaries and the episode
-    endings (``endings``), each by behaviour."""
+    """Run every behaviour, write the per-episode parquet (``episodes.parquet``), the recorded drone positions
+    (``positions.parquet``, ``run_policy``) and the summary; returns the summaries and the episode endings
+    (``endings``), each by behaviour."""
     out.mkdir(parents=True, exist_ok=True)
-    df, configs = run_policy(policy, preset, behaviours, episodes, first_seed, overrides, params_file, quiet)
+    positions: list[pd.DataFrame] = []
+    df, configs = run_policy(policy, preset, behaviours, episodes, first_seed, overrides, params_file, quiet,
+                             positions=positions)
     summaries = {b: evaluation.summarise(df[df.behaviour == b]) for b in behaviours}
     with files.replacing(out / "episodes.parquet") as tmp:
         df.to_parquet(tmp, index=False)
+    with files.replacing(out / "positions.parquet") as tmp:
+        pd.concat(positions, ignore_index=True).to_parquet(tmp, index=False)
     files.write_text(out / "config.json", json.dumps(configs, indent=2, default=str) + "\n")
     ends = {b: endings(df[df.behaviour == b]) for b in behaviours}
     record = {b: s[["mean", "std"]].to_dict() | {"endings": ends[b]} for b, s in summaries.items()}
@@ -364,7 +379,7 @@ def main(argv: list[str] | None = None) -> None:
               f"{args.first_seed + args.episodes - 1}), mean ± sample std\n\n")
     files.write_text(out / "summary.md", header + table + "\n")
     print(header + table)
-    print(f"\nwrote {out}/episodes.parquet, summary.md, summary.json, config.json")
+    print(f"\nwrote {out}/episodes.parquet, positions.parquet, summary.md, summary.json, config.json")
 
 
 if __name__ == "__main__":

@@ -8,6 +8,9 @@ flee fractions of animal-steps, length and track fraction; and the fleet metrics
 (``wildsim.fleet_metrics``): mean drone-to-target distance in m (``distance_m``, and ``distance_m_<type>`` per
 drone type), the angular uniformity score ``angular_separation`` (NaN with one drone) and each animal's
 calm / avoid / flee fractions (``calm_a0``, ...).
+
+:func:`run_episodes_recorded` adds, per episode, every ``POSITIONS_EVERY``-th step's drone positions in the target
+animal's heading frame (``wildsim.rollout.PositionRecords``); the episode rows are the same as without.
 """
 
 from __future__ import annotations
@@ -17,13 +20,14 @@ from collections.abc import Callable
 import pandas as pd
 
 from wildsim.config import EnvConfig
-from wildsim.rollout import EpisodeRecords, Policy, first_episodes
+from wildsim.rollout import EpisodeRecords, Policy, PositionRecords, first_episodes
 from wildsim.sim import TERMINATION_REASONS, Simulator
 
 METRICS = ("total_reward", "distance_reward", "disturbance_penalty", "calm", "avoid", "flee", "length",
            "track_fraction")
 FLEET_METRICS = ("distance_m", "angular_separation")  # besides the per-type and per-animal columns
 PAPER_SEED = 42
+POSITIONS_EVERY = 10  # steps between recorded positions: 100 full episodes of one drone, 20 k rows
 
 
 def run_episodes(cfg: EnvConfig, policy: Policy, episodes: int,
@@ -34,11 +38,22 @@ def run_episodes(cfg: EnvConfig, policy: Policy, episodes: int,
     ``policy(obs)`` maps (E, D, obs) to (E, D, 5). Envs run in batches of
     ``batch``; each env's first episode is recorded, and the batch stops when all have finished.
     """
-    rows = []
+    return run_episodes_recorded(cfg, policy, episodes, first_seed, batch, progress, every=None)[0]
+
+
+def run_episodes_recorded(cfg: EnvConfig, policy: Policy, episodes: int, first_seed: int = PAPER_SEED,
+                          batch: int = 256, progress: Callable[[int], None] | None = None,
+                          every: int | None = POSITIONS_EVERY) -> tuple[pd.DataFrame, pd.DataFrame | None]:
+    """:func:`run_episodes`, and the drone positions of every ``every``-th step of each episode (None: not
+    recorded, and None returned): ``PositionRecords.frame`` rows (``episode``, ``seed``, ``drone``, ``step``,
+    ``forward_m``, ``left_m``, ``up_m``, ``radial_m``, ``altitude_m``, ``visible``)."""
+    rows, positions = [], []
     for start in range(0, episodes, batch):
         sim = Simulator(cfg, n_envs=min(batch, episodes - start), seed=first_seed + start)
-        rows += episode_rows(first_episodes(sim, policy, progress=progress), first_seed + start, start)
-    return pd.DataFrame(rows)
+        recorders = [] if every is None else [PositionRecords(sim, every)]
+        rows += episode_rows(first_episodes(sim, policy, recorders, progress=progress), first_seed + start, start)
+        positions += [r.frame(first_seed + start, start) for r in recorders]
+    return pd.DataFrame(rows), (pd.concat(positions, ignore_index=True) if every is not None else None)
 
 
 def episode_rows(records: EpisodeRecords, first_seed: int, first_episode: int = 0) -> list[dict]:

@@ -6,7 +6,9 @@ plain callables; it stops when ``until(step)`` says so or after ``max_steps`` st
 recorder over this loop:
 
 * evaluation and grid search: :class:`EpisodeRecords` (the first episode record of each env) through
-  :func:`first_episodes` (``wildsim.evaluation``, ``wildsim.baselines``);
+  :func:`first_episodes` (``wildsim.evaluation``, ``wildsim.baselines``), and :class:`PositionRecords` (every
+  k-th step of each env's first episode: the drones' positions in their target animal's heading frame,
+  :func:`heading_frame`);
 * the fidelity tool: per-step traces of every drone (``eval.fidelity``);
 * rendering: per-step snapshots for the renderer (``wildsim.render.record_episode``);
 * the benchmarks: a :class:`Stopwatch` as ``until`` and a count of ended episodes (``wildsim.bench``).
@@ -72,6 +74,85 @@ def unroll(sim, policy: Policy, recorders: Sequence[Recorder] = (), until: Calla
         if until is not None and until(step):
             break
     return t
+
+
+HEADING_FRAME = ("forward_m", "left_m", "up_m", "radial_m", "altitude_m")
+
+
+def heading_frame(drone_pos: np.ndarray, animal_pos: np.ndarray, animal_heading: np.ndarray, target: np.ndarray,
+                  ground_z: np.ndarray) -> np.ndarray:
+    """Each drone's position relative to its target animal, in the animal's heading frame.
+
+    Args:
+      drone_pos: (E, D, 3) m, world frame. animal_pos: (E, A, 3) m, world frame. animal_heading: (E, A, 3) the
+        animals' headings (only the horizontal part is used; unit or not). target: (D,) each drone's animal.
+      ground_z: (E, D) m, the ground height under each drone.
+
+    Returns:
+      (E, D, 5) float64, ``HEADING_FRAME``: forward (along the animal's horizontal heading), left (the heading
+      turned +90 deg about z), up (drone z - animal z), the horizontal (radial) distance and the drone's altitude
+      above the ground, m.
+    """
+    target = np.asarray(target)
+    rel = drone_pos - animal_pos[:, target, :]  # (E, D, 3) drone - its animal, world frame, m
+    h = animal_heading[:, target, :2]  # (E, D, 2)
+    h = h / np.maximum(np.linalg.norm(h, axis=-1, keepdims=True), 1e-12)
+    forward = rel[..., 0] * h[..., 0] + rel[..., 1] * h[..., 1]
+    left = -rel[..., 0] * h[..., 1] + rel[..., 1] * h[..., 0]
+    return np.stack([forward, left, rel[..., 2], np.hypot(rel[..., 0], rel[..., 1]), drone_pos[..., 2] - ground_z],
+                    axis=-1)
+
+
+class PositionRecords:
+    """Recorder: every ``every``-th step of each env's first episode (steps ``every, 2 every, ...`` after the
+    reset), each drone's position in its target animal's heading frame (:func:`heading_frame`) and whether it
+    sees its target (``info["target_visible"]``).
+
+    It reads ``sim.drones.pos``, ``sim.animals.pos``, ``sim.animals.heading`` and ``sim.target`` and changes
+    nothing. The step an episode ends is not recorded (with auto-reset the state is already the next episode's);
+    nor is anything after it. :meth:`frame` gives the rows.
+    """
+
+    def __init__(self, sim, every: int = 10):
+        if every < 1:
+            raise ValueError(f"every: must be >= 1, got {every}")
+        self.sim, self.every = sim, int(every)
+        self.ended = np.zeros(sim.n_envs, bool)
+        self._parts: list[tuple[np.ndarray, int, np.ndarray, np.ndarray]] = []  # (envs, step, (n, D, 5), (n, D))
+
+    def __call__(self, step: Step) -> None:
+        live = ~self.ended & ~step.done
+        if (step.t + 1) % self.every == 0 and live.any():
+            from wildsim.terrain import ground_height
+
+            sim, ids = self.sim, np.nonzero(live)[0]
+            pos = sim.drones.pos[ids]
+            rel = heading_frame(pos, sim.animals.pos[ids], sim.animals.heading[ids], sim.target,
+                                ground_height(pos[..., :2]))
+            self._parts.append((ids, step.t + 1, rel, np.asarray(step.info["target_visible"])[ids].copy()))
+        self.ended |= step.done
+
+    def frame(self, first_seed: int, first_episode: int = 0):
+        """A ``pandas.DataFrame``, one row per recorded (env, drone, step): ``episode`` (``first_episode`` + env),
+        ``seed`` (``first_seed`` + env), ``drone``, ``step`` (steps since the reset), ``HEADING_FRAME`` (float32, m),
+        ``visible``; ordered by episode, step, drone."""
+        import pandas as pd
+
+        d = self.sim.n_drones
+        if self._parts:
+            env = np.concatenate([np.repeat(ids, d) for ids, _, _, _ in self._parts])
+            step = np.concatenate([np.full(len(ids) * d, t) for ids, t, _, _ in self._parts])
+            drone = np.concatenate([np.tile(np.arange(d), len(ids)) for ids, _, _, _ in self._parts])
+            rel = np.concatenate([r.reshape(-1, len(HEADING_FRAME)) for _, _, r, _ in self._parts])
+            vis = np.concatenate([v.reshape(-1) for _, _, _, v in self._parts])
+        else:
+            env = step = drone = np.zeros(0, np.int64)
+            rel, vis = np.zeros((0, len(HEADING_FRAME))), np.zeros(0, bool)
+        cols = {"episode": (first_episode + env).astype(np.int64), "seed": (first_seed + env).astype(np.int64),
+                "drone": drone.astype(np.int64), "step": step.astype(np.int64)}
+        cols |= {name: rel[:, i].astype(np.float32) for i, name in enumerate(HEADING_FRAME)}
+        cols["visible"] = vis.astype(bool)
+        return pd.DataFrame(cols).sort_values(["episode", "step", "drone"], kind="stable", ignore_index=True)
 
 
 class EpisodeRecords:

@@ -5,7 +5,8 @@ it makes goes back in the result, so a worker needs no shared filesystem.
 * ``train``: one training run (``train.<algo>``) in a temporary folder; returns ``best.pt``, ``config.json``,
   ``summary.json`` and ``eval.csv``.
 * ``evaluate``: one policy (the baseline, or the run of its one dependency) on paired episodes (seeds
-  ``first_seed``..); returns the per-episode rows as ``episodes.parquet`` and their summary.
+  ``first_seed``..); returns the per-episode rows as ``episodes.parquet``, every 10th step's drone positions in the
+  target animal's heading frame as ``positions.parquet`` (``eval.evaluate.run_policy``) and their summary.
 * ``figure``: one of ``eval.paper.figures``' figures from its dependencies' results; returns the PNG and the data
   behind it as parquet.
 """
@@ -56,14 +57,19 @@ def evaluate(params: dict, inputs: dict) -> dict:
             for name, blob in inputs[policy]["files"].items():
                 (run / name).write_bytes(blob)
             policy = str(run)
+        positions: list[pd.DataFrame] = []
         df, _ = run_policy(policy, params["preset"], [params["behaviour"]], params["episodes"], params["first_seed"],
-                           dict(params["overrides"]), quiet=True, label=params["label"])
+                           dict(params["overrides"]), quiet=True, label=params["label"], positions=positions)
     summary = evaluation.summarise(df)
-    buf = io.BytesIO()
-    df.to_parquet(buf, index=False)
     data = {"mean": _plain(summary["mean"].to_dict()), "std": _plain(summary["std"].to_dict()),
             "endings": endings(df), "episodes": int(len(df))}
-    return {"data": data, "files": {"episodes.parquet": buf.getvalue()}}
+    return {"data": data, "files": {"episodes.parquet": _parquet(df), "positions.parquet": _parquet(positions[0])}}
+
+
+def _parquet(df: pd.DataFrame) -> bytes:
+    buf = io.BytesIO()
+    df.to_parquet(buf, index=False)
+    return buf.getvalue()
 
 
 def figure(params: dict, inputs: dict) -> dict:
