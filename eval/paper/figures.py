@@ -7,7 +7,14 @@ data behind the figure, saved beside it as parquet by ``eval.paper.cells.figure`
   Pareto-optimal points and a fitted frontier ``y = c (1 - exp(-k x))``;
 * ``resource_map``: one episode's encounter-probability map with its points of interest;
 * ``disturbance_field``: the static disturbance of a hovering drone beside a standing animal: the distance gate,
-  the vertical-angle term and the disturbance over (horizontal distance, height).
+  the vertical-angle term and the disturbance over (horizontal distance, height);
+* ``positions_side``: where the drones flew, radial distance against height above the animal (a 2-D density of
+  the evaluations' recorded positions, log colour) over the disturbance contours of the drone, a panel per
+  (row, column) label pair, e.g. learner x movement prior;
+* ``positions_top``: the same positions from above in the animal's heading frame (forward up), the animal at the
+  origin heading up;
+* ``reward_stills``: a chase-camera frame of the evaluated episodes whose total reward is nearest each target value,
+  each episode re-run from its policy, seed and config.
 """
 
 from __future__ import annotations
@@ -159,4 +166,140 @@ def disturbance_field(params: dict, inputs: dict) -> tuple[bytes, dict]:
     axes[1].grid(alpha=0.3)
     table = {"rho_m": rho.ravel().tolist(), "z_m": z.ravel().tolist(), "gate": gate.ravel().tolist(),
              "delta": delta.ravel().tolist()}
+    return _png(fig), table
+
+
+# ------------------------------------------------------------------------------------------------
+# Drone positions (``positions.parquet`` of the evaluation cells, ``wildsim.rollout.PositionRecords``).
+
+
+def _panel_positions(params: dict, inputs: dict) -> tuple[list[str], list[str], dict, list[str]]:
+    """``params["panels"]``: [evaluation cell, row label, column label] of each evaluation (several with the same
+    labels pool into one panel, e.g. a learner's seeds). Returns the row labels, the column labels (first-seen
+    order), {(row, column): positions of the panel's cells, with a ``cell`` column} and the cells that recorded
+    none (evaluated before positions were recorded)."""
+    rows = list(dict.fromkeys(r for _, r, _ in params["panels"]))
+    cols = list(dict.fromkeys(c for _, _, c in params["panels"]))
+    parts: dict = {}
+    missing = []
+    for name, r, c in params["panels"]:
+        blob = inputs[name]["files"].get("positions.parquet")
+        if blob is None:
+            missing.append(name)
+            continue
+        df = pd.read_parquet(io.BytesIO(blob))
+        df.insert(0, "cell", name)
+        parts.setdefault((r, c), []).append(df)
+    return rows, cols, {k: pd.concat(v, ignore_index=True) for k, v in parts.items()}, missing
+
+
+def _density_grid(params: dict, inputs: dict, x: str, y: str, x_range, y_range, bins, xlabel: str, ylabel: str,
+                  what: str, draw_background):
+    """The panel grid shared by ``positions_side`` and ``positions_top``: a ``np.histogram2d`` of columns ``x``,
+    ``y`` per panel with one log colour scale over all panels; ``draw_background(ax)`` draws under and over it."""
+    from matplotlib.colors import LogNorm
+
+    rows, cols, panels, missing = _panel_positions(params, inputs)
+    xe, ye = np.linspace(*x_range, bins[0] + 1), np.linspace(*y_range, bins[1] + 1)
+    hists = {k: np.histogram2d(df[x], df[y], bins=(xe, ye))[0] for k, df in panels.items()}
+    top = max((h.max() for h in hists.values()), default=0.0)
+    norm = LogNorm(vmin=1.0, vmax=max(top, 2.0))
+    fig, axes = plt.subplots(len(rows), len(cols), figsize=(4.3 * len(cols), 3.5 * len(rows)), squeeze=False,
+                             sharex=True, sharey=True)
+    table = {k: [] for k in ("row", "column", f"{x}_lo", f"{x}_hi", f"{y}_lo", f"{y}_hi", "count")}
+    mesh = None
+    for i, r in enumerate(rows):
+        for j, c in enumerate(cols):
+            ax = axes[i][j]
+            draw_background(ax)
+            df = panels.get((r, c))
+            if df is None:
+                ax.text(0.5, 0.5, "no positions recorded", transform=ax.transAxes, ha="center", va="center")
+                ax.set_title(f"{r} on {c}", fontsize=9)
+            else:
+                h = hists[(r, c)]
+                mesh = ax.pcolormesh(xe, ye, np.ma.masked_equal(h, 0.0).T, norm=norm, cmap="viridis", zorder=2)
+                n_ep = df[["cell", "episode"]].drop_duplicates().shape[0]
+                ax.set_title(f"{r} on {c}: n = {n_ep} episodes, {len(df)} samples", fontsize=9)
+                for a, b in zip(*np.nonzero(h), strict=True):
+                    table["row"].append(r)
+                    table["column"].append(c)
+                    table[f"{x}_lo"].append(float(xe[a]))
+                    table[f"{x}_hi"].append(float(xe[a + 1]))
+                    table[f"{y}_lo"].append(float(ye[b]))
+                    table[f"{y}_hi"].append(float(ye[b + 1]))
+                    table["count"].append(int(h[a, b]))
+            if i == len(rows) - 1:
+                ax.set_xlabel(xlabel)
+            if j == 0:
+                ax.set_ylabel(ylabel)
+    if mesh is not None:
+        fig.colorbar(mesh, ax=axes, shrink=0.8, label="samples per bin (log scale)")
+    note = f"; not recorded: {', '.join(missing)}" if missing else ""
+    fig.suptitle(f"{what}, {params.get('setting', '')}: every {params.get('every', 10)}th step of each episode"
+                 f"{note}", fontsize=10)
+    return fig, table
+
+
+def _range(values: list, floor: float, q: float = 0.995) -> float:
+    """A plot extent: the ``q`` quantile of ``values`` (arrays), rounded up to 10 m, at least ``floor``."""
+    v = np.concatenate([np.abs(np.asarray(a, float)) for a in values]) if values else np.zeros(0)
+    v = v[np.isfinite(v)]
+    return float(max(floor, 10.0 * np.ceil(np.quantile(v, q) / 10.0) if len(v) else floor))
+
+
+def positions_side(params: dict, inputs: dict) -> tuple[bytes, dict]:
+    """``params``: ``panels`` ([evaluation cell, row label, column label] each), ``setting`` (the title's budget
+    and behaviour words), ``disturbance`` (the preset's settings), ``drone`` (its type name) and ``multiplier``
+    (its m_d). Radial distance against height above the animal (``up_m``; the altitude on the flat ground), with
+    the static disturbance of a hovering drone beside a standing animal (``disturbance_field``'s) as contours."""
+    from wildsim import disturbance
+    from wildsim.config import DisturbanceConfig
+
+    _, _, panels, _ = _panel_positions(params, inputs)
+    rho_max = _range([df.radial_m for df in panels.values()], 50.0)
+    z_max = _range([df.up_m for df in panels.values()], 30.0)
+    z_min = min(0.0, -_range([np.minimum(df.up_m, 0.0) for df in panels.values()], 0.0))
+    cfg = DisturbanceConfig(**params["disturbance"])
+    rho, z = np.meshgrid(np.linspace(0.0, rho_max, 101), np.linspace(z_min, z_max, 81))
+    rel = np.stack([rho, np.zeros_like(rho), z], axis=-1)
+    delta = disturbance.pairwise(rel, np.zeros_like(rel), np.broadcast_to([0.0, 1.0, 0.0], rel.shape), cfg,
+                                 float(params.get("multiplier", 1.0)))
+
+    def field(ax):
+        cs = ax.contour(rho, z, delta, levels=[0.02, 0.05, 0.1, 0.2, 0.4, 0.6, 0.8], colors="tab:red",
+                        linewidths=0.8, zorder=3)
+        ax.clabel(cs, fontsize=6, fmt="D=%.2g")
+        ax.grid(alpha=0.3)
+
+    fig, table = _density_grid(params, inputs, "radial_m", "up_m", (0.0, rho_max), (z_min, z_max), (60, 40),
+                               "horizontal distance to the animal (m)", "height above the animal (m)",
+                               f"Drone positions beside the animal over the disturbance D of a hovering "
+                               f"{params.get('drone', 'drone')} (red)", field)
+    return _png(fig), table
+
+
+def positions_top(params: dict, inputs: dict) -> tuple[bytes, dict]:
+    """``params``: ``panels`` and ``setting`` (as ``positions_side``), optional ``standoff_m`` (a ring: the
+    baseline's stand-off distance). Top-down in the animal's heading frame: forward up, left to the left."""
+    _, _, panels, _ = _panel_positions(params, inputs)
+    half = _range([np.hypot(df.forward_m, df.left_m) for df in panels.values()], 50.0)
+    standoff = params.get("standoff_m")
+
+    def animal(ax):
+        ax.plot(0.0, 0.0, "o", color="k", ms=6, zorder=4)
+        ax.annotate("", xy=(0.0, 0.18 * half), xytext=(0.0, 0.0), zorder=4,
+                    arrowprops=dict(arrowstyle="->", color="k", lw=1.5))
+        if standoff:
+            ax.add_patch(plt.Circle((0.0, 0.0), standoff, fill=False, ls="--", color="0.3", lw=0.8, zorder=3,
+                                    label=f"baseline stand-off {standoff:.0f} m"))
+            ax.legend(loc="lower right", fontsize=6)
+        ax.set_aspect("equal")
+        ax.grid(alpha=0.3)
+
+    fig, table = _density_grid(params, inputs, "left_m", "forward_m", (-half, half), (-half, half), (50, 50),
+                               "left of the animal (m; its left to the left)", "ahead of the animal (m)",
+                               "Drone positions from above in the animal's heading frame (animal at the origin, "
+                               "heading up)", animal)
+    fig.axes[0].invert_xaxis()  # the panels share x: the animal's left on the left of every panel
     return _png(fig), table
