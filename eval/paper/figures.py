@@ -303,3 +303,85 @@ def positions_top(params: dict, inputs: dict) -> tuple[bytes, dict]:
                                "heading up)", animal)
     fig.axes[0].invert_xaxis()  # the panels share x: the animal's left on the left of every panel
     return _png(fig), table
+
+
+# ------------------------------------------------------------------------------------------------
+# Reward-interpretation stills: frames of re-run episodes (needs an OpenGL context: MUJOCO_GL=egl headless).
+
+
+def nearest_episodes(episodes: pd.DataFrame, targets) -> pd.DataFrame:
+    """For each target total reward, the row of ``episodes`` (any columns, ``total_reward`` among them) nearest it
+    (the first on ties), with ``target`` and ``gap`` (|total reward - target|) columns added."""
+    rows = []
+    for t in targets:
+        k = int(np.argmin(np.abs(episodes["total_reward"].to_numpy(float) - float(t))))
+        row = episodes.iloc[k].to_dict()
+        rows.append(row | {"target": float(t), "gap": abs(float(row["total_reward"]) - float(t))})
+    return pd.DataFrame(rows)
+
+
+def _still_step(rewards: np.ndarray) -> int:
+    """The index of the step whose reward is nearest the episode's median step reward, the one nearest the
+    middle of the episode among equals."""
+    r = np.asarray(rewards, float)
+    gap = np.abs(r - np.median(r))
+    mid = np.abs(np.arange(len(r)) - (len(r) - 1) / 2.0)
+    return int(np.lexsort((mid, gap))[0])
+
+
+def reward_stills(params: dict, inputs: dict) -> tuple[bytes, dict]:
+    """``params``: ``targets`` (total rewards), ``candidates`` ([evaluation cell, policy ("baseline" or the training
+    cell among the inputs), preset, behaviour, overrides] each), ``width``/``height`` of a frame (px), ``close``
+    (a gap above which the caption says no episode is near the target). Picks the evaluated episode nearest each
+    target, re-runs it (its policy, env seed and config; ``wildsim.render.record_episode``, as ``eval.video``)
+    and draws the chase view at the step of the episode's median step reward."""
+    import tempfile
+    from pathlib import Path
+
+    from wildsim.config import resolve
+    from wildsim.eval.evaluate import load_policy
+    from wildsim.render import EpisodeRenderer, record_episode
+
+    frames = []
+    for name, policy, preset, behaviour, overrides in params["candidates"]:
+        df = pd.read_parquet(io.BytesIO(inputs[name]["files"]["episodes.parquet"]))
+        frames.append(df[["policy", "seed", "total_reward"]].assign(cell=name, run=policy, preset=preset,
+                                                                   behaviour=behaviour,
+                                                                   overrides=[dict(overrides)] * len(df)))
+    picks = nearest_episodes(pd.concat(frames, ignore_index=True), params["targets"])
+    w, h = int(params.get("width", 480)), int(params.get("height", 270))
+    close = float(params.get("close", 0.05))
+    images, table = [], {k: [] for k in ("target", "cell", "policy", "seed", "total_reward", "rerun_total_reward",
+                                         "frame_step", "frame_reward")}
+    with tempfile.TemporaryDirectory() as tmp:
+        for i, p in enumerate(picks.itertuples()):
+            cfg = resolve(p.preset, behaviour=p.behaviour, **dict(p.overrides))
+            path = "baseline"
+            if p.run != "baseline":
+                path = str(Path(tmp) / f"run{i}")
+                Path(path).mkdir()
+                for f, blob in inputs[p.run]["files"].items():
+                    (Path(path) / f).write_bytes(blob)
+            sim, snaps = record_episode(cfg, load_policy(path, cfg), seed=int(p.seed))
+            rewards = np.array([s["reward"] for s in snaps])
+            k = _still_step(rewards)
+            with EpisodeRenderer(sim.model, sim.ids, w, h) as r:
+                images.append(r.render(snaps[k])[:, :w])  # the chase view (left panel)
+            for key, v in (("target", p.target), ("cell", p.cell), ("policy", p.policy), ("seed", int(p.seed)),
+                           ("total_reward", float(p.total_reward)),
+                           ("rerun_total_reward", float(rewards.sum() / cfg.world.max_steps)),
+                           ("frame_step", int(snaps[k]["step"])), ("frame_reward", float(rewards[k]))):
+                table[key].append(v)
+    fig, axes = plt.subplots(1, len(images), figsize=(4.4 * len(images), 3.2), squeeze=False)
+    for ax, img, j in zip(axes[0], images, range(len(images)), strict=True):
+        ax.imshow(img)
+        ax.set_axis_off()
+        near = (f"nearest {table['target'][j]:.2f}" if abs(table["total_reward"][j] - table["target"][j]) <= close
+                else f"none near {table['target'][j]:.2f}: nearest found")
+        ax.set_title(f"{near}: {table['policy'][j]}, seed {table['seed'][j]}\n"
+                     f"total reward {table['total_reward'][j]:.3f} (re-run {table['rerun_total_reward'][j]:.3f}); "
+                     f"step {table['frame_step'][j]}, step reward {table['frame_reward'][j]:.2f}", fontsize=8)
+    n = sum(len(f) for f in frames)
+    fig.suptitle(f"Reward interpretation, {params.get('setting', '')}: chase view of the episode nearest each total "
+                 f"reward among {n} evaluated episodes, at its median-reward step", fontsize=9)
+    return _png(fig), table

@@ -110,7 +110,49 @@ def synthetic(budget: Budget) -> list[Cell]:
                 runs.append([t, algo, b, s])
     cells.append(Cell("figures/training_curves", "wildsim.eval.paper.cells:figure",
                       {"kind": "training_curves", "runs": runs}, tuple(r[0] for r in runs)))
+    evals = [c for c in cells if c.fn.endswith(":evaluate")]
+    setting = (f"{budget.name} budget, synthetic episodes ({budget.episodes} per evaluation, seeds "
+               f"{', '.join(map(str, budget.seeds))} pooled)")
+    cells += position_figures([[c.name, c.params["label"].upper() if c.params["label"] != "baseline" else "baseline",
+                                c.params["behaviour"].upper()] for c in evals], setting, "paper-single")
+    crw = [c for c in evals if c.params["behaviour"] == "crw"]
+    cells.append(reward_stills(crw, f"{budget.name} budget, CRW"))
     return cells
+
+
+def position_figures(panels: list[list[str]], setting: str, preset: str) -> list[Cell]:
+    """``figures/positions_side`` and ``figures/positions_top`` over evaluation cells: ``panels`` is [evaluation
+    cell, row label, column label] of each (cells with the same labels pool into one panel); ``setting`` names the
+    budget and episodes in the titles; ``preset`` gives the drone whose disturbance contours are drawn (its first)
+    and the baseline's stand-off ring (``ratio`` x the drone's view range). General over the grid: learner x prior
+    on synthetic episodes here, learner x species for evaluations on recorded tracks."""
+    from wildsim.baselines import BaselineParams
+    from wildsim.evaluation import POSITIONS_EVERY
+
+    cfg = wcfg.resolve(preset)
+    drone = cfg.drones[0]
+    deps = tuple(dict.fromkeys(p[0] for p in panels))
+    common = {"panels": panels, "setting": setting, "every": POSITIONS_EVERY}
+    return [Cell("figures/positions_side", "wildsim.eval.paper.cells:figure",
+                 common | {"kind": "positions_side", "disturbance": wcfg.to_dict(cfg)["disturbance"],
+                           "drone": drone.name, "multiplier": drone.multiplier}, deps),
+            Cell("figures/positions_top", "wildsim.eval.paper.cells:figure",
+                 common | {"kind": "positions_top", "standoff_m": BaselineParams().ratio * drone.view_range}, deps)]
+
+
+STILL_TARGETS = (0.06, 0.50, 0.75)  # total rewards whose episodes the reward-interpretation stills show
+
+
+def reward_stills(evals: list[Cell], setting: str) -> Cell:
+    """``figures/reward_stills``: a chase-camera frame of the episode nearest each of ``STILL_TARGETS`` among the
+    evaluation cells ``evals`` (each re-run from its policy: the baseline or its training cell, a dependency)."""
+    candidates = [[c.name, c.params["policy"], c.params["preset"], c.params["behaviour"], c.params["overrides"]]
+                  for c in evals]
+    deps = tuple(dict.fromkeys([c.name for c in evals] + [c.params["policy"] for c in evals
+                                                          if c.params["policy"] != "baseline"]))
+    return Cell("figures/reward_stills", "wildsim.eval.paper.cells:figure",
+                {"kind": "reward_stills", "targets": list(STILL_TARGETS), "candidates": candidates,
+                 "width": 480, "height": 270, "close": 0.05, "setting": setting}, deps)
 
 
 def team_key(drones: str, n_animals: int) -> str:
