@@ -16,7 +16,8 @@ from wildsim.eval.paper import __main__ as paper_cli
 from wildsim.eval.paper import plan as P
 
 TABLES = ("table2.md", "table3.md", "table4.md", "table5.md")
-FIGURES = ("training_curves", "pareto", "resource_map", "disturbance_field")
+FIGURES = ("training_curves", "pareto", "resource_map", "disturbance_field", "positions_side", "positions_top",
+           "reward_stills")
 
 
 def test_plan_ids_are_stable_and_cells_are_shared():
@@ -38,6 +39,22 @@ def test_plan_ids_are_stable_and_cells_are_shared():
     assert sac.params["args"][sac.params["args"].index("--total-steps") + 1] == "800000"
 
 
+def test_the_synthetic_experiment_plans_the_position_figures_and_the_reward_stills():
+    cells = {c.name: c for c in P.plan("smoke", ("synthetic",))}
+    evals = [n for n, c in cells.items() if c.fn.endswith(":evaluate")]
+    for kind in ("positions_side", "positions_top"):
+        fig = cells[f"figures/{kind}"]
+        assert fig.params["kind"] == kind and set(fig.deps) == set(evals)
+        assert {(r, c) for _, r, c in fig.params["panels"]} == {(r, c) for r in ("baseline", "PPO", "SAC", "DQN")
+                                                                 for c in ("CRW", "EE")}
+    stills = cells["figures/reward_stills"]
+    assert stills.params["targets"] == [0.06, 0.5, 0.75]
+    crw = [n for n in evals if n.split("/")[3] == "crw"]
+    assert {c[0] for c in stills.params["candidates"]} == set(crw) == {n for n in stills.deps if "/eval/" in n}
+    assert {n for n in stills.deps if "/train/" in n} == {f"synthetic/train/{a}/crw/s{s}" for a in ("ppo", "sac", "dqn")
+                                                          for s in (1, 2)}
+
+
 def test_unknown_budget_experiment_and_cell_are_clear_errors(capsys):
     with pytest.raises(SystemExit):
         paper_cli.main(["--budget", "huge"])
@@ -51,7 +68,7 @@ def test_unknown_budget_experiment_and_cell_are_clear_errors(capsys):
 def test_list_prints_the_plan_and_its_cost_without_running(tmp_path, capsys):
     paper_cli.main(["--budget", "paper", "--list", "--out", str(tmp_path)])
     out = capsys.readouterr().out
-    assert "plan paper: 202 cells (88 training runs, 110 evaluations)" in out and "CPU-hours" in out
+    assert "plan paper: 205 cells (88 training runs, 110 evaluations)" in out and "CPU-hours" in out
     assert not (tmp_path / "cells").exists()
 
 
@@ -79,6 +96,8 @@ def test_the_smoke_budget_writes_every_table_figure_and_the_report(smoke, capsys
     for f in FIGURES:
         assert _is_png(smoke / "figures" / f"{f}.png") and f"figures/{f}.png" in report
         assert len(pd.read_parquet(smoke / "figures" / f"{f}.parquet")) > 0
+    positions = pd.read_parquet(smoke / "cells/synthetic/eval/sac/crw/s1/positions.parquet")
+    assert len(positions) > 0 and {"forward_m", "left_m", "radial_m", "altitude_m"} <= set(positions.columns)
     findings = json.loads((smoke / "findings.json").read_text())
     assert {f["verdict"] for f in findings} <= {"holds", "does not hold", "inconclusive", "not run"}
     assert len(findings) >= 8 and "## Findings" in report
@@ -88,7 +107,7 @@ def test_the_smoke_budget_writes_every_table_figure_and_the_report(smoke, capsys
     # a re-run reuses every cell
     capsys.readouterr()
     paper_cli.main(["--budget", "smoke", "--out", str(smoke)])
-    assert "0 cells run, 60 reused, 0 failed" in capsys.readouterr().out
+    assert "0 cells run, 63 reused, 0 failed" in capsys.readouterr().out
 
 
 def _deterministic(result: dict) -> dict:
