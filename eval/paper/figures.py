@@ -234,9 +234,14 @@ def _density_grid(params: dict, inputs: dict, x: str, y: str, x_range, y_range, 
             if j == 0:
                 ax.set_ylabel(ylabel)
     if mesh is not None:
-        fig.colorbar(mesh, ax=axes, shrink=0.8, label="samples per bin (log scale)")
-    note = f"; not recorded: {', '.join(missing)}" if missing else ""
-    fig.suptitle(f"{what}, {params.get('setting', '')}: every {params.get('every', 10)}th step of each episode"
+        from matplotlib.ticker import FormatStrFormatter
+
+        bar = fig.colorbar(mesh, ax=axes, shrink=0.8, label="samples per bin (log scale)")
+        bar.ax.minorticks_off()
+        bar.set_ticks([m * 10.0 ** e for e in range(7) for m in (1, 2, 5) if m * 10.0 ** e <= norm.vmax])
+        bar.ax.yaxis.set_major_formatter(FormatStrFormatter("%g"))
+    note = f"\nnot recorded (evaluated before positions were): {', '.join(missing)}" if missing else ""
+    fig.suptitle(f"{what}\n{params.get('setting', '')}; every {params.get('every', 10)}th step of each episode"
                  f"{note}", fontsize=10)
     return fig, table
 
@@ -292,7 +297,7 @@ def positions_top(params: dict, inputs: dict) -> tuple[bytes, dict]:
                     arrowprops=dict(arrowstyle="->", color="k", lw=1.5))
         if standoff:
             ax.add_patch(plt.Circle((0.0, 0.0), standoff, fill=False, ls="--", color="0.3", lw=0.8, zorder=3,
-                                    label=f"baseline stand-off {standoff:.0f} m"))
+                                    label=f"baseline stand-off distance {standoff:.0f} m (3-D)"))
             ax.legend(loc="lower right", fontsize=6)
         ax.set_aspect("equal")
         ax.grid(alpha=0.3)
@@ -383,5 +388,5 @@ def reward_stills(params: dict, inputs: dict) -> tuple[bytes, dict]:
                      f"step {table['frame_step'][j]}, step reward {table['frame_reward'][j]:.2f}", fontsize=8)
     n = sum(len(f) for f in frames)
     fig.suptitle(f"Reward interpretation, {params.get('setting', '')}: chase view of the episode nearest each total "
-                 f"reward among {n} evaluated episodes, at its median-reward step", fontsize=9)
+                 f"reward\namong {n} evaluated episodes, at the step of its median step reward", fontsize=9)
     return _png(fig), table
