@@ -257,3 +257,18 @@ def test_data_bench_writes_timings(crw_fit, tmp_path):
                     "--fit-set", "sim_steps=1000", "search_paths=100", "split=all", "--out", str(out)])
     assert json.loads(out.read_text())["ingest_s"]["median"] == r["ingest_s"]["median"] > 0
     assert len(r["ingest_s"]["runs"]) == 2 and r["fit_all_models_s"]["median"] > 0
+
+
+def test_track_statistics_of_segments_shorter_than_their_lags():
+    # Two segments of two fixes and one of one: no fix has a partner 3 fixes away (the GPS-noise lags), so the
+    # noise estimate has nothing to regress and is 0; speeds exist only for the first fix of each 2-fix segment.
+    seg = np.array([0, 0, 1, 1, 2])
+    t = np.array([0.0, 2.0, 0.0, 1.0, 0.0])
+    x = np.array([0.0, 6.0, 0.0, 3.0, 0.0])
+    y = np.zeros(5)
+    assert tr.gps_noise(t, x, y, seg, lags=3) == 0.0
+    assert tr.gps_noise(t[:2], x[:2], y[:2], seg[:2], lags=3) == 0.0  # a whole track shorter than the lags
+    st = tr.steps(t, x, y, seg)
+    np.testing.assert_array_equal(st.speed, [3.0, np.nan, 3.0, np.nan, np.nan])
+    assert not np.isfinite(st.turn).any() and not np.isfinite(st.tortuosity).any()
+    assert not tr._shift_ok(np.zeros(2, int), 3).any() and np.isnan(tr._shift(np.ones(2), -5)).all()

@@ -40,6 +40,8 @@ def _shift_ok(seg: np.ndarray, k: int) -> np.ndarray:
     """(n,) True where fix i + k exists in the same segment as fix i."""
     n = len(seg)
     ok = np.zeros(n, bool)
+    if abs(k) >= n:  # no fix has a partner k away
+        return ok
     if k >= 0:
         ok[: n - k] = seg[k:] == seg[: n - k]
     else:
@@ -50,6 +52,8 @@ def _shift_ok(seg: np.ndarray, k: int) -> np.ndarray:
 def _shift(a: np.ndarray, k: int) -> np.ndarray:
     """a[i + k] at i (NaN outside)."""
     out = np.full(a.shape, np.nan)
+    if abs(k) >= len(a):
+        return out
     if k >= 0:
         out[: len(a) - k] = a[k:]
     else:
