@@ -20,7 +20,6 @@ fenced code blocks are left alone. Result files are only read, as text or JSON: 
 
 from __future__ import annotations
 
-import argparse
 import json
 import re
 import sys
@@ -108,7 +107,7 @@ def render(text: str, root: Path = ROOT) -> tuple[str, list[str]]:
 
 
 def main(argv: list[str] | None = None, root: Path = ROOT) -> int:
-    parser = argparse.ArgumentParser(prog="python -m eval.docs", description=__doc__.splitlines()[0])
+    parser = cli.parser("eval.docs", __doc__, epilog=True)
     parser.add_argument("--check", action="store_true", help="change nothing; exit 1 if a block is stale")
     args = parser.parse_args(argv)
     stale = []

@@ -2,29 +2,28 @@
 
     python -m eval.evaluate --policy baseline --preset paper-single --behaviour crw --episodes 100
     python -m eval.evaluate --policy runs/<run> --episodes 100
-    python -m eval.evaluate --compare baseline ppo=runs/<ppo run> sac=runs/<sac run> --behaviour crw
+    python -m eval.evaluate --compare baseline ppo=runs/<ppo run> sac=runs/<sac run> --behaviour crw ee
     python -m eval.evaluate --policy runs/<run> --animals replay:data/processed/pigeons:test   # recorded tracks
 
-Episode seeds are 42, 43, ... (``--first-seed``), identical for every policy, so comparisons are
-paired. A policy is ``baseline`` (the rule-based controller), a run folder (its ``best.pt``) or a
-checkpoint file; ``{behaviour}`` in a path is replaced by each evaluated behaviour (one run per
-behaviour, as in the paper's Table 2); ``label=path`` names it in tables. Without ``--preset`` a run
-is evaluated on the preset and overrides it was trained with.
+Episode ``i`` (0, 1, ...; the ``episode`` column of episodes.parquet) has seed ``--seed`` + i, 42, 43, ... by
+default, identical for every policy, so comparisons are paired (``python -m eval.video --episode i`` renders
+it). A policy is ``baseline`` (the rule-based controller), a run folder (its ``best.pt``) or a checkpoint file;
+``{behaviour}`` in a path is replaced by each evaluated behaviour (one run per behaviour, as in the paper's
+Table 2); ``label=path`` names it in tables. Without ``--preset`` a run is evaluated on the preset and overrides
+it was trained with.
 
 Prints mean +- std of total reward (sum of rewards / 2048), distance reward, disturbance penalty,
 calm / avoid / flee fractions and track length, and for fleets the mean drone-to-target distance (m; per drone
 type when the types differ), the mean angular separation (the authors' uniformity score of the drones' bearings,
 ``wildsim.fleet_metrics``) and each animal's calm / avoid / flee fractions (several animals); writes per-episode
-rows (every metric, fleet ones included) to ``<out>/episodes.parquet``,
-the summary to ``<out>/summary.md`` and ``summary.json``, and the resolved config to
-``<out>/config.json``. ``--compare`` writes ``compare.md`` / ``compare.json``: every policy beside the
-first (the reference), mean +- std, and the paired difference of total reward with its Wilcoxon
-signed-rank p-value.
+rows (every metric, fleet ones included) to ``<out>/episodes.parquet``, the summary to ``<out>/summary.md`` and
+``summary.json`` (with the command, its ``--set`` and ``--animals``: ``invocation``), and the resolved config to
+``<out>/config.json``. ``--compare`` writes ``compare.md`` / ``compare.json``: every policy beside the first (the
+reference), mean +- std, and the paired difference of total reward with its Wilcoxon signed-rank p-value.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
@@ -35,7 +34,7 @@ from scipy import stats
 from tqdm import tqdm
 
 from wildsim import animals, baselines, cli, evaluation, files
-from wildsim.config import PRESETS, ConfigError, EnvConfig, parse_overrides, resolve, to_dict
+from wildsim.config import ConfigError, EnvConfig, parse_overrides, resolve, to_dict
 from wildsim.data import DataError
 from wildsim.episode import TERMINATION_REASONS
 
@@ -209,10 +208,11 @@ def run_policy(policy: str, preset: str, behaviours: list[str], episodes: int, f
 
 
 def evaluate(policy: str, preset: str, behaviours: list[str], episodes: int, first_seed: int, out: Path,
-             overrides: dict, params_file: str | None = None, quiet: bool = False
+             overrides: dict, params_file: str | None = None, quiet: bool = False, invocation: dict | None = None
              ) -> tuple[dict[str, pd.DataFrame], dict[str, dict[str, int]]]:
-    """Run every behaviour, write the per-episode parquet and summary; returns the summaries and the episode
-    endings (``endings``), each by behaviour."""
+    """Run every behaviour, write the per-episode parquet and summary (with ``invocation``,
+    ``wildsim.cli.invocation``, when given); returns the summaries and the episode endings (``endings``), each by
+    behaviour."""
     out.mkdir(parents=True, exist_ok=True)
     df, configs = run_policy(policy, preset, behaviours, episodes, first_seed, overrides, params_file, quiet)
     summaries = {b: evaluation.summarise(df[df.behaviour == b]) for b in behaviours}
@@ -221,6 +221,8 @@ def evaluate(policy: str, preset: str, behaviours: list[str], episodes: int, fir
     files.write_text(out / "config.json", json.dumps(configs, indent=2, default=str) + "\n")
     ends = {b: endings(df[df.behaviour == b]) for b in behaviours}
     record = {b: s[["mean", "std"]].to_dict() | {"endings": ends[b]} for b, s in summaries.items()}
+    if invocation is not None:
+        record["invocation"] = invocation
     files.write_text(out / "summary.json", json.dumps(_finite(record), indent=2, allow_nan=False) + "\n")
     return summaries, ends
 
@@ -282,8 +284,9 @@ def compare_table(df: pd.DataFrame, labels: list[str], behaviours: list[str],
 
 def compare(specs: list[str], preset: str, behaviours: list[str], episodes: int, first_seed: int, out: Path,
             overrides: dict, params_file: str | None = None, reference: dict | None = None,
-            quiet: bool = False) -> tuple[str, pd.DataFrame]:
-    """Evaluate every policy on the same seeds; write compare.md, compare.json, episodes.parquet."""
+            quiet: bool = False, invocation: dict | None = None) -> tuple[str, pd.DataFrame]:
+    """Evaluate every policy on the same seeds; write compare.md, compare.json (with ``invocation``, when given),
+    episodes.parquet."""
     out.mkdir(parents=True, exist_ok=True)
     frames, labels = [], []
     for spec in specs:
@@ -301,11 +304,12 @@ def compare(specs: list[str], preset: str, behaviours: list[str], episodes: int,
               f"{first_seed + episodes - 1}), mean ± sample std\n\n")
     with files.replacing(out / "episodes.parquet") as tmp:
         df.to_parquet(tmp, index=False)
-    files.write_text(out / "compare.md", header + table + "\n")
+    files.write_text(out / "compare.md", header + table + "\n" + command_note(invocation))
     summary = {label: {b: df[(df.policy == label) & (df.behaviour == b)][list(metrics)].agg(
         ["mean", "std"]).to_dict() for b in behaviours} for label in labels}
     files.write_text(out / "compare.json", json.dumps(_finite({"policies": dict(zip(labels, specs, strict=True)),
-                                                          "summary": summary, "paired_tests": tests}),
+                                                          "summary": summary, "paired_tests": tests}
+                                                         | ({} if invocation is None else {"invocation": invocation})),
                                                   indent=2, allow_nan=False) + "\n")
     if not quiet:
         print(header + table)
@@ -313,56 +317,61 @@ def compare(specs: list[str], preset: str, behaviours: list[str], episodes: int,
     return header + table, df
 
 
-def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description="Evaluate a policy with the paper's metrics on paired episode seeds.")
+def command_note(invocation: dict | None) -> str:
+    """The line that a markdown summary ends with: the command that made it (nothing without one)."""
+    return "" if invocation is None else f"\nCommand: `{invocation['command']}`\n"
+
+
+def add_policy_flags(ap) -> None:
+    """``--policy``, ``--preset``, ``--set``: what policy and env an evaluation tool runs (shared with eval.video,
+    eval.view and eval.fidelity)."""
     ap.add_argument("--policy", default="baseline",
-                    help="'baseline' (rule-based stand-off controller), a run folder or a checkpoint file")
+                    help="'baseline' (the rule-based stand-off controller), a run folder or a checkpoint file")
+    cli.add_preset(ap, None, "environment preset (default: the preset a run was trained with, else paper-single)")
+    cli.add_set(ap, "env config overrides by dotted path, e.g. reward.alpha=0.5 drones=D1 (added to a run's own)")
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = cli.parser("eval.evaluate", __doc__)
+    add_policy_flags(ap)
     ap.add_argument("--compare", nargs="+", default=None, metavar="[LABEL=]POLICY",
                     help="compare policies side by side on the same seeds (the first is the reference)")
-    ap.add_argument("--preset", default=None, choices=sorted(PRESETS),
-                    help="default: the preset a run was trained with, else paper-single")
-    ap.add_argument("--behaviour", default=None,
-                    help=f"one of {animals.synthetic()}, comma-separated, or 'all' (default: crw, or the tracks a run "
-                         f"was trained on with --animals)")
-    ap.add_argument("--episodes", type=int, default=100)
-    ap.add_argument("--first-seed", type=int, default=evaluation.PAPER_SEED)
+    cli.add_behaviour(ap, many=True, default=None, help=(
+        f"animal movement models: one or more of {', '.join(animals.synthetic())}, or all (default: crw, or the "
+        f"tracks a run was trained on with --animals)"))
+    cli.add_animals(ap, "replay recorded tracks of a processed folder (python -m wildsim.data.ingest) instead of "
+                        "--behaviour; SPLIT is train, test (default) or all; a run trained with --animals is "
+                        "evaluated on its own tracks unless --animals or --behaviour is given")
+    cli.add_episodes(ap, 100, "episodes per behaviour (paper: 100)")
+    cli.add_seed(ap, evaluation.PAPER_SEED, "the first episode's seed: episode i has seed --seed + i (paper: 42)")
+    cli.add_alias(ap, "--first-seed", "--seed")
     ap.add_argument("--baseline-params", default=None, help="JSON from the grid search (python -m wildsim.baselines)")
-    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
-                    help="config overrides by dotted path, e.g. reward.alpha=0.5 drones=D1")
-    ap.add_argument("--out", type=Path, default=None,
-                    help="output folder (default a fresh outputs/eval/<policy>_<preset>-<time>)")
-    ap.add_argument("--animals", default=None, metavar="replay:FOLDER[:SPLIT]",
-                    help="replay recorded tracks of a processed folder (python -m wildsim.data.ingest) instead of "
-                         "--behaviour; SPLIT is train, test (default) or all; a run trained with --animals is "
-                         "evaluated on its own tracks unless --animals or --behaviour is given")
+    cli.add_out(ap, "output folder (default a fresh outputs/eval/<policy>_<preset>-<time>)")
     args = ap.parse_args(argv)
-    args.behaviour, replay = animals_flag(args.animals, args.behaviour, args.compare or [args.policy])
-    behaviours = list(animals.synthetic()) if args.behaviour == "all" else args.behaviour.split(",")
-    for b in behaviours:
-        if b not in animals.synthetic() and not replay:
-            raise SystemExit(f"--behaviour {b!r}: unknown; choose from {animals.synthetic()} or 'all'")
-    if args.episodes < 1:
-        raise SystemExit("--episodes: must be >= 1")
-    if not 0 <= args.first_seed <= 2**63 - 1 - args.episodes:
-        raise SystemExit(f"--first-seed {args.first_seed}: must be >= 0 (episode seeds are non-negative)")
+    invocation = cli.invocation("eval.evaluate", argv, args.set, [args.animals])
+    chosen = ",".join(args.behaviour) if args.behaviour else None
+    args.behaviour, replay = animals_flag(args.animals, chosen, args.compare or [args.policy])
+    behaviours = args.behaviour.split(",")
+    if args.seed > 2**63 - 1 - args.episodes:
+        ap.error(f"argument --seed: {args.seed}: too large for {args.episodes} episodes")
     try:
         overrides = parse_overrides(args.set) | replay
         preset, overrides = trained_env(args.compare or [args.policy], args.preset, overrides)
         if args.compare:
             out = args.out or files.fresh_folder("eval", f"compare_{preset}")
-            compare(args.compare, preset, behaviours, args.episodes, args.first_seed, out, overrides,
-                    args.baseline_params)
+            compare(args.compare, preset, behaviours, args.episodes, args.seed, out, overrides,
+                    args.baseline_params, invocation=invocation)
             return
         out = args.out or files.fresh_folder("eval", f"{Path(args.policy).name}_{preset}")
-        summaries, ends = evaluate(args.policy, preset, behaviours, args.episodes, args.first_seed, out,
-                             overrides, args.baseline_params)
+        summaries, ends = evaluate(args.policy, preset, behaviours, args.episodes, args.seed, out,
+                                   overrides, args.baseline_params, invocation=invocation)
     except (ConfigError, DataError) as e:
         raise SystemExit(f"config error: {e}") from e
     table = format_table(summaries, table_metrics(resolve(preset, behaviour=behaviours[0], **overrides)))
     table += "\n\n" + endings_line(ends)
-    header = (f"{args.policy} on {preset}, {args.episodes} episodes per behaviour (seeds {args.first_seed}.."
-              f"{args.first_seed + args.episodes - 1}), mean ± sample std\n\n")
-    files.write_text(out / "summary.md", header + table + "\n")
+    header = (f"{args.policy} on {preset}, {args.episodes} episodes per behaviour (seeds {args.seed}.."
+              f"{args.seed + args.episodes - 1}), mean ± sample std\n\n")
+    files.write_text(out / "summary.md", header + table + "\n" + command_note(invocation))
     print(header + table)
     print(f"\nwrote {out}/episodes.parquet, summary.md, summary.json, config.json")
 

@@ -26,7 +26,6 @@ episodes), ``tracking_error.png`` (histogram) and ``divergence.png`` to ``--out`
 
 from __future__ import annotations
 
-import argparse
 import json
 import time
 from pathlib import Path
@@ -34,9 +33,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from eval.evaluate import LABELS, load_policy, paired_test, trained_env
-from wildsim import animals, cli, evaluation, files
-from wildsim.config import FIDELITIES, PRESETS, ConfigError, EnvConfig, parse_overrides, resolve
+from eval.evaluate import LABELS, add_policy_flags, command_note, load_policy, paired_test, trained_env
+from wildsim import cli, evaluation, files
+from wildsim.config import FIDELITIES, ConfigError, EnvConfig, parse_overrides, resolve
 from wildsim.geometry import camera_axes
 from wildsim.rollout import Step, first_episodes, unroll
 from wildsim.sim import Simulator
@@ -293,7 +292,9 @@ def plots(runs: dict, res: dict, out: Path, dt: float, n_show: int = 4) -> list[
 
 
 def run(policy: str, preset: str, behaviour: str, episodes: int, first_seed: int, overrides: dict, out: Path,
-        n_threads: int = 0) -> dict:
+        n_threads: int = 0, invocation: dict | None = None) -> dict:
+    """Run and write the comparison (``invocation``, ``wildsim.cli.invocation``: recorded in fidelity.json and
+    table.md when given); returns the table, the results and the per-episode rows."""
     out.mkdir(parents=True, exist_ok=True)
     runs, steps, frames = {}, {}, []
     for f in FIDELITIES:
@@ -317,31 +318,29 @@ def run(policy: str, preset: str, behaviour: str, episodes: int, first_seed: int
     res.pop("_gap")  # the per-step distances, for the plot only
     with files.replacing(out / "episodes.parquet") as tmp:
         df.to_parquet(tmp, index=False)
-    files.write_text(out / "table.md", text + "\n")
+    files.write_text(out / "table.md", text + "\n" + command_note(invocation))
     summary = {f: df[df.fidelity == f][list(evaluation.METRICS)].agg(["mean", "std"]).to_dict() for f in FIDELITIES}
     files.write_text(out / "fidelity.json", json.dumps(
         {"policy": policy, "preset": preset, "behaviour": behaviour, "episodes": episodes, "first_seed": first_seed,
-         "overrides": overrides, "metrics": summary, "step_response": steps, **res}, indent=2, default=str) + "\n")
+         "overrides": overrides, "metrics": summary, "step_response": steps, **res}
+        | ({} if invocation is None else {"invocation": invocation}), indent=2, default=str) + "\n")
     print(text)
     print(f"\nwrote {out}/table.md, fidelity.json, episodes.parquet, " + ", ".join(p.name for p in pics))
     return {"table": text, "results": res, "episodes": df}
 
 
 def main(argv: list[str] | None = None) -> dict:
-    ap = argparse.ArgumentParser(prog="python -m eval.fidelity", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--policy", default="baseline", help="'baseline', a run folder or a checkpoint file")
-    ap.add_argument("--preset", default=None, choices=sorted(PRESETS),
-                    help="default: the preset a run was trained with, else paper-single")
-    ap.add_argument("--behaviour", default="crw", choices=animals.synthetic(), help="animal movement model")
-    ap.add_argument("--episodes", type=int, default=50)
-    ap.add_argument("--first-seed", type=int, default=evaluation.PAPER_SEED)
-    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
-                    help="config overrides for both fidelities, e.g. wind.kind=constant dynamics.max_speed=15")
-    ap.add_argument("--threads", type=int, default=0, help="MuJoCo batch threads (0: all CPUs)")
-    ap.add_argument("--out", type=Path, default=None, help="output folder (default outputs/fidelity/<time>)")
+    ap = cli.parser("eval.fidelity", __doc__)
+    add_policy_flags(ap)
+    cli.add_behaviour(ap)
+    cli.add_episodes(ap, 50, "episodes per fidelity (the same seeds in both)")
+    cli.add_seed(ap, evaluation.PAPER_SEED, "the first episode's seed: episode i has seed --seed + i (paper: 42)")
+    cli.add_alias(ap, "--first-seed", "--seed")
+    cli.add_threads(ap, 0)
+    cli.add_out(ap, "output folder (default outputs/fidelity/<time>)")
     args = ap.parse_args(argv)
-    if args.episodes < 1:
-        raise SystemExit("--episodes: must be >= 1")
+    invocation = cli.invocation("eval.fidelity", argv, args.set)
+    cli.threads(args.threads)
     try:
         overrides = parse_overrides(args.set)
         if "fidelity" in overrides:
@@ -349,9 +348,8 @@ def main(argv: list[str] | None = None) -> dict:
         preset, overrides = trained_env([args.policy], args.preset, overrides)
         overrides.pop("fidelity", None)  # a run trained in either fidelity is compared in both
         overrides.pop("n_threads", None)  # --threads decides
-        return run(args.policy, preset, args.behaviour, args.episodes, args.first_seed, overrides,
-                   args.out or files.fresh_folder("fidelity"),
-                   args.threads)
+        return run(args.policy, preset, args.behaviour, args.episodes, args.seed, overrides,
+                   args.out or files.fresh_folder("fidelity"), args.threads, invocation)
     except ConfigError as e:
         raise SystemExit(f"config error: {e}") from e
 

@@ -1,6 +1,7 @@
 """The main job: the rule-based baseline on CRW, EE, POI and LPOI, a PPO policy trained on CRW, videos.
 
     python -m eval.main [--episodes 100] [--ppo-steps 1000000] [--out outputs/main] [--video-steps 600]
+        [--set KEY=VALUE ...] [--runs-out runs]
     python -m eval.main --out results/main --fidelity-out results/fidelity   # regenerate the committed results
 
 Outputs go to the untracked ``outputs/`` by default, so running the main job never rewrites a committed file;
@@ -9,8 +10,8 @@ the committed ``results/main`` and ``results/fidelity`` change only when asked f
 
 1. Evaluates the baseline on ``paper-single`` on the paired episode seeds 42.., prints the paper-metric
    table beside the paper's Table 2 (rule-based rows) and writes it to ``<out>/baseline_table.md``.
-2. Trains PPO (``train.ppo``, rsl-rl) on CRW for ``--ppo-steps`` env steps into ``runs/main-ppo-crw/``
-   (reused when that run already finished with the same budget and seed), evaluates its best
+2. Trains PPO (``train.ppo``, rsl-rl) on CRW for ``--ppo-steps`` env steps into ``<runs-out>/main-ppo-crw/``
+   (reused when that run already finished with the same budget, seed and overrides), evaluates its best
    checkpoint against the baseline on the same 100 CRW episodes, prints the comparison with the paired
    test and writes ``<out>/ppo_vs_baseline.md``.
 3. Compares the kinematic and the dynamic fidelity (a MuJoCo quadrotor under a velocity controller) on the
@@ -18,11 +19,13 @@ the committed ``results/main`` and ``results/fidelity`` change only when asked f
 4. Renders one CRW episode (seed 42) of each policy: ``<out>/episode.mp4`` (baseline) and
    ``<out>/ppo_episode.mp4``; and the baseline's episode in dynamic fidelity, ``<out>/dynamic_episode.mp4``
    (with a close-up of the tilting drone).
+
+``--set`` changes the env config of every step (evaluations, PPO's training, the fidelity comparison, videos). The
+summaries (``summary.json``, ``compare.json``, the tables) record the command.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import time
 from pathlib import Path
@@ -31,36 +34,49 @@ from eval.evaluate import compare, evaluate, format_table
 from eval.paper import PAPER_BASELINE, PAPER_ROWS
 from eval.runs import options_missing
 from wildsim import animals, cli
-from wildsim.config import ConfigError, resolve
+from wildsim.config import ConfigError, parse_overrides, resolve
 
 TABLE_METRICS = ("total_reward", "distance_reward", "disturbance_penalty", "calm", "avoid", "flee", "length")
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--episodes", type=int, default=100, help="episodes per behaviour (paper: 100)")
-    ap.add_argument("--out", type=Path, default=Path("outputs/main"), help="output folder (untracked by default)")
+    ap = cli.parser("eval.main", __doc__, epilog=True)
+    cli.add_episodes(ap, 100, "episodes per behaviour (paper: 100)")
+    cli.add_set(ap, "env config overrides by dotted path for every step, e.g. wind.kind=constant")
+    cli.add_out(ap, "output folder (untracked by default)", "outputs/main")
     ap.add_argument("--video-steps", type=int, default=600, help="steps of the rendered episode (2048 = all)")
-    ap.add_argument("--no-video", action="store_true")
+    ap.add_argument("--no-video", action="store_true", help="render no video")
     ap.add_argument("--ppo-steps", type=int, default=1_000_000, help="PPO training budget on CRW (0: skip PPO)")
-    ap.add_argument("--runs", type=Path, default=Path("runs"), help="where the PPO run folder goes")
+    ap.add_argument("--runs-out", type=Path, default=Path("runs"), metavar="PATH",
+                    help="where the PPO run folder goes (<runs-out>/main-ppo-crw)")
+    cli.add_alias(ap, "--runs", "--runs-out")
     ap.add_argument("--fidelity-episodes", type=int, default=50,
                     help="episodes of the kinematic vs dynamic comparison (0: skip)")
-    ap.add_argument("--fidelity-out", type=Path, default=Path("outputs/fidelity"),
+    ap.add_argument("--fidelity-out", type=Path, default=Path("outputs/fidelity"), metavar="PATH",
                     help="output folder of the fidelity comparison (untracked by default)")
     args = ap.parse_args(argv)
+    invocation = cli.invocation("eval.main", argv, args.set)
+    try:
+        overrides = parse_overrides(args.set)
+        resolve("paper-single", behaviour="crw", **overrides)  # a bad override stops here, before any work
+    except ConfigError as e:
+        raise SystemExit(f"config error: {e}") from e
     t0 = time.perf_counter()
-    summaries, _ = evaluate("baseline", "paper-single", list(animals.synthetic()), args.episodes, 42, args.out, {})
+    summaries, _ = evaluate("baseline", "paper-single", list(animals.synthetic()), args.episodes, 42, args.out,
+                            overrides, invocation=invocation)
     table = format_table(summaries, TABLE_METRICS, PAPER_BASELINE)
-    text = (f"Rule-based baseline, paper-single, {args.episodes} episodes per behaviour "
-            f"(seeds 42..{41 + args.episodes}), mean ± sample std; '(paper)' rows: the paper's Table 2.\n\n{table}\n")
+    sets = f", overrides {' '.join(args.set)}" if args.set else ""
+    text = (f"Rule-based baseline, paper-single{sets}, {args.episodes} episodes per behaviour "
+            f"(seeds 42..{41 + args.episodes}), mean ± sample std; '(paper)' rows: the paper's Table 2.\n\n{table}\n"
+            f"\nCommand: `{invocation['command']}`\n")
     (args.out / "baseline_table.md").write_text(text)
     print("\n" + text)
     print(f"evaluation: {time.perf_counter() - t0:.1f} s; wrote {args.out}/baseline_table.md, episodes.parquet")
-    ppo_run = train_ppo(args.ppo_steps, args.runs) if args.ppo_steps > 0 else None
+    ppo_run = train_ppo(args.ppo_steps, args.runs_out, args.set) if args.ppo_steps > 0 else None
     if ppo_run is not None:
         text, _ = compare(["baseline", f"ppo={ppo_run}"], "paper-single", ["crw"], args.episodes, 42,
-                          args.out / "ppo_vs_baseline", {}, reference=PAPER_ROWS, quiet=True)
+                          args.out / "ppo_vs_baseline", overrides, reference=PAPER_ROWS, quiet=True,
+                          invocation=invocation)
         summary = json.loads((ppo_run / "summary.json").read_text())
         passed = summary["passed_baseline_at_s"]
         text += (f"\n\nPPO training: {summary['steps']:,} steps in {summary['wall_clock_s']:.0f} s "
@@ -73,14 +89,16 @@ def main(argv: list[str] | None = None) -> None:
 
         t1 = time.perf_counter()
         print()
-        fidelity.run("baseline", "paper-single", "crw", args.fidelity_episodes, 42, {}, args.fidelity_out)
+        fidelity.run("baseline", "paper-single", "crw", args.fidelity_episodes, 42,
+                     {k: v for k, v in overrides.items() if k not in ("fidelity", "n_threads")}, args.fidelity_out,
+                     invocation=invocation)
         print(f"fidelity comparison: {time.perf_counter() - t1:.1f} s")
     if not args.no_video:
         from wildsim import baselines, render
         from wildsim.sim import ObsLayout
 
         t1 = time.perf_counter()
-        cfg = resolve("paper-single", behaviour="crw")
+        cfg = resolve("paper-single", behaviour="crw", **overrides)
         layout = ObsLayout(cfg.n_drones, cfg.n_animals)
         videos = {"episode.mp4": lambda obs: baselines.act(obs, layout)}
         if ppo_run is not None:
@@ -91,17 +109,17 @@ def main(argv: list[str] | None = None) -> None:
             frames = render.render_episode(cfg, policy, seed=42, max_steps=args.video_steps)
             path = render.write_video(frames, args.out / name)
             print(f"video: {len(frames)} frames -> {path}")
-        dyn = resolve("paper-single", behaviour="crw", fidelity="dynamic")
+        dyn = resolve("paper-single", behaviour="crw", **overrides | {"fidelity": "dynamic"})
         frames = render.render_episode(dyn, videos["episode.mp4"], seed=42, max_steps=args.video_steps, closeup=True)
         path = render.write_video(frames, args.out / "dynamic_episode.mp4")
         print(f"video: {len(frames)} frames -> {path} (dynamic fidelity)")
         print(f"videos: {time.perf_counter() - t1:.1f} s")
 
 
-def train_ppo(steps: int, runs: Path) -> Path:
-    """``runs/main-ppo-crw``: reused if it finished with this budget and seed 1, records every option of today's
-    PPO (a run from before ``ppo.Args.BEFORE``'s options was trained with the earlier behaviour) and its files
-    check out, else trained afresh."""
+def train_ppo(steps: int, runs: Path, sets: list[str] = ()) -> Path:
+    """``runs/main-ppo-crw``: reused if it finished with this budget, seed 1 and env overrides ``sets``, records
+    every option of today's PPO (a run from before ``ppo.Args.BEFORE``'s options was trained with the earlier
+    behaviour) and its files check out, else trained afresh."""
     import shutil
 
     from train import ppo
@@ -116,7 +134,8 @@ def train_ppo(steps: int, runs: Path) -> Path:
             older = options_missing("ppo", saved)
             if older:
                 print(f"\nPPO: not reusing {run}: trained before the options {', '.join(older)}")
-            usable = saved["total_steps"] == steps and not older and bool(load_checkpoint(run / "best.pt"))
+            usable = (saved["total_steps"] == steps and list(saved["set"]) == list(sets) and not older
+                      and bool(load_checkpoint(run / "best.pt")))
         except (ConfigError, CheckpointError) as e:  # an older wildsim's run folder, or a damaged one
             print(f"\nPPO: not reusing {run}: {e}")
             usable = False
@@ -126,7 +145,7 @@ def train_ppo(steps: int, runs: Path) -> Path:
     if run.exists():
         shutil.rmtree(run)
     print(f"\nPPO: training on CRW for {steps:,} env steps -> {run}")
-    return ppo.train(ppo.Args(total_steps=steps, runs=runs, name=run.name, seed=1))
+    return ppo.train(ppo.Args(total_steps=steps, out=run, seed=1, set=tuple(sets)))
 
 
 if __name__ == "__main__":

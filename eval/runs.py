@@ -65,7 +65,7 @@ def train_run(algo: str, run: Path, steps: int, args: dict[str, Any]) -> dict:
             return json.loads(summary_file.read_text())
         cmd = ["--resume", str(run), "--total-steps", str(steps)]
     else:
-        cmd = flags(args) + ["--total-steps", str(steps), "--runs", str(run.parent), "--name", run.name]
+        cmd = flags(args) + ["--total-steps", str(steps), "--out", str(run)]
     t = time.perf_counter()
     out = subprocess.run([sys.executable, "-m", f"train.{algo}", *cmd, "--no-progress"], capture_output=True,
                          text=True)

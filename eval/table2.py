@@ -3,13 +3,14 @@
     python -m eval.table2                                  # default budgets (below), 2 training jobs at once
     python -m eval.table2 --budget ppo=2000000 sac=800000 dqn=2000000      # the paper's budgets
 
-Trains one run per learner and behaviour (``paper-single``, seed ``--seed``) into
-``<runs>/<algo>_<behaviour>/`` (a run whose ``summary.json`` shows the same budget is reused), then
+Trains one run per learner and behaviour (``paper-single``, seed ``--seed``, env overrides ``--set``) into
+``<runs-out>/<algo>_<behaviour>/`` (a run whose ``summary.json`` shows the same budget is reused), then
 evaluates the baseline and every learner's ``best.pt`` on the paper's 100 test episodes (seeds
 42..141) with ``eval.evaluate.compare`` and writes ``<out>/table.md`` (beside the paper's rows),
 ``<out>/compare.json``, ``<out>/training.md`` / ``training.json`` (steps, wall-clock, env-steps/s of
 each training run; with ``--jobs 2`` two runs share the 2 cores, so these rates are lower than a run
-alone: ``python -m train.bench`` measures them alone).
+alone: ``python -m train.bench`` measures them alone). ``training.json``, ``compare.json`` and ``table.md`` record
+the command.
 
 Default budgets fit this 2-core CPU machine in about an hour: PPO 2 M steps (the paper's), SAC 300 k
 (paper 800 k), DQN 1 M (paper 2 M, epsilon decay over 500 k as in the paper).
@@ -17,7 +18,6 @@ Default budgets fit this 2-core CPU machine in about an hour: PPO 2 M steps (the
 
 from __future__ import annotations
 
-import argparse
 import json
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -27,8 +27,8 @@ from eval.paper import PAPER_ROWS
 from eval.runs import options_missing, train_run
 from train.bench import parse_budgets
 from train.common import read_run_config
-from wildsim import animals, cli, files
-from wildsim.config import ConfigError
+from wildsim import cli, files
+from wildsim.config import ConfigError, parse_overrides, resolve
 
 DEFAULT_BUDGETS = {"ppo": 2_000_000, "sac": 300_000, "dqn": 1_000_000}
 LEARNERS = ("ppo", "sac", "dqn")
@@ -43,7 +43,7 @@ def _predates(run: Path, algo: str) -> list[str]:
     return options_missing(algo, saved)
 
 
-def train_one(algo: str, behaviour: str, steps: int, seed: int, runs: Path) -> dict:
+def train_one(algo: str, behaviour: str, steps: int, seed: int, runs: Path, sets: list[str] = ()) -> dict:
     """Train (or reuse, or continue) ``<runs>/<algo>_<behaviour>`` in a subprocess (``eval.runs.train_run``);
     returns its summary. Reusing a run created before the learners' current options says so."""
     run = runs / f"{algo}_{behaviour}"
@@ -51,35 +51,45 @@ def train_one(algo: str, behaviour: str, steps: int, seed: int, runs: Path) -> d
     if older:
         print(f"  reusing {run}, trained before the options {', '.join(older)} (the earlier behaviour); "
               f"remove it to retrain with today's defaults")
-    return train_run(algo, run, steps, {"preset": "paper-single", "behaviour": behaviour, "seed": seed})
+    return train_run(algo, run, steps, {"preset": "paper-single", "behaviour": behaviour, "seed": seed,
+                                        "set": list(sets)})
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--algos", default=",".join(LEARNERS), help=f"comma-separated subset of {LEARNERS}")
-    ap.add_argument("--behaviours", default="all", help=f"comma-separated subset of {animals.synthetic()} or 'all'")
-    ap.add_argument("--budget", nargs="*", default=[], metavar="ALGO=STEPS", help=f"defaults {DEFAULT_BUDGETS}")
-    ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--episodes", type=int, default=100)
-    ap.add_argument("--jobs", type=int, default=2, help="training runs at once")
-    ap.add_argument("--runs", type=Path, default=Path("runs/table2"))
-    ap.add_argument("--out", type=Path, default=None,
-                    help="output folder (default outputs/table2/<time>; the committed one: results/table2)")
+    ap = cli.parser("eval.table2", __doc__, epilog=True)
+    ap.add_argument("--algos", default=",".join(LEARNERS), help=f"comma-separated subset of {', '.join(LEARNERS)}")
+    cli.add_behaviour(ap, many=True, default="all")
+    cli.add_alias(ap, "--behaviours", "--behaviour")
+    ap.add_argument("--budget", nargs="*", default=[], metavar="ALGO=STEPS",
+                    help="training budgets in env-steps (default: "
+                         + ", ".join(f"{a}={n}" for a, n in DEFAULT_BUDGETS.items()) + ")")
+    cli.add_seed(ap, 1, "run seed of every training run")
+    cli.add_set(ap, "env config overrides by dotted path for every training run and the evaluation")
+    cli.add_episodes(ap, 100, "test episodes per behaviour (seeds 42..)")
+    ap.add_argument("--jobs", type=cli.integer(1), default=2, help="training runs at once")
+    ap.add_argument("--runs-out", type=Path, default=Path("runs/table2"), metavar="PATH",
+                    help="folder of the training runs (<runs-out>/<algo>_<behaviour>)")
+    cli.add_alias(ap, "--runs", "--runs-out")
+    cli.add_out(ap, "output folder (default outputs/table2/<time>; the committed one: results/table2)")
     args = ap.parse_args(argv)
+    invocation = cli.invocation("eval.table2", argv, args.set)
     algos = args.algos.split(",")
     for a in algos:
         if a not in LEARNERS:
             raise SystemExit(f"--algos: unknown algorithm {a!r}; choose from {LEARNERS}")
-    behaviours = list(animals.synthetic()) if args.behaviours == "all" else args.behaviours.split(",")
-    for b in behaviours:
-        if b not in animals.synthetic():
-            raise SystemExit(f"--behaviours: unknown {b!r}; choose from {animals.synthetic()}")
+    behaviours = args.behaviour
+    try:
+        overrides = parse_overrides(args.set)
+        resolve("paper-single", behaviour=behaviours[0], **overrides)  # a bad override stops here, before training
+    except ConfigError as e:
+        raise SystemExit(f"config error: {e}") from e
     budgets = parse_budgets(args.budget, DEFAULT_BUDGETS, "--budget")
-    args.runs.mkdir(parents=True, exist_ok=True)
+    runs = args.runs_out
+    runs.mkdir(parents=True, exist_ok=True)
     jobs = [(a, b) for a in algos for b in behaviours]
-    print(f"training {len(jobs)} runs ({args.jobs} at a time) into {args.runs}/ ...")
+    print(f"training {len(jobs)} runs ({args.jobs} at a time) into {runs}/ ...")
     with ThreadPoolExecutor(args.jobs) as pool:
-        summaries = list(pool.map(lambda j: train_one(j[0], j[1], budgets[j[0]], args.seed, args.runs), jobs))
+        summaries = list(pool.map(lambda j: train_one(j[0], j[1], budgets[j[0]], args.seed, runs, args.set), jobs))
     args.out = args.out or files.fresh_folder("table2")
     args.out.mkdir(parents=True, exist_ok=True)
     rows = ["| Learner | Behaviour | Steps | Wall-clock (s) | Env-steps/s | Best held-out eval | Baseline (same "
@@ -92,12 +102,15 @@ def main(argv: list[str] | None = None) -> None:
     files.write_text(args.out / "training.md",
         f"Training runs (paper-single, seed {args.seed}, {args.jobs} at a time on this machine)\n\n"
         + "\n".join(rows) + "\n")
-    files.write_text(args.out / "training.json", json.dumps({"budgets": budgets, "runs": summaries}, indent=2) + "\n")
-    specs = ["baseline"] + [f"{a}={args.runs}/{a}_{{behaviour}}" for a in algos]
-    text, _ = compare(specs, "paper-single", behaviours, args.episodes, 42, args.out, {}, reference=PAPER_ROWS)
+    files.write_text(args.out / "training.json", json.dumps({"budgets": budgets, "runs": summaries,
+                                                             "invocation": invocation}, indent=2) + "\n")
+    specs = ["baseline"] + [f"{a}={runs}/{a}_{{behaviour}}" for a in algos]
+    text, _ = compare(specs, "paper-single", behaviours, args.episodes, 42, args.out, overrides, reference=PAPER_ROWS,
+                      invocation=invocation)
     budget_line = ", ".join(f"{a.upper()} {budgets[a]:,} steps" for a in algos)
-    files.write_text(args.out / "table.md", f"Budgets: {budget_line} (seed {args.seed}); '(paper)' rows: the paper's "
-                                       f"Table 2.\n\n{text}\n")
+    sets = f", overrides {' '.join(args.set)}" if args.set else ""
+    files.write_text(args.out / "table.md", f"Budgets: {budget_line} (seed {args.seed}{sets}); '(paper)' rows: the "
+                                            f"paper's Table 2.\n\n{text}\n\nCommand: `{invocation['command']}`\n")
     print(f"\nwrote {args.out}/table.md, training.md, compare.json")
 
 

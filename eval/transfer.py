@@ -6,7 +6,7 @@ priors, on the dataset's fitted prior and on its GPS tracks, all evaluated on th
         --out results/transfer/bats          # the committed results (only when asked for)
 
 Trains (``eval.runs.train_run``: one run at a time, each in a subprocess; finished runs are reused, killed ones
-continued with ``--resume``) into ``<runs>/``, by default ``outputs/transfer/runs/<budget>/``:
+continued with ``--resume``) into ``<runs-out>/``, by default ``outputs/transfer/runs/<budget>/``:
 
 - every learner of the budget on each synthetic prior with its default (unfitted) parameters:
   ``<algo>_<prior>`` (``--behaviour crw|ee|poi|lpoi``; the same runs serve every dataset);
@@ -21,7 +21,8 @@ writes ``<out>/``: ``transfer.md`` (the tables, with the budget and the wall-clo
 evaluation of the same checkpoints on the same episodes is reused from it). Differences are paired
 on the episode seeds, with the Wilcoxon signed-rank test (``eval.evaluate.paired_test``): every policy against the
 baseline, and SAC on GPS tracks against every other SAC. Results go to the untracked ``outputs/transfer/<name>``
-unless ``--out`` says otherwise.
+unless ``--out`` says otherwise. ``--set`` adds env overrides to every training run and the evaluation;
+``transfer.json`` records the command (``invocation``).
 
 Budgets (``--budget``): ``smoke`` seconds (tests: SAC only, 256 steps, 64-step episodes); ``small`` what a 2-core
 CPU finishes in about half an hour per dataset (SAC 100 k and PPO 500 k steps, 100 episodes); ``paper`` the paper's
@@ -30,7 +31,7 @@ CPU finishes in about half an hour per dataset (SAC 100 k and PPO 500 k steps, 1
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import json
 import time
 from dataclasses import dataclass, field
@@ -205,10 +206,13 @@ def evaluated(out: Path, key: dict) -> tuple[pd.DataFrame | None, float]:
 
 
 def run(data: str, fitted: str, budget_name: str, out: Path, runs: Path, name: str, seed: int = 1,
-        fitted_behaviour: str | None = None) -> dict:
-    """Train (or reuse), evaluate and tabulate; returns what ``transfer.json`` holds."""
+        fitted_behaviour: str | None = None, sets: tuple[str, ...] = (), invocation: dict | None = None) -> dict:
+    """Train (or reuse), evaluate and tabulate; returns what ``transfer.json`` holds. ``sets``: env overrides
+    added to the budget's; ``invocation`` (``wildsim.cli.invocation``): recorded in transfer.json."""
     t0 = time.perf_counter()
     budget = BUDGETS[budget_name]
+    if sets:
+        budget = dataclasses.replace(budget, env=budget.env + tuple(sets))
     try:
         test_over, test_info = check_animals(f"replay:{data}:test", "--data")
         _, train_info = check_animals(f"replay:{data}:train", "--data")
@@ -273,7 +277,7 @@ def run(data: str, fitted: str, budget_name: str, out: Path, runs: Path, name: s
            "paired_tests": {"vs_baseline": tests, f"{GPS_LEARNER}_gps_vs": gps_tests},
            "fit_scores": preset["fit"].get("scores", {}), **numbers,
            "wall_clock_s": {"training_runs": train_wall, "this_training": t_train, "evaluation": t_eval},
-           "evaluation_key": key}
+           "evaluation_key": key} | ({} if invocation is None else {"invocation": invocation})
     files.write_text(out / "transfer.json", json.dumps(doc, indent=2, default=str) + "\n")
     print(header + text)
     print(f"\nwrote {out}/transfer.md, transfer.json, episodes.csv, compare.md")
@@ -281,9 +285,7 @@ def run(data: str, fitted: str, budget_name: str, out: Path, runs: Path, name: s
 
 
 def main(argv: list[str] | None = None) -> dict:
-    ap = argparse.ArgumentParser(prog="python -m eval.transfer", description=__doc__.split("\n\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter,
-                                 epilog="\n\n".join(__doc__.split("\n\n")[1:]))
+    ap = cli.parser("eval.transfer", __doc__, epilog=True)
     ap.add_argument("--data", required=True, help="processed track folder (python -m wildsim.data.ingest)")
     ap.add_argument("--fitted", required=True,
                     help="the dataset's fitted species preset (python -m wildsim.data.fit on its train split): a "
@@ -291,20 +293,25 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--fitted-behaviour", default=None, choices=animals.synthetic(),
                     help="model of the fitted prior (default: the preset's best fit, fit.best)")
     ap.add_argument("--budget", default="small", choices=list(BUDGETS),
-                    help="training steps and test episodes (below); default small")
-    ap.add_argument("--name", default=None, help="dataset name in run folders and tables (default: the folder's)")
-    ap.add_argument("--seed", type=int, default=1, help="run seed of every training run")
-    ap.add_argument("--runs", type=Path, default=None,
+                    help="training steps and test episodes (below)")
+    ap.add_argument("--dataset", default=None,
+                    help="dataset name in run folders and tables (default: the --data folder's name)")
+    cli.add_alias(ap, "--name", "--dataset")
+    cli.add_seed(ap, 1, "run seed of every training run")
+    cli.add_set(ap, "env config overrides by dotted path added to the budget's, for every training run and the "
+                    "evaluation")
+    ap.add_argument("--runs-out", type=Path, default=None, metavar="PATH",
                     help="training runs folder (default outputs/transfer/runs/<budget>; shared by the datasets)")
-    ap.add_argument("--out", type=Path, default=None, help="results folder (default outputs/transfer/<name>)")
+    cli.add_alias(ap, "--runs", "--runs-out")
+    cli.add_out(ap, "results folder (default outputs/transfer/<dataset>)")
     args = ap.parse_args(argv)
-    if args.seed < 0:
-        ap.error(f"--seed {args.seed}: must be >= 0")
-    name = args.name or Path(args.data).name
+    name = args.dataset or Path(args.data).name
     if not name or any(c in name for c in "/\\ "):
-        ap.error(f"--name {name!r}: must be a plain name (it names run folders)")
+        ap.error(f"--dataset {name!r}: must be a plain name (it names run folders)")
+    invocation = cli.invocation("eval.transfer", argv, args.set, [args.data])
     return run(args.data, args.fitted, args.budget, args.out or Path("outputs/transfer") / name,
-               args.runs or Path("outputs/transfer/runs") / args.budget, name, args.seed, args.fitted_behaviour)
+               args.runs_out or Path("outputs/transfer/runs") / args.budget, name, args.seed, args.fitted_behaviour,
+               tuple(args.set), invocation)
 
 
 if __name__ == "__main__":

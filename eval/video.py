@@ -2,8 +2,12 @@
 
     python -m eval.video --policy baseline|runs/<run> --out episode.mp4 [--preset paper-single] [--behaviour crw]
         [--animals replay:data/processed/pigeons:test]
-        [--fidelity kinematic|dynamic] [--set KEY=VALUE ...] [--seed 42] [--steps N] [--width 640 --height 360]
-        [--fps 10] [--every 1] [--msaa 0] [--closeup]
+        [--fidelity kinematic|dynamic] [--set KEY=VALUE ...] [--episode 0] [--seed 42] [--steps N]
+        [--width 640 --height 360] [--fps 10] [--every 1] [--msaa 0] [--closeup]
+
+``--episode i`` is the evaluation episode ``i`` of ``python -m eval.evaluate`` with the same ``--seed`` (its seed is
+``--seed`` + i: the ``episode`` and ``seed`` columns of its episodes.parquet), so a row of an evaluation can be
+watched.
 
 ``--fidelity dynamic`` flies the MuJoCo quadrotor; its video adds a close-up of the tilting airframe (bottom left
 of the chase view; ``--no-closeup`` drops it) and each drone's tilt and gimbal angle in the text.
@@ -19,32 +23,30 @@ import math
 import time
 from pathlib import Path
 
-from eval.evaluate import animals_flag, load_policy, trained_env
-from wildsim import animals, cli
-from wildsim.config import FIDELITIES, PRESETS, ConfigError, parse_overrides, resolve
+from eval.evaluate import add_policy_flags, animals_flag, load_policy, trained_env
+from wildsim import cli, evaluation
+from wildsim.config import FIDELITIES, ConfigError, parse_overrides, resolve
 from wildsim.render import EpisodeRenderer, record_episode, write_video
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="python -m eval.video", description=__doc__.split("\n\n")[0])
-    p.add_argument("--policy", default="baseline", help="'baseline', a run folder or a checkpoint file")
-    p.add_argument("--out", default="episode.mp4", help="output .mp4 path (parent folders are created)")
-    p.add_argument("--preset", default=None, choices=sorted(PRESETS),
-                   help="default: the preset a run was trained with, else paper-single")
-    p.add_argument("--behaviour", default=None, choices=animals.synthetic(),
-                   help="animal movement model (default: crw, or the tracks a run was trained on with --animals)")
-    p.add_argument("--animals", default=None, metavar="replay:FOLDER[:SPLIT]",
-                   help="replay a recorded track of a processed folder (python -m wildsim.data.ingest) instead of "
-                        "--behaviour; SPLIT is train, test (default) or all; --seed picks the episode")
+    p = cli.parser("eval.video", __doc__, epilog=True)
+    add_policy_flags(p)
+    cli.add_out(p, "output .mp4 path (parent folders are created)", "episode.mp4")
+    cli.add_behaviour(p, default=None, help="animal movement model (default: crw, or the tracks a run was trained on "
+                                            "with --animals)")
+    cli.add_animals(p, "replay a recorded track of a processed folder (python -m wildsim.data.ingest) instead of "
+                       "--behaviour; SPLIT is train, test (default) or all; --episode picks the episode")
     p.add_argument("--fidelity", default="kinematic", choices=FIDELITIES, help="drone model")
-    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="config overrides by dotted path")
     p.add_argument("--closeup", action=argparse.BooleanOptionalAction, default=None,
                    help="close-up of the drone (default: on in dynamic fidelity)")
-    p.add_argument("--seed", type=int, default=42)
+    p.add_argument("--episode", type=cli.integer(0), default=0, metavar="I",
+                   help="the evaluation episode to render: seed --seed + I, as eval.evaluate's episode I")
+    cli.add_seed(p, evaluation.PAPER_SEED, "the first evaluation episode's seed (eval.evaluate's --seed)")
     p.add_argument("--steps", type=int, default=None, help="at most this many frames (default: whole episode)")
     p.add_argument("--width", type=int, default=640, help="width of each of the two panels, px")
     p.add_argument("--height", type=int, default=360, help="panel height, px (even)")
-    p.add_argument("--fps", type=float, default=10.0)
+    p.add_argument("--fps", type=float, default=10.0, help="frames per second of the video")
     p.add_argument("--every", type=int, default=1, help="render every N-th step")
     p.add_argument("--msaa", type=int, default=0, help="MSAA samples (0 off; 4 is smoother, ~2x slower)")
     args = p.parse_args(argv)
@@ -54,12 +56,19 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
               ("--fps", args.fps, math.isfinite(args.fps) and 0 < args.fps <= 240, "in (0, 240]"),
               ("--every", args.every, args.every >= 1, ">= 1"),
               ("--steps", args.steps, args.steps is None or args.steps >= 1, ">= 1"),
-              ("--seed", args.seed, args.seed >= 0, ">= 0"),
               ("--msaa", args.msaa, args.msaa in (0, 1, 2, 4, 8, 16), "one of 0, 1, 2, 4, 8, 16"))
     for flag, value, ok, want in checks:
         if not ok:
             p.error(f"{flag} {value}: must be {want}")
+    if args.seed + args.episode > 2**63 - 1:
+        p.error(f"--episode {args.episode}: --seed + --episode is too large for a seed")
     return args
+
+
+def episode_seed(seed: int, episode: int) -> int:
+    """The seed of evaluation episode ``episode`` when the first one's is ``seed`` (as ``wildsim.evaluation``
+    seeds ``eval.evaluate``'s episodes)."""
+    return seed + episode
 
 
 def main(argv: list[str] | None = None) -> Path:
@@ -76,7 +85,8 @@ def main(argv: list[str] | None = None) -> Path:
     policy = load_policy(args.policy, cfg)
     closeup = args.fidelity == "dynamic" if args.closeup is None else args.closeup
     t0 = time.perf_counter()
-    sim, snaps = record_episode(cfg, policy, seed=args.seed, max_steps=args.steps, every=args.every)
+    sim, snaps = record_episode(cfg, policy, seed=episode_seed(args.seed, args.episode), max_steps=args.steps,
+                                every=args.every)
     with EpisodeRenderer(sim.model, sim.ids, args.width, args.height, samples=args.msaa, closeup=closeup) as r:
         path = write_video(r.frames(snaps), args.out, fps=args.fps)
     dt = time.perf_counter() - t0

@@ -1,12 +1,14 @@
 """Fly a policy live in the MuJoCo scene, in MuJoCo's interactive viewer (needs a display).
 
     python -m eval.view [--policy baseline|runs/<run>] [--preset paper-single] [--behaviour crw]
-        [--fidelity kinematic|dynamic] [--set KEY=VALUE ...] [--seed 42] [--speed 1.0]
+        [--fidelity kinematic|dynamic] [--set KEY=VALUE ...] [--episode 0] [--seed 42] [--speed 1.0]
         [--camera chase|drone|overview|free] [--drone 0] [--steps N]
 
 One env step per frame at real time times ``--speed``; episodes follow one another (each one's record is printed)
-until the window is closed. The mouse moves the camera as in MuJoCo's viewer. Headless, it stops with one line
-saying so: render a video with ``python -m eval.video`` instead. The loop is ``wildsim.viewer``.
+until the window is closed; the first is evaluation episode ``--episode`` (seed ``--seed`` + episode, as in
+``eval.evaluate`` and ``eval.video``), the later ones continue its random generator. The mouse moves the camera
+as in MuJoCo's viewer. Headless, it stops with one line saying so: render a video with ``python -m eval.video``
+instead. The loop is ``wildsim.viewer``.
 """
 
 from __future__ import annotations
@@ -14,20 +16,20 @@ from __future__ import annotations
 import argparse
 import math
 
-from eval.evaluate import load_policy, trained_env
-from wildsim import animals, cli, viewer
-from wildsim.config import FIDELITIES, PRESETS, ConfigError, parse_overrides, resolve
+from eval.evaluate import add_policy_flags, load_policy, trained_env
+from eval.video import episode_seed
+from wildsim import cli, evaluation, viewer
+from wildsim.config import FIDELITIES, ConfigError, parse_overrides, resolve
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="python -m eval.view", description=__doc__.split("\n\n")[0])
-    p.add_argument("--policy", default="baseline", help="'baseline', a run folder or a checkpoint file")
-    p.add_argument("--preset", default=None, choices=sorted(PRESETS),
-                   help="default: the preset a run was trained with, else paper-single")
-    p.add_argument("--behaviour", default="crw", choices=animals.synthetic(), help="animal movement model")
+    p = cli.parser("eval.view", __doc__, epilog=True)
+    add_policy_flags(p)
+    cli.add_behaviour(p)
     p.add_argument("--fidelity", default="kinematic", choices=FIDELITIES, help="drone model")
-    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="config overrides by dotted path")
-    p.add_argument("--seed", type=int, default=42, help="the first episode's seed")
+    p.add_argument("--episode", type=cli.integer(0), default=0, metavar="I",
+                   help="the first evaluation episode shown: seed --seed + I, as eval.evaluate's episode I")
+    cli.add_seed(p, evaluation.PAPER_SEED, "the first evaluation episode's seed (eval.evaluate's --seed)")
     p.add_argument("--speed", type=float, default=1.0, help="times real time (world.dt per step)")
     p.add_argument("--camera", default="chase", choices=viewer.CAMERAS, help="where the view starts")
     p.add_argument("--drone", type=int, default=0, help="the drone the chase and drone cameras follow")
@@ -37,8 +39,6 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         p.error(f"--speed {args.speed}: must be in (0, 1000]")
     if args.steps is not None and args.steps < 1:
         p.error(f"--steps {args.steps}: must be >= 1")
-    if args.seed < 0:
-        p.error(f"--seed {args.seed}: must be >= 0")
     return args
 
 
@@ -56,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
         launch = viewer.launcher()  # before building anything: a missing display is told at once
     except viewer.NoDisplayError as e:
         raise SystemExit(f"eval.view: {e}") from None
-    live = viewer.LiveEpisode(cfg, load_policy(args.policy, cfg), seed=args.seed)
+    live = viewer.LiveEpisode(cfg, load_policy(args.policy, cfg), seed=episode_seed(args.seed, args.episode))
     viewer.run(live, args.speed, args.camera, args.drone, args.steps, launch=launch)
     return 0
 

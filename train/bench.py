@@ -1,5 +1,8 @@
-"""Training benchmark of the learners: ``python -m train.bench [ALGO=STEPS ...] [--out FILE.json]`` (default a fresh
+"""Training benchmark of the learners: ``python -m train.bench [ALGO[=STEPS] ...] [--out FILE.json]`` (default a fresh
 ``outputs/bench/<time>/learners.json``; the committed one: ``--out results/bench/learners.json``).
+
+    python -m train.bench                   # every learner at its default budget (BUDGETS)
+    python -m train.bench ppo=20000 sac     # only PPO (20,000 steps) and SAC (its default budget)
 
 Trains each learner alone on CRW for its budget (``python -m train.<algo>``, one at a time, each in its own process,
 in a temporary runs folder) and records its env-steps/s during training, its wall-clock, and the wall-clock at
@@ -9,7 +12,6 @@ which its held-out evaluation first beat the baseline on the same episodes. (The
 
 from __future__ import annotations
 
-import argparse
 import json
 import subprocess
 import sys
@@ -24,8 +26,9 @@ BUDGETS = {"ppo": 2_000_000, "sac": 100_000, "dqn": 300_000, "mappo": 300_000}  
 
 
 def train_one(algo: str, steps: int, runs: Path) -> dict:
-    """Train ``algo`` for ``steps`` env-steps in a fresh process; its run summary plus the process wall-clock."""
-    cmd = [sys.executable, "-m", f"train.{algo}", "--total-steps", str(steps), "--runs", str(runs), "--name", algo,
+    """Train ``algo`` for ``steps`` env-steps in a fresh process (run folder ``runs/algo``); its run summary plus the
+    process wall-clock."""
+    cmd = [sys.executable, "-m", f"train.{algo}", "--total-steps", str(steps), "--out", str(runs / algo),
            "--no-progress"]
     t = time.perf_counter()
     subprocess.run(cmd, check=True, capture_output=True)
@@ -34,10 +37,11 @@ def train_one(algo: str, steps: int, runs: Path) -> dict:
     return summary
 
 
-def learners(budgets: dict[str, int], out: Path) -> dict:
-    """Train each learner in ``budgets`` (one at a time) and write the results to ``out`` as JSON."""
+def learners(budgets: dict[str, int], out: Path, command: str | None = None) -> dict:
+    """Train each learner in ``budgets`` (one at a time) and write the results to ``out`` as JSON (with the
+    ``command`` that ran it)."""
     result = {"benchmark": "train.bench", "task": "paper-single CRW (MAPPO: paper-multi, 2 x D2)",
-              "machine": machine(), "time": utc_now(), "learners": {}}
+              "machine": machine(), "time": utc_now(), "command": command, "learners": {}}
     with tempfile.TemporaryDirectory() as tmp:
         for algo, steps in budgets.items():
             s = result["learners"][algo] = train_one(algo, steps, Path(tmp))
@@ -47,26 +51,30 @@ def learners(budgets: dict[str, int], out: Path) -> dict:
     return write_result(out, result)
 
 
-def parse_budgets(items: list[str], defaults: dict[str, int] = BUDGETS, option: str = "train.bench") -> dict[str, int]:
-    """``defaults`` with ``ALGO=STEPS`` items overriding it (ALGO one of its keys); ``option`` names the items in
-    the error."""
-    budgets = dict(defaults)
+def parse_budgets(items: list[str], defaults: dict[str, int] = BUDGETS, option: str = "train.bench",
+                  only: bool = False) -> dict[str, int]:
+    """``defaults`` with ``ALGO=STEPS`` items overriding it (ALGO one of its keys); with ``only``, just the learners
+    the items name (``ALGO`` alone: its default budget), every one when there are none. ``option`` names the
+    items in the error."""
+    budgets = {} if only and items else dict(defaults)
     for it in items:
-        algo, _, steps = it.partition("=")
-        if algo not in defaults or not steps.isdigit():
+        algo, eq, steps = it.partition("=")
+        if algo not in defaults or not (steps.isdigit() or (only and not eq)):
             raise SystemExit(f"{option} {it!r}: expected ALGO=STEPS with ALGO in {sorted(defaults)}")
-        budgets[algo] = int(steps)
+        budgets[algo] = int(steps) if eq else defaults[algo]
     return budgets
 
 
 def main(argv: list[str] | None = None) -> dict:
-    ap = argparse.ArgumentParser(prog="python -m train.bench", description=__doc__.split("\n")[0])
-    ap.add_argument("budgets", nargs="*", metavar="ALGO=STEPS", help=f"training budgets (defaults {BUDGETS})")
-    ap.add_argument("--out", type=Path, default=None,
-                    help="JSON output path (default outputs/bench/<time>/learners.json)")
+    ap = cli.parser("train.bench", __doc__)
+    ap.add_argument("budgets", nargs="*", metavar="ALGO[=STEPS]",
+                    help=f"the learners to train, each with its budget in env-steps (default: every one, budgets "
+                         f"{', '.join(f'{a}={n}' for a, n in BUDGETS.items())})")
+    cli.add_out(ap, "JSON output path (default outputs/bench/<time>/learners.json)")
     args = ap.parse_args(argv)
-    budgets = parse_budgets(args.budgets)
-    return learners(budgets, args.out or files.fresh_folder("bench") / "learners.json")
+    budgets = parse_budgets(args.budgets, only=True)
+    return learners(budgets, args.out or files.fresh_folder("bench") / "learners.json",
+                    cli.command_line("train.bench", argv))
 
 
 if __name__ == "__main__":

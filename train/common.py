@@ -1,13 +1,15 @@
 """What every learner shares: arguments, run folders, seeding, logging, evaluation, checkpoints.
 
-Run folder ``runs/<preset>__<algo>__<behaviour>__s<seed>__<time>/``:
+Run folder ``--out`` (default ``runs/<preset>__<algo>__<behaviour>__s<seed>__<time>/``):
 
-    config.json      the learner's arguments, the env overrides and the resolved env config (``--animals``:
-                     also ``data``, the replayed folder, split, individuals and source SHA-256)
+    config.json      the command that created the run (``invocation``), the learner's arguments, the env
+                     overrides and the resolved env config (``--animals``: also ``data``, the replayed folder,
+                     split, individuals and source SHA-256)
     tb/              TensorBoard scalars: reward/<term>, loss/<name>, eval/<metric>, perf/<name>
     eval.csv         every periodic evaluation (step, wall-clock, metrics, baseline on the same episodes)
     best.pt          the checkpoint with the best periodic evaluation (total reward on held-out seeds)
     last.pt          the latest checkpoint, with everything ``--resume`` needs
+    summary.json     steps, wall-clock, best evaluation, and the command, overrides and data of the last invocation
 
 Seeds: three disjoint sets of episodes. The paper's test episodes are env seeds 42..141
 (``eval.evaluate``); periodic evaluation during training uses ``VALIDATION_SEED`` + i; training env
@@ -44,13 +46,14 @@ from tqdm import tqdm
 
 from train.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from train.policy import batched
-from wildsim import animals, baselines, evaluation, files
+from wildsim import animals, baselines, cli, evaluation, files
 from wildsim.config import PRESETS, ConfigError, EnvConfig, parse_overrides, resolve, to_dict
 
 VALIDATION_SEED = 100_000
 TRAIN_SEED = 1_000_000
 ALGOS = ("ppo", "sac", "dqn", "mappo")
 REPLAY = "replay"  # the behaviour of a run trained on recorded tracks (--animals)
+RUNS = Path("runs")  # where run folders go without --out
 
 
 class TrainingDiverged(RuntimeError):
@@ -80,16 +83,16 @@ class CommonArgs:
     """episodes per periodic evaluation (full 2048-step episodes, seeds VALIDATION_SEED..)"""
     save_every: int = 262_144
     """environment steps between last.pt checkpoints (also written at the end)"""
-    runs: Path = Path("runs")
-    """folder that holds run folders"""
-    name: str | None = None
-    """run folder name (default <preset>__<algo>__<behaviour>__s<seed>__<time>)"""
+    out: Path | None = None
+    """the run folder to create (default runs/<preset>__<algo>__<behaviour>__s<seed>__<time>); an existing empty
+    folder is used, any other existing path refused"""
     resume: Path | None = None
     """continue a killed run from this run folder's last.pt (its arguments are reused)"""
     set: tuple[str, ...] = ()
     """env config overrides KEY=VALUE by dotted path, e.g. reward.alpha=0.5 drones=D1,D2"""
     threads: int = 1
-    """torch threads (1 is fastest for these small networks on a shared CPU)"""
+    """CPU threads this process may use: torch's, and MuJoCo's batch threads (the env config's n_threads, unless
+    --set n_threads=N says otherwise); 0: all; 1 is fastest for these small networks on a shared CPU"""
     progress: bool = True
     """show a progress bar with env-steps/s"""
     lr: float = 3e-4
@@ -117,7 +120,7 @@ class OffPolicyArgs(CommonArgs):
 # Ranges of the learners' numeric arguments (a field not named here: an int must be >= 1, a float finite).
 _RANGES: dict[str, tuple[float, float, str]] = {
     "seed": (0, 2**63 - 1, ">= 0"), "learning_starts": (0, 10**12, ">= 0"),
-    "num_envs": (1, 65_536, "in 1..65536"), "threads": (1, 1024, "in 1..1024"),
+    "num_envs": (1, 65_536, "in 1..65536"), "threads": (0, 1024, "in 0..1024 (0: all CPUs)"),
     "buffer_size": (1, 50_000_000, "in 1..50,000,000 (a full buffer of that many transitions fits in memory)"),
     "lr": (0, 1, "in (0, 1]"), "gamma": (0, 1, "in (0, 1]"), "tau": (0, 1, "in (0, 1]"),
     "lam": (0, 1, "in [0, 1]"), "lr_final": (0, 1, "in [0, 1]"), "eps_start": (0, 1, "in [0, 1]"),
@@ -201,6 +204,8 @@ def replay_data(args: CommonArgs) -> dict | None:
 
 def env_config(args: CommonArgs) -> EnvConfig:
     overrides = parse_overrides(list(args.set))
+    if args.threads != 1 and "n_threads" not in overrides:  # --threads is MuJoCo's too (1: the config's default)
+        overrides["n_threads"] = args.threads
     if args.animals is not None:
         from wildsim.data.replay import animals_option
 
@@ -209,7 +214,8 @@ def env_config(args: CommonArgs) -> EnvConfig:
 
 
 def seed_everything(seed: int, threads: int = 1) -> None:
-    torch.set_num_threads(threads)
+    """Seed Python, numpy and torch; torch uses ``threads`` CPU threads (0: all, ``wildsim.cli.threads``)."""
+    torch.set_num_threads(cli.threads(threads))
     random.seed(seed)
     np.random.seed(seed % 2**32)
     torch.manual_seed(seed)
@@ -280,8 +286,8 @@ def resolve_resume(args_cls: type, args: CommonArgs) -> CommonArgs:
         kw.update(older)
     default_total = next(f.default for f in dataclasses.fields(args_cls) if f.name == "total_steps")
     total = saved["total_steps"] if args.total_steps == default_total else args.total_steps  # given: extend
-    kw.update(resume=run, total_steps=total, progress=args.progress, runs=Path(saved["runs"]),
-              set=tuple(saved["set"]), hidden=tuple(saved["hidden"]))
+    kw.update(resume=run, total_steps=total, progress=args.progress, out=run, set=tuple(saved["set"]),
+              hidden=tuple(saved["hidden"]))
     return args_cls(**kw)
 
 
@@ -316,17 +322,22 @@ def unlock_run_folder(folder: Path) -> None:
         os.close(fd)  # closing the descriptor releases the lock
 
 
-def new_run_folder(runs: Path, name: str | None, default: str) -> Path:
-    """A fresh folder ``runs/name``; without ``name``, ``runs/default`` or ``default-2``, ``-3``, ... (runs started
-    in the same second); ``ConfigError`` when a given ``name`` exists."""
-    runs.mkdir(parents=True, exist_ok=True)
-    if name is not None:
+def new_run_folder(out: Path | None, default: str, runs: Path = RUNS) -> Path:
+    """The folder ``out`` (created; an existing empty one is used); without it a fresh ``runs/default``, or
+    ``default-2``, ``-3``, ... (runs started in the same second); ``ConfigError`` when ``out`` exists and is not an
+    empty folder."""
+    if out is not None:
+        out = Path(out)
+        out.parent.mkdir(parents=True, exist_ok=True)
         try:
-            (runs / name).mkdir()
+            out.mkdir()
         except FileExistsError:
-            raise ConfigError(f"name: run folder {runs / name} exists; continue it with --resume {runs / name}, "
-                              f"or choose another --name") from None
-        return runs / name
+            if out.is_dir() and not any(out.iterdir()):
+                return out
+            raise ConfigError(f"out: {out} exists; continue its run with --resume {out}, or choose another --out"
+                              ) from None
+        return out
+    runs.mkdir(parents=True, exist_ok=True)
     for i in itertools.count(1):
         folder = runs / (default if i == 1 else f"{default}-{i}")
         try:
@@ -375,10 +386,11 @@ class Run:
                 self._clear_outputs()
         else:
             default = f"{args.preset}__{algo}__{args.behaviour}__s{args.seed}__{time.strftime('%Y%m%d-%H%M%S')}"
-            self.dir = new_run_folder(Path(args.runs), args.name, default)
+            self.dir = new_run_folder(args.out, default)
             lock_run_folder(self.dir)
             self.resuming = False
-            doc = _normal({"algo": algo, "args": dataclasses.asdict(args), "env": env_doc}
+            doc = _normal({"algo": algo, "invocation": self.invocation(), "args": dataclasses.asdict(args),
+                           "env": env_doc}
                           | ({} if data is None else {"data": data}))
             doc["sha256"] = self.config_sha256 = config_digest(doc)
             files.write_text(self.dir / "config.json", json.dumps(doc, indent=2) + "\n")
@@ -424,6 +436,11 @@ class Run:
         self.bar.close()
         self.writer.close()
         unlock_run_folder(self.dir)
+
+    def invocation(self) -> dict:
+        """The command line of this invocation (None: trained from Python), its ``--set`` and ``--animals``."""
+        return {"command": _command, "set": list(self.args.set),
+                "data": [self.args.animals] if self.args.animals else []}
 
     def _clear_outputs(self) -> None:
         """Remove what an attempt that never wrote last.pt left (it is redone from step 0)."""
@@ -605,7 +622,8 @@ class Run:
                    "env_steps_per_s": round(self.step / max(self.elapsed, 1e-9), 1),
                    "best_eval_total_reward": self.best,
                    "baseline_eval_total_reward": self._baseline,
-                   "passed_baseline_at_s": self.passed_baseline_at()}
+                   "passed_baseline_at_s": self.passed_baseline_at(),
+                   "invocation": self.invocation()}
         files.write_text(self.dir / "summary.json", json.dumps(summary, indent=2) + "\n")
         base = "" if self._baseline is None else f" (baseline on the same episodes {self._baseline:.3f})"
         print(f"{self.algo}: {self.step:,} steps in {self.elapsed:.0f} s ({summary['env_steps_per_s']:,.0f} "
@@ -613,9 +631,21 @@ class Run:
         return summary
 
 
-def run_main(train_fn, args: CommonArgs) -> Path:
+_command: str | None = None  # the command line of the learner run by ``main`` (None: trained from Python)
+
+
+def main(prog: str, args_cls: type, train_fn, argv: list[str] | None, doc: str | None = None) -> Path:
+    """A learner's command line: ``args_cls`` from ``argv`` (``wildsim.cli.parse_dataclass``: one flag per field,
+    help from the field docstrings, defaults shown), trained by ``train_fn`` through ``run_main``; the command
+    (``wildsim.cli.command_line``) goes into the run's config.json and summary.json."""
+    return run_main(train_fn, cli.parse_dataclass(args_cls, argv, prog, doc), cli.command_line(prog, argv))
+
+
+def run_main(train_fn, args: CommonArgs, command: str | None = None) -> Path:
     """Shared CLI wrapper: one-line messages for bad config, a diverged run, a failed write (exit status 1) and an
-    interrupt (130, after ``last.pt`` was written)."""
+    interrupt (130, after ``last.pt`` was written). ``command``: the command line, recorded in the run folder."""
+    global _command
+    _command = command
     try:
         return train_fn(args)
     except ConfigError as e:
@@ -627,3 +657,5 @@ def run_main(train_fn, args: CommonArgs) -> Path:
         raise SystemExit(130) from e
     except OSError as e:  # a full or read-only disk: the previous checkpoints are intact (atomic writes)
         raise SystemExit(f"I/O error: {e}") from e
+    finally:
+        _command = None

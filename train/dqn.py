@@ -32,7 +32,6 @@ from typing import ClassVar, Literal
 import numpy as np
 import torch
 import torch.nn.functional as F
-import tyro
 
 from train import common
 from train.policy import BRANCHES, BranchingQNet, decode_bins, policy_section
@@ -179,7 +178,7 @@ def train(args: Args, task=None) -> Path:
 
 
 def main(argv: list[str] | None = None) -> Path:
-    return common.run_main(train, tyro.cli(Args, args=argv))
+    return common.main("train.dqn", Args, train, argv, __doc__)
 
 
 if __name__ == "__main__":

@@ -31,7 +31,6 @@ from pathlib import Path
 
 import numpy as np
 import torch
-import tyro
 from torch import nn
 
 from train import common, ppo, squashed
@@ -223,7 +222,7 @@ def train(args: Args, task=None) -> Path:
 
 
 def main(argv: list[str] | None = None) -> Path:
-    return common.run_main(train, tyro.cli(Args, args=argv))
+    return common.main("train.mappo", Args, train, argv, __doc__)
 
 
 if __name__ == "__main__":

@@ -31,7 +31,6 @@ from typing import ClassVar, Literal
 
 import numpy as np
 import torch
-import tyro
 from rsl_rl.runners import OnPolicyRunner
 
 from train import common
@@ -179,7 +178,7 @@ def train(args: Args, task=None) -> Path:
 
 
 def main(argv: list[str] | None = None) -> Path:
-    return common.run_main(train, tyro.cli(Args, args=argv))
+    return common.main("train.ppo", Args, train, argv, __doc__)
 
 
 if __name__ == "__main__":

@@ -29,7 +29,6 @@ from typing import ClassVar
 import numpy as np
 import torch
 import torch.nn.functional as F
-import tyro
 from torch import nn
 
 from train import common
@@ -240,7 +239,7 @@ def train(args: Args, task=None) -> Path:
 
 
 def main(argv: list[str] | None = None) -> Path:
-    return common.run_main(train, tyro.cli(Args, args=argv))
+    return common.main("train.sac", Args, train, argv, __doc__)
 
 
 if __name__ == "__main__":

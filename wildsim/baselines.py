@@ -285,26 +285,31 @@ def grid_search(cfg, episodes: int = 10, first_seed: int = 42, points: list[Base
 
 
 def main(argv: list[str] | None = None) -> None:
-    """CLI: the paper's 189-point grid search; saves the best parameters as JSON."""
-    import argparse
-
+    """CLI: the paper's 189-point grid search; saves the best parameters as JSON (with the command)."""
     from tqdm import tqdm
 
-    from wildsim.config import PRESETS, resolve
+    from wildsim.config import ConfigError, parse_overrides, resolve
 
-    ap = argparse.ArgumentParser(description="Grid search of the rule-based baseline (7 x 3 x 3 x 3 = 189 points).")
-    ap.add_argument("--preset", default="paper-single", choices=sorted(PRESETS))
-    ap.add_argument("--behaviour", default="crw")
-    ap.add_argument("--episodes", type=int, default=10, help="episodes per grid point (seeds from --first-seed)")
-    ap.add_argument("--first-seed", type=int, default=1000,
-                    help="tuning seeds; keep them apart from the evaluation seeds 42..141")
-    ap.add_argument("--out", type=Path, default=None,
-                    help="JSON output (and its .csv) (default outputs/baseline/<time>/grid_best.json; the committed "
-                         "one: results/baseline/grid_best.json)")
+    ap = cli.parser("wildsim.baselines",
+                    "Grid search of the rule-based baseline (7 x 3 x 3 x 3 = 189 points): every point on the same "
+                    "episodes; the best one's parameters to --out (JSON, the whole table beside it as .csv).")
+    cli.add_preset(ap)
+    cli.add_behaviour(ap)
+    cli.add_set(ap)
+    cli.add_episodes(ap, 10, "episodes per grid point (seeds --seed, --seed + 1, ...)")
+    cli.add_seed(ap, 1000, "the first tuning episode's seed; keep the tuning seeds apart from the evaluation seeds "
+                           "42..141")
+    cli.add_alias(ap, "--first-seed", "--seed")
+    cli.add_out(ap, "JSON output (and its .csv) (default outputs/baseline/<time>/grid_best.json; the committed "
+                    "one: results/baseline/grid_best.json)")
     args = ap.parse_args(argv)
-    cfg = resolve(args.preset, behaviour=args.behaviour)
+    invocation = cli.invocation("wildsim.baselines", argv, args.set)
+    try:
+        cfg = resolve(args.preset, behaviour=args.behaviour, **parse_overrides(args.set))
+    except ConfigError as e:
+        raise SystemExit(f"config error: {e}") from e
     with tqdm(total=len(grid_points()) * args.episodes, desc="grid", unit="ep") as bar:
-        table = grid_search(cfg, args.episodes, args.first_seed, progress=bar.update)
+        table = grid_search(cfg, args.episodes, args.seed, progress=bar.update)
     best = table.iloc[0]
     fields = [f.name for f in dataclasses.fields(BaselineParams)]
     args.out = args.out or files.fresh_folder("baseline") / "grid_best.json"
@@ -312,7 +317,7 @@ def main(argv: list[str] | None = None) -> None:
     files.write_text(args.out, json.dumps({"params": {k: float(best[k]) for k in fields},
                                     "total_reward": float(best["total_reward"]), "preset": args.preset,
                                     "behaviour": args.behaviour, "episodes": args.episodes,
-                                    "first_seed": args.first_seed}, indent=2) + "\n")
+                                    "first_seed": args.seed, "invocation": invocation}, indent=2) + "\n")
     with files.replacing(args.out.with_suffix(".csv")) as tmp:
         table.to_csv(tmp, index=False)
     print(table.head(10).to_string())

@@ -15,11 +15,9 @@ loop (``wildsim.rollout.unroll``), as evaluation does.
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import statistics
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -63,13 +61,16 @@ def _window(sim: Simulator, actions: np.ndarray, seconds: float, k0: int, tally:
     return k * sim.n_envs / clock.elapsed, k, counts
 
 
-def steps_per_second(n_envs: int, seconds: float, repeats: int, behaviour: str = "crw", seed: int = 0) -> dict:
-    """Env-steps/s with and without line-of-sight rays, in alternating windows of about ``seconds``.
+def steps_per_second(n_envs: int, seconds: float, repeats: int, behaviour: str = "crw", seed: int = 0,
+                     overrides: dict | None = None) -> dict:
+    """Env-steps/s with and without line-of-sight rays, in alternating windows of about ``seconds`` (``overrides``:
+    env config overrides, e.g. ``n_threads``).
 
     Alternating the two simulators window by window lets both see the same machine load, so the
     ratio of their rates is meaningful on a noisy shared machine; medians over ``repeats`` windows.
     """
-    sims = {los: Simulator(resolve("paper-single", behaviour=behaviour, line_of_sight=los), n_envs=n_envs, seed=seed)
+    sims = {los: Simulator(resolve("paper-single", **{"behaviour": behaviour, **(overrides or {}),
+                                                      "line_of_sight": los}), n_envs=n_envs, seed=seed)
             for los in (True, False)}
     actions = np.random.default_rng(seed).uniform(-1.0, 1.0, (64, n_envs, 1, ACTION_SIZE))
     rates: dict[bool, list[float]] = {True: [], False: []}
@@ -95,9 +96,9 @@ def steps_per_second(n_envs: int, seconds: float, repeats: int, behaviour: str =
             "ratio_with_to_without": statistics.median(ratios)}
 
 
-def ray_rate(n_envs: int, seconds: float) -> dict:
+def ray_rate(n_envs: int, seconds: float, overrides: dict | None = None) -> dict:
     """Bare line-of-sight calls (mocap writes + one batched ray per env), rays per second."""
-    sim = Simulator(resolve("paper-single"), n_envs=n_envs, seed=0)
+    sim = Simulator(resolve("paper-single", **(overrides or {})), n_envs=n_envs, seed=0)
     cand = np.ones((n_envs, 1, 1), bool)
     ids = np.arange(n_envs)
     k, t0 = 0, time.perf_counter()
@@ -156,40 +157,43 @@ def dynamic(n_envs: int, seconds: float, repeats: int, n_threads: int, seed: int
 
 
 def main(argv: list[str] | None = None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = cli.parser("wildsim.bench", __doc__, epilog=True)
     ap.add_argument("--fidelity", default="kinematic", choices=FIDELITIES,
                     help="simulator fidelity")
-    ap.add_argument("--envs", type=int, nargs="+", default=None,
+    ap.add_argument("--envs", type=cli.integer(1), nargs="+", default=None,
                     help="env counts to measure (default 1 64 256 1024; dynamic: 1 64 256)")
-    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
-                    help="dynamic: config overrides, e.g. dynamics.control_every=4")
-    ap.add_argument("--threads", type=int, default=0,
-                    help="dynamic: MuJoCo batch threads for physics and rays (0: all CPUs)")
+    cli.add_set(ap, "env config overrides by dotted path, e.g. dynamics.control_every=4")
+    ap.add_argument("--threads", type=cli.integer(0, 1024), default=None, metavar="N",
+                    help=cli.THREADS_HELP + " (default: kinematic 1, dynamic 0)")
     ap.add_argument("--seconds", type=float, default=1.0, help="length of one timed window")
     ap.add_argument("--repeats", type=int, default=15, help="timed windows per measurement (median reported)")
-    ap.add_argument("--out", type=Path, default=None,
-                    help="JSON output path (default outputs/bench/<time>/{kinematic,dynamic,soak}.json)")
+    cli.add_out(ap, "JSON output path (default outputs/bench/<time>/{kinematic,dynamic,soak}.json)")
     ap.add_argument("--soak", action="store_true",
                     help="RSS over 10 M kinematic and 1 M dynamic env-steps and a full video render (wildsim.soak; "
                          "soak.json)")
     ap.add_argument("--soak-steps", type=int, nargs=3, default=[10_000_000, 1_000_000, 2048],
                     metavar=("KINEMATIC", "DYNAMIC", "FRAMES"), help="--soak: env-steps of each run, video frames")
     args = ap.parse_args(argv)
+    command = cli.command_line("wildsim.bench", argv)
+    threads = args.threads if args.threads is not None else (0 if args.fidelity == "dynamic" else 1)
+    overrides = parse_overrides(args.set) | ({} if args.threads is None and args.fidelity == "kinematic"
+                                             else {"n_threads": threads})
     if args.soak:
         from wildsim.soak import soak
 
         if min(args.soak_steps) < 1:
             ap.error(f"--soak-steps {args.soak_steps}: each must be >= 1")
         out = args.out or files.fresh_folder("bench") / "soak.json"
-        return write_result(out, {"benchmark": "wildsim.bench --soak", "machine": machine(), "time": utc_now()}
-                            | soak(*args.soak_steps))
+        return write_result(out, {"benchmark": "wildsim.bench --soak", "machine": machine(), "time": utc_now(),
+                                  "command": command} | soak(*args.soak_steps))
     if args.fidelity == "dynamic":
         out = args.out or files.fresh_folder("bench") / "dynamic.json"
         result = {"benchmark": "wildsim.bench --fidelity dynamic",
                   "task": "paper-single, CRW, uniform random actions, rays and auto-resets included",
-                  "machine": machine(), "time": utc_now(), "envs": []}
+                  "machine": machine(), "time": utc_now(), "command": command, "envs": []}
+        overrides.pop("n_threads", None)
         for n in args.envs or [1, 64, 256]:
-            r = dynamic(n, args.seconds, args.repeats, args.threads, overrides=parse_overrides(args.set))
+            r = dynamic(n, args.seconds, args.repeats, threads, overrides=overrides)
             r["overrides"] = args.set
             result["envs"].append(r)
             print(f"n_envs={n:4d}: {r['env_steps_per_s']:9,.0f} env-steps/s; raw mj_step "
@@ -202,11 +206,13 @@ def main(argv: list[str] | None = None) -> dict:
         "task": "paper-single, CRW, uniform random actions, auto-resets included",
         "machine": machine(),
         "time": utc_now(),
+        "command": command,
+        "overrides": args.set,
         "envs": [],
     }
     for n in args.envs or [1, 64, 256, 1024]:
-        r = steps_per_second(n, args.seconds, args.repeats)
-        r["bare_rays_per_s"] = ray_rate(n, args.seconds)["rays_per_s"]
+        r = steps_per_second(n, args.seconds, args.repeats, overrides=overrides)
+        r["bare_rays_per_s"] = ray_rate(n, args.seconds, overrides)["rays_per_s"]
         result["envs"].append(r)
         print(f"n_envs={n:5d}: {r['with_rays']['env_steps_per_s']:10,.0f} env-steps/s with rays, "
               f"{r['without_rays']['env_steps_per_s']:10,.0f} without (ratio {r['ratio_with_to_without']:.2f}); "

@@ -12,9 +12,6 @@ skips finished cells, and a changed configuration re-runs only the cells it chan
 
 from __future__ import annotations
 
-import argparse
-import shlex
-import sys
 import time
 from pathlib import Path
 
@@ -27,12 +24,11 @@ from wildsim import cli
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(prog="python -m eval.paper", description=__doc__.split("\n\n")[0],
-                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    ap = cli.parser("eval.paper", __doc__, epilog=True)
     ap.add_argument("--budget", required=True, choices=list(P.BUDGETS), help="how big every cell is")
     ap.add_argument("--experiments", default=",".join(P.EXPERIMENTS),
                     help=f"comma-separated subset of {', '.join(P.EXPERIMENTS)}")
-    ap.add_argument("--out", type=Path, default=None, help="output folder (default outputs/paper/<budget>)")
+    cli.add_out(ap, "output folder (default outputs/paper/<budget>)")
     ap.add_argument("--scheduler", default="local",
                     help="local (a process pool), dask-local (a local dask cluster) or tcp://HOST:PORT (a dask "
                          "scheduler; start workers with `dask worker tcp://HOST:PORT`)")
@@ -71,7 +67,7 @@ def main(argv: list[str] | None = None) -> None:
             outcome = sweep.run(cells, out, engine, progress)
     finally:
         engine.close()
-    command = "python -m eval.paper " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
+    command = cli.command_line("eval.paper", argv)
     path = report.write(out, args.budget, experiments, outcome, time.perf_counter() - t0, command)
     print(f"{len(outcome.done)} cells run, {len(outcome.skipped)} reused, {len(outcome.failed)} failed; wrote {path}")
     for name, err in outcome.failed.items():

@@ -34,10 +34,10 @@ def _plain(x):
 
 
 def train(params: dict, inputs: dict) -> dict:
-    """``params``: ``algo`` and ``args`` (the learner's command line, without ``--runs``/``--name``)."""
+    """``params``: ``algo`` and ``args`` (the learner's command line, without ``--out``)."""
     module = importlib.import_module(f"train.{params['algo']}")
     with tempfile.TemporaryDirectory() as tmp:
-        run = Path(module.main([*params["args"], "--runs", tmp, "--name", "run", "--no-progress"]))
+        run = Path(module.main([*params["args"], "--out", str(Path(tmp) / "run"), "--no-progress"]))
         blobs = {name: (run / name).read_bytes() for name in RUN_FILES if (run / name).is_file()}
     return {"data": {"summary": _plain(json.loads(blobs["summary.json"]))}, "files": blobs}
 

@@ -10,7 +10,6 @@ committed one: ``--out results/bench/data.json``).
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import tempfile
 import time
@@ -24,15 +23,16 @@ from wildsim.report import machine, utc_now, write_result
 
 
 def main(argv: list[str] | None = None) -> dict:
-    ap = argparse.ArgumentParser(prog="python -m wildsim.data.bench", description=__doc__.split("\n")[0])
+    ap = cli.parser("wildsim.data.bench", __doc__, epilog=True)
     ap.add_argument("csv", type=Path, help="Movebank CSV (the pigeon file for the README's numbers)")
     ap.add_argument("--individual-regex", default=None, help="as for wildsim.data.ingest")
-    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", help="pipeline overrides")
+    cli.add_set(ap, "pipeline config overrides, as for wildsim.data.ingest", "FIELD=VALUE")
     ap.add_argument("--repeats", type=int, default=3, help="ingest runs (median reported)")
     ap.add_argument("--fit-repeats", type=int, default=1, help="fit runs (median reported)")
     ap.add_argument("--fit-set", nargs="*", default=[], metavar="FIELD=VALUE", help="fit overrides (default: none)")
-    ap.add_argument("--out", type=Path, default=None, help="JSON output path (default outputs/bench/<time>/data.json)")
+    cli.add_out(ap, "JSON output path (default outputs/bench/<time>/data.json)")
     args = ap.parse_args(argv)
+    invocation = cli.invocation("wildsim.data.bench", argv, args.set, [str(args.csv)])
     over = parse_overrides(args.set)
     if args.individual_regex:
         over["individual_regex"] = args.individual_regex
@@ -58,7 +58,7 @@ def main(argv: list[str] | None = None) -> dict:
         "fit_all_models_s": {"median": statistics.median(fits), "runs": fits,
                              "fit_only_s": preset["fit"]["seconds"]["fit"]},
         "fit_config": preset["fit"]["config"], "pipeline": record["pipeline"],
-        "machine": machine(), "time": utc_now(),
+        "machine": machine(), "time": utc_now(), "invocation": invocation,
     }
     return write_result(args.out or files.fresh_folder("bench") / "data.json", result)
 

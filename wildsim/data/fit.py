@@ -41,7 +41,6 @@ calibrated by simulation to the data's chord speeds (``calibrate_speed``).
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import math
@@ -678,8 +677,9 @@ PAPER_FIT = {  # parameters.md: the authors' fit scores are given as means only;
 
 
 def run(folder: str | Path, out: str | Path, cfg: FitConfig, compare: str | None = None, animal_kind: str | None = None,
-        report: Path | None = None, progress: bool = False) -> dict:
-    """Fit, score, and write the preset JSON, the report Markdown and the histogram figure."""
+        report: Path | None = None, progress: bool = False, invocation: dict | None = None) -> dict:
+    """Fit, score, and write the preset JSON, the report Markdown and the histogram figure (``invocation``,
+    ``wildsim.cli.invocation``: recorded in the preset's ``fit`` and the report when given)."""
     from tqdm import tqdm
 
     cfg = cfg.validate()
@@ -706,6 +706,8 @@ def run(folder: str | Path, out: str | Path, cfg: FitConfig, compare: str | None
     meta = {"source": record["source"], "source_sha256": record["source_sha256"], "folder": str(folder),
             "split": cfg.split, "fixes": int(len(data.t)), "scores": scores, "best": best, "details": fit.details,
             "config": dataclasses.asdict(cfg), "seconds": {"fit": t_fit, "fit_and_score": t_all}}
+    if invocation is not None:
+        meta["invocation"] = invocation
     preset = preset_dict(fit, kind, meta)
     out.parent.mkdir(parents=True, exist_ok=True)
     files.write_text(out, json.dumps(preset, indent=2) + "\n")
@@ -738,31 +740,35 @@ def run(folder: str | Path, out: str | Path, cfg: FitConfig, compare: str | None
             + "; ".join(f"{k} {d[k]['fixes']:,} fixes, dt {d[k]['dt_obs']:.3g} s, ratio {d[k]['turn_ratio']:.4g}, "
                         f"W1 {d[k]['turn_w1']:.3f}" for k in ("crw", "explore", "exploit")) + ".", "",
             f"Fit {t_fit:.1f} s, fit and scores {t_all:.1f} s. Preset: `{out}`.", "", f"![histograms]({fig.name})"]
+    if invocation is not None:
+        text += ["", f"Command: `{invocation['command']}`"]
     files.write_text(report, "\n".join(text) + "\n")
     return preset
 
 
 def main(argv: list[str] | None = None) -> dict:
     fields = ", ".join(FitConfig.__dataclass_fields__)
-    ap = argparse.ArgumentParser(prog="python -m wildsim.data.fit", description=__doc__.split("\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter,
-                                 epilog=f"fit fields for --set: {fields}")
+    ap = cli.parser("wildsim.data.fit", __doc__)
+    ap.epilog = f"fit fields for --set: {fields}"
     ap.add_argument("folder", type=Path, help="processed folder (python -m wildsim.data.ingest)")
-    ap.add_argument("--out", type=Path, required=True, help="species preset JSON to write (report: same name .md)")
+    ap.add_argument("--out", type=Path, required=True, metavar="PATH",
+                    help="species preset JSON to write (report: same name .md)")
     ap.add_argument("--split", default=None, choices=["train", "test", "all"], help="fixes to fit (default train)")
     ap.add_argument("--compare", default=None, choices=sorted(SPECIES), help="put a built-in preset beside the fit")
     ap.add_argument("--animal-kind", default=None, choices=["mammal", "bird"],
                     help="animal model of the preset (default: bird for the flying profile, else mammal)")
     ap.add_argument("--report", type=Path, default=None,
                     help="report Markdown (default: --out with .md; the histograms go beside it as .png)")
-    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", help="fit overrides, e.g. sim_steps=20000")
+    cli.add_set(ap, "fit config overrides (the fields below), e.g. sim_steps=20000", "FIELD=VALUE")
     args = ap.parse_args(argv)
+    invocation = cli.invocation("wildsim.data.fit", argv, args.set, [str(args.folder)])
     try:
         cfg = override(FitConfig(), parse_overrides(args.set), "fit.")
         if args.split:
             cfg = dataclasses.replace(cfg, split=args.split)
         report = args.report or args.out.with_suffix(".md")
-        preset = run(args.folder, args.out, cfg, args.compare, args.animal_kind, report, progress=sys.stderr.isatty())
+        preset = run(args.folder, args.out, cfg, args.compare, args.animal_kind, report, progress=sys.stderr.isatty(),
+                     invocation=invocation)
     except (DataError, ConfigError) as e:
         raise SystemExit(f"error: {e}") from e
     print(report.read_text())

@@ -10,7 +10,6 @@ Prints the dataset summary and the dropped-row counts and writes them with the p
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
@@ -23,11 +22,10 @@ from wildsim.data.movebank import PROFILES, REQUIRED, PipelineConfig, pipeline_c
 
 def main(argv: list[str] | None = None) -> dict:
     fields = ", ".join(f.name for f in PipelineConfig.__dataclass_fields__.values())
-    ap = argparse.ArgumentParser(prog="python -m wildsim.data.ingest", description=__doc__.split("\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter,
-                                 epilog=f"pipeline fields for --set: {fields}")
+    ap = cli.parser("wildsim.data.ingest", __doc__)
+    ap.epilog = f"pipeline fields for --set: {fields}"
     ap.add_argument("csv", type=Path, help="Movebank CSV export (.csv or .csv.gz)")
-    ap.add_argument("--out", type=Path, required=True, help="processed folder to write (or reuse)")
+    ap.add_argument("--out", type=Path, required=True, metavar="PATH", help="processed folder to write (or reuse)")
     ap.add_argument("--profile", default="flying", choices=sorted(PROFILES),
                     help="speed limit and extent filter: ground (jackal: 20 m/s, 100 m), flying (birds: 100 m/s, "
                          "250 m)")
@@ -37,10 +35,11 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--column", nargs="*", default=[], metavar="NAME=COLUMN",
                     help=f"map a Movebank column ({', '.join(REQUIRED)}, visible, manually-marked-outlier) "
                          "to the file's column name")
-    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
-                    help="pipeline overrides, e.g. max_gap_s=45 smooth=true test_fraction=0.3")
+    cli.add_set(ap, "pipeline config overrides (the fields below), e.g. max_gap_s=45 smooth=true test_fraction=0.3",
+                "FIELD=VALUE")
     ap.add_argument("--force", action="store_true", help="reprocess even if the folder holds this input")
     args = ap.parse_args(argv)
+    invocation = cli.invocation("wildsim.data.ingest", argv, args.set, [str(args.csv)])
     t0 = time.perf_counter()
     try:
         over = parse_overrides(args.set, "--set")
@@ -48,7 +47,8 @@ def main(argv: list[str] | None = None) -> dict:
             over["individual_regex"] = args.individual_regex
         columns = {k: str(v) for k, v in parse_overrides(args.column, "--column").items()}
         cfg = pipeline_config(args.profile, **over)
-        record = process(args.csv, args.out, cfg, columns, force=args.force, progress=sys.stderr.isatty())
+        record = process(args.csv, args.out, cfg, columns, force=args.force, progress=sys.stderr.isatty(),
+                         invocation=invocation)
     except (DataError, ConfigError) as e:
         raise SystemExit(f"error: {e}") from e
     print(summary_markdown(record))

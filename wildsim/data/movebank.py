@@ -514,8 +514,10 @@ def cut_episodes(fixes: pd.DataFrame, segments: pd.DataFrame, episode_s: float) 
 # The whole pipeline, with its cache.
 
 def process(csv: str | Path, out: str | Path, cfg: PipelineConfig | None = None,
-            columns: dict[str, str] | None = None, force: bool = False, progress: bool = False) -> dict:
-    """Ingest ``csv`` into the folder ``out`` (see the module docstring); returns the ingest record.
+            columns: dict[str, str] | None = None, force: bool = False, progress: bool = False,
+            invocation: dict | None = None) -> dict:
+    """Ingest ``csv`` into the folder ``out`` (see the module docstring); returns the ingest record (with
+    ``invocation``, ``wildsim.cli.invocation``, when given: the command that made the folder).
 
     Reuses ``out`` when it already holds this file (same SHA-256) processed with the same configuration.
     """
@@ -570,6 +572,8 @@ def process(csv: str | Path, out: str | Path, cfg: PipelineConfig | None = None,
     summ = summary(raw, fixes, segments, manifest, report, cfg)
     record = key | {"source": str(csv), "crs": crs, "report": report, "summary": summ,
                     "split": {s: sorted(k for k, v in split.items() if v == s) for s in SPLITS}}
+    if invocation is not None:
+        record["invocation"] = invocation
     _write_folder(out, record, {"fixes.parquet": fixes, "segments.parquet": segments,
                                 "manifest.parquet": manifest.astype({"individual": str, "track": str})})
     bar.update()
@@ -676,6 +680,8 @@ def summary_markdown(record: dict) -> str:
     if lost:
         lines += ["", f"Tracks with no segment kept ({len(lost)}; fixes): "
                   + ", ".join(f"{k} ({v:,})" for k, v in lost.items())]
+    if record.get("invocation"):
+        lines += ["", f"Command: `{record['invocation']['command']}`"]
     return "\n".join(lines)
 
 
