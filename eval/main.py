@@ -43,7 +43,7 @@ def main(argv: list[str] | None = None) -> None:
     ap = cli.parser("eval.main", __doc__, epilog=True)
     cli.add_episodes(ap, 100, "episodes per behaviour (paper: 100)")
     cli.add_set(ap, "env config overrides by dotted path for every step, e.g. wind.kind=constant")
-    cli.add_out(ap, "output folder (untracked by default)", "outputs/main")
+    cli.add_out(ap, "output folder (outputs/ is untracked)", "outputs/main")
     ap.add_argument("--video-steps", type=int, default=600, help="steps of the rendered episode (2048 = all)")
     ap.add_argument("--no-video", action="store_true", help="render no video")
     ap.add_argument("--ppo-steps", type=int, default=1_000_000, help="PPO training budget on CRW (0: skip PPO)")
@@ -53,7 +53,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--fidelity-episodes", type=int, default=50,
                     help="episodes of the kinematic vs dynamic comparison (0: skip)")
     ap.add_argument("--fidelity-out", type=Path, default=Path("outputs/fidelity"), metavar="PATH",
-                    help="output folder of the fidelity comparison (untracked by default)")
+                    help="output folder of the fidelity comparison (outputs/ is untracked)")
     args = ap.parse_args(argv)
     invocation = cli.invocation("eval.main", argv, args.set)
     try:

@@ -42,7 +42,7 @@ def _paper_section() -> dict:
 
 def _toy_sac_run(tmp_path):
     args = sac.Args(total_steps=400, num_envs=4, eval_every=200, save_every=200, eval_episodes=2, learning_starts=100,
-                    batch_size=32, hidden=(16,), runs=tmp_path, name="run", progress=False)
+                    batch_size=32, hidden=(16,), out=tmp_path / "run", progress=False)
     return sac.train(args, task=toy.ToyReach)
 
 

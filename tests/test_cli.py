@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -24,8 +25,9 @@ def test_evaluate_cli_writes_parquet_and_summary(tmp_path, capsys):
 def test_evaluate_cli_rejects_unknown_policy_and_behaviour(tmp_path):
     with pytest.raises(SystemExit, match="no such run folder or checkpoint"):
         ev.main(["--policy", "nope", "--episodes", "1", "--out", str(tmp_path)])
-    with pytest.raises(SystemExit, match="behaviour"):
+    with pytest.raises(SystemExit) as e:
         ev.main(["--behaviour", "zigzag", "--episodes", "1", "--out", str(tmp_path)])
+    assert e.value.code == 2
     with pytest.raises(SystemExit, match="unknown config key"):
         ev.main(["--episodes", "1", "--out", str(tmp_path), "--set", "reward.alfa=0.5"])
 
@@ -116,7 +118,100 @@ def test_train_bench_budgets_override_the_defaults():
     from train import bench as train_bench
 
     assert train_bench.parse_budgets(["sac=5"]) == train_bench.BUDGETS | {"sac": 5}
+    assert train_bench.parse_budgets(["ppo=20000"], only=True) == {"ppo": 20000}  # only the learners named
+    assert train_bench.parse_budgets(["ppo=20", "sac"], only=True) == {"ppo": 20, "sac": train_bench.BUDGETS["sac"]}
+    assert train_bench.parse_budgets([], only=True) == train_bench.BUDGETS
+    with pytest.raises(SystemExit, match="expected ALGO=STEPS"):
+        train_bench.parse_budgets(["sac"])  # a budget is needed where the items only override
     with pytest.raises(SystemExit, match="expected ALGO=STEPS"):
         train_bench.parse_budgets(["a2c=5"])
     with pytest.raises(SystemExit, match="--budget 'ppo=many'"):
         train_bench.parse_budgets(["ppo=many"], {"ppo": 1}, "--budget")
+
+
+HELP_DEFAULTS = {  # every tool, and a default its --help must show
+    "train.ppo": "(default: 2000000)", "train.sac": "(default: 800000)", "train.dqn": "(default: branch-mean)",
+    "train.mappo": "(default: paper-multi)", "train.bench": "(default: every one", "eval.evaluate": "(default: 42)",
+    "eval.video": "(default: episode.mp4)", "eval.view": "(default: chase)", "eval.main": "(default: outputs/main)",
+    "eval.table2": "(default: runs/table2)", "eval.fidelity": "(default: 50)", "eval.transfer": "(default: small)",
+    "eval.docs": None, "eval.paper.__main__": "(default: local)", "wildsim.bench": "(default: 15)",
+    "wildsim.baselines": "(default: 1000)", "wildsim.data.ingest": "(default: flying)",
+    "wildsim.data.fit": "(default train)", "wildsim.data.bench": "(default: 3)",
+}
+
+
+@pytest.mark.parametrize("module", sorted(HELP_DEFAULTS))
+def test_every_tool_shows_its_defaults_in_help(module, capsys):
+    import importlib
+
+    with pytest.raises(SystemExit) as e:
+        importlib.import_module(module).main(["--help"])
+    assert e.value.code == 0
+    out = " ".join(capsys.readouterr().out.split())
+    prog = module.removesuffix(".__main__")
+    assert out.startswith(f"usage: python -m {prog} ") and "--help" in out
+    if HELP_DEFAULTS[module]:
+        assert HELP_DEFAULTS[module] in out
+
+
+def test_a_learner_takes_every_field_as_a_flag_with_its_type():
+    from train import dqn, ppo
+    from wildsim import cli
+
+    args = cli.parse_dataclass(ppo.Args, ["--hidden", "8", "16", "--set", "a=1", "b=2", "--no-progress",
+                                          "--distribution", "gaussian", "--lr", "0.001", "--out", "x/y"], "train.ppo")
+    assert args.hidden == (8, 16) and args.set == ("a=1", "b=2") and args.progress is False
+    assert args.distribution == "gaussian" and args.lr == 0.001 and str(args.out) == "x/y" and args.resume is None
+    assert cli.parse_dataclass(dqn.Args, [], "train.dqn") == dqn.Args()  # the dataclass defaults
+    assert cli.field_docs(ppo.Args)["clip"] == "PPO ratio clip (also the value clip)"
+    assert "run seed" in cli.field_docs(ppo.Args)["seed"]  # a base class's field
+
+
+def test_evaluate_records_the_command_overrides_and_data(tmp_path):
+    argv = ["--episodes", "1", "--behaviour", "crw", "--out", str(tmp_path), "--set", "world.max_steps=8"]
+    ev.main(argv)
+    record = json.loads((tmp_path / "summary.json").read_text())["invocation"]
+    assert record == {"command": "python -m eval.evaluate " + " ".join(argv), "set": ["world.max_steps=8"],
+                      "data": []}
+    assert f"Command: `python -m eval.evaluate {' '.join(argv)}`" in (tmp_path / "summary.md").read_text()
+    ev.main(["--compare", "baseline", "b2=baseline", "--episodes", "1", "--out", str(tmp_path / "c"), "--set",
+             "world.max_steps=8"])
+    assert json.loads((tmp_path / "c" / "compare.json").read_text())["invocation"]["set"] == ["world.max_steps=8"]
+
+
+def test_a_learner_records_its_command_in_config_and_summary(tmp_path):
+    from train import sac
+
+    argv = ["--total-steps", "32", "--learning-starts", "16", "--num-envs", "4", "--eval-episodes", "1",
+            "--eval-every", "32", "--hidden", "8", "--set", "world.max_steps=16", "--out", str(tmp_path / "run"),
+            "--no-progress"]
+    run = sac.main(argv)
+    assert run == tmp_path / "run"
+    command = "python -m train.sac " + " ".join(argv)
+    config = json.loads((run / "config.json").read_text())
+    assert config["invocation"] == {"command": command, "set": ["world.max_steps=16"], "data": []}
+    assert config["args"]["out"] == str(tmp_path / "run") and "runs" not in config["args"]
+    assert json.loads((run / "summary.json").read_text())["invocation"]["command"] == command
+    with pytest.raises(SystemExit, match="exists; continue its run with --resume"):
+        sac.main(argv)
+
+
+def test_video_episode_i_is_evaluate_episode_i():
+    """``eval.video --episode I`` starts from the state of ``eval.evaluate``'s episode I (seed --seed + I)."""
+    from eval import video
+    from wildsim import evaluation
+    from wildsim.sim import Simulator
+
+    cfg = resolve("paper-single", behaviour="crw", **{"world.max_steps": 30})
+    args = video.parse_args(["--episode", "3"])
+    assert (args.seed, args.episode) == (42, 3) and video.episode_seed(args.seed, args.episode) == 45
+    batch = Simulator(cfg, n_envs=4, seed=42)  # as wildsim.evaluation.run_episodes builds eval.evaluate's episodes
+    one = Simulator(cfg, n_envs=1, seed=45, autoreset=False)  # as wildsim.render.record_episode builds the video's
+    for a, b in ((one.drones.pos, batch.drones.pos), (one.animals.pos, batch.animals.pos),
+                 (one.drones.vel, batch.drones.vel)):
+        np.testing.assert_array_equal(a[0], b[3])
+    policy = baselines.policy(cfg)
+    four = evaluation.run_episodes(cfg, policy, 4, first_seed=42)
+    alone = evaluation.run_episodes(cfg, policy, 1, first_seed=45)
+    assert (four.episode[3], four.seed[3]) == (3, 45)
+    assert four.iloc[3].total_reward == alone.iloc[0].total_reward

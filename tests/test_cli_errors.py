@@ -19,7 +19,8 @@ from wildsim import cli
     (["--fps", "0"], r"--fps 0.0: must be in \(0, 240\]"),
     (["--fps", "nan"], r"--fps nan: must be in \(0, 240\]"),
     (["--msaa", "-1"], "--msaa -1: must be one of 0, 1, 2, 4, 8, 16"),
-    (["--seed", "-1"], "--seed -1: must be >= 0"),
+    (["--seed", "-1"], r"--seed: -1: must be in 0..2\*\*63 - 1"),
+    (["--episode", "-1"], "--episode: -1: must be >= 0"),
     (["--every", "0"], "--every 0: must be >= 1"),
     (["--steps", "0"], "--steps 0: must be >= 1"),
 ])
@@ -32,10 +33,53 @@ def test_video_flags_are_checked_before_anything_runs(tmp_path, capsys, flags, m
     assert not any(tmp_path.iterdir())
 
 
-def test_evaluate_refuses_a_negative_first_seed(tmp_path):
-    with pytest.raises(SystemExit, match="--first-seed -1: must be >= 0"):
-        evaluate.main(["--first-seed", "-1", "--out", str(tmp_path / "ev")])
+@pytest.mark.parametrize("flags, message", [
+    (["--seed", "-1"], "argument --seed: -1: must be in 0..2**63 - 1"),
+    (["--first-seed", "-1"], "argument --first-seed: -1: must be in 0..2**63 - 1"),  # the deprecated spelling
+    (["--episodes", "0"], "argument --episodes: 0: must be >= 1"),
+    (["--episodes", "many"], "argument --episodes: 'many': must be an integer"),
+    (["--behaviour", "zigzag"], "argument --behaviour: unknown 'zigzag'; choose from crw, ee, poi, lpoi or all"),
+    (["--behaviour", "crw,walk"], "argument --behaviour: unknown 'walk'"),
+    (["--preset", "nope"], "argument --preset: invalid choice: 'nope'"),
+    (["--set"], None),  # no overrides: fine, stops at the next error
+    (["--colour", "red"], "unrecognized arguments: --colour red"),
+])
+def test_evaluate_refuses_bad_shared_flags_in_one_line_with_status_2(tmp_path, capsys, flags, message):
+    with pytest.raises(SystemExit) as e:
+        evaluate.main(flags + ["--out", str(tmp_path / "ev")] + (["--episodes", "0"] if message is None else []))
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert "Traceback" not in "".join(err) and (message or "--episodes") in err[-1]
     assert not (tmp_path / "ev").exists()
+
+
+@pytest.mark.parametrize("module, flags, message", [
+    ("eval.fidelity", ["--threads", "-1"], "argument --threads: -1: must be in 0..1024"),
+    ("eval.table2", ["--behaviour", "walk"], "argument --behaviour: unknown 'walk'"),
+    ("eval.table2", ["--seed", "x"], "argument --seed: 'x': must be an integer"),
+    ("wildsim.baselines", ["--behaviour", "walk"], "argument --behaviour: invalid choice: 'walk'"),
+    ("wildsim.bench", ["--threads", "2000"], "argument --threads: 2000: must be in 0..1024"),
+    ("eval.video", ["--out"], "argument --out: expected one argument"),
+    ("train.ppo", ["--threads", "x"], "argument --threads: invalid int value: 'x'"),
+    ("train.sac", ["--progress", "yes"], "unrecognized arguments: yes"),
+    ("train.bench", ["a2c=5"], "train.bench 'a2c=5': expected ALGO=STEPS"),
+])
+def test_every_tool_refuses_a_bad_shared_flag_in_one_line(tmp_path, capsys, module, flags, message):
+    import importlib
+
+    with pytest.raises(SystemExit) as e:
+        importlib.import_module(module).main(flags)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert e.value.code == 2 or message in str(e.value.code), e.value.code
+    assert message in (err[-1] if err else str(e.value.code))
+
+
+def test_a_deprecated_flag_warns_in_one_line_and_still_works(capsys):
+    from eval import table2
+
+    with pytest.raises(SystemExit, match="unknown algorithm 'a2c'"):
+        table2.main(["--behaviours", "crw", "--algos", "a2c"])
+    assert capsys.readouterr().err.strip() == "warning: --behaviours is deprecated; use --behaviour"
 
 
 def _raiser(exc):

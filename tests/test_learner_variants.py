@@ -123,7 +123,7 @@ def test_the_off_policy_learners_clip_as_asked(tmp_path, monkeypatch, algo, clip
     real = common.optimise
     monkeypatch.setattr(common, "optimise", lambda opt, loss, params, n: seen.append(n) or real(opt, loss, params, n))
     kw = dict(total_steps=96, num_envs=8, learning_starts=64, batch_size=16, eval_every=10**6, eval_episodes=2,
-              runs=tmp_path, progress=False, hidden=(8,), grad_clip=clip)
+              out=tmp_path, progress=False, hidden=(8,), grad_clip=clip)
     if algo == "sac":
         sac.train(sac.Args(update_every=8, **kw), task=toy.ToyReach)
     else:
@@ -158,7 +158,7 @@ def test_sac_acts_uniformly_at_random_until_learning_starts(tmp_path, monkeypatc
     monkeypatch.setattr(sac.Actor, "forward", lambda self, obs: calls.append("actor") or (
         torch.zeros(len(obs), 5), torch.zeros(len(obs))))
     sac.train(sac.Args(total_steps=40, num_envs=8, learning_starts=24, update_every=10**6, eval_every=10**6,
-                       eval_episodes=2, runs=tmp_path, progress=False, hidden=(8,)), task=Spy)
+                       eval_episodes=2, out=tmp_path, progress=False, hidden=(8,)), task=Spy)
     # 5 training steps of 8 envs (the evaluation's steps come after): 3 x 8 = 24 random ones, then the actor's.
     assert [c if isinstance(c, str) else "env" for c in calls[:7]] == ["env"] * 3 + ["actor", "env"] * 2
     steps = [c for c in calls[:7] if not isinstance(c, str)]
@@ -286,7 +286,7 @@ def test_a_saved_squashed_policy_acts_tanh_of_its_mean_and_an_old_one_clips(tmp_
 
 def _ppo_args(runs, **kw) -> ppo.Args:
     return ppo.Args(**dict(total_steps=16 * 32, num_envs=16, steps_per_env=32, minibatch=128, eval_every=16 * 32,
-                           save_every=16 * 32, eval_episodes=8, runs=runs, name="run", progress=False) | kw)
+                           save_every=16 * 32, eval_episodes=8, out=runs / "run", progress=False) | kw)
 
 
 def _make_old(run, keys):
@@ -316,7 +316,7 @@ def test_an_old_ppo_run_folder_resumes_with_the_gaussian_it_was_trained_with(tmp
 @pytest.mark.parametrize("mod", [dqn, sac, mappo])
 def test_old_run_folders_resume_with_the_behaviour_they_had(tmp_path, mod):
     # A fake run folder (config.json only): resolve_resume reads nothing else.
-    algo, args = mod.__name__.split(".")[-1], mod.Args(runs=tmp_path, name="run", total_steps=64)
+    algo, args = mod.__name__.split(".")[-1], mod.Args(out=tmp_path / "run", total_steps=64)
     run = tmp_path / "run"
     run.mkdir()
     doc = common._normal({"algo": algo, "args": dataclasses.asdict(args), "env": None})

@@ -24,7 +24,7 @@ from wildsim.config import ConfigError
 
 def _args(runs, **kw) -> sac.Args:
     base = dict(total_steps=800, num_envs=4, eval_every=400, save_every=400, eval_episodes=2, learning_starts=100,
-                batch_size=32, hidden=(16,), runs=runs, name="run", progress=False)
+                batch_size=32, hidden=(16,), out=runs / "run", progress=False)
     return sac.Args(**base | kw)
 
 
@@ -128,7 +128,7 @@ def test_divergence_before_any_checkpoint_says_so(tmp_path):
 
 def test_an_edited_config_json_is_refused_on_resume_and_on_evaluation(tmp_path):
     run = ppo.train(ppo.Args(total_steps=1024, num_envs=16, steps_per_env=32, minibatch=128, eval_every=1024,
-                             eval_episodes=1, runs=tmp_path, name="run", progress=False))
+                             eval_episodes=1, out=tmp_path / "run", progress=False))
     doc = json.loads((run / "config.json").read_text())
     doc["args"]["set"] = ["reward.weights=0,1,0,0"]
     (run / "config.json").write_text(json.dumps(doc, indent=2))
@@ -151,15 +151,15 @@ def test_an_edited_config_json_is_refused_on_resume_and_on_evaluation(tmp_path):
 ])
 def test_bad_training_arguments_give_one_line_naming_the_field(tmp_path, flags, message):
     with pytest.raises(SystemExit, match=f"config error: {message}"):
-        ppo.main(["--total-steps", "512", "--runs", str(tmp_path), "--no-progress"] + flags)
+        ppo.main(["--total-steps", "512", "--out", str(tmp_path / "run"), "--no-progress"] + flags)
     assert not any(tmp_path.iterdir())  # nothing written
 
 
 def test_buffer_and_batch_sizes_are_checked(tmp_path):
     with pytest.raises(SystemExit, match="buffer_size: must be in 1..50,000,000"):
-        sac.main(["--buffer-size", str(10**10), "--runs", str(tmp_path), "--no-progress"])
+        sac.main(["--buffer-size", str(10**10), "--out", str(tmp_path / "run"), "--no-progress"])
     with pytest.raises(SystemExit, match="batch_size: 512 is larger than buffer_size 100"):
-        sac.main(["--buffer-size", "100", "--batch-size", "512", "--runs", str(tmp_path), "--no-progress"])
+        sac.main(["--buffer-size", "100", "--batch-size", "512", "--out", str(tmp_path / "run"), "--no-progress"])
 
 
 def test_a_full_disk_during_a_checkpoint_is_one_line_and_the_run_resumes(tmp_path, monkeypatch):

@@ -140,7 +140,7 @@ def _toy_curve(run_dir) -> pd.Series:
 
 def _ppo_args(tmp_path, **kw) -> ppo.Args:
     base = dict(total_steps=16 * 32 * 30, num_envs=16, steps_per_env=32, minibatch=128, eval_every=16 * 32 * 10,
-                save_every=16 * 32 * 10, eval_episodes=64, runs=tmp_path, progress=False)
+                save_every=16 * 32 * 10, eval_episodes=64, out=tmp_path, progress=False)
     return ppo.Args(**(base | kw))
 
 
@@ -151,14 +151,14 @@ def test_ppo_learns_the_toy_task(tmp_path):
 
 def test_mappo_learns_the_toy_fleet(tmp_path):
     args = mappo.Args(total_steps=16 * 32 * 30, num_envs=16, steps_per_env=32, epochs=4, minibatch=128,
-                      eval_every=16 * 32 * 10, eval_episodes=64, runs=tmp_path, progress=False)
+                      eval_every=16 * 32 * 10, eval_episodes=64, out=tmp_path, progress=False)
     curve = _toy_curve(mappo.train(args, task=toy.ToyFleet))
     assert curve.iloc[0] < -0.4 and curve.max() > TOY_TARGET, curve.tolist()
 
 
 def _sac_args(tmp_path, **kw) -> sac.Args:
     base = dict(total_steps=3000, num_envs=8, learning_starts=500, update_every=2, eval_every=1000,
-                save_every=1000, eval_episodes=64, runs=tmp_path, progress=False, hidden=(64, 64))
+                save_every=1000, eval_episodes=64, out=tmp_path, progress=False, hidden=(64, 64))
     return sac.Args(**(base | kw))
 
 
@@ -171,7 +171,7 @@ def test_sac_learns_the_toy_task(tmp_path):
 @pytest.mark.slow
 def test_dqn_learns_the_toy_task(tmp_path):
     args = dqn.Args(total_steps=6000, num_envs=8, learning_starts=500, learn_every=2, eps_decay_steps=2500,
-                    eval_every=1500, eval_episodes=64, runs=tmp_path, progress=False, hidden=(64, 64))
+                    eval_every=1500, eval_episodes=64, out=tmp_path, progress=False, hidden=(64, 64))
     curve = _toy_curve(dqn.train(args, task=toy.ToyReach))
     assert curve.max() > TOY_TARGET, curve.tolist()
 
@@ -198,11 +198,11 @@ def test_seeded_runs_give_identical_weights(tmp_path, algo):
         task, mod = toy.ToyReach, sac
     elif algo == "dqn":
         make = lambda d, s: dqn.Args(total_steps=800, num_envs=8, learning_starts=200, learn_every=2,  # noqa: E731
-                                     eval_every=800, eval_episodes=8, runs=d, progress=False, hidden=(32, 32), seed=s)
+                                     eval_every=800, eval_episodes=8, out=d, progress=False, hidden=(32, 32), seed=s)
         task, mod = toy.ToyReach, dqn
     else:
         make = lambda d, s: mappo.Args(total_steps=16 * 32 * 2, num_envs=16, epochs=2, minibatch=128,  # noqa: E731
-                                       eval_every=10**6, eval_episodes=8, runs=d, progress=False, seed=s)
+                                       eval_every=10**6, eval_episodes=8, out=d, progress=False, seed=s)
         task, mod = toy.ToyFleet, mappo
     a = mod.train(make(tmp_path / "a", 1), task=task)
     b = mod.train(make(tmp_path / "b", 1), task=task)
@@ -232,11 +232,11 @@ class _Killed(Exception):
 @pytest.mark.parametrize("algo", ["ppo", "sac"])
 def test_resume_continues_and_matches_an_uninterrupted_run(tmp_path, monkeypatch, algo):
     if algo == "ppo":
-        mod, args = ppo, lambda d: _ppo_args(d, total_steps=16 * 32 * 4, save_every=16 * 32 * 2,  # noqa: E731
-                                             eval_every=16 * 32 * 2, name="run")
+        mod, args = ppo, lambda d: _ppo_args(d / "run", total_steps=16 * 32 * 4,  # noqa: E731
+                                             save_every=16 * 32 * 2, eval_every=16 * 32 * 2)
     else:
-        mod, args = sac, lambda d: _sac_args(d, total_steps=1200, save_every=600, eval_every=600,  # noqa: E731
-                                             learning_starts=200, name="run")
+        mod, args = sac, lambda d: _sac_args(d / "run", total_steps=1200, save_every=600,  # noqa: E731
+                                             eval_every=600, learning_starts=200)
     full = mod.train(args(tmp_path / "full"), task=toy.ToyReach)
     save_last = common.Run.save_last
 
@@ -291,7 +291,7 @@ def test_nan_loss_stops_training_and_keeps_the_last_good_checkpoint(tmp_path):
             return obs, (rew * np.nan if PoisonedToy.calls > 120 else rew), term, trunc, info
 
     with pytest.raises(common.TrainingDiverged, match="last good checkpoint") as err:
-        sac.train(_sac_args(tmp_path, total_steps=4000, save_every=400, eval_every=10**6, name="run"),
+        sac.train(_sac_args(tmp_path / "run", total_steps=4000, save_every=400, eval_every=10**6),
                   task=PoisonedToy)
     assert "last.pt" in str(err.value)
     ckpt = load_checkpoint(tmp_path / "run" / "last.pt")
@@ -318,7 +318,7 @@ def ppo_run(tmp_path_factory):
     """A tiny PPO run on the real simulator (CLI smoke test)."""
     d = tmp_path_factory.mktemp("runs")
     return ppo.main(["--total-steps", "4096", "--num-envs", "64", "--steps-per-env", "16", "--eval-episodes", "2",
-                     "--runs", str(d), "--no-progress", "--name", "smoke"])
+                     "--out", str(d / "smoke"), "--no-progress"])
 
 
 def test_ppo_cli_run_folder(ppo_run):
@@ -366,7 +366,7 @@ def test_video_of_a_saved_policy(ppo_run, tmp_path, capsys):
     (ppo, ["--total-steps", "2048", "--num-envs", "64", "--set", "fidelity=dynamic"]),  # the physical drone
 ])
 def test_cli_smoke(tmp_path, mod, argv):
-    run = mod.main(argv + ["--eval-episodes", "2", "--runs", str(tmp_path), "--no-progress"])
+    run = mod.main(argv + ["--eval-episodes", "2", "--out", str(tmp_path / "run"), "--no-progress"])
     assert (run / "best.pt").is_file() and (run / "last.pt").is_file()
     if mod is mappo:  # a labelled fleet run is compared on the preset it was trained with (paper-multi)
         from eval import evaluate
@@ -377,13 +377,14 @@ def test_cli_smoke(tmp_path, mod, argv):
         assert [d["name"] for d in cfg["drones"]] == ["D1", "D2"]  # evaluated on the fleet it was trained with
 
 
-def test_bad_cli_arguments_are_clear(tmp_path):
-    with pytest.raises(SystemExit, match="preset: unknown 'nope'"):
-        ppo.main(["--preset", "nope", "--runs", str(tmp_path)])
-    with pytest.raises(SystemExit, match="behaviour: unknown"):
-        sac.main(["--behaviour", "walk", "--runs", str(tmp_path)])
+def test_bad_cli_arguments_are_clear(tmp_path, capsys):
+    for mod, flags, message in ((ppo, ["--preset", "nope"], "argument --preset: invalid choice: 'nope'"),
+                                (sac, ["--behaviour", "walk"], "argument --behaviour: invalid choice: 'walk'")):
+        with pytest.raises(SystemExit) as e:
+            mod.main(flags + ["--out", str(tmp_path / "x")])
+        assert e.value.code == 2 and message in capsys.readouterr().err
     with pytest.raises(SystemExit, match="drones: SAC is single-drone"):
-        sac.main(["--preset", "paper-multi", "--runs", str(tmp_path), "--total-steps", "16"])
+        sac.main(["--preset", "paper-multi", "--out", str(tmp_path / "x"), "--total-steps", "16"])
     with pytest.raises(SystemExit, match="not a run folder"):
         ppo.main(["--resume", str(tmp_path / "nothing")])
 
@@ -392,8 +393,8 @@ def test_bad_cli_arguments_are_clear(tmp_path):
 def test_table2_command_trains_reuses_and_tabulates(tmp_path):
     from eval import table2
 
-    argv = ["--algos", "ppo,dqn", "--behaviours", "crw", "--budget", "ppo=4096", "dqn=512", "--episodes", "2",
-            "--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "out")]
+    argv = ["--algos", "ppo,dqn", "--behaviour", "crw", "--budget", "ppo=4096", "dqn=512", "--episodes", "2",
+            "--runs-out", str(tmp_path / "runs"), "--out", str(tmp_path / "out")]
     table2.main(argv)
     text = (tmp_path / "out" / "table.md").read_text()
     assert "| ppo | Total reward |" in text and "| ppo (paper) | Total reward | 0.914 ± 0.013 |" in text

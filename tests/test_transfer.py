@@ -32,7 +32,7 @@ def test_train_and_test_splits_share_no_individual(tracks_folder):
 def test_sac_trains_on_train_tracks_and_is_evaluated_on_test_individuals(tracks_folder, tmp_path, capsys):
     spec = f"replay:{tracks_folder}:train"
     run = sac.main(["--animals", spec, "--total-steps", "256", "--learning-starts", "128", "--num-envs", "4",
-                    "--runs", str(tmp_path / "runs"), "--name", "gps"] + TINY)
+                    "--out", str(tmp_path / "runs" / "gps")] + TINY)
     doc = json.loads((run / "config.json").read_text())
     assert doc["args"]["animals"] == spec and doc["args"]["behaviour"] == "replay"
     assert doc["env"]["movement"]["behaviour"] == "replay" and doc["env"]["replay"]["split"] == "train"
@@ -60,7 +60,7 @@ def test_sac_trains_on_train_tracks_and_is_evaluated_on_test_individuals(tracks_
     (mappo, ["--total-steps", "512", "--num-envs", "8", "--steps-per-env", "32", "--epochs", "1"]),
 ])
 def test_every_learner_takes_the_animals_flag(tracks_folder, tmp_path, mod, argv):
-    run = mod.main(argv + ["--animals", f"replay:{tracks_folder}:train", "--runs", str(tmp_path)] + TINY)
+    run = mod.main(argv + ["--animals", f"replay:{tracks_folder}:train", "--out", str(tmp_path / "run")] + TINY)
     doc = json.loads((run / "config.json").read_text())
     assert doc["env"]["movement"]["behaviour"] == "replay" and doc["data"]["split"] == "train"
     assert (run / "best.pt").is_file()
@@ -77,7 +77,7 @@ def test_a_bad_animals_flag_exits_2_naming_it(tracks_folder, tmp_path, capsys, v
     value = value.format(folder=tracks_folder, tmp=tmp_path)
     spec = value if value.startswith("gps:") else f"replay:{value}"
     with pytest.raises(SystemExit) as e:
-        cli.run(sac.main, ["--animals", spec, "--runs", str(tmp_path / "runs"), "--no-progress"])
+        cli.run(sac.main, ["--animals", spec, "--out", str(tmp_path / "runs" / "run"), "--no-progress"])
     assert e.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: --animals") and message in err[0]
@@ -93,13 +93,13 @@ def test_a_split_without_episodes_is_refused(tmp_path, capsys):
                                       + "\n".join(rows) + "\n")
     movebank.process(tmp_path / "one.csv", tmp_path / "one", movebank.pipeline_config())  # one individual: train
     with pytest.raises(SystemExit) as e:
-        cli.run(ppo.main, ["--animals", f"replay:{tmp_path / 'one'}:test", "--runs", str(tmp_path / "runs")])
+        cli.run(ppo.main, ["--animals", f"replay:{tmp_path / 'one'}:test", "--out", str(tmp_path / "runs" / "run")])
     assert e.value.code == 2 and "no 'test' episodes in" in capsys.readouterr().err
 
 
 def test_animals_and_behaviour_together_are_refused(tracks_folder, tmp_path):
     with pytest.raises(SystemExit, match="behaviour: 'ee' with --animals"):
-        sac.main(["--behaviour", "ee", "--animals", f"replay:{tracks_folder}:train", "--runs", str(tmp_path)])
+        sac.main(["--behaviour", "ee", "--animals", f"replay:{tracks_folder}:train", "--out", str(tmp_path / "run")])
     with pytest.raises(SystemExit, match="both choose the animals"):
         evaluate.main(["--behaviour", "ee", "--animals", f"replay:{tracks_folder}:test", "--out", str(tmp_path)])
 
@@ -140,8 +140,8 @@ def test_the_transfer_plan_of_each_budget():
 def test_transfer_command_trains_evaluates_on_test_individuals_and_reuses(tracks_folder, fitted, tmp_path):
     from eval import transfer
 
-    argv = ["--data", str(tracks_folder), "--fitted", str(fitted), "--budget", "smoke", "--name", "tiny",
-            "--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "out")]
+    argv = ["--data", str(tracks_folder), "--fitted", str(fitted), "--budget", "smoke", "--dataset", "tiny",
+            "--runs-out", str(tmp_path / "runs"), "--out", str(tmp_path / "out")]
     doc = transfer.main(argv)
     assert set(doc["runs"]) == {"sac-crw", "sac-ee", "sac-poi", "sac-lpoi", "sac-fitted", "sac-gps"}
     assert doc["test"]["individuals"] == sorted(set(ReplayBank(tracks_folder, "test").individuals))
@@ -164,7 +164,7 @@ def test_transfer_command_trains_evaluates_on_test_individuals_and_reuses(tracks
 def test_transfer_refuses_a_preset_of_other_data_or_split(tracks_folder, fitted, tmp_path):
     from eval import transfer
 
-    argv = ["--data", str(tracks_folder), "--budget", "smoke", "--runs", str(tmp_path), "--out", str(tmp_path)]
+    argv = ["--data", str(tracks_folder), "--budget", "smoke", "--runs-out", str(tmp_path), "--out", str(tmp_path)]
     with pytest.raises(SystemExit, match="--fitted pigeon_fitted: fitted on another file"):
         transfer.main(argv + ["--fitted", "pigeon_fitted"])
     preset = json.loads(fitted.read_text())
@@ -179,8 +179,8 @@ def test_transfer_refuses_a_preset_of_other_data_or_split(tracks_folder, fitted,
 def test_a_run_folder_trained_otherwise_is_refused(tracks_folder, tmp_path):
     from eval.runs import train_run
 
-    run = sac.main(["--total-steps", "64", "--learning-starts", "32", "--num-envs", "4", "--runs", str(tmp_path),
-                    "--name", "sac_crw"] + TINY)
+    run = sac.main(["--total-steps", "64", "--learning-starts", "32", "--num-envs", "4",
+                    "--out", str(tmp_path / "sac_crw")] + TINY)
     with pytest.raises(SystemExit, match=r"trained with other settings \(behaviour: behaviour='crw'\)"):
         train_run("sac", run, 64, {"behaviour": "ee"})
     assert train_run("sac", run, 64, {"behaviour": "crw", "set": ["world.max_steps=64"]})["steps"] == 64  # reused

@@ -101,7 +101,8 @@ def parser(prog: str, doc: str | None, epilog: bool = False) -> argparse.Argumen
 
 def integer(lo: int | None = None, hi: int | None = None) -> Callable[[str], int]:
     """An argparse ``type``: an integer in ``lo..hi`` (either may be None: unbounded), else the one-line error."""
-    want = (f"in {lo}..{hi}" if lo is not None and hi is not None else f">= {lo}" if lo is not None
+    top = "2**63 - 1" if hi == 2**63 - 1 else hi
+    want = (f"in {lo}..{top}" if lo is not None and hi is not None else f">= {lo}" if lo is not None
             else f"<= {hi}" if hi is not None else "an integer")
 
     def parse(text: str) -> int:
