@@ -106,14 +106,18 @@ def test_a_run_killed_before_its_first_last_pt_is_restarted_under_its_name(tmp_p
     assert (cut / "eval.csv").read_text().splitlines()[1:] != []
 
 
-def test_an_existing_name_is_refused_and_default_names_never_collide(tmp_path, monkeypatch):
+def test_an_existing_out_is_refused_and_default_names_never_collide(tmp_path, monkeypatch):
     sac.train(_args(tmp_path), task=toy.ToyReach)
-    with pytest.raises(SystemExit, match="run folder .*run exists; continue it with --resume"):
+    with pytest.raises(SystemExit, match="out: .*run exists; continue its run with --resume .*run, or choose another"):
         common.run_main(lambda a: sac.train(a, task=toy.ToyReach), _args(tmp_path))
+    (tmp_path / "empty").mkdir()
+    assert sac.train(_args(tmp_path, out=tmp_path / "empty", total_steps=8, eval_every=8, save_every=8),
+                     task=toy.ToyReach) == tmp_path / "empty"  # an empty folder is used
+    monkeypatch.setattr(common, "RUNS", tmp_path / "runs")  # the default parent of run folders
     monkeypatch.setattr(time, "strftime", lambda fmt: "20261216-000000")  # both start in the same second
-    a = sac.train(_args(tmp_path, name=None, total_steps=8, eval_every=8, save_every=8), task=toy.ToyReach)
-    b = sac.train(_args(tmp_path, name=None, total_steps=8, eval_every=8, save_every=8), task=toy.ToyReach)
-    assert a != b and a.name + "-2" == b.name
+    a = sac.train(_args(tmp_path, out=None, total_steps=8, eval_every=8, save_every=8), task=toy.ToyReach)
+    b = sac.train(_args(tmp_path, out=None, total_steps=8, eval_every=8, save_every=8), task=toy.ToyReach)
+    assert a != b and a.name + "-2" == b.name and a.parent == tmp_path / "runs"
 
 
 def test_divergence_before_any_checkpoint_says_so(tmp_path):

@@ -322,8 +322,9 @@ def unlock_run_folder(folder: Path) -> None:
         os.close(fd)  # closing the descriptor releases the lock
 
 
-def new_run_folder(out: Path | None, default: str, runs: Path = RUNS) -> Path:
-    """The folder ``out`` (created; an existing empty one is used); without it a fresh ``runs/default``, or
+def new_run_folder(out: Path | None, default: str, runs: Path | None = None) -> Path:
+    """The folder ``out`` (created; an existing empty one is used); without it a fresh ``runs/default`` (``runs``:
+    ``RUNS`` unless given), or
     ``default-2``, ``-3``, ... (runs started in the same second); ``ConfigError`` when ``out`` exists and is not an
     empty folder."""
     if out is not None:
@@ -337,6 +338,7 @@ def new_run_folder(out: Path | None, default: str, runs: Path = RUNS) -> Path:
             raise ConfigError(f"out: {out} exists; continue its run with --resume {out}, or choose another --out"
                               ) from None
         return out
+    runs = RUNS if runs is None else runs
     runs.mkdir(parents=True, exist_ok=True)
     for i in itertools.count(1):
         folder = runs / (default if i == 1 else f"{default}-{i}")
