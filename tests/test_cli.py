@@ -154,6 +154,26 @@ def test_every_tool_shows_its_defaults_in_help(module, capsys):
         assert HELP_DEFAULTS[module] in out
 
 
+SIMULATOR_TOOLS = ("train.ppo", "train.sac", "train.dqn", "train.mappo", "eval.evaluate", "eval.video", "eval.view",
+                   "eval.main", "eval.table2", "eval.fidelity", "eval.transfer", "wildsim.bench", "wildsim.baselines")
+
+
+@pytest.mark.parametrize("module", SIMULATOR_TOOLS)
+def test_every_tool_that_builds_a_simulator_speaks_the_shared_flags(module, capsys):
+    import importlib
+
+    with pytest.raises(SystemExit):
+        importlib.import_module(module).main(["--help"])
+    out = capsys.readouterr().out
+    assert "--set [KEY=VALUE ...]" in out and ("--out PATH" in out or module == "eval.view")  # view writes nothing
+    for old in ("--runs ", "--name ", "--behaviours", "--first-seed"):  # the renamed ones are hidden
+        assert old not in out, old
+    if module not in ("eval.main", "wildsim.bench"):
+        assert "--seed N" in out
+    if module not in ("eval.main", "eval.transfer", "wildsim.bench"):
+        assert "--behaviour " in out
+
+
 def test_a_learner_takes_every_field_as_a_flag_with_its_type():
     from train import dqn, ppo
     from wildsim import cli
