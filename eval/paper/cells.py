@@ -39,7 +39,9 @@ def train(params: dict, inputs: dict) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         run = Path(module.main([*params["args"], "--out", str(Path(tmp) / "run"), "--no-progress"]))
         blobs = {name: (run / name).read_bytes() for name in RUN_FILES if (run / name).is_file()}
-    return {"data": {"summary": _plain(json.loads(blobs["summary.json"]))}, "files": blobs}
+    summary = json.loads(blobs["summary.json"])
+    summary.pop("invocation", None)  # the command names the temporary folder: not part of the cell's result
+    return {"data": {"summary": _plain(summary)}, "files": blobs}
 
 
 def evaluate(params: dict, inputs: dict) -> dict:
