@@ -33,9 +33,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from eval.evaluate import LABELS, add_policy_flags, command_note, load_policy, paired_test, trained_env
 from wildsim import cli, evaluation, files
 from wildsim.config import FIDELITIES, ConfigError, EnvConfig, parse_overrides, resolve
+from wildsim.eval.evaluate import LABELS, add_policy_flags, command_note, load_policy, paired_test, trained_env
 from wildsim.geometry import camera_axes
 from wildsim.rollout import Step, first_episodes, unroll
 from wildsim.sim import Simulator

@@ -23,9 +23,9 @@ import math
 import time
 from pathlib import Path
 
-from eval.evaluate import add_policy_flags, animals_flag, load_policy, trained_env
 from wildsim import cli, evaluation
 from wildsim.config import FIDELITIES, ConfigError, parse_overrides, resolve
+from wildsim.eval.evaluate import add_policy_flags, animals_flag, load_policy, trained_env
 from wildsim.render import EpisodeRenderer, record_episode, write_video
 
 

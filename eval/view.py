@@ -16,10 +16,10 @@ from __future__ import annotations
 import argparse
 import math
 
-from eval.evaluate import add_policy_flags, load_policy, trained_env
-from eval.video import episode_seed
 from wildsim import cli, evaluation, viewer
 from wildsim.config import FIDELITIES, ConfigError, parse_overrides, resolve
+from wildsim.eval.evaluate import add_policy_flags, load_policy, trained_env
+from wildsim.eval.video import episode_seed
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:

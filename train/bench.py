@@ -28,7 +28,7 @@ BUDGETS = {"ppo": 2_000_000, "sac": 100_000, "dqn": 300_000, "mappo": 300_000}  
 def train_one(algo: str, steps: int, runs: Path) -> dict:
     """Train ``algo`` for ``steps`` env-steps in a fresh process (run folder ``runs/algo``); its run summary plus the
     process wall-clock."""
-    cmd = [sys.executable, "-m", f"train.{algo}", "--total-steps", str(steps), "--out", str(runs / algo),
+    cmd = [sys.executable, "-m", f"wildsim.train.{algo}", "--total-steps", str(steps), "--out", str(runs / algo),
            "--no-progress"]
     t = time.perf_counter()
     subprocess.run(cmd, check=True, capture_output=True)

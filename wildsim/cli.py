@@ -91,11 +91,23 @@ class HelpFormatter(argparse.RawDescriptionHelpFormatter):
         return f"{text} (default: {_shown(default).replace('%', '%%')})"
 
 
+def program(tool: str) -> str:
+    """How the tool ``tool`` (``train.ppo``, ``eval.evaluate``, ...) was started: ``wildsim train ppo`` through the
+    ``wildsim`` command (which names itself in ``sys.argv[0]``), ``python -m wildsim.train.ppo`` or ``python -m
+    train.ppo`` as a module, else (called from Python) ``python -m <tool>``."""
+    if sys.argv and sys.argv[0].startswith("wildsim "):
+        return sys.argv[0]
+    spec = getattr(sys.modules.get("__main__"), "__spec__", None)
+    name = (getattr(spec, "name", None) or "").removesuffix(".__main__")
+    return f"python -m {name if name in (tool, f'wildsim.{tool}') else tool}"
+
+
 def parser(prog: str, doc: str | None, epilog: bool = False) -> argparse.ArgumentParser:
-    """An ``argparse`` parser for ``python -m <prog>`` whose help shows every default: the description is the first
-    paragraph of ``doc`` (a module docstring), and with ``epilog`` the rest of it follows the flags."""
+    """An ``argparse`` parser for the tool ``prog`` (named as it was started, ``program``) whose help shows every
+    default: the description is the first paragraph of ``doc`` (a module docstring), and with ``epilog`` the rest
+    of it follows the flags."""
     parts = (doc or "").strip().split("\n\n")
-    return argparse.ArgumentParser(prog=f"python -m {prog}", description=parts[0], formatter_class=HelpFormatter,
+    return argparse.ArgumentParser(prog=program(prog), description=parts[0], formatter_class=HelpFormatter,
                                    epilog="\n\n".join(parts[1:]) if epilog and len(parts) > 1 else None)
 
 
@@ -306,9 +318,10 @@ def parse_dataclass(cls: type, argv: list[str] | None, prog: str, doc: str | Non
 
 
 def command_line(prog: str, argv: Sequence[str] | None = None) -> str:
-    """The exact command a tool ran as: ``python -m <prog>`` and ``argv`` (the process's own arguments when
-    None), shell-quoted so that it can be pasted back."""
-    return shlex.join(["python", "-m", prog, *(sys.argv[1:] if argv is None else argv)])
+    """The exact command the tool ``prog`` ran as: how it was started (``program``: ``python -m <module>`` or
+    ``wildsim <command>``) and ``argv`` (the process's own arguments when None), shell-quoted so that it can be
+    pasted back."""
+    return shlex.join([*shlex.split(program(prog)), *(sys.argv[1:] if argv is None else argv)])
 
 
 def invocation(prog: str, argv: Sequence[str] | None = None, overrides: Sequence[str] = (),
