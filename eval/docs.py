@@ -107,7 +107,7 @@ def render(text: str, root: Path = ROOT) -> tuple[str, list[str]]:
 
 
 def main(argv: list[str] | None = None, root: Path = ROOT) -> int:
-    parser = cli.parser("eval.docs", __doc__, epilog=True)
+    parser = cli.parser("wildsim.eval.docs", __doc__, epilog=True)
     parser.add_argument("--check", action="store_true", help="change nothing; exit 1 if a block is stale")
     args = parser.parse_args(argv)
     stale = []

@@ -332,7 +332,7 @@ def add_policy_flags(ap) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = cli.parser("eval.evaluate", __doc__)
+    ap = cli.parser("wildsim.eval.evaluate", __doc__)
     add_policy_flags(ap)
     ap.add_argument("--compare", nargs="+", default=None, metavar="[LABEL=]POLICY",
                     help="compare policies side by side on the same seeds (the first is the reference)")
@@ -348,7 +348,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--baseline-params", default=None, help="JSON from the grid search (python -m wildsim.baselines)")
     cli.add_out(ap, "output folder (default a fresh outputs/eval/<policy>_<preset>-<time>)")
     args = ap.parse_args(argv)
-    invocation = cli.invocation("eval.evaluate", argv, args.set, [args.animals])
+    invocation = cli.invocation("wildsim.eval.evaluate", argv, args.set, [args.animals])
     chosen = ",".join(args.behaviour) if args.behaviour else None
     args.behaviour, replay = animals_flag(args.animals, chosen, args.compare or [args.policy])
     behaviours = args.behaviour.split(",")

@@ -330,7 +330,7 @@ def run(policy: str, preset: str, behaviour: str, episodes: int, first_seed: int
 
 
 def main(argv: list[str] | None = None) -> dict:
-    ap = cli.parser("eval.fidelity", __doc__)
+    ap = cli.parser("wildsim.eval.fidelity", __doc__)
     add_policy_flags(ap)
     cli.add_behaviour(ap)
     cli.add_episodes(ap, 50, "episodes per fidelity (the same seeds in both)")
@@ -339,7 +339,7 @@ def main(argv: list[str] | None = None) -> dict:
     cli.add_threads(ap, 0)
     cli.add_out(ap, "output folder (default outputs/fidelity/<time>)")
     args = ap.parse_args(argv)
-    invocation = cli.invocation("eval.fidelity", argv, args.set)
+    invocation = cli.invocation("wildsim.eval.fidelity", argv, args.set)
     cli.threads(args.threads)
     try:
         overrides = parse_overrides(args.set)

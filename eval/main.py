@@ -40,7 +40,7 @@ TABLE_METRICS = ("total_reward", "distance_reward", "disturbance_penalty", "calm
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = cli.parser("eval.main", __doc__, epilog=True)
+    ap = cli.parser("wildsim.eval.main", __doc__, epilog=True)
     cli.add_episodes(ap, 100, "episodes per behaviour (paper: 100)")
     cli.add_set(ap, "env config overrides by dotted path for every step, e.g. wind.kind=constant")
     cli.add_out(ap, "output folder (outputs/ is untracked)", "outputs/main")
@@ -55,7 +55,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--fidelity-out", type=Path, default=Path("outputs/fidelity"), metavar="PATH",
                     help="output folder of the fidelity comparison (outputs/ is untracked)")
     args = ap.parse_args(argv)
-    invocation = cli.invocation("eval.main", argv, args.set)
+    invocation = cli.invocation("wildsim.eval.main", argv, args.set)
     try:
         overrides = parse_overrides(args.set)
         resolve("paper-single", behaviour="crw", **overrides)  # a bad override stops here, before any work

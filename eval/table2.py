@@ -56,7 +56,7 @@ def train_one(algo: str, behaviour: str, steps: int, seed: int, runs: Path, sets
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = cli.parser("eval.table2", __doc__, epilog=True)
+    ap = cli.parser("wildsim.eval.table2", __doc__, epilog=True)
     ap.add_argument("--algos", default=",".join(LEARNERS), help=f"comma-separated subset of {', '.join(LEARNERS)}")
     cli.add_behaviour(ap, many=True, default="all")
     cli.add_alias(ap, "--behaviours", "--behaviour")
@@ -72,7 +72,7 @@ def main(argv: list[str] | None = None) -> None:
     cli.add_alias(ap, "--runs", "--runs-out")
     cli.add_out(ap, "output folder (default outputs/table2/<time>; the committed one: results/table2)")
     args = ap.parse_args(argv)
-    invocation = cli.invocation("eval.table2", argv, args.set)
+    invocation = cli.invocation("wildsim.eval.table2", argv, args.set)
     algos = args.algos.split(",")
     for a in algos:
         if a not in LEARNERS:

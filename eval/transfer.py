@@ -285,7 +285,7 @@ def run(data: str, fitted: str, budget_name: str, out: Path, runs: Path, name: s
 
 
 def main(argv: list[str] | None = None) -> dict:
-    ap = cli.parser("eval.transfer", __doc__, epilog=True)
+    ap = cli.parser("wildsim.eval.transfer", __doc__, epilog=True)
     ap.add_argument("--data", required=True, help="processed track folder (python -m wildsim.data.ingest)")
     ap.add_argument("--fitted", required=True,
                     help="the dataset's fitted species preset (python -m wildsim.data.fit on its train split): a "
@@ -308,7 +308,7 @@ def main(argv: list[str] | None = None) -> dict:
     name = args.dataset or Path(args.data).name
     if not name or any(c in name for c in "/\\ "):
         ap.error(f"--dataset {name!r}: must be a plain name (it names run folders)")
-    invocation = cli.invocation("eval.transfer", argv, args.set, [args.data])
+    invocation = cli.invocation("wildsim.eval.transfer", argv, args.set, [args.data])
     return run(args.data, args.fitted, args.budget, args.out or Path("outputs/transfer") / name,
                args.runs_out or Path("outputs/transfer/runs") / args.budget, name, args.seed, args.fitted_behaviour,
                tuple(args.set), invocation)

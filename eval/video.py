@@ -30,7 +30,7 @@ from wildsim.render import EpisodeRenderer, record_episode, write_video
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    p = cli.parser("eval.video", __doc__, epilog=True)
+    p = cli.parser("wildsim.eval.video", __doc__, epilog=True)
     add_policy_flags(p)
     cli.add_out(p, "output .mp4 path (parent folders are created)", "episode.mp4")
     cli.add_behaviour(p, default=None, help="animal movement model (default: crw, or the tracks a run was trained on "

@@ -23,7 +23,7 @@ from wildsim.eval.video import episode_seed
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    p = cli.parser("eval.view", __doc__, epilog=True)
+    p = cli.parser("wildsim.eval.view", __doc__, epilog=True)
     add_policy_flags(p)
     cli.add_behaviour(p)
     p.add_argument("--fidelity", default="kinematic", choices=FIDELITIES, help="drone model")

@@ -130,11 +130,13 @@ def test_train_bench_budgets_override_the_defaults():
 
 
 HELP_DEFAULTS = {  # every tool, and a default its --help must show
-    "train.ppo": "(default: 2000000)", "train.sac": "(default: 800000)", "train.dqn": "(default: branch-mean)",
-    "train.mappo": "(default: paper-multi)", "train.bench": "(default: every one", "eval.evaluate": "(default: 42)",
-    "eval.video": "(default: episode.mp4)", "eval.view": "(default: chase)", "eval.main": "(default: outputs/main)",
-    "eval.table2": "(default: runs/table2)", "eval.fidelity": "(default: 50)", "eval.transfer": "(default: small)",
-    "eval.docs": None, "eval.paper.__main__": "(default: local)", "wildsim.bench": "(default: 15)",
+    "wildsim.train.ppo": "(default: 2000000)", "wildsim.train.sac": "(default: 800000)",
+    "wildsim.train.dqn": "(default: branch-mean)", "wildsim.train.mappo": "(default: paper-multi)",
+    "wildsim.train.bench": "(default: every one", "wildsim.eval.evaluate": "(default: 42)",
+    "wildsim.eval.video": "(default: episode.mp4)", "wildsim.eval.view": "(default: chase)",
+    "wildsim.eval.main": "(default: outputs/main)", "wildsim.eval.table2": "(default: runs/table2)",
+    "wildsim.eval.fidelity": "(default: 50)", "wildsim.eval.transfer": "(default: small)", "wildsim.eval.docs": None,
+    "wildsim.eval.paper.__main__": "(default: local)", "wildsim.bench": "(default: 15)",
     "wildsim.baselines": "(default: 1000)", "wildsim.data.ingest": "(default: flying)",
     "wildsim.data.fit": "(default train)", "wildsim.data.bench": "(default: 3)",
 }
@@ -148,14 +150,16 @@ def test_every_tool_shows_its_defaults_in_help(module, capsys):
         importlib.import_module(module).main(["--help"])
     assert e.value.code == 0
     out = " ".join(capsys.readouterr().out.split())
-    prog = module.removesuffix(".__main__")
+    prog = module.removesuffix(".__main__")  # named as called from Python: its module
     assert out.startswith(f"usage: python -m {prog} ") and "--help" in out
     if HELP_DEFAULTS[module]:
         assert HELP_DEFAULTS[module] in out
 
 
-SIMULATOR_TOOLS = ("train.ppo", "train.sac", "train.dqn", "train.mappo", "eval.evaluate", "eval.video", "eval.view",
-                   "eval.main", "eval.table2", "eval.fidelity", "eval.transfer", "wildsim.bench", "wildsim.baselines")
+SIMULATOR_TOOLS = ("wildsim.train.ppo", "wildsim.train.sac", "wildsim.train.dqn", "wildsim.train.mappo",
+                   "wildsim.eval.evaluate", "wildsim.eval.video", "wildsim.eval.view", "wildsim.eval.main",
+                   "wildsim.eval.table2", "wildsim.eval.fidelity", "wildsim.eval.transfer", "wildsim.bench",
+                   "wildsim.baselines")
 
 
 @pytest.mark.parametrize("module", SIMULATOR_TOOLS)
@@ -165,24 +169,26 @@ def test_every_tool_that_builds_a_simulator_speaks_the_shared_flags(module, caps
     with pytest.raises(SystemExit):
         importlib.import_module(module).main(["--help"])
     out = capsys.readouterr().out
-    assert "--set [KEY=VALUE ...]" in out and ("--out PATH" in out or module == "eval.view")  # view writes nothing
+    assert "--set [KEY=VALUE ...]" in out
+    assert "--out PATH" in out or module == "wildsim.eval.view"  # the viewer writes nothing
     for old in ("--runs ", "--name ", "--behaviours", "--first-seed"):  # the renamed ones are hidden
         assert old not in out, old
-    if module not in ("eval.main", "wildsim.bench"):
+    if module not in ("wildsim.eval.main", "wildsim.bench"):
         assert "--seed N" in out
-    if module not in ("eval.main", "eval.transfer", "wildsim.bench"):
+    if module not in ("wildsim.eval.main", "wildsim.eval.transfer", "wildsim.bench"):
         assert "--behaviour " in out
 
 
 def test_a_learner_takes_every_field_as_a_flag_with_its_type():
-    from train import dqn, ppo
     from wildsim import cli
+    from wildsim.train import dqn, ppo
 
-    args = cli.parse_dataclass(ppo.Args, ["--hidden", "8", "16", "--set", "a=1", "b=2", "--no-progress",
-                                          "--distribution", "gaussian", "--lr", "0.001", "--out", "x/y"], "train.ppo")
+    argv = ["--hidden", "8", "16", "--set", "a=1", "b=2", "--no-progress", "--distribution", "gaussian", "--lr",
+            "0.001", "--out", "x/y"]
+    args = cli.parse_dataclass(ppo.Args, argv, "wildsim.train.ppo")
     assert args.hidden == (8, 16) and args.set == ("a=1", "b=2") and args.progress is False
     assert args.distribution == "gaussian" and args.lr == 0.001 and str(args.out) == "x/y" and args.resume is None
-    assert cli.parse_dataclass(dqn.Args, [], "train.dqn") == dqn.Args()  # the dataclass defaults
+    assert cli.parse_dataclass(dqn.Args, [], "wildsim.train.dqn") == dqn.Args()  # the dataclass defaults
     assert cli.field_docs(ppo.Args)["clip"] == "PPO ratio clip (also the value clip)"
     assert "run seed" in cli.field_docs(ppo.Args)["seed"]  # a base class's field
 
@@ -191,23 +197,23 @@ def test_evaluate_records_the_command_overrides_and_data(tmp_path):
     argv = ["--episodes", "1", "--behaviour", "crw", "--out", str(tmp_path), "--set", "world.max_steps=8"]
     ev.main(argv)
     record = json.loads((tmp_path / "summary.json").read_text())["invocation"]
-    assert record == {"command": "python -m eval.evaluate " + " ".join(argv), "set": ["world.max_steps=8"],
+    assert record == {"command": "python -m wildsim.eval.evaluate " + " ".join(argv), "set": ["world.max_steps=8"],
                       "data": []}
-    assert f"Command: `python -m eval.evaluate {' '.join(argv)}`" in (tmp_path / "summary.md").read_text()
+    assert f"Command: `python -m wildsim.eval.evaluate {' '.join(argv)}`" in (tmp_path / "summary.md").read_text()
     ev.main(["--compare", "baseline", "b2=baseline", "--episodes", "1", "--out", str(tmp_path / "c"), "--set",
              "world.max_steps=8"])
     assert json.loads((tmp_path / "c" / "compare.json").read_text())["invocation"]["set"] == ["world.max_steps=8"]
 
 
 def test_a_learner_records_its_command_in_config_and_summary(tmp_path):
-    from train import sac
+    from wildsim.train import sac
 
     argv = ["--total-steps", "32", "--learning-starts", "16", "--num-envs", "4", "--eval-episodes", "1",
             "--eval-every", "32", "--hidden", "8", "--set", "world.max_steps=16", "--out", str(tmp_path / "run"),
             "--no-progress"]
     run = sac.main(argv)
     assert run == tmp_path / "run"
-    command = "python -m train.sac " + " ".join(argv)
+    command = "python -m wildsim.train.sac " + " ".join(argv)
     config = json.loads((run / "config.json").read_text())
     assert config["invocation"] == {"command": command, "set": ["world.max_steps=16"], "data": []}
     assert config["args"]["out"] == str(tmp_path / "run") and "runs" not in config["args"]
@@ -218,8 +224,8 @@ def test_a_learner_records_its_command_in_config_and_summary(tmp_path):
 
 def test_video_episode_i_is_evaluate_episode_i():
     """``eval.video --episode I`` starts from the state of ``eval.evaluate``'s episode I (seed --seed + I)."""
-    from eval import video
     from wildsim import evaluation
+    from wildsim.eval import video
     from wildsim.sim import Simulator
 
     cfg = resolve("paper-single", behaviour="crw", **{"world.max_steps": 30})

@@ -54,15 +54,15 @@ def test_evaluate_refuses_bad_shared_flags_in_one_line_with_status_2(tmp_path, c
 
 
 @pytest.mark.parametrize("module, flags, message", [
-    ("eval.fidelity", ["--threads", "-1"], "argument --threads: -1: must be in 0..1024"),
-    ("eval.table2", ["--behaviour", "walk"], "argument --behaviour: unknown 'walk'"),
-    ("eval.table2", ["--seed", "x"], "argument --seed: 'x': must be an integer"),
+    ("wildsim.eval.fidelity", ["--threads", "-1"], "argument --threads: -1: must be in 0..1024"),
+    ("wildsim.eval.table2", ["--behaviour", "walk"], "argument --behaviour: unknown 'walk'"),
+    ("wildsim.eval.table2", ["--seed", "x"], "argument --seed: 'x': must be an integer"),
     ("wildsim.baselines", ["--behaviour", "walk"], "argument --behaviour: invalid choice: 'walk'"),
     ("wildsim.bench", ["--threads", "2000"], "argument --threads: 2000: must be in 0..1024"),
-    ("eval.video", ["--out"], "argument --out: expected one argument"),
-    ("train.ppo", ["--threads", "x"], "argument --threads: invalid int value: 'x'"),
-    ("train.sac", ["--progress", "yes"], "unrecognized arguments: yes"),
-    ("train.bench", ["a2c=5"], "train.bench 'a2c=5': expected ALGO=STEPS"),
+    ("wildsim.eval.video", ["--out"], "argument --out: expected one argument"),
+    ("wildsim.train.ppo", ["--threads", "x"], "argument --threads: invalid int value: 'x'"),
+    ("wildsim.train.sac", ["--progress", "yes"], "unrecognized arguments: yes"),
+    ("wildsim.train.bench", ["a2c=5"], "train.bench 'a2c=5': expected ALGO=STEPS"),
 ])
 def test_every_tool_refuses_a_bad_shared_flag_in_one_line(tmp_path, capsys, module, flags, message):
     import importlib
@@ -75,7 +75,7 @@ def test_every_tool_refuses_a_bad_shared_flag_in_one_line(tmp_path, capsys, modu
 
 
 def test_a_deprecated_flag_warns_in_one_line_and_still_works(capsys):
-    from eval import table2
+    from wildsim.eval import table2
 
     with pytest.raises(SystemExit, match="unknown algorithm 'a2c'"):
         table2.main(["--behaviours", "crw", "--algos", "a2c"])

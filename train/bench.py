@@ -66,7 +66,7 @@ def parse_budgets(items: list[str], defaults: dict[str, int] = BUDGETS, option: 
 
 
 def main(argv: list[str] | None = None) -> dict:
-    ap = cli.parser("train.bench", __doc__)
+    ap = cli.parser("wildsim.train.bench", __doc__)
     ap.add_argument("budgets", nargs="*", metavar="ALGO[=STEPS]",
                     help=f"the learners to train, each with its budget in env-steps (default: every one, budgets "
                          f"{', '.join(f'{a}={n}' for a, n in BUDGETS.items())})")
@@ -74,7 +74,7 @@ def main(argv: list[str] | None = None) -> dict:
     args = ap.parse_args(argv)
     budgets = parse_budgets(args.budgets, only=True)
     return learners(budgets, args.out or files.fresh_folder("bench") / "learners.json",
-                    cli.command_line("train.bench", argv))
+                    cli.command_line("wildsim.train.bench", argv))
 
 
 if __name__ == "__main__":

@@ -178,7 +178,7 @@ def train(args: Args, task=None) -> Path:
 
 
 def main(argv: list[str] | None = None) -> Path:
-    return common.main("train.dqn", Args, train, argv, __doc__)
+    return common.main("wildsim.train.dqn", Args, train, argv, __doc__)
 
 
 if __name__ == "__main__":

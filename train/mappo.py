@@ -222,7 +222,7 @@ def train(args: Args, task=None) -> Path:
 
 
 def main(argv: list[str] | None = None) -> Path:
-    return common.main("train.mappo", Args, train, argv, __doc__)
+    return common.main("wildsim.train.mappo", Args, train, argv, __doc__)
 
 
 if __name__ == "__main__":

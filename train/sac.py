@@ -239,7 +239,7 @@ def train(args: Args, task=None) -> Path:
 
 
 def main(argv: list[str] | None = None) -> Path:
-    return common.main("train.sac", Args, train, argv, __doc__)
+    return common.main("wildsim.train.sac", Args, train, argv, __doc__)
 
 
 if __name__ == "__main__":

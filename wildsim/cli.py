@@ -92,20 +92,21 @@ class HelpFormatter(argparse.RawDescriptionHelpFormatter):
 
 
 def program(tool: str) -> str:
-    """How the tool ``tool`` (``train.ppo``, ``eval.evaluate``, ...) was started: ``wildsim train ppo`` through the
-    ``wildsim`` command (which names itself in ``sys.argv[0]``), ``python -m wildsim.train.ppo`` or ``python -m
-    train.ppo`` as a module, else (called from Python) ``python -m <tool>``."""
+    """How the tool ``tool`` (its module: ``wildsim.train.ppo``, ``wildsim.eval.evaluate``, ...) was started:
+    ``wildsim train ppo`` through the ``wildsim`` command (which names itself in ``sys.argv[0]``), ``python -m
+    wildsim.train.ppo`` (or, from a checkout's root, the same without ``wildsim.``) as a module, else (called from
+    Python) ``python -m <tool>``."""
     if sys.argv and sys.argv[0].startswith("wildsim "):
         return sys.argv[0]
     spec = getattr(sys.modules.get("__main__"), "__spec__", None)
     name = (getattr(spec, "name", None) or "").removesuffix(".__main__")
-    return f"python -m {name if name in (tool, f'wildsim.{tool}') else tool}"
+    return f"python -m {name if name in (tool, tool.removeprefix('wildsim.')) else tool}"
 
 
 def parser(prog: str, doc: str | None, epilog: bool = False) -> argparse.ArgumentParser:
-    """An ``argparse`` parser for the tool ``prog`` (named as it was started, ``program``) whose help shows every
-    default: the description is the first paragraph of ``doc`` (a module docstring), and with ``epilog`` the rest
-    of it follows the flags."""
+    """An ``argparse`` parser for the tool ``prog`` (its module, named as it was started, ``program``) whose help
+    shows every default: the description is the first paragraph of ``doc`` (a module docstring), and with
+    ``epilog`` the rest of it follows the flags."""
     parts = (doc or "").strip().split("\n\n")
     return argparse.ArgumentParser(prog=program(prog), description=parts[0], formatter_class=HelpFormatter,
                                    epilog="\n\n".join(parts[1:]) if epilog and len(parts) > 1 else None)

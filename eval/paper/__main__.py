@@ -24,7 +24,7 @@ from wildsim.eval.paper import report
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = cli.parser("eval.paper", __doc__, epilog=True)
+    ap = cli.parser("wildsim.eval.paper", __doc__, epilog=True)
     ap.add_argument("--budget", required=True, choices=list(P.BUDGETS), help="how big every cell is")
     ap.add_argument("--experiments", default=",".join(P.EXPERIMENTS),
                     help=f"comma-separated subset of {', '.join(P.EXPERIMENTS)}")
@@ -67,7 +67,7 @@ def main(argv: list[str] | None = None) -> None:
             outcome = sweep.run(cells, out, engine, progress)
     finally:
         engine.close()
-    command = cli.command_line("eval.paper", argv)
+    command = cli.command_line("wildsim.eval.paper", argv)
     path = report.write(out, args.budget, experiments, outcome, time.perf_counter() - t0, command)
     print(f"{len(outcome.done)} cells run, {len(outcome.skipped)} reused, {len(outcome.failed)} failed; wrote {path}")
     for name, err in outcome.failed.items():
