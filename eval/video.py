@@ -3,7 +3,7 @@
     python -m eval.video --policy baseline|runs/<run> --out episode.mp4 [--preset paper-single] [--behaviour crw]
         [--animals replay:data/processed/pigeons:test]
         [--fidelity kinematic|dynamic] [--set KEY=VALUE ...] [--episode 0] [--seed 42] [--steps N]
-        [--width 640 --height 360] [--fps 10] [--every 1] [--msaa 0] [--closeup]
+        [--width 640 --height 360] [--fps 30] [--every 2] [--msaa 0] [--closeup]
 
 ``--episode i`` is the evaluation episode ``i`` of ``python -m eval.evaluate`` with the same ``--seed`` (its seed is
 ``--seed`` + i: the ``episode`` and ``seed`` columns of its episodes.parquet), so a row of an evaluation can be
@@ -12,8 +12,15 @@ watched.
 ``--fidelity dynamic`` flies the MuJoCo quadrotor; its video adds a close-up of the tilting airframe (bottom left
 of the chase view; ``--no-closeup`` drops it) and each drone's tilt and gimbal angle in the text.
 
-The episode is rolled out first, then rendered and streamed to ffmpeg (``wildsim.render``). Default
-``--steps``: the whole episode (up to 2048 frames = 204.8 s of video at 10 fps).
+The chase view follows the drone as close as keeps its target in view, draws the drone and the animals at a
+visible size (scaled-up stand-ins, the scale in their labels), their trails, the drone's altitude line, a top-down
+inset (the camera's footprint and the stand-off ring) and the distance, altitude and disturbance in numbers; the
+drone-camera panel boxes each animal in view (``wildsim.render.EpisodeRenderer``).
+
+The episode is rolled out first, then rendered and streamed to ffmpeg (``wildsim.render``), with a progress bar
+(stderr) for each. Default ``--steps``: the whole episode, 2048 steps of 0.1 s; by default every 2nd step is a
+frame at 30 fps, six times real time (the text says ``x6 speed``), so a whole episode is 1024 frames = 34 s of
+video. ``--every 1 --fps 10`` plays it in real time (204.8 s).
 """
 
 from __future__ import annotations
@@ -23,10 +30,15 @@ import math
 import time
 from pathlib import Path
 
+from tqdm import tqdm
+
 from wildsim import cli, evaluation
 from wildsim.config import FIDELITIES, ConfigError, parse_overrides, resolve
 from wildsim.eval.evaluate import add_policy_flags, animals_flag, load_policy, trained_env
 from wildsim.render import EpisodeRenderer, record_episode, write_video
+
+FPS = 30.0  # frames per second of video
+EVERY = 2  # a frame every EVERY-th env step: at 30 fps, 6 x real time, a 2048-step episode in 34 s
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -43,11 +55,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--episode", type=cli.integer(0), default=0, metavar="I",
                    help="the evaluation episode to render: seed --seed + I, as eval.evaluate's episode I")
     cli.add_seed(p, evaluation.PAPER_SEED, "the first evaluation episode's seed (eval.evaluate's --seed)")
-    p.add_argument("--steps", type=int, default=None, help="at most this many frames (default: whole episode)")
+    p.add_argument("--steps", type=int, default=None, help="at most this many env steps (default: whole episode)")
     p.add_argument("--width", type=int, default=640, help="width of each of the two panels, px")
     p.add_argument("--height", type=int, default=360, help="panel height, px (even)")
-    p.add_argument("--fps", type=float, default=10.0, help="frames per second of the video")
-    p.add_argument("--every", type=int, default=1, help="render every N-th step")
+    p.add_argument("--fps", type=float, default=FPS, help="frames per second of the video")
+    p.add_argument("--every", type=int, default=EVERY, help="render every N-th step")
     p.add_argument("--msaa", type=int, default=0, help="MSAA samples (0 off; 4 is smoother, ~2x slower)")
     args = p.parse_args(argv)
     checks = (("--width", args.width, 16 <= args.width <= 4096, "in 16..4096 px"),
@@ -71,6 +83,27 @@ def episode_seed(seed: int, episode: int) -> int:
     return seed + episode
 
 
+def bar_through(frames, bar):
+    """Yield ``frames``, advancing ``bar`` by one after each (it counts frames handed to the encoder)."""
+    for f in frames:
+        yield f
+        bar.update()
+
+
+def render_video(cfg, policy, out: str | Path, seed: int = 42, steps: int | None = None, every: int = EVERY,
+                 fps: float = FPS, width: int = 640, height: int = 360, samples: int = 0, closeup: bool = False,
+                 progress: bool = True) -> tuple[Path, int, float]:
+    """Roll out one episode and stream it to the .mp4 ``out``, every ``every``-th step a frame at ``fps``, with a
+    progress bar for the rollout and one for the frames (stderr); returns (path, frames, playback speed: simulated
+    seconds per second of video). Used by ``eval.video`` and ``eval.main``."""
+    sim, snaps = record_episode(cfg, policy, seed=seed, max_steps=steps, every=every, progress=progress)
+    speed = every * cfg.world.dt * fps
+    with EpisodeRenderer(sim.model, sim.ids, width, height, samples=samples, closeup=closeup, speed=speed) as r, \
+            tqdm(total=len(snaps), desc="render", unit="frame", dynamic_ncols=True, disable=not progress) as bar:
+        path = write_video(bar_through(r.frames(snaps), bar), out, fps=fps)
+    return path, len(snaps), speed
+
+
 def main(argv: list[str] | None = None) -> Path:
     args = parse_args(argv)
     if Path(args.out).suffix.lower() != ".mp4":
@@ -85,13 +118,13 @@ def main(argv: list[str] | None = None) -> Path:
     policy = load_policy(args.policy, cfg)
     closeup = args.fidelity == "dynamic" if args.closeup is None else args.closeup
     t0 = time.perf_counter()
-    sim, snaps = record_episode(cfg, policy, seed=episode_seed(args.seed, args.episode), max_steps=args.steps,
-                                every=args.every)
-    with EpisodeRenderer(sim.model, sim.ids, args.width, args.height, samples=args.msaa, closeup=closeup) as r:
-        path = write_video(r.frames(snaps), args.out, fps=args.fps)
+    path, n, speed = render_video(cfg, policy, args.out, seed=episode_seed(args.seed, args.episode),
+                                  steps=args.steps, every=args.every,
+                                  fps=args.fps, width=args.width, height=args.height, samples=args.msaa,
+                                  closeup=closeup)
     dt = time.perf_counter() - t0
-    print(f"{path}: {len(snaps)} frames ({len(snaps) / args.fps:.1f} s of video) in {dt:.1f} s "
-          f"({len(snaps) / dt:.1f} frames/s)")
+    print(f"{path}: {n} frames ({n / args.fps:.1f} s of video at x{speed:.3g} real time) in "
+          f"{dt:.1f} s ({n / dt:.1f} frames/s)")
     return path
 
 

@@ -241,3 +241,39 @@ def test_video_episode_i_is_evaluate_episode_i():
     alone = evaluation.run_episodes(cfg, policy, 1, first_seed=45)
     assert (four.episode[3], four.seed[3]) == (3, 45)
     assert four.iloc[3].total_reward == alone.iloc[0].total_reward
+
+
+def test_fidelity_plots_name_their_setting_and_the_bar_reaches_its_total(tmp_path, capsys):
+    import re
+
+    from PIL import Image
+
+    from wildsim.eval import fidelity
+
+    fidelity.main(["--episodes", "2", "--out", str(tmp_path), "--threads", "1", "--set", "world.max_steps=40",
+                   "wind.kind=constant"])
+    err = capsys.readouterr().err
+    assert re.findall(r"fidelity baseline crw: +\d+%\|[^|]*\| *(\d+)/(\d+)", err)[-1] == ("4", "4")
+    want = "baseline on paper-single, CRW, 2 episodes (seeds 42..43)"
+    titles = {png: Image.open(tmp_path / png).text["Title"]
+              for png in ("trajectories.png", "tracking_error.png", "divergence.png")}
+    for png, title in titles.items():
+        assert want in title and "wind.kind=constant" in title and "world.max_steps=40" in title, (png, title)
+    assert len(set(titles.values())) == 3  # each says what it shows
+    assert fidelity.setting("runs/ppo", "paper-single", "ee", 50, 42, {}) == \
+        "runs/ppo on paper-single, EE, 50 episodes (seeds 42..91)"
+
+
+def test_bench_compares_thread_counts_in_alternating_windows_and_its_bar_reaches_its_total(tmp_path, capsys):
+    import re
+
+    out = tmp_path / "t.json"
+    res = bench.main(["--fidelity", "dynamic", "--envs", "2", "--seconds", "0.05", "--repeats", "2", "--threads", "1",
+                      "2", "--out", str(out)])
+    (tc,) = json.loads(out.read_text())["thread_counts"]
+    assert tc["n_envs"] == 2 and [t["n_threads"] for t in tc["threads"]] == [1, 2] and tc["baseline_threads"] == 1
+    assert all(len(t["windows"]) == 2 and t["env_steps_per_s"] > 0 for t in tc["threads"])
+    assert tc["threads"][0]["ratio_to_baseline"] == 1.0 and res["thread_counts"] == [tc]
+    assert re.findall(r"bench dynamic: +\d+%\|[^|]*\| *(\d+)/(\d+)", capsys.readouterr().err)[-1] == ("4", "4")
+    bench.main(["--envs", "2", "--seconds", "0.05", "--repeats", "1", "--out", str(tmp_path / "k.json")])
+    assert re.findall(r"bench kinematic: +\d+%\|[^|]*\| *(\d+)/(\d+)", capsys.readouterr().err)[-1] == ("3", "3")

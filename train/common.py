@@ -91,8 +91,9 @@ class CommonArgs:
     set: tuple[str, ...] = ()
     """env config overrides KEY=VALUE by dotted path, e.g. reward.alpha=0.5 drones=D1,D2"""
     threads: int = 1
-    """CPU threads this process may use: torch's, and MuJoCo's batch threads (the env config's n_threads, unless
-    --set n_threads=N says otherwise); 0: all; 1 is fastest for these small networks on a shared CPU"""
+    """CPU threads this process may use: torch's, and (other than 1) MuJoCo's batch threads, unless --set n_threads=N
+    says otherwise (1 leaves MuJoCo's to the env config: automatic); 0: all; 1 is fastest for these small networks
+    on a shared CPU"""
     progress: bool = True
     """show a progress bar with env-steps/s"""
     lr: float = 3e-4

@@ -16,6 +16,7 @@ loop (``wildsim.rollout.unroll``), as evaluation does.
 from __future__ import annotations
 
 import itertools
+import os
 import statistics
 import time
 
@@ -61,29 +62,39 @@ def _window(sim: Simulator, actions: np.ndarray, seconds: float, k0: int, tally:
     return k * sim.n_envs / clock.elapsed, k, counts
 
 
-def steps_per_second(n_envs: int, seconds: float, repeats: int, behaviour: str = "crw", seed: int = 0,
-                     overrides: dict | None = None) -> dict:
-    """Env-steps/s with and without line-of-sight rays, in alternating windows of about ``seconds`` (``overrides``:
-    env config overrides, e.g. ``n_threads``).
-
-    Alternating the two simulators window by window lets both see the same machine load, so the
-    ratio of their rates is meaningful on a noisy shared machine; medians over ``repeats`` windows.
-    """
-    sims = {los: Simulator(resolve("paper-single", **{"behaviour": behaviour, **(overrides or {}),
-                                                      "line_of_sight": los}), n_envs=n_envs, seed=seed)
-            for los in (True, False)}
-    actions = np.random.default_rng(seed).uniform(-1.0, 1.0, (64, n_envs, 1, ACTION_SIZE))
-    rates: dict[bool, list[float]] = {True: [], False: []}
-    steps = {True: 20, False: 20}
-    resets = {True: 0, False: 0}
+def _alternate(sims: dict, actions: np.ndarray, seconds: float, repeats: int, progress=None
+               ) -> tuple[dict, dict, dict]:
+    """Windows of about ``seconds`` of each simulator of ``sims`` in turn, ``repeats`` rounds (after 20 warm-up
+    steps each), so that all see the same machine load: per key, the window rates (env-steps/s), the steps taken
+    and the episodes ended. ``progress()``: called after each window."""
+    rates = {key: [] for key in sims}
+    steps = dict.fromkeys(sims, 20)
+    resets = dict.fromkeys(sims, 0)
     for sim in sims.values():
         unroll(sim, cycle(actions), max_steps=20)
     for _ in range(repeats):
-        for los, sim in sims.items():
-            rate, k, counts = _window(sim, actions, seconds, steps[los])
-            rates[los].append(rate)
-            steps[los] += k
-            resets[los] += counts.ended
+        for key, sim in sims.items():
+            rate, k, counts = _window(sim, actions, seconds, steps[key])
+            rates[key].append(rate)
+            steps[key] += k
+            resets[key] += counts.ended
+            if progress:
+                progress()
+    return rates, steps, resets
+
+
+def steps_per_second(n_envs: int, seconds: float, repeats: int, behaviour: str = "crw", seed: int = 0,
+                     progress=None) -> dict:
+    """Env-steps/s with and without line-of-sight rays, in alternating windows of about ``seconds``.
+
+    Alternating the two simulators window by window lets both see the same machine load, so the
+    ratio of their rates is meaningful on a noisy shared machine; medians over ``repeats`` windows. ``progress()``:
+    called after each window.
+    """
+    sims = {los: Simulator(resolve("paper-single", behaviour=behaviour, line_of_sight=los), n_envs=n_envs, seed=seed)
+            for los in (True, False)}
+    actions = np.random.default_rng(seed).uniform(-1.0, 1.0, (64, n_envs, 1, ACTION_SIZE))
+    rates, steps, resets = _alternate(sims, actions, seconds, repeats, progress)
     ratios = [a / b for a, b in zip(rates[True], rates[False], strict=True)]
 
     def record(los: bool) -> dict:
@@ -96,9 +107,9 @@ def steps_per_second(n_envs: int, seconds: float, repeats: int, behaviour: str =
             "ratio_with_to_without": statistics.median(ratios)}
 
 
-def ray_rate(n_envs: int, seconds: float, overrides: dict | None = None) -> dict:
+def ray_rate(n_envs: int, seconds: float) -> dict:
     """Bare line-of-sight calls (mocap writes + one batched ray per env), rays per second."""
-    sim = Simulator(resolve("paper-single", **(overrides or {})), n_envs=n_envs, seed=0)
+    sim = Simulator(resolve("paper-single"), n_envs=n_envs, seed=0)
     cand = np.ones((n_envs, 1, 1), bool)
     ids = np.arange(n_envs)
     k, t0 = 0, time.perf_counter()
@@ -114,7 +125,7 @@ def raw_physics_rate(sim: Simulator, seconds: float) -> float:
     import mujoco.batch
 
     fl = sim.flight
-    batch = mujoco.batch.Batch(fl.model, fl.n_envs, nthread=sim.cfg.n_threads)
+    batch = mujoco.batch.Batch(fl.model, fl.n_envs, nthread=fl.n_threads)
     start = fl.batch.state.copy()  # the simulator's current states (airborne drones), restored before each call:
     k, t0 = 0, time.perf_counter()  # open loop, the drones would tumble and fall
     while True:
@@ -126,8 +137,8 @@ def raw_physics_rate(sim: Simulator, seconds: float) -> float:
             return k * fl.substeps * fl.n_envs / dt
 
 
-def dynamic(n_envs: int, seconds: float, repeats: int, n_threads: int, seed: int = 0, overrides: dict | None = None
-            ) -> dict:
+def dynamic(n_envs: int, seconds: float, repeats: int, n_threads: int, seed: int = 0, overrides: dict | None = None,
+            progress=None) -> dict:
     """Dynamic fidelity: env-steps/s (paper-single, CRW, uniform random actions, rays, auto-resets), alternating
     window by window with the raw ``mj_step`` rate of the same flight model, so the physical limit (raw rate /
     physics steps per env step) and the env's fraction of it are measured under the same load."""
@@ -146,6 +157,8 @@ def dynamic(n_envs: int, seconds: float, repeats: int, n_threads: int, seed: int
         failures = {key: n + counts.sums[key] for key, n in failures.items()}
         raw_rates.append(raw_physics_rate(sim, seconds))
         fractions.append(env_rates[-1] / (raw_rates[-1] / sim.flight.substeps))
+        if progress:
+            progress(2)
     raw = statistics.median(raw_rates)
     return {"n_envs": n_envs, "n_threads": n_threads, "env_steps_per_s": statistics.median(env_rates),
             "windows": env_rates, "raw_mj_steps_per_s": raw, "raw_windows": raw_rates,
@@ -156,15 +169,38 @@ def dynamic(n_envs: int, seconds: float, repeats: int, n_threads: int, seed: int
             "thrust_saturated_drone_steps": failures["thrust_saturated"]}
 
 
+def dynamic_threads(n_envs: int, seconds: float, repeats: int, thread_counts: list[int], seed: int = 0,
+                    overrides: dict | None = None, progress=None) -> dict:
+    """Dynamic fidelity env-steps/s for several MuJoCo batch thread counts (0: all CPUs), one simulator each,
+    measured in alternating windows (one window of each count in turn, ``repeats`` rounds) so that every count
+    sees the same load on a shared machine; medians, and each count's ratio to the first one's median, and the
+    median of the per-round ratios (the fairer one under changing load)."""
+    cpus = os.cpu_count() or 1
+    sims = {}
+    for t in thread_counts:
+        cfg = resolve("paper-single", fidelity="dynamic", n_threads=t, **(overrides or {}))
+        sims[t] = Simulator(cfg, n_envs=n_envs, seed=seed)
+    actions = np.random.default_rng(seed).uniform(-1.0, 1.0, (64, n_envs, 1, ACTION_SIZE))
+    rates, steps, _ = _alternate(sims, actions, seconds, repeats, progress)
+    base = thread_counts[0]
+    return {"n_envs": n_envs, "cpus": cpus, "baseline_threads": base, "threads": [
+        {"n_threads": t, "threads_used": t or cpus, "env_steps_per_s": statistics.median(rates[t]),
+         "ratio_to_baseline": statistics.median(rates[t]) / statistics.median(rates[base]),
+         "median_round_ratio_to_baseline": statistics.median(a / b for a, b in zip(rates[t], rates[base],
+                                                                                   strict=True)),
+         "windows": rates[t], "env_steps": steps[t] * n_envs} for t in sims]}
+
+
 def main(argv: list[str] | None = None) -> dict:
     ap = cli.parser("wildsim.bench", __doc__, epilog=True)
     ap.add_argument("--fidelity", default="kinematic", choices=FIDELITIES,
                     help="simulator fidelity")
     ap.add_argument("--envs", type=cli.integer(1), nargs="+", default=None,
                     help="env counts to measure (default 1 64 256 1024; dynamic: 1 64 256)")
-    cli.add_set(ap, "env config overrides by dotted path, e.g. dynamics.control_every=4")
-    ap.add_argument("--threads", type=cli.integer(0, 1024), default=None, metavar="N",
-                    help=cli.THREADS_HELP + " (default: kinematic 1, dynamic 0)")
+    cli.add_set(ap, "dynamic: env config overrides by dotted path, e.g. dynamics.control_every=4")
+    ap.add_argument("--threads", type=cli.integer(0, 1024), nargs="+", default=[0], metavar="N",
+                    help="dynamic: " + cli.THREADS_HELP + "; several values: measured in alternating windows "
+                         "(thread_counts in the JSON)")
     ap.add_argument("--seconds", type=float, default=1.0, help="length of one timed window")
     ap.add_argument("--repeats", type=int, default=15, help="timed windows per measurement (median reported)")
     cli.add_out(ap, "JSON output path (default outputs/bench/<time>/{kinematic,dynamic,soak}.json)")
@@ -175,9 +211,6 @@ def main(argv: list[str] | None = None) -> dict:
                     metavar=("KINEMATIC", "DYNAMIC", "FRAMES"), help="--soak: env-steps of each run, video frames")
     args = ap.parse_args(argv)
     command = cli.command_line("wildsim.bench", argv)
-    threads = args.threads if args.threads is not None else (0 if args.fidelity == "dynamic" else 1)
-    overrides = parse_overrides(args.set) | ({} if args.threads is None and args.fidelity == "kinematic"
-                                             else {"n_threads": threads})
     if args.soak:
         from wildsim.soak import soak
 
@@ -186,20 +219,40 @@ def main(argv: list[str] | None = None) -> dict:
         out = args.out or files.fresh_folder("bench") / "soak.json"
         return write_result(out, {"benchmark": "wildsim.bench --soak", "machine": machine(), "time": utc_now(),
                                   "command": command} | soak(*args.soak_steps))
+    from tqdm import tqdm
+
+    def bar(windows: int):  # one bar over every timed window (stderr)
+        return tqdm(total=windows, desc=f"bench {args.fidelity}", unit="window", dynamic_ncols=True)
+
     if args.fidelity == "dynamic":
         out = args.out or files.fresh_folder("bench") / "dynamic.json"
         result = {"benchmark": "wildsim.bench --fidelity dynamic",
                   "task": "paper-single, CRW, uniform random actions, rays and auto-resets included",
                   "machine": machine(), "time": utc_now(), "command": command, "envs": []}
-        overrides.pop("n_threads", None)
-        for n in args.envs or [1, 64, 256]:
-            r = dynamic(n, args.seconds, args.repeats, threads, overrides=overrides)
-            r["overrides"] = args.set
-            result["envs"].append(r)
-            print(f"n_envs={n:4d}: {r['env_steps_per_s']:9,.0f} env-steps/s; raw mj_step "
-                  f"{r['raw_mj_steps_per_s']:9,.0f}/s / {r['physics_steps_per_env_step']} = limit "
-                  f"{r['physical_limit_env_steps_per_s']:9,.0f}; fraction {r['fraction_of_physical_limit']:.2f}; "
-                  f"{r['physics_failures']} physics failures")
+        if len(args.threads) > 1:
+            result["benchmark"] += " --threads " + " ".join(map(str, args.threads))
+            result["thread_counts"] = []
+            envs = args.envs or [256]
+            with bar(len(envs) * args.repeats * len(args.threads)) as b:
+                for n in envs:
+                    r = dynamic_threads(n, args.seconds, args.repeats, args.threads,
+                                        overrides=parse_overrides(args.set), progress=b.update)
+                    result["thread_counts"].append(r)
+                    b.write(f"n_envs={n:4d}: " + "; ".join(f"{t['n_threads']} threads ({t['threads_used']} used) "
+                                                         f"{t['env_steps_per_s']:9,.0f} env-steps/s"
+                                                         for t in r["threads"]))
+            return write_result(out, result)
+        envs = args.envs or [1, 64, 256]
+        with bar(len(envs) * args.repeats * 2) as b:
+            for n in envs:
+                r = dynamic(n, args.seconds, args.repeats, args.threads[0], overrides=parse_overrides(args.set),
+                            progress=b.update)
+                r["overrides"] = args.set
+                result["envs"].append(r)
+                b.write(f"n_envs={n:4d}: {r['env_steps_per_s']:9,.0f} env-steps/s; raw mj_step "
+                        f"{r['raw_mj_steps_per_s']:9,.0f}/s / {r['physics_steps_per_env_step']} = limit "
+                        f"{r['physical_limit_env_steps_per_s']:9,.0f}; fraction {r['fraction_of_physical_limit']:.2f}; "
+                        f"{r['physics_failures']} physics failures")
         return write_result(out, result)
     result = {
         "benchmark": "wildsim.bench", "fidelity": args.fidelity,
@@ -207,16 +260,18 @@ def main(argv: list[str] | None = None) -> dict:
         "machine": machine(),
         "time": utc_now(),
         "command": command,
-        "overrides": args.set,
         "envs": [],
     }
-    for n in args.envs or [1, 64, 256, 1024]:
-        r = steps_per_second(n, args.seconds, args.repeats, overrides=overrides)
-        r["bare_rays_per_s"] = ray_rate(n, args.seconds, overrides)["rays_per_s"]
-        result["envs"].append(r)
-        print(f"n_envs={n:5d}: {r['with_rays']['env_steps_per_s']:10,.0f} env-steps/s with rays, "
-              f"{r['without_rays']['env_steps_per_s']:10,.0f} without (ratio {r['ratio_with_to_without']:.2f}); "
-              f"bare rays {r['bare_rays_per_s']:11,.0f}/s")
+    envs = args.envs or [1, 64, 256, 1024]
+    with bar(len(envs) * (2 * args.repeats + 1)) as b:
+        for n in envs:
+            r = steps_per_second(n, args.seconds, args.repeats, progress=b.update)
+            r["bare_rays_per_s"] = ray_rate(n, args.seconds)["rays_per_s"]
+            b.update()
+            result["envs"].append(r)
+            b.write(f"n_envs={n:5d}: {r['with_rays']['env_steps_per_s']:10,.0f} env-steps/s with rays, "
+                    f"{r['without_rays']['env_steps_per_s']:10,.0f} without (ratio {r['ratio_with_to_without']:.2f}); "
+                    f"bare rays {r['bare_rays_per_s']:11,.0f}/s")
     return write_result(args.out or files.fresh_folder("bench") / "kinematic.json", result)
 
 

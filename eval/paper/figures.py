@@ -6,6 +6,8 @@ data behind the figure, saved beside it as parquet by ``eval.paper.cells.figure`
 * ``pareto``: monitoring (distance) reward against disturbance penalty over a sweep of ``reward.alpha``, the
   Pareto-optimal points and a fitted frontier ``y = c (1 - exp(-k x))``;
 * ``resource_map``: one episode's encounter-probability map with its points of interest;
+* ``sac_vs_gps``: SAC trained on a dataset's fitted prior against SAC trained on its train-split GPS tracks, on the
+  same test-split episodes: split violins of total reward, monitoring (distance) reward and disturbance penalty;
 * ``disturbance_field``: the static disturbance of a hovering drone beside a standing animal: the distance gate,
   the vertical-angle term and the disturbance over (horizontal distance, height).
 """
@@ -13,6 +15,7 @@ data behind the figure, saved beside it as parquet by ``eval.paper.cells.figure`
 from __future__ import annotations
 
 import io
+import json
 
 import matplotlib
 
@@ -34,9 +37,12 @@ def _png(fig) -> bytes:
 
 def training_curves(params: dict, inputs: dict) -> tuple[bytes, dict]:
     """``params["runs"]``: [cell name, learner, behaviour, seed] of each training cell among the inputs."""
-    rows = []
+    rows, presets = [], set()
     for name, algo, behaviour, seed in params["runs"]:
         curve = pd.read_csv(io.BytesIO(inputs[name]["files"]["eval.csv"]))
+        config = inputs[name]["files"].get("config.json")
+        if config:
+            presets.add(json.loads(config).get("args", {}).get("preset", "?"))
         for step, reward in zip(curve["step"], curve["total_reward"], strict=True):
             rows.append({"learner": algo, "behaviour": behaviour, "seed": seed, "step": int(step),
                          "total_reward": float(reward)})
@@ -49,10 +55,12 @@ def training_curves(params: dict, inputs: dict) -> tuple[bytes, dict]:
             colour = LEARNER_COLOURS.get(algo)
             ax.plot(stats.index, stats["mean"], color=colour, label=f"{algo.upper()} (n={int(stats['count'].max())})")
             ax.fill_between(stats.index, stats["min"], stats["max"], color=colour, alpha=0.2, linewidth=0)
-        ax.set_title(f"{b.upper()}: held-out evaluation during training")
+        n_seeds = df[df.behaviour == b].seed.nunique()
+        where = f" on {', '.join(sorted(presets))}" if presets else ""
+        ax.set_title(f"{b.upper()}{where}: held-out evaluation\nduring training ({n_seeds} seeds)", fontsize=10)
         ax.set_xlabel("environment steps")
         ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("total reward (mean over seeds; band: min-max)")
+    axes[0][0].set_ylabel("total reward per episode (mean over seeds; band: min-max)")
     axes[0][-1].legend(fontsize=8)
     return _png(fig), df.to_dict("list")
 
@@ -102,7 +110,8 @@ def pareto(params: dict, inputs: dict) -> tuple[bytes, dict]:
         ax.plot(xs, c * (1.0 - np.exp(-k * xs)), "k--", lw=1, label=f"frontier {c:.2f}(1-exp(-{k:.1f}x))")
     ax.set_xlabel("disturbance penalty (mean D per step)")
     ax.set_ylabel("monitoring reward (mean 1 - d/range while visible)")
-    ax.set_title(f"Pareto frontier over reward.alpha (n={len(df)} policies)")
+    ax.set_title(f"Pareto frontier over reward.alpha (n={len(df)} policies,\neach the mean over its evaluation "
+                 "episodes)", fontsize=10)
     fig.colorbar(sc, ax=ax, label="reward.alpha")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
@@ -127,7 +136,7 @@ def resource_map(params: dict, inputs: dict) -> tuple[bytes, dict]:
     fig.colorbar(im, ax=ax, label="encounter probability per step")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(f"Resource map, seed {params['seed']}")
+    ax.set_title(f"Resource map, seed {params['seed']} (wavelength {r['wavelength']:g} m)", fontsize=10)
     ax.legend(loc="upper right", fontsize=8)
     return _png(fig), {"x": pois[0, :n, 0].tolist(), "y": pois[0, :n, 1].tolist(), "p": values[0, :n].tolist()}
 
@@ -144,19 +153,68 @@ def disturbance_field(params: dict, inputs: dict) -> tuple[bytes, dict]:
     # hovering (no heading term), beside the animal (no axis term): the angle-shaped distance gain
     delta = disturbance.pairwise(rel, np.zeros_like(rel), np.broadcast_to([0.0, 1.0, 0.0], rel.shape), cfg)
     elevation = np.linspace(-90.0, 90.0, 361)
-    fig, axes = plt.subplots(1, 3, figsize=(14, 3.8))
+    fig, axes = plt.subplots(1, 3, figsize=(14, 3.8), layout="constrained")
     for ax, field, title in ((axes[0], gate, "distance gate exp(-(rho/S_xy + z/S_z))"),
                              (axes[2], delta, "disturbance of a hovering drone, beside the animal")):
         im = ax.contourf(rho, z, field, levels=np.linspace(0.0, 1.0, 21), cmap="magma_r")
         ax.set_xlabel("horizontal distance rho (m)")
         ax.set_ylabel("height above the animal z (m)")
-        ax.set_title(title, fontsize=10)
-        fig.colorbar(im, ax=ax)
+        ax.set_title(f"{title}\n(S_xy {cfg.s_xy:g} m, S_z {cfg.s_z:g} m)", fontsize=10)
+        fig.colorbar(im, ax=ax, label="gate (0-1)" if field is gate else "disturbance delta (0-1)")
     axes[1].plot(elevation, disturbance.g_angle(elevation, cfg), color="tab:red")
     axes[1].set_xlabel("elevation of the drone seen from the animal (deg)")
     axes[1].set_ylabel("vertical-angle term g_angle")
-    axes[1].set_title("angular gain", fontsize=10)
+    axes[1].set_title(f"vertical-angle gain (low {cfg.angle_low_deg:g} deg, high {cfg.angle_high_deg:g} deg)",
+                      fontsize=10)
     axes[1].grid(alpha=0.3)
     table = {"rho_m": rho.ravel().tolist(), "z_m": z.ravel().tolist(), "gate": gate.ravel().tolist(),
              "delta": delta.ravel().tolist()}
     return _png(fig), table
+
+
+SAC_VS_GPS_METRICS = {"total_reward": "total reward", "distance_reward": "monitoring (distance) reward",
+                      "disturbance_penalty": "disturbance penalty"}
+
+
+def sac_vs_gps(params: dict, inputs: dict) -> tuple[bytes, dict]:
+    """``params``: ``dataset``, ``budget`` and the evaluation cells of SAC on the fitted prior (``fitted``) and on
+    the GPS tracks (``gps``), one per seed, all on the same episodes; each side pools its seeds' episodes."""
+    frames = []
+    for kind in ("fitted", "gps"):
+        for run, name in enumerate(params[kind]):
+            df = pd.read_parquet(io.BytesIO(inputs[name]["files"]["episodes.parquet"]))
+            frames.append(df[["seed", *SAC_VS_GPS_METRICS]].assign(trained_on=kind, run=run))
+    df = pd.concat(frames, ignore_index=True)
+    sides = {"fitted": ("SAC on the fitted prior", "tab:orange"), "gps": ("SAC on GPS tracks (train split)",
+                                                                           "tab:cyan")}
+    fig, axes = plt.subplots(1, len(SAC_VS_GPS_METRICS), figsize=(4.6 * len(SAC_VS_GPS_METRICS), 3.8))
+    for ax, (metric, label) in zip(axes, SAC_VS_GPS_METRICS.items(), strict=True):
+        for kind, (text, colour) in sides.items():
+            x = df.loc[df.trained_on == kind, metric].astype(float).to_numpy()
+            if len(x) < 2 or np.ptp(x) == 0:  # a violin needs spread: a line at the value
+                ax.hlines(x.mean(), -0.3 if kind == "fitted" else 0.0, 0.0 if kind == "fitted" else 0.3,
+                          color=colour, lw=2, label=f"{text} (n={len(x)})")
+                continue
+            v = ax.violinplot([x], positions=[0.0], widths=0.6, showmeans=True, showextrema=False)
+            for body in v["bodies"]:  # the left half for the fitted prior, the right for GPS
+                verts = body.get_paths()[0].vertices
+                verts[:, 0] = np.clip(verts[:, 0], -np.inf, 0.0) if kind == "fitted" else np.clip(verts[:, 0], 0.0,
+                                                                                                   np.inf)
+                body.set_facecolor(colour)
+                body.set_edgecolor("k")
+                body.set_alpha(0.7)
+                body.set_label(f"{text} (n={len(x)})")
+            half = (-0.3, 0.0) if kind == "fitted" else (0.0, 0.3)
+            v["cmeans"].set_segments([[(half[0], x.mean()), (half[1], x.mean())]])  # the mean on its own half
+            v["cmeans"].set_color("k")
+        ax.set_xticks([-0.15, 0.15], ["fitted prior", "GPS tracks"])
+        ax.set_xlim(-0.45, 0.45)
+        ax.set_ylabel(f"{label} (per episode)")
+        ax.set_title(label, fontsize=10)
+        ax.grid(alpha=0.3, axis="y")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=8, bbox_to_anchor=(0.5, -0.06))
+    fig.tight_layout()
+    fig.suptitle(f"{params['dataset']}: SAC on the fitted prior vs SAC on GPS tracks, the same test-split "
+                 f"episodes (budget {params['budget']}; line: mean)", fontsize=11, y=1.03)
+    return _png(fig), df.to_dict("list")

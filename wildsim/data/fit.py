@@ -458,14 +458,13 @@ class Sampling:
     lengths: np.ndarray
 
 
-def search_paths(kernel: Kernel, sampling: Sampling, cfg: FitConfig, speed_max: float
+def search_paths(kernel: Kernel, sampling: Sampling, cfg: FitConfig, speed_max: float, f: int
                  ) -> tuple[np.ndarray, np.ndarray]:
-    """Positions (P, F, 2) and steps (P, F) of ``cfg.search_paths`` paths of ``kernel``'s one-kernel model
-    (``SEARCH_MODEL``, starting at the kernel's stationary speeds), sampled at intervals of the data's; the same
-    random numbers for every kernel."""
+    """Positions (P, F, 2) and steps (P, F) of ``cfg.search_paths`` paths of ``f`` fixes of ``kernel``'s one-kernel
+    model (``SEARCH_MODEL``, starting at the kernel's stationary speeds), sampled at intervals of the data's; the
+    same random numbers for every kernel."""
     rng = np.random.default_rng(cfg.seed)
     n = cfg.search_paths
-    f = max(cfg.search_fixes, int(sampling.lengths.max()))
     sample = sample_steps(sampling.dt, n, f, cfg.dt, rng)
     world = World(np.zeros((n, 2)), np.zeros((n, 0, 2)), np.zeros((n, 1)), np.zeros(n),
                   stationary_speeds(kernel, speed_max))
@@ -475,17 +474,16 @@ def search_paths(kernel: Kernel, sampling: Sampling, cfg: FitConfig, speed_max: 
 
 def search_steps(kernel: Kernel, sampling: Sampling, cfg: FitConfig, speed_max: float, obs: Observation | None
                  ) -> tr.Steps:
-    """Statistics of the first ``cfg.search_fixes`` fixes of ``search_paths``, observed through ``obs``."""
-    pos, sample = search_paths(kernel, sampling, cfg, speed_max)
-    f = cfg.search_fixes
-    return path_steps(pos[:, :f], sample[:, :f], cfg.dt, obs, cfg.seed)[0]
+    """Statistics of ``search_paths`` of ``cfg.search_fixes`` fixes, observed through ``obs``."""
+    pos, sample = search_paths(kernel, sampling, cfg, speed_max, cfg.search_fixes)
+    return path_steps(pos, sample, cfg.dt, obs, cfg.seed)[0]
 
 
 def search_motion(kernel: Kernel, sampling: Sampling, cfg: FitConfig, speed_max: float, obs: Observation,
                   start: tuple[float, float]) -> velocity.VelocityFit:
     """The velocity model (``velocity.fit``) of ``search_paths`` cut to run lengths drawn from the data's, observed
     through ``obs``: the simulated side of ``calibrate_motion``."""
-    pos, sample = search_paths(kernel, sampling, cfg, speed_max)
+    pos, sample = search_paths(kernel, sampling, cfg, speed_max, int(sampling.lengths.max()))
     t, x, y, _ = observe(pos, sample, cfg.dt, obs, cfg.seed)
     lengths = np.random.default_rng([cfg.seed, 5]).choice(sampling.lengths, len(pos))
     runs_ = velocity.paths(t.reshape(sample.shape), np.stack([x, y], -1).reshape(pos.shape), lengths)
@@ -698,7 +696,9 @@ def parameter_table(fit: Fit, compare: str | None) -> str:
     return "\n".join(lines)
 
 
-def histograms(data: Data, sims: dict[str, tr.Steps], path: Path) -> None:
+def histograms(data: Data, sims: dict[str, tr.Steps], path: Path, title: str = "") -> None:
+    """Step speed, turning angle and tortuosity of the data and of each fitted model's simulated tracks; ``title``
+    (the dataset and split) heads the figure."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -706,8 +706,10 @@ def histograms(data: Data, sims: dict[str, tr.Steps], path: Path) -> None:
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4))
     emp = data.steps
-    spec = (("speed", "speed (m/s)", None), ("turn", "turning angle (rad)", (-np.pi, np.pi)),
-            ("tortuosity", "tortuosity (clipped at the 99th percentile)", None))
+    spec = (("speed", "step speed (m/s)", None), ("turn", "turning angle (rad)", (-np.pi, np.pi)),
+            ("tortuosity", "tortuosity (6-step path / displacement; clipped at the 99th pct)", None))
+    units = {"speed": "probability density (per m/s)", "turn": "probability density (per rad)",
+             "tortuosity": "probability density (per unit tortuosity)"}
     for ax, (key, label, rng) in zip(axes, spec, strict=True):
         e = tr.finite(getattr(emp, key))
         if rng is None:
@@ -718,7 +720,11 @@ def histograms(data: Data, sims: dict[str, tr.Steps], path: Path) -> None:
             ax.hist(np.clip(tr.finite(getattr(s, key)), *rng), bins=bins, density=True, histtype="step",
                     label=m.upper())
         ax.set_xlabel(label)
+        ax.set_ylabel(units[key])
+        ax.set_title(f"{label.split(' (')[0]}: data (n={e.size:,} steps) vs models", fontsize=10)
     axes[0].legend()
+    if title:
+        fig.suptitle(title, fontsize=11)
     fig.tight_layout()
     with files.replacing(path) as tmp:
         fig.savefig(tmp, dpi=80, format="png")
@@ -769,7 +775,8 @@ def run(folder: str | Path, out: str | Path, cfg: FitConfig, compare: str | None
     report = Path(report or out.with_suffix(".md"))
     report.parent.mkdir(parents=True, exist_ok=True)
     fig = report.with_suffix(".png")
-    histograms(data, sims, fig)
+    histograms(data, sims, fig, f"{Path(record['source']).name} ({cfg.split} split, {len(data.t):,} fixes): "
+                                f"empirical steps and each fitted movement model's simulated steps")
     d = fit.details
     text = [f"# Movement-model fit: `{Path(record['source']).name}` ({cfg.split} split)", "",
             f"{len(data.t):,} fixes, median interval {d['median_dt_s']:.3g} s; exploit fraction "
