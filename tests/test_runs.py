@@ -24,7 +24,7 @@ from wildsim.train.policy import read_checkpoint
 
 def _args(runs, **kw) -> sac.Args:
     base = dict(total_steps=800, num_envs=4, eval_every=400, save_every=400, eval_episodes=2, learning_starts=100,
-                batch_size=32, hidden=(16,), runs=runs, name="run", progress=False)
+                batch_size=32, hidden=(16,), out=runs / "run", progress=False)
     return sac.Args(**base | kw)
 
 
@@ -106,14 +106,18 @@ def test_a_run_killed_before_its_first_last_pt_is_restarted_under_its_name(tmp_p
     assert (cut / "eval.csv").read_text().splitlines()[1:] != []
 
 
-def test_an_existing_name_is_refused_and_default_names_never_collide(tmp_path, monkeypatch):
+def test_an_existing_out_is_refused_and_default_names_never_collide(tmp_path, monkeypatch):
     sac.train(_args(tmp_path), task=toy.ToyReach)
-    with pytest.raises(SystemExit, match="run folder .*run exists; continue it with --resume"):
+    with pytest.raises(SystemExit, match="out: .*run exists; continue its run with --resume .*run, or choose another"):
         common.run_main(lambda a: sac.train(a, task=toy.ToyReach), _args(tmp_path))
+    (tmp_path / "empty").mkdir()
+    assert sac.train(_args(tmp_path, out=tmp_path / "empty", total_steps=8, eval_every=8, save_every=8),
+                     task=toy.ToyReach) == tmp_path / "empty"  # an empty folder is used
+    monkeypatch.setattr(common, "RUNS", tmp_path / "runs")  # the default parent of run folders
     monkeypatch.setattr(time, "strftime", lambda fmt: "20261216-000000")  # both start in the same second
-    a = sac.train(_args(tmp_path, name=None, total_steps=8, eval_every=8, save_every=8), task=toy.ToyReach)
-    b = sac.train(_args(tmp_path, name=None, total_steps=8, eval_every=8, save_every=8), task=toy.ToyReach)
-    assert a != b and a.name + "-2" == b.name
+    a = sac.train(_args(tmp_path, out=None, total_steps=8, eval_every=8, save_every=8), task=toy.ToyReach)
+    b = sac.train(_args(tmp_path, out=None, total_steps=8, eval_every=8, save_every=8), task=toy.ToyReach)
+    assert a != b and a.name + "-2" == b.name and a.parent == tmp_path / "runs"
 
 
 def test_divergence_before_any_checkpoint_says_so(tmp_path):
@@ -128,7 +132,7 @@ def test_divergence_before_any_checkpoint_says_so(tmp_path):
 
 def test_an_edited_config_json_is_refused_on_resume_and_on_evaluation(tmp_path):
     run = ppo.train(ppo.Args(total_steps=1024, num_envs=16, steps_per_env=32, minibatch=128, eval_every=1024,
-                             eval_episodes=1, runs=tmp_path, name="run", progress=False))
+                             eval_episodes=1, out=tmp_path / "run", progress=False))
     doc = json.loads((run / "config.json").read_text())
     doc["args"]["set"] = ["reward.weights=0,1,0,0"]
     (run / "config.json").write_text(json.dumps(doc, indent=2))
@@ -151,15 +155,15 @@ def test_an_edited_config_json_is_refused_on_resume_and_on_evaluation(tmp_path):
 ])
 def test_bad_training_arguments_give_one_line_naming_the_field(tmp_path, flags, message):
     with pytest.raises(SystemExit, match=f"config error: {message}"):
-        ppo.main(["--total-steps", "512", "--runs", str(tmp_path), "--no-progress"] + flags)
+        ppo.main(["--total-steps", "512", "--out", str(tmp_path / "run"), "--no-progress"] + flags)
     assert not any(tmp_path.iterdir())  # nothing written
 
 
 def test_buffer_and_batch_sizes_are_checked(tmp_path):
     with pytest.raises(SystemExit, match="buffer_size: must be in 1..50,000,000"):
-        sac.main(["--buffer-size", str(10**10), "--runs", str(tmp_path), "--no-progress"])
+        sac.main(["--buffer-size", str(10**10), "--out", str(tmp_path / "run"), "--no-progress"])
     with pytest.raises(SystemExit, match="batch_size: 512 is larger than buffer_size 100"):
-        sac.main(["--buffer-size", "100", "--batch-size", "512", "--runs", str(tmp_path), "--no-progress"])
+        sac.main(["--buffer-size", "100", "--batch-size", "512", "--out", str(tmp_path / "run"), "--no-progress"])
 
 
 def test_a_full_disk_during_a_checkpoint_is_one_line_and_the_run_resumes(tmp_path, monkeypatch):

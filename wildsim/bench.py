@@ -15,12 +15,10 @@ loop (``wildsim.rollout.unroll``), as evaluation does.
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import os
 import statistics
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -194,34 +192,33 @@ def dynamic_threads(n_envs: int, seconds: float, repeats: int, thread_counts: li
 
 
 def main(argv: list[str] | None = None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = cli.parser("wildsim.bench", __doc__, epilog=True)
     ap.add_argument("--fidelity", default="kinematic", choices=FIDELITIES,
                     help="simulator fidelity")
-    ap.add_argument("--envs", type=int, nargs="+", default=None,
+    ap.add_argument("--envs", type=cli.integer(1), nargs="+", default=None,
                     help="env counts to measure (default 1 64 256 1024; dynamic: 1 64 256)")
-    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
-                    help="dynamic: config overrides, e.g. dynamics.control_every=4")
-    ap.add_argument("--threads", type=int, nargs="+", default=[0],
-                    help="dynamic: MuJoCo batch threads for physics and rays (0: all CPUs); several values: "
-                         "measured in alternating windows (thread_counts in the JSON)")
+    cli.add_set(ap, "dynamic: env config overrides by dotted path, e.g. dynamics.control_every=4")
+    ap.add_argument("--threads", type=cli.integer(0, 1024), nargs="+", default=[0], metavar="N",
+                    help="dynamic: " + cli.THREADS_HELP + "; several values: measured in alternating windows "
+                         "(thread_counts in the JSON)")
     ap.add_argument("--seconds", type=float, default=1.0, help="length of one timed window")
     ap.add_argument("--repeats", type=int, default=15, help="timed windows per measurement (median reported)")
-    ap.add_argument("--out", type=Path, default=None,
-                    help="JSON output path (default outputs/bench/<time>/{kinematic,dynamic,soak}.json)")
+    cli.add_out(ap, "JSON output path (default outputs/bench/<time>/{kinematic,dynamic,soak}.json)")
     ap.add_argument("--soak", action="store_true",
                     help="RSS over 10 M kinematic and 1 M dynamic env-steps and a full video render (wildsim.soak; "
                          "soak.json)")
     ap.add_argument("--soak-steps", type=int, nargs=3, default=[10_000_000, 1_000_000, 2048],
                     metavar=("KINEMATIC", "DYNAMIC", "FRAMES"), help="--soak: env-steps of each run, video frames")
     args = ap.parse_args(argv)
+    command = cli.command_line("wildsim.bench", argv)
     if args.soak:
         from wildsim.soak import soak
 
         if min(args.soak_steps) < 1:
             ap.error(f"--soak-steps {args.soak_steps}: each must be >= 1")
         out = args.out or files.fresh_folder("bench") / "soak.json"
-        return write_result(out, {"benchmark": "wildsim.bench --soak", "machine": machine(), "time": utc_now()}
-                            | soak(*args.soak_steps))
+        return write_result(out, {"benchmark": "wildsim.bench --soak", "machine": machine(), "time": utc_now(),
+                                  "command": command} | soak(*args.soak_steps))
     from tqdm import tqdm
 
     def bar(windows: int):  # one bar over every timed window (stderr)
@@ -231,7 +228,7 @@ def main(argv: list[str] | None = None) -> dict:
         out = args.out or files.fresh_folder("bench") / "dynamic.json"
         result = {"benchmark": "wildsim.bench --fidelity dynamic",
                   "task": "paper-single, CRW, uniform random actions, rays and auto-resets included",
-                  "machine": machine(), "time": utc_now(), "envs": []}
+                  "machine": machine(), "time": utc_now(), "command": command, "envs": []}
         if len(args.threads) > 1:
             result["benchmark"] += " --threads " + " ".join(map(str, args.threads))
             result["thread_counts"] = []
@@ -262,6 +259,7 @@ def main(argv: list[str] | None = None) -> dict:
         "task": "paper-single, CRW, uniform random actions, auto-resets included",
         "machine": machine(),
         "time": utc_now(),
+        "command": command,
         "envs": [],
     }
     envs = args.envs or [1, 64, 256, 1024]

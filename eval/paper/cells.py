@@ -41,13 +41,15 @@ def _plain(x):
 def _train(algo: str, args: list[str]) -> dict:
     module = importlib.import_module(f"wildsim.train.{algo}")
     with tempfile.TemporaryDirectory() as tmp:
-        run = Path(module.main([*args, "--runs", tmp, "--name", "run", "--no-progress"]))
+        run = Path(module.main([*args, "--out", str(Path(tmp) / "run"), "--no-progress"]))
         blobs = {name: (run / name).read_bytes() for name in RUN_FILES if (run / name).is_file()}
-    return {"data": {"summary": _plain(json.loads(blobs["summary.json"]))}, "files": blobs}
+    summary = json.loads(blobs["summary.json"])
+    summary.pop("invocation", None)  # the command names the temporary folder: not part of the cell's result
+    return {"data": {"summary": _plain(summary)}, "files": blobs}
 
 
 def train(params: dict, inputs: dict) -> dict:
-    """``params``: ``algo`` and ``args`` (the learner's command line, without ``--runs``/``--name``)."""
+    """``params``: ``algo`` and ``args`` (the learner's command line, without ``--out``)."""
     return _train(params["algo"], params["args"])
 
 
