@@ -67,7 +67,7 @@ def test_rolling_median_and_runs_stay_within_segments():
     state = np.array([0, 1, 0, 0, 0, 1, 1, 0, 1, 1], np.int8)
     seg = np.r_[np.zeros(5, int), np.ones(5, int)]
     np.testing.assert_array_equal(fit.rolling_median(state, seg, 5), [0, 0, 0, 0, 0, 1, 1, 1, 1, 1])
-    starts, stops = fit.runs(np.array([1, 1, 0, 1, 1, 1, 0, 1], bool), np.r_[0, 0, 0, 0, 1, 1, 1, 1])
+    starts, stops = tr.runs(np.array([1, 1, 0, 1, 1, 1, 0, 1], bool), np.r_[0, 0, 0, 0, 1, 1, 1, 1])
     assert list(zip(starts, stops, strict=True)) == [(0, 2), (3, 4), (4, 6), (7, 8)]
 
 

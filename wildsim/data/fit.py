@@ -246,16 +246,6 @@ def interior(state: np.ndarray, seg: np.ndarray, h: int) -> np.ndarray:
     return out
 
 
-def runs(mask: np.ndarray, seg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(start, stop) indices of contiguous True runs that do not cross segments."""
-    m = np.asarray(mask, bool)
-    new_seg = np.r_[True, seg[1:] != seg[:-1]]
-    last = np.r_[seg[1:] != seg[:-1], True]
-    starts = np.flatnonzero(m & (new_seg | ~np.r_[False, m[:-1]]))
-    stops = np.flatnonzero(m & (last | ~np.r_[m[1:], False])) + 1
-    return starts, stops
-
-
 def find_pois(x: np.ndarray, y: np.ndarray, individual: np.ndarray, exploit: np.ndarray, cfg: FitConfig) -> dict:
     """Individual -> (K, 2) centres of DBSCAN clusters of its exploit fixes (binned to ``poi_grid_m``, weighted)."""
     from sklearn.cluster import DBSCAN
@@ -586,7 +576,7 @@ def fit_models(data: Data, cfg: FitConfig, progress=None) -> Fit:
         kernels[name], details[name] = fit_kernel(data, mask, cfg, speed_max)
         if progress:
             progress(f"kernel {name}")
-    starts, stops = runs(data.state == mv.EXPLOIT, data.seg)
+    starts, stops = tr.runs(data.state == mv.EXPLOIT, data.seg)
     dt_med = float(np.nanmedian(data.steps.dt))
     dur = np.array([np.nansum(np.where(np.isfinite(data.steps.dt[a:b]), data.steps.dt[a:b], dt_med))
                     for a, b in zip(starts, stops, strict=True)])

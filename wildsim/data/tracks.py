@@ -61,6 +61,16 @@ def _shift(a: np.ndarray, k: int) -> np.ndarray:
     return out
 
 
+def runs(mask: np.ndarray, seg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(start, stop) indices of contiguous True runs that do not cross segments."""
+    m = np.asarray(mask, bool)
+    new_seg = np.r_[True, seg[1:] != seg[:-1]]
+    last = np.r_[seg[1:] != seg[:-1], True]
+    starts = np.flatnonzero(m & (new_seg | ~np.r_[False, m[:-1]]))
+    stops = np.flatnonzero(m & (last | ~np.r_[m[1:], False])) + 1
+    return starts, stops
+
+
 def steps(t: np.ndarray, x: np.ndarray, y: np.ndarray, seg: np.ndarray) -> Steps:
     """Speed, turning angle and tortuosity of every fix (see the module docstring)."""
     nxt = _shift_ok(seg, 1)

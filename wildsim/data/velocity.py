@@ -30,6 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wildsim.data import tracks
+
 RATE_BOUNDS = (1e-3, 50.0)  # 1/s, velocity decay rates searched
 SPEED_BOUNDS = (1e-3, 100.0)  # m/s, RMS speeds searched
 
@@ -51,10 +53,7 @@ def runs(t: np.ndarray, x: np.ndarray, y: np.ndarray, seg: np.ndarray, mask: np.
          max_fixes: int | None = None) -> Runs:
     """The contiguous runs of fixes in ``mask`` (n,) within each segment ``seg`` (n,), of at least ``min_fixes``;
     runs longer than ``max_fixes`` are cut into consecutive pieces of ``max_fixes`` (the last one shorter)."""
-    m = np.asarray(mask, bool)
-    brk = np.r_[True, (seg[1:] != seg[:-1]) | ~m[:-1]]  # a run starts at a masked fix after a break
-    starts = np.flatnonzero(m & brk)
-    ends = np.flatnonzero(m & np.r_[(seg[1:] != seg[:-1]) | ~m[1:], True]) + 1
+    starts, ends = tracks.runs(mask, seg)
     if max_fixes is not None and starts.size:
         cuts = [np.arange(a, b, max_fixes) for a, b in zip(starts, ends, strict=True)]
         starts = np.concatenate(cuts)
