@@ -34,8 +34,8 @@ def main(argv: list[str] | None = None) -> None:
                     help="local (a process pool), dask-local (a local dask cluster) or tcp://HOST:PORT (a dask "
                          "scheduler; start workers with `dask worker tcp://HOST:PORT`)")
     ap.add_argument("--workers", type=int, default=None, help="processes for local and dask-local (default: CPUs)")
-    ap.add_argument("--only", default=None, help="run only the cells whose names start with this (and what they "
-                                                 "need)")
+    ap.add_argument("--only", nargs="+", default=None, metavar="PREFIX",
+                    help="run only the cells whose names start with one of these (and what they need)")
     ap.add_argument("--data", nargs="+", default=None, metavar="FOLDER",
                     help="processed track folders of the transfer experiment (python -m wildsim.data.ingest; every "
                          "dask worker reads them from its own disk at the same path; default: every folder with an "
@@ -88,13 +88,18 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(1)
 
 
-def needed(cells: list[sweep.Cell], prefix: str) -> list[sweep.Cell]:
-    """The cells named ``prefix``... and everything they depend on; a clear error when none matches."""
+def needed(cells: list[sweep.Cell], prefixes: str | list[str]) -> list[sweep.Cell]:
+    """The cells named ``prefix``... for any of ``prefixes`` and everything they depend on; a clear error naming a
+    prefix that matches no cell."""
     by_name = {c.name: c for c in cells}
-    keep, todo = set(), [c.name for c in cells if c.name.startswith(prefix)]
-    if not todo:
-        raise SystemExit(f"--only {prefix!r}: no cell starts with it; cells start with "
-                         f"{', '.join(sorted({c.name.split('/')[0] for c in cells}))}")
+    todo = []
+    for prefix in [prefixes] if isinstance(prefixes, str) else prefixes:
+        match = [c.name for c in cells if c.name.startswith(prefix)]
+        if not match:
+            raise SystemExit(f"--only {prefix!r}: no cell starts with it; cells start with "
+                             f"{', '.join(sorted({c.name.split('/')[0] for c in cells}))}")
+        todo += match
+    keep = set()
     while todo:
         n = todo.pop()
         if n not in keep:
