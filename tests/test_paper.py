@@ -7,12 +7,14 @@ the two findings."""
 from __future__ import annotations
 
 import json
+import math
 import shutil
 import struct
 
 import pandas as pd
 import pytest
 from dask_cluster import run_killing_a_worker
+from scipy import stats
 
 from wildsim.eval import sweep
 from wildsim.eval.paper import __main__ as paper_cli
@@ -160,8 +162,15 @@ def test_the_transfer_plan_its_cells_and_ids(birds):
     evals = [f"transfer/eval/{a}/{p}/s{s}/birds" for p in b.behaviours for a in P.LEARNERS for s in b.seeds]
     assert names == synthetic + ["transfer/fit/birds", "transfer/eval/baseline/birds"] + evals + [
         "transfer/train/sac/fitted/birds/s1", "transfer/train/sac/gps/birds/s1", "transfer/eval/sac/fitted/s1/birds",
-        "transfer/eval/sac/gps/s1/birds", "figures/sac_vs_gps/birds"]
+        "transfer/eval/sac/gps/s1/birds", "figures/sac_vs_gps/birds", "figures/positions_side_gps",
+        "figures/positions_top_gps"]
     by = {c.name: c for c in cells}
+    grid = by["figures/positions_side_gps"].params  # learner x species over every evaluation on the tracks
+    assert by["figures/positions_top_gps"].deps == by["figures/positions_side_gps"].deps == tuple(
+        n for n in names if n.startswith("transfer/eval/"))
+    assert {(row, col) for _, row, col in grid["panels"]} == {
+        ("baseline", "birds"), ("PPO", "birds"), ("SAC", "birds"), ("DQN", "birds"), ("SAC-FITTED", "birds"),
+        ("SAC-GPS", "birds")} and grid["dataset"] == "gps"
     ev = by["transfer/eval/sac/ee/s2/birds"]
     assert ev.deps == ("synthetic/train/sac/ee/s2",) and ev.params["behaviour"] == "replay"
     assert ev.params["overrides"] == {"world.max_steps": 64, "replay.data": str(birds), "replay.split": "test"}
@@ -184,7 +193,7 @@ def test_the_transfer_plan_its_cells_and_ids(birds):
     (birds / "ingest.json").write_text(json.dumps(record))
     after = _ids(P.plan("smoke", ("transfer",), P.datasets([str(birds)])))
     changed = {n for n in before if before[n] != after[n]}
-    assert changed == {n for n in before if n.startswith(("transfer/", "figures/sac_vs_gps/"))}
+    assert changed == {n for n in before if n.startswith(("transfer/", "figures/sac_vs_gps/", "figures/positions_"))}
     # a dataset's own fit settings
     fit = next(c for c in P.plan("smoke", ("transfer",), P.datasets([str(birds)], ["birds:poi_eps_m=100"]))
                if c.name == "transfer/fit/birds")
@@ -228,6 +237,10 @@ def test_the_smoke_transfer_plan_writes_tables_6_to_8_the_figure_and_the_finding
     assert "| birds | sac |" in (out / "tables/table6.md").read_text()
     assert "GPS tracks (train split)" in (out / "tables/table7.md").read_text() and "Spearman" in text
     assert _is_png(out / "figures/sac_vs_gps_birds.png") and "figures/sac_vs_gps_birds.png" in text
+    for kind in ("positions_side", "positions_top"):  # the learner x species grid on the replayed tracks
+        assert _is_png(out / f"figures/{kind}_gps.png") and f"figures/{kind}_gps.png" in text
+        frame = pd.read_parquet(out / f"figures/{kind}_gps.parquet")
+        assert len(frame) and set(frame.column) == {"birds"}
     frame = pd.read_parquet(out / "figures/sac_vs_gps_birds.parquet")
     assert set(frame.trained_on) == {"fitted", "gps"} and len(frame) == 2 * P.BUDGETS["smoke"].episodes
     findings = {f["finding"]: f["verdict"] for f in json.loads((out / "findings.json").read_text())}
@@ -239,3 +252,26 @@ def test_the_smoke_transfer_plan_writes_tables_6_to_8_the_figure_and_the_finding
     assert run["behaviour"] == fit["best"] and any(s.startswith("species=") for s in run["set"])
     episodes = pd.read_parquet(out / "cells/transfer/eval/sac/gps/s1/birds/episodes.parquet")
     assert list(episodes.seed) == list(range(P.PAPER_SEED, P.PAPER_SEED + P.BUDGETS["smoke"].episodes))
+
+
+def test_the_contrast_test_against_welch_and_by_hand():
+    a, b = [2.0, 4.0, 6.0], [1.0, 3.0]  # means 4 and 2, variances 4 and 2
+    c = report.contrast([a, b], [1.0, -1.0])
+    welch = stats.ttest_ind(a, b, equal_var=False)
+    assert c["diff"] == pytest.approx(2.0)
+    assert c["df"] == pytest.approx((7 / 3) ** 2 / ((4 / 3) ** 2 / 2 + 1.0))  # 98/34
+    assert c["p"] == pytest.approx(welch.pvalue)
+    half = stats.t.ppf(0.975, 98 / 34) * math.sqrt(7 / 3)
+    assert (c["low"], c["high"]) == pytest.approx((2.0 - half, 2.0 + half))
+    # a mixed team against the mean of two others: variance 4/3 + (1/4)(2/2) + (1/4)(2/2) = 11/6
+    m = report.contrast([a, b, [5.0, 7.0]], [1.0, -0.5, -0.5])
+    assert m["diff"] == pytest.approx(4.0 - 0.5 * (2.0 + 6.0))
+    assert m["p"] == pytest.approx(1.0)
+    assert m["high"] - m["diff"] == pytest.approx(stats.t.ppf(0.975, m["df"]) * math.sqrt(11 / 6))
+    assert report.contrast([[1.0], b], [1.0, -1.0])["p"] == 1.0  # one value: no test
+
+
+def test_holm_adjusts_in_the_given_order():
+    assert report.holm([0.01, 0.04, 0.03]) == pytest.approx([0.03, 0.06, 0.06])
+    assert report.holm([0.5]) == [0.5]
+    assert report.holm([0.6, 0.01]) == pytest.approx([0.6, 0.02])

@@ -362,6 +362,39 @@ class ObservationConfig:
         _check(self.animal_speed_scale > 0.0, "observation.animal_speed_scale", "must be > 0")
 
 
+@dataclass(frozen=True)
+class PerceptionConfig:
+    """A detector that can miss animals (``wildsim.perception``; off in every paper preset). When enabled, the
+    observation reports the detections, not the geometric visibility; reward, termination and metrics keep the
+    truth. Defaults: a 4K (3840-px-wide) image, half the detections at 8 px of animal length (small-object
+    detectors lose most animals below about 8-10 px), a 1/100 s exposure. Through the paper's D2 camera (140 deg
+    horizontal FOV) a 0.86 m animal 80 m away is 7.5 px long, so p is about 0.4 there."""
+
+    enabled: bool = False
+    image_width_px: int = 3840  # the detector's input width; the focal length in pixels follows from the hfov
+    size_m: float | None = None  # the animal's length, m; None: the longest horizontal extent of its MJCF body
+    p_max: float = 0.98  # the detection probability of a large, fully visible, sharp animal
+    size_px50: float = 8.0  # px: the animal length in the image at which p_size = 1/2
+    size_px_scale: float = 2.0  # px: the logistic's width
+    visible_exponent: float = 2.0  # p_visible = visible_fraction ** this
+    exposure_s: float = 0.01  # s, the exposure that smears the image
+    blur_ratio50: float = 0.5  # blur (px) / size (px) at which p_blur = 1/2
+    distance_noise: float = 0.05  # relative standard deviation of a detection's distance
+    angle_noise_deg: float = 0.2  # deg, standard deviation of a detection's camera angles
+
+    def validate(self) -> None:
+        _check(self.image_width_px >= 1, "perception.image_width_px", "must be >= 1")
+        _check(self.size_m is None or self.size_m > 0.0, "perception.size_m", "must be > 0 (or null: from the MJCF)")
+        _check(0.0 < self.p_max <= 1.0, "perception.p_max", "must be in (0, 1]")
+        _check(self.size_px50 >= 0.0, "perception.size_px50", "must be >= 0")
+        _check(self.size_px_scale > 0.0, "perception.size_px_scale", "must be > 0")
+        _check(self.visible_exponent >= 0.0, "perception.visible_exponent", "must be >= 0")
+        _check(self.exposure_s >= 0.0, "perception.exposure_s", "must be >= 0")
+        _check(self.blur_ratio50 > 0.0, "perception.blur_ratio50", "must be > 0")
+        _check(self.distance_noise >= 0.0, "perception.distance_noise", "must be >= 0")
+        _check(self.angle_noise_deg >= 0.0, "perception.angle_noise_deg", "must be >= 0")
+
+
 REWARD_TERMS = ("trade", "align", "sep", "bonus", "speed", "yaw", "turn", "lost", "state",
                 "prox_drone", "prox_animal", "hard")
 SEP_BEARINGS = ("horizontal", "3d")
@@ -460,6 +493,7 @@ class EnvConfig:
     wind: WindConfig = WindConfig()
     reward: RewardConfig = RewardConfig()
     observation: ObservationConfig = ObservationConfig()
+    perception: PerceptionConfig = PerceptionConfig()  # off: the paper's camera
     fidelity: str = "kinematic"  # kinematic (the paper's holonomic drone) | dynamic (MuJoCo quadrotor, ``dynamics``)
     dynamics: DynamicsConfig = DynamicsConfig()
     line_of_sight: bool = True  # MuJoCo rays; False = the paper's purely geometric visibility
@@ -495,7 +529,7 @@ class EnvConfig:
             _check(len(flight) == 1, "team_assignment",
                    "random teams deal sensing and speed; their drone types must share z_min, z_max and yaw_rate")
         for part in (self.world, self.resources, self.movement, self.disturbance, self.response, self.wind,
-                     self.reward, self.observation, self.dynamics, self.replay):
+                     self.reward, self.observation, self.perception, self.dynamics, self.replay):
             part.validate()
         _animal_models().get(self.movement.behaviour).validate(self)
         return self
@@ -817,8 +851,8 @@ def to_dict(cfg: EnvConfig) -> dict:
     return dataclasses.asdict(cfg)
 
 
-__all__ = ["ConfigError", "DroneType", "DRONE_TYPES", "EnvConfig", "Kernel", "MovementConfig", "PRESETS",
-           "RewardConfig", "resolve", "to_dict"]
+__all__ = ["ConfigError", "DroneType", "DRONE_TYPES", "EnvConfig", "Kernel", "MovementConfig", "PerceptionConfig",
+           "PRESETS", "RewardConfig", "resolve", "to_dict"]
 
 
 def parse_overrides(items: list[str], flag: str = "--set") -> dict:

@@ -42,7 +42,7 @@ class ObsLayout:
                                                       this drone's camera axes (x view, y left, z up),
                                                       / ``observation.other_drone_scale`` (60 m)
     8 + 4 k + 3                   rel_norm            norm of that vector (same scale)
-    o + 12 j + 0                  visible             animal j seen this step (0/1); o = 8 + 4 (D - 1)
+    o + 12 j + 0                  visible             animal j seen (perception: detected) this step (0/1)
     o + 12 j + 1                  distance            distance / view range, m / m (1 if not visible)
     o + 12 j + 2                  v_angle             vertical angle in the camera / (vfov / 2), rad / rad (0 if not)
     o + 12 j + 3                  h_angle             horizontal angle in the camera / (hfov / 2) (0 if not visible)

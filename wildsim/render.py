@@ -51,7 +51,7 @@ DRONE_TRAIL_RGBA = (0.2, 0.85, 1.0, 0.9)  # cyan
 ANIMAL_TRAIL_RGBA = (1.0, 0.9, 0.2, 0.9)  # yellow
 BOX_MIN_PX = 7.0  # smallest half size of the boxes round the animals in the drone-camera panel, px
 BOX_HIDDEN_RGB = (170, 170, 170)  # box of an animal in the image that the drone does not see
-STANDOFF_RGB = (255, 150, 30)  # the stand-off ring of the top-down inset
+STANDOFF_RGB = (255, 150, 30)  # the avoid ring of the top-down inset
 INSET_BG_RGBA = (28, 40, 28, 200)
 FOOTPRINT_RGBA = (70, 130, 230, 220)
 INSET_EXTENTS_M = (50, 75, 100, 150, 200, 300, 400, 600, 800, 1200, 1600, 2400, 3200, 4800)  # half widths, m
@@ -117,7 +117,7 @@ def snapshot(sim, info: dict | None = None, env: int = 0) -> dict:
         "animal_quat": yaw_quat(np.arctan2(heading[:, 1], heading[:, 0])),
         "response": np.asarray(sim.animals.response[e]).astype(np.int64),
         "visible": np.asarray(sim.visible[e]).copy(),
-        # For the overlay (the drone-camera boxes, the top-down inset's camera footprint and stand-off ring):
+        # For the overlay (the drone-camera boxes, the top-down inset's camera footprint and avoid ring):
         "hfov_deg": np.degrees(2.0 * sim.consts.ed.half_hfov[e]),
         "view_range": np.asarray(sim.consts.ed.range[e], dtype=np.float64).copy(),
         "camera_axes": np.asarray(sim.camera_frames[e], dtype=np.float64).copy(),  # (D, 3, 3) sensing frames
@@ -146,7 +146,7 @@ def standoff_radius(height: float, cfg, multiplier: float = 1.0, tau: float = 0.
     """Horizontal stand-off, m: the largest horizontal distance at which a drone hovering ``height`` m above an
     animal disturbs it at ``tau`` (``response.tau_avoid``: closer, the animal avoids) or more, by
     ``wildsim.disturbance.pairwise`` (a hovering drone beside the animal: no heading or axis term); 0 when a drone at
-    that height disturbs it less than ``tau`` everywhere. Drawn as the stand-off ring of the top-down inset."""
+    that height disturbs it less than ``tau`` everywhere. Drawn as the avoid ring of the top-down inset."""
     from wildsim import disturbance
 
     rho = np.linspace(0.0, reach, 2001)
@@ -291,7 +291,7 @@ class EpisodeRenderer:
       its target while it sees it;
     * trails: the last ``trail_s`` seconds of the drones' (cyan) and animals' (yellow) paths;
     * a top-down inset (top right): north up, centred on the target, the drone camera's footprint on the ground
-      (blue: where the sensing model sees an animal, its field of view and range), the stand-off ring (orange:
+      (blue: where the sensing model sees an animal, its field of view and range), the avoid ring (orange:
       a drone hovering at the current height closer than this disturbs the animal above ``response.tau_avoid``,
       :func:`standoff_radius`), both trails, the drone (a triangle along its camera heading) and the animals;
     * text: time, step and the playback speed, reward, and per drone the distance to its target (3-D and
@@ -762,7 +762,7 @@ class EpisodeRenderer:
             d.polygon(tri, fill=(255, 255, 255, 255) if i == k else (190, 190, 190, 255), outline=(0, 0, 0, 255))
         d.text((3, 1), f"top-down, N up, {2 * half:.0f} m across", fill=(255, 255, 255, 255), font=self.small)
         d.text((3, s - 2 * self.small_h - 1), "blue: camera view", fill=(140, 180, 255, 255), font=self.small)
-        d.text((3, s - self.small_h - 1), f"orange: stand-off {ring:.0f} m", fill=STANDOFF_RGB + (255,),
+        d.text((3, s - self.small_h - 1), f"orange: avoid ring {ring:.0f} m", fill=STANDOFF_RGB + (255,),
                font=self.small)
         return np.asarray(img)
 

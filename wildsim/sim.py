@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from wildsim import animals, resources, reward, scene, snapshot, wind
+from wildsim import animals, names, perception, resources, reward, scene, snapshot, wind
 from wildsim import disturbance as dist_model
 from wildsim import movement as mv
 from wildsim.config import EnvConfig
@@ -106,6 +106,12 @@ class Simulator:
         self.spawn = spawn_spec(cfg, c, self.target, self.pitch)
         self.los = (LineOfSight(self.model, e, self.ids.drone_body, self.ids.drone_mocap, self.ids.animal_body,
                                 self.ids.animal_mocap, cfg.n_threads) if cfg.line_of_sight else None)
+        self.perception = cfg.perception if cfg.perception.enabled else None  # None: the paper's camera
+        if self.perception is not None:
+            size = cfg.perception.size_m
+            self.animal_size = np.array([size if size is not None else
+                                         perception.body_length(self.model, int(b), names.GROUP_ANIMAL)
+                                         for b in self.ids.animal_body])  # (A,) m
         self.animal_model = model = animals.get(cfg.movement.behaviour)
         self.animal_params = model.setup(cfg, e)  # the model's constants and per-env arrays
         self.uses_resource_map = model.uses_map or model.uses_pois
@@ -136,7 +142,9 @@ class Simulator:
         c = self.consts
         write_constant(self._obs64, self.layout, self.cfg.reward.alpha, c.view_range, c.half_hfov, c.half_vfov,
                        self.target)
-        self.visible = np.zeros((e, d, a), bool)
+        self.visible = np.zeros((e, d, a), bool)  # the camera sees the animal (the truth of metrics and reward)
+        self.detected = np.zeros((e, d, a), bool)  # perception: the detector found it (what the observation says)
+        self.detection_p = np.zeros((e, d, a))  # perception: this step's detection probability
         self._axes = np.zeros((e, d, 3, 3))  # camera frames of the last observation (sensing)
         self._cmd_axes = np.zeros((e, d, 3, 3))  # the frames the next action's direction is read in
         self.episodes = EpisodeStats(e, a, self.cfg.world.max_steps, self.target, [t.name for t in self.cfg.drones],
@@ -319,7 +327,14 @@ class Simulator:
         vis = vw.in_fov
         if self.los is not None:
             vis = self.los.clear(ids, pos, apos, vis)
-        dnorm, v_norm, h_norm, seen, since = remember(vw, vis, hh, hv, rr, dr.seen[sel], dr.since[sel],
+        seen_vw, seen_vis = vw, vis  # what the observation reports: the truth, or the detector's (perception)
+        if self.perception is not None:
+            avel = an.heading[sel] * an.speed[sel][..., None]
+            seen_vis, p, seen_vw = perception.observe(self.perception, vw, vis, vis.astype(float), pos, dr.vel[sel],
+                                                      apos, avel, hh, hv, self.animal_size, self.keys[sel],
+                                                      self.step_count[sel])
+            self.detected[sel], self.detection_p[sel] = seen_vis, p
+        dnorm, v_norm, h_norm, seen, since = remember(seen_vw, seen_vis, hh, hv, rr, dr.seen[sel], dr.since[sel],
                                                       self.cfg.observation.memory_steps)
         tvis = vis[:, self._drone_idx, self.target]  # (n, D) does each drone see its own target
         if full:
@@ -330,8 +345,8 @@ class Simulator:
             dr.lost = np.where(tvis, 0, dr.lost + 1)
         self.visible[sel] = vis
         out = self._obs64 if full else self._obs64[ids]
-        write_changing(out, self.layout, pos, axes, an.heading[sel] * an.speed[sel][..., None], vis, dnorm, v_norm,
-                       h_norm, seen, since, self.consts.ed.z_max[:n], self.cfg.observation)
+        write_changing(out, self.layout, pos, axes, an.heading[sel] * an.speed[sel][..., None], seen_vis, dnorm,
+                       v_norm, h_norm, seen, since, self.consts.ed.z_max[:n], self.cfg.observation)
         if full:
             self.obs[...] = out
         else:

@@ -72,7 +72,7 @@ BUDGETS = {
         fit={"sim_steps": 500, "sim_paths": 2, "search_paths": 50, "motion_rounds": 2, "speed_rounds": 1}),
     "small": Budget(
         "small", seeds=(1, 2), fleet_seeds=(1,), episodes=100,
-        steps={"ppo": 500_000, "sac": 40_000, "dqn": 200_000, "mappo": 200_000}, alphas=(0.25, 0.55, 0.85),
+        steps={"ppo": 500_000, "sac": 40_000, "dqn": 200_000, "mappo": 200_000},
         pareto_steps=300_000, args={k: ["--eval-episodes", "16"] for k in ("ppo", "sac", "dqn", "mappo")}),
     "paper": Budget(
         "paper", seeds=(1, 2, 3), fleet_seeds=(1, 2, 3), episodes=100,
@@ -126,23 +126,25 @@ def synthetic(budget: Budget) -> list[Cell]:
     return cells
 
 
-def position_figures(panels: list[list[str]], setting: str, preset: str) -> list[Cell]:
+def position_figures(panels: list[list[str]], setting: str, preset: str, grid: str | None = None) -> list[Cell]:
     """``figures/positions_side`` and ``figures/positions_top`` over evaluation cells: ``panels`` is [evaluation
     cell, row label, column label] of each (cells with the same labels pool into one panel); ``setting`` names the
     budget and episodes in the titles; ``preset`` gives the drone whose disturbance contours are drawn (its first)
     and the baseline's stand-off ring (``ratio`` x the drone's view range). General over the grid: learner x prior
-    on synthetic episodes here, learner x species for evaluations on recorded tracks."""
+    on synthetic episodes, learner x species on recorded tracks (``grid="gps"``: cells ``figures/positions_side_gps``
+    and ``figures/positions_top_gps``, files ``positions_side_gps.png`` ...)."""
     from wildsim.baselines import BaselineParams
     from wildsim.evaluation import POSITIONS_EVERY
 
     cfg = wcfg.resolve(preset)
     drone = cfg.drones[0]
     deps = tuple(dict.fromkeys(p[0] for p in panels))
-    common = {"panels": panels, "setting": setting, "every": POSITIONS_EVERY}
-    return [Cell("figures/positions_side", "wildsim.eval.paper.cells:figure",
+    common = {"panels": panels, "setting": setting, "every": POSITIONS_EVERY} | ({"dataset": grid} if grid else {})
+    at = f"_{grid}" if grid else ""
+    return [Cell(f"figures/positions_side{at}", "wildsim.eval.paper.cells:figure",
                  common | {"kind": "positions_side", "disturbance": wcfg.to_dict(cfg)["disturbance"],
                            "drone": drone.name, "multiplier": drone.multiplier}, deps),
-            Cell("figures/positions_top", "wildsim.eval.paper.cells:figure",
+            Cell(f"figures/positions_top{at}", "wildsim.eval.paper.cells:figure",
                  common | {"kind": "positions_top", "standoff_m": BaselineParams().ratio * drone.view_range}, deps)]
 
 
@@ -280,7 +282,7 @@ def transfer_eval(name: str, budget: Budget, policy: str, label: str, ds: Datase
 def transfer(budget: Budget, sources: list[list], data: list[Dataset]) -> list[Cell]:
     """Per dataset: its fit, the baseline and every synthetic run (``sources``: [train cell, algo, prior, seed]) on
     its test tracks, SAC on its fitted prior and on its train-split tracks with their evaluations, and the
-    SAC-vs-GPS figure."""
+    SAC-vs-GPS figure; then the drone-position densities of all of them, learner x species."""
     cells = []
     algo = GPS_LEARNER
     for ds in data:
@@ -309,6 +311,13 @@ def transfer(budget: Budget, sources: list[list], data: list[Dataset]) -> list[C
         cells.append(Cell(f"figures/sac_vs_gps/{ds.name}", "wildsim.eval.paper.cells:figure",
                           {"kind": "sac_vs_gps", "dataset": ds.name, "budget": budget.name, **evals},
                           tuple(evals["fitted"] + evals["gps"])))
+    if data:
+        species = {c.name: c.name.rsplit("/", 1)[1] for c in cells if c.fn.endswith(":evaluate")}
+        panels = [[c.name, c.params["label"].upper() if c.params["label"] != "baseline" else "baseline",
+                   species[c.name]] for c in cells if c.name in species]
+        setting = (f"{budget.name} budget, replayed test-split GPS tracks ({budget.episodes} episodes per "
+                   "evaluation; a learner's priors and seeds pooled)")
+        cells += position_figures(panels, setting, "paper-single", grid="gps")
     return cells
 
 

@@ -4,7 +4,9 @@ every sweep).
 Statistics: a learner's row pools its training seeds' evaluation episodes (mean ± sample std over episodes), with a
 95 % confidence interval of the mean over seeds (Student t; shown when there are at least two seeds). Paired tests
 (Wilcoxon signed-rank) compare two policies on the same episode seeds (a learner's per-episode reward averaged over
-its seeds); different fleets see different episodes, so they are compared unpaired (Mann-Whitney U). The
+its seeds); different fleets see different episodes, so they are compared unpaired (Mann-Whitney U). A mixed team
+is compared with the mean of its members' homogeneous teams by a Welch t-test of that linear contrast (every
+team's episode mean carries its own sampling error; Holm's correction over the mixed teams). The
 transfer experiment's fit-against-transfer test is Spearman's rank correlation over the priors, with the exact
 permutation p beside scipy's (with four priors no order reaches p < 0.05).
 """
@@ -94,6 +96,34 @@ def unpaired(a: pd.DataFrame, b: pd.DataFrame, metric: str = "total_reward") -> 
     x, y = a[metric].astype(float), b[metric].astype(float)
     p = float(stats.mannwhitneyu(y, x).pvalue) if len(x) > 1 and len(y) > 1 else 1.0
     return {"diff": float(y.mean() - x.mean()), "p": p, "n": (int(len(x)), int(len(y)))}
+
+
+def contrast(groups: list, weights: list[float], level: float = 0.95) -> dict:
+    """The linear contrast sum_i w_i mean(group_i) of independent samples: its value, Welch's t-test of it against
+    zero (standard error sqrt(sum w_i^2 s_i^2 / n_i), Welch-Satterthwaite degrees of freedom), two-sided p and the
+    ``level`` confidence interval. Groups of fewer than two values give p = 1 and an unbounded interval."""
+    xs = [np.asarray(g, float) for g in groups]
+    diff = float(sum(w * x.mean() for w, x in zip(weights, xs, strict=True)))
+    if any(len(x) < 2 for x in xs):
+        return {"diff": diff, "p": 1.0, "low": -math.inf, "high": math.inf, "df": math.nan}
+    v = [w * w * x.var(ddof=1) / len(x) for w, x in zip(weights, xs, strict=True)]
+    se = math.sqrt(sum(v))
+    if se == 0.0:
+        return {"diff": diff, "p": 1.0 if diff == 0.0 else 0.0, "low": diff, "high": diff, "df": math.inf}
+    df = sum(v) ** 2 / sum(vi * vi / (len(x) - 1) for vi, x in zip(v, xs, strict=True))
+    p = float(2.0 * stats.t.sf(abs(diff) / se, df))
+    half = float(stats.t.ppf(0.5 + level / 2.0, df)) * se
+    return {"diff": diff, "p": p, "low": diff - half, "high": diff + half, "df": float(df)}
+
+
+def holm(p: list[float]) -> list[float]:
+    """Holm's step-down adjusted p-values, in the order given."""
+    order = np.argsort(p, kind="stable")
+    out, running = np.empty(len(p)), 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (len(p) - rank) * p[i]))
+        out[i] = running
+    return [float(x) for x in out]
 
 
 def fmt_test(t: dict) -> str:
@@ -269,20 +299,20 @@ def findings_fleets(t3: dict, t4: dict, t5: dict, budget: P.Budget) -> list[tupl
         out.append(("Sensing dominates: D3 teams > D2 teams > D1 teams (MAPPO)", v, e))
     mixed = [t for t in t5 if len(set(t.split(","))) > 1 and len(t.split(",")) == 3]
     if mixed and all(h in t5 and t5[h]["mappo"] is not None for h in homo):
-        rows, synergy, worse = [], 0, 0
+        tests = {}
         for t in mixed:
             if t5[t]["mappo"] is None:
                 continue
-            members = [t5[f"{m},{m},{m}"]["mappo"]["total_reward"].mean() for m in t.split(",")]
-            x = t5[t]["mappo"]["total_reward"].astype(float)
-            p = float(stats.ttest_1samp(x, np.mean(members)).pvalue) if len(x) > 1 else 1.0
-            d = float(x.mean() - np.mean(members))
-            synergy += p < ALPHA and d > 0
-            worse += p < ALPHA and d < 0
-            rows.append(f"{t} {d:+.3f} (p={p:.2g})")
+            members = [t5[f"{m},{m},{m}"]["mappo"]["total_reward"] for m in t.split(",")]
+            tests[t] = contrast([t5[t]["mappo"]["total_reward"], *members], [1.0] + [-1.0 / len(members)] * 3)
+        adjusted = holm([c["p"] for c in tests.values()])
+        synergy = sum(p < ALPHA and c["diff"] > 0 for c, p in zip(tests.values(), adjusted, strict=True))
+        rows = [f"{t} {c['diff']:+.3f} (95 % CI {c['low']:+.3f}..{c['high']:+.3f}; Holm p={p:.2g})"
+                for (t, c), p in zip(tests.items(), adjusted, strict=True)]
         out.append(("Mixed teams show no synergy: their reward is not above the mean of their members' homogeneous "
                     "teams (MAPPO)", _verdict(False if synergy else True if rows else None),
-                    "mixed team minus the mean of its members' homogeneous teams (one-sample t): " + ", ".join(rows)))
+                    "mixed team minus the mean of its members' homogeneous teams (Welch t of the contrast, Holm over "
+                    f"{len(rows)} teams; holds when no team is significantly above): " + ", ".join(rows)))
     return out
 
 
