@@ -275,3 +275,17 @@ def test_holm_adjusts_in_the_given_order():
     assert report.holm([0.01, 0.04, 0.03]) == pytest.approx([0.03, 0.06, 0.06])
     assert report.holm([0.5]) == [0.5]
     assert report.holm([0.6, 0.01]) == pytest.approx([0.6, 0.02])
+
+
+def test_the_cell_times_table_counts_done_and_missing_cells(tmp_path):
+    for name, seconds in (("synthetic/train/sac/crw/s1", 1200.0), ("synthetic/train/sac/ee/s1", 1800.0),
+                          ("synthetic/eval/sac/crw/s1", 36.0)):
+        (tmp_path / "cells" / name).mkdir(parents=True)
+        (tmp_path / "cells" / name / "result.json").write_text(json.dumps({"seconds": seconds, "data": {}}))
+    planned = ["synthetic/train/sac/crw/s1", "synthetic/train/sac/ee/s1", "synthetic/train/sac/poi/s1",
+               "synthetic/eval/sac/crw/s1", "figures/pareto"]
+    rows = report.cell_times(report.Results(tmp_path), planned).splitlines()[2:]
+    assert rows == ["| `synthetic/train/sac` | 3 | 2 | 25.0 min | 0.83 | 1 |",  # median of 20 and 30 min
+                    "| `synthetic/eval/sac` | 1 | 1 | 36 s | 0.01 | 0 |",  # 36 / 3600
+                    "| `figures/pareto` | 1 | 0 |  | 0.00 | 1 |",
+                    "| all | 5 | 3 | | 0.84 | 2 |"]  # 3036 s

@@ -54,6 +54,7 @@ def main(argv: list[str] | None = None) -> None:
     if "transfer" in experiments and not data:
         print(f"transfer: skipped, no processed dataset under {P.PROCESSED}/ (a folder with ingest.json); make one "
               f"with python -m wildsim.data.ingest <csv> --out {P.PROCESSED}/<name> (docs/real-tracks.md)")
+    planned = [c.name for c in cells]
     if args.only:
         cells = needed(cells, args.only)
     if args.workers is not None and args.workers < 1:
@@ -80,7 +81,7 @@ def main(argv: list[str] | None = None) -> None:
     finally:
         engine.close()
     command = cli.command_line("wildsim.eval.paper", argv)
-    path = report.write(out, args.budget, experiments, outcome, time.perf_counter() - t0, command, data)
+    path = report.write(out, args.budget, experiments, outcome, time.perf_counter() - t0, command, data, planned)
     print(f"{len(outcome.done)} cells run, {len(outcome.skipped)} reused, {len(outcome.failed)} failed; wrote {path}")
     for name, err in outcome.failed.items():
         print(f"  failed: {name}: {err} (see {out}/cells/{name}/error.txt)")

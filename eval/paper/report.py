@@ -517,9 +517,34 @@ def findings_transfer(frames: dict[str, dict], t8: dict, budget: P.Budget) -> li
 # The report
 
 
+def cell_times(res: Results, planned: list[str]) -> str:
+    """The cells of the budget's plan (``planned``, names) by group (``synthetic/train/sac``, ``transfer/fit``, ...):
+    how many are done, their median and total wall-clock (each cell ran on one core), and how many are missing."""
+    groups: dict[str, dict] = {}
+    for name in planned:
+        parts = name.split("/")
+        key = "/".join(parts[:3] if parts[1] in ("train", "eval") else parts[:2])
+        g = groups.setdefault(key, {"planned": 0, "seconds": []})
+        g["planned"] += 1
+        if res.has(name):
+            g["seconds"].append(json.loads((res.store.folder(name) / "result.json").read_text())["seconds"])
+    lines = ["| cells | planned | done | median per cell | CPU-hours done | missing |", "|---|---|---|---|---|---|"]
+    for key, g in groups.items():
+        sec = g["seconds"]
+        m = float(np.median(sec)) if sec else 0.0
+        med = "" if not sec else f"{m / 60:.1f} min" if m >= 60 else f"{m:.0f} s"
+        lines.append(f"| `{key}` | {g['planned']} | {len(sec)} | {med} | {sum(sec) / 3600:.2f} | "
+                     f"{g['planned'] - len(sec)} |")
+    done = sum(len(g["seconds"]) for g in groups.values())
+    total = sum(sum(g["seconds"]) for g in groups.values()) / 3600
+    lines.append(f"| all | {len(planned)} | {done} | | {total:.2f} | {len(planned) - done} |")
+    return "\n".join(lines)
+
+
 def write(out: Path, budget: str, experiments: tuple[str, ...], outcome, wall_s: float, command: str,
-          data: list | None = None) -> Path:
-    """Write ``tables/``, ``figures/`` and ``REPORT.md`` under ``out``; returns the report's path."""
+          data: list | None = None, planned: list[str] | None = None) -> Path:
+    """Write ``tables/``, ``figures/`` and ``REPORT.md`` under ``out``; returns the report's path. ``planned``: the
+    names of every cell of the budget's plan for these experiments (a ``--only`` run's report says what is missing)."""
     b = P.BUDGETS[budget]
     res = Results(out)
     (out / "tables").mkdir(parents=True, exist_ok=True)
@@ -593,6 +618,11 @@ def write(out: Path, budget: str, experiments: tuple[str, ...], outcome, wall_s:
         lines += ["", f"## {title}", "", f"[`{path}`]({path})", "", text]
     if figures:
         lines += ["", "## Figures", ""] + [f"![{f}](figures/{f})" for f in figures]
+    if planned:
+        lines += ["", "## Cells: done, missing, time", "",
+                  "Every cell of this budget's plan for these experiments, by group; a cell's time is its own "
+                  "wall-clock on one worker process (one core), while other cells and work shared the machine.", "",
+                  cell_times(res, planned)]
     report = out / "REPORT.md"
     files.write_text(report, "\n".join(lines) + "\n")
     files.write_text(out / "findings.json", json.dumps(
