@@ -380,7 +380,7 @@ def main(argv: list[str] | None = None) -> None:
         summaries, ends = evaluate(args.policy, preset, behaviours, args.episodes, args.seed, out,
                                    overrides, args.baseline_params, invocation=invocation)
     except (ConfigError, DataError) as e:
-        raise SystemExit(f"config error: {e}") from e
+        raise cli.UserError(f"config error: {e}") from e
     table = format_table(summaries, table_metrics(resolve(preset, behaviour=behaviours[0], **overrides)))
     table += "\n\n" + endings_line(ends)
     header = (f"{args.policy} on {preset}, {args.episodes} episodes per behaviour (seeds {args.seed}.."

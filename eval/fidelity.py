@@ -381,7 +381,7 @@ def main(argv: list[str] | None = None) -> dict:
         return run(args.policy, preset, args.behaviour, args.episodes, args.seed, overrides,
                    args.out or files.fresh_folder("fidelity"), args.threads, invocation)
     except ConfigError as e:
-        raise SystemExit(f"config error: {e}") from e
+        raise cli.UserError(f"config error: {e}") from e
 
 
 if __name__ == "__main__":

@@ -60,7 +60,7 @@ def main(argv: list[str] | None = None) -> None:
         overrides = parse_overrides(args.set)
         resolve("paper-single", behaviour="crw", **overrides)  # a bad override stops here, before any work
     except ConfigError as e:
-        raise SystemExit(f"config error: {e}") from e
+        raise cli.UserError(f"config error: {e}") from e
     t0 = time.perf_counter()
     summaries, _ = evaluate("baseline", "paper-single", list(animals.synthetic()), args.episodes, 42, args.out,
                             overrides, invocation=invocation)

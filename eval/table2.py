@@ -83,7 +83,7 @@ def main(argv: list[str] | None = None) -> None:
         overrides = parse_overrides(args.set)
         resolve("paper-single", behaviour=behaviours[0], **overrides)  # a bad override stops here, before training
     except ConfigError as e:
-        raise SystemExit(f"config error: {e}") from e
+        raise cli.UserError(f"config error: {e}") from e
     budgets = parse_budgets(args.budget, DEFAULT_BUDGETS, "--budget")
     runs = args.runs_out
     runs.mkdir(parents=True, exist_ok=True)

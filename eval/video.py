@@ -114,7 +114,7 @@ def main(argv: list[str] | None = None) -> Path:
         overrides["fidelity"] = args.fidelity
         cfg = resolve(preset, behaviour=behaviour, **overrides)
     except ConfigError as e:
-        raise SystemExit(f"config error: {e}") from e
+        raise cli.UserError(f"config error: {e}") from e
     policy = load_policy(args.policy, cfg)
     closeup = args.fidelity == "dynamic" if args.closeup is None else args.closeup
     t0 = time.perf_counter()

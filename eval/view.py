@@ -49,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
         overrides["fidelity"] = args.fidelity
         cfg = resolve(preset, behaviour=args.behaviour, **overrides)
     except ConfigError as e:
-        raise SystemExit(f"config error: {e}") from e
+        raise cli.UserError(f"config error: {e}") from e
     if not 0 <= args.drone < cfg.n_drones:
         raise SystemExit(f"--drone {args.drone}: the fleet has {cfg.n_drones} drone(s)")
     try:

@@ -652,7 +652,7 @@ def run_main(train_fn, args: CommonArgs, command: str | None = None) -> Path:
     try:
         return train_fn(args)
     except ConfigError as e:
-        raise SystemExit(f"config error: {e}") from e
+        raise cli.UserError(f"config error: {e}") from e
     except TrainingDiverged as e:
         raise SystemExit(f"training diverged: {e}") from e
     except Interrupted as e:

@@ -307,7 +307,7 @@ def main(argv: list[str] | None = None) -> None:
     try:
         cfg = resolve(args.preset, behaviour=args.behaviour, **parse_overrides(args.set))
     except ConfigError as e:
-        raise SystemExit(f"config error: {e}") from e
+        raise cli.UserError(f"config error: {e}") from e
     with tqdm(total=len(grid_points()) * args.episodes, desc="grid", unit="ep") as bar:
         table = grid_search(cfg, args.episodes, args.seed, progress=bar.update)
     best = table.iloc[0]

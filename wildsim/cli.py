@@ -7,7 +7,8 @@ Errors. A bad value, file or checkpoint (``ValueError`` and its kinds: ``ConfigE
 ``CheckpointError``) or a failed read or write (``OSError``: a missing path, a full or read-only disk) prints
 ``error: <message>`` and exits with status 2; Ctrl-C exits with 130; anything else prints one line naming it as an
 internal error and exits with status 1. ``WILDSIM_DEBUG=1`` in the environment shows the full traceback instead.
-A bad flag is argparse's one-line ``error:`` and status 2.
+A bad flag is argparse's one-line ``error:`` and status 2, and so is a ``UserError`` (a bad value found after
+parsing, e.g. ``config error: seed: must be >= 0``).
 
 Parsers. Every tool parses with the standard library's ``argparse``, through ``parser`` (its help shows every
 default) and the ``add_*`` functions below, each of which adds one shared flag with its one meaning (the
@@ -42,11 +43,24 @@ from pathlib import Path
 DEBUG_VARIABLE = "WILDSIM_DEBUG"
 
 
+class UserError(SystemExit):
+    """A bad value the user gave, found after parsing (``raise UserError("config error: ...")``): through ``run``,
+    the message on stderr and exit status 2, as for a bad flag. It is a ``SystemExit`` carrying the message, so a
+    tool's ``main`` called from Python raises it with that text."""
+
+    def __init__(self, message: str):
+        super().__init__(message)
+        self.message = message
+
+
 def run(main: Callable[[list[str] | None], object], argv: list[str] | None = None) -> None:
     """Call ``main(argv)`` as a command-line entry point (see the module docstring); an ``int`` it returns is the
     exit status."""
     try:
         result = main(argv)
+    except UserError as e:
+        print(e.message, file=sys.stderr)
+        raise SystemExit(2) from None
     except SystemExit:
         raise
     except KeyboardInterrupt:
