@@ -47,6 +47,7 @@ def test_every_name_exists(scene):
         names.ANIMAL_BODY: OBJ.mjOBJ_BODY,
         names.ANIMAL_CENTER_SITE: OBJ.mjOBJ_SITE,
         names.ANIMAL_MARKER_GEOM: OBJ.mjOBJ_GEOM,
+        names.ANIMAL_SILHOUETTE_SITE: OBJ.mjOBJ_SITE,
     }
     world = {names.FLOOR_GEOM: OBJ.mjOBJ_GEOM, names.OVERVIEW_CAMERA: OBJ.mjOBJ_CAMERA}
     for name, obj in world.items():
@@ -67,8 +68,22 @@ def test_every_name_exists(scene):
         "DRONE_BODY", "FREE_JOINT", "GIMBAL_BODY", "GIMBAL_JOINT", "CAMERA", "DRONE_CENTER_SITE", "IMU_SITE",
         "ROTOR_SITES", "ROTOR_ACTUATORS", "GIMBAL_ACTUATOR", "DRAG_GEOM", "ANIMAL_BODY", "ANIMAL_CENTER_SITE",
         "ANIMAL_MARKER_GEOM", "GROUP_GROUND", "GROUP_OCCLUDER", "GROUP_ANIMAL", "GROUP_DRONE", "GROUP_VISUAL",
-        "GROUP_AERO", "LOS_GROUPS",
+        "GROUP_AERO", "LOS_GROUPS", "ANIMAL_SILHOUETTE_SITE", "TERRAIN_HFIELD", "TERRAIN_GEOM", "VEGETATION_MESH",
+        "VEGETATION_MATERIAL",
     }  # fmt: skip
+    # The terrain's names exist in a scene with terrain and vegetation (tests/test_terrain.py builds one).
+    from wildsim import terrain
+    from wildsim.config import resolve
+
+    cfg = resolve("paper-single", **{"terrain.enabled": True, "terrain.size_m": 100.0, "terrain.edge_m": 20.0,
+                                     "vegetation.tree_cover": 0.5, "vegetation.extent_m": 50.0})
+    ground = terrain.ground_of(cfg.terrain)
+    vegetation = terrain.vegetation_of(cfg.terrain, cfg.vegetation)
+    m, _ = compile_scene([90.0], ["mammal"], ground=ground, vegetation=vegetation)
+    for name, obj in ((names.TERRAIN_HFIELD, OBJ.mjOBJ_HFIELD), (names.TERRAIN_GEOM, OBJ.mjOBJ_GEOM),
+                      (names.VEGETATION_MESH, OBJ.mjOBJ_MESH), (names.VEGETATION_MESH, OBJ.mjOBJ_GEOM),
+                      (names.VEGETATION_MATERIAL, OBJ.mjOBJ_MATERIAL)):
+        assert _id(m, obj, name) >= 0, name
     public = {k for k in vars(names) if k.isupper() and not k.startswith("_")}
     assert public == checked
 

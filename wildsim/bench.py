@@ -3,6 +3,9 @@
 ``python -m wildsim.bench --fidelity dynamic`` benchmarks the dynamic fidelity (see ``dynamic``) into
 ``dynamic.json``; ``--soak`` measures memory over long runs (``wildsim.soak``) into ``soak.json``, each in a fresh
 ``outputs/bench/<time>/`` unless ``--out`` names the file (the committed ones: ``--out results/bench/NAME.json``).
+``--landscapes forest savanna`` measures the kinematic fidelity on those landscapes (terrain, vegetation, partial
+visibility: ``wildsim.config.LANDSCAPES``) against the flat world in alternating windows (``landscapes``), into
+``terrain.json``.
 (The learners' training benchmark is ``python -m train.bench``.)
 
 Measures env-steps per second of the batched simulator (single drone, CRW, uniform random actions,
@@ -23,7 +26,7 @@ import time
 import numpy as np
 
 from wildsim import cli, files
-from wildsim.config import FIDELITIES, parse_overrides, resolve
+from wildsim.config import FIDELITIES, LANDSCAPES, parse_overrides, resolve
 from wildsim.contract import ACTION_SIZE
 from wildsim.report import machine, utc_now, write_result
 from wildsim.rollout import Policy, Step, Stopwatch, unroll
@@ -105,6 +108,32 @@ def steps_per_second(n_envs: int, seconds: float, repeats: int, behaviour: str =
     return {"n_envs": n_envs, "behaviour": behaviour,
             "with_rays": record(True), "without_rays": record(False),
             "ratio_with_to_without": statistics.median(ratios)}
+
+
+def landscapes(n_envs: int, seconds: float, repeats: int, names: list[str], seed: int = 0,
+               overrides: dict | None = None, progress=None) -> dict:
+    """Kinematic env-steps/s (paper-single, CRW, uniform random actions, rays, auto-resets) on the flat world and on
+    each landscape of ``names``, in alternating windows so that all see the same load; medians, each landscape's
+    ratio to the flat median and the median of its per-round ratios, and the episodes each ended by collision."""
+    cfgs = {"flat": resolve("paper-single", **(overrides or {}))}
+    cfgs |= {name: resolve("paper-single", landscape=name, **(overrides or {})) for name in names}
+    sims = {key: Simulator(cfg, n_envs=n_envs, seed=seed) for key, cfg in cfgs.items()}
+    actions = np.random.default_rng(seed).uniform(-1.0, 1.0, (64, n_envs, 1, ACTION_SIZE))
+    rates, steps, resets = _alternate(sims, actions, seconds, repeats, progress)
+    flat = statistics.median(rates["flat"])
+    out = {"n_envs": n_envs, "worlds": []}
+    for key, sim in sims.items():
+        cfg = cfgs[key]
+        out["worlds"].append({
+            "world": key, "env_steps_per_s": statistics.median(rates[key]), "windows": rates[key],
+            "ratio_to_flat": statistics.median(rates[key]) / flat,
+            "median_round_ratio_to_flat": statistics.median(a / b for a, b in zip(rates[key], rates["flat"],
+                                                                                  strict=True)),
+            "env_steps": steps[key] * n_envs, "episodes_ended": resets[key],
+            "visibility_points": cfg.visibility.points, "trees": sim.vegetation.n_trees,
+            "shrubs": sim.vegetation.n - sim.vegetation.n_trees,
+            "terrain_grid": [sim.ground.n, sim.ground.n] if sim.ground.enabled else None})
+    return out
 
 
 def ray_rate(n_envs: int, seconds: float) -> dict:
@@ -203,7 +232,10 @@ def main(argv: list[str] | None = None) -> dict:
                          "(thread_counts in the JSON)")
     ap.add_argument("--seconds", type=float, default=1.0, help="length of one timed window")
     ap.add_argument("--repeats", type=int, default=15, help="timed windows per measurement (median reported)")
-    cli.add_out(ap, "JSON output path (default outputs/bench/<time>/{kinematic,dynamic,soak}.json)")
+    ap.add_argument("--landscapes", nargs="+", choices=sorted(LANDSCAPES), default=None, metavar="NAME",
+                    help="kinematic: measure these landscapes against the flat world, alternating windows "
+                         f"(terrain.json; {', '.join(sorted(LANDSCAPES))}; default envs 256)")
+    cli.add_out(ap, "JSON output path (default outputs/bench/<time>/{kinematic,dynamic,soak,terrain}.json)")
     ap.add_argument("--soak", action="store_true",
                     help="RSS over 10 M kinematic and 1 M dynamic env-steps and a full video render (wildsim.soak; "
                          "soak.json)")
@@ -224,6 +256,23 @@ def main(argv: list[str] | None = None) -> dict:
     def bar(windows: int):  # one bar over every timed window (stderr)
         return tqdm(total=windows, desc=f"bench {args.fidelity}", unit="window", dynamic_ncols=True)
 
+    if args.landscapes:
+        if args.fidelity != "kinematic":
+            ap.error("--landscapes: measures the kinematic fidelity")
+        result = {"benchmark": "wildsim.bench --landscapes " + " ".join(args.landscapes), "fidelity": "kinematic",
+                  "task": "paper-single (flat) and landscapes on it, CRW, uniform random actions, rays and "
+                          "auto-resets included", "machine": machine(), "time": utc_now(), "command": command,
+                  "load": os.getloadavg() if hasattr(os, "getloadavg") else None, "envs": []}
+        envs = args.envs or [256]
+        with bar(len(envs) * args.repeats * (1 + len(args.landscapes))) as b:
+            for n in envs:
+                r = landscapes(n, args.seconds, args.repeats, args.landscapes, overrides=parse_overrides(args.set),
+                               progress=b.update)
+                result["envs"].append(r)
+                b.write(f"n_envs={n:5d}: " + "; ".join(f"{w['world']} {w['env_steps_per_s']:10,.0f} env-steps/s "
+                                                       f"({w['ratio_to_flat']:.2f} of flat)" for w in r["worlds"]))
+        result["load_after"] = os.getloadavg() if hasattr(os, "getloadavg") else None
+        return write_result(args.out or files.fresh_folder("bench") / "terrain.json", result)
     if args.fidelity == "dynamic":
         out = args.out or files.fresh_folder("bench") / "dynamic.json"
         result = {"benchmark": "wildsim.bench --fidelity dynamic",

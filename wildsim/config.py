@@ -16,6 +16,7 @@ import math
 import os
 import types
 import typing
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -296,6 +297,112 @@ class WindConfig:
         _check(self.dryden_altitude > 0.0, "wind.dryden_altitude", "must be > 0")
 
 
+@dataclass(frozen=True)
+class TerrainConfig:
+    """The ground (``wildsim.terrain``, ``docs/terrain.md``): off, the paper's flat plane z = 0; on, a MuJoCo
+    heightfield of OpenSimplex noise, one per scene (every env and episode of a simulator shares it).
+
+    Height ``h(x, y) = amplitude_m * clip((v + 1) / 2, 0, 1) * w(x, y)`` with ``v`` the octave sum
+    ``sum_k 0.5^k n(2^k x / L, 2^k y / L) / sum_k 0.5^k`` (``octaves`` terms, ``L = wavelength_m``, OpenSimplex
+    seeded by ``seed``) and ``w`` a smoothstep window falling from 1 to 0 over the outer ``edge_m`` of the
+    square |x|, |y| <= ``size_m``, beyond which the ground is the flat plane z = 0.
+    """
+
+    enabled: bool = False
+    amplitude_m: float = 20.0  # m, the highest the hills rise above the flat base z = 0
+    wavelength_m: float = 300.0  # m, of the first octave
+    octaves: int = 3
+    seed: int = 0
+    size_m: float = 1500.0  # m, half-width of the heightfield square
+    grid_m: float = 10.0  # m, spacing of the heightfield's samples (MuJoCo interpolates on its triangles)
+    edge_m: float = 300.0  # m, width of the border over which the hills fall to the flat base
+
+    def validate(self) -> None:
+        _check(self.amplitude_m >= 0.0, "terrain.amplitude_m", f"must be >= 0, got {self.amplitude_m}")
+        _check(self.wavelength_m > 0.0, "terrain.wavelength_m", f"must be > 0, got {self.wavelength_m}")
+        _check(1 <= self.octaves <= 8, "terrain.octaves", f"must be in 1..8, got {self.octaves}")
+        _check(0 <= self.seed < 2**63, "terrain.seed", f"must be in [0, 2**63), got {self.seed}")
+        _check(self.grid_m > 0.0, "terrain.grid_m", f"must be > 0, got {self.grid_m}")
+        _check(self.size_m >= 2.0 * self.grid_m, "terrain.size_m", f"must be >= 2 grid_m, got {self.size_m}")
+        _check(2.0 * self.size_m / self.grid_m <= 4000, "terrain.grid_m",
+               f"at most 4000 samples per side: size_m {self.size_m} / grid_m {self.grid_m} is too fine")
+        _check(0.0 <= self.edge_m <= self.size_m, "terrain.edge_m", f"must be in [0, size_m], got {self.edge_m}")
+
+
+@dataclass(frozen=True)
+class VegetationConfig:
+    """Trees (trunk and canopy) and shrubs (``wildsim.terrain``, ``docs/terrain.md``), placed once per scene.
+
+    Candidate sites lie on a jittered square grid (``tree_spacing_m``, ``shrub_spacing_m``) over |x|, |y| <=
+    ``extent_m``; a site is kept with the probability of the density map ``clip(cover + contrast n(x / L, y / L),
+    0, 1)`` (``n`` OpenSimplex seeded by ``terrain.seed + 1``, ``L = wavelength_m``). Sizes vary uniformly by
+    +-``size_jitter`` around the nominal ones. Trees: a cylinder trunk from the ground up into an ellipsoid canopy
+    of horizontal radius ``canopy_radius_m`` and half-height ``canopy_half_height_m`` whose bottom is
+    ``trunk_height_m`` above the ground; shrubs: ellipsoids resting on the ground.
+    """
+
+    tree_cover: float = 0.0  # mean keep probability of a tree site (0: no trees)
+    shrub_cover: float = 0.0  # likewise, shrubs
+    contrast: float = 0.6  # how strongly the density map varies (clearings and thickets)
+    wavelength_m: float = 150.0  # m, of the density map
+    extent_m: float = 700.0  # m, half-width of the square vegetation is placed in
+    tree_spacing_m: float = 12.0  # m, candidate tree sites
+    shrub_spacing_m: float = 10.0  # m, candidate shrub sites
+    trunk_radius_m: float = 0.3
+    trunk_height_m: float = 5.0  # m, ground to the canopy's bottom
+    canopy_radius_m: float = 4.0
+    canopy_half_height_m: float = 3.0
+    shrub_radius_m: float = 1.2
+    shrub_half_height_m: float = 0.8
+    size_jitter: float = 0.2  # relative, uniform
+
+    @property
+    def enabled(self) -> bool:
+        return self.tree_cover > 0.0 or self.shrub_cover > 0.0
+
+    def validate(self) -> None:
+        for name in ("tree_cover", "shrub_cover"):
+            _check(0.0 <= getattr(self, name) <= 1.0, f"vegetation.{name}", f"must be in [0, 1], got "
+                   f"{getattr(self, name)}")
+        _check(self.contrast >= 0.0, "vegetation.contrast", f"must be >= 0, got {self.contrast}")
+        for name in ("wavelength_m", "extent_m", "tree_spacing_m", "shrub_spacing_m", "trunk_radius_m",
+                     "trunk_height_m", "canopy_radius_m", "canopy_half_height_m", "shrub_radius_m",
+                     "shrub_half_height_m"):
+            _check(getattr(self, name) > 0.0, f"vegetation.{name}", f"must be > 0, got {getattr(self, name)}")
+        for name, spacing in (("tree_spacing_m", self.tree_spacing_m), ("shrub_spacing_m", self.shrub_spacing_m)):
+            _check((2.0 * self.extent_m / spacing) ** 2 <= 250_000, f"vegetation.{name}",
+                   f"at most 250,000 candidate sites: extent_m {self.extent_m} / {name} {spacing} is too fine")
+        _check(0.0 <= self.size_jitter < 1.0, "vegetation.size_jitter", f"must be in [0, 1), got {self.size_jitter}")
+
+
+VISIBILITY_SCORES = ("visible", "fraction")
+
+
+@dataclass(frozen=True)
+class VisibilityConfig:
+    """Partial visibility (``wildsim.sensing``, ``docs/terrain.md``).
+
+    ``points`` line-of-sight rays per drone-animal pair: 1, the paper's one ray to the animal (to its ground point
+    on flat ground, its centre site on terrain); more, the centre and ``points - 1`` points evenly round a ring of
+    the animal's silhouette radius (its MJCF site ``silhouette``) facing the drone. The visible fraction is the
+    share of rays that reach their point (0 outside the field of view or range); the animal counts as visible
+    (memory, lost counter, reward's visibility) when its fraction exceeds ``min_fraction``. ``score``: how the
+    reward's distance term and the distance metric use it: ``visible`` (the paper's 0/1) or ``fraction`` (scaled
+    by the visible fraction).
+    """
+
+    points: int = 1
+    min_fraction: float = 0.0
+    score: str = "visible"
+
+    def validate(self) -> None:
+        _check(1 <= self.points <= 64, "visibility.points", f"must be in 1..64, got {self.points}")
+        _check(0.0 <= self.min_fraction < 1.0, "visibility.min_fraction",
+               f"must be in [0, 1), got {self.min_fraction}")
+        _check(self.score in VISIBILITY_SCORES, "visibility.score",
+               f"must be one of {VISIBILITY_SCORES}, got {self.score!r}")
+
+
 FIDELITIES = ("kinematic", "dynamic")
 
 
@@ -463,6 +570,10 @@ class EnvConfig:
     fidelity: str = "kinematic"  # kinematic (the paper's holonomic drone) | dynamic (MuJoCo quadrotor, ``dynamics``)
     dynamics: DynamicsConfig = DynamicsConfig()
     line_of_sight: bool = True  # MuJoCo rays; False = the paper's purely geometric visibility
+    terrain: TerrainConfig = TerrainConfig()  # off: the paper's flat plane
+    vegetation: VegetationConfig = VegetationConfig()  # off: the paper's bare world
+    visibility: VisibilityConfig = VisibilityConfig()  # the paper's: one ray, 0/1
+    landscape: str | None = None  # the named landscape (``LANDSCAPES``) applied, if any (a record)
     occluders: tuple = ()  # wildsim.scene.Occluder boxes that block line of sight (default: none)
     # MuJoCo batch threads for the rays and dynamic physics: None (default) for the dynamic physics all CPUs for
     # batches of at least AUTO_THREADS_MIN_SIMS simulations, else 1 (``mujoco_threads``), for the rays 1; 1: the
@@ -495,8 +606,11 @@ class EnvConfig:
             _check(len(flight) == 1, "team_assignment",
                    "random teams deal sensing and speed; their drone types must share z_min, z_max and yaw_rate")
         for part in (self.world, self.resources, self.movement, self.disturbance, self.response, self.wind,
-                     self.reward, self.observation, self.dynamics, self.replay):
+                     self.reward, self.observation, self.dynamics, self.replay, self.terrain, self.vegetation,
+                     self.visibility):
             part.validate()
+        _check(self.visibility.points == 1 or self.line_of_sight, "visibility.points",
+               "more than 1 needs line_of_sight (the rays are what it counts)")
         _animal_models().get(self.movement.behaviour).validate(self)
         return self
 
@@ -601,7 +715,35 @@ def _paper_multi() -> EnvConfig:
     )
 
 
-PRESETS = {"paper-single": _paper_single, "paper-multi": _paper_multi}
+# Landscapes: terrain, vegetation and visibility on top of any preset (``resolve(preset, landscape=NAME)``, CLI
+# ``--set landscape=NAME``); plain data, so a landscape can never run code. docs/terrain.md describes them.
+LANDSCAPES: dict[str, dict[str, Any]] = {
+    "forest": {"terrain.enabled": True, "terrain.amplitude_m": 35.0, "terrain.wavelength_m": 350.0,
+               "vegetation.tree_cover": 0.55, "vegetation.shrub_cover": 0.25, "vegetation.contrast": 0.6,
+               "visibility.points": 5},
+    "savanna": {"terrain.enabled": True, "terrain.amplitude_m": 8.0, "terrain.wavelength_m": 600.0,
+                "terrain.octaves": 2, "vegetation.tree_cover": 0.06, "vegetation.shrub_cover": 0.08,
+                "vegetation.contrast": 0.8, "vegetation.tree_spacing_m": 20.0, "vegetation.canopy_radius_m": 5.0,
+                "vegetation.canopy_half_height_m": 2.0, "vegetation.trunk_height_m": 3.0,
+                "visibility.points": 5},
+}
+
+
+def _landscape(name: str, base: Callable[[], EnvConfig]) -> Callable[[], EnvConfig]:
+    return lambda: apply_landscape(base(), name)
+
+
+def apply_landscape(cfg: EnvConfig, name: str) -> EnvConfig:
+    """``cfg`` with the landscape ``name`` (``LANDSCAPES``) applied; ``ConfigError`` for an unknown one."""
+    if name not in LANDSCAPES:
+        hint = difflib.get_close_matches(str(name), list(LANDSCAPES), n=1)
+        raise ConfigError(f"landscape: unknown landscape {name!r}; landscapes: {tuple(LANDSCAPES)}"
+                          + (f"; did you mean {hint[0]!r}?" if hint else ""))
+    return dataclasses.replace(override(cfg, LANDSCAPES[name]), landscape=name)
+
+
+PRESETS = {"paper-single": _paper_single, "paper-multi": _paper_multi,
+           "forest": _landscape("forest", _paper_single), "savanna": _landscape("savanna", _paper_single)}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -793,6 +935,11 @@ def resolve(preset: str | EnvConfig = "paper-single", **overrides: Any) -> EnvCo
                               + (f"; did you mean {hint[0]!r}?" if hint else ""))
         cfg = PRESETS[preset]()
     species = overrides.pop("species", None)
+    landscape = overrides.pop("landscape", None)
+    if landscape is not None:  # first, so that the other overrides can adjust it
+        if not isinstance(landscape, str):
+            raise ConfigError(f"landscape: expected a landscape name {tuple(LANDSCAPES)}, got {landscape!r}")
+        cfg = apply_landscape(cfg, landscape)
     for raw_key, value in overrides.items():
         key = ALIASES.get(raw_key, raw_key.replace("__", "."))
         if key == "drones":

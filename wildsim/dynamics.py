@@ -37,7 +37,7 @@ from wildsim import control, names, scene
 from wildsim.config import EnvConfig, mujoco_threads
 from wildsim.geometry import camera_axes, paper_axes_from_mujoco, yaw_quat
 from wildsim.quadrotor import PhysicsError, read_airframe
-from wildsim.terrain import ground_height
+from wildsim.terrain import ground_of
 
 _INSTABILITY = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
                                  mujoco.mjtWarning.mjWARN_BADQPOS)]
@@ -101,6 +101,7 @@ class DynamicFlight:
         self.n_control = self.substeps // dyn.control_every
         self.dt_control = m.opt.timestep * dyn.control_every
         self.z_floor = (z_min + dyn.floor_margin).reshape(-1)
+        self.ground = ground_of(cfg.terrain)
         self.z_ceiling = z_max.reshape(-1)
         self.yaw_rate = yaw_rate
         self.fail_cos = float(np.cos(np.radians(dyn.fail_tilt_deg)))
@@ -202,7 +203,7 @@ class DynamicFlight:
             air = np.einsum("nji,nj->ni", rot, vel - air_wind)  # airspeed in body axes
             f_body = -drag * np.sqrt(np.einsum("ni,ni->n", air, air))[:, None] * air
             self.xfrc[:, self._bodies, :3] = np.einsum("nij,nj->ni", rot, f_body).reshape(e, d, 3)
-            ground = ground_height(pos[:, :2])  # (N,) m: the floor and ceiling are heights above it
+            ground = self.ground.height(pos[:, :2])  # (N,) m: the floor and ceiling are heights above it
             cmd[:, 2], lim = control.altitude_limit(v_cmd[:, 2], pos[:, 2], ground + self.z_floor,
                                                     ground + self.z_ceiling, dyn.altitude_gain)
             alt_sat |= lim

@@ -18,7 +18,7 @@ from wildsim import fleet_metrics as fm
 from wildsim import movement as mv
 from wildsim.geometry import mean1
 
-TERMINATION_REASONS = ("running", "lost", "hard", "time_limit", "physics_failure")
+TERMINATION_REASONS = ("running", "lost", "hard", "time_limit", "physics_failure", "collision")
 """``info["episode"]["reason"]`` is an index into this tuple."""
 REASON = {name: code for code, name in enumerate(TERMINATION_REASONS)}
 """Termination reason name -> its code."""
@@ -30,11 +30,15 @@ SUMS = ("reward", "distance_reward", "disturbance_penalty", "steps")  # columns 
 RESPONSE_NAMES = ("calm", "avoid", "flee")  # record keys of the ``RESPONSES`` fractions (``calm_a0``: animal 0)
 
 
-def termination_reason(lost: np.ndarray, hard: np.ndarray, failed: np.ndarray) -> np.ndarray:
-    """(k,) reason codes of k finished episodes from their (k,) flags; neither flag set: the time limit.
-    A physics failure wins over a lost target, which wins over a hard safety violation."""
-    return np.where(failed, REASON["physics_failure"],
-                    np.where(lost, REASON["lost"], np.where(hard, REASON["hard"], REASON["time_limit"])))
+def termination_reason(lost: np.ndarray, hard: np.ndarray, failed: np.ndarray, collided: np.ndarray | None = None
+                       ) -> np.ndarray:
+    """(k,) reason codes of k finished episodes from their (k,) flags; no flag set: the time limit.
+    A physics failure wins over a collision with the ground or vegetation (``collided``, None: none), which wins
+    over a lost target, which wins over a hard safety violation."""
+    code = np.where(lost, REASON["lost"], np.where(hard, REASON["hard"], REASON["time_limit"]))
+    if collided is not None:
+        code = np.where(collided, REASON["collision"], code)
+    return np.where(failed, REASON["physics_failure"], code)
 
 
 def named(records: dict) -> dict:
@@ -68,15 +72,21 @@ class EpisodeStats:
         self.sums = np.zeros((n_envs, len(SUMS)))
         self.response_steps = np.zeros((n_envs, n_animals, len(RESPONSES)))
         self.fleet = np.zeros((n_envs, d + 1))
+        self.visible = np.zeros(n_envs)  # sum over steps of the mean over drones of the target's visible fraction
+        self.partial = False  # set by the first ``add`` with fractions: records gain ``visible_fraction``
         self._codes = np.array(RESPONSES)
         self.team = np.tile(np.arange(d), (n_envs, 1)) if team is None else team
         self._type_names = tuple(dict.fromkeys(drone_types))  # distinct, in config order
         self._type_of = np.array([self._type_names.index(t) for t in drone_types])  # config drone -> its name
 
     def add(self, rew: np.ndarray, metric: np.ndarray, d_bar: np.ndarray, response: np.ndarray, dist: np.ndarray,
-            dpos: np.ndarray, apos: np.ndarray) -> None:
+            dpos: np.ndarray, apos: np.ndarray, tfrac: np.ndarray | None = None) -> None:
         """Count one step: (E,) reward, distance metric and D_bar, (E, A) animal response codes, (E, D, A)
-        drone-animal distances m, (E, D, 3) drone and (E, A, 3) animal positions, world frame m."""
+        drone-animal distances m, (E, D, 3) drone and (E, A, 3) animal positions, world frame m, and (E, D) the
+        visible fraction of each drone's target (None: the paper's visibility, not recorded)."""
+        if tfrac is not None:
+            self.partial = True
+            self.visible += tfrac.mean(axis=1)
         st = self.sums
         st[:, 0] += rew
         st[:, 1] += metric
@@ -94,7 +104,8 @@ class EpisodeStats:
         Besides the paper's single-drone metrics: ``distance_m`` (mean over steps and drones of the drone-to-target
         distance, m), ``distance_m_<type>`` (the same over the drones of each type), ``angular_separation`` (mean
         over steps of the uniformity score; NaN with one drone) and each animal's ``calm_a<j>``, ``avoid_a<j>``,
-        ``flee_a<j>`` (fractions of steps)."""
+        ``flee_a<j>`` (fractions of steps); with partial visibility ``visible_fraction`` (mean over steps and
+        drones of the target's visible fraction, 0 out of view)."""
         st = self.sums[ids]
         steps = st[:, 3]
         resp = mean1(self.response_steps[ids])  # (k, 3) mean over animals of steps in each state
@@ -115,6 +126,8 @@ class EpisodeStats:
             mine = kind == i  # every type of the config flies in every episode (a deal is a permutation)
             out[f"distance_m_{name}"] = np.where(mine, dist, 0.0).sum(axis=1) / mine.sum(axis=1)
         out["angular_separation"] = self.fleet[ids, d] / steps if d > 1 else np.full(len(ids), np.nan)
+        if self.partial:
+            out["visible_fraction"] = self.visible[ids] / steps
         per_animal = self.response_steps[ids] / steps[:, None, None]  # (k, A, 3)
         for j in range(per_animal.shape[1]):
             out.update({f"{name}_a{j}": per_animal[:, j, s] for s, name in enumerate(RESPONSE_NAMES)})
@@ -125,3 +138,4 @@ class EpisodeStats:
         self.sums[ids] = 0.0
         self.response_steps[ids] = 0.0
         self.fleet[ids] = 0.0
+        self.visible[ids] = 0.0

@@ -9,7 +9,7 @@ import numpy as np
 
 from wildsim.config import EnvConfig
 from wildsim.geometry import camera_axes, yaw_quat
-from wildsim.terrain import ground_height
+from wildsim.terrain import ground_of
 
 
 class KinematicFlight:
@@ -27,6 +27,7 @@ class KinematicFlight:
         n_drones = cfg.n_drones
         self.dt, self.pitch = cfg.world.dt, pitch
         self.z_min, self.z_max, self.yaw_rate = z_min, z_max, yaw_rate
+        self.ground = ground_of(cfg.terrain)
         self._no_failure = np.zeros(n_envs, bool)
         self._no_failure.flags.writeable = False
         self._no_saturation = np.zeros((n_envs, n_drones), bool)
@@ -39,7 +40,7 @@ class KinematicFlight:
         v_cmd = speed[..., None] * u
         new_pos = dr.pos + (v_cmd + wind[:, None, :]) * self.dt
         z = new_pos[..., 2]
-        ground = ground_height(new_pos[..., :2])  # (E, D) m
+        ground = self.ground.height(new_pos[..., :2])  # (E, D) m
         clamped = np.minimum(np.maximum(z, ground + self.z_min), ground + self.z_max)
         saturated = clamped != z
         new_pos[..., 2] = clamped

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from wildsim.terrain import ground_height
+from wildsim.terrain import FLAT, Ground
 
 if TYPE_CHECKING:  # annotations only
     from wildsim.config import Kernel
@@ -230,12 +230,13 @@ def update_poi(st: AnimalState, pois: np.ndarray, encounter: np.ndarray, disturb
     return np.where(toward[..., None], to / np.where(toward, dist, 1.0)[..., None], 0.0)
 
 
-def reflect(an: AnimalState, bound: float) -> None:
-    """Reflect animals (in place) that left the square |x|, |y| <= ``bound`` m back inside, heading mirrored."""
+def reflect(an: AnimalState, bound: float, ground: Ground = FLAT) -> None:
+    """Reflect animals (in place) that left the square |x|, |y| <= ``bound`` m back inside, heading mirrored, onto
+    ``ground``."""
     for k in (0, 1):
         over = np.abs(an.pos[..., k]) > bound
         if over.any():
             x = an.pos[..., k]
             an.pos[..., k] = np.where(over, np.sign(x) * (2 * bound - np.abs(x)), x)
             an.heading[..., k] = np.where(over, -an.heading[..., k], an.heading[..., k])
-            an.pos[..., 2] = ground_height(an.pos[..., :2])
+            an.pos[..., 2] = ground.height(an.pos[..., :2])

@@ -16,6 +16,10 @@ ANIMAL_XML = {"mammal": "mammal.xml", "bird": "bird.xml"}
 # Scene-level elements (scene.xml).
 FLOOR_GEOM = "floor"
 OVERVIEW_CAMERA = "overview"
+TERRAIN_HFIELD = "terrain"  # the heightfield asset (terrain on; wildsim.terrain)
+TERRAIN_GEOM = "terrain"  # its geom, GROUP_OCCLUDER
+VEGETATION_MESH = "vegetation"  # canopies, trunks and shrubs: one mesh (asset and geom), GROUP_OCCLUDER
+VEGETATION_MATERIAL = "vegetation"  # its two-colour texture (foliage, bark), chosen per vertex
 
 # Elements inside quadrotor.xml (before prefixing).
 DRONE_BODY = "drone"  # the airframe; mocap in kinematic fidelity
@@ -33,6 +37,7 @@ DRAG_GEOM = "drag"  # the fluid-model ellipsoid (hidden, massless)
 # Elements inside mammal.xml / bird.xml (before prefixing).
 ANIMAL_BODY = "animal"  # mocap in every fidelity (animals are task logic, not physics)
 ANIMAL_CENTER_SITE = "center"
+ANIMAL_SILHOUETTE_SITE = "silhouette"  # at the centre; its size is the ring radius of the visibility points
 ANIMAL_MARKER_GEOM = "marker"  # GROUP_VISUAL disc on the ground; recoloured via model.geom_rgba
 
 # Geom groups (MuJoCo has 6). Line-of-sight rays include only LOS_GROUPS.

@@ -11,7 +11,7 @@ import numpy as np
 from wildsim.config import ObservationConfig
 from wildsim.geometry import norm
 from wildsim.sensing import View
-from wildsim.terrain import ground_height
+from wildsim.terrain import FLAT, Ground
 
 DRONE_FEATURES = ("view_x", "view_y", "view_z", "altitude", "alpha", "range", "hfov", "vfov")
 OTHER_FEATURES = ("rel_x", "rel_y", "rel_z", "rel_norm")
@@ -42,7 +42,8 @@ class ObsLayout:
                                                       this drone's camera axes (x view, y left, z up),
                                                       / ``observation.other_drone_scale`` (60 m)
     8 + 4 k + 3                   rel_norm            norm of that vector (same scale)
-    o + 12 j + 0                  visible             animal j seen this step (0/1); o = 8 + 4 (D - 1)
+    o + 12 j + 0                  visible             visible fraction of animal j this step, in [0, 1]: 0/1 with
+                                                      the paper's one ray (``cfg.visibility``); o = 8 + 4 (D - 1)
     o + 12 j + 1                  distance            distance / view range, m / m (1 if not visible)
     o + 12 j + 2                  v_angle             vertical angle in the camera / (vfov / 2), rad / rad (0 if not)
     o + 12 j + 3                  h_angle             horizontal angle in the camera / (hfov / 2) (0 if not visible)
@@ -131,17 +132,19 @@ def remember(vw: View, vis: np.ndarray, half_hfov: np.ndarray, half_vfov: np.nda
 
 def write_changing(out: np.ndarray, lay: ObsLayout, pos: np.ndarray, axes: np.ndarray, avel: np.ndarray,
                    vis: np.ndarray, dnorm: np.ndarray, v_norm: np.ndarray, h_norm: np.ndarray, seen: np.ndarray,
-                   since: np.ndarray, z_max: np.ndarray, scales: ObservationConfig) -> None:
+                   since: np.ndarray, z_max: np.ndarray, scales: ObservationConfig, ground: Ground = FLAT,
+                   fraction: np.ndarray | None = None) -> None:
     """Write the changing features of observation rows ``out`` (n, D, obs) float64.
 
     Args:
       pos: (n, D, 3) drone positions, world frame, m. axes: (n, D, 3, 3) camera axes (rows), world frame.
       avel: (n, A, 3) animal velocities, world frame, m/s. vis, dnorm, v_norm, h_norm, seen, since: as returned by
-        ``remember``. z_max: (n, D) m. scales: the observation config.
+        ``remember``. z_max: (n, D) m. scales: the observation config. ground: the altitude is above it.
+      fraction: (n, D, A) visible fractions in [0, 1] for the ``visible`` feature (None: ``vis`` as 0/1).
     """
     n, d, a = pos.shape[0], lay.n_drones, lay.n_animals
     out[..., lay.VIEW] = axes[..., 0, :]
-    out[..., lay.ALTITUDE] = (pos[..., 2] - ground_height(pos[..., :2])) / z_max  # altitude above ground
+    out[..., lay.ALTITUDE] = (pos[..., 2] - ground.height(pos[..., :2])) / z_max  # altitude above ground
     if d > 1:
         rel = pos[:, None, :, :] - pos[:, :, None, :]  # (n, D, D, 3): [i, k] = pos_k - pos_i, world frame
         rc = np.einsum("nimj,nikj->nikm", axes, rel)  # (n, D, D, 3) in drone i camera axes
@@ -151,7 +154,7 @@ def write_changing(out: np.ndarray, lay: ObsLayout, pos: np.ndarray, axes: np.nd
         out[..., lay.others] = blk.reshape(n, d, -1)
     vcam = np.einsum("ndij,naj->ndai", axes, avel) / scales.animal_speed_scale  # (n, D, A, 3) camera axes
     blk = out[..., lay.animals].reshape(n, d, a, len(ANIMAL_FEATURES))  # a view: the slice is contiguous
-    blk[..., lay.VISIBLE] = vis
+    blk[..., lay.VISIBLE] = vis if fraction is None else fraction
     blk[..., lay.DISTANCE] = np.where(vis, dnorm, 1.0)
     blk[..., lay.V_ANGLE] = np.where(vis, v_norm, 0.0)
     blk[..., lay.H_ANGLE] = np.where(vis, h_norm, 0.0)

@@ -38,19 +38,26 @@ TERMS = ("trade", "align", "sep", "bonus", "speed", "yaw", "turn", "lost", "stat
 
 
 def reward_terms(vw: View, tvis: np.ndarray, d_total: np.ndarray, reversal: np.ndarray, dr: DroneState,
-                 an: mv.AnimalState, target: np.ndarray, c: FullShapeED, s_r: float, rc: RewardConfig):
+                 an: mv.AnimalState, target: np.ndarray, c: FullShapeED, s_r: float, rc: RewardConfig,
+                 tfrac: np.ndarray | None = None):
     """Every named term (E,), the paper's distance metric (E,), D_bar (E,) and the hard flag (E,) of one step.
 
     Args:
       vw: the (E, D, A) view. tvis: (E, D) does each drone see its target. d_total: (E, A) disturbance.
       reversal: (E, D) max(0, -<u_t, u_{t-1}>). dr, an: drone and animal states after the step.
       target: (D,) each drone's animal. c: (E, D) drone constants. s_r: the trade-off normaliser.
+      tfrac: (E, D) visible fraction of each drone's target, scaling the distance reward and metric
+        (``visibility.score = "fraction"``: ``r_dist = -1 + f (1 - d / R)`` where visible); None: the paper's 0/1.
     """
     di = np.arange(target.shape[0])
     tdist = vw.dist[:, di, target]  # (E, D) m to each drone's target
     tv_ = vw.v_angle[:, di, target] / c.half_vfov
     th_ = vw.h_angle[:, di, target] / c.half_hfov
     r_dist = reward.distance_reward(tvis, tdist, c.range)
+    closeness = 1.0 - tdist / c.range  # (E, D)
+    if tfrac is not None:
+        r_dist = np.where(tvis, tfrac * closeness - 1.0, r_dist)
+        closeness = tfrac * closeness
     d_bar = mean1(d_total)
     speed_frac = dr.speed / c.v_max
     p_speed, p_yaw, p_turn = reward.smoothness(speed_frac, np.abs(dr.theta) / c.theta_max, reversal, rc)
@@ -76,7 +83,7 @@ def reward_terms(vw: View, tvis: np.ndarray, d_total: np.ndarray, reversal: np.n
         hard = hard | np.any(dd < rc.hard_radius, axis=(1, 2))
         terms["sep"] = separation_term(dr.pos, an.pos, tvis, target, rc)
     terms["hard"] = hard.astype(np.float64)
-    metric = mean1(np.where(tvis, 1.0 - tdist / c.range, 0.0))
+    metric = mean1(np.where(tvis, closeness, 0.0))
     return terms, metric, d_bar, hard
 
 

@@ -123,12 +123,10 @@ class PositionRecords:
     def __call__(self, step: Step) -> None:
         live = ~self.ended & ~step.done
         if (step.t + 1) % self.every == 0 and live.any():
-            from wildsim.terrain import ground_height
-
             sim, ids = self.sim, np.nonzero(live)[0]
             pos = sim.drones.pos[ids]
             rel = heading_frame(pos, sim.animals.pos[ids], sim.animals.heading[ids], sim.target,
-                                ground_height(pos[..., :2]))
+                                sim.ground.height(pos[..., :2]))
             self._parts.append((ids, step.t + 1, rel, np.asarray(step.info["target_visible"])[ids].copy()))
         self.ended |= step.done
 

@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 
 from wildsim import config, names
+from wildsim.terrain import FLAT, HFIELD_BASE, MIN_ELEVATION, NO_VEGETATION, Ground, Vegetation, vegetation_mesh
 
 # The checkout's top-level assets/mjcf; installed from a wheel, wildsim/assets/mjcf (pyproject's package-dir).
 ASSETS_DIR = Path(__file__).resolve().parent / "assets" / "mjcf"
@@ -93,6 +94,8 @@ def build_spec(
     fidelity: str = "kinematic",
     world_xml: str = names.SCENE_XML,
     quadrotor_xml: str | Path | None = None,
+    ground: Ground = FLAT,
+    vegetation: Vegetation = NO_VEGETATION,
 ) -> mujoco.MjSpec:
     """The scene spec: one quadrotor per fov entry, one animal per kind, plus occluder boxes.
 
@@ -104,6 +107,8 @@ def build_spec(
         deleted); ``"dynamic"``: drones keep their free joint, actuators and sensors (animals stay mocap).
       world_xml: the world file under ``assets/mjcf`` (``names.FLIGHT_XML``: the dynamic physics world).
       quadrotor_xml: the airframe's MJCF (None: ``assets/mjcf/quadrotor.xml``).
+      ground: a ``wildsim.terrain.Heightfield`` becomes the ``names.TERRAIN_GEOM`` heightfield (``add_terrain``).
+      vegetation: its trees and shrubs become the ``names.VEGETATION_MESHES`` meshes (``add_vegetation``).
 
     Raises:
       ValueError: empty drone list, bad fov, unknown animal kind or fidelity.
@@ -141,7 +146,44 @@ def build_spec(
             group=names.GROUP_OCCLUDER,
             rgba=np.array([0.35, 0.3, 0.25, 1.0]),
         )
+    if ground.enabled:
+        add_terrain(spec, ground)
+    if vegetation.n:
+        add_vegetation(spec, vegetation)
     return spec
+
+
+_TERRAIN_RGBA = (0.45, 0.5, 0.32, 1.0)
+_VEGETATION_TEXELS = ((51, 102, 43), (92, 66, 41))  # foliage, bark: RGB of the vegetation texture's two texels
+
+
+def add_terrain(spec: mujoco.MjSpec, ground: Ground) -> None:
+    """The heightfield ``ground`` (``wildsim.terrain.Heightfield``) as MuJoCo's ``hfield`` asset and geom (both
+    ``names.TERRAIN_*``), in GROUP_OCCLUDER so that line-of-sight rays hit it, on the world's flat floor: elevation
+    0 at z = 0, data normalised by the highest point (MuJoCo's elevation range)."""
+    top = max(ground.max_height, MIN_ELEVATION)
+    hf = spec.add_hfield(name=names.TERRAIN_HFIELD, nrow=ground.n, ncol=ground.n,
+                         size=[ground.size, ground.size, top, HFIELD_BASE])
+    hf.userdata = (ground.heights / top).ravel().tolist()
+    spec.worldbody.add_geom(name=names.TERRAIN_GEOM, type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname=names.TERRAIN_HFIELD,
+                            group=names.GROUP_OCCLUDER, contype=0, conaffinity=0, rgba=np.array(_TERRAIN_RGBA))
+
+
+def add_vegetation(spec: mujoco.MjSpec, vegetation: Vegetation) -> None:
+    """Canopies, shrubs and trunks as one mesh (world frame vertices; foliage and bark coloured by a two-texel
+    texture), in GROUP_OCCLUDER; no contacts (the drones' collisions with them are tested on the analytic shapes,
+    ``Vegetation.inside``)."""
+    verts, faces, u = vegetation_mesh(vegetation)
+    name = names.VEGETATION_MESH
+    tex = spec.add_texture(name=name, type=mujoco.mjtTexture.mjTEXTURE_2D, width=2, height=1, nchannel=3)
+    tex.data = bytes(np.array(_VEGETATION_TEXELS, np.uint8).ravel())
+    spec.add_material(name=names.VEGETATION_MATERIAL, textures=["", name])
+    mesh = spec.add_mesh(name=name, inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL)
+    mesh.uservert = verts.ravel().tolist()
+    mesh.userface = faces.ravel().tolist()
+    mesh.usertexcoord = np.column_stack([u, np.full(len(u), 0.5)]).ravel().tolist()
+    spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name, group=names.GROUP_OCCLUDER,
+                            contype=0, conaffinity=0, material=names.VEGETATION_MATERIAL)
 
 
 def _ids(model: mujoco.MjModel, obj: mujoco.mjtObj, full_names: Sequence[str]) -> np.ndarray:
@@ -187,6 +229,7 @@ class SceneIds:
     animal_mocap: np.ndarray  # (n_animals,)
     animal_marker_geom: np.ndarray  # (n_animals,) GROUP_VISUAL marker discs
     animal_center_site: np.ndarray  # (n_animals,) visual centres (line-of-sight targets)
+    animal_silhouette_site: np.ndarray  # (n_animals,) size: the radius of the visibility points' ring
     animal_kinds: tuple[str, ...]
     overview_camera: int
     camera_pitch: float  # rad, downward tilt of the drone cameras, read from the model
@@ -227,6 +270,9 @@ class SceneIds:
             animal_center_site=_ids(
                 model, o.mjOBJ_SITE, [p + names.ANIMAL_CENTER_SITE for p in ap]
             ),
+            animal_silhouette_site=_ids(
+                model, o.mjOBJ_SITE, [p + names.ANIMAL_SILHOUETTE_SITE for p in ap]
+            ),
             animal_kinds=tuple(animal_kinds),
             overview_camera=int(_ids(model, o.mjOBJ_CAMERA, [names.OVERVIEW_CAMERA])[0]),
             camera_pitch=_camera_pitch(model, camera),
@@ -239,15 +285,29 @@ def compile_scene(
     occluders: Sequence[Occluder] = (),
     fidelity: str = "kinematic",
     quadrotor_xml: str | Path | None = None,
+    ground: Ground = FLAT,
+    vegetation: Vegetation = NO_VEGETATION,
 ) -> tuple[mujoco.MjModel, SceneIds]:
     """Compile :func:`build_spec` and resolve its ids; see there for the arguments."""
-    spec = build_spec(drone_vfov_deg, animal_kinds, occluders, fidelity, quadrotor_xml=quadrotor_xml)
+    spec = build_spec(drone_vfov_deg, animal_kinds, occluders, fidelity, quadrotor_xml=quadrotor_xml, ground=ground,
+                      vegetation=vegetation)
     try:
         model = spec.compile()
     except ValueError as e:
         raise ValueError(f"scene: MuJoCo cannot compile the model "
                          f"({quadrotor_xml or names.QUADROTOR_XML}): {e}") from e
     return model, SceneIds.from_model(model, len(drone_vfov_deg), animal_kinds)
+
+
+def drone_radius(model: mujoco.MjModel, ids: SceneIds) -> float:
+    """m, the radius about the first drone's origin that holds all its GROUP_DRONE geoms (bounding spheres), in
+    the model's initial pose: its collision radius against the ground and vegetation (``wildsim.terrain``)."""
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    root = int(ids.drone_body[0])
+    mine = (model.body_rootid[model.geom_bodyid] == model.body_rootid[root]) & (model.geom_group == names.GROUP_DRONE)
+    reach = np.linalg.norm(data.geom_xpos[mine] - data.xpos[root], axis=1) + model.geom_rbound[mine]
+    return float(reach.max())
 
 
 def los_geomgroup() -> np.ndarray:

@@ -5,6 +5,11 @@ front (c_x > 0), within half the vertical and horizontal fields of view and with
 geometric rule), and a MuJoCo line-of-sight ray from the camera reaches it (``LineOfSight``): the
 ray's first hit, ignoring the drone's own body, is the animal itself or lies beyond it, and the ray stays
 above the ground (``wildsim.terrain``). With no occluders in the scene the two agree exactly.
+
+Partial visibility (``cfg.visibility.points`` K > 1, or terrain and vegetation on): rays go to K points of the
+animal (``body_points``: its centre and K - 1 points round its silhouette, facing the drone); the visible fraction
+is the share that reach their point (``LineOfSight.reaching``), the observation's ``visible`` feature, and the
+animal counts as visible when it exceeds ``visibility.min_fraction``.
 """
 
 from __future__ import annotations
@@ -49,6 +54,36 @@ def view(cam_pos: np.ndarray, axes: np.ndarray, animal_pos: np.ndarray, half_hfo
     return View(cam, dist, v, h, ok)
 
 
+def body_points(cam_pos: np.ndarray, centre: np.ndarray, radius: float, k: int) -> np.ndarray:
+    """The K points each drone's visibility rays aim at on each animal: its centre, then ``k - 1`` points evenly
+    round a circle of ``radius`` m about it in the plane facing the drone (perpendicular to the line of sight),
+    starting from the horizontal left of the view and turning up.
+
+    Args:
+      cam_pos: (n, D, 3) m. centre: (n, A, 3) animal centres, m, world frame. radius: m. k: points per animal.
+
+    Returns:
+      (n, D, A, K, 3) world frame, m.
+    """
+    pts = np.broadcast_to(centre[:, None, :, None, :], cam_pos.shape[:2] + centre.shape[1:2] + (k, 3))
+    if k == 1:
+        return pts
+    v = centre[:, None, :, :] - cam_pos[:, :, None, :]  # (n, D, A, 3) camera -> animal
+    vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
+    h = np.hypot(vx, vy)
+    vertical = h <= 1e-9  # looking straight down: left is +y
+    hs = np.where(vertical, 1.0, h)
+    lx, ly = np.where(vertical, 0.0, -vy / hs), np.where(vertical, 1.0, vx / hs)  # left: horizontal, unit
+    ux, uy, uz = -vz * ly, vz * lx, vx * ly - vy * lx  # up = v x left (left has no z)
+    un = np.sqrt(ux * ux + uy * uy + uz * uz)
+    un = np.where(un > 1e-12, un, 1.0)
+    left = np.stack([lx, ly, np.zeros_like(lx)], -1)
+    up = np.stack([ux / un, uy / un, uz / un], -1)
+    ang = 2.0 * np.pi * np.arange(k - 1) / (k - 1)  # (K - 1,)
+    ring = radius * (np.cos(ang)[:, None] * left[..., None, :] + np.sin(ang)[:, None] * up[..., None, :])
+    return np.concatenate([pts[..., :1, :], centre[:, None, :, None, :] + ring], axis=-2)
+
+
 class LineOfSight:
     """Batched MuJoCo line-of-sight rays from drone cameras to animals.
 
@@ -61,12 +96,15 @@ class LineOfSight:
     world's occluders: terrain, boxes), every env sees the same geometry, so all rays go to one
     simulation in one call (``share_static=False`` turns that off); otherwise each env is its own
     simulation with its mocap poses written first.
+
+    ``points`` K: rays per drone-animal pair of ``reaching`` (points of each animal's body, ``body_points``).
     """
 
     def __init__(self, model: mujoco.MjModel, n_envs: int, drone_body: np.ndarray, drone_mocap: np.ndarray,
                  animal_body: np.ndarray, animal_mocap: np.ndarray, n_threads: int | None = None,
-                 share_static: bool = True):
+                 share_static: bool = True, points: int = 1):
         d, a = len(drone_body), len(animal_body)
+        self.points = k = points
         groups = [g for g in names.LOS_GROUPS
                   if not (g == names.GROUP_ANIMAL and a == 1) and not (g == names.GROUP_DRONE and d == 1)]
         self.geomgroup = np.zeros(mujoco.mjNGROUP, np.uint8)
@@ -80,11 +118,13 @@ class LineOfSight:
         self.drone_mocap = np.asarray(drone_mocap)
         self.animal_mocap = np.asarray(animal_mocap)
         self._geom_body = np.append(model.geom_bodyid, -2)  # index -1 (a miss) -> -2
-        self.exclude = np.repeat(np.asarray(drone_body), a).reshape(1, d * a)  # ray (d, a) -> d * a + a
-        self.target_body = np.tile(np.asarray(animal_body), d).reshape(1, d * a)
-        rows, cols = (1, n_envs * d * a) if self.static else (n_envs, d * a)
-        self._exclude = np.ascontiguousarray(np.broadcast_to(self.exclude.reshape(1, 1, -1), (n_envs, 1, d * a))
+        # ray (d, a, k) -> (d * A + a) * K + k
+        self.exclude = np.repeat(np.asarray(drone_body), a * k).reshape(1, d * a * k)
+        self.target_body = np.tile(np.repeat(np.asarray(animal_body), k), d).reshape(1, d * a * k)
+        rows, cols = (1, n_envs * d * a * k) if self.static else (n_envs, d * a * k)
+        self._exclude = np.ascontiguousarray(np.broadcast_to(self.exclude.reshape(1, 1, -1), (n_envs, 1, d * a * k))
                                              .reshape(rows, cols), dtype=np.int32)
+        self._no_exclude = np.full((rows, cols), -1, np.int32)  # reversed rays (``reaching``) start at the animal
         self._dist = np.zeros((rows, cols))
         self._geom = np.zeros((rows, cols), np.int32)
 
@@ -99,9 +139,49 @@ class LineOfSight:
         Returns:
           (n, D, A) bool.
         """
-        n, d, a = cam_pos.shape[0], cam_pos.shape[1], animal_pos.shape[1]
-        vec = (animal_pos[:, None, :, :] - cam_pos[:, :, None, :]).reshape(n, d * a, 3)
-        pnt = np.repeat(cam_pos, a, axis=1)  # (n, D * A, 3): ray k = d * A + a
+        if self.points != 1:
+            raise ValueError(f"clear: this LineOfSight casts {self.points} rays per pair; use reaching")
+        return self._cast(ids, cam_pos, animal_pos[:, None, :, :] - cam_pos[:, :, None, :], candidates, animal_pos)
+
+    def reaching(self, ids: np.ndarray, cam_pos: np.ndarray, targets: np.ndarray, candidates: np.ndarray,
+                 animal_pos: np.ndarray) -> np.ndarray:
+        """Which of the K rays of every candidate pair reach their point (rays are cast for every pair of ``ids``).
+
+        Args:
+          ids: (n,) sorted env indices. cam_pos: (n, D, 3) m. targets: (n, D, A, K, 3) m (``body_points``).
+          candidates: (n, D, A) bool, pairs to test (others come back False). animal_pos: (n, A, 3) m, the animal
+          bodies' origins (where their geometry is, when other animals can block a ray).
+
+        Returns:
+          (n, D, A, K) bool; the visible fraction is its mean over K.
+        """
+        if not self.static:
+            return self._cast(ids, cam_pos, targets - cam_pos[:, :, None, None, :], candidates[..., None],
+                              animal_pos)
+        # Static occluders only: cast just the candidates' rays, each from its point back to the camera (the same
+        # segment; MuJoCo's heightfield test costs less from the low end), and read a hit before the camera as
+        # blocked.
+        n, d, a, k = targets.shape[:4]
+        want = np.broadcast_to(candidates[..., None], (n, d, a, k)).reshape(-1)
+        reach = np.zeros(n * d * a * k, bool)
+        m = int(np.count_nonzero(want))
+        if m:
+            start = targets.reshape(-1, 3)[want]  # (m, 3)
+            vec = np.broadcast_to(cam_pos[:, :, None, None, :], targets.shape).reshape(-1, 3)[want] - start
+            dist, geom = self._dist[:, :m], self._geom[:, :m]
+            self.batch._check(None, self.batch._b.ray(None, start.reshape(1, m, 3), vec.reshape(1, m, 3),
+                                                      self.geomgroup, True, self._no_exclude[:, :m], dist, geom,
+                                                      None))
+            reach[want] = ((geom[0] < 0) | (dist[0] >= 1.0 - 1e-9)) & above_ground(start, start + vec)
+        return reach.reshape(n, d, a, k)
+
+    def _cast(self, ids: np.ndarray, cam_pos: np.ndarray, rel: np.ndarray, candidates: np.ndarray,
+              animal_pos: np.ndarray) -> np.ndarray:
+        """Rays from the cameras (n, D, 3) along ``rel`` (n, D, ..., 3) m; (n, D, ...) reach and ``candidates``."""
+        n, d = cam_pos.shape[0], cam_pos.shape[1]
+        a = int(np.prod(rel.shape[2:-1]))  # rays per drone
+        vec = rel.reshape(n, d * a, 3)
+        pnt = np.repeat(cam_pos, a, axis=1)  # (n, D * A * K, 3): ray (d, j) = d * A * K + j
         # Batch.ray without its per-call argument conversion (mujoco 4.0.1); the same C call.
         if self.static:  # one simulation holds every env's rays
             k = n * d * a
@@ -124,5 +204,6 @@ class LineOfSight:
         # A miss (geom -1) reads the sentinel -2, which is no body; dist is in units of |vec| (1 = the animal).
         dist, geom = dist.reshape(n, d * a), geom.reshape(n, d * a)
         reach = (geom < 0) | (dist >= 1.0 - 1e-9) | (self._geom_body[geom] == self.target_body)
-        reach &= above_ground(pnt, pnt + vec)  # the terrain (not a MuJoCo geom) blocks rays that pass below it
-        return reach.reshape(n, d, a) & candidates
+        reach &= above_ground(pnt, pnt + vec)  # the flat ground (not a geom the rays see) blocks rays below it
+        return reach.reshape(rel.shape[:-1]) & candidates
+

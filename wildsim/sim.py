@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from wildsim import animals, resources, reward, scene, snapshot, wind
+from wildsim import animals, resources, reward, scene, snapshot, terrain, wind
 from wildsim import disturbance as dist_model
 from wildsim import movement as mv
 from wildsim.config import EnvConfig
@@ -45,7 +45,7 @@ from wildsim.observation import (
 )
 from wildsim.reward_terms import reward_terms
 from wildsim.rng import StepNoise, episode_seeds
-from wildsim.sensing import LineOfSight, View, view
+from wildsim.sensing import LineOfSight, View, body_points, view
 from wildsim.spawn import draw_starts, episode_pois, spawn_spec
 
 __all__ = ["ANIMAL_FEATURES", "DRONE_FEATURES", "OTHER_FEATURES", "TERMINATION_REASONS", "DroneState", "ObsLayout",
@@ -98,14 +98,27 @@ class Simulator:
         self.layout = ObsLayout(d, a)
         self.obs_size = self.layout.size
         self.max_steps = cfg.world.max_steps  # truncation (the learners' contract, wildsim.contract)
+        # The ground and vegetation (one per config: every env and episode shares them, as they share the model).
+        self.ground = terrain.ground_of(cfg.terrain)
+        self.vegetation = terrain.vegetation_of(cfg.terrain, cfg.vegetation)
         # The scene (mocap drones and animals): line of sight and rendering, in both fidelities.
         self.model, self.ids = scene.compile_scene([t.vfov_deg for t in cfg.drones], [cfg.animal_kind] * a,
-                                                   occluders=cfg.occluders, quadrotor_xml=cfg.dynamics.quadrotor)
+                                                   occluders=cfg.occluders, quadrotor_xml=cfg.dynamics.quadrotor,
+                                                   ground=self.ground, vegetation=self.vegetation)
         self.pitch = self.ids.camera_pitch
+        # Drones hitting the ground or vegetation end their episode (``collision``); off on the paper's bare plane.
+        self.collides = self.ground.enabled or self.vegetation.n > 0
+        self.drone_radius = scene.drone_radius(self.model, self.ids)
         self.flight = make_flight(cfg, e, self.pitch, c.ed.z_min, c.ed.z_max, c.ed.yaw_rate)
-        self.spawn = spawn_spec(cfg, c, self.target, self.pitch)
+        self.spawn = spawn_spec(cfg, c, self.target, self.pitch, self.ground, self.vegetation, self.drone_radius)
+        # Partial visibility: K rays per pair to the body points; None: the paper's one ray to the ground point.
+        vis = cfg.visibility
+        self.partial = cfg.line_of_sight and (vis.points > 1 or self.collides)
+        site = self.ids.animal_silhouette_site[0]
+        self.silhouette = (float(self.model.site_pos[site][2]), float(self.model.site_size[site][0]))  # m, m
         self.los = (LineOfSight(self.model, e, self.ids.drone_body, self.ids.drone_mocap, self.ids.animal_body,
-                                self.ids.animal_mocap, cfg.n_threads) if cfg.line_of_sight else None)
+                                self.ids.animal_mocap, cfg.n_threads, points=vis.points if self.partial else 1)
+                    if cfg.line_of_sight else None)
         self.animal_model = model = animals.get(cfg.movement.behaviour)
         self.animal_params = model.setup(cfg, e)  # the model's constants and per-env arrays
         self.uses_resource_map = model.uses_map or model.uses_pois
@@ -137,6 +150,7 @@ class Simulator:
         write_constant(self._obs64, self.layout, self.cfg.reward.alpha, c.view_range, c.half_hfov, c.half_vfov,
                        self.target)
         self.visible = np.zeros((e, d, a), bool)
+        self.visible_fraction = np.zeros((e, d, a))  # (E, D, A) in [0, 1] (the paper's: ``visible`` as 0/1)
         self._axes = np.zeros((e, d, 3, 3))  # camera frames of the last observation (sensing)
         self._cmd_axes = np.zeros((e, d, 3, 3))  # the frames the next action's direction is read in
         self.episodes = EpisodeStats(e, a, self.cfg.world.max_steps, self.target, [t.name for t in self.cfg.drones],
@@ -221,7 +235,7 @@ class Simulator:
                 "wind": self.wind, "wind_base": self.wind_base, "obs": self.obs, "_obs64": self._obs64,
                 "visible": self.visible, "_axes": self._axes, "_cmd_axes": self._cmd_axes,
                 "_stats": self.episodes.sums, "_resp_steps": self.episodes.response_steps, "team": self.team,
-                "_fleet_stats": self.episodes.fleet}
+                "_fleet_stats": self.episodes.fleet, "_visible_stats": self.episodes.visible}
 
     def get_state(self) -> dict:
         """A copy of every per-env state (generators, drones, animals, episode statistics, observation):
@@ -273,10 +287,11 @@ class Simulator:
                                                                self.multiplier)
 
         # 3. Animals.
-        world = animals.Surroundings(noise, d_total, d_single, escape, self.tables, self.pois, self.step_count)
+        world = animals.Surroundings(noise, d_total, d_single, escape, self.tables, self.pois, self.step_count,
+                                     self.ground)
         self.animal_model.step(self.animal_params, an, world)
         if cfg.world.bounds is not None:
-            mv.reflect(an, cfg.world.bounds)
+            mv.reflect(an, cfg.world.bounds, self.ground)
 
         # 4. Sensing.
         self.step_count += 1
@@ -284,20 +299,28 @@ class Simulator:
 
         # 5. Reward and termination.
         rc = self.reward_cfg
+        tfrac = self.visible_fraction[:, self._drone_idx, self.target]  # (E, D) each drone's target's fraction
         terms, metric, d_bar, hard = reward_terms(vw, tv, d_total, reversal, dr, an, self.target, self.consts.ed,
-                                                  self.s_r, rc)
+                                                  self.s_r, rc, tfrac if cfg.visibility.score == "fraction" else None)
         rew = reward.total(terms, rc)
         lost_out = (dr.lost >= rc.lost_grace).any(axis=1)
         hard_out = hard & rc.terminate_on_hard
         failed = flags["physics_failure"]
         terminated = lost_out | hard_out | failed
+        collided = None
+        if self.collides:
+            hit = terrain.collided(dr.pos, self.ground, self.vegetation, self.drone_radius)  # (E, D)
+            flags["collided"] = hit
+            collided = hit.any(axis=1)
+            terminated = terminated | collided
         truncated = (self.step_count >= cfg.world.max_steps) & ~terminated
-        self.episodes.add(rew, metric, d_bar, an.response, vw.dist, dr.pos, an.pos)
+        self.episodes.add(rew, metric, d_bar, an.response, vw.dist, dr.pos, an.pos,
+                          tfrac if self.partial else None)
         info = self._info(terms, rew, metric, d_bar, d_total, d_single, delta, tv)
         info.update(flags)
         done = terminated | truncated
         if done.any():
-            self._finish(info, done, lost_out, hard_out, failed)
+            self._finish(info, done, lost_out, hard_out, failed, collided)
         return self.obs, rew, terminated, truncated, info
 
     def _sense(self, ids: np.ndarray, stepping: bool = False) -> tuple[np.ndarray, View]:
@@ -317,7 +340,14 @@ class Simulator:
         hh, hv, rr = c.half_hfov[:n], c.half_vfov[:n], c.range[:n]  # (n, D, A)
         vw = view(pos, axes, apos, hh, hv, rr)
         vis = vw.in_fov
-        if self.los is not None:
+        frac = None
+        if self.partial:
+            height, radius = self.silhouette
+            centre = apos + np.array([0.0, 0.0, height])  # (n, A, 3) the animals' silhouette centres, m
+            pts = body_points(pos, centre, radius, self.los.points)  # (n, D, A, K, 3)
+            frac = self.los.reaching(ids, pos, pts, vis, apos).mean(axis=-1)  # (n, D, A) visible fraction
+            vis = frac > self.cfg.visibility.min_fraction
+        elif self.los is not None:
             vis = self.los.clear(ids, pos, apos, vis)
         dnorm, v_norm, h_norm, seen, since = remember(vw, vis, hh, hv, rr, dr.seen[sel], dr.since[sel],
                                                       self.cfg.observation.memory_steps)
@@ -329,9 +359,10 @@ class Simulator:
         if stepping:  # a reset is not a step: its lost counter stays 0
             dr.lost = np.where(tvis, 0, dr.lost + 1)
         self.visible[sel] = vis
+        self.visible_fraction[sel] = vis if frac is None else frac
         out = self._obs64 if full else self._obs64[ids]
         write_changing(out, self.layout, pos, axes, an.heading[sel] * an.speed[sel][..., None], vis, dnorm, v_norm,
-                       h_norm, seen, since, self.consts.ed.z_max[:n], self.cfg.observation)
+                       h_norm, seen, since, self.consts.ed.z_max[:n], self.cfg.observation, self.ground, frac)
         if full:
             self.obs[...] = out
         else:
@@ -350,14 +381,17 @@ class Simulator:
             "disturbance_pairwise": delta,  # (E, A, D)
             "response": self.animals.response.copy(),  # (E, A) 0 calm, 1 avoid, 2 flee
             "visible": self.visible.copy(),  # (E, D, A)
+            "visible_fraction": self.visible_fraction.copy(),  # (E, D, A) in [0, 1] (``cfg.visibility``)
             "target_visible": tvis,  # (E, D)
             "step": self.step_count.copy(),
         }
 
-    def _finish(self, info: dict, done: np.ndarray, lost: np.ndarray, hard: np.ndarray, failed: np.ndarray) -> None:
+    def _finish(self, info: dict, done: np.ndarray, lost: np.ndarray, hard: np.ndarray, failed: np.ndarray,
+                collided: np.ndarray | None = None) -> None:
         """Episode records and per-env auto-reset of the finished envs."""
         ids = np.nonzero(done)[0]
-        info["episode"] = self.episodes.records(ids, termination_reason(lost[ids], hard[ids], failed[ids]))
+        reason = termination_reason(lost[ids], hard[ids], failed[ids], None if collided is None else collided[ids])
+        info["episode"] = self.episodes.records(ids, reason)
         info["episode_ids"] = ids
         info["final_obs"] = self.obs[ids]  # fancy indexing copies
         info["_final"] = done

@@ -14,7 +14,7 @@ from wildsim import resources
 from wildsim.config import ConfigError, EnvConfig
 from wildsim.fleet import DroneConstants
 from wildsim.geometry import norm, view_direction
-from wildsim.terrain import ground_height
+from wildsim.terrain import FLAT, NO_VEGETATION, Ground, Vegetation
 
 
 class Start(NamedTuple):
@@ -44,22 +44,28 @@ class SpawnSpec:
     safe: float  # m, the smallest drone-drone and drone-animal distance at a start
     always_safe: bool  # every start is safe by construction: the check is skipped
     yaw_offset: np.ndarray  # (D,) rad added to each drone's spawn yaw (``world.drone_spawn``)
+    ground: Ground = FLAT  # animals spawn on it; drones must start above it by ``clearance``
+    vegetation: Vegetation = NO_VEGETATION  # drones must start clear of it by ``clearance``
+    clearance: float = 0.0  # m, the drones' collision radius (terrain or vegetation on)
 
 
 FEASIBILITY_DRAWS = 4096  # starts drawn at construction to estimate how often a start is safe
 MAX_SPAWN_FAILURE = 1e-6  # largest accepted chance that a reset finds no safe start in ``world.safe_tries``
 
 
-def spawn_spec(cfg: EnvConfig, consts: DroneConstants, target: np.ndarray, pitch: float) -> SpawnSpec:
-    """The ``SpawnSpec`` of ``cfg``'s fleet.
+def spawn_spec(cfg: EnvConfig, consts: DroneConstants, target: np.ndarray, pitch: float, ground: Ground = FLAT,
+               vegetation: Vegetation = NO_VEGETATION, clearance: float = 0.0) -> SpawnSpec:
+    """The ``SpawnSpec`` of ``cfg``'s fleet; on terrain or among trees, drones start ``clearance`` m clear of them.
 
     One drone over one animal spawns at >= spawn_min from it, at a height spawn * sin(pitch) above it: then (on
-    flat ground) every spawn is safe by construction and the per-reset check can be skipped."""
+    flat, bare ground) every spawn is safe by construction and the per-reset check can be skipped."""
     safe = cfg.reward.hard_radius + cfg.world.safe_margin
+    bare = not ground.enabled and vegetation.n == 0
     always = bool(cfg.n_drones == 1 and cfg.n_animals == 1 and consts.spawn_min.min() >= safe
-                  and np.all(consts.spawn_max * np.sin(pitch) <= consts.z_max))
+                  and np.all(consts.spawn_max * np.sin(pitch) <= consts.z_max) and bare)
     spec = SpawnSpec(cfg, cfg.n_drones, cfg.n_animals, target, pitch, consts.spawn_min, consts.spawn_max,
-                     consts.z_max, safe, always, spawn_yaw_offsets(target, cfg.world.drone_spawn))
+                     consts.z_max, safe, always, spawn_yaw_offsets(target, cfg.world.drone_spawn), ground,
+                     vegetation, 0.0 if bare else clearance)
     if not always:
         check_feasible(spec)
     return spec
@@ -125,7 +131,7 @@ def start_state(spec: SpawnSpec, u: np.ndarray, given: tuple | None = None, team
     dspeed = u[:, o + 2 * d:o + 3 * d] * w.drone_spawn_speed_max
     wind_dir = (2.0 * u[:, -1] - 1.0) * np.pi
     apos = np.stack([radius * np.cos(bearing), radius * np.sin(bearing), np.zeros((k, a))], -1)
-    apos[..., 2] = ground_height(apos[..., :2])
+    apos[..., 2] = spec.ground.height(apos[..., :2])
     aheading = np.stack([np.cos(heading), np.sin(heading), np.zeros((k, a))], -1)
     if given is not None:
         apos, aheading, aspeed = given
@@ -134,11 +140,15 @@ def start_state(spec: SpawnSpec, u: np.ndarray, given: tuple | None = None, team
 
 
 def _is_safe(spec: SpawnSpec, apos: np.ndarray, dpos: np.ndarray) -> np.ndarray:
-    """(n,) every drone-drone and drone-animal distance is safe and every drone is below its ceiling."""
+    """(n,) every drone-drone and drone-animal distance is safe and every drone is below its ceiling (and, on
+    terrain or among trees, ``clearance`` m clear of both)."""
     d = spec.n_drones
     dd = norm(dpos[:, :, None] - dpos[:, None]) + np.eye(d) * 1e9  # (n, D, D) m
     da = norm(dpos[:, :, None] - apos[:, None])  # (n, D, A) m
-    below = dpos[..., 2] - ground_height(dpos[..., :2]) <= spec.z_max  # (n, D) under the ceiling
+    height = dpos[..., 2] - spec.ground.height(dpos[..., :2])  # (n, D) m above the ground
+    below = height <= spec.z_max  # (n, D) under the ceiling
+    if spec.clearance > 0.0:
+        below &= (height >= spec.clearance) & ~spec.vegetation.inside(dpos, spec.clearance)
     return (dd.min(axis=(1, 2)) >= spec.safe) & (da.min(axis=(1, 2)) >= spec.safe) & np.all(below, 1)
 
 

@@ -35,6 +35,8 @@ via model.geom_rgba.
       <geom name="leg_l" class="leg" fromto="0.01 0.02 0.09 0.01 0.02 0.005"/>
       <geom name="leg_r" class="leg" fromto="0.01 -0.02 0.09 0.01 -0.02 0.005"/>
       <site name="center" pos="0 0 0.12"/>
+      <!-- Radius of the bird as a camera sees it (wildsim.sensing.body_points). -->
+      <site name="silhouette" pos="0 0 0.12" size="0.1"/>
       <geom name="marker" type="cylinder" size="3 0.005" pos="0 0 0.05" mass="0" group="4"
             contype="0" conaffinity="0" rgba="1 0.85 0 0.35"/>
     </body>

@@ -35,6 +35,9 @@ All geoms are GROUP_ANIMAL (2), except `marker`: a flat translucent disc on the 
       <geom name="tail" type="capsule" size="0.03" fromto="-0.22 0 0.38 -0.38 0 0.27"
             rgba="0.5 0.4 0.28 1"/>
       <site name="center" pos="0 0 0.36"/>
+      <!-- Radius of the animal as a camera sees it (wildsim.sensing.body_points: visibility rays aim at its
+           centre and round a ring of this radius facing the drone). -->
+      <site name="silhouette" pos="0 0 0.36" size="0.16"/>
       <geom name="marker" type="cylinder" size="3 0.005" pos="0 0 0.05" mass="0" group="4"
             contype="0" conaffinity="0" rgba="1 0.85 0 0.35"/>
     </body>

@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 import numpy as np
 
 from wildsim.movement import AnimalState
+from wildsim.terrain import FLAT, Ground
 
 if TYPE_CHECKING:
     from wildsim.config import EnvConfig
@@ -41,6 +42,7 @@ class Surroundings:
     tables: np.ndarray  # (E, TABLE_SIZE) int64 resource-map permutation tables of the episodes
     pois: np.ndarray  # (E, P, 2) world frame, m, NaN padded (P = 0 unless the model ``uses_pois``)
     step: np.ndarray  # (E,) int64, steps already taken in each episode
+    ground: Ground = FLAT  # the ground the animals stand on (``wildsim.terrain``)
 
 
 @runtime_checkable

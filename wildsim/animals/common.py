@@ -17,7 +17,6 @@ from wildsim import movement as mv
 from wildsim import resources
 from wildsim.animals.base import Surroundings
 from wildsim.rng import normal_from_uniform
-from wildsim.terrain import ground_height
 
 if TYPE_CHECKING:
     from wildsim.config import EnvConfig, Kernel, ResourceConfig, ResponseConfig
@@ -62,7 +61,7 @@ def move(state: mv.AnimalState, p: KernelParams, world: Surroundings, bias_dir: 
     heading, speed, direction = mv.apply_response(heading, speed, state.response, world.escape, rc.eta,
                                                   rc.renormalise_avoid, rc.flee_speed)
     state.pos = state.pos + (speed * p.dt)[..., None] * direction  # (E, A, 3) world frame, m
-    state.pos[..., 2] = ground_height(state.pos[..., :2])
+    state.pos[..., 2] = world.ground.height(state.pos[..., :2])
     state.heading, state.speed = heading, speed
 
 

@@ -22,7 +22,7 @@ from wildsim.animals.base import Start, Surroundings
 from wildsim.animals.common import respond
 from wildsim.config import REPLAY_SPLITS, ConfigError, EnvConfig, ResponseConfig
 from wildsim.data import DataError
-from wildsim.terrain import ground_height
+from wildsim.terrain import Ground, ground_of
 
 
 class ReplayBank:
@@ -137,6 +137,7 @@ class ReplayTracks:
     dt: float
     react: bool
     response: ResponseConfig
+    ground: Ground  # the terrain the tracks are replayed on
 
 
 def track_motion(step: np.ndarray, heading: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -162,7 +163,7 @@ class Replay:
         e, a, t = n_envs, cfg.n_animals, cfg.world.max_steps
         return ReplayTracks(load_bank(cfg.replay.data, cfg.replay.split), np.zeros((e, a, t + 1, 2)),
                             np.arange(t + 1) * cfg.world.dt, np.zeros((e, a, 2)), np.zeros((e, a), np.int64),
-                            np.arange(e), cfg.world.dt, cfg.replay.react, cfg.response)
+                            np.arange(e), cfg.world.dt, cfg.replay.react, cfg.response, ground_of(cfg.terrain))
 
     def slots(self, n_animals: int) -> dict[str, int]:
         return {}  # no kernel noise
@@ -178,7 +179,7 @@ class Replay:
         tr = p.track[ids]  # (n, A, T + 1, 2)
         pos = np.zeros(tr.shape[:2] + (3,))
         pos[..., :2] = tr[:, :, 0]
-        pos[..., 2] = ground_height(pos[..., :2])
+        pos[..., 2] = p.ground.height(pos[..., :2])
         heading, speed = track_motion(tr[:, :, 1] - tr[:, :, 0], np.tile([1.0, 0.0, 0.0], tr.shape[:2] + (1,)), p.dt)
         return pos, heading, speed
 
@@ -198,7 +199,7 @@ class Replay:
             heading, speed = h2, s2
         state.pos = np.zeros_like(state.pos)
         state.pos[..., :2] = nxt + p.offset
-        state.pos[..., 2] = ground_height(state.pos[..., :2])
+        state.pos[..., 2] = world.ground.height(state.pos[..., :2])
         state.heading, state.speed = heading, speed
 
     def state_arrays(self, p: ReplayTracks) -> dict[str, np.ndarray]:

@@ -1,0 +1,307 @@
+"""Terrain, vegetation and partial visibility (wildsim.terrain, wildsim.sensing; docs/terrain.md).
+
+Real MuJoCo scenes, hand-placed geometry and hand-worked expected values.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+
+import mujoco
+import numpy as np
+import pytest
+
+from wildsim import names, terrain
+from wildsim.config import LANDSCAPES, ConfigError, resolve
+from wildsim.episode import TERMINATION_REASONS
+from wildsim.scene import Occluder, compile_scene, drone_radius
+from wildsim.sensing import LineOfSight, body_points
+from wildsim.sim import Simulator
+
+# A small world: hills on a 200 m square, a few trees; fast to build.
+SMALL = {"terrain.enabled": True, "terrain.size_m": 200.0, "terrain.edge_m": 40.0, "terrain.grid_m": 10.0,
+         "terrain.amplitude_m": 15.0, "terrain.wavelength_m": 120.0, "vegetation.tree_cover": 0.5,
+         "vegetation.shrub_cover": 0.3, "vegetation.extent_m": 150.0, "visibility.points": 5}
+
+
+def _los(model, ids, points: int) -> LineOfSight:
+    return LineOfSight(model, 1, ids.drone_body, ids.drone_mocap, ids.animal_body, ids.animal_mocap, points=points)
+
+
+def _fraction(model, ids, cam: np.ndarray, animal: np.ndarray, points: int = 5) -> float:
+    """Visible fraction of one animal at ``animal`` (body origin, on the ground) from a camera at ``cam``."""
+    h = float(model.site_pos[ids.animal_silhouette_site[0]][2])
+    r = float(model.site_size[ids.animal_silhouette_site[0]][0])
+    cam, apos = np.asarray(cam, float)[None, None], np.asarray(animal, float)[None, None]
+    pts = body_points(cam, apos + [0.0, 0.0, h], r, points)
+    return float(_los(model, ids, points).reaching(np.arange(1), cam, pts, np.ones((1, 1, 1), bool), apos).mean())
+
+
+def test_ground_height_equals_mujoco_heightfield():
+    # mj_ray straight down onto the compiled hfield at random points finds the height Heightfield.height gives
+    # (MuJoCo stores the normalised data as float32: agreement to ~1e-6 m).
+    cfg = resolve("paper-single", **SMALL)
+    ground = terrain.ground_of(cfg.terrain)
+    model, _ = compile_scene([90.0], ["mammal"], ground=ground)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    xy = np.random.default_rng(0).uniform(-199.0, 199.0, (500, 2))
+    geom = np.zeros(1, np.int32)
+    group = np.zeros(6, np.uint8)
+    group[names.GROUP_OCCLUDER] = 1
+    terrain_geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, names.TERRAIN_GEOM)
+    found = []
+    for x, y in xy:
+        d = mujoco.mj_ray(model, data, np.array([x, y, 100.0]), np.array([0.0, 0.0, -1.0]), group, 1, -1, geom)
+        assert geom[0] == terrain_geom
+        found.append(100.0 - d)
+    np.testing.assert_allclose(found, ground.height(xy), atol=1e-4)
+    assert ground.max_height > 5.0  # not trivially flat
+    # Outside the square the ground is the flat plane; inside the window's edge it meets it continuously.
+    assert ground.height(np.array([[500.0, 0.0], [-200.0, 30.0]])).tolist() == [0.0, 0.0]
+
+
+def test_ridge_hides_an_animal():
+    # A hand-built heightfield: a ridge 20 m high along x = 0 (grid column at x = 0; 10 m cells, so it falls
+    # linearly to 0 at x = +-10). Drone at (-50, 0, z), animal centre at (50, 0, 0.36): the ray crosses x = 0 at
+    # height (z + 0.36) / 2: z = 10 -> 5.2 m, below the ridge: hidden; z = 60 -> 30.2 m, above: seen.
+    n, size = 21, 100.0
+    h = np.zeros((n, n))
+    h[:, 10] = 20.0  # column 10 is x = -100 + 10 * 10 = 0
+    ground = terrain.Heightfield(h, size)
+    assert ground.height(np.array([[0.0, 3.0], [5.0, 0.0], [10.0, 0.0]])).tolist() == [20.0, 10.0, 0.0]
+    model, ids = compile_scene([90.0], ["mammal"], ground=ground)
+    assert _fraction(model, ids, [-50.0, 0.0, 10.0], [50.0, 0.0, 0.0]) == 0.0
+    assert _fraction(model, ids, [-50.0, 0.0, 60.0], [50.0, 0.0, 0.0]) == 1.0
+
+
+def _one_tree(centre=(0.0, 0.0, 8.0), radii=(3.0, 3.0, 2.0)) -> terrain.Vegetation:
+    veg = terrain.Vegetation(np.array([centre]), np.array([radii]), 1, np.array([[centre[0], centre[1], -0.5]]),
+                             np.array([centre[2]]), np.array([0.3]), ground_z=np.zeros(1))
+    return terrain._bucketed(veg)
+
+
+def test_a_canopy_blocks_a_ray():
+    # One tree at the origin: canopy ellipsoid centred 8 m up (radii 3, 3, 2), trunk radius 0.3 from below the
+    # ground to the canopy centre. A camera at (-40, 0, 8) looking at an animal at (40, 0, 0): its centre ray runs
+    # from z = 8 to 0.36, crossing x = 0 at z = 4.18, through the trunk; from (-40, 0, 15.64) the ray crosses
+    # x = 0 at z = 8: through the canopy; from (-40, 10, 8) to (40, 10, 0) it passes 10 m beside the tree.
+    model, ids = compile_scene([90.0], ["mammal"], vegetation=_one_tree())
+    assert _fraction(model, ids, [-40.0, 0.0, 8.0], [40.0, 0.0, 0.0], points=1) == 0.0  # trunk
+    assert _fraction(model, ids, [-40.0, 0.0, 15.64], [40.0, 0.0, 0.0], points=1) == 0.0  # canopy
+    assert _fraction(model, ids, [-40.0, 10.0, 8.0], [40.0, 10.0, 0.0], points=1) == 1.0  # beside
+    assert _fraction(model, ids, [-40.0, 0.0, 40.0], [40.0, 0.0, 0.0], points=1) == 1.0  # over the crown:
+    # crosses x = 0 at z = 20.18, above its top at 10
+
+
+def test_an_animal_under_a_canopy_is_hidden_from_above_and_seen_from_the_side():
+    # The animal stands under the canopy (at the trunk's side, 1.5 m from it): from straight above its rays pass
+    # through the canopy; from 60 m away at 2 m height (under the canopy's bottom at 6 m) they reach it.
+    model, ids = compile_scene([90.0], ["mammal"], vegetation=_one_tree())
+    assert _fraction(model, ids, [1.5, 0.0, 60.0], [1.5, 0.0, 0.0]) == 0.0
+    assert _fraction(model, ids, [61.5, 0.0, 2.0], [1.5, 0.0, 0.0]) == 1.0
+
+
+def test_visible_fraction_of_a_half_hidden_animal():
+    # Camera at (-50, 0, 0.36) looks along +x at the mammal's centre (0, 0, 0.36): body_points gives the centre and
+    # the ring (radius r = 0.16, the silhouette site) at 0, 90, 180, 270 deg from the left (+y) turning up:
+    # (0, r, .36), (0, 0, .36 + r), (0, -r, .36), (0, 0, .36 - r). A box at x = -10 (ray points there: 0.8 of the
+    # way) over y >= 0.01 hides the left point only: 4 of 5 visible. Over y >= -0.01 it also hides the centre, top
+    # and bottom: 1 of 5. A box over z >= 0.37 at x = -10 hides the top point (z = .36 + 0.8 r = .488) only: 4/5.
+    cam, animal = [-50.0, 0.0, 0.36], [0.0, 0.0, 0.0]
+    for box, expected in (((-10.0, 1.005, 0.0), (0.5, 0.995, 5.0)), 4 / 5), \
+                         (((-10.0, 0.995, 0.0), (0.5, 1.005, 5.0)), 1 / 5), \
+                         (((-10.0, 0.0, 5.37), (0.5, 5.0, 5.0)), 4 / 5):
+        pos, size = box
+        model, ids = compile_scene([90.0], ["mammal"], [Occluder("box", pos, size)])
+        assert _fraction(model, ids, cam, animal) == pytest.approx(expected, abs=1e-12), box
+    assert _fraction(compile_scene([90.0], ["mammal"])[0], compile_scene([90.0], ["mammal"])[1], cam, animal) == 1.0
+
+
+def test_body_points_face_the_drone():
+    # From straight above (camera at (0, 0, 10), centre (0, 0, 0)): left is +y, up is view x left = (0,0,-10) x
+    # (0, 1, 0) / 10 = (1, 0, 0): the ring lies in the horizontal plane, radius 0.5.
+    pts = body_points(np.array([[[0.0, 0.0, 10.0]]]), np.zeros((1, 1, 3)), 0.5, 5)[0, 0, 0]
+    np.testing.assert_allclose(pts, [[0, 0, 0], [0, 0.5, 0], [0.5, 0, 0], [0, -0.5, 0], [-0.5, 0, 0]], atol=1e-12)
+    # Every ring point is at the radius and perpendicular to the line of sight.
+    cam = np.array([[[30.0, -40.0, 25.0]]])
+    c = np.array([[[3.0, 4.0, 0.36]]])
+    ring = body_points(cam, c, 0.2, 7)[0, 0, 0, 1:] - c[0, 0]
+    np.testing.assert_allclose(np.linalg.norm(ring, axis=1), 0.2)
+    np.testing.assert_allclose(ring @ (c[0, 0] - cam[0, 0]), 0.0, atol=1e-12)
+
+
+def test_vegetation_inside_uses_the_analytic_shapes():
+    veg = _one_tree()
+    pts = np.array([[0.0, 0.0, 8.0], [2.9, 0.0, 8.0], [3.1, 0.0, 8.0], [0.0, 0.0, 2.0], [0.4, 0.0, 2.0],
+                    [0.0, 0.0, 10.2], [50.0, 50.0, 8.0]])
+    assert veg.inside(pts).tolist() == [True, True, False, True, False, False, False]
+    # Grown by a margin (a drone's radius): 3.1 m beside and 2.2 m above the canopy centre are within 3.3, 2.3.
+    assert veg.inside(pts, 0.3).tolist() == [True, True, True, True, True, True, False]
+
+
+def test_same_seed_same_world_and_another_seed_another():
+    a = resolve("paper-single", **SMALL)
+    b = resolve("paper-single", **SMALL, **{"terrain.seed": 1})
+    ga, gb = terrain.heights_of(a.terrain)[0], terrain.heights_of(b.terrain)[0]
+    np.testing.assert_array_equal(ga, terrain.heights_of(a.terrain)[0])
+    assert not np.array_equal(ga, gb)
+    va = terrain.place_vegetation(a.vegetation, terrain.Heightfield(*terrain.heights_of(a.terrain)), 0)
+    va2 = terrain.place_vegetation(a.vegetation, terrain.Heightfield(*terrain.heights_of(a.terrain)), 0)
+    vb = terrain.place_vegetation(b.vegetation, terrain.Heightfield(*terrain.heights_of(b.terrain)), 1)
+    np.testing.assert_array_equal(va.centre, va2.centre)
+    assert va.n > 10 and va.n_trees > 5
+    assert va.centre.shape != vb.centre.shape or not np.array_equal(va.centre, vb.centre)
+    # Trees stand on the ground: trunks start 0.5 m below it, canopies' bottoms trunk_height (+-jitter) above.
+    z = terrain.ground_of(a.terrain).height(va.trunk_base[:, :2])
+    np.testing.assert_allclose(va.trunk_base[:, 2], z - 0.5)
+
+
+def _sim(extra=None, **kw) -> Simulator:
+    return Simulator(resolve("paper-single", **SMALL, **(extra or {})), **kw)
+
+
+def test_animals_stay_on_the_surface_and_drones_above_it():
+    sim = _sim({"world.animal_spawn_radius": 100.0}, n_envs=8, seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(150):
+        np.testing.assert_array_equal(sim.animals.pos[..., 2], sim.ground.height(sim.animals.pos[..., :2]))
+        above = sim.drones.pos[..., 2] - sim.ground.height(sim.drones.pos[..., :2])
+        assert (above >= 0.0).all()
+        sim.step(rng.uniform(-1.0, 1.0, (8, 1, 5)))
+    assert np.ptp(sim.animals.pos[..., 2]) > 0.0  # they did walk on hills
+
+
+def _teleport(sim: Simulator, pos: np.ndarray) -> None:
+    sim.drones.pos[0, 0] = pos
+    sim.flight.reset(np.array([0]), sim.drones.pos[:1], sim.drones.yaw[:1])
+
+
+HOVER = np.array([[[1.0, 0.0, 0.0, -1.0, 0.0]]])  # speed a_v = -1: v_min = 0, no motion; no yaw command
+
+
+@pytest.mark.parametrize("fidelity", ["kinematic", "dynamic"])
+def test_a_drone_hitting_the_ground_or_a_tree_ends_its_episode(fidelity):
+    sim = _sim({"fidelity": fidelity}, n_envs=1, seed=0, autoreset=False)
+    assert sim.drone_radius == pytest.approx(drone_radius(sim.model, sim.ids)) and sim.drone_radius > 0.1
+    xy = sim.drones.pos[0, 0, :2].copy()
+    ground = float(sim.ground.height(xy))
+    _teleport(sim, np.array([xy[0], xy[1], ground + 0.05]))  # 5 cm above the ground: within the drone's radius
+    _, _, terminated, truncated, info = sim.step(HOVER)
+    assert terminated[0] and not truncated[0]
+    assert TERMINATION_REASONS[int(info["episode"]["reason"][0])] == "collision"
+    assert info["collided"][0, 0]
+    # Inside a canopy, high above the ground.
+    sim.reset(seed=0)
+    veg = sim.vegetation
+    _teleport(sim, veg.centre[0].copy())
+    _, _, terminated, _, info = sim.step(HOVER)
+    assert terminated[0] and TERMINATION_REASONS[int(info["episode"]["reason"][0])] == "collision"
+    # In the open, 30 m up: flies on.
+    sim.reset(seed=0)
+    free = np.array([180.0, 180.0])  # outside the vegetation's 150 m square
+    _teleport(sim, np.array([free[0], free[1], float(sim.ground.height(free)) + 30.0]))
+    _, _, terminated, _, info = sim.step(HOVER)
+    assert not info["collided"].any()
+
+
+def test_spawns_are_clear_of_ground_and_vegetation():
+    sim = _sim(n_envs=64, seed=1)
+    for _ in range(3):
+        pos = sim.drones.pos
+        assert (pos[..., 2] - sim.ground.height(pos[..., :2]) >= sim.drone_radius).all()
+        assert not sim.vegetation.inside(pos, sim.drone_radius).any()
+        sim.reset()
+
+
+def test_visible_fraction_in_observation_info_and_episode_records():
+    sim = _sim(n_envs=16, seed=2)
+    lay = sim.layout
+    rng = np.random.default_rng(1)
+    seen_partial = False
+    records = []
+    for _ in range(200):
+        obs, _, _, _, info = sim.step(rng.uniform(-1.0, 1.0, (16, 1, 5)))
+        frac = info["visible_fraction"]
+        assert ((frac >= 0.0) & (frac <= 1.0)).all()
+        np.testing.assert_allclose(np.round(frac * 5), frac * 5, atol=1e-12)  # k / 5
+        assert (info["visible"] == (frac > 0.0)).all()
+        live = ~np.isin(np.arange(16), info.get("episode_ids", []))
+        np.testing.assert_allclose(obs[live, :, lay.index("visible", animal=0)], frac[live, :, 0], rtol=1e-6)
+        seen_partial |= bool(((frac > 0.0) & (frac < 1.0)).any())
+        if "episode" in info:
+            records += list(info["episode"]["visible_fraction"])
+    assert seen_partial and records
+    assert all(0.0 <= r <= 1.0 for r in records)
+
+
+def test_fraction_score_scales_the_distance_reward():
+    # Same episode seeds and actions; visibility.score = fraction multiplies (1 - d / R) by the visible fraction
+    # in the distance metric: never above the 0/1 score's, equal where every ray reaches.
+    a, b = _sim(n_envs=8, seed=4), _sim({"visibility.score": "fraction"}, n_envs=8, seed=4)
+    rng = np.random.default_rng(2)
+    for _ in range(40):
+        act = rng.uniform(-1.0, 1.0, (8, 1, 5))
+        _, _, _, _, ia = a.step(act)
+        _, _, _, _, ib = b.step(act)
+        f = ia["visible_fraction"][:, 0, 0]
+        np.testing.assert_allclose(ib["distance_reward"], f * ia["distance_reward"], atol=1e-12)
+        assert (ib["distance_reward"] <= ia["distance_reward"] + 1e-12).all()
+
+
+def test_flat_world_is_unchanged():
+    # Reward sums and an observation hash of 300 (dynamic: 60) random steps of 4 envs, noted from the commit before
+    # the terrain (2383105), terrain off: the paper's code paths are bit-for-bit the same.
+    expected = {
+        ("paper-single", "kinematic"): ([164.2057786923205, 181.09490059949488, 105.40718298315625,
+                                         146.4016067570664], "56b539aff7e5cd3f"),
+        ("paper-multi", "kinematic"): ([20.446744248360496, 79.08816182871176, 83.04176023643976,
+                                        90.47708949642109], "a2abdb31564446b2"),
+        ("paper-single", "dynamic"): ([20.43076909988413, 42.13287035233848, 19.753155891253325,
+                                       39.906821407475164], "13b849d02f81c724"),
+    }
+    for (preset, fidelity), (rewards, digest) in expected.items():
+        sim = Simulator(resolve(preset, fidelity=fidelity), n_envs=4, seed=7)
+        assert not sim.collides and not sim.partial
+        rng = np.random.default_rng(3)
+        total, h = np.zeros(4), hashlib.sha256()
+        for _ in range(300 if fidelity == "kinematic" else 60):
+            obs, rew, _, _, _ = sim.step(rng.uniform(-1.0, 1.0, (4, sim.n_drones, 5)))
+            total += rew
+            h.update(obs.tobytes())
+        assert total.tolist() == rewards, (preset, fidelity)
+        assert h.hexdigest()[:16] == digest, (preset, fidelity)
+
+
+def test_presets_and_landscapes():
+    forest, savanna = resolve("forest"), resolve("savanna")
+    assert forest.landscape == "forest" and forest.terrain.enabled and forest.vegetation.tree_cover > 0.3
+    assert savanna.vegetation.tree_cover < forest.vegetation.tree_cover
+    assert savanna.terrain.amplitude_m < forest.terrain.amplitude_m
+    # On top of paper-single: everything else is the paper's.
+    paper = resolve("paper-single")
+    same = {f.name for f in dataclasses.fields(paper)} - {"terrain", "vegetation", "visibility", "landscape"}
+    assert all(getattr(forest, k) == getattr(paper, k) for k in same)
+    # paper-multi with a landscape: its fleet and reward, the landscape's world; it builds and steps.
+    multi = resolve("paper-multi", landscape="forest", **{"vegetation.extent_m": 200.0, "terrain.size_m": 400.0,
+                                                         "terrain.edge_m": 100.0})
+    assert multi.n_drones == 2 and multi.reward == resolve("paper-multi").reward
+    assert multi.terrain.amplitude_m == LANDSCAPES["forest"]["terrain.amplitude_m"]
+    sim = Simulator(multi, n_envs=4, seed=0)
+    for _ in range(5):
+        sim.step(np.zeros((4, 2, 5)))
+    assert sim.los.points == 5 and not sim.los.static  # two drones: per-env rays
+    with pytest.raises(ConfigError, match="landscape: unknown landscape 'jungle'"):
+        resolve("paper-single", landscape="jungle")
+
+
+@pytest.mark.parametrize("key, value, field", [
+    ("terrain.amplitude_m", -1.0, "terrain.amplitude_m"), ("terrain.grid_m", 0.0, "terrain.grid_m"),
+    ("terrain.octaves", 0, "terrain.octaves"), ("vegetation.tree_cover", 1.5, "vegetation.tree_cover"),
+    ("vegetation.canopy_radius_m", 0.0, "vegetation.canopy_radius_m"), ("visibility.points", 0, "visibility.points"),
+    ("visibility.score", "area", "visibility.score"), ("visibility.min_fraction", 1.0, "visibility.min_fraction"),
+])
+def test_bad_values_name_their_field(key, value, field):
+    with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
+        resolve("paper-single", **{key: value})
