@@ -23,7 +23,8 @@ SHORT = {"world.max_steps": 4}
 def test_every_preset_is_registered_with_both_entry_points():
     assert registration.env_id("paper-single") == "wildsim/PaperSingle-v0"
     assert wildsim.GYMNASIUM_IDS == tuple(registration.env_id(p) for p in PRESETS)
-    assert wildsim.GYMNASIUM_IDS == ("wildsim/PaperSingle-v0", "wildsim/PaperMulti-v0")
+    assert wildsim.GYMNASIUM_IDS == ("wildsim/PaperSingle-v0", "wildsim/PaperMulti-v0", "wildsim/Forest-v0",
+                                     "wildsim/Savanna-v0")
     for preset, name in zip(PRESETS, wildsim.GYMNASIUM_IDS, strict=True):
         spec = gym.spec(name)
         assert spec.kwargs == {"preset": preset} and spec.max_episode_steps is None  # the env truncates itself

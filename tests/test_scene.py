@@ -69,7 +69,7 @@ def test_every_name_exists(scene):
         "ROTOR_SITES", "ROTOR_ACTUATORS", "GIMBAL_ACTUATOR", "DRAG_GEOM", "ANIMAL_BODY", "ANIMAL_CENTER_SITE",
         "ANIMAL_MARKER_GEOM", "GROUP_GROUND", "GROUP_OCCLUDER", "GROUP_ANIMAL", "GROUP_DRONE", "GROUP_VISUAL",
         "GROUP_AERO", "LOS_GROUPS", "ANIMAL_SILHOUETTE_SITE", "TERRAIN_HFIELD", "TERRAIN_GEOM", "VEGETATION_MESH",
-        "VEGETATION_MATERIAL",
+        "VEGETATION_MATERIAL", "GROUND_MATERIAL",
     }  # fmt: skip
     # The terrain's names exist in a scene with terrain and vegetation (tests/test_terrain.py builds one).
     from wildsim import terrain
@@ -82,7 +82,7 @@ def test_every_name_exists(scene):
     m, _ = compile_scene([90.0], ["mammal"], ground=ground, vegetation=vegetation)
     for name, obj in ((names.TERRAIN_HFIELD, OBJ.mjOBJ_HFIELD), (names.TERRAIN_GEOM, OBJ.mjOBJ_GEOM),
                       (names.VEGETATION_MESH, OBJ.mjOBJ_MESH), (names.VEGETATION_MESH, OBJ.mjOBJ_GEOM),
-                      (names.VEGETATION_MATERIAL, OBJ.mjOBJ_MATERIAL)):
+                      (names.VEGETATION_MATERIAL, OBJ.mjOBJ_MATERIAL), (names.GROUND_MATERIAL, OBJ.mjOBJ_MATERIAL)):
         assert _id(m, obj, name) >= 0, name
     public = {k for k in vars(names) if k.isupper() and not k.startswith("_")}
     assert public == checked

@@ -130,6 +130,7 @@ def landscapes(n_envs: int, seconds: float, repeats: int, names: list[str], seed
             "median_round_ratio_to_flat": statistics.median(a / b for a, b in zip(rates[key], rates["flat"],
                                                                                   strict=True)),
             "env_steps": steps[key] * n_envs, "episodes_ended": resets[key],
+            "mean_episode_steps": steps[key] * n_envs / max(resets[key], 1),
             "visibility_points": cfg.visibility.points, "trees": sim.vegetation.n_trees,
             "shrubs": sim.vegetation.n - sim.vegetation.n_trees,
             "terrain_grid": [sim.ground.n, sim.ground.n] if sim.ground.enabled else None})

@@ -16,6 +16,7 @@ ANIMAL_XML = {"mammal": "mammal.xml", "bird": "bird.xml"}
 # Scene-level elements (scene.xml).
 FLOOR_GEOM = "floor"
 OVERVIEW_CAMERA = "overview"
+GROUND_MATERIAL = "ground"  # the floor's checker material, also drawn on the terrain
 TERRAIN_HFIELD = "terrain"  # the heightfield asset (terrain on; wildsim.terrain)
 TERRAIN_GEOM = "terrain"  # its geom, GROUP_OCCLUDER
 VEGETATION_MESH = "vegetation"  # canopies, trunks and shrubs: one mesh (asset and geom), GROUP_OCCLUDER

@@ -37,7 +37,6 @@ from wildsim.geometry import yaw_quat
 from wildsim.movement import RESPONSE_NAMES
 from wildsim.rollout import Policy, Step, unroll
 from wildsim.scene import SceneIds
-from wildsim.terrain import ground_height
 
 # Marker disc colours by response state (calm, avoid, flee), RGBA.
 RESPONSE_RGBA = np.array([
@@ -99,7 +98,8 @@ def snapshot(sim, info: dict | None = None, env: int = 0) -> dict:
       (dynamic fidelity: tilted), ``drone_yaw`` (D,) camera heading, ``gimbal`` (D,) rad, ``target`` (D,)
       target animal of each drone, ``vfov_deg`` (D,) each camera's vertical field of view, ``animal_pos``
       (A, 3), ``animal_quat`` (A, 4), ``response`` (A,) 0 calm / 1 avoid / 2 flee, ``disturbance`` (A,),
-      ``reward`` (float), ``visible`` (D, A) bool, ``target_visible`` (D,) bool.
+      ``reward`` (float), ``visible`` (D, A) bool, ``target_visible`` (D,) bool, ``drone_ground`` (D,) the ground
+      height under each drone, m, and with partial visibility (``partial`` True) ``visible_fraction`` (D, A).
     """
     e = int(env)
     heading = sim.animals.heading[e]
@@ -117,6 +117,9 @@ def snapshot(sim, info: dict | None = None, env: int = 0) -> dict:
         "animal_quat": yaw_quat(np.arctan2(heading[:, 1], heading[:, 0])),
         "response": np.asarray(sim.animals.response[e]).astype(np.int64),
         "visible": np.asarray(sim.visible[e]).copy(),
+        "drone_ground": np.asarray(sim.ground.height(sim.drones.pos[e][:, :2]), dtype=np.float64),
+        "partial": bool(sim.partial),
+        "visible_fraction": np.asarray(sim.visible_fraction[e], dtype=np.float64).copy(),
         # For the overlay (the drone-camera boxes, the top-down inset's camera footprint and stand-off ring):
         "hfov_deg": np.degrees(2.0 * sim.consts.ed.half_hfov[e]),
         "view_range": np.asarray(sim.consts.ed.range[e], dtype=np.float64).copy(),
@@ -137,6 +140,8 @@ def snapshot(sim, info: dict | None = None, env: int = 0) -> dict:
         snap["reward"] = float(np.asarray(info["reward"])[e])
         snap["response"] = np.asarray(info["response"][e]).astype(np.int64) if "response" in info else snap["response"]
         snap["visible"] = np.asarray(info["visible"][e]).copy()
+        if "visible_fraction" in info:
+            snap["visible_fraction"] = np.asarray(info["visible_fraction"][e], dtype=np.float64).copy()
         tv = np.asarray(info["target_visible"][e])
     snap["target_visible"] = np.asarray(tv, dtype=bool).copy()
     return snap
@@ -531,7 +536,7 @@ class EpisodeRenderer:
             r0 = float(self.drone_radius[k])
             r = max(r0, 0.5 * self.marker_px * depth * m_per_px)
             scale[("drone", k)] = s = r / max(r0, 1e-6)
-            ground = np.array([p[0], p[1], float(ground_height(p[:2]))])
+            ground = np.array([p[0], p[1], float(snap.get("drone_ground", np.zeros(len(snap["drone_pos"])))[k])])
             self._line(p, ground, (1.0, 1.0, 1.0, 0.55), 1.5)  # altitude
             self._geom(mujoco.mjtGeom.mjGEOM_CYLINDER, [r, r, 0.02], ground + [0.0, 0.0, 0.05], eye3,
                        (0.0, 0.0, 0.0, 0.35))  # shadow
@@ -635,8 +640,11 @@ class EpisodeRenderer:
             seen = "sees it" if snap["target_visible"][k] else "does not see it"
             lines.append((f"drone{k} -> animal{j}: {np.linalg.norm(rel):.1f} m ({np.hypot(rel[0], rel[1]):.1f} m "
                           f"horiz.)", (255, 255, 255, 255)))
-            alt = float(snap["drone_pos"][k][2] - ground_height(np.asarray(snap["drone_pos"][k][:2], float)))
-            lines.append((f"  altitude {alt:.1f} m, {seen}",
+            alt = float(snap["drone_pos"][k][2] - snap.get("drone_ground", np.zeros(n_d))[k])
+            if snap.get("partial"):
+                seen += f", {snap['visible_fraction'][k][j]:.0%} of it visible"
+            lines.append((f"  altitude {alt:.1f} m above the ground, {seen}" if snap.get("partial") else
+                          f"  altitude {alt:.1f} m, {seen}",
                           (160, 255, 170, 255) if snap["target_visible"][k] else (255, 190, 190, 255)))
         for j, (dist, resp) in enumerate(zip(snap["disturbance"], snap["response"], strict=True)):
             ds = "-" if not np.isfinite(dist) else f"{dist:.2f}"

@@ -153,7 +153,6 @@ def build_spec(
     return spec
 
 
-_TERRAIN_RGBA = (0.45, 0.5, 0.32, 1.0)
 _VEGETATION_TEXELS = ((51, 102, 43), (92, 66, 41))  # foliage, bark: RGB of the vegetation texture's two texels
 
 
@@ -166,7 +165,7 @@ def add_terrain(spec: mujoco.MjSpec, ground: Ground) -> None:
                          size=[ground.size, ground.size, top, HFIELD_BASE])
     hf.userdata = (ground.heights / top).ravel().tolist()
     spec.worldbody.add_geom(name=names.TERRAIN_GEOM, type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname=names.TERRAIN_HFIELD,
-                            group=names.GROUP_OCCLUDER, contype=0, conaffinity=0, rgba=np.array(_TERRAIN_RGBA))
+                            group=names.GROUP_OCCLUDER, contype=0, conaffinity=0, material=names.GROUND_MATERIAL)
 
 
 def add_vegetation(spec: mujoco.MjSpec, vegetation: Vegetation) -> None:
