@@ -249,7 +249,7 @@ def endings(df: pd.DataFrame) -> dict[str, int]:
 
 def endings_line(ends: dict[str, dict[str, int]]) -> str:
     """The episode endings by reason (``evaluate``'s, by behaviour) in one line, e.g.
-    ``Episodes ended by: CRW: 0 lost, 0 hard, 100 time limit, 0 physics failure``."""
+    ``Episodes ended by: CRW: 0 lost, 0 hard, 100 time limit, 0 physics failure, 0 collision``."""
     def part(counts):
         return ", ".join(f"{n} {r.replace('_', ' ')}" for r, n in counts.items())
     return "Episodes ended by: " + "; ".join(f"{b.upper()}: {part(c)}" for b, c in ends.items())

@@ -111,7 +111,7 @@ def test_evaluate_cli_writes_the_fleet_columns(tmp_path, capsys):
     assert summary["crw"]["mean"]["distance_m"] == pytest.approx(df.distance_m.mean())
     # endings by reason: 50-step episodes all hit the time limit unless lost or stopped earlier
     ends = summary["crw"]["endings"]
-    assert set(ends) == {"lost", "hard", "time_limit", "physics_failure"} and sum(ends.values()) == 2
+    assert set(ends) == {"lost", "hard", "time_limit", "physics_failure", "collision"} and sum(ends.values()) == 2
     assert ends["time_limit"] == int((df.reason == "time_limit").sum())
     assert f"CRW: {ends['lost']} lost, {ends['hard']} hard, {ends['time_limit']} time limit" in out
 
