@@ -11,7 +11,6 @@ import numpy as np
 from wildsim.config import ObservationConfig
 from wildsim.geometry import norm
 from wildsim.sensing import View
-from wildsim.terrain import FLAT, Ground
 
 DRONE_FEATURES = ("view_x", "view_y", "view_z", "altitude", "alpha", "range", "hfov", "vfov")
 OTHER_FEATURES = ("rel_x", "rel_y", "rel_z", "rel_norm")
@@ -132,19 +131,20 @@ def remember(vw: View, vis: np.ndarray, half_hfov: np.ndarray, half_vfov: np.nda
 
 def write_changing(out: np.ndarray, lay: ObsLayout, pos: np.ndarray, axes: np.ndarray, avel: np.ndarray,
                    vis: np.ndarray, dnorm: np.ndarray, v_norm: np.ndarray, h_norm: np.ndarray, seen: np.ndarray,
-                   since: np.ndarray, z_max: np.ndarray, scales: ObservationConfig, ground: Ground = FLAT,
+                   since: np.ndarray, z_max: np.ndarray, scales: ObservationConfig, ground_z: np.ndarray | None = None,
                    fraction: np.ndarray | None = None) -> None:
     """Write the changing features of observation rows ``out`` (n, D, obs) float64.
 
     Args:
       pos: (n, D, 3) drone positions, world frame, m. axes: (n, D, 3, 3) camera axes (rows), world frame.
       avel: (n, A, 3) animal velocities, world frame, m/s. vis, dnorm, v_norm, h_norm, seen, since: as returned by
-        ``remember``. z_max: (n, D) m. scales: the observation config. ground: the altitude is above it.
+        ``remember``. z_max: (n, D) m. scales: the observation config. ground_z: (n, D) the ground's height under
+        the drones, m, the altitude is above it (None: the flat ground z = 0).
       fraction: (n, D, A) visible fractions in [0, 1] for the ``visible`` feature (None: ``vis`` as 0/1).
     """
     n, d, a = pos.shape[0], lay.n_drones, lay.n_animals
     out[..., lay.VIEW] = axes[..., 0, :]
-    out[..., lay.ALTITUDE] = (pos[..., 2] - ground.height(pos[..., :2])) / z_max  # altitude above ground
+    out[..., lay.ALTITUDE] = (pos[..., 2] if ground_z is None else pos[..., 2] - ground_z) / z_max  # above ground
     if d > 1:
         rel = pos[:, None, :, :] - pos[:, :, None, :]  # (n, D, D, 3): [i, k] = pos_k - pos_i, world frame
         rc = np.einsum("nimj,nikj->nikm", axes, rel)  # (n, D, D, 3) in drone i camera axes

@@ -21,7 +21,7 @@ import mujoco.batch
 import numpy as np
 
 from wildsim import names
-from wildsim.terrain import above_ground
+from wildsim.terrain import GROUND_CLEARANCE, above_ground
 
 
 @dataclass(frozen=True)
@@ -65,9 +65,9 @@ def body_points(cam_pos: np.ndarray, centre: np.ndarray, radius: float, k: int) 
     Returns:
       (n, D, A, K, 3) world frame, m.
     """
-    pts = np.broadcast_to(centre[:, None, :, None, :], cam_pos.shape[:2] + centre.shape[1:2] + (k, 3))
+    n, d, a = cam_pos.shape[0], cam_pos.shape[1], centre.shape[1]
     if k == 1:
-        return pts
+        return np.broadcast_to(centre[:, None, :, None, :], (n, d, a, 1, 3))
     v = centre[:, None, :, :] - cam_pos[:, :, None, :]  # (n, D, A, 3) camera -> animal
     vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
     h = np.hypot(vx, vy)
@@ -77,11 +77,14 @@ def body_points(cam_pos: np.ndarray, centre: np.ndarray, radius: float, k: int) 
     ux, uy, uz = -vz * ly, vz * lx, vx * ly - vy * lx  # up = v x left (left has no z)
     un = np.sqrt(ux * ux + uy * uy + uz * uz)
     un = np.where(un > 1e-12, un, 1.0)
-    left = np.stack([lx, ly, np.zeros_like(lx)], -1)
-    up = np.stack([ux / un, uy / un, uz / un], -1)
     ang = 2.0 * np.pi * np.arange(k - 1) / (k - 1)  # (K - 1,)
-    ring = radius * (np.cos(ang)[:, None] * left[..., None, :] + np.sin(ang)[:, None] * up[..., None, :])
-    return np.concatenate([pts[..., :1, :], centre[:, None, :, None, :] + ring], axis=-2)
+    cos, sin = radius * np.cos(ang), radius * np.sin(ang)
+    out = np.empty((n, d, a, k, 3))
+    out[..., 0, :] = centre[:, None, :, :]
+    for axis, lft, upc in ((0, lx, ux / un), (1, ly, uy / un), (2, None, uz / un)):
+        ring = sin * upc[..., None] if lft is None else cos * lft[..., None] + sin * upc[..., None]
+        out[..., 1:, axis] = centre[:, None, :, axis, None] + ring
+    return out
 
 
 class LineOfSight:
@@ -162,17 +165,20 @@ class LineOfSight:
         # segment; MuJoCo's heightfield test costs less from the low end), and read a hit before the camera as
         # blocked.
         n, d, a, k = targets.shape[:4]
-        want = np.broadcast_to(candidates[..., None], (n, d, a, k)).reshape(-1)
-        reach = np.zeros(n * d * a * k, bool)
-        m = int(np.count_nonzero(want))
+        pairs = np.flatnonzero(candidates)  # (p,) candidate pairs, flat over (n, D, A)
+        reach = np.zeros((n * d * a, k), bool)
+        m = pairs.size * k
         if m:
-            start = targets.reshape(-1, 3)[want]  # (m, 3)
-            vec = np.broadcast_to(cam_pos[:, :, None, None, :], targets.shape).reshape(-1, 3)[want] - start
+            start = targets.reshape(n * d * a, k, 3)[pairs].reshape(m, 3)  # (m, 3) the candidates' points
+            cam = cam_pos.reshape(n * d, 3)[pairs // a]  # (p, 3) their cameras
+            vec = (cam[:, None, :] - start.reshape(-1, k, 3)).reshape(m, 3)
             dist, geom = self._dist[:, :m], self._geom[:, :m]
             self.batch._check(None, self.batch._b.ray(None, start.reshape(1, m, 3), vec.reshape(1, m, 3),
                                                       self.geomgroup, True, self._no_exclude[:, :m], dist, geom,
                                                       None))
-            reach[want] = ((geom[0] < 0) | (dist[0] >= 1.0 - 1e-9)) & above_ground(start, start + vec)
+            clear = (geom[0] < 0) | (dist[0] >= 1.0 - 1e-9)
+            clear &= np.minimum(start[:, 2], start[:, 2] + vec[:, 2]) >= -GROUND_CLEARANCE  # above_ground
+            reach[pairs] = clear.reshape(-1, k)
         return reach.reshape(n, d, a, k)
 
     def _cast(self, ids: np.ndarray, cam_pos: np.ndarray, rel: np.ndarray, candidates: np.ndarray,

@@ -151,6 +151,7 @@ class Simulator:
                        self.target)
         self.visible = np.zeros((e, d, a), bool)
         self.visible_fraction = np.zeros((e, d, a))  # (E, D, A) in [0, 1] (the paper's: ``visible`` as 0/1)
+        self._drone_ground = None  # (E, D) m, the ground under the drones at the last full sensing (terrain on)
         self._axes = np.zeros((e, d, 3, 3))  # camera frames of the last observation (sensing)
         self._cmd_axes = np.zeros((e, d, 3, 3))  # the frames the next action's direction is read in
         self.episodes = EpisodeStats(e, a, self.cfg.world.max_steps, self.target, [t.name for t in self.cfg.drones],
@@ -309,7 +310,7 @@ class Simulator:
         terminated = lost_out | hard_out | failed
         collided = None
         if self.collides:
-            hit = terrain.collided(dr.pos, self.ground, self.vegetation, self.drone_radius)  # (E, D)
+            hit = terrain.collided(dr.pos, self.ground, self.vegetation, self.drone_radius, self._drone_ground)
             flags["collided"] = hit
             collided = hit.any(axis=1)
             terminated = terminated | collided
@@ -360,9 +361,12 @@ class Simulator:
             dr.lost = np.where(tvis, 0, dr.lost + 1)
         self.visible[sel] = vis
         self.visible_fraction[sel] = vis if frac is None else frac
+        gz = self.ground.height(pos[..., :2]) if self.ground.enabled else None  # (n, D) m under the drones
+        if full:
+            self._drone_ground = gz  # the step's collision test reads it
         out = self._obs64 if full else self._obs64[ids]
         write_changing(out, self.layout, pos, axes, an.heading[sel] * an.speed[sel][..., None], vis, dnorm, v_norm,
-                       h_norm, seen, since, self.consts.ed.z_max[:n], self.cfg.observation, self.ground, frac)
+                       h_norm, seen, since, self.consts.ed.z_max[:n], self.cfg.observation, gz, frac)
         if full:
             self.obs[...] = out
         else:

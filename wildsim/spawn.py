@@ -47,6 +47,7 @@ class SpawnSpec:
     ground: Ground = FLAT  # animals spawn on it; drones must start above it by ``clearance``
     vegetation: Vegetation = NO_VEGETATION  # drones must start clear of it by ``clearance``
     clearance: float = 0.0  # m, the drones' collision radius (terrain or vegetation on)
+    apart: bool = False  # the drone-drone and drone-animal distances are safe by construction (one drone, one animal)
 
 
 FEASIBILITY_DRAWS = 4096  # starts drawn at construction to estimate how often a start is safe
@@ -61,11 +62,12 @@ def spawn_spec(cfg: EnvConfig, consts: DroneConstants, target: np.ndarray, pitch
     flat, bare ground) every spawn is safe by construction and the per-reset check can be skipped."""
     safe = cfg.reward.hard_radius + cfg.world.safe_margin
     bare = not ground.enabled and vegetation.n == 0
+    apart = bool(cfg.n_drones == 1 and cfg.n_animals == 1 and consts.spawn_min.min() > safe + 1e-6)
     always = bool(cfg.n_drones == 1 and cfg.n_animals == 1 and consts.spawn_min.min() >= safe
                   and np.all(consts.spawn_max * np.sin(pitch) <= consts.z_max) and bare)
     spec = SpawnSpec(cfg, cfg.n_drones, cfg.n_animals, target, pitch, consts.spawn_min, consts.spawn_max,
                      consts.z_max, safe, always, spawn_yaw_offsets(target, cfg.world.drone_spawn), ground,
-                     vegetation, 0.0 if bare else clearance)
+                     vegetation, 0.0 if bare else clearance, apart)
     if not always:
         check_feasible(spec)
     return spec
@@ -143,12 +145,14 @@ def _is_safe(spec: SpawnSpec, apos: np.ndarray, dpos: np.ndarray) -> np.ndarray:
     """(n,) every drone-drone and drone-animal distance is safe and every drone is below its ceiling (and, on
     terrain or among trees, ``clearance`` m clear of both)."""
     d = spec.n_drones
-    dd = norm(dpos[:, :, None] - dpos[:, None]) + np.eye(d) * 1e9  # (n, D, D) m
-    da = norm(dpos[:, :, None] - apos[:, None])  # (n, D, A) m
     height = dpos[..., 2] - spec.ground.height(dpos[..., :2])  # (n, D) m above the ground
     below = height <= spec.z_max  # (n, D) under the ceiling
     if spec.clearance > 0.0:
         below &= (height >= spec.clearance) & ~spec.vegetation.inside(dpos, spec.clearance)
+    if spec.apart:  # one drone, one animal at >= spawn_min >= safe from it
+        return np.all(below, 1)
+    dd = norm(dpos[:, :, None] - dpos[:, None]) + np.eye(d) * 1e9  # (n, D, D) m
+    da = norm(dpos[:, :, None] - apos[:, None])  # (n, D, A) m
     return (dd.min(axis=(1, 2)) >= spec.safe) & (da.min(axis=(1, 2)) >= spec.safe) & np.all(below, 1)
 
 

@@ -88,16 +88,18 @@ class Heightfield(Ground):
         xy = np.asarray(xy, dtype=np.float64)
         u = (xy[..., 0] + self.size) / self.cell  # (...) column coordinate
         v = (xy[..., 1] + self.size) / self.cell  # (...) row coordinate
-        inside = (u >= 0.0) & (u <= self.n - 1) & (v >= 0.0) & (v <= self.n - 1)
-        c = np.clip(np.floor(u), 0, self.n - 2).astype(np.int64)
-        r = np.clip(np.floor(v), 0, self.n - 2).astype(np.int64)
-        fu, fv = np.clip(u - c, 0.0, 1.0), np.clip(v - r, 0.0, 1.0)
-        k = r * self.n + c
-        h00, h01 = self._flat[k], self._flat[k + 1]  # (r, c), (r, c + 1)
-        h10, h11 = self._flat[k + self.n], self._flat[k + self.n + 1]  # (r + 1, c), (r + 1, c + 1)
-        lower = fu >= fv  # the triangle (r, c), (r, c + 1), (r + 1, c + 1)
-        h = np.where(lower, h00 + fu * (h01 - h00) + fv * (h11 - h01), h00 + fv * (h10 - h00) + fu * (h11 - h10))
-        return np.where(inside, h, 0.0)
+        top = self.n - 1
+        c = np.minimum(np.maximum(np.floor(u), 0.0), top - 1.0)
+        r = np.minimum(np.maximum(np.floor(v), 0.0), top - 1.0)
+        fu, fv = u - c, v - r  # in [0, 1] inside the grid
+        k = (r * self.n + c).astype(np.intp)
+        h00, h11 = self._flat[k], self._flat[k + (self.n + 1)]  # (r, c), (r + 1, c + 1)
+        lower = fu >= fv  # the triangle (r, c), (r, c + 1), (r + 1, c + 1); else (r, c), (r + 1, c), (r + 1, c + 1)
+        hm = self._flat[k + np.where(lower, 1, self.n)]  # its third corner: (r, c + 1) or (r + 1, c)
+        big, small = np.maximum(fu, fv), np.minimum(fu, fv)  # along the cell's edge from (r, c), then to (r+1, c+1)
+        h = h00 + big * (hm - h00) + small * (h11 - hm)
+        inside = (u >= 0.0) & (u <= top) & (v >= 0.0) & (v <= top)
+        return h if inside.all() else np.where(inside, h, 0.0)
 
 
 def octave_noise(x: np.ndarray, y: np.ndarray, seed: int, wavelength: float, octaves: int) -> np.ndarray:
@@ -357,10 +359,12 @@ def vegetation_mesh(veg: Vegetation) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return verts, faces, u
 
 
-def collided(pos: np.ndarray, ground: Ground, vegetation: Vegetation, radius: float) -> np.ndarray:
+def collided(pos: np.ndarray, ground: Ground, vegetation: Vegetation, radius: float,
+             ground_z: np.ndarray | None = None) -> np.ndarray:
     """(...) bool: drones at ``pos`` (..., 3) world frame, m, of collision radius ``radius`` m touch the ground
-    (their height above it is below ``radius``) or a tree or shrub (``Vegetation.inside`` grown by ``radius``)."""
-    height = pos[..., 2] - ground.height(pos[..., :2])  # (...) m above the ground
+    (their height above it is below ``radius``) or a tree or shrub (``Vegetation.inside`` grown by ``radius``).
+    ``ground_z``: (...) the ground's height under them, m, if already known."""
+    height = pos[..., 2] - (ground.height(pos[..., :2]) if ground_z is None else ground_z)  # (...) m above it
     hit = height < radius
     near = height < vegetation.reach + radius  # only these can touch a plant
     if near.any():
