@@ -305,3 +305,25 @@ def test_presets_and_landscapes():
 def test_bad_values_name_their_field(key, value, field):
     with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
         resolve("paper-single", **{key: value})
+
+
+def test_both_views_draw_the_terrain_and_trees_and_the_overlay_the_visible_fraction():
+    # The same recorded state drawn from a scene with hills and trees and from the bare scene (raw MuJoCo images, no
+    # overlay): both panels (chase view, drone camera) differ; the snapshot carries what the overlay prints.
+    from wildsim.render import EpisodeRenderer, record_episode
+
+    cfg = resolve("paper-single", **SMALL, **{"world.animal_spawn_radius": 60.0})
+    sim, snaps = record_episode(cfg, lambda obs: np.zeros(obs.shape[:-1] + (5,)), seed=1, max_steps=3)
+    snap = snaps[-1]
+    assert snap["partial"] and snap["visible_fraction"].shape == (1, 1)
+    np.testing.assert_allclose(snap["drone_ground"], sim.ground.height(snap["drone_pos"][:, :2]))
+    bare, bare_ids = compile_scene([90.0], ["mammal"])
+    try:
+        with EpisodeRenderer(sim.model, sim.ids, 160, 90, overlay=False) as r:
+            world = r.render(snap).astype(int)
+        with EpisodeRenderer(bare, bare_ids, 160, 90, overlay=False) as r:
+            flat = r.render(snap).astype(int)
+    except RuntimeError as e:
+        pytest.skip(f"offscreen GL unavailable: {e}")
+    for panel in (slice(0, 160), slice(160, 320)):
+        assert np.abs(world[:, panel] - flat[:, panel]).mean() > 2.0, panel
