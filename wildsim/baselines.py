@@ -93,7 +93,7 @@ def _stand_off(obs: np.ndarray, layout: ObsLayout, p: dict) -> tuple[np.ndarray,
     f = {k: i for i, k in enumerate(ANIMAL_FEATURES)}
     mine = np.argmax(blocks[..., f["is_target"]], axis=-1)[..., None, None]
     tgt = np.take_along_axis(blocks, mine, axis=-2)[..., 0, :]
-    vis = tgt[..., f["visible"]] > 0.5
+    vis = tgt[..., f["visible"]] > 0.0  # 0/1, or the visible fraction (wildsim.sensing): any of the animal seen
     dz = p["dead_zone"]
     fwd = np.clip(p["k_forward"] * dead_zone(tgt[..., f["distance"]] - p["ratio"], dz), -1.0, 1.0)
     up = np.clip(p["k_up"] * dead_zone(tgt[..., f["v_angle"]], dz), -1.0, 1.0)
