@@ -13,9 +13,11 @@ each in its own module:
    response state, behaviour switch, movement kernel, response layer and move (or the next position of a recorded
    GPS track: ``wildsim.data.replay``);
 4. sensing and observation: camera-frame view, field of view and range, MuJoCo line-of-sight rays
-   (``wildsim.sensing``), memory and the observation vector (``wildsim.observation``);
-5. reward terms (``wildsim.reward_terms``), termination (target lost past grace, hard safety, physics failure) and
-   truncation (2048 steps);
+   (``wildsim.sensing``; K rays per pair and a visible fraction with ``cfg.visibility``, terrain or vegetation),
+   memory and the observation vector (``wildsim.observation``);
+5. reward terms (``wildsim.reward_terms``), termination (target lost past grace, hard safety, physics failure, and
+   with terrain or vegetation a drone touching the ground or a plant: ``wildsim.terrain.collided``) and truncation
+   (2048 steps);
 6. episode statistics (``wildsim.episode``) and per-env auto-reset of finished episodes (their final observation
    is kept in ``info``); new episodes start from ``wildsim.spawn``. Snapshots: ``wildsim.snapshot``.
 
@@ -111,7 +113,8 @@ class Simulator:
         self.drone_radius = scene.drone_radius(self.model, self.ids)
         self.flight = make_flight(cfg, e, self.pitch, c.ed.z_min, c.ed.z_max, c.ed.yaw_rate)
         self.spawn = spawn_spec(cfg, c, self.target, self.pitch, self.ground, self.vegetation, self.drone_radius)
-        # Partial visibility: K rays per pair to the body points; None: the paper's one ray to the ground point.
+        # Partial visibility: K rays per pair to the body points (visible fraction); off: the paper's one ray to the
+        # animal's ground point (0/1).
         vis = cfg.visibility
         self.partial = cfg.line_of_sight and (vis.points > 1 or self.collides)
         site = self.ids.animal_silhouette_site[0]
