@@ -27,6 +27,7 @@ from wildsim.config import TerrainConfig, VegetationConfig
 GROUND_CLEARANCE = 1e-6  # m: a ray point this far below the ground still counts as above it (rounding)
 RAY_SAMPLES = 8  # interior points tested per ray by ``sampled_above`` (a terrain's ray check)
 HFIELD_BASE = 1.0  # m, thickness of MuJoCo's heightfield box below z = 0
+BUCKET_MARGIN = 2.0  # m, the largest margin (a drone's radius) ``Vegetation.inside`` answers for
 MIN_ELEVATION = 1e-3  # m, MuJoCo's elevation range of a heightfield that is flat everywhere (it needs one > 0)
 
 
@@ -183,6 +184,8 @@ class Vegetation:
         out = np.zeros(pos.shape[:-1], bool)
         if self.n == 0:
             return out
+        if margin > BUCKET_MARGIN:
+            raise ValueError(f"Vegetation.inside: margin {margin} m is larger than the buckets' {BUCKET_MARGIN} m")
         k = self.buckets.shape[0]
         ij = np.floor((pos[..., :2] - self.origin) / self.cell).astype(np.int64)
         ok = np.all((ij >= 0) & (ij < k), axis=-1)
@@ -254,7 +257,7 @@ def place_vegetation(cfg: VegetationConfig, ground: Ground, seed: int) -> Vegeta
     return _bucketed(Vegetation(centre, radii, n_trees, base, top, radius, ground_z=ground.height(centre[:, :2])))
 
 
-def _bucketed(veg: Vegetation, cell: float = 20.0, margin: float = 2.0) -> Vegetation:
+def _bucketed(veg: Vegetation, cell: float = 20.0, margin: float = BUCKET_MARGIN) -> Vegetation:
     """``veg`` with its buckets: each shape in every cell its footprint (grown by ``margin`` m, the largest drone
     radius tested) overlaps."""
     if veg.n == 0:
