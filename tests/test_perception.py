@@ -127,3 +127,27 @@ def test_the_documented_default_at_the_paper_camera():
     size = float(perception.size_px(0.8614, 80.0, f))
     assert size == pytest.approx(7.52, abs=0.01)
     assert _p(size, 1.0, 0.0, cfg) == pytest.approx(0.98 / (1.0 + math.exp((8.0 - 7.524) / 2.0)), abs=1e-3)
+
+
+def test_in_the_forest_the_visible_fraction_lowers_detection():
+    cfg = wcfg.resolve("forest", **{"perception.enabled": True, "world.max_steps": 300})
+    sim = Simulator(cfg, n_envs=16, seed=5)
+    rng = np.random.default_rng(1)
+    fr, ps, vs, obs_vis = [], [], [], []
+    lay = ObsLayout(1, 1)
+    for _ in range(150):
+        o, *_ = sim.step(rng.uniform(-1, 1, (16, 1, 5)))
+        fr.append(sim.visible_fraction.copy())
+        ps.append(sim.detection_p.copy())
+        vs.append(sim.visible.copy())
+        obs_vis.append(o[:, :, lay.index("visible", animal=0)].copy())
+    fr, ps, vs, obs_vis = (np.array(x) for x in (fr, ps, vs, obs_vis))
+    seen = vs[..., 0]
+    assert seen.any() and (fr[..., 0][seen] < 1.0).any()  # some animals partly hidden while seen
+    # p never exceeds p_max * fraction ** visible_exponent
+    bound = cfg.perception.p_max * fr[..., 0] ** cfg.perception.visible_exponent
+    assert (ps[..., 0][seen] <= bound[seen] + 1e-12).all()
+    # the observation's visible feature: the fraction where detected, 0 where missed
+    det = np.array(obs_vis) > 0
+    assert not (det & ~seen).any()
+    assert np.allclose(obs_vis[det], fr[..., 0][det].astype(np.float32))
