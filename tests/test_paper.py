@@ -289,3 +289,45 @@ def test_the_cell_times_table_counts_done_and_missing_cells(tmp_path):
                     "| `synthetic/eval/sac` | 1 | 1 | 36 s | 0.01 | 0 |",  # 36 / 3600
                     "| `figures/pareto` | 1 | 0 |  | 0.00 | 1 |",
                     "| all | 5 | 3 | | 0.84 | 2 |"]  # 3036 s
+
+
+# ---------------------------------------------------------------------------------------------------
+# The landscapes experiment (beyond the paper)
+
+
+def test_the_landscapes_plan_its_worlds_and_runs():
+    cells = {c.name: c for c in P.plan("smoke", ("landscapes",))}
+    b = P.BUDGETS["smoke"]
+    # it needs the synthetic experiment's PPO runs on CRW, and no other synthetic cell
+    assert {n for n in cells if n.startswith("synthetic/")} == {f"synthetic/train/ppo/crw/s{s}" for s in b.seeds}
+    forest = cells["landscapes/train/ppo/forest/s2"].params["args"]
+    assert forest[forest.index("--set") + 1:] == [*b.overrides, "landscape=forest"]
+    flat = cells["landscapes/eval/ppo-flat/forest/s1"]
+    assert flat.deps == ("synthetic/train/ppo/crw/s1",) and flat.params["overrides"]["landscape"] == "forest"
+    assert cells["landscapes/eval/baseline/flat"].params["overrides"]["visibility.points"] == 5  # same five rays
+    seeds = {c.params["first_seed"] for n, c in cells.items() if n.startswith("landscapes/eval/")}
+    assert seeds == {P.PAPER_SEED}  # every world and policy on the same episode seeds: paired
+    side = cells["figures/positions_side_landscapes"].params
+    assert {(r, c) for _, r, c in side["panels"]} == {(p, w) for p in ("baseline", "PPO trained flat",
+                                                                       "PPO trained forest")
+                                                      for w in ("flat", "savanna", "forest")}
+
+
+@pytest.mark.slow
+def test_the_smoke_landscapes_plan_writes_its_table_figures_and_verdicts(smoke, tmp_path):
+    out = tmp_path / "landscapes"
+    shutil.copytree(smoke / "cells" / "synthetic" / "train" / "ppo" / "crw",
+                    out / "cells" / "synthetic" / "train" / "ppo" / "crw")  # reused
+    paper_cli.main(["--budget", "smoke", "--experiments", "landscapes", "--out", str(out), "--workers", "2"])
+    text = (out / "REPORT.md").read_text()
+    table = (out / "tables/landscapes.md").read_text()
+    assert "missing" not in table and "tables/landscapes.md" in text
+    for world in ("flat", "savanna", "forest"):
+        assert f"| PPO trained forest | {world} |" in table and f"| baseline | {world} |" in table
+    assert table.count("| holds |") + table.count("| does not hold |") + table.count("| inconclusive |") == 3
+    for kind in ("positions_side", "positions_top"):
+        assert _is_png(out / f"figures/{kind}_landscapes.png") and f"figures/{kind}_landscapes.png" in text
+        assert set(pd.read_parquet(out / f"figures/{kind}_landscapes.parquet").column) == {"flat", "savanna",
+                                                                                             "forest"}
+    rows = pd.read_parquet(out / "cells/landscapes/eval/baseline/forest/episodes.parquet")
+    assert "visible_fraction" in rows and (rows.visible_fraction < 1.0).any()  # the forest hides the animal

@@ -278,7 +278,7 @@ def _density_grid(params: dict, inputs: dict, x: str, y: str, x_range, y_range, 
                 h = hists[(r, c)]
                 mesh = ax.pcolormesh(xe, ye, np.ma.masked_equal(h, 0.0).T, norm=norm, cmap="viridis", zorder=2)
                 n_ep = df[["cell", "episode"]].drop_duplicates().shape[0]
-                ax.set_title(f"{r} on {c}: n = {n_ep} episodes, {len(df)} samples", fontsize=9)
+                ax.set_title(f"{r} on {c}\nn = {n_ep} episodes, {len(df)} samples", fontsize=9)
                 for a, b in zip(*np.nonzero(h), strict=True):
                     table["row"].append(r)
                     table["column"].append(c)

@@ -11,7 +11,10 @@ Experiments (names for ``--experiments``):
 * ``maps`` (the resource-map and disturbance-field figures);
 * ``transfer`` (Tables 6-8, the SAC-vs-GPS figure): the synthetic experiment's policies (planned with it) on the
   replayed test-split tracks of every processed dataset (``datasets``), the baseline on the same episodes, a fit of
-  the four models to each dataset's train split, SAC trained on the fitted prior and on the train-split tracks.
+  the four models to each dataset's train split, SAC trained on the fitted prior and on the train-split tracks;
+* ``landscapes`` (beyond the paper, ``docs/terrain.md``): the baseline, PPO trained on the paper's flat ground (the
+  synthetic experiment's CRW runs) and PPO trained in the ``forest`` landscape, each on flat ground, savanna and
+  forest, with where they fly (altitude above the ground, horizontal stand-off) as position densities.
 
 Fleet cells use ``world.drone_spawn=spread`` throughout (three drones sharing an animal cannot be spawned the
 authors' way, ``docs/paper-differences.md``), and the one-drone ``paper-multi`` reward (the authors' switch), so the
@@ -28,7 +31,7 @@ from pathlib import Path
 from wildsim import config as wcfg
 from wildsim.eval.sweep import Cell
 
-EXPERIMENTS = ("synthetic", "sensing", "fleets", "pareto", "maps", "transfer")
+EXPERIMENTS = ("synthetic", "sensing", "fleets", "pareto", "maps", "transfer", "landscapes")
 BEHAVIOURS = ("crw", "ee", "poi", "lpoi")
 LEARNERS = ("ppo", "sac", "dqn")
 TEAMS = tuple(",".join(t) for t in itertools.combinations_with_replacement(("D1", "D2", "D3"), 3))
@@ -321,6 +324,37 @@ def transfer(budget: Budget, sources: list[list], data: list[Dataset]) -> list[C
     return cells
 
 
+# The worlds of the landscapes experiment, as --set overrides of paper-single: the paper's bare plane measured with the
+# same five visibility rays as the landscapes (its reward is the paper's: ``visibility.score`` stays ``visible``).
+LANDSCAPE_SETS = {"flat": ["visibility.points=5"], "savanna": ["landscape=savanna"], "forest": ["landscape=forest"]}
+TRAINED_IN = ("flat", "forest")  # where the landscapes experiment's PPO runs were trained
+
+
+def landscapes(budget: Budget) -> list[Cell]:
+    """PPO trained in the forest (every seed of the budget), and the baseline, PPO trained on flat ground (the
+    synthetic experiment's ``synthetic/train/ppo/crw/s<seed>``, planned with it) and PPO trained in the forest
+    evaluated in every world of ``LANDSCAPE_SETS`` on the same paired episode seeds; then the position figures,
+    policy x world (``figures/positions_side_landscapes``, ``figures/positions_top_landscapes``)."""
+    cells, panels = [], []
+    runs = {"flat": {s: f"synthetic/train/ppo/crw/s{s}" for s in budget.seeds}, "forest": {}}
+    for s in budget.seeds:
+        t = f"landscapes/train/ppo/forest/s{s}"
+        cells.append(train_cell(t, budget, "ppo", "paper-single", "crw", s, LANDSCAPE_SETS["forest"]))
+        runs["forest"][s] = t
+    for land, sets in LANDSCAPE_SETS.items():
+        e = f"landscapes/eval/baseline/{land}"
+        cells.append(eval_cell(e, budget, "baseline", "baseline", "paper-single", "crw", sets))
+        panels.append([e, "baseline", land])
+        for trained in TRAINED_IN:
+            for s, t in runs[trained].items():
+                e = f"landscapes/eval/ppo-{trained}/{land}/s{s}"
+                cells.append(eval_cell(e, budget, t, "ppo", "paper-single", "crw", sets))
+                panels.append([e, f"PPO trained {trained}", land])
+    setting = (f"{budget.name} budget, CRW episodes ({budget.episodes} per evaluation, seeds "
+               f"{', '.join(map(str, budget.seeds))} pooled); up: height above the animal")
+    return cells + position_figures(panels, setting, "paper-single", grid="landscapes")
+
+
 def plan(budget: str, experiments: tuple[str, ...] = EXPERIMENTS, data: list[Dataset] | None = None) -> list[Cell]:
     """Every cell of the chosen experiments at ``budget``; a clear error naming the valid budgets and
     experiments. ``transfer`` plans the synthetic experiment's training cells too, and runs on ``data`` (default:
@@ -333,9 +367,11 @@ def plan(budget: str, experiments: tuple[str, ...] = EXPERIMENTS, data: list[Dat
     b = BUDGETS[budget]
     cells: list[Cell] = []
     data = (datasets() if data is None else data) if "transfer" in experiments else []
-    if "synthetic" in experiments or data:
-        syn = synthetic(b)
-        cells += syn if "synthetic" in experiments else [c for c in syn if c.name.startswith("synthetic/train/")]
+    if "synthetic" in experiments or data or "landscapes" in experiments:
+        syn = synthetic(b)  # transfer needs its training runs, landscapes its PPO runs on CRW
+        prefix = "synthetic/" if "synthetic" in experiments else "synthetic/train/" if data else \
+            "synthetic/train/ppo/crw/"
+        cells += [c for c in syn if c.name.startswith(prefix)]
     for drones, n in fleet_configs(b, experiments):
         cells += fleet(b, drones, n)
     if "pareto" in experiments:
@@ -345,6 +381,8 @@ def plan(budget: str, experiments: tuple[str, ...] = EXPERIMENTS, data: list[Dat
     if data:
         sources = next(c for c in syn if c.name == "figures/training_curves").params["runs"]
         cells += transfer(b, sources, data)
+    if "landscapes" in experiments:
+        cells += landscapes(b)
     return cells
 
 

@@ -224,6 +224,100 @@ def table5(res: Results, budget: P.Budget) -> tuple[str, dict]:
     return "\n".join(lines), frames
 
 
+def _landscape_names(budget: P.Budget, policy: str, land: str) -> list[str]:
+    if policy == "baseline":
+        return [f"landscapes/eval/baseline/{land}"]
+    return [f"landscapes/eval/{policy}/{land}/s{s}" for s in budget.seeds]
+
+
+def where_it_flies(res: Results, names: list[str]) -> pd.DataFrame | None:
+    """Per episode seed (averaged over the cells' runs): the median altitude above the ground and the median
+    horizontal distance to the target over the recorded steps, m; None if a cell has no positions."""
+    parts = []
+    for i, n in enumerate(names):
+        path = res.store.folder(n) / "positions.parquet"
+        if not path.is_file():
+            return None
+        pos = pd.read_parquet(path, columns=["seed", "radial_m", "altitude_m"])
+        parts.append(pos.groupby("seed")[["altitude_m", "radial_m"]].median().assign(run=i))
+    return pd.concat(parts).groupby(level=0)[["altitude_m", "radial_m"]].mean() if parts else None
+
+
+def _quartiles(x: pd.Series) -> str:
+    q = np.quantile(x.to_numpy(float), [0.25, 0.5, 0.75])
+    return f"{q[1]:.0f} [{q[0]:.0f}..{q[2]:.0f}]"
+
+
+def table_landscapes(res: Results, budget: P.Budget) -> tuple[str, dict]:
+    """The landscapes experiment: per policy and world, reward, visible fraction, collisions and where the drone
+    flies; paired tests of the policies in each world; and its three verdicts (``frames["verdicts"]``)."""
+    policies = ("baseline", *(f"ppo-{t}" for t in P.TRAINED_IN))
+    label = {"baseline": "baseline", **{f"ppo-{t}": f"PPO trained {t}" for t in P.TRAINED_IN}}
+    frames, flies = {}, {}
+    lines = ["| Policy | World | Total reward | Visible fraction of the target | Collisions | Altitude above "
+             "ground, m: median [quartiles] over episodes | Horizontal distance to the animal, m |",
+             "|---|---|---|---|---|---|---|"]
+    for land in P.LANDSCAPE_SETS:
+        for pol in policies:
+            names = _landscape_names(budget, pol, land)
+            frames[pol, land] = df = res.pooled(names)
+            flies[pol, land] = w = where_it_flies(res, names) if df is not None else None
+            if df is None:
+                lines.append(f"| {label[pol]} | {land} | missing | | | | |")
+                continue
+            frac = cell(df, "visible_fraction") if "visible_fraction" in df else "not recorded"
+            coll = int((df["reason"] == "collision").sum()) if "reason" in df else 0
+            alt = _quartiles(w["altitude_m"]) if w is not None else "not recorded"
+            rad = _quartiles(w["radial_m"]) if w is not None else "not recorded"
+            lines.append(f"| {label[pol]} | {land} | {cell(df, 'total_reward')} | {frac} | {coll} of {len(df)} | "
+                         f"{alt} | {rad} |")
+    lines += ["", "Paired differences on the same episode seeds (a PPO's per-episode value averaged over its seeds; "
+                  "Wilcoxon):", "", "| World | PPO trained flat - baseline | PPO trained forest - baseline | "
+                  "forest-trained - flat-trained | altitude, forest - flat-trained (m) | horizontal distance, forest - "
+                  "flat-trained (m) |", "|---|---|---|---|---|---|"]
+    tests = {}
+    for land in P.LANDSCAPE_SETS:
+        b, fl, fo = (frames[p, land] for p in policies)
+        row = []
+        for k, (x, y) in (("flat", (b, fl)), ("forest", (b, fo)), ("trained", (fl, fo))):
+            tests[land, k] = t = paired(x, y) if x is not None and y is not None else None
+            row.append(fmt_test(t) if t else "missing")
+        wf, wo = flies["ppo-flat", land], flies["ppo-forest", land]
+        for m in ("altitude_m", "radial_m"):
+            if wf is None or wo is None:
+                row.append("missing")
+                continue
+            d = (wo[m] - wf[m].reindex(wo.index)).dropna()
+            p = float(stats.wilcoxon(d).pvalue) if len(d) > 1 and (d != 0).any() else 1.0
+            tests[land, m] = {"diff": float(d.mean()), "p": p, "n": int(len(d))}
+            row.append(f"{d.mean():+.1f} (p={p:.2g})")
+        lines.append(f"| {land} | " + " | ".join(row) + " |")
+    frames["verdicts"] = verdicts = []
+    t = tests.get(("forest", "forest"))
+    if t:
+        verdicts.append(("PPO trained in the forest beats the baseline in the forest",
+                         _verdict(True if t["p"] < ALPHA and t["diff"] > 0 else False if t["p"] < ALPHA else None),
+                         f"paired Wilcoxon {fmt_test(t)}"))
+    t = tests.get(("forest", "trained"))
+    if t:
+        verdicts.append(("Training in the forest pays there: the forest-trained PPO beats the flat-trained one in the "
+                         "forest", _verdict(True if t["p"] < ALPHA and t["diff"] > 0 else False if t["p"] < ALPHA
+                                            else None), f"paired Wilcoxon {fmt_test(t)}"))
+    a, r = tests.get(("forest", "altitude_m")), tests.get(("forest", "radial_m"))
+    if a and r:
+        moved = [f"{'higher' if a['diff'] > 0 else 'lower'} by {abs(a['diff']):.1f} m" if a["p"] < ALPHA else "",
+                 f"{'farther' if r['diff'] > 0 else 'closer'} by {abs(r['diff']):.1f} m" if r["p"] < ALPHA else ""]
+        verdicts.append(("The forest-trained PPO takes other viewpoints in the forest (altitude or stand-off)",
+                         _verdict(True if any(moved) else None),
+                         "per-episode median altitude above the ground and horizontal distance, forest- minus "
+                         f"flat-trained, paired Wilcoxon: altitude {a['diff']:+.1f} m (p={a['p']:.2g}), distance "
+                         f"{r['diff']:+.1f} m (p={r['p']:.2g})" + (f"; it flies {' and '.join(m for m in moved if m)}"
+                                                                     if any(moved) else "")))
+    lines += ["", "| Beyond the paper | Verdict here | Evidence |", "|---|---|---|"]
+    lines += [f"| {c} | {v} | {e} |" for c, v, e in verdicts]
+    return "\n".join(lines), frames
+
+
 # ---------------------------------------------------------------------------------------------------
 # Findings: the paper's claims with our verdict and the test behind it
 
@@ -589,6 +683,11 @@ def write(out: Path, budget: str, experiments: tuple[str, ...], outcome, wall_s:
         findings += findings_transfer(frames, t8, b)
     else:
         findings += [(c, "not run", "not among --experiments") for c in TRANSFER_CLAIMS]
+    if "landscapes" in experiments:
+        text, _ = table_landscapes(res, b)
+        files.write_text(out / "tables/landscapes.md", text + "\n")
+        sections.append(("Beyond the paper: terrain and vegetation (flat, savanna, forest)", "tables/landscapes.md",
+                         text))
     figures = []
     for folder in sorted(res.store.root.glob("figures/**/")):
         for png in sorted(folder.glob("*.png")):
