@@ -151,3 +151,28 @@ def test_in_the_forest_the_visible_fraction_lowers_detection():
     det = np.array(obs_vis) > 0
     assert not (det & ~seen).any()
     assert np.allclose(obs_vis[det], fr[..., 0][det].astype(np.float32))
+
+
+def test_the_episode_rows_carry_the_detection_rate_and_snapshots_keep_it():
+    from wildsim import baselines
+    from wildsim.evaluation import run_episodes
+
+    cfg = wcfg.resolve("paper-single", **{"perception.enabled": True, "world.max_steps": 200})
+    rows = run_episodes(cfg, baselines.policy(cfg), 6)
+    assert "detection_rate" in rows and rows.detection_rate.between(0.0, 1.0).all()
+    assert 0.0 < rows.detection_rate.mean() < 1.0
+    assert "detection_rate" not in run_episodes(wcfg.resolve("paper-single", **{"world.max_steps": 50}),
+                                                baselines.policy(cfg), 2)  # off: the paper's rows
+    # a snapshot mid-episode continues to the same records
+    sim = Simulator(cfg, n_envs=2, seed=0)
+    act = np.zeros((2, 1, 5))
+    for _ in range(30):
+        sim.step(act)
+    state = sim.get_state()
+    twin = Simulator(cfg, n_envs=2, seed=9)
+    twin.set_state(state)
+    for _ in range(40):  # both continue identically: the detections' stream and counts were in the snapshot
+        o1, *_ = sim.step(act)
+        o2, *_ = twin.step(act)
+        assert np.array_equal(o1, o2)
+    assert np.array_equal(twin.episodes.detections, sim.episodes.detections) and sim.episodes.detections[:, 1].all()

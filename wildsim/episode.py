@@ -74,19 +74,27 @@ class EpisodeStats:
         self.fleet = np.zeros((n_envs, d + 1))
         self.visible = np.zeros(n_envs)  # sum over steps of the mean over drones of the target's visible fraction
         self.partial = False  # set by the first ``add`` with fractions: records gain ``visible_fraction``
+        self.detections = np.zeros((n_envs, 2))  # perception: target-steps detected, and seen by the camera
+        self.perceiving = False  # set by the first ``add`` with detections: records gain ``detection_rate``
         self._codes = np.array(RESPONSES)
         self.team = np.tile(np.arange(d), (n_envs, 1)) if team is None else team
         self._type_names = tuple(dict.fromkeys(drone_types))  # distinct, in config order
         self._type_of = np.array([self._type_names.index(t) for t in drone_types])  # config drone -> its name
 
     def add(self, rew: np.ndarray, metric: np.ndarray, d_bar: np.ndarray, response: np.ndarray, dist: np.ndarray,
-            dpos: np.ndarray, apos: np.ndarray, tfrac: np.ndarray | None = None) -> None:
+            dpos: np.ndarray, apos: np.ndarray, tfrac: np.ndarray | None = None,
+            tdet: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         """Count one step: (E,) reward, distance metric and D_bar, (E, A) animal response codes, (E, D, A)
-        drone-animal distances m, (E, D, 3) drone and (E, A, 3) animal positions, world frame m, and (E, D) the
-        visible fraction of each drone's target (None: the paper's visibility, not recorded)."""
+        drone-animal distances m, (E, D, 3) drone and (E, A, 3) animal positions, world frame m, (E, D) the
+        visible fraction of each drone's target (None: the paper's visibility, not recorded) and, with the
+        perception model, (E, D) whether each drone's detector found its target and whether its camera saw it."""
         if tfrac is not None:
             self.partial = True
             self.visible += tfrac.mean(axis=1)
+        if tdet is not None:
+            self.perceiving = True
+            self.detections[:, 0] += tdet[0].sum(axis=1)
+            self.detections[:, 1] += tdet[1].sum(axis=1)
         st = self.sums
         st[:, 0] += rew
         st[:, 1] += metric
@@ -105,7 +113,8 @@ class EpisodeStats:
         distance, m), ``distance_m_<type>`` (the same over the drones of each type), ``angular_separation`` (mean
         over steps of the uniformity score; NaN with one drone) and each animal's ``calm_a<j>``, ``avoid_a<j>``,
         ``flee_a<j>`` (fractions of steps); with partial visibility ``visible_fraction`` (mean over steps and
-        drones of the target's visible fraction, 0 out of view)."""
+        drones of the target's visible fraction, 0 out of view); with the perception model ``detection_rate``
+        (the drones' target detections over the target-steps their cameras saw it; NaN if never seen)."""
         st = self.sums[ids]
         steps = st[:, 3]
         resp = mean1(self.response_steps[ids])  # (k, 3) mean over animals of steps in each state
@@ -128,6 +137,9 @@ class EpisodeStats:
         out["angular_separation"] = self.fleet[ids, d] / steps if d > 1 else np.full(len(ids), np.nan)
         if self.partial:
             out["visible_fraction"] = self.visible[ids] / steps
+        if self.perceiving:  # detections per target-step the camera saw (NaN: never seen)
+            det, seen = self.detections[ids, 0], self.detections[ids, 1]
+            out["detection_rate"] = np.where(seen > 0, det / np.maximum(seen, 1.0), np.nan)
         per_animal = self.response_steps[ids] / steps[:, None, None]  # (k, A, 3)
         for j in range(per_animal.shape[1]):
             out.update({f"{name}_a{j}": per_animal[:, j, s] for s, name in enumerate(RESPONSE_NAMES)})
@@ -137,5 +149,6 @@ class EpisodeStats:
         """Envs ``ids`` start a new episode."""
         self.sums[ids] = 0.0
         self.response_steps[ids] = 0.0
+        self.detections[ids] = 0.0
         self.fleet[ids] = 0.0
         self.visible[ids] = 0.0

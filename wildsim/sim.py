@@ -247,7 +247,8 @@ class Simulator:
                 "wind": self.wind, "wind_base": self.wind_base, "obs": self.obs, "_obs64": self._obs64,
                 "visible": self.visible, "_axes": self._axes, "_cmd_axes": self._cmd_axes,
                 "_stats": self.episodes.sums, "_resp_steps": self.episodes.response_steps, "team": self.team,
-                "_fleet_stats": self.episodes.fleet, "_visible_stats": self.episodes.visible}
+                "_fleet_stats": self.episodes.fleet, "_visible_stats": self.episodes.visible,
+                "_detection_stats": self.episodes.detections}
 
     def get_state(self) -> dict:
         """A copy of every per-env state (generators, drones, animals, episode statistics, observation):
@@ -326,8 +327,9 @@ class Simulator:
             collided = hit.any(axis=1)
             terminated = terminated | collided
         truncated = (self.step_count >= cfg.world.max_steps) & ~terminated
+        tdet = None if self.perception is None else (self.detected[:, self._drone_idx, self.target], tv)
         self.episodes.add(rew, metric, d_bar, an.response, vw.dist, dr.pos, an.pos,
-                          tfrac if self.partial else None)
+                          tfrac if self.partial else None, tdet)
         info = self._info(terms, rew, metric, d_bar, d_total, d_single, delta, tv)
         info.update(flags)
         done = terminated | truncated

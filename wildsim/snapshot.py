@@ -37,6 +37,8 @@ def check(state: dict, n_envs: int, arrays: dict[str, np.ndarray], model_arrays:
         state = dict(state, _fleet_stats=np.zeros_like(arrays["_fleet_stats"]))
     if "_visible_stats" not in state and "_visible_stats" in arrays:  # from before partial visibility: restart at 0
         state = dict(state, _visible_stats=np.zeros_like(arrays["_visible_stats"]))
+    if "_detection_stats" not in state and "_detection_stats" in arrays:  # from before the perception model: at 0
+        state = dict(state, _detection_stats=np.zeros_like(arrays["_detection_stats"]))
     for k, v in arrays.items():
         if k not in state:
             raise ValueError(f"state: the snapshot has no {k!r} (not a Simulator.get_state snapshot?)")
