@@ -66,6 +66,17 @@ def test_bench_writes_json(tmp_path):
     assert res["envs"][0]["ratio_with_to_without"] > 0
 
 
+def test_bench_landscapes_writes_json_with_each_thread_count(tmp_path):
+    out = tmp_path / "t.json"
+    bench.main(["--landscapes", "savanna", "--envs", "2", "--seconds", "0.05", "--repeats", "1", "--threads", "1", "2",
+                "--out", str(out)])
+    saved = json.loads(out.read_text())
+    worlds = saved["envs"][0]["worlds"]
+    assert [(w["world"], w["n_threads"]) for w in worlds] == [("flat", 1), ("savanna", 1), ("savanna@2", 2)]
+    assert all(w["env_steps_per_s"] > 0 for w in worlds) and saved["benchmark"].endswith("--threads 1 2")
+    assert worlds[1]["trees"] > 0 and worlds[0]["trees"] == 0
+
+
 def test_bench_dynamic_writes_json(tmp_path):
     out = tmp_path / "d.json"
     res = bench.main(["--fidelity", "dynamic", "--envs", "2", "--seconds", "0.05", "--repeats", "1", "--threads", "1",

@@ -111,12 +111,19 @@ def steps_per_second(n_envs: int, seconds: float, repeats: int, behaviour: str =
 
 
 def landscapes(n_envs: int, seconds: float, repeats: int, names: list[str], seed: int = 0,
-               overrides: dict | None = None, progress=None) -> dict:
+               overrides: dict | None = None, progress=None, threads: list[int] | None = None) -> dict:
     """Kinematic env-steps/s (paper-single, CRW, uniform random actions, rays, auto-resets) on the flat world and on
     each landscape of ``names``, in alternating windows so that all see the same load; medians, each landscape's
-    ratio to the flat median and the median of its per-round ratios, and the episodes each ended by collision."""
-    cfgs = {"flat": resolve("paper-single", **(overrides or {}))}
-    cfgs |= {name: resolve("paper-single", landscape=name, **(overrides or {})) for name in names}
+    ratio to the flat median and the median of its per-round ratios, and the episodes each ended by collision.
+    ``threads``: the rays' MuJoCo batch threads (``n_threads``; 0: all CPUs), each landscape measured at each (the
+    flat world at the first); a world named ``forest@2`` ran its rays on 2 threads."""
+    threads = threads or [1]
+    first = {"n_threads": threads[0]} if len(threads) > 1 or threads[0] != 1 else {}
+    cfgs = {"flat": resolve("paper-single", **first, **(overrides or {}))}
+    for name in names:
+        for t in threads:
+            key = name if t == threads[0] else f"{name}@{t}"
+            cfgs[key] = resolve("paper-single", landscape=name, n_threads=t, **(overrides or {}))
     sims = {key: Simulator(cfg, n_envs=n_envs, seed=seed) for key, cfg in cfgs.items()}
     actions = np.random.default_rng(seed).uniform(-1.0, 1.0, (64, n_envs, 1, ACTION_SIZE))
     rates, steps, resets = _alternate(sims, actions, seconds, repeats, progress)
@@ -125,7 +132,8 @@ def landscapes(n_envs: int, seconds: float, repeats: int, names: list[str], seed
     for key, sim in sims.items():
         cfg = cfgs[key]
         out["worlds"].append({
-            "world": key, "env_steps_per_s": statistics.median(rates[key]), "windows": rates[key],
+            "world": key, "n_threads": cfg.n_threads, "env_steps_per_s": statistics.median(rates[key]),
+            "windows": rates[key],
             "ratio_to_flat": statistics.median(rates[key]) / flat,
             "median_round_ratio_to_flat": statistics.median(a / b for a, b in zip(rates[key], rates["flat"],
                                                                                   strict=True)),
@@ -230,7 +238,8 @@ def main(argv: list[str] | None = None) -> dict:
     cli.add_set(ap, "dynamic: env config overrides by dotted path, e.g. dynamics.control_every=4")
     ap.add_argument("--threads", type=cli.integer(0, 1024), nargs="+", default=[0], metavar="N",
                     help="dynamic: " + cli.THREADS_HELP + "; several values: measured in alternating windows "
-                         "(thread_counts in the JSON)")
+                         "(thread_counts in the JSON); with --landscapes: the rays' MuJoCo threads, each landscape "
+                         "at each value (default there: 1)")
     ap.add_argument("--seconds", type=float, default=1.0, help="length of one timed window")
     ap.add_argument("--repeats", type=int, default=15, help="timed windows per measurement (median reported)")
     ap.add_argument("--landscapes", nargs="+", choices=sorted(LANDSCAPES), default=None, metavar="NAME",
@@ -265,10 +274,13 @@ def main(argv: list[str] | None = None) -> dict:
                           "auto-resets included", "machine": machine(), "time": utc_now(), "command": command,
                   "load": os.getloadavg() if hasattr(os, "getloadavg") else None, "envs": []}
         envs = args.envs or [256]
-        with bar(len(envs) * args.repeats * (1 + len(args.landscapes))) as b:
+        threads = args.threads if args.threads != [0] else [1]  # the rays' default: one thread
+        if threads != [1]:
+            result["benchmark"] += " --threads " + " ".join(map(str, threads))
+        with bar(len(envs) * args.repeats * (1 + len(args.landscapes) * len(threads))) as b:
             for n in envs:
                 r = landscapes(n, args.seconds, args.repeats, args.landscapes, overrides=parse_overrides(args.set),
-                               progress=b.update)
+                               progress=b.update, threads=threads)
                 result["envs"].append(r)
                 b.write(f"n_envs={n:5d}: " + "; ".join(f"{w['world']} {w['env_steps_per_s']:10,.0f} env-steps/s "
                                                        f"({w['ratio_to_flat']:.2f} of flat)" for w in r["worlds"]))
