@@ -369,9 +369,11 @@ def plan(budget: str, experiments: tuple[str, ...] = EXPERIMENTS, data: list[Dat
     data = (datasets() if data is None else data) if "transfer" in experiments else []
     if "synthetic" in experiments or data or "landscapes" in experiments:
         syn = synthetic(b)  # transfer needs its training runs, landscapes its PPO runs on CRW
-        prefix = "synthetic/" if "synthetic" in experiments else "synthetic/train/" if data else \
-            "synthetic/train/ppo/crw/"
-        cells += [c for c in syn if c.name.startswith(prefix)]
+        if "synthetic" in experiments:
+            cells += syn
+        else:
+            prefix = "synthetic/train/" if data else "synthetic/train/ppo/crw/"
+            cells += [c for c in syn if c.name.startswith(prefix)]
     for drones, n in fleet_configs(b, experiments):
         cells += fleet(b, drones, n)
     if "pareto" in experiments:

@@ -136,17 +136,23 @@ def fmt_test(t: dict) -> str:
 
 
 def table2(res: Results, budget: P.Budget) -> tuple[str, dict]:
-    """Table 2 (markdown) and the frames behind it, by (policy, behaviour)."""
-    frames = {}
+    """Table 2 (markdown) and the frames behind it, by (policy, behaviour). A learner's cell pools the seeds whose
+    evaluation is done; a cell with some of the budget's seeds missing says which it has."""
+    frames, partial = {}, {}
     for b in budget.behaviours:
         frames["baseline", b] = res.pooled([f"synthetic/eval/baseline/{b}"])
         for algo in P.LEARNERS:
-            frames[algo, b] = res.pooled([f"synthetic/eval/{algo}/{b}/s{s}" for s in budget.seeds])
+            done = [s for s in budget.seeds if res.has(f"synthetic/eval/{algo}/{b}/s{s}")]
+            frames[algo, b] = res.pooled([f"synthetic/eval/{algo}/{b}/s{s}" for s in done])
+            if done and len(done) < len(budget.seeds):
+                partial[algo, b] = f" [seed{'s' if len(done) > 1 else ''} {', '.join(map(str, done))} of " \
+                                   f"{len(budget.seeds)}]"
     cols = [b for b in budget.behaviours]
     lines = ["| Model | Metric | " + " | ".join(c.upper() for c in cols) + " |", "|---|---|" + "---|" * len(cols)]
     for model in ("baseline", *P.LEARNERS):
         for m in ("total_reward", "distance_reward", "disturbance_penalty"):
-            row = [cell(frames[model, b], m) if frames[model, b] is not None else "missing" for b in cols]
+            row = [cell(frames[model, b], m) + partial.get((model, b), "") if frames[model, b] is not None
+                   else "missing" for b in cols]
             lines.append(f"| {model} | {METRIC_LABELS[m]} | " + " | ".join(row) + " |")
             ref = PAPER_ROWS.get(model, {}).get(m)
             if ref:
