@@ -67,9 +67,10 @@ def test_unknown_budget_experiment_and_cell_are_clear_errors(capsys):
         paper_cli.main(["--budget", "huge"])
     assert "invalid choice: 'huge' (choose from 'smoke', 'small', 'paper')" in capsys.readouterr().err
     with pytest.raises(SystemExit, match="unknown tables; experiments are synthetic, sensing, fleets, pareto, maps, "
-                                         "transfer"):
+                                         "transfer, landscapes"):
         paper_cli.main(["--budget", "smoke", "--experiments", "synthetic,tables"])
-    with pytest.raises(SystemExit, match="no cell starts with it; cells start with figures, fleet, pareto"):
+    with pytest.raises(SystemExit, match="no cell starts with it; cells start with figures, fleet, landscapes, pareto, "
+                                         "synthetic"):
         paper_cli.main(["--budget", "smoke", "--only", "nothing", "--list"])
 
 
