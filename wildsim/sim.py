@@ -364,8 +364,8 @@ class Simulator:
         elif self.los is not None:
             vis = self.los.clear(ids, pos, apos, vis)
         seen_vw, seen_vis = vw, vis  # what the observation reports: the truth, or the detector's (perception)
+        avel = an.heading[sel] * an.speed[sel][..., None]  # (n, A, 3) animal velocities, world frame, m/s
         if self.perception is not None:
-            avel = an.heading[sel] * an.speed[sel][..., None]
             seen_vis, p, seen_vw = perception.observe(self.perception, vw, vis,
                                                       vis.astype(float) if frac is None else frac, pos, dr.vel[sel],
                                                       apos, avel, hh, hv, self.animal_size, self.keys[sel],
@@ -387,8 +387,8 @@ class Simulator:
             self._drone_ground = gz  # the step's collision test reads it
         out = self._obs64 if full else self._obs64[ids]
         obs_frac = frac if frac is None or self.perception is None else np.where(seen_vis, frac, 0.0)
-        write_changing(out, self.layout, pos, axes, an.heading[sel] * an.speed[sel][..., None], seen_vis, dnorm,
-                       v_norm, h_norm, seen, since, self.consts.ed.z_max[:n], self.cfg.observation, gz, obs_frac)
+        write_changing(out, self.layout, pos, axes, avel, seen_vis, dnorm, v_norm, h_norm, seen, since,
+                       self.consts.ed.z_max[:n], self.cfg.observation, gz, obs_frac)
         if full:
             self.obs[...] = out
         else:

@@ -240,12 +240,12 @@ def where_it_flies(res: Results, names: list[str]) -> pd.DataFrame | None:
     """Per episode seed (averaged over the cells' runs): the median altitude above the ground and the median
     horizontal distance to the target over the recorded steps, m; None if a cell has no positions."""
     parts = []
-    for i, n in enumerate(names):
+    for n in names:
         path = res.store.folder(n) / "positions.parquet"
         if not path.is_file():
             return None
         pos = pd.read_parquet(path, columns=["seed", "radial_m", "altitude_m"])
-        parts.append(pos.groupby("seed")[["altitude_m", "radial_m"]].median().assign(run=i))
+        parts.append(pos.groupby("seed")[["altitude_m", "radial_m"]].median())
     return pd.concat(parts).groupby(level=0)[["altitude_m", "radial_m"]].mean() if parts else None
 
 
