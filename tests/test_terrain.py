@@ -49,7 +49,7 @@ def test_ground_height_equals_mujoco_heightfield():
     xy = np.random.default_rng(0).uniform(-199.0, 199.0, (500, 2))
     geom = np.zeros(1, np.int32)
     group = np.zeros(6, np.uint8)
-    group[names.GROUP_OCCLUDER] = 1
+    group[names.GROUP_GROUND] = 1  # the terrain's group (with the flat floor, which rays from above reach last)
     terrain_geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, names.TERRAIN_GEOM)
     found = []
     for x, y in xy:
@@ -74,6 +74,75 @@ def test_ridge_hides_an_animal():
     model, ids = compile_scene([90.0], ["mammal"], ground=ground)
     assert _fraction(model, ids, [-50.0, 0.0, 10.0], [50.0, 0.0, 0.0]) == 0.0
     assert _fraction(model, ids, [-50.0, 0.0, 60.0], [50.0, 0.0, 0.0]) == 1.0
+
+
+def _bump() -> terrain.Heightfield:
+    """41 x 41 samples 10 m apart on the square |x|, |y| <= 200 m, all 0 but the centre (x = y = 0) at 5 m."""
+    h = np.zeros((41, 41))
+    h[20, 20] = 5.0
+    return terrain.Heightfield(h, 200.0)
+
+
+def test_terrain_slopes_by_hand():
+    # The bump's steepest triangles: in the cell with lower-left corner (19, 20) (row, column), the triangle (19, 20),
+    # (20, 20), (20, 21) (split along (19, 20)-(20, 21)) rises 5 m over 10 m in y and falls 5 m over 10 m in x:
+    # gradient (-0.5, 0.5), slope 0.5 sqrt 2. Cells touching no raised corner are flat.
+    g = _bump()
+    assert g.max_slope == pytest.approx(0.5 * np.sqrt(2.0), rel=1e-12)
+    far = np.array([[150.0, 150.0]])  # cell (35, 35), 15 cells from the bump's cells (19 and 20)
+    # run 5 m: the nearest window (2 cells) holds no raised corner; 195 m: the 32-cell window holds the bump;
+    # 400 m: more than any window, so the steepest anywhere.
+    assert g.slope_within(far, np.array([5.0])).tolist() == [0.0]
+    assert g.slope_within(far, np.array([195.0]))[0] == pytest.approx(0.5 * np.sqrt(2.0))
+    assert g.slope_within(far, np.array([400.0]))[0] == g.max_slope
+    assert g.slope_within(np.array([[0.0, 0.0]]), np.array([1.0]))[0] == pytest.approx(0.5 * np.sqrt(2.0))
+    assert terrain.FLAT.max_slope == 0.0
+    # A rim above the flat plane outside the square is a cliff: no slope bounds it.
+    h = np.zeros((5, 5))
+    h[0, 2] = 1.0
+    assert terrain.Heightfield(h, 20.0).max_slope == np.inf
+
+
+def test_rays_proved_above_the_terrain_need_not_be_cast_against_it():
+    # From (150, 150, 0.5), 0.5 m above the flat ground there, towards the bump: a ray climbing 1 m per metre of run
+    # over 100 m passes cells within 11 of the start's, inside the 16-cell window that holds the bump's slope
+    # 0.71: proved above; climbing 0.5 per metre: not proved; from 0.5 mm above the ground: not proved. Each proved
+    # ray, cast against the terrain by MuJoCo, indeed hits nothing.
+    g = _bump()
+    model, ids = compile_scene([90.0], ["mammal"], ground=g)
+    los = LineOfSight(model, 1, ids.drone_body, ids.drone_mocap, ids.animal_body, ids.animal_mocap, points=5,
+                      ground=g)
+    start = np.array([[150.0, 150.0, 0.5], [150.0, 150.0, 0.5], [150.0, 150.0, 0.0005]])
+    vec = np.array([[-100.0, 0.0, 100.0], [-100.0, 0.0, 50.0], [-100.0, 0.0, 100.0]])
+    assert los.above_terrain(start, vec).tolist() == [True, False, False]
+    # The reversed segment (its lower end now at start + vec) is proved alike.
+    assert los.above_terrain(start[:1] + vec[:1], -vec[:1]).tolist() == [True]
+    assert los._static_rays(start[:1], vec[:1], los.geomgroup).tolist() == [True]
+    # Over the bump itself at a slope below its own: not proved, and MuJoCo finds the bump in the way.
+    over = np.array([[-15.0, 0.0, 0.5]]), np.array([[30.0, 0.0, 3.0]])
+    assert los.above_terrain(*over).tolist() == [False]
+    assert los._static_rays(*over, los.geomgroup).tolist() == [False]
+
+
+def test_proving_rays_above_the_terrain_changes_no_answer():
+    # The same envs, actions and seeds with and without the proof: identical observations and visible fractions
+    # at every step, while most rays were proved (so the proof was exercised).
+    cfg = resolve("paper-single", **SMALL)
+    sims = [Simulator(cfg, n_envs=16, seed=3) for _ in range(2)]
+    sims[1].los.certify = False
+    proved = []
+    above = sims[0].los.above_terrain
+    sims[0].los.above_terrain = lambda s, v: proved.append(above(s, v)) or proved[-1]
+    rng = np.random.default_rng(0)
+    for obs in (sim.reset(seed=3) for sim in sims):
+        np.testing.assert_array_equal(obs, sims[0].obs)
+    for _ in range(150):
+        act = rng.uniform(-1.0, 1.0, (16, 1, 5))
+        out = [sim.step(act) for sim in sims]
+        np.testing.assert_array_equal(out[0][0], out[1][0])
+        np.testing.assert_array_equal(out[0][4]["visible_fraction"], out[1][4]["visible_fraction"])
+    rays = np.concatenate(proved)
+    assert rays.size > 1000 and rays.mean() > 0.5
 
 
 def _one_tree(centre=(0.0, 0.0, 8.0), radii=(3.0, 3.0, 2.0)) -> terrain.Vegetation:

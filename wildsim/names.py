@@ -18,7 +18,7 @@ FLOOR_GEOM = "floor"
 OVERVIEW_CAMERA = "overview"
 GROUND_MATERIAL = "ground"  # the floor's checker material, also drawn on the terrain
 TERRAIN_HFIELD = "terrain"  # the heightfield asset (terrain on; wildsim.terrain)
-TERRAIN_GEOM = "terrain"  # its geom, GROUP_OCCLUDER
+TERRAIN_GEOM = "terrain"  # its geom, GROUP_GROUND
 VEGETATION_MESH = "vegetation"  # canopies, trunks and shrubs: one mesh (asset and geom), GROUP_OCCLUDER
 VEGETATION_MATERIAL = "vegetation"  # its two-colour texture (foliage, bark), chosen per vertex
 
@@ -42,8 +42,9 @@ ANIMAL_SILHOUETTE_SITE = "silhouette"  # at the centre; its size is the ring rad
 ANIMAL_MARKER_GEOM = "marker"  # GROUP_VISUAL disc on the ground; recoloured via model.geom_rgba
 
 # Geom groups (MuJoCo has 6). Line-of-sight rays include only LOS_GROUPS.
-GROUP_GROUND = 0  # flat ground: a segment between two points above it cannot cross it
-GROUP_OCCLUDER = 1  # terrain, vegetation, walls
+GROUP_GROUND = 0  # the ground: the flat floor (a segment between two points above it cannot cross it, so rays
+#   skip it) and the terrain heightfield (rays include it in a terrain world, ``wildsim.sensing.LineOfSight``)
+GROUP_OCCLUDER = 1  # vegetation, walls
 GROUP_ANIMAL = 2
 GROUP_DRONE = 3
 GROUP_VISUAL = 4  # markers, gimbal housing: drawn, never hit by rays

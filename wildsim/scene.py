@@ -158,14 +158,14 @@ _VEGETATION_TEXELS = ((51, 102, 43), (92, 66, 41))  # foliage, bark: RGB of the 
 
 def add_terrain(spec: mujoco.MjSpec, ground: Ground) -> None:
     """The heightfield ``ground`` (``wildsim.terrain.Heightfield``) as MuJoCo's ``hfield`` asset and geom (both
-    ``names.TERRAIN_*``), in GROUP_OCCLUDER so that line-of-sight rays hit it, on the world's flat floor: elevation
-    0 at z = 0, data normalised by the highest point (MuJoCo's elevation range)."""
+    ``names.TERRAIN_*``), in GROUP_GROUND (line-of-sight rays of a terrain world hit it), on the world's flat floor:
+    elevation 0 at z = 0, data normalised by the highest point (MuJoCo's elevation range)."""
     top = max(ground.max_height, MIN_ELEVATION)
     hf = spec.add_hfield(name=names.TERRAIN_HFIELD, nrow=ground.n, ncol=ground.n,
                          size=[ground.size, ground.size, top, HFIELD_BASE])
     hf.userdata = (ground.heights / top).ravel().tolist()
     spec.worldbody.add_geom(name=names.TERRAIN_GEOM, type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname=names.TERRAIN_HFIELD,
-                            group=names.GROUP_OCCLUDER, contype=0, conaffinity=0, material=names.GROUND_MATERIAL)
+                            group=names.GROUP_GROUND, contype=0, conaffinity=0, material=names.GROUND_MATERIAL)
 
 
 def add_vegetation(spec: mujoco.MjSpec, vegetation: Vegetation) -> None:

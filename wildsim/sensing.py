@@ -21,7 +21,13 @@ import mujoco.batch
 import numpy as np
 
 from wildsim import names
-from wildsim.terrain import GROUND_CLEARANCE, above_ground
+from wildsim.config import AUTO_THREADS_MIN_SIMS, mujoco_threads
+from wildsim.terrain import FLAT, GROUND_CLEARANCE, Ground, above_ground
+
+MIN_SHARE = 64  # static rays: fewest per scene copy worth a thread of their own
+PAD_RAY = (np.array([0.0, 0.0, 1e6]), np.array([0.0, 0.0, 1.0]))  # (start, vec) m: a ray that meets nothing
+CERTIFY_GAP_M = 1e-3  # m: ``LineOfSight.above_terrain`` proves nothing for a ray's end closer than this to the ground
+CERTIFY_SLOPE_MARGIN = 1e-6  # relative: nor for a ray climbing barely faster than the ground (float32 heightfield)
 
 
 @dataclass(frozen=True)
@@ -101,21 +107,36 @@ class LineOfSight:
     simulation with its mocap poses written first.
 
     ``points`` K: rays per drone-animal pair of ``reaching`` (points of each animal's body, ``body_points``).
+
+    A model with a terrain (the ``names.TERRAIN_GEOM`` heightfield, in ``names.GROUP_GROUND``) has it in the rays.
+    ``ground``: that terrain (``wildsim.terrain.Heightfield``). On the static path, a ray whose lower end is above
+    the ground and which climbs faster than the ground anywhere on its way can (``Heightfield.slope_within``) cannot
+    meet it, so it is cast without the terrain (``above_terrain``): the same answer at a fraction of the cost
+    (MuJoCo tests every heightfield cell in the rectangle a ray spans until it leaves the heightfield's box). Static
+    rays are shared equally among one copy of the scene per MuJoCo thread.
+    ``certify=False`` casts every ray against the terrain.
     """
 
     def __init__(self, model: mujoco.MjModel, n_envs: int, drone_body: np.ndarray, drone_mocap: np.ndarray,
                  animal_body: np.ndarray, animal_mocap: np.ndarray, n_threads: int | None = None,
-                 share_static: bool = True, points: int = 1):
+                 share_static: bool = True, points: int = 1, ground: Ground = FLAT, certify: bool = True):
         d, a = len(drone_body), len(animal_body)
         self.points = k = points
         groups = [g for g in names.LOS_GROUPS
                   if not (g == names.GROUP_ANIMAL and a == 1) and not (g == names.GROUP_DRONE and d == 1)]
+        self.ground = ground
         self.geomgroup = np.zeros(mujoco.mjNGROUP, np.uint8)
         self.geomgroup[groups] = 1
+        self.geomgroup_above = self.geomgroup.copy()  # a ray that cannot meet the terrain: without it
+        has_terrain = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, names.TERRAIN_GEOM) >= 0
+        if has_terrain:
+            self.geomgroup[names.GROUP_GROUND] = 1
+        self.certify = certify and has_terrain and ground.enabled and np.isfinite(ground.max_slope)
         self.static = share_static and names.GROUP_ANIMAL not in groups and names.GROUP_DRONE not in groups
         self.n_envs = n_envs
-        nsim = 1 if self.static else n_envs
         self.n_threads = 1 if n_threads is None else n_threads  # automatic (None): 1, the rays' batch is unmeasured
+        # Static rays share one scene: one copy per thread, each casting an equal share (``_static_rays``).
+        nsim = (self.n_threads or mujoco_threads(None, AUTO_THREADS_MIN_SIMS)) if self.static else n_envs
         self.batch = mujoco.batch.Batch(model, nsim=nsim, nthread=self.n_threads)
         self.mocap_pos = None if self.static else self.batch.bind("mocap_pos")  # (E, nmocap, 3), live
         self.drone_mocap = np.asarray(drone_mocap)
@@ -124,10 +145,13 @@ class LineOfSight:
         # ray (d, a, k) -> (d * A + a) * K + k
         self.exclude = np.repeat(np.asarray(drone_body), a * k).reshape(1, d * a * k)
         self.target_body = np.tile(np.repeat(np.asarray(animal_body), k), d).reshape(1, d * a * k)
-        rows, cols = (1, n_envs * d * a * k) if self.static else (n_envs, d * a * k)
-        self._exclude = np.ascontiguousarray(np.broadcast_to(self.exclude.reshape(1, 1, -1), (n_envs, 1, d * a * k))
-                                             .reshape(rows, cols), dtype=np.int32)
-        self._no_exclude = np.full((rows, cols), -1, np.int32)  # reversed rays (``reaching``) start at the animal
+        self._sims = np.arange(nsim, dtype=np.int32)
+        if self.static:  # the scene copies' buffers; no drone geoms in the rays, so none to exclude
+            rows, cols = nsim, n_envs * d * a * k
+            self._exclude = np.full((rows, cols), -1, np.int32)
+        else:
+            rows, cols = n_envs, d * a * k
+            self._exclude = np.ascontiguousarray(np.broadcast_to(self.exclude, (rows, cols)), dtype=np.int32)
         self._dist = np.zeros((rows, cols))
         self._geom = np.zeros((rows, cols), np.int32)
 
@@ -172,14 +196,48 @@ class LineOfSight:
             start = targets.reshape(n * d * a, k, 3)[pairs].reshape(m, 3)  # (m, 3) the candidates' points
             cam = cam_pos.reshape(n * d, 3)[pairs // a]  # (p, 3) their cameras
             vec = (cam[:, None, :] - start.reshape(-1, k, 3)).reshape(m, 3)
-            dist, geom = self._dist[:, :m], self._geom[:, :m]
-            self.batch._check(None, self.batch._b.ray(None, start.reshape(1, m, 3), vec.reshape(1, m, 3),
-                                                      self.geomgroup, True, self._no_exclude[:, :m], dist, geom,
-                                                      None))
-            clear = (geom[0] < 0) | (dist[0] >= 1.0 - 1e-9)
+            clear = np.empty(m, bool)
+            above = self.above_terrain(start, vec) if self.certify else np.zeros(m, bool)
+            for rays, group in ((above, self.geomgroup_above), (~above, self.geomgroup)):
+                j = np.flatnonzero(rays)
+                if j.size == m:
+                    clear[:] = self._static_rays(start, vec, group)
+                elif j.size:
+                    clear[j] = self._static_rays(start[j], vec[j], group)
             clear &= np.minimum(start[:, 2], start[:, 2] + vec[:, 2]) >= -GROUND_CLEARANCE  # above_ground
             reach[pairs] = clear.reshape(-1, k)
         return reach.reshape(n, d, a, k)
+
+    def _static_rays(self, start: np.ndarray, vec: np.ndarray, group: np.ndarray) -> np.ndarray:
+        """(m,) whether the segments ``start`` + [0, 1) ``vec`` (m, 3) m hit nothing of geom groups ``group``.
+
+        With several copies of the scene (threads), each casts an equal share, the last padded with ``PAD_RAY``
+        (far above everything: nearly free); fewer than ``MIN_SHARE`` rays per copy go to the first alone."""
+        m, s = start.shape[0], self.batch.nsim
+        s = max(1, min(s, m // MIN_SHARE))
+        per = -(-m // s)  # rays per copy
+        if per * s != m:
+            start = np.concatenate([start, np.broadcast_to(PAD_RAY[0], (per * s - m, 3))])
+            vec = np.concatenate([vec, np.broadcast_to(PAD_RAY[1], (per * s - m, 3))])
+        dist, geom = (b.reshape(-1)[:s * per].reshape(s, per) for b in (self._dist, self._geom))  # contiguous
+        sims = None if s == self.batch.nsim else self._sims[:s]
+        self.batch._check(sims, self.batch._b.ray(sims, np.ascontiguousarray(start).reshape(s, per, 3),
+                                                  np.ascontiguousarray(vec).reshape(s, per, 3), group, True,
+                                                  self._exclude.reshape(-1)[:s * per].reshape(s, per), dist, geom,
+                                                  None))
+        return ((geom < 0) | (dist >= 1.0 - 1e-9)).reshape(-1)[:m]
+
+    def above_terrain(self, start: np.ndarray, vec: np.ndarray) -> np.ndarray:
+        """(m,) bool: segments from ``start`` along ``vec`` (m, 3) m that stay above the terrain, proved without
+        casting: the lower end is above the ground (by ``CERTIFY_GAP_M``) and the segment climbs from it faster than
+        the ground can (by the factor ``1 + CERTIFY_SLOPE_MARGIN``). Then the gap to the ground never shrinks
+        along the segment (the ground's height changes by at most that slope per metre of horizontal run; the
+        steepest within the segment's run of its lower end, ``Heightfield.slope_within``)."""
+        low = np.where((vec[:, 2] >= 0.0)[:, None], start, start + vec)  # (m, 3) the lower end
+        gap = low[:, 2] - self.ground.height(low[:, :2])
+        run = np.hypot(vec[:, 0], vec[:, 1])
+        slope = self.ground.slope_within(low[:, :2], run)  # the steepest ground the segment passes over, at most
+        return (gap >= CERTIFY_GAP_M) & (np.abs(vec[:, 2]) >= slope * (1.0 + CERTIFY_SLOPE_MARGIN) * run)
 
     def _cast(self, ids: np.ndarray, cam_pos: np.ndarray, rel: np.ndarray, candidates: np.ndarray,
               animal_pos: np.ndarray) -> np.ndarray:
@@ -189,12 +247,11 @@ class LineOfSight:
         vec = rel.reshape(n, d * a, 3)
         pnt = np.repeat(cam_pos, a, axis=1)  # (n, D * A * K, 3): ray (d, j) = d * A * K + j
         # Batch.ray without its per-call argument conversion (mujoco 4.0.1); the same C call.
-        if self.static:  # one simulation holds every env's rays
-            k = n * d * a
-            dist, geom = self._dist[:, :k], self._geom[:, :k]
-            self.batch._check(None, self.batch._b.ray(None, pnt.reshape(1, k, 3), vec.reshape(1, k, 3),
-                                                      self.geomgroup, True, self._exclude[:, :k], dist, geom, None))
-        elif n == self.n_envs:  # every env (the step): whole-array writes
+        if self.static:  # every env's rays in the shared scene (no drone or animal geoms in them)
+            reach = self._static_rays(pnt.reshape(-1, 3), vec.reshape(-1, 3), self.geomgroup).reshape(n, d * a)
+            reach &= above_ground(pnt, pnt + vec)
+            return reach.reshape(rel.shape[:-1]) & candidates
+        if n == self.n_envs:  # every env (the step): whole-array writes
             self.mocap_pos[:, self.drone_mocap] = cam_pos
             self.mocap_pos[:, self.animal_mocap] = animal_pos
             dist, geom = self._dist, self._geom

@@ -120,7 +120,8 @@ class Simulator:
         site = self.ids.animal_silhouette_site[0]
         self.silhouette = (float(self.model.site_pos[site][2]), float(self.model.site_size[site][0]))  # m, m
         self.los = (LineOfSight(self.model, e, self.ids.drone_body, self.ids.drone_mocap, self.ids.animal_body,
-                                self.ids.animal_mocap, cfg.n_threads, points=vis.points if self.partial else 1)
+                                self.ids.animal_mocap, cfg.n_threads, points=vis.points if self.partial else 1,
+                                ground=self.ground)
                     if cfg.line_of_sight else None)
         self.perception = cfg.perception if cfg.perception.enabled else None  # None: the paper's camera
         if self.perception is not None:

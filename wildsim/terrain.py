@@ -20,6 +20,7 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import ndimage
 
 from wildsim import resources
 from wildsim.config import TerrainConfig, VegetationConfig
@@ -28,6 +29,7 @@ GROUND_CLEARANCE = 1e-6  # m: a ray point this far below the ground still counts
 RAY_SAMPLES = 8  # interior points tested per ray by ``sampled_above`` (a terrain's ray check)
 HFIELD_BASE = 1.0  # m, thickness of MuJoCo's heightfield box below z = 0
 BUCKET_MARGIN = 2.0  # m, the largest margin (a drone's radius) ``Vegetation.inside`` answers for
+SLOPE_REACH = (2, 4, 8, 16, 32)  # cells: the windows ``Heightfield.slope_within`` keeps the steepest slope of
 MIN_ELEVATION = 1e-3  # m, MuJoCo's elevation range of a heightfield that is flat everywhere (it needs one > 0)
 
 
@@ -54,10 +56,12 @@ def sampled_above(start: np.ndarray, end: np.ndarray, height=ground_height, n_sa
 
 
 class Ground:
-    """The flat ground z = 0 (the paper's). ``height(xy)`` (..., 2) -> (...) m; ``max_height`` m."""
+    """The flat ground z = 0 (the paper's). ``height(xy)`` (..., 2) -> (...) m; ``max_height`` m; ``max_slope``, the
+    steepest rise per metre of horizontal run anywhere (no straight path over the ground climbs faster)."""
 
     enabled = False
     max_height = 0.0
+    max_slope = 0.0
 
     def height(self, xy: np.ndarray) -> np.ndarray:
         return ground_height(xy)
@@ -84,6 +88,35 @@ class Heightfield(Ground):
         self.cell = 2.0 * self.size / (self.n - 1)  # m
         self.max_height = float(self.heights.max())
         self._flat = self.heights.reshape(-1)
+        h = self.heights
+        # Each triangle's gradient (the surface is linear on it): dh/dx, dh/dy from its edges along the axes.
+        lower = np.hypot(h[:-1, 1:] - h[:-1, :-1], h[1:, 1:] - h[:-1, 1:])  # (r, c), (r, c + 1), (r + 1, c + 1)
+        upper = np.hypot(h[1:, 1:] - h[1:, :-1], h[1:, :-1] - h[:-1, :-1])  # (r, c), (r + 1, c), (r + 1, c + 1)
+        # Piecewise linear, so no path climbs faster than the steepest triangle, unless the square's rim stands
+        # above the flat plane outside (``edge_m`` 0): a cliff, infinitely steep.
+        rim = np.concatenate([h[0], h[-1], h[:, 0], h[:, -1]])
+        steepest = np.maximum(lower, upper) / self.cell  # (n - 1, n - 1) per cell
+        self.max_slope = float(steepest.max()) if not rim.any() else float("inf")
+        # The steepest cell within SLOPE_REACH[k] cells of each cell (a square window: it holds the disc).
+        self._slopes = np.stack([ndimage.maximum_filter(steepest, size=2 * r + 1, mode="nearest")
+                                 for r in SLOPE_REACH])  # (levels, n - 1, n - 1)
+
+    def slope_within(self, xy: np.ndarray, run: np.ndarray) -> np.ndarray:
+        """(...) an upper bound on the ground's slope (rise per metre of horizontal run) anywhere within ``run`` (...)
+        m of the horizontal positions ``xy`` (..., 2) m: the steepest cell within the smallest ``SLOPE_REACH`` window
+        round ``xy``'s cell that holds that disc, else ``max_slope``. A point outside the square is taken at its
+        nearest cell (no point of the square is farther from that cell than from the point)."""
+        if not np.isfinite(self.max_slope):
+            return np.full(np.shape(run), np.inf)
+        top = self.n - 2
+        c = np.clip(np.floor((xy[..., 0] + self.size) / self.cell), 0, top).astype(np.intp)
+        r = np.clip(np.floor((xy[..., 1] + self.size) / self.cell), 0, top).astype(np.intp)
+        # A point of the disc lies in a cell at most floor(run / cell) + 1 cells from xy's along either axis.
+        need = np.floor(np.asarray(run) / self.cell) + 1.0
+        level = np.searchsorted(np.asarray(SLOPE_REACH, float), need)  # the first window that reaches
+        inside = level < len(SLOPE_REACH)
+        out = self._slopes[np.minimum(level, len(SLOPE_REACH) - 1), r, c]
+        return np.where(inside, out, self.max_slope)
 
     def height(self, xy: np.ndarray) -> np.ndarray:
         xy = np.asarray(xy, dtype=np.float64)
