@@ -103,25 +103,39 @@ def test_terrain_slopes_by_hand():
     assert terrain.Heightfield(h, 20.0).max_slope == np.inf
 
 
-def test_rays_proved_above_the_terrain_need_not_be_cast_against_it():
+def test_rays_proved_above_or_through_the_terrain_need_not_be_cast_against_it():
     # From (150, 150, 0.5), 0.5 m above the flat ground there, towards the bump: a ray climbing 1 m per metre of run
     # over 100 m passes cells within 11 of the start's, inside the 16-cell window that holds the bump's slope
-    # 0.71: proved above; climbing 0.5 per metre: not proved; from 0.5 mm above the ground: not proved. Each proved
-    # ray, cast against the terrain by MuJoCo, indeed hits nothing.
+    # 0.71: proved above at once. From 5 m up, climbing 0.5 per metre it is not, but the second stage samples it
+    # every 10 m of run: gaps 5, 10, 15, ...; on the first interval the gap falls at most 0.71 - 0.5 = 0.21 per
+    # metre from 5 and rises at most 1.21 per metre to 10, so it stays above 5 - 0.21 x 5 = 3.96 m: proved above.
+    # From 0.5 mm above the ground: unproved (closer than the 1 mm margin). Each proof agrees with MuJoCo casting
+    # the ray against the terrain.
     g = _bump()
     model, ids = compile_scene([90.0], ["mammal"], ground=g)
     los = LineOfSight(model, 1, ids.drone_body, ids.drone_mocap, ids.animal_body, ids.animal_mocap, points=5,
                       ground=g)
-    start = np.array([[150.0, 150.0, 0.5], [150.0, 150.0, 0.5], [150.0, 150.0, 0.0005]])
+    start = np.array([[150.0, 150.0, 0.5], [150.0, 150.0, 5.0], [150.0, 150.0, 0.0005]])
     vec = np.array([[-100.0, 0.0, 100.0], [-100.0, 0.0, 50.0], [-100.0, 0.0, 100.0]])
-    assert los.above_terrain(start, vec).tolist() == [True, False, False]
-    # The reversed segment (its lower end now at start + vec) is proved alike.
-    assert los.above_terrain(start[:1] + vec[:1], -vec[:1]).tolist() == [True]
-    assert los._static_rays(start[:1], vec[:1], los.geomgroup).tolist() == [True]
-    # Over the bump itself at a slope below its own: not proved, and MuJoCo finds the bump in the way.
-    over = np.array([[-15.0, 0.0, 0.5]]), np.array([[30.0, 0.0, 3.0]])
-    assert los.above_terrain(*over).tolist() == [False]
-    assert los._static_rays(*over, los.geomgroup).tolist() == [False]
+    assert terrain.prove_segments(g, start, vec).tolist() == [1, 1, 0]
+    assert los.terrain_proof(start[:1] + vec[:1], -vec[:1]).tolist() == [1]  # reversed: the same segment
+    assert los._static_rays(start[:2], vec[:2], los.geomgroup).tolist() == [True, True]
+    # Along y = 0 over the bump (5 m at x = 0, falling to 0 at x = +-10), from (-15, 0, 0.5) rising 0.1 per metre:
+    # at x = 0 the ray is 2 m up, under the top: the sample there is 3 m below the ground, proved through it.
+    # Rising 0.35 per metre it passes x = 0 at 5.75 m, over the top: the samples 10 m apart (x = -15, -5, 5, 15;
+    # gaps 0.5, 1.5, 5.5, 11) sit above the ground, but with the slope bound 0.71 the first interval's gap could
+    # dip to 0.5 - 0.36 x 6.77 < 0 between them: unproved at that spacing; a quarter cell apart, proved above.
+    # Rising 1 per metre (faster than any slope): proved above. MuJoCo agrees where it is cast.
+    over = np.array([[-15.0, 0.0, 0.5]] * 3), np.array([[30.0, 0.0, 3.0], [30.0, 0.0, 10.5], [30.0, 0.0, 30.0]])
+    run = np.hypot(over[1][:, 0], over[1][:, 1])
+    bound = g.slope_within(over[0][:, :2], run)
+    assert terrain._sampled_proof(g, *over, run, bound, 10.0).tolist() == [-1, 0, 1]
+    assert terrain.prove_segments(g, *over).tolist() == [-1, 1, 1]
+    assert los._static_rays(*over, los.geomgroup).tolist() == [False, True, True]
+    # A cliff at the square's rim: no slope bounds it, only the first stage's gap test (here: unproved).
+    h = np.zeros((5, 5))
+    h[0, 2] = 1.0
+    assert terrain.prove_segments(terrain.Heightfield(h, 20.0), start[:1] / 10, vec[:1] / 10).tolist() == [0]
 
 
 def test_proving_rays_above_the_terrain_changes_no_answer():
@@ -131,8 +145,8 @@ def test_proving_rays_above_the_terrain_changes_no_answer():
     sims = [Simulator(cfg, n_envs=16, seed=3) for _ in range(2)]
     sims[1].los.certify = False
     proved = []
-    above = sims[0].los.above_terrain
-    sims[0].los.above_terrain = lambda s, v: proved.append(above(s, v)) or proved[-1]
+    proof = sims[0].los.terrain_proof
+    sims[0].los.terrain_proof = lambda s, v: proved.append(proof(s, v)) or proved[-1]
     rng = np.random.default_rng(0)
     for obs in (sim.reset(seed=3) for sim in sims):
         np.testing.assert_array_equal(obs, sims[0].obs)
@@ -142,7 +156,7 @@ def test_proving_rays_above_the_terrain_changes_no_answer():
         np.testing.assert_array_equal(out[0][0], out[1][0])
         np.testing.assert_array_equal(out[0][4]["visible_fraction"], out[1][4]["visible_fraction"])
     rays = np.concatenate(proved)
-    assert rays.size > 1000 and rays.mean() > 0.5
+    assert rays.size > 1000 and np.mean(rays == 1) > 0.5
 
 
 def _one_tree(centre=(0.0, 0.0, 8.0), radii=(3.0, 3.0, 2.0)) -> terrain.Vegetation:

@@ -22,12 +22,10 @@ import numpy as np
 
 from wildsim import names
 from wildsim.config import AUTO_THREADS_MIN_SIMS, mujoco_threads
-from wildsim.terrain import FLAT, GROUND_CLEARANCE, Ground, above_ground
+from wildsim.terrain import FLAT, GROUND_CLEARANCE, Ground, above_ground, prove_segments
 
 MIN_SHARE = 64  # static rays: fewest per scene copy worth a thread of their own
 PAD_RAY = (np.array([0.0, 0.0, 1e6]), np.array([0.0, 0.0, 1.0]))  # (start, vec) m: a ray that meets nothing
-CERTIFY_GAP_M = 1e-3  # m: ``LineOfSight.above_terrain`` proves nothing for a ray's end closer than this to the ground
-CERTIFY_SLOPE_MARGIN = 1e-6  # relative: nor for a ray climbing barely faster than the ground (float32 heightfield)
 
 
 @dataclass(frozen=True)
@@ -111,8 +109,9 @@ class LineOfSight:
     A model with a terrain (the ``names.TERRAIN_GEOM`` heightfield, in ``names.GROUP_GROUND``) has it in the rays.
     ``ground``: that terrain (``wildsim.terrain.Heightfield``). On the static path, a ray whose lower end is above
     the ground and which climbs faster than the ground anywhere on its way can (``Heightfield.slope_within``) cannot
-    meet it, so it is cast without the terrain (``above_terrain``): the same answer at a fraction of the cost
-    (MuJoCo tests every heightfield cell in the rectangle a ray spans until it leaves the heightfield's box). Static
+    meet it, so it is cast without the terrain; one that dips below the ground is blocked, not cast
+    (``terrain_proof``): the same answers at a fraction of the cost (MuJoCo tests every heightfield cell in the
+    rectangle a ray spans until it leaves the heightfield's box). Static
     rays are shared equally among one copy of the scene per MuJoCo thread.
     ``certify=False`` casts every ray against the terrain.
     """
@@ -196,9 +195,9 @@ class LineOfSight:
             start = targets.reshape(n * d * a, k, 3)[pairs].reshape(m, 3)  # (m, 3) the candidates' points
             cam = cam_pos.reshape(n * d, 3)[pairs // a]  # (p, 3) their cameras
             vec = (cam[:, None, :] - start.reshape(-1, k, 3)).reshape(m, 3)
-            clear = np.empty(m, bool)
-            above = self.above_terrain(start, vec) if self.certify else np.zeros(m, bool)
-            for rays, group in ((above, self.geomgroup_above), (~above, self.geomgroup)):
+            clear = np.zeros(m, bool)  # proved through the terrain (-1): blocked, not cast
+            proof = self.terrain_proof(start, vec)
+            for rays, group in ((proof > 0, self.geomgroup_above), (proof == 0, self.geomgroup)):
                 j = np.flatnonzero(rays)
                 if j.size == m:
                     clear[:] = self._static_rays(start, vec, group)
@@ -227,17 +226,13 @@ class LineOfSight:
                                                   None))
         return ((geom < 0) | (dist >= 1.0 - 1e-9)).reshape(-1)[:m]
 
-    def above_terrain(self, start: np.ndarray, vec: np.ndarray) -> np.ndarray:
-        """(m,) bool: segments from ``start`` along ``vec`` (m, 3) m that stay above the terrain, proved without
-        casting: the lower end is above the ground (by ``CERTIFY_GAP_M``) and the segment climbs from it faster than
-        the ground can (by the factor ``1 + CERTIFY_SLOPE_MARGIN``). Then the gap to the ground never shrinks
-        along the segment (the ground's height changes by at most that slope per metre of horizontal run; the
-        steepest within the segment's run of its lower end, ``Heightfield.slope_within``)."""
-        low = np.where((vec[:, 2] >= 0.0)[:, None], start, start + vec)  # (m, 3) the lower end
-        gap = low[:, 2] - self.ground.height(low[:, :2])
-        run = np.hypot(vec[:, 0], vec[:, 1])
-        slope = self.ground.slope_within(low[:, :2], run)  # the steepest ground the segment passes over, at most
-        return (gap >= CERTIFY_GAP_M) & (np.abs(vec[:, 2]) >= slope * (1.0 + CERTIFY_SLOPE_MARGIN) * run)
+    def terrain_proof(self, start: np.ndarray, vec: np.ndarray) -> np.ndarray:
+        """(m,) int8 for the segments from ``start`` along ``vec`` (m, 3) m: 1 proved above the terrain, -1 proved
+        through it, 0 neither (``wildsim.terrain.prove_segments``; all 0 without a terrain or with ``certify``
+        off)."""
+        if not self.certify:
+            return np.zeros(start.shape[0], np.int8)
+        return prove_segments(self.ground, start, vec)
 
     def _cast(self, ids: np.ndarray, cam_pos: np.ndarray, rel: np.ndarray, candidates: np.ndarray,
               animal_pos: np.ndarray) -> np.ndarray:
