@@ -31,8 +31,8 @@ HFIELD_BASE = 1.0  # m, thickness of MuJoCo's heightfield box below z = 0
 BUCKET_MARGIN = 2.0  # m, the largest margin (a drone's radius) ``Vegetation.inside`` answers for
 PROOF_GAP_M = 1e-3  # m: ``prove_segments`` proves nothing from a point closer than this to the ground
 PROOF_SLOPE_MARGIN = 1e-6  # relative: the ground's slope bound is taken this much steeper (float32 heightfield)
-PROOF_SAMPLES = 64  # at most this many intervals per segment in ``prove_segments``' second stage
-PROOF_SPACING = (1.0, 0.25)  # grid cells: the second stage's sample spacing, then again finer for what is left
+PROOF_SAMPLES = 128  # at most this many intervals per segment in ``prove_segments``' second stage
+PROOF_SPACING = 0.25  # grid cells: the second stage's sample spacing (at most)
 SLOPE_REACH = (2, 4, 8, 16, 32)  # cells: the windows ``Heightfield.slope_within`` keeps the steepest slope of
 MIN_ELEVATION = 1e-3  # m, MuJoCo's elevation range of a heightfield that is flat everywhere (it needs one > 0)
 
@@ -148,8 +148,8 @@ def prove_segments(ground: Ground, start: np.ndarray, vec: np.ndarray) -> np.nda
     Along a segment's horizontal run rho from its lower end, its gap above the ground g(rho) changes at a rate
     between s - G and s + G, s its climb per metre of run and G the ground's steepest slope within that run of the
     lower end (``Heightfield.slope_within``). First stage: g(0) > 0 and s >= G prove it above (the gap never
-    shrinks). Second stage, for the rest: the gap at points a grid cell of run apart (at most ``PROOF_SAMPLES``
-    intervals; then a quarter cell for what is still unproved, ``PROOF_SPACING``); one below the ground proves
+    shrinks). Second stage, for the rest: the gap at points a quarter grid cell of run apart (``PROOF_SPACING``; at
+    most ``PROOF_SAMPLES`` intervals, farther apart on longer runs); one below the ground proves
     the segment through it, and between two samples g_a, g_b a run D apart the gap is at least the lowest point of
     max(g_a - (G - s) x, g_b - (G + s) (D - x)) over x in [0, D]."""
     m = start.shape[0]
@@ -164,11 +164,9 @@ def prove_segments(ground: Ground, start: np.ndarray, vec: np.ndarray) -> np.nda
     out[gap < -PROOF_GAP_M] = -1
     if not np.isfinite(ground.max_slope):
         return out
-    for spacing in PROOF_SPACING:
-        rest = np.flatnonzero(out == 0)
-        if rest.size == 0:
-            break
-        out[rest] = _sampled_proof(ground, low[rest], d[rest], run[rest], slope[rest], spacing * ground.cell)
+    rest = np.flatnonzero(out == 0)
+    if rest.size:
+        out[rest] = _sampled_proof(ground, low[rest], d[rest], run[rest], slope[rest], PROOF_SPACING * ground.cell)
     return out
 
 

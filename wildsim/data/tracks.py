@@ -110,8 +110,9 @@ def gps_noise(t: np.ndarray, x: np.ndarray, y: np.ndarray, seg: np.ndarray, lags
         good = (d1 > 0) & (d2 > 0)
         if not good.any():
             continue
-        u = [((a - _shift(a, -k)) / (t - _shift(t, -k)), (_shift(a, k) - a) / (_shift(t, k) - t))
-             for a in (x, y)]
+        with np.errstate(divide="ignore", invalid="ignore"):  # rows off a segment's ends: dropped by ok, good
+            u = [((a - _shift(a, -k)) / (t - _shift(t, -k)), (_shift(a, k) - a) / (_shift(t, k) - t))
+                 for a in (x, y)]
         du2 = sum((u2[ok] - u1[ok]) ** 2 for u1, u2 in u)[good] / 2
         d1, d2 = d1[good], d2[good]
         rows.append(np.stack([(d1 + d2) / 2, 1 / d1**2 + (1 / d1 + 1 / d2) ** 2 + 1 / d2**2], -1))
