@@ -153,9 +153,12 @@ def prove_segments(ground: Ground, start: np.ndarray, vec: np.ndarray) -> np.nda
     the segment through it, and between two samples g_a, g_b a run D apart the gap is at least the lowest point of
     max(g_a - (G - s) x, g_b - (G + s) (D - x)) over x in [0, D]."""
     m = start.shape[0]
-    up = (vec[:, 2] >= 0.0)[:, None]
-    low = np.where(up, start, start + vec)  # (m, 3) the lower end
-    d = np.where(up, vec, -vec)  # (m, 3) from it to the upper end
+    up = vec[:, 2] >= 0.0
+    if up.all():  # the usual case: every segment starts at its lower end
+        low, d = start, vec
+    else:
+        low = np.where(up[:, None], start, start + vec)  # (m, 3) the lower end
+        d = np.where(up[:, None], vec, -vec)  # (m, 3) from it to the upper end
     gap = low[:, 2] - ground.height(low[:, :2])
     run = np.hypot(d[:, 0], d[:, 1])
     slope = ground.slope_within(low[:, :2], run) * (1.0 + PROOF_SLOPE_MARGIN)
