@@ -250,7 +250,10 @@ def test_the_smoke_transfer_plan_writes_tables_6_to_8_the_figure_and_the_finding
     # the fitted prior's run trained on the fit's best model with its preset
     fit = json.loads((out / "cells/transfer/fit/birds/result.json").read_text())["data"]
     run = json.loads((out / "cells/transfer/train/sac/fitted/birds/s1/config.json").read_text())["args"]
-    assert run["behaviour"] == fit["best"] and any(s.startswith("species=") for s in run["set"])
+    assert run["behaviour"] == fit["best"]
+    species = [s.split("=", 1)[1] for s in run["set"] if s.startswith("species=")]
+    # the preset itself, not a path to a temporary file: the run folder resumes without the fit cell's files
+    assert json.loads(species[0]) == json.loads((out / "cells/transfer/fit/birds/fitted.json").read_text())
     episodes = pd.read_parquet(out / "cells/transfer/eval/sac/gps/s1/birds/episodes.parquet")
     assert list(episodes.seed) == list(range(P.PAPER_SEED, P.PAPER_SEED + P.BUDGETS["smoke"].episodes))
 

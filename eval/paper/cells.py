@@ -55,17 +55,16 @@ def train(params: dict, inputs: dict) -> dict:
 
 def train_fitted(params: dict, inputs: dict) -> dict:
     """``params``: ``algo``, ``args`` (without ``--behaviour``) and ``fit``, the name of the ``fit`` cell among the
-    inputs, whose preset is the species (``--set species=<file>``) and whose best model the behaviour."""
+    inputs, whose preset is the species and whose best model the behaviour. The preset goes in as its JSON form
+    (``--set species={...}``), so the run's saved arguments hold it: the run folder resumes on its own."""
     fit = inputs[params["fit"]]
     args = list(params["args"])
-    with tempfile.TemporaryDirectory() as tmp:
-        preset = Path(tmp) / "fitted.json"
-        preset.write_bytes(fit["files"]["fitted.json"])
-        if "--set" in args:
-            args.insert(args.index("--set") + 1, f"species={preset}")
-        else:
-            args += ["--set", f"species={preset}"]
-        result = _train(params["algo"], ["--behaviour", fit["data"]["best"], *args])
+    preset = json.dumps(json.loads(fit["files"]["fitted.json"]), separators=(",", ":"))
+    if "--set" in args:
+        args.insert(args.index("--set") + 1, f"species={preset}")
+    else:
+        args += ["--set", f"species={preset}"]
+    result = _train(params["algo"], ["--behaviour", fit["data"]["best"], *args])
     result["data"]["fitted_behaviour"] = fit["data"]["best"]
     return result
 
