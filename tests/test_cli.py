@@ -75,6 +75,9 @@ def test_bench_landscapes_writes_json_with_each_thread_count(tmp_path):
     assert [(w["world"], w["n_threads"]) for w in worlds] == [("flat", 1), ("savanna", 1), ("savanna@2", 2)]
     assert all(w["env_steps_per_s"] > 0 for w in worlds) and saved["benchmark"].endswith("--threads 1 2")
     assert worlds[1]["trees"] > 0 and worlds[0]["trees"] == 0
+    assert worlds[0]["rays_per_step"] is None  # flat: one ray per pair, no terrain to prove rays against
+    rays = worlds[1]["rays_per_step"]
+    assert set(rays) == {"proved_clear", "unproved"} and all(v >= 0 for v in rays.values())
 
 
 def test_bench_dynamic_writes_json(tmp_path):

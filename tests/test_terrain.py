@@ -144,6 +144,7 @@ def test_proving_rays_above_the_terrain_changes_no_answer():
     cfg = resolve("paper-single", **SMALL)
     sims = [Simulator(cfg, n_envs=16, seed=3) for _ in range(2)]
     sims[1].los.certify = False
+    before = [dict(sim.los.ray_counts) for sim in sims]  # the rays of the simulators' first reset
     proved = []
     proof = sims[0].los.terrain_proof
     sims[0].los.terrain_proof = lambda s, v: proved.append(proof(s, v)) or proved[-1]
@@ -157,6 +158,10 @@ def test_proving_rays_above_the_terrain_changes_no_answer():
         np.testing.assert_array_equal(out[0][4]["visible_fraction"], out[1][4]["visible_fraction"])
     rays = np.concatenate(proved)
     assert rays.size > 1000 and np.mean(rays == 1) > 0.5
+    # The counts the benchmark reports: what was cast without the terrain and with it.
+    counts = [{k: v - b[k] for k, v in sim.los.ray_counts.items()} for sim, b in zip(sims, before, strict=True)]
+    assert counts[0] == {"proved_clear": int(np.sum(rays == 1)), "unproved": int(np.sum(rays == 0))}
+    assert counts[1] == {"proved_clear": 0, "unproved": rays.size}
 
 
 def _one_tree(centre=(0.0, 0.0, 8.0), radii=(3.0, 3.0, 2.0)) -> terrain.Vegetation:

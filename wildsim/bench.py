@@ -139,10 +139,19 @@ def landscapes(n_envs: int, seconds: float, repeats: int, names: list[str], seed
                                                                                   strict=True)),
             "env_steps": steps[key] * n_envs, "episodes_ended": resets[key],
             "mean_episode_steps": steps[key] * n_envs / max(resets[key], 1),
+            "rays_per_step": _rays(sim, steps[key]),
             "visibility_points": cfg.visibility.points, "trees": sim.vegetation.n_trees,
             "shrubs": sim.vegetation.n - sim.vegetation.n_trees,
             "terrain_grid": [sim.ground.n, sim.ground.n] if sim.ground.enabled else None})
     return out
+
+
+def _rays(sim: Simulator, steps: int) -> dict | None:
+    """Partial visibility's static rays per step so far (every window and warm-up), by what the terrain proofs made
+    of them (``LineOfSight.ray_counts``); None without them."""
+    if sim.los is None or not sim.partial or not sim.los.static:
+        return None
+    return {key: count / steps for key, count in sim.los.ray_counts.items()}
 
 
 def ray_rate(n_envs: int, seconds: float) -> dict:

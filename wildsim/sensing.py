@@ -131,6 +131,8 @@ class LineOfSight:
         if has_terrain:
             self.geomgroup[names.GROUP_GROUND] = 1
         self.certify = certify and has_terrain and ground.enabled and np.isfinite(ground.max_slope)
+        # Static rays of ``reaching`` so far: cast without the terrain (proved clear of it), cast with it (unproved).
+        self.ray_counts = {"proved_clear": 0, "unproved": 0}
         self.static = share_static and names.GROUP_ANIMAL not in groups and names.GROUP_DRONE not in groups
         self.n_envs = n_envs
         self.n_threads = 1 if n_threads is None else n_threads  # automatic (None): 1, the rays' batch is unmeasured
@@ -197,8 +199,10 @@ class LineOfSight:
             vec = (cam[:, None, :] - start.reshape(-1, k, 3)).reshape(m, 3)
             clear = np.zeros(m, bool)  # proved through the terrain (-1): blocked, not cast
             proof = self.terrain_proof(start, vec)
-            for rays, group in ((proof > 0, self.geomgroup_above), (proof == 0, self.geomgroup)):
+            for key, rays, group in (("proved_clear", proof > 0, self.geomgroup_above),
+                                     ("unproved", proof == 0, self.geomgroup)):
                 j = np.flatnonzero(rays)
+                self.ray_counts[key] += j.size
                 if j.size == m:
                     clear[:] = self._static_rays(start, vec, group)
                 elif j.size:
