@@ -22,7 +22,7 @@ import numpy as np
 
 from wildsim import names
 from wildsim.config import AUTO_THREADS_MIN_SIMS, mujoco_threads
-from wildsim.terrain import FLAT, GROUND_CLEARANCE, Ground, above_ground, prove_segments
+from wildsim.terrain import FLAT, Ground, above_ground, prove_segments
 
 MIN_SHARE = 64  # static rays: fewest per scene copy worth a thread of their own
 PAD_RAY = (np.array([0.0, 0.0, 1e6]), np.array([0.0, 0.0, 1.0]))  # (start, vec) m: a ray that meets nothing
@@ -147,14 +147,14 @@ class LineOfSight:
         self.exclude = np.repeat(np.asarray(drone_body), a * k).reshape(1, d * a * k)
         self.target_body = np.tile(np.repeat(np.asarray(animal_body), k), d).reshape(1, d * a * k)
         self._sims = np.arange(nsim, dtype=np.int32)
-        if self.static:  # the scene copies' buffers; no drone geoms in the rays, so none to exclude
-            rows, cols = nsim, n_envs * d * a * k
-            self._exclude = np.full((rows, cols), -1, np.int32)
+        if self.static:  # flat buffers for every env's rays shared among the copies, with room for the padding;
+            size = (n_envs * d * a * k + nsim,)  # no drone geoms in the rays, so none to exclude
+            self._exclude = np.full(size, -1, np.int32)
         else:
-            rows, cols = n_envs, d * a * k
-            self._exclude = np.ascontiguousarray(np.broadcast_to(self.exclude, (rows, cols)), dtype=np.int32)
-        self._dist = np.zeros((rows, cols))
-        self._geom = np.zeros((rows, cols), np.int32)
+            size = (n_envs, d * a * k)
+            self._exclude = np.ascontiguousarray(np.broadcast_to(self.exclude, size), dtype=np.int32)
+        self._dist = np.zeros(size)
+        self._geom = np.zeros(size, np.int32)
 
     def clear(self, ids: np.ndarray, cam_pos: np.ndarray, animal_pos: np.ndarray, candidates: np.ndarray
               ) -> np.ndarray:
@@ -207,7 +207,7 @@ class LineOfSight:
                     clear[:] = self._static_rays(start, vec, group)
                 elif j.size:
                     clear[j] = self._static_rays(start[j], vec[j], group)
-            clear &= np.minimum(start[:, 2], start[:, 2] + vec[:, 2]) >= -GROUND_CLEARANCE  # above_ground
+            clear &= above_ground(start, start + vec)
             reach[pairs] = clear.reshape(-1, k)
         return reach.reshape(n, d, a, k)
 
@@ -222,12 +222,11 @@ class LineOfSight:
         if per * s != m:
             start = np.concatenate([start, np.broadcast_to(PAD_RAY[0], (per * s - m, 3))])
             vec = np.concatenate([vec, np.broadcast_to(PAD_RAY[1], (per * s - m, 3))])
-        dist, geom = (b.reshape(-1)[:s * per].reshape(s, per) for b in (self._dist, self._geom))  # contiguous
+        dist, geom, exclude = (b[:s * per].reshape(s, per) for b in (self._dist, self._geom, self._exclude))
         sims = None if s == self.batch.nsim else self._sims[:s]
         self.batch._check(sims, self.batch._b.ray(sims, np.ascontiguousarray(start).reshape(s, per, 3),
                                                   np.ascontiguousarray(vec).reshape(s, per, 3), group, True,
-                                                  self._exclude.reshape(-1)[:s * per].reshape(s, per), dist, geom,
-                                                  None))
+                                                  exclude, dist, geom, None))
         return ((geom < 0) | (dist >= 1.0 - 1e-9)).reshape(-1)[:m]
 
     def terrain_proof(self, start: np.ndarray, vec: np.ndarray) -> np.ndarray:

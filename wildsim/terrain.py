@@ -189,8 +189,9 @@ def _sampled_proof(ground: Heightfield, low: np.ndarray, d: np.ndarray, run: np.
     ga, gb = g[:, :-1], g[:, 1:]
     x = np.clip((ga - gb + rise * span) / np.maximum(fall + rise, 1e-12), 0.0, span)  # the lowest bound's x
     bound = np.maximum(ga - fall * x, gb - rise * (span - x))  # (r, S) the least gap on each interval
-    out[(g.min(axis=1) >= PROOF_GAP_M) & (bound.min(axis=1) >= PROOF_GAP_M)] = 1
-    out[g.min(axis=1) < -PROOF_GAP_M] = -1
+    lowest = g.min(axis=1)
+    out[(lowest >= PROOF_GAP_M) & (bound.min(axis=1) >= PROOF_GAP_M)] = 1
+    out[lowest < -PROOF_GAP_M] = -1
     return out
 
 
