@@ -77,7 +77,7 @@ def test_bench_landscapes_writes_json_with_each_thread_count(tmp_path):
     assert worlds[1]["trees"] > 0 and worlds[0]["trees"] == 0
     assert worlds[0]["rays_per_step"] is None  # flat: one ray per pair, no terrain to prove rays against
     rays = worlds[1]["rays_per_step"]
-    assert set(rays) == {"proved_clear", "unproved"} and all(v >= 0 for v in rays.values())
+    assert set(rays) == {"proved", "cast_without_terrain", "cast_with_terrain"} and all(v >= 0 for v in rays.values())
 
 
 def test_bench_dynamic_writes_json(tmp_path):

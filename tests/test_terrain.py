@@ -138,16 +138,18 @@ def test_rays_proved_above_or_through_the_terrain_need_not_be_cast_against_it():
     assert terrain.prove_segments(terrain.Heightfield(h, 20.0), start[:1] / 10, vec[:1] / 10).tolist() == [0]
 
 
-def test_proving_rays_above_the_terrain_changes_no_answer():
-    # The same envs, actions and seeds with and without the proof: identical observations and visible fractions
-    # at every step, while most rays were proved (so the proof was exercised).
+def test_proving_rays_above_the_terrain_and_past_the_plants_changes_no_answer():
+    # The same envs, actions and seeds with and without the proofs: identical observations and visible fractions
+    # at every step, while most rays were proved (so the proofs were exercised).
     cfg = resolve("paper-single", **SMALL)
     sims = [Simulator(cfg, n_envs=16, seed=3) for _ in range(2)]
     sims[1].los.certify = False
     before = [dict(sim.los.ray_counts) for sim in sims]  # the rays of the simulators' first reset
-    proved = []
-    proof = sims[0].los.terrain_proof
-    sims[0].los.terrain_proof = lambda s, v: proved.append(proof(s, v)) or proved[-1]
+    plants, ground = [], []  # each call's plant proofs, and its terrain proofs of the rays no plant blocks
+    los = sims[0].los
+    plant_proof, terrain_proof = los.plant_proof, los.terrain_proof
+    los.plant_proof = lambda s, v: plants.append(plant_proof(s, v)) or plants[-1]
+    los.terrain_proof = lambda s, v: ground.append(terrain_proof(s, v)) or ground[-1]
     rng = np.random.default_rng(0)
     for obs in (sim.reset(seed=3) for sim in sims):
         np.testing.assert_array_equal(obs, sims[0].obs)
@@ -156,12 +158,26 @@ def test_proving_rays_above_the_terrain_changes_no_answer():
         out = [sim.step(act) for sim in sims]
         np.testing.assert_array_equal(out[0][0], out[1][0])
         np.testing.assert_array_equal(out[0][4]["visible_fraction"], out[1][4]["visible_fraction"])
-    rays = np.concatenate(proved)
-    assert rays.size > 1000 and np.mean(rays == 1) > 0.5
-    # The counts the benchmark reports: what was cast without the terrain and with it.
+    assert len(plants) == len(ground)
+    plant = np.concatenate(plants)
+    terr = np.concatenate([_spread(g, p) for g, p in zip(ground, plants, strict=True)])
+    assert plant.size > 1000 and np.mean(plant == 1) > 0.5 and np.mean(plant == -1) > 0.05
+    assert np.mean(terr == 1) > 0.5
+    # The counts the benchmark reports: what was not cast, cast without the terrain and with it (SMALL has no other
+    # occluder: a ray proved clear of the plants and the terrain is not cast).
     counts = [{k: v - b[k] for k, v in sim.los.ray_counts.items()} for sim, b in zip(sims, before, strict=True)]
-    assert counts[0] == {"proved_clear": int(np.sum(rays == 1)), "unproved": int(np.sum(rays == 0))}
-    assert counts[1] == {"proved_clear": 0, "unproved": rays.size}
+    with_terrain = int(np.sum((terr == 0) & (plant >= 0)))
+    without = int(np.sum((terr == 1) & (plant == 0)))
+    assert counts[0] == {"proved": plant.size - with_terrain - without, "cast_without_terrain": without,
+                         "cast_with_terrain": with_terrain}
+    assert counts[1] == {"proved": 0, "cast_without_terrain": 0, "cast_with_terrain": plant.size}
+
+
+def _spread(terrain_proofs: np.ndarray, plant_proofs: np.ndarray) -> np.ndarray:
+    """One call's terrain proofs (of the rays no plant blocks) spread over all its rays (-1 where a plant blocks)."""
+    out = np.full(plant_proofs.shape, -1, np.int8)
+    out[plant_proofs >= 0] = terrain_proofs
+    return out
 
 
 def _one_tree(centre=(0.0, 0.0, 8.0), radii=(3.0, 3.0, 2.0)) -> terrain.Vegetation:

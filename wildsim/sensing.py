@@ -22,7 +22,7 @@ import numpy as np
 
 from wildsim import names
 from wildsim.config import AUTO_THREADS_MIN_SIMS, mujoco_threads
-from wildsim.terrain import FLAT, Ground, above_ground, prove_segments
+from wildsim.terrain import FLAT, NO_VEGETATION, Ground, Vegetation, above_ground, prove_segments
 
 MIN_SHARE = 64  # static rays: fewest per scene copy worth a thread of their own
 PAD_RAY = (np.array([0.0, 0.0, 1e6]), np.array([0.0, 0.0, 1.0]))  # (start, vec) m: a ray that meets nothing
@@ -118,7 +118,8 @@ class LineOfSight:
 
     def __init__(self, model: mujoco.MjModel, n_envs: int, drone_body: np.ndarray, drone_mocap: np.ndarray,
                  animal_body: np.ndarray, animal_mocap: np.ndarray, n_threads: int | None = None,
-                 share_static: bool = True, points: int = 1, ground: Ground = FLAT, certify: bool = True):
+                 share_static: bool = True, points: int = 1, ground: Ground = FLAT,
+                 vegetation: Vegetation = NO_VEGETATION, certify: bool = True):
         d, a = len(drone_body), len(animal_body)
         self.points = k = points
         groups = [g for g in names.LOS_GROUPS
@@ -126,13 +127,27 @@ class LineOfSight:
         self.ground = ground
         self.geomgroup = np.zeros(mujoco.mjNGROUP, np.uint8)
         self.geomgroup[groups] = 1
-        self.geomgroup_above = self.geomgroup.copy()  # a ray that cannot meet the terrain: without it
         has_terrain = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, names.TERRAIN_GEOM) >= 0
+        self.certify = certify  # the proofs are on (off: every ray is cast with every group)
+        self._terrain_provable = has_terrain and ground.enabled and np.isfinite(ground.max_slope)
+        self.vegetation = vegetation
+        plants = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, names.VEGETATION_MESH)
+        self.has_terrain, self.has_plants = has_terrain, plants >= 0
+        self._plants_provable = self.has_plants and vegetation.n > 0
+        # The groups a static ray is cast with, by whether it still needs the terrain and the plants (proofs):
+        # None where nothing is left to hit. The plants leave their group only when no other geom is in it.
+        others = [g for g in range(model.ngeom) if model.geom_group[g] == names.GROUP_OCCLUDER and g != plants]
+        self._groups = {}
+        for terrain_left in (False, True):
+            for plants_left in (False, True):
+                mask = self.geomgroup.copy()
+                mask[names.GROUP_GROUND] = has_terrain and terrain_left
+                mask[names.GROUP_OCCLUDER] &= plants_left or bool(others) or plants < 0
+                self._groups[terrain_left, plants_left] = mask if mask.any() else None
         if has_terrain:
             self.geomgroup[names.GROUP_GROUND] = 1
-        self.certify = certify and has_terrain and ground.enabled and np.isfinite(ground.max_slope)
-        # Static rays of ``reaching`` so far: cast without the terrain (proved clear of it), cast with it (unproved).
-        self.ray_counts = {"proved_clear": 0, "unproved": 0}
+        # Static rays of ``reaching`` so far: not cast (proved clear or blocked), cast without the terrain, with it.
+        self.ray_counts = {"proved": 0, "cast_without_terrain": 0, "cast_with_terrain": 0}
         self.static = share_static and names.GROUP_ANIMAL not in groups and names.GROUP_DRONE not in groups
         self.n_envs = n_envs
         self.n_threads = 1 if n_threads is None else n_threads  # automatic (None): 1, the rays' batch is unmeasured
@@ -197,19 +212,31 @@ class LineOfSight:
             start = targets.reshape(n * d * a, k, 3)[pairs].reshape(m, 3)  # (m, 3) the candidates' points
             cam = cam_pos.reshape(n * d, 3)[pairs // a]  # (p, 3) their cameras
             vec = (cam[:, None, :] - start.reshape(-1, k, 3)).reshape(m, 3)
-            clear = np.zeros(m, bool)  # proved through the terrain (-1): blocked, not cast
-            proof = self.terrain_proof(start, vec)
-            for key, rays, group in (("proved_clear", proof > 0, self.geomgroup_above),
-                                     ("unproved", proof == 0, self.geomgroup)):
-                j = np.flatnonzero(rays)
-                self.ray_counts[key] += j.size
-                if j.size == m:
-                    clear[:] = self._static_rays(start, vec, group)
-                elif j.size:
-                    clear[j] = self._static_rays(start[j], vec[j], group)
+            clear = self._proved_static_rays(start, vec)
             clear &= above_ground(start, start + vec)
             reach[pairs] = clear.reshape(-1, k)
         return reach.reshape(n, d, a, k)
+
+    def _proved_static_rays(self, start: np.ndarray, vec: np.ndarray) -> np.ndarray:
+        """(m,) whether the segments ``start`` + [0, 1) ``vec`` (m, 3) m are clear of the static scene: the proofs
+        first (``plant_proof``, ``terrain_proof``), then each ray left is cast with only the groups it still needs
+        (none: proved clear)."""
+        plants = self.plant_proof(start, vec)
+        terrain = np.full(start.shape[0], -1, np.int8)  # not asked where a plant blocks the ray
+        open_ = np.flatnonzero(plants >= 0)
+        terrain[open_] = self.terrain_proof(start[open_], vec[open_])
+        clear = (plants > 0) & (terrain > 0)
+        cast = 0
+        for (terrain_left, plants_left), group in self._groups.items():
+            j = np.flatnonzero((terrain == (0 if terrain_left else 1)) & (plants == (0 if plants_left else 1)))
+            if group is None or not j.size:
+                continue
+            self.ray_counts["cast_with_terrain" if terrain_left else "cast_without_terrain"] += j.size
+            cast += j.size
+            clear[j] = self._static_rays(start, vec, group) if j.size == clear.size else self._static_rays(
+                start[j], vec[j], group)
+        self.ray_counts["proved"] += clear.size - cast
+        return clear
 
     def _static_rays(self, start: np.ndarray, vec: np.ndarray, group: np.ndarray) -> np.ndarray:
         """(m,) whether the segments ``start`` + [0, 1) ``vec`` (m, 3) m hit nothing of geom groups ``group``.
@@ -229,12 +256,21 @@ class LineOfSight:
                                                   exclude, dist, geom, None))
         return ((geom < 0) | (dist >= 1.0 - 1e-9)).reshape(-1)[:m]
 
+    def plant_proof(self, start: np.ndarray, vec: np.ndarray) -> np.ndarray:
+        """(m,) int8 for the segments from ``start`` along ``vec`` (m, 3) m: 1 proved clear of the plants' mesh, -1
+        proved through it, 0 neither (``wildsim.plant_proofs``; all 1 without plants, all 0 with ``certify`` off)."""
+        if not (self.certify and self._plants_provable):
+            return np.full(start.shape[0], 0 if self.has_plants else 1, np.int8)
+        from wildsim.plant_proofs import prove_plant_segments  # numba: imported only where there are plants
+
+        return prove_plant_segments(self.vegetation, start, vec)
+
     def terrain_proof(self, start: np.ndarray, vec: np.ndarray) -> np.ndarray:
         """(m,) int8 for the segments from ``start`` along ``vec`` (m, 3) m: 1 proved above the terrain, -1 proved
-        through it, 0 neither (``wildsim.terrain.prove_segments``; all 0 without a terrain or with ``certify``
-        off)."""
-        if not self.certify:
-            return np.zeros(start.shape[0], np.int8)
+        through it, 0 neither (``wildsim.terrain.prove_segments``; all 1 without a terrain, all 0 with ``certify``
+        off or a ground no slope bounds)."""
+        if not (self.certify and self._terrain_provable):
+            return np.full(start.shape[0], 0 if self.has_terrain else 1, np.int8)
         return prove_segments(self.ground, start, vec)
 
     def _cast(self, ids: np.ndarray, cam_pos: np.ndarray, rel: np.ndarray, candidates: np.ndarray,

@@ -121,7 +121,7 @@ class Simulator:
         self.silhouette = (float(self.model.site_pos[site][2]), float(self.model.site_size[site][0]))  # m, m
         self.los = (LineOfSight(self.model, e, self.ids.drone_body, self.ids.drone_mocap, self.ids.animal_body,
                                 self.ids.animal_mocap, cfg.n_threads, points=vis.points if self.partial else 1,
-                                ground=self.ground)
+                                ground=self.ground, vegetation=self.vegetation)
                     if cfg.line_of_sight else None)
         self.perception = cfg.perception if cfg.perception.enabled else None  # None: the paper's camera
         if self.perception is not None:

@@ -264,6 +264,12 @@ class Vegetation:
         """m, the most any shape rises above the ground under its centre (0 with none)."""
         return float(np.max(self.centre[:, 2] + self.radii[:, 2] - self.ground_z)) if self.n else 0.0
 
+    @functools.cached_property
+    def bucket_top(self) -> np.ndarray:
+        """(n_cells, n_cells) m, the highest point of any shape in each bucket (-inf in an empty one)."""
+        tops = np.append(self.centre[:, 2] + self.radii[:, 2], -np.inf)  # index -1 (padding) -> -inf
+        return tops[self.buckets].max(axis=-1)
+
     @property
     def top(self) -> float:
         """m, the highest point of any shape (0 with none)."""
@@ -411,6 +417,15 @@ def _ellipsoid_template() -> tuple[np.ndarray, np.ndarray]:
             faces.append([ring(i, j), ring(i + 1, j), ring(i + 1, j + 1)])
             faces.append([ring(i, j), ring(i + 1, j + 1), ring(i, j + 1)])
     return np.array(verts), np.array(faces, np.int64)
+
+
+def ellipsoid_inradius() -> float:
+    """The radius of the largest sphere about the centre inside the unit sphere's polyhedron (``_ellipsoid_template``,
+    convex: its vertices lie on the sphere): each canopy's and shrub's mesh holds its ellipsoid scaled by this."""
+    v, f = _ellipsoid_template()
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    normal = np.cross(b - a, c - a)
+    return float(np.min(np.abs(np.einsum("fi,fi->f", normal, a)) / np.linalg.norm(normal, axis=1)))
 
 
 def _cylinder_template() -> tuple[np.ndarray, np.ndarray]:
