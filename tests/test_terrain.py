@@ -12,7 +12,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from wildsim import names, terrain
+from wildsim import names, ray_proofs, terrain
 from wildsim.config import LANDSCAPES, ConfigError, resolve
 from wildsim.episode import TERMINATION_REASONS
 from wildsim.scene import Occluder, compile_scene, drone_radius
@@ -117,7 +117,7 @@ def test_rays_proved_above_or_through_the_terrain_need_not_be_cast_against_it():
                       ground=g)
     start = np.array([[150.0, 150.0, 0.5], [150.0, 150.0, 5.0], [150.0, 150.0, 0.0005]])
     vec = np.array([[-100.0, 0.0, 100.0], [-100.0, 0.0, 50.0], [-100.0, 0.0, 100.0]])
-    assert terrain.prove_segments(g, start, vec).tolist() == [1, 1, 0]
+    assert ray_proofs.prove_terrain_segments(g, start, vec).tolist() == [1, 1, 0]
     assert los.terrain_proof(start[:1] + vec[:1], -vec[:1]).tolist() == [1]  # reversed: the same segment
     assert los._static_rays(start[:2], vec[:2], los.geomgroup).tolist() == [True, True]
     # Along y = 0 over the bump (5 m at x = 0, falling to 0 at x = +-10), from (-15, 0, 0.5) rising 0.1 per metre:
@@ -127,15 +127,13 @@ def test_rays_proved_above_or_through_the_terrain_need_not_be_cast_against_it():
     # dip to 0.5 - 0.36 x 6.77 < 0 between them: unproved at that spacing; a quarter cell apart, proved above.
     # Rising 1 per metre (faster than any slope): proved above. MuJoCo agrees where it is cast.
     over = np.array([[-15.0, 0.0, 0.5]] * 3), np.array([[30.0, 0.0, 3.0], [30.0, 0.0, 10.5], [30.0, 0.0, 30.0]])
-    run = np.hypot(over[1][:, 0], over[1][:, 1])
-    bound = g.slope_within(over[0][:, :2], run)
-    assert terrain._sampled_proof(g, *over, run, bound, 10.0).tolist() == [-1, 0, 1]
-    assert terrain.prove_segments(g, *over).tolist() == [-1, 1, 1]
+    assert ray_proofs.prove_terrain_segments(g, *over, spacing=10.0).tolist() == [-1, 0, 1]
+    assert ray_proofs.prove_terrain_segments(g, *over).tolist() == [-1, 1, 1]
     assert los._static_rays(*over, los.geomgroup).tolist() == [False, True, True]
     # A cliff at the square's rim: no slope bounds it, only the first stage's gap test (here: unproved).
     h = np.zeros((5, 5))
     h[0, 2] = 1.0
-    assert terrain.prove_segments(terrain.Heightfield(h, 20.0), start[:1] / 10, vec[:1] / 10).tolist() == [0]
+    assert ray_proofs.prove_terrain_segments(terrain.Heightfield(h, 20.0), start[:1] / 10, vec[:1] / 10).tolist() == [0]
 
 
 def test_proving_rays_above_the_terrain_and_past_the_plants_changes_no_answer():

@@ -22,7 +22,7 @@ import numpy as np
 
 from wildsim import names
 from wildsim.config import AUTO_THREADS_MIN_SIMS, mujoco_threads
-from wildsim.terrain import FLAT, NO_VEGETATION, Ground, Vegetation, above_ground, prove_segments
+from wildsim.terrain import FLAT, NO_VEGETATION, Ground, Vegetation, above_ground
 
 MIN_SHARE = 64  # static rays: fewest per scene copy worth a thread of their own
 PAD_RAY = (np.array([0.0, 0.0, 1e6]), np.array([0.0, 0.0, 1.0]))  # (start, vec) m: a ray that meets nothing
@@ -107,13 +107,15 @@ class LineOfSight:
     ``points`` K: rays per drone-animal pair of ``reaching`` (points of each animal's body, ``body_points``).
 
     A model with a terrain (the ``names.TERRAIN_GEOM`` heightfield, in ``names.GROUP_GROUND``) has it in the rays.
-    ``ground``: that terrain (``wildsim.terrain.Heightfield``). On the static path, a ray whose lower end is above
-    the ground and which climbs faster than the ground anywhere on its way can (``Heightfield.slope_within``) cannot
-    meet it, so it is cast without the terrain; one that dips below the ground is blocked, not cast
-    (``terrain_proof``): the same answers at a fraction of the cost (MuJoCo tests every heightfield cell in the
-    rectangle a ray spans until it leaves the heightfield's box). Static
-    rays are shared equally among one copy of the scene per MuJoCo thread.
-    ``certify=False`` casts every ray against the terrain.
+    ``ground``: that terrain (``wildsim.terrain.Heightfield``); ``vegetation``: the plants of the model's
+    ``names.VEGETATION_MESH`` (``wildsim.terrain.Vegetation``). On the static path each ray is first put to the
+    proofs of ``wildsim.ray_proofs`` (``plant_proof``, ``terrain_proof``): one proved through a plant or the ground
+    is blocked and one proved clear of both is clear, neither cast; the rest are cast with only the groups they
+    still need (the plants' group stays in while it holds other geoms, such as boxes). The same answers at a
+    fraction of the cost: MuJoCo tests every heightfield cell in the rectangle a ray spans until it leaves the
+    heightfield's box, and walks the vegetation mesh's bounding-volume tree along the ray's whole extension.
+    Static rays are shared equally among one copy of the scene per MuJoCo thread. ``certify=False`` (or setting
+    the attribute) turns the proofs off: every ray is cast with every group.
     """
 
     def __init__(self, model: mujoco.MjModel, n_envs: int, drone_body: np.ndarray, drone_mocap: np.ndarray,
@@ -258,20 +260,22 @@ class LineOfSight:
 
     def plant_proof(self, start: np.ndarray, vec: np.ndarray) -> np.ndarray:
         """(m,) int8 for the segments from ``start`` along ``vec`` (m, 3) m: 1 proved clear of the plants' mesh, -1
-        proved through it, 0 neither (``wildsim.plant_proofs``; all 1 without plants, all 0 with ``certify`` off)."""
+        proved through it, 0 neither (``wildsim.ray_proofs``; all 1 without plants, all 0 with ``certify`` off)."""
         if not (self.certify and self._plants_provable):
             return np.full(start.shape[0], 0 if self.has_plants else 1, np.int8)
-        from wildsim.plant_proofs import prove_plant_segments  # numba: imported only where there are plants
+        from wildsim.ray_proofs import prove_plant_segments  # numba: imported only where there is something to prove
 
         return prove_plant_segments(self.vegetation, start, vec)
 
     def terrain_proof(self, start: np.ndarray, vec: np.ndarray) -> np.ndarray:
         """(m,) int8 for the segments from ``start`` along ``vec`` (m, 3) m: 1 proved above the terrain, -1 proved
-        through it, 0 neither (``wildsim.terrain.prove_segments``; all 1 without a terrain, all 0 with ``certify``
-        off or a ground no slope bounds)."""
+        through it, 0 neither (``wildsim.ray_proofs``; all 1 without a terrain, all 0 with ``certify`` off or a
+        ground no slope bounds)."""
         if not (self.certify and self._terrain_provable):
             return np.full(start.shape[0], 0 if self.has_terrain else 1, np.int8)
-        return prove_segments(self.ground, start, vec)
+        from wildsim.ray_proofs import prove_terrain_segments
+
+        return prove_terrain_segments(self.ground, start, vec)
 
     def _cast(self, ids: np.ndarray, cam_pos: np.ndarray, rel: np.ndarray, candidates: np.ndarray,
               animal_pos: np.ndarray) -> np.ndarray:

@@ -29,10 +29,6 @@ GROUND_CLEARANCE = 1e-6  # m: a ray point this far below the ground still counts
 RAY_SAMPLES = 8  # interior points tested per ray by ``sampled_above`` (a terrain's ray check)
 HFIELD_BASE = 1.0  # m, thickness of MuJoCo's heightfield box below z = 0
 BUCKET_MARGIN = 2.0  # m, the largest margin (a drone's radius) ``Vegetation.inside`` answers for
-PROOF_GAP_M = 1e-3  # m: ``prove_segments`` proves nothing from a point closer than this to the ground
-PROOF_SLOPE_MARGIN = 1e-6  # relative: the ground's slope bound is taken this much steeper (float32 heightfield)
-PROOF_SAMPLES = 128  # at most this many intervals per segment in ``prove_segments``' second stage
-PROOF_SPACING = 0.25  # grid cells: the second stage's sample spacing (at most)
 SLOPE_REACH = (2, 4, 8, 16, 32)  # cells: the windows ``Heightfield.slope_within`` keeps the steepest slope of
 MIN_ELEVATION = 1e-3  # m, MuJoCo's elevation range of a heightfield that is flat everywhere (it needs one > 0)
 
@@ -140,61 +136,6 @@ class Heightfield(Ground):
         return h if inside.all() else np.where(inside, h, 0.0)
 
 
-def prove_segments(ground: Ground, start: np.ndarray, vec: np.ndarray) -> np.ndarray:
-    """(m,) int8 for the straight segments from ``start`` along ``vec`` (m, 3) world frame, m: 1 where they are
-    proved to stay above ``ground`` (a ``Heightfield``), -1 where a point of them is proved below it, 0 where
-    neither is proved (margins ``PROOF_GAP_M``, ``PROOF_SLOPE_MARGIN``).
-
-    Along a segment's horizontal run rho from its lower end, its gap above the ground g(rho) changes at a rate
-    between s - G and s + G, s its climb per metre of run and G the ground's steepest slope within that run of the
-    lower end (``Heightfield.slope_within``). First stage: g(0) > 0 and s >= G prove it above (the gap never
-    shrinks). Second stage, for the rest: the gap at points a quarter grid cell of run apart (``PROOF_SPACING``; at
-    most ``PROOF_SAMPLES`` intervals, farther apart on longer runs); one below the ground proves
-    the segment through it, and between two samples g_a, g_b a run D apart the gap is at least the lowest point of
-    max(g_a - (G - s) x, g_b - (G + s) (D - x)) over x in [0, D]."""
-    m = start.shape[0]
-    up = vec[:, 2] >= 0.0
-    if up.all():  # the usual case: every segment starts at its lower end
-        low, d = start, vec
-    else:
-        low = np.where(up[:, None], start, start + vec)  # (m, 3) the lower end
-        d = np.where(up[:, None], vec, -vec)  # (m, 3) from it to the upper end
-    gap = low[:, 2] - ground.height(low[:, :2])
-    run = np.hypot(d[:, 0], d[:, 1])
-    slope = ground.slope_within(low[:, :2], run) * (1.0 + PROOF_SLOPE_MARGIN)
-    out = np.zeros(m, np.int8)
-    out[(gap >= PROOF_GAP_M) & (d[:, 2] >= slope * run)] = 1
-    out[gap < -PROOF_GAP_M] = -1
-    if not np.isfinite(ground.max_slope):
-        return out
-    rest = np.flatnonzero(out == 0)
-    if rest.size:
-        out[rest] = _sampled_proof(ground, low[rest], d[rest], run[rest], slope[rest], PROOF_SPACING * ground.cell)
-    return out
-
-
-def _sampled_proof(ground: Heightfield, low: np.ndarray, d: np.ndarray, run: np.ndarray, slope: np.ndarray,
-                   spacing: float) -> np.ndarray:
-    """``prove_segments``' second stage for segments from ``low`` along ``d`` (r, 3) m, runs ``run`` (r,) m, slope
-    bounds ``slope`` (r,): samples at most ``spacing`` m of run apart (at most ``PROOF_SAMPLES`` intervals)."""
-    out = np.zeros(low.shape[0], np.int8)
-    n = np.clip(np.ceil(run / spacing), 1, PROOF_SAMPLES).astype(np.int64)  # (r,) intervals per segment
-    t = np.minimum(np.arange(int(n.max()) + 1)[None, :] / n[:, None], 1.0)  # (r, S + 1) fractions, padded at 1
-    pts = low[:, None, :] + t[..., None] * d[:, None, :]  # (r, S + 1, 3)
-    g = pts[..., 2] - ground.height(pts[..., :2])  # (r, S + 1) gaps
-    s = d[:, 2] / np.maximum(run, 1e-12)  # (r,) climb per metre of run
-    fall = np.maximum(slope - s, 0.0)[:, None]  # the most the gap can fall per metre, going forward
-    rise = (slope + s)[:, None]  # ... going back from an interval's far end
-    span = np.diff(t, axis=1) * run[:, None]  # (r, S) each interval's run, m
-    ga, gb = g[:, :-1], g[:, 1:]
-    x = np.clip((ga - gb + rise * span) / np.maximum(fall + rise, 1e-12), 0.0, span)  # the lowest bound's x
-    bound = np.maximum(ga - fall * x, gb - rise * (span - x))  # (r, S) the least gap on each interval
-    lowest = g.min(axis=1)
-    out[(lowest >= PROOF_GAP_M) & (bound.min(axis=1) >= PROOF_GAP_M)] = 1
-    out[lowest < -PROOF_GAP_M] = -1
-    return out
-
-
 def octave_noise(x: np.ndarray, y: np.ndarray, seed: int, wavelength: float, octaves: int) -> np.ndarray:
     """``sum_k 0.5^k n(2^k x / L, 2^k y / L) / sum_k 0.5^k`` of OpenSimplex ``n`` seeded by ``seed``; (...) like x."""
     tables = resources.simplex_tables([seed])
@@ -270,7 +211,7 @@ class Vegetation:
         tops = np.append(self.centre[:, 2] + self.radii[:, 2], -np.inf)  # index -1 (padding) -> -inf
         return tops[self.buckets].max(axis=-1)
 
-    @property
+    @functools.cached_property
     def top(self) -> float:
         """m, the highest point of any shape (0 with none)."""
         return float((self.centre[:, 2] + self.radii[:, 2]).max()) if self.n else 0.0

@@ -1,7 +1,7 @@
-"""Segments proved clear of the plants or through them (wildsim.plant_proofs), against MuJoCo's rays.
+"""Segments proved clear of the plants or the terrain, or through them (wildsim.ray_proofs), against MuJoCo's rays.
 
-Hand-placed trees with hand-worked verdicts, then a forest of random segments: every proof must be what MuJoCo's
-ray says when it casts the same segment against the vegetation mesh.
+Hand-placed trees with hand-worked verdicts (the terrain's: tests/test_terrain.py), then random segments in a forest
+and over hills: every proof must be what MuJoCo's ray says when it casts the same segment against the same geometry.
 """
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from wildsim import names, terrain
-from wildsim.config import VegetationConfig
-from wildsim.plant_proofs import INNER, prove_plant_segments
+from wildsim.config import TerrainConfig, VegetationConfig
+from wildsim.ray_proofs import INNER, prove_plant_segments, prove_terrain_segments
 from wildsim.scene import compile_scene
 from wildsim.sensing import LineOfSight
 
@@ -25,13 +25,14 @@ def _one_tree() -> terrain.Vegetation:
     return terrain._bucketed(veg)
 
 
-def _mujoco_clear(veg: terrain.Vegetation, start: np.ndarray, vec: np.ndarray) -> np.ndarray:
-    """MuJoCo's answer: the segments cast against the vegetation mesh alone (its geom group)."""
-    model, ids = compile_scene([90.0], ["mammal"], vegetation=veg)
+def _mujoco_clear(veg: terrain.Vegetation, start: np.ndarray, vec: np.ndarray, ground: terrain.Ground = terrain.FLAT,
+                  group_name: int = names.GROUP_OCCLUDER) -> np.ndarray:
+    """MuJoCo's answer: the segments cast against one geom group (the vegetation mesh's; the terrain's)."""
+    model, ids = compile_scene([90.0], ["mammal"], ground=ground, vegetation=veg)
     los = LineOfSight(model, 1, ids.drone_body, ids.drone_mocap, ids.animal_body, ids.animal_mocap, points=5,
-                      vegetation=veg)
+                      ground=ground, vegetation=veg)
     group = np.zeros(6, np.uint8)
-    group[names.GROUP_OCCLUDER] = 1
+    group[group_name] = 1
     return np.concatenate([los._static_rays(start[i:i + 1], vec[i:i + 1], group) for i in range(len(start))])
 
 
@@ -83,5 +84,28 @@ def test_every_proof_in_a_forest_is_what_mujoco_casts():
     proofs = prove_plant_segments(veg, start, vec)
     assert np.mean(proofs == 1) > 0.5 and np.mean(proofs == -1) > 0.1 and np.mean(proofs == 0) < 0.2
     clear = _mujoco_clear(veg, start, vec)
+    proved = proofs != 0
+    np.testing.assert_array_equal(clear[proved], proofs[proved] > 0)
+
+
+def test_every_terrain_proof_over_hills_is_what_mujoco_casts():
+    # Steep hills (35 m on a 150 m wavelength, 10 m grid) and segments from -0.5 to 3 m above the ground to a camera
+    # 0-60 m above the ground up to 150 m away: most are proved in the first stage, shallow ones in the second or not
+    # at all. (Cameras are never below the ground: a segment with both ends below it crosses no surface, and MuJoCo
+    # calls it clear where the proof calls it blocked.)
+    ground = terrain.ground_of(TerrainConfig(enabled=True, amplitude_m=35.0, wavelength_m=150.0, size_m=300.0,
+                                             edge_m=60.0, seed=2))
+    rng = np.random.default_rng(2)
+    m = 3000
+    xy = rng.uniform(-250.0, 250.0, (m, 2))
+    start = np.column_stack([xy, ground.height(xy) + rng.uniform(-0.5, 3.0, m)])
+    ang = rng.uniform(0.0, 2.0 * np.pi, m)
+    run = rng.uniform(0.0, 150.0, m)
+    end = xy + run[:, None] * np.column_stack([np.cos(ang), np.sin(ang)])
+    vec = np.column_stack([end, ground.height(end) + rng.uniform(0.0, 60.0, m)]) - start
+    proofs = prove_terrain_segments(ground, start, vec)
+    assert np.mean(proofs == 1) > 0.5 and np.mean(proofs == -1) > 0.1 and np.mean(proofs == 0) < 0.1
+    clear = _mujoco_clear(terrain.NO_VEGETATION, start, vec, ground, names.GROUP_GROUND)
+    clear &= terrain.above_ground(start, start + vec)  # the flat plane outside the square (z = 0)
     proved = proofs != 0
     np.testing.assert_array_equal(clear[proved], proofs[proved] > 0)
