@@ -207,10 +207,13 @@ class Store:
 # Engines: submit(fn, params, inputs, key) -> future; wait(futures) -> the finished ones.
 
 class LocalEngine:
-    """A process pool over this machine's cores (``spawn``: each worker imports afresh)."""
+    """A process pool over this machine's cores (``spawn``: each worker imports afresh). ``slots``: it is given no
+    more cells at once than it has workers, so that a cell made ready by one that finished (an evaluation of a
+    training run) runs before cells later in the plan."""
 
     def __init__(self, workers: int | None = None):
         self.workers = workers or os.cpu_count() or 1
+        self.slots = self.workers
         self.pool = cf.ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"))
 
     def submit(self, fn: str, params: dict, inputs: dict, key: str):
@@ -233,7 +236,10 @@ class LocalEngine:
 
 class DaskEngine:
     """A ``distributed.Client`` on ``address`` (``tcp://HOST:PORT``), or on a local cluster of ``workers``
-    single-threaded worker processes on 127.0.0.1 when ``address`` is None."""
+    single-threaded worker processes on 127.0.0.1 when ``address`` is None. Every ready cell goes to the scheduler
+    at once (``slots`` None): workers may join or leave during the sweep."""
+
+    slots = None
 
     def __init__(self, address: str | None = None, workers: int | None = None, retries: int = 2):
         import distributed
@@ -300,7 +306,8 @@ class Outcome:
 
 
 def run(cells: list[Cell], out: Path, engine, progress: Callable[[int, int, str], None] | None = None) -> Outcome:
-    """Run every cell not yet done (dependencies first, as many at once as the engine takes); the outcome.
+    """Run every cell not yet done (dependencies first, as many at once as the engine takes: ``engine.slots``, None
+    for no limit; the ready cell earliest in the plan first); the outcome.
 
     ``progress(done, total, name)`` is called as each cell finishes (skipped ones count at the start).
     """
@@ -339,7 +346,7 @@ def run(cells: list[Cell], out: Path, engine, progress: Callable[[int, int, str]
                 res.blocked.append(c.name)
                 if progress:
                     progress(len(finished) + len(bad), total, c.name)
-            elif all(d in finished for d in c.deps):
+            elif all(d in finished for d in c.deps) and (engine.slots is None or len(running) < engine.slots):
                 pending.remove(c)
                 inputs = {d: store.load(d) for d in c.deps}
                 running[engine.submit(c.fn, c.params, inputs, f"{c.name}-{ids[c.name]}")] = c

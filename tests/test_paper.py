@@ -335,3 +335,10 @@ def test_the_smoke_landscapes_plan_writes_its_table_figures_and_verdicts(smoke, 
                                                                                              "forest"}
     rows = pd.read_parquet(out / "cells/landscapes/eval/baseline/forest/episodes.parquet")
     assert "visible_fraction" in rows and (rows.visible_fraction < 1.0).any()  # the forest hides the animal
+    # A report rewritten by a part of the plan says so, and still uses every cell done.
+    assert text.startswith("# The paper's experiments, budget `smoke`\n\nCommand: `") and "--only" not in text
+    paper_cli.main(["--budget", "smoke", "--experiments", "landscapes", "--out", str(out), "--workers", "1",
+                    "--only", "landscapes/eval/baseline/flat"])
+    part = (out / "REPORT.md").read_text()
+    assert "\n\nLast command: `" in part and "ran only the cells its `--only` names" in part
+    assert (out / "tables/landscapes.md").read_text() == table

@@ -81,6 +81,19 @@ def test_a_half_finished_sweep_resumes(tmp_path):
     assert sorted(res.skipped) == ["sq/x1", "sq/x2"] and sorted(res.done) == ["sq/x3", "total"]
 
 
+def test_one_worker_runs_a_cells_dependent_before_the_cells_after_it(tmp_path):
+    # Plan order: a1, its dependent t1, then a2, a3. a1 finishes while a2 and a3 are ready, but the pool holds one
+    # cell at a time, so t1 (earlier in the plan) runs next: a killed sweep keeps finished pairs whole.
+    cells = [Cell("a1", "sweep_cells:square", {"x": 1}), Cell("t1", "sweep_cells:total", {}, ("a1",)),
+             Cell("a2", "sweep_cells:square", {"x": 2}), Cell("a3", "sweep_cells:square", {"x": 3})]
+    engine = sweep.LocalEngine(1)
+    try:
+        res = sweep.run(cells, tmp_path, engine)
+    finally:
+        engine.close()
+    assert res.done == ["a1", "t1", "a2", "a3"]
+
+
 def test_a_done_cell_without_its_files_runs_again_only_when_needed(tmp_path):
     engine = sweep.LocalEngine(1)
     try:

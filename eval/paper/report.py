@@ -702,10 +702,14 @@ def write(out: Path, budget: str, experiments: tuple[str, ...], outcome, wall_s:
             if parquet.is_file():
                 shutil.copyfile(parquet, out / "figures" / parquet.name)
             figures.append(png.name)
+    part = " --only " in f" {command} "
     lines = [f"# The paper's experiments, budget `{budget}`", "",
-             f"Command: `{command}`. Wall-clock of this sweep: {wall_s / 60:.1f} min on this machine; cells run now "
-             f"{len(outcome.done)}, reused {len(outcome.skipped)}, failed {len(outcome.failed)}, skipped after a "
-             f"failure {len(outcome.blocked)}.", "",
+             ("Last command" if part else "Command") + f": `{command}`. Wall-clock of this sweep: {wall_s / 60:.1f} "
+             f"min on this machine; cells run now {len(outcome.done)}, reused {len(outcome.skipped)}, failed "
+             f"{len(outcome.failed)}, skipped after a failure {len(outcome.blocked)}."
+             + (" It ran only the cells its `--only` names (and what they need): the tables and findings below use "
+                "every cell done in this folder so far, whichever command ran it; the cell table at the end gives "
+                "each one's own time." if part else ""), "",
              "Budget: " + ", ".join(f"{k.upper()} {v:,} steps" for k, v in b.steps.items())
              + f"; synthetic seeds {list(b.seeds)}, fleet seeds {list(b.fleet_seeds)}; {b.episodes} paired "
              f"evaluation episodes (seeds {P.PAPER_SEED}..{P.PAPER_SEED + b.episodes - 1})"
