@@ -71,18 +71,17 @@ def test_rolling_median_and_runs_stay_within_segments():
     assert list(zip(starts, stops, strict=True)) == [(0, 2), (3, 4), (4, 6), (7, 8)]
 
 
-def test_ar1_rescaling_keeps_the_stationary_spread():
-    # An AR(1) speed observed every 1 s with phi = 0.8, mean 6, innovation sigma 0.6 (stationary std 1.0).
+def test_ar1_gives_the_mean_and_the_smoothing_rescaled_to_the_step():
+    # An AR(1) speed observed every 1 s with phi = 0.8, mean 6, innovation sigma 0.6: at 0.1 s steps it keeps
+    # 0.8^0.1 of its deviation per step.
     rng = np.random.default_rng(0)
     v = np.empty(200_000)
     v[0] = 6.0
     for i in range(1, v.size):
         v[i] = 6.0 + 0.8 * (v[i - 1] - 6.0) + 0.6 * rng.standard_normal()
-    target, sigma, smooth, dt_obs = fit.ar1(v, np.ones(v.size), np.zeros(v.size, int), np.ones(v.size, bool), 0.1)
-    ret = 0.8**0.1  # retention per 0.1 s
+    target, smooth, dt_obs = fit.ar1(v, np.ones(v.size), np.zeros(v.size, int), np.ones(v.size, bool), 0.1)
     assert dt_obs == 1.0 and target == pytest.approx(6.0, abs=0.02)
-    assert smooth == pytest.approx(1 - ret, rel=0.02)
-    assert sigma == pytest.approx(math.sqrt(1 - ret**2), rel=0.02)  # stationary std 1 kept at 0.1 s
+    assert smooth == pytest.approx(1 - 0.8**0.1, rel=0.02)
 
 
 def test_simulated_exploit_fraction_of_the_ee_process():

@@ -286,9 +286,9 @@ def empirical(folder: str | Path, cfg: FitConfig) -> Data:
 
 
 def ar1(speed: np.ndarray, dt: np.ndarray, seg: np.ndarray, mask: np.ndarray, sim_dt: float
-        ) -> tuple[float, float, float, float]:
-    """(target_speed, speed_sigma, smooth) at ``sim_dt`` and dt_obs from OLS on consecutive fixes in ``mask`` (the
-    fit keeps ``smooth``; target speed and speed noise are calibrated by simulation, ``fit_kernel``)."""
+        ) -> tuple[float, float, float]:
+    """(target_speed, smooth at ``sim_dt``, dt_obs) from OLS on consecutive fixes in ``mask`` (the fit keeps
+    ``smooth``; target speed and speed noise are calibrated by simulation, ``fit_kernel``)."""
     nxt = np.r_[seg[1:] == seg[:-1], False]
     v0, v1 = speed, np.r_[speed[1:], np.nan]
     ok = mask & np.r_[mask[1:], False] & nxt & np.isfinite(v0) & np.isfinite(v1)
@@ -296,16 +296,12 @@ def ar1(speed: np.ndarray, dt: np.ndarray, seg: np.ndarray, mask: np.ndarray, si
         raise DataError(f"too few consecutive fixes ({int(ok.sum())}) in a state to fit its AR(1) speed")
     a, b = v0[ok], v1[ok]
     phi, c = np.polyfit(a, b, 1)
-    resid = b - (c + phi * a)
-    sigma = float(np.sqrt(np.sum(resid**2) / max(len(a) - 2, 1)))
     phi = float(np.clip(phi, 1e-6, 1 - 1e-6))
     # GPS noise makes consecutive chord speeds anti-correlated (they share a fix): phi is clipped, c is then no
     # mean (reported as ``ar1_target_speed``; the kernel's target speed comes from ``calibrate_motion``).
     target = float(c / (1 - phi)) if 1e-6 < phi < 0.99 else float(np.mean(a))
     dt_obs = float(np.median(dt[ok]))
-    ret = phi ** (sim_dt / dt_obs)
-    sig = math.sqrt(sigma**2 / (1 - phi**2) * (1 - ret**2))
-    return max(target, 0.0), sig, 1.0 - ret, dt_obs
+    return max(target, 0.0), 1.0 - phi ** (sim_dt / dt_obs), dt_obs
 
 
 # ---------------------------------------------------------------------------------------------
@@ -529,7 +525,7 @@ def fit_kernel(data: Data, mask: np.ndarray, cfg: FitConfig, speed_max: float) -
     """One kernel from the fixes in ``mask``: AR(1) speed noise and smoothing from the chord speeds (``ar1``); target
     speed and turning noise by ``calibrate_motion`` to the fixes' velocity model; speed noise by
     ``calibrate_spread``; ``cfg.speed_rounds`` rounds of the two."""
-    target, _, smooth, dt_obs = ar1(data.steps.speed, data.steps.dt, data.seg, mask, cfg.dt)
+    target, smooth, dt_obs = ar1(data.steps.speed, data.steps.dt, data.seg, mask, cfg.dt)
     runs_ = velocity.runs(data.t, data.x - data.x.mean(), data.y - data.y.mean(), data.seg, mask,
                           max_fixes=cfg.run_fixes)
     if runs_.fixes < 10:
