@@ -171,6 +171,28 @@ def test_proving_rays_above_the_terrain_and_past_the_plants_changes_no_answer():
     assert counts[1] == {"proved": 0, "cast_without_terrain": 0, "cast_with_terrain": plant.size}
 
 
+def test_proving_the_static_part_of_fleet_rays_changes_no_answer():
+    # Two drones (paper-multi): each ray is cast against the drones and animals, and its static part (up to its
+    # target's surface) proved or cast in the shared scene. The same observations and visible fractions as one
+    # cast against everything, at every step, with most static parts proved.
+    cfg = resolve("paper-multi", **SMALL)
+    sims = [Simulator(cfg, n_envs=8, seed=5) for _ in range(2)]
+    sims[1].los.certify = False
+    before = dict(sims[1].los.ray_counts)  # the construction's reset, with the proofs
+    assert not sims[0].los.static and sims[0].n_drones == 2
+    rng = np.random.default_rng(1)
+    for obs in (sim.reset(seed=5) for sim in sims):
+        np.testing.assert_array_equal(obs, sims[0].obs)
+    for _ in range(100):
+        act = rng.uniform(-1.0, 1.0, (8, 2, 5))
+        out = [sim.step(act) for sim in sims]
+        np.testing.assert_array_equal(out[0][0], out[1][0])
+        np.testing.assert_array_equal(out[0][4]["visible_fraction"], out[1][4]["visible_fraction"])
+    counts = sims[0].los.ray_counts
+    assert counts["proved"] > 1000 and counts["proved"] > 5 * counts["cast_without_terrain"]
+    assert sims[1].los.ray_counts == before  # proofs off: one cast against everything, no static parts
+
+
 def _spread(terrain_proofs: np.ndarray, plant_proofs: np.ndarray) -> np.ndarray:
     """One call's terrain proofs (of the rays no plant blocks) spread over all its rays (-1 where a plant blocks)."""
     out = np.full(plant_proofs.shape, -1, np.int8)

@@ -136,16 +136,20 @@ class LineOfSight:
         plants = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, names.VEGETATION_MESH)
         self.has_terrain, self.has_plants = has_terrain, plants >= 0
         self._plants_provable = self.has_plants and vegetation.n > 0
-        # The groups a static ray is cast with, by whether it still needs the terrain and the plants (proofs):
-        # None where nothing is left to hit. The plants leave their group only when no other geom is in it.
+        # The groups a static ray (or a ray's static part) is cast with, by whether it still needs the terrain and
+        # the plants (proofs): None where nothing is left to hit. The plants leave their group only when no other
+        # geom is in it.
         others = [g for g in range(model.ngeom) if model.geom_group[g] == names.GROUP_OCCLUDER and g != plants]
         self._groups = {}
         for terrain_left in (False, True):
             for plants_left in (False, True):
                 mask = self.geomgroup.copy()
+                mask[[names.GROUP_DRONE, names.GROUP_ANIMAL]] = 0
                 mask[names.GROUP_GROUND] = has_terrain and terrain_left
                 mask[names.GROUP_OCCLUDER] &= plants_left or bool(others) or plants < 0
                 self._groups[terrain_left, plants_left] = mask if mask.any() else None
+        self.geomgroup_moving = np.zeros(mujoco.mjNGROUP, np.uint8)  # the drones' and animals' groups of the rays
+        self.geomgroup_moving[[g for g in groups if g in (names.GROUP_DRONE, names.GROUP_ANIMAL)]] = 1
         if has_terrain:
             self.geomgroup[names.GROUP_GROUND] = 1
         # Static rays of ``reaching`` so far: not cast (proved clear or blocked), cast without the terrain, with it.
@@ -164,14 +168,15 @@ class LineOfSight:
         self.exclude = np.repeat(np.asarray(drone_body), a * k).reshape(1, d * a * k)
         self.target_body = np.tile(np.repeat(np.asarray(animal_body), k), d).reshape(1, d * a * k)
         self._sims = np.arange(nsim, dtype=np.int32)
-        if self.static:  # flat buffers for every env's rays shared among the copies, with room for the padding;
-            size = (n_envs * d * a * k + nsim,)  # no drone geoms in the rays, so none to exclude
-            self._exclude = np.full(size, -1, np.int32)
-        else:
+        # Static rays: flat buffers for every env's rays shared among the copies, with room for the padding (no
+        # drone geoms in their groups, so none to exclude).
+        size = n_envs * d * a * k + nsim
+        self._static_buffers = (np.zeros(size), np.zeros(size, np.int32), np.full(size, -1, np.int32))
+        if not self.static:  # one row per env
             size = (n_envs, d * a * k)
             self._exclude = np.ascontiguousarray(np.broadcast_to(self.exclude, size), dtype=np.int32)
-        self._dist = np.zeros(size)
-        self._geom = np.zeros(size, np.int32)
+            self._dist = np.zeros(size)
+            self._geom = np.zeros(size, np.int32)
 
     def clear(self, ids: np.ndarray, cam_pos: np.ndarray, animal_pos: np.ndarray, candidates: np.ndarray
               ) -> np.ndarray:
@@ -251,7 +256,7 @@ class LineOfSight:
         if per * s != m:
             start = np.concatenate([start, np.broadcast_to(PAD_RAY[0], (per * s - m, 3))])
             vec = np.concatenate([vec, np.broadcast_to(PAD_RAY[1], (per * s - m, 3))])
-        dist, geom, exclude = (b[:s * per].reshape(s, per) for b in (self._dist, self._geom, self._exclude))
+        dist, geom, exclude = (b[:s * per].reshape(s, per) for b in self._static_buffers)
         sims = None if s == self.batch.nsim else self._sims[:s]
         self.batch._check(sims, self.batch._b.ray(sims, np.ascontiguousarray(start).reshape(s, per, 3),
                                                   np.ascontiguousarray(vec).reshape(s, per, 3), group, True,
@@ -277,6 +282,26 @@ class LineOfSight:
 
         return prove_terrain_segments(self.ground, start, vec)
 
+    def _cast_envs(self, ids: np.ndarray, cam_pos: np.ndarray, animal_pos: np.ndarray, pnt: np.ndarray,
+                   vec: np.ndarray, group: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each env's rays ``pnt`` + t ``vec`` (n, R, 3) m in its own simulation (mocap poses written first), geom
+        groups ``group``, the drones' own bodies excluded: (n, R) first-hit distances (units of |vec|) and geoms."""
+        n = pnt.shape[0]
+        # Batch.ray without its per-call argument conversion (mujoco 4.0.1); the same C call.
+        if n == self.n_envs:  # every env (the step): whole-array writes
+            self.mocap_pos[:, self.drone_mocap] = cam_pos
+            self.mocap_pos[:, self.animal_mocap] = animal_pos
+            dist, geom = self._dist, self._geom
+            self.batch._check(None, self.batch._b.ray(None, pnt, vec, group, True, self._exclude, dist, geom, None))
+        else:  # a few envs (resets)
+            self.mocap_pos[ids[:, None], self.drone_mocap[None, :]] = cam_pos
+            self.mocap_pos[ids[:, None], self.animal_mocap[None, :]] = animal_pos
+            dist, geom = np.empty(pnt.shape[:2]), np.empty(pnt.shape[:2], np.int32)
+            sims = np.ascontiguousarray(ids, dtype=np.int32)
+            self.batch._check(sims, self.batch._b.ray(sims, pnt, vec, group, True, self._exclude[:n], dist, geom,
+                                                      None))
+        return dist, geom
+
     def _cast(self, ids: np.ndarray, cam_pos: np.ndarray, rel: np.ndarray, candidates: np.ndarray,
               animal_pos: np.ndarray) -> np.ndarray:
         """Rays from the cameras (n, D, 3) along ``rel`` (n, D, ..., 3) m; (n, D, ...) reach and ``candidates``."""
@@ -284,27 +309,23 @@ class LineOfSight:
         a = int(np.prod(rel.shape[2:-1]))  # rays per drone
         vec = rel.reshape(n, d * a, 3)
         pnt = np.repeat(cam_pos, a, axis=1)  # (n, D * A * K, 3): ray (d, j) = d * A * K + j
-        # Batch.ray without its per-call argument conversion (mujoco 4.0.1); the same C call.
         if self.static:  # every env's rays in the shared scene (no drone or animal geoms in them)
             reach = self._static_rays(pnt.reshape(-1, 3), vec.reshape(-1, 3), self.geomgroup).reshape(n, d * a)
             reach &= above_ground(pnt, pnt + vec)
             return reach.reshape(rel.shape[:-1]) & candidates
-        if n == self.n_envs:  # every env (the step): whole-array writes
-            self.mocap_pos[:, self.drone_mocap] = cam_pos
-            self.mocap_pos[:, self.animal_mocap] = animal_pos
-            dist, geom = self._dist, self._geom
-            self.batch._check(None, self.batch._b.ray(None, pnt, vec, self.geomgroup, True, self._exclude, dist,
-                                                      geom, None))
-        else:  # a few envs (resets)
-            self.mocap_pos[ids[:, None], self.drone_mocap[None, :]] = cam_pos
-            self.mocap_pos[ids[:, None], self.animal_mocap[None, :]] = animal_pos
-            dist, geom = np.empty((n, d * a)), np.empty((n, d * a), np.int32)
-            sims = np.ascontiguousarray(ids, dtype=np.int32)
-            self.batch._check(sims, self.batch._b.ray(sims, pnt, vec, self.geomgroup, True, self._exclude[:n], dist,
-                                                      geom, None))
+        # With the static geometry provable, the rays are cast against the drones and animals alone, and the static
+        # part of each that reaches its target (up to the target's surface) is proved or cast in the shared scene:
+        # the first hit of all is a moving geom's when it comes before every static one, so the same answers.
+        split = self.certify and (self._terrain_provable or self._plants_provable)
+        dist, geom = self._cast_envs(ids, cam_pos, animal_pos, pnt, vec,
+                                     self.geomgroup_moving if split else self.geomgroup)
         # A miss (geom -1) reads the sentinel -2, which is no body; dist is in units of |vec| (1 = the animal).
-        dist, geom = dist.reshape(n, d * a), geom.reshape(n, d * a)
-        reach = (geom < 0) | (dist >= 1.0 - 1e-9) | (self._geom_body[geom] == self.target_body)
+        target = self._geom_body[geom] == self.target_body
+        reach = (geom < 0) | (dist >= 1.0 - 1e-9) | target
+        if split:
+            j = np.flatnonzero(reach & np.broadcast_to(candidates, rel.shape[:-1]).reshape(n, d * a))
+            seg = vec.reshape(-1, 3)[j] * np.where(target, np.minimum(dist, 1.0), 1.0).reshape(-1)[j, None]
+            reach.reshape(-1)[j] = self._proved_static_rays(pnt.reshape(-1, 3)[j] + seg, -seg)  # from the far end
         reach &= above_ground(pnt, pnt + vec)  # the flat ground (not a geom the rays see) blocks rays below it
         return reach.reshape(rel.shape[:-1]) & candidates
 
