@@ -78,6 +78,12 @@ def test_bench_landscapes_writes_json_with_each_thread_count(tmp_path):
     assert worlds[0]["rays_per_step"] is None  # flat: one ray per pair, no terrain to prove rays against
     rays = worlds[1]["rays_per_step"]
     assert set(rays) == {"proved", "cast_without_terrain", "cast_with_terrain"} and all(v >= 0 for v in rays.values())
+    # On two drones' preset: the actions fit the fleet, and the static parts of the rays are counted too.
+    bench.main(["--landscapes", "savanna", "--preset", "paper-multi", "--envs", "2", "--seconds", "0.05", "--repeats",
+                "1", "--out", str(out)])
+    saved = json.loads(out.read_text())
+    assert saved["benchmark"].endswith("--preset paper-multi") and saved["envs"][0]["drones"] == 2
+    assert saved["envs"][0]["worlds"][1]["rays_per_step"] is not None
 
 
 def test_bench_dynamic_writes_json(tmp_path):

@@ -111,24 +111,26 @@ def steps_per_second(n_envs: int, seconds: float, repeats: int, behaviour: str =
 
 
 def landscapes(n_envs: int, seconds: float, repeats: int, names: list[str], seed: int = 0,
-               overrides: dict | None = None, progress=None, threads: list[int] | None = None) -> dict:
-    """Kinematic env-steps/s (paper-single, CRW, uniform random actions, rays, auto-resets) on the flat world and on
+               overrides: dict | None = None, progress=None, threads: list[int] | None = None,
+               preset: str = "paper-single") -> dict:
+    """Kinematic env-steps/s (``preset``, CRW, uniform random actions, rays, auto-resets) on the flat world and on
     each landscape of ``names``, in alternating windows so that all see the same load; medians, each landscape's
     ratio to the flat median and the median of its per-round ratios, and the episodes each ended by collision.
     ``threads``: the rays' MuJoCo batch threads (``n_threads``; 0: all CPUs), each landscape measured at each (the
     flat world at the first); a world named ``forest@2`` ran its rays on 2 threads."""
     threads = threads or [1]
     first = {"n_threads": threads[0]} if len(threads) > 1 or threads[0] != 1 else {}
-    cfgs = {"flat": resolve("paper-single", **first, **(overrides or {}))}
+    cfgs = {"flat": resolve(preset, **first, **(overrides or {}))}
     for name in names:
         for t in threads:
             key = name if t == threads[0] else f"{name}@{t}"
-            cfgs[key] = resolve("paper-single", landscape=name, n_threads=t, **(overrides or {}))
+            cfgs[key] = resolve(preset, landscape=name, n_threads=t, **(overrides or {}))
     sims = {key: Simulator(cfg, n_envs=n_envs, seed=seed) for key, cfg in cfgs.items()}
-    actions = np.random.default_rng(seed).uniform(-1.0, 1.0, (64, n_envs, 1, ACTION_SIZE))
+    drones = sims["flat"].n_drones
+    actions = np.random.default_rng(seed).uniform(-1.0, 1.0, (64, n_envs, drones, ACTION_SIZE))
     rates, steps, resets = _alternate(sims, actions, seconds, repeats, progress)
     flat = statistics.median(rates["flat"])
-    out = {"n_envs": n_envs, "worlds": []}
+    out = {"n_envs": n_envs, "preset": preset, "drones": drones, "worlds": []}
     for key, sim in sims.items():
         cfg = cfgs[key]
         out["worlds"].append({
@@ -147,9 +149,9 @@ def landscapes(n_envs: int, seconds: float, repeats: int, names: list[str], seed
 
 
 def _rays(sim: Simulator, steps: int) -> dict | None:
-    """Partial visibility's static rays per step so far (every window and warm-up), by what the terrain proofs made
-    of them (``LineOfSight.ray_counts``); None without them."""
-    if sim.los is None or not sim.partial or not sim.los.static:
+    """Partial visibility's static rays (or static parts of rays, with several drones or animals) per step so far
+    (every window and warm-up), by what the proofs made of them (``LineOfSight.ray_counts``); None without them."""
+    if sim.los is None or not sim.partial or not any(sim.los.ray_counts.values()):
         return None
     return {key: count / steps for key, count in sim.los.ray_counts.items()}
 
@@ -254,6 +256,8 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--landscapes", nargs="+", choices=sorted(LANDSCAPES), default=None, metavar="NAME",
                     help="kinematic: measure these landscapes against the flat world, alternating windows "
                          f"(terrain.json; {', '.join(sorted(LANDSCAPES))}; default envs 256)")
+    ap.add_argument("--preset", default="paper-single", choices=("paper-single", "paper-multi"),
+                    help="--landscapes: the preset the landscapes are laid on (paper-multi: two drones)")
     cli.add_out(ap, "JSON output path (default outputs/bench/<time>/{kinematic,dynamic,soak,terrain}.json)")
     ap.add_argument("--soak", action="store_true",
                     help="RSS over 10 M kinematic and 1 M dynamic env-steps and a full video render (wildsim.soak; "
@@ -278,8 +282,9 @@ def main(argv: list[str] | None = None) -> dict:
     if args.landscapes:
         if args.fidelity != "kinematic":
             ap.error("--landscapes: measures the kinematic fidelity")
-        result = {"benchmark": "wildsim.bench --landscapes " + " ".join(args.landscapes), "fidelity": "kinematic",
-                  "task": "paper-single (flat) and landscapes on it, CRW, uniform random actions, rays and "
+        result = {"benchmark": "wildsim.bench --landscapes " + " ".join(args.landscapes)
+                  + ("" if args.preset == "paper-single" else f" --preset {args.preset}"), "fidelity": "kinematic",
+                  "task": f"{args.preset} (flat) and landscapes on it, CRW, uniform random actions, rays and "
                           "auto-resets included", "machine": machine(), "time": utc_now(), "command": command,
                   "load": os.getloadavg() if hasattr(os, "getloadavg") else None, "envs": []}
         envs = args.envs or [256]
@@ -289,7 +294,7 @@ def main(argv: list[str] | None = None) -> dict:
         with bar(len(envs) * args.repeats * (1 + len(args.landscapes) * len(threads))) as b:
             for n in envs:
                 r = landscapes(n, args.seconds, args.repeats, args.landscapes, overrides=parse_overrides(args.set),
-                               progress=b.update, threads=threads)
+                               progress=b.update, threads=threads, preset=args.preset)
                 result["envs"].append(r)
                 b.write(f"n_envs={n:5d}: " + "; ".join(f"{w['world']} {w['env_steps_per_s']:10,.0f} env-steps/s "
                                                        f"({w['ratio_to_flat']:.2f} of flat)" for w in r["worlds"]))
