@@ -111,7 +111,9 @@ class LineOfSight:
     ``names.VEGETATION_MESH`` (``wildsim.terrain.Vegetation``). On the static path each ray is first put to the
     proofs of ``wildsim.ray_proofs`` (``plant_proof``, ``terrain_proof``): one proved through a plant or the ground
     is blocked and one proved clear of both is clear, neither cast; the rest are cast with only the groups they
-    still need (the plants' group stays in while it holds other geoms, such as boxes). The same answers at a
+    still need (the plants' group stays in while it holds other geoms, such as boxes). With several drones or
+    animals each env's rays are cast against the drones and animals alone, and the static part of each ray that
+    reaches its target (up to the target's surface) goes the same way in the shared scene. The same answers at a
     fraction of the cost: MuJoCo tests every heightfield cell in the rectangle a ray spans until it leaves the
     heightfield's box, and walks the vegetation mesh's bounding-volume tree along the ray's whole extension.
     Static rays are shared equally among one copy of the scene per MuJoCo thread. ``certify=False`` (or setting
