@@ -109,3 +109,17 @@ def test_every_terrain_proof_over_hills_is_what_mujoco_casts():
     clear &= terrain.above_ground(start, start + vec)  # the flat plane outside the square (z = 0)
     proved = proofs != 0
     np.testing.assert_array_equal(clear[proved], proofs[proved] > 0)
+
+
+def test_the_kernels_compile_where_no_cache_folder_can_be_written(monkeypatch):
+    # numba refuses cache=True when none of its cache locators can write (a read-only install): the kernel is then
+    # compiled without a cache, and gives the same answers.
+    from numba.core import caching
+
+    from wildsim import ray_proofs
+
+    monkeypatch.setattr(caching.CacheImpl, "_locator_classes", [])
+    fn = ray_proofs._kernel(ray_proofs._ellipsoid.py_func)
+    assert fn._cache.__class__.__name__ == "NullCache"
+    args = (10.0, 0.3, 8.4, -20.0, 0.0, 0.0, 0.0, 0.0, 8.0, 3.0, 3.0, 2.0, INNER, 1e-3)
+    assert fn(*args) == ray_proofs._ellipsoid(*args) == -1

@@ -44,6 +44,16 @@ import numpy as np
 
 from wildsim.terrain import BUCKET_MARGIN, SLOPE_REACH, Heightfield, Vegetation, ellipsoid_inradius
 
+
+def _kernel(fn):
+    """``fn`` compiled by numba, cached beside this file (or in numba's user cache); compiled afresh in each process
+    where no cache folder can be written (a read-only install)."""
+    try:
+        return numba.njit(cache=True, nogil=True)(fn)
+    except RuntimeError:  # numba: "cannot cache function ...: no locator available"
+        return numba.njit(nogil=True)(fn)
+
+
 PROOF_GAP_M = 1e-3  # m: the terrain proof proves nothing from a point closer than this to the ground
 PROOF_SLOPE_MARGIN = 1e-6  # relative: the ground's slope bound is taken this much steeper (float32 heightfield)
 PROOF_SAMPLES = 128  # at most this many intervals per segment in the terrain proof's second stage
@@ -80,7 +90,7 @@ def prove_plant_segments(veg: Vegetation, start: np.ndarray, vec: np.ndarray) ->
     return out
 
 
-@numba.njit(cache=True, nogil=True)
+@_kernel
 def _ellipsoid(p0, p1, p2, q0, q1, q2, cx, cy, cz, rx, ry, rz, inner, margin):
     """1 the segment p + [0, 1] q misses the ellipsoid (centre c, semi-axes r) grown by ``margin``; -1 it enters the
     one scaled by ``inner`` less the margin with an end outside the grown one; 0 otherwise."""
@@ -103,7 +113,7 @@ def _ellipsoid(p0, p1, p2, q0, q1, q2, cx, cy, cz, rx, ry, rz, inner, margin):
     return 0
 
 
-@numba.njit(cache=True, nogil=True)
+@_kernel
 def _misses_trunk(p0, p1, p2, q0, q1, q2, bx, by, bz, top, radius, margin):
     """Whether the segment p + [0, 1] q misses the vertical cylinder (axis through (bx, by), z in [bz, top]) grown
     by ``margin``."""
@@ -126,7 +136,7 @@ def _misses_trunk(p0, p1, p2, q0, q1, q2, bx, by, bz, top, radius, margin):
     return dx * dx + dy * dy > r * r
 
 
-@numba.njit(cache=True, nogil=True)
+@_kernel
 def _prove_plants(start, vec, centre, radii, n_trees, trunk_base, trunk_top, trunk_radius, buckets, bucket_top, origin,
                   cell, top, inner, margin, spacing, out):
     k, depth = buckets.shape[0], buckets.shape[2]
@@ -177,7 +187,7 @@ def _prove_plants(start, vec, centre, radii, n_trees, trunk_base, trunk_top, tru
         out[i] = verdict
 
 
-@numba.njit(cache=True, nogil=True)
+@_kernel
 def _height(heights, size, cell, x, y):
     """``Heightfield.height`` at one point: MuJoCo's two triangles per cell, 0 outside the square."""
     n = heights.shape[0]
@@ -193,7 +203,7 @@ def _height(heights, size, cell, x, y):
     return h00 + max(fu, fv) * (hm - h00) + min(fu, fv) * (h11 - hm)
 
 
-@numba.njit(cache=True, nogil=True)
+@_kernel
 def _slope_within(slopes, reach, max_slope, size, cell, x, y, run):
     """``Heightfield.slope_within`` at one point."""
     if not math.isfinite(max_slope):
@@ -208,7 +218,7 @@ def _slope_within(slopes, reach, max_slope, size, cell, x, y, run):
     return max_slope
 
 
-@numba.njit(cache=True, nogil=True)
+@_kernel
 def _prove_terrain(start, vec, heights, size, cell, slopes, reach, max_slope, spacing, max_samples, gap_m,
                    slope_margin, out):
     for i in range(start.shape[0]):
