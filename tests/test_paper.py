@@ -6,10 +6,15 @@ the two findings."""
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import shutil
+import signal
 import struct
+import subprocess
+import sys
+import time
 
 import pandas as pd
 import pytest
@@ -18,8 +23,8 @@ from scipy import stats
 
 from wildsim.eval import sweep
 from wildsim.eval.paper import __main__ as paper_cli
+from wildsim.eval.paper import cells, report
 from wildsim.eval.paper import plan as P
-from wildsim.eval.paper import report
 
 CORE = ("synthetic", "sensing", "fleets", "pareto", "maps")  # all but transfer, whose datasets vary by machine
 TABLES = ("table2.md", "table3.md", "table4.md", "table5.md")
@@ -342,3 +347,65 @@ def test_the_smoke_landscapes_plan_writes_its_table_figures_and_verdicts(smoke, 
     part = (out / "REPORT.md").read_text()
     assert "\n\nLast command: `" in part and "ran only the cells its `--only` names" in part
     assert (out / "tables/landscapes.md").read_text() == table
+
+
+def test_every_training_cell_of_a_plan_has_its_own_scratch_folder():
+    # A training cell's run lives in a folder named by its learner and arguments while it trains: two cells of one
+    # plan with the same folder would lock each other out.
+    plan = P.plan("paper")
+    folders = [cells.scratch_folder(c.params["algo"], c.params["args"]) for c in plan if c.fn.endswith(":train")]
+    assert len(folders) > 50 and len(set(folders)) == len(folders)
+
+
+@pytest.mark.slow
+def test_a_training_cell_killed_mid_run_resumes_to_the_same_result(tmp_path, monkeypatch, capsys):
+    # The cell's run in its scratch folder survives a killed try; the next try resumes it from last.pt (a learner
+    # resumes exactly), so its result is the one of a try never killed. Done, the scratch folder is removed.
+    params = {"algo": "sac", "args": ["--preset", "paper-single", "--behaviour", "crw", "--total-steps", "6000",
+                                      "--num-envs", "4", "--eval-every", "2000", "--save-every", "400",
+                                      "--eval-episodes", "2", "--learning-starts", "200", "--batch-size", "32",
+                                      "--hidden", "16", "--seed", "3", "--set", "world.max_steps=64"]}
+    monkeypatch.setenv("WILDSIM_CELL_SCRATCH", str(tmp_path / "whole"))
+    whole = cells.train(params, {})
+    assert not any((tmp_path / "whole").iterdir())
+    monkeypatch.setenv("WILDSIM_CELL_SCRATCH", str(tmp_path / "cut"))
+    folder = cells.scratch_folder(params["algo"], params["args"])
+    code = f"from wildsim.eval.paper import cells; cells.train({params!r}, {{}})"
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while not (folder / "last.pt").is_file() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)  # no chance to write anything more: the last periodic last.pt is what is left
+    proc.wait()
+    assert (folder / "last.pt").is_file() and not (folder / "summary.json").is_file()
+    capsys.readouterr()
+    resumed = cells.train(params, {})
+    assert f"resuming the run of a previous try in {folder}" in capsys.readouterr().out
+    assert not folder.parent.exists()
+    assert resumed["files"]["eval.csv"].decode().splitlines()[0] == whole["files"]["eval.csv"].decode().splitlines()[0]
+    columns = lambda r: pd.read_csv(io.BytesIO(r["files"]["eval.csv"])).drop(columns="wall_clock_s")  # noqa: E731
+    pd.testing.assert_frame_equal(columns(resumed), columns(whole))
+    assert _weights(resumed, tmp_path / "a.pt") == _weights(whole, tmp_path / "b.pt")
+
+
+def _weights(result: dict, path) -> dict:
+    """The saved policy's weights of a training cell's result (through the safe checkpoint reader), as lists."""
+    from wildsim.train.policy import read_checkpoint
+
+    path.write_bytes(result["files"]["best.pt"])
+    return {k: v.tolist() for k, v in read_checkpoint(path)["policy"]["state_dict"].items()}
+
+
+@pytest.mark.slow
+def test_a_scratch_run_that_no_longer_resumes_is_started_again(tmp_path, monkeypatch, capsys):
+    params = {"algo": "sac", "args": ["--preset", "paper-single", "--behaviour", "crw", "--total-steps", "400",
+                                      "--num-envs", "4", "--eval-every", "400", "--eval-episodes", "1",
+                                      "--learning-starts", "100", "--batch-size", "32", "--hidden", "16",
+                                      "--set", "world.max_steps=32"]}
+    monkeypatch.setenv("WILDSIM_CELL_SCRATCH", str(tmp_path))
+    folder = cells.scratch_folder(params["algo"], params["args"])
+    folder.mkdir(parents=True)
+    (folder / "config.json").write_text("{not json")  # a damaged (or foreign) run
+    result = cells.train(params, {})
+    assert "cannot resume" in capsys.readouterr().out and result["data"]["summary"]["steps"] >= 400
+    assert not folder.parent.exists()

@@ -2,8 +2,8 @@
 (``eval.sweep``). Everything a cell needs comes in ``params`` or from its dependencies' results in ``inputs``; what
 it makes goes back in the result, so a worker needs no shared filesystem.
 
-* ``train``: one training run (``train.<algo>``) in a temporary folder; returns ``best.pt``, ``config.json``,
-  ``summary.json`` and ``eval.csv``.
+* ``train``: one training run (``train.<algo>``) in a scratch folder on the worker's disk (``scratch_folder``: a
+  killed try is resumed by the next); returns ``best.pt``, ``config.json``, ``summary.json`` and ``eval.csv``.
 * ``train_fitted``: ``train`` on the fitted prior of its one dependency, a ``fit`` cell: its preset written to a
   temporary file for ``--set species=<file>`` and ``--behaviour`` its best-fitting model (known only once it ran);
 * ``fit``: ``wildsim.data.fit`` of the four models to a processed track folder's train split (read from the
@@ -17,10 +17,13 @@ it makes goes back in the result, so a worker needs no shared filesystem.
 
 from __future__ import annotations
 
+import hashlib
 import importlib
 import io
 import json
 import math
+import os
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -38,11 +41,35 @@ def _plain(x):
     return x
 
 
+def scratch_folder(algo: str, args: list[str]) -> Path:
+    """Where a training cell's run lives on this worker while it trains: ``$WILDSIM_CELL_SCRATCH`` (default
+    ``<tmp>/wildsim-cells``) / a digest of the learner and its arguments. It outlives a killed sweep, so the cell's
+    next try resumes the run from its ``last.pt`` (the learners resume exactly: the same result as one run through);
+    it is removed once the cell's result is made."""
+    root = Path(os.environ.get("WILDSIM_CELL_SCRATCH") or Path(tempfile.gettempdir()) / "wildsim-cells")
+    key = hashlib.sha256(json.dumps({"algo": algo, "args": args}).encode()).hexdigest()[:16]
+    return root / f"{algo}-{key}" / "run"
+
+
 def _train(algo: str, args: list[str]) -> dict:
+    from wildsim import cli
+
     module = importlib.import_module(f"wildsim.train.{algo}")
-    with tempfile.TemporaryDirectory() as tmp:
-        run = Path(module.main([*args, "--out", str(Path(tmp) / "run"), "--no-progress"]))
-        blobs = {name: (run / name).read_bytes() for name in RUN_FILES if (run / name).is_file()}
+    folder = scratch_folder(algo, args)
+    fresh = [*args, "--out", str(folder), "--no-progress"]
+    if (folder / "config.json").is_file():  # a try of this cell that was killed: go on from its last.pt
+        print(f"resuming the run of a previous try in {folder}")
+        try:
+            run = Path(module.main(["--resume", str(folder), "--no-progress"]))
+        except cli.UserError as e:  # the run no longer resumes (wildsim changed): start it again
+            print(f"cannot resume ({e}); starting again")
+            shutil.rmtree(folder)
+            run = Path(module.main(fresh))
+    else:
+        shutil.rmtree(folder, ignore_errors=True)  # killed before its config was written: nothing to keep
+        run = Path(module.main(fresh))
+    blobs = {name: (run / name).read_bytes() for name in RUN_FILES if (run / name).is_file()}
+    shutil.rmtree(folder.parent)
     summary = json.loads(blobs["summary.json"])
     summary.pop("invocation", None)  # the command names the temporary folder: not part of the cell's result
     return {"data": {"summary": _plain(summary)}, "files": blobs}
