@@ -9,6 +9,7 @@ from __future__ import annotations
 import io
 import json
 import math
+import os
 import shutil
 import signal
 import struct
@@ -409,3 +410,22 @@ def test_a_scratch_run_that_no_longer_resumes_is_started_again(tmp_path, monkeyp
     result = cells.train(params, {})
     assert "cannot resume" in capsys.readouterr().out and result["data"]["summary"]["steps"] >= 400
     assert not folder.parent.exists()
+    # While another process runs a try of the same cell, this one fails and leaves that run alone.
+    folder.mkdir(parents=True)
+    (folder / "config.json").write_text("{}")
+    code = (f"import pathlib; from wildsim.eval.paper import cells; cells._claim(pathlib.Path({str(folder.parent)!r}));"
+            " input()")
+    holder = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and holder.poll() is None:
+            try:
+                os.close(cells._claim(folder.parent))  # free yet? (the holder may still be starting)
+            except RuntimeError:
+                break
+            time.sleep(0.05)
+        with pytest.raises(RuntimeError, match="another try of this training cell is running on this machine"):
+            cells.train(params, {})
+        assert (folder / "config.json").read_text() == "{}"
+    finally:
+        holder.communicate(b"\n", timeout=30)

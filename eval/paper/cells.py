@@ -17,6 +17,7 @@ it makes goes back in the result, so a worker needs no shared filesystem.
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import importlib
 import io
@@ -51,25 +52,42 @@ def scratch_folder(algo: str, args: list[str]) -> Path:
     return root / f"{algo}-{key}" / "run"
 
 
+def _claim(folder: Path) -> int:
+    """An exclusive lock on ``folder/.claim`` for this process (released when it ends, however it ends): a
+    ``RuntimeError`` while another try of the same cell runs on this machine, whose run must not be touched."""
+    folder.mkdir(parents=True, exist_ok=True)
+    fd = os.open(folder / ".claim", os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        raise RuntimeError(f"{folder}: another try of this training cell is running on this machine") from None
+    return fd
+
+
 def _train(algo: str, args: list[str]) -> dict:
     from wildsim import cli
 
     module = importlib.import_module(f"wildsim.train.{algo}")
     folder = scratch_folder(algo, args)
     fresh = [*args, "--out", str(folder), "--no-progress"]
-    if (folder / "config.json").is_file():  # a try of this cell that was killed: go on from its last.pt
-        print(f"resuming the run of a previous try in {folder}")
-        try:
-            run = Path(module.main(["--resume", str(folder), "--no-progress"]))
-        except cli.UserError as e:  # the run no longer resumes (wildsim changed): start it again
-            print(f"cannot resume ({e}); starting again")
-            shutil.rmtree(folder)
+    claim = _claim(folder.parent)
+    try:
+        if (folder / "config.json").is_file():  # a try of this cell that was killed: go on from its last.pt
+            print(f"resuming the run of a previous try in {folder}")
+            try:
+                run = Path(module.main(["--resume", str(folder), "--no-progress"]))
+            except cli.UserError as e:  # the run no longer resumes (wildsim changed): start it again
+                print(f"cannot resume ({e}); starting again")
+                shutil.rmtree(folder)
+                run = Path(module.main(fresh))
+        else:
+            shutil.rmtree(folder, ignore_errors=True)  # killed before its config was written: nothing to keep
             run = Path(module.main(fresh))
-    else:
-        shutil.rmtree(folder, ignore_errors=True)  # killed before its config was written: nothing to keep
-        run = Path(module.main(fresh))
-    blobs = {name: (run / name).read_bytes() for name in RUN_FILES if (run / name).is_file()}
-    shutil.rmtree(folder.parent)
+        blobs = {name: (run / name).read_bytes() for name in RUN_FILES if (run / name).is_file()}
+        shutil.rmtree(folder.parent)
+    finally:
+        os.close(claim)
     summary = json.loads(blobs["summary.json"])
     summary.pop("invocation", None)  # the command names the temporary folder: not part of the cell's result
     return {"data": {"summary": _plain(summary)}, "files": blobs}
