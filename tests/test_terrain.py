@@ -148,14 +148,7 @@ def test_proving_rays_above_the_terrain_and_past_the_plants_changes_no_answer():
     plant_proof, terrain_proof = los.plant_proof, los.terrain_proof
     los.plant_proof = lambda s, v: plants.append(plant_proof(s, v)) or plants[-1]
     los.terrain_proof = lambda s, v: ground.append(terrain_proof(s, v)) or ground[-1]
-    rng = np.random.default_rng(0)
-    for obs in (sim.reset(seed=3) for sim in sims):
-        np.testing.assert_array_equal(obs, sims[0].obs)
-    for _ in range(150):
-        act = rng.uniform(-1.0, 1.0, (16, 1, 5))
-        out = [sim.step(act) for sim in sims]
-        np.testing.assert_array_equal(out[0][0], out[1][0])
-        np.testing.assert_array_equal(out[0][4]["visible_fraction"], out[1][4]["visible_fraction"])
+    _same_in_lockstep(sims, seed=3, steps=150, rng=np.random.default_rng(0))
     assert len(plants) == len(ground)
     plant = np.concatenate(plants)
     terr = np.concatenate([_spread(g, p) for g, p in zip(ground, plants, strict=True)])
@@ -180,17 +173,22 @@ def test_proving_the_static_part_of_fleet_rays_changes_no_answer():
     sims[1].los.certify = False
     before = dict(sims[1].los.ray_counts)  # the construction's reset, with the proofs
     assert not sims[0].los.static and sims[0].n_drones == 2
-    rng = np.random.default_rng(1)
-    for obs in (sim.reset(seed=5) for sim in sims):
-        np.testing.assert_array_equal(obs, sims[0].obs)
-    for _ in range(100):
-        act = rng.uniform(-1.0, 1.0, (8, 2, 5))
-        out = [sim.step(act) for sim in sims]
-        np.testing.assert_array_equal(out[0][0], out[1][0])
-        np.testing.assert_array_equal(out[0][4]["visible_fraction"], out[1][4]["visible_fraction"])
+    _same_in_lockstep(sims, seed=5, steps=100, rng=np.random.default_rng(1))
     counts = sims[0].los.ray_counts
     assert counts["proved"] > 1000 and counts["proved"] > 5 * counts["cast_without_terrain"]
     assert sims[1].los.ray_counts == before  # proofs off: one cast against everything, no static parts
+
+
+def _same_in_lockstep(sims: list[Simulator], seed: int, steps: int, rng: np.random.Generator) -> None:
+    """Reset two simulators with ``seed`` and step them with the same random actions: identical observations and
+    visible fractions at every step."""
+    for obs in (sim.reset(seed=seed) for sim in sims):
+        np.testing.assert_array_equal(obs, sims[0].obs)
+    for _ in range(steps):
+        act = rng.uniform(-1.0, 1.0, (sims[0].n_envs, sims[0].n_drones, 5))
+        out = [sim.step(act) for sim in sims]
+        np.testing.assert_array_equal(out[0][0], out[1][0])
+        np.testing.assert_array_equal(out[0][4]["visible_fraction"], out[1][4]["visible_fraction"])
 
 
 def _spread(terrain_proofs: np.ndarray, plant_proofs: np.ndarray) -> np.ndarray:
