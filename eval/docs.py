@@ -11,6 +11,9 @@ A block is an HTML comment (hidden on a rendered page), the generated text, and 
     <!-- include: results/fidelity/table.md table=2 --> only its 2nd table
     ...
     <!-- end -->
+    <!-- include: results/paper/paper/REPORT.md section=Cells: done, missing, time -->
+    ...                                                 the first table under that heading
+    <!-- end -->
     <!-- value: results/bench/dynamic.json:envs.2.env_steps_per_s:,.0f -->15,749<!-- end -->
 
 A value is `file:key path:format`: the key path is dot-separated (list items by index) and the format is a
@@ -60,10 +63,30 @@ def tables(text: str) -> list[str]:
     return found
 
 
+def section(text: str, heading: str) -> str | None:
+    """The lines under the markdown heading ``heading`` (any level) up to the next heading; None without it."""
+    lines = text.splitlines()
+    starts = [i for i, line in enumerate(lines) if re.fullmatch(r"#+ " + re.escape(heading), line.strip())]
+    if not starts:
+        return None
+    rest = lines[starts[0] + 1:]
+    end = next((i for i, line in enumerate(rest) if line.startswith("#")), len(rest))
+    return "\n".join(rest[:end])
+
+
 def include(root: Path, spec: str) -> str:
-    """`FILE` or `FILE table=N`: the file's text, or its Nth table (1-based)."""
+    """`FILE`, `FILE table=N` or `FILE section=HEADING`: the file's text, its Nth table (1-based), or the first table
+    under its heading HEADING (which keeps pointing at the same table when tables are added above it)."""
     name, _, which = spec.partition(" table=")
+    heading = None
+    if not which:
+        name, _, heading = spec.partition(" section=")
     text = _source(root, name).read_text().strip()
+    if heading:
+        found = tables(section(text, heading) or "")
+        if not found:
+            raise DocsError(f"{name}: asked for the first table under the heading {heading!r}, found none")
+        return found[0]
     if not which:
         return text
     found = tables(text)

@@ -65,15 +65,18 @@ def test_docs_check_fails_when_a_result_file_changes_and_the_rewrite_fixes_it(tm
 
 def test_markers_render_values_and_tables_and_leave_code_blocks_alone(tmp_path):
     (tmp_path / "r.json").write_text('{"a": {"b": [1.5, 2345.678]}}')
-    (tmp_path / "t.md").write_text("caption\n\n| x |\n|---|\n| 1 |\n\ntext\n\n| y |\n|---|\n| 2 |\n")
+    (tmp_path / "t.md").write_text("caption\n\n| x |\n|---|\n| 1 |\n\n## Cells: done, time\n\ntext\n\n"
+                                   "| y |\n|---|\n| 2 |\n\n## Next\n\n| z |\n|---|\n| 3 |\n")
     text = ("v <!-- value: r.json:a.b.1:,.1f -->old<!-- end -->\n"
             "<!-- include: t.md table=2 -->\nold\n<!-- end -->\n"
+            "<!-- include: t.md section=Cells: done, time -->\nold\n<!-- end -->\n"
             "```text\n<!-- value: r.json:a.b.0:.1f -->kept<!-- end -->\n```\n")
     new, changed = docs.render(text, tmp_path)
     assert new == ("v <!-- value: r.json:a.b.1:,.1f -->2,345.7<!-- end -->\n"
                    "<!-- include: t.md table=2 -->\n| y |\n|---|\n| 2 |\n<!-- end -->\n"
+                   "<!-- include: t.md section=Cells: done, time -->\n| y |\n|---|\n| 2 |\n<!-- end -->\n"
                    "```text\n<!-- value: r.json:a.b.0:.1f -->kept<!-- end -->\n```\n")
-    assert len(changed) == 2
+    assert len(changed) == 3
     assert docs.render(new, tmp_path) == (new, [])
 
 
@@ -84,13 +87,15 @@ def test_markers_render_values_and_tables_and_leave_code_blocks_alone(tmp_path):
     "<!-- value: missing.json:a:.1f --><!-- end -->",  # no such file
     "<!-- value: ../r.json:a:.1f --><!-- end -->",     # outside the repository
     "<!-- include: t.md table=3 -->\n<!-- end -->",    # no such table
+    "<!-- include: t.md section=Cells -->\n<!-- end -->",  # no such heading
+    "<!-- include: t.md section=Empty -->\n<!-- end -->",  # a heading without a table
 ])
 def test_bad_markers_are_errors_naming_the_file(tmp_path, marker):
     root = tmp_path / "repo"
     root.mkdir()
     (root / "r.json").write_text('{"a": {"b": [1.5]}}')
     (tmp_path / "r.json").write_text('{"a": 1}')
-    (root / "t.md").write_text("| x |\n|---|\n")
+    (root / "t.md").write_text("| x |\n|---|\n\n## Empty\n\ntext\n")
     with pytest.raises(docs.DocsError, match=r"\.(json|md)"):
         docs.render(marker, root)
 
