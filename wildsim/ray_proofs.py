@@ -73,7 +73,7 @@ def prove_terrain_segments(ground: Heightfield, start: np.ndarray, vec: np.ndarr
         return out
     spacing = PROOF_SPACING * ground.cell if spacing is None else spacing
     _prove_terrain(np.ascontiguousarray(start, np.float64), np.ascontiguousarray(vec, np.float64), ground.heights,
-                   ground.size, ground.cell, ground._slopes, np.asarray(SLOPE_REACH, np.float64), ground.max_slope,
+                   ground.size, ground.cell, ground.slopes, np.asarray(SLOPE_REACH, np.float64), ground.max_slope,
                    spacing, PROOF_SAMPLES, PROOF_GAP_M, PROOF_SLOPE_MARGIN, out)
     return out
 

@@ -97,9 +97,11 @@ class Heightfield(Ground):
         rim = np.concatenate([h[0], h[-1], h[:, 0], h[:, -1]])
         steepest = np.maximum(lower, upper) / self.cell  # (n - 1, n - 1) per cell
         self.max_slope = float(steepest.max()) if not rim.any() else float("inf")
-        # The steepest cell within SLOPE_REACH[k] cells of each cell (a square window: it holds the disc).
-        self._slopes = np.stack([ndimage.maximum_filter(steepest, size=2 * r + 1, mode="nearest")
-                                 for r in SLOPE_REACH])  # (levels, n - 1, n - 1)
+        # The steepest cell within SLOPE_REACH[k] cells of each cell (a square window: it holds the disc);
+        # (levels, n - 1, n - 1), read by ``slope_within`` and by the compiled proofs (``wildsim/ray_proofs.py``).
+        self.slopes = np.stack([ndimage.maximum_filter(steepest, size=2 * r + 1, mode="nearest")
+                                for r in SLOPE_REACH])
+        self.slopes.setflags(write=False)
 
     def slope_within(self, xy: np.ndarray, run: np.ndarray) -> np.ndarray:
         """(...) an upper bound on the ground's slope (rise per metre of horizontal run) anywhere within ``run`` (...)
@@ -115,7 +117,7 @@ class Heightfield(Ground):
         need = np.floor(np.asarray(run) / self.cell) + 1.0
         level = np.searchsorted(np.asarray(SLOPE_REACH, float), need)  # the first window that reaches
         inside = level < len(SLOPE_REACH)
-        out = self._slopes[np.minimum(level, len(SLOPE_REACH) - 1), r, c]
+        out = self.slopes[np.minimum(level, len(SLOPE_REACH) - 1), r, c]
         return np.where(inside, out, self.max_slope)
 
     def height(self, xy: np.ndarray) -> np.ndarray:
