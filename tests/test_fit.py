@@ -232,6 +232,7 @@ def test_fit_cli_writes_a_preset_the_simulator_accepts(crw_fit, tmp_path, capsys
     report = out.with_suffix(".md").read_text()
     assert "of the simulated steps of each fitted model" in report and f"EE {simulated['ee']:.3f}" in report
     assert "| CRW |" in report and "crw (jackal)" in report and out.with_suffix(".png").stat().st_size > 10_000
+    assert "Preset: `fox.json`." in report  # the preset beside the report, by name (no temporary folder's path)
     assert "| LPOI |" in capsys.readouterr().out
     cfg = resolve("paper-single", behaviour="lpoi", species=str(out))
     assert cfg.movement.crw.target_speed == preset["crw"]["target_speed"]

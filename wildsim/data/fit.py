@@ -761,6 +761,8 @@ def run(folder: str | Path, out: str | Path, cfg: FitConfig, compare: str | None
     report = Path(report or out.with_suffix(".md"))
     report.parent.mkdir(parents=True, exist_ok=True)
     fig = report.with_suffix(".png")
+    # The preset beside the report is named alone, so a report moved with it (a paper cell's files) stays true.
+    shown = out.name if out.parent.resolve() == report.parent.resolve() else out
     histograms(data, sims, fig, f"{Path(record['source']).name} ({cfg.split} split, {len(data.t):,} fixes): "
                                 f"empirical steps and each fitted movement model's simulated steps")
     d = fit.details
@@ -790,7 +792,7 @@ def run(folder: str | Path, out: str | Path, cfg: FitConfig, compare: str | None
                         f"speed {d[k]['velocity_speed']:.4g} m/s, decay {d[k]['velocity_rate']:.4g} /s, ratio "
                         f"{d[k]['turn_ratio']:.4g}, W1 {d[k]['turn_w1']:.3f}" for k in ("crw", "explore", "exploit"))
             + ".", "",
-            f"Fit {t_fit:.1f} s, fit and scores {t_all:.1f} s. Preset: `{out}`.", "", f"![histograms]({fig.name})"]
+            f"Fit {t_fit:.1f} s, fit and scores {t_all:.1f} s. Preset: `{shown}`.", "", f"![histograms]({fig.name})"]
     if invocation is not None:
         text += ["", f"Command: `{invocation['command']}`"]
     files.write_text(report, "\n".join(text) + "\n")
