@@ -108,14 +108,21 @@ def test_importing_every_learner_and_tool_loads_each_module_under_one_name():
     assert "wildsim.eval.paper.__main__" in names and out.stdout.strip() == "[]"
 
 
+# A cell record as a store written before the rename holds it (results/paper/small at e442f40, and
+# results/paper/paper/cells/synthetic/eval/baseline/crw/cell.json): the function under its old module name.
+OLD_STORE_CELL = {"id": "ff940c20bdae9321", "fn": "eval.paper.cells:evaluate",
+                  "params": {"policy": "baseline", "label": "baseline", "preset": "paper-single", "behaviour": "crw",
+                             "overrides": {}, "episodes": 100, "first_seed": 42}, "deps": []}
+
+
 def test_a_cell_id_of_a_store_written_under_the_old_name_is_unchanged():
     from wildsim.eval import sweep
 
-    cells = sorted((ROOT / "results" / "paper" / "small" / "cells").rglob("cell.json"))
-    doc = next(d for d in map(lambda p: json.loads(p.read_text()), cells) if not d["deps"])
-    assert doc["fn"].startswith("eval.paper.cells:")
+    doc = OLD_STORE_CELL
     new = sweep.Cell("c", "wildsim." + doc["fn"], doc["params"])
     assert sweep.cell_ids([new]) == {"c": doc["id"]}
+    renamed = sweep.Cell("c", "wildsim.eval.paper.cells:figure", doc["params"])  # another function: another id
+    assert sweep.cell_ids([renamed]) != {"c": doc["id"]}
 
 
 # ---------------------------------------------------------------------------------------------------
