@@ -30,7 +30,7 @@ import json
 import time
 from pathlib import Path
 
-from wildsim import animals, cli
+from wildsim import animals, cli, files
 from wildsim.config import ConfigError, parse_overrides, resolve
 from wildsim.eval.evaluate import compare, evaluate, format_table
 from wildsim.eval.paper import PAPER_BASELINE, PAPER_ROWS
@@ -69,7 +69,7 @@ def main(argv: list[str] | None = None) -> None:
     text = (f"Rule-based baseline, paper-single{sets}, {args.episodes} episodes per behaviour "
             f"(seeds 42..{41 + args.episodes}), mean ± sample std; '(paper)' rows: the paper's Table 2.\n\n{table}\n"
             f"\nCommand: `{invocation['command']}`\n")
-    (args.out / "baseline_table.md").write_text(text)
+    files.write_text(args.out / "baseline_table.md", text)
     print("\n" + text)
     print(f"evaluation: {time.perf_counter() - t0:.1f} s; wrote {args.out}/baseline_table.md, episodes.parquet")
     ppo_run = train_ppo(args.ppo_steps, args.runs_out, args.set) if args.ppo_steps > 0 else None
@@ -82,7 +82,7 @@ def main(argv: list[str] | None = None) -> None:
         text += (f"\n\nPPO training: {summary['steps']:,} steps in {summary['wall_clock_s']:.0f} s "
                  f"({summary['env_steps_per_s']:,.0f} env-steps/s); its held-out evaluation first beat the baseline "
                  f"at {'-' if passed is None else f'{passed:.0f} s'}.\n")
-        (args.out / "ppo_vs_baseline.md").write_text(text)
+        files.write_text(args.out / "ppo_vs_baseline.md", text)
         print("\n" + text)
     if args.fidelity_episodes > 0:
         from wildsim.eval import fidelity

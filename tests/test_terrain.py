@@ -6,7 +6,6 @@ Real MuJoCo scenes, hand-placed geometry and hand-worked expected values.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 
 import mujoco
 import numpy as np
@@ -373,27 +372,42 @@ def test_fraction_score_scales_the_distance_reward():
 
 
 def test_flat_world_is_unchanged():
-    # Reward sums and an observation hash of 300 (dynamic: 60) random steps of 4 envs, noted from the commit before
-    # the terrain (2383105), terrain off: the paper's code paths are bit-for-bit the same.
+    # Reward sums and observation sums of 300 (dynamic: 60) random steps of 4 envs, terrain off, noted from the commit
+    # before the terrain (2383105): the paper's code paths give what they gave then. Recorded floats are exact only on
+    # the CPU that recorded them (numpy and torch pick SIMD kernels per CPU, which round the last bit differently), so
+    # they are compared within tolerances: rel 1e-12 for the float64 reward sums (300 terms of order 1: a few ulps
+    # each), rel 1e-6 for the sums over the float32 observations (24,000 values, one float32 ulp is 6e-8 of a value).
+    # A change of the model moves either by far more (1e-3 and up). Noted on an AVX2 CPU (AMD EPYC), where the commit
+    # before the terrain and this one agree bit for bit; the reward sums were first noted on an AVX-512 CPU and differ
+    # from these in the last bit.
     expected = {
-        ("paper-single", "kinematic"): ([164.2057786923205, 181.09490059949488, 105.40718298315625,
-                                         146.4016067570664], "56b539aff7e5cd3f"),
-        ("paper-multi", "kinematic"): ([20.446744248360496, 79.08816182871176, 83.04176023643976,
-                                        90.47708949642109], "a2abdb31564446b2"),
-        ("paper-single", "dynamic"): ([20.43076909988413, 42.13287035233848, 19.753155891253325,
-                                       39.906821407475164], "13b849d02f81c724"),
+        ("paper-single", "kinematic"): (
+            [164.2057786923205, 181.0949005994948, 105.40718298315615, 146.40160675706642],
+            [2920.2439887221262, 2846.133038707223, 2913.095423232575, 2935.0987635567435],
+            [15716.476756525983, 16646.330081170192, 16556.00920870932, 14674.251356188732]),
+        ("paper-multi", "kinematic"): (
+            [20.446744248360492, 79.08816182871176, 83.0417602364397, 90.47708949642107],
+            [7012.684406241664, 7434.712344919826, 7294.318534692939, 7158.895426182894],
+            [102365.13418306824, 119841.27867305037, 117278.03903504752, 101348.56915802864]),
+        ("paper-single", "dynamic"): (
+            [20.43076909988412, 42.13287035233846, 19.753155891253314, 39.90682140747517],
+            [584.0788836076099, 556.3545850409428, 569.5374842425808, 609.85331156537],
+            [2091.589687671425, 3874.998206698685, 4094.8777244230732, 2948.462328802896]),
     }
-    for (preset, fidelity), (rewards, digest) in expected.items():
+    for (preset, fidelity), (rewards, abs_sums, weighted_sums) in expected.items():
         sim = Simulator(resolve(preset, fidelity=fidelity), n_envs=4, seed=7)
         assert not sim.collides and not sim.partial
         rng = np.random.default_rng(3)
-        total, h = np.zeros(4), hashlib.sha256()
+        total, s_abs, s_weighted = np.zeros(4), np.zeros(4), np.zeros(4)
         for _ in range(300 if fidelity == "kinematic" else 60):
             obs, rew, _, _, _ = sim.step(rng.uniform(-1.0, 1.0, (4, sim.n_drones, 5)))
             total += rew
-            h.update(obs.tobytes())
-        assert total.tolist() == rewards, (preset, fidelity)
-        assert h.hexdigest()[:16] == digest, (preset, fidelity)
+            o = obs.reshape(4, -1).astype(np.float64)
+            s_abs += np.abs(o).sum(1)
+            s_weighted += (o * np.arange(1, o.shape[1] + 1)).sum(1)  # weighted: a permuted observation shows
+        np.testing.assert_allclose(total, rewards, rtol=1e-12, atol=0, err_msg=f"{preset} {fidelity}")
+        np.testing.assert_allclose(s_abs, abs_sums, rtol=1e-6, atol=0, err_msg=f"{preset} {fidelity}")
+        np.testing.assert_allclose(s_weighted, weighted_sums, rtol=1e-6, atol=0, err_msg=f"{preset} {fidelity}")
 
 
 def test_presets_and_landscapes():

@@ -303,7 +303,7 @@ def lock_run_folder(folder: Path) -> int:
     if key in _HELD_LOCKS:
         return _HELD_LOCKS[key]
     path = folder / ".lock"
-    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    fd = files.open_lock(path)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
@@ -645,8 +645,8 @@ def main(prog: str, args_cls: type, train_fn, argv: list[str] | None, doc: str |
 
 
 def run_main(train_fn, args: CommonArgs, command: str | None = None) -> Path:
-    """Shared CLI wrapper: one-line messages for bad config, a diverged run, a failed write (exit status 1) and an
-    interrupt (130, after ``last.pt`` was written). ``command``: the command line, recorded in the run folder."""
+    """Shared CLI wrapper: one-line messages for bad config and a failed write or a refused file (exit status 2, as
+    every user or environment error), a diverged run (1) and an interrupt (130, after ``last.pt`` was written). ``command``: the command line, recorded in the run folder."""
     global _command
     _command = command
     try:
@@ -659,6 +659,6 @@ def run_main(train_fn, args: CommonArgs, command: str | None = None) -> Path:
         print(f"interrupted: {e}", file=sys.stderr)
         raise SystemExit(130) from e
     except OSError as e:  # a full or read-only disk: the previous checkpoints are intact (atomic writes)
-        raise SystemExit(f"I/O error: {e}") from e
+        raise cli.UserError(f"I/O error: {e}") from e
     finally:
         _command = None

@@ -1,11 +1,17 @@
 """Files that a later run trusts are written whole or not at all: into a temporary file beside the target, then
 renamed over it (``os.replace`` is atomic on one file system). A killed process leaves the previous file, or none,
-and at most a hidden ``.<name>.tmp-<pid>`` that the next successful write of the same file does not depend on."""
+and at most a hidden ``.<name>.tmp-<random>`` that the next successful write of the same file does not depend on.
+
+No file is written through a link wildsim did not make: the temporary file is created new (``tempfile.mkstemp``,
+``O_EXCL``: a name planted beforehand is never opened), the rename replaces a link at the target instead of writing
+through it, and lock files are opened with ``O_NOFOLLOW`` (``open_lock``): a planted link is refused, naming it."""
 
 from __future__ import annotations
 
 import contextlib
 import os
+import stat
+import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -15,12 +21,39 @@ def replacing(path: str | Path) -> Iterator[Path]:
     """A temporary path beside ``path`` to write to; renamed over ``path`` when the block ends without error, removed
     when it raises (a full disk, an interrupt)."""
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    fd, name = tempfile.mkstemp(prefix=f".{path.name}.tmp-", suffix=path.suffix, dir=path.parent)
+    tmp = Path(name)
     try:
+        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600; the result gets the mode a plain open would give
+        os.close(fd)
         yield tmp
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def open_lock(path: str | Path) -> int:
+    """A read-write descriptor of the lock file ``path``, created if absent (for ``fcntl.flock``): ``OSError``
+    naming it when ``path`` is a symbolic link or not a regular file, which a lock of wildsim's never is (a link
+    planted there would have the lock's owner line written through it)."""
+    path = Path(path)
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC | os.O_NONBLOCK, 0o644)
+    except OSError as e:
+        if path.is_symlink():
+            raise OSError(f"{path}: is a symbolic link, not a lock file of wildsim's; remove it") from None
+        raise OSError(f"{path}: cannot open the lock file ({e.strerror})") from None
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise OSError(f"{path}: is not a regular file, not a lock file of wildsim's; remove it")
+    os.set_blocking(fd, True)
+    return fd
 
 
 def write_text(path: str | Path, text: str) -> None:

@@ -32,7 +32,7 @@ import mujoco  # the rendering backend (MUJOCO_GL) is chosen once, in wildsim/__
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from wildsim import names
+from wildsim import files, names
 from wildsim.geometry import yaw_quat
 from wildsim.movement import RESPONSE_NAMES
 from wildsim.rollout import Policy, Step, unroll
@@ -814,7 +814,8 @@ def write_video(frames: Iterable[np.ndarray], path: str | Path, fps: float = 30,
     path.parent.mkdir(parents=True, exist_ok=True)
     mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
     args = ["-preset", preset] if preset else []
-    with mediapy.VideoWriter(path, shape=first.shape[:2], fps=fps, ffmpeg_args=args) as writer:
+    with files.replacing(path) as tmp, mediapy.VideoWriter(tmp, shape=first.shape[:2], fps=fps,
+                                                             ffmpeg_args=args) as writer:
         writer.add_image(first)
         for f in it:
             writer.add_image(np.asarray(f))

@@ -30,6 +30,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from wildsim import files
+
 RUN_FILES = ("best.pt", "config.json", "summary.json", "eval.csv")
 
 
@@ -56,7 +58,7 @@ def _claim(folder: Path) -> int:
     """An exclusive lock on ``folder/.claim`` for this process (released when it ends, however it ends): a
     ``RuntimeError`` while another try of the same cell runs on this machine, whose run must not be touched."""
     folder.mkdir(parents=True, exist_ok=True)
-    fd = os.open(folder / ".claim", os.O_RDWR | os.O_CREAT, 0o644)
+    fd = files.open_lock(folder / ".claim")
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
