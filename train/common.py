@@ -646,7 +646,8 @@ def main(prog: str, args_cls: type, train_fn, argv: list[str] | None, doc: str |
 
 def run_main(train_fn, args: CommonArgs, command: str | None = None) -> Path:
     """Shared CLI wrapper: one-line messages for bad config and a failed write or a refused file (exit status 2, as
-    every user or environment error), a diverged run (1) and an interrupt (130, after ``last.pt`` was written). ``command``: the command line, recorded in the run folder."""
+    every user or environment error), a diverged run (1) and an interrupt (130, after ``last.pt`` was written).
+    ``command``: the command line, recorded in the run folder."""
     global _command
     _command = command
     try:
