@@ -39,6 +39,7 @@ from wildsim import animals, baselines, cli, evaluation, files
 from wildsim.config import ConfigError, EnvConfig, parse_overrides, resolve, to_dict
 from wildsim.data import DataError
 from wildsim.episode import TERMINATION_REASONS
+from wildsim.report import machine
 
 LABELS = {"total_reward": "Total reward", "distance_reward": "Distance reward",
           "disturbance_penalty": "Disturbance penalty", "calm": "Calm fraction", "avoid": "Avoid fraction",
@@ -109,11 +110,12 @@ def run_config(path: str) -> dict | None:
         raise SystemExit(f"--policy: {e}") from e
 
 
-def load_policy(name: str, cfg: EnvConfig, params_file: str | None = None):
-    """A batched policy ``obs (E, D, obs) -> action (E, D, 5)``: 'baseline', a run folder or a checkpoint."""
+def load_policy(name: str, cfg: EnvConfig, params_file: str | None = None, fleet: dict | None = None):
+    """A batched policy ``obs (E, D, obs) -> action (E, D, 5)``: 'baseline' (``fleet``: its ``FleetParams`` fields,
+    default the defaults), a run folder or a checkpoint."""
     if name == "baseline":
         params = baselines.BaselineParams.load(params_file) if params_file else baselines.BaselineParams()
-        return baselines.policy(cfg, params)
+        return baselines.policy(cfg, params, fleet)
     if Path(name).exists():
         from wildsim.train.policy import CheckpointError, load
 
@@ -189,8 +191,10 @@ def format_table(summaries: dict[str, pd.DataFrame], metrics: tuple[str, ...], r
 
 def run_policy(policy: str, preset: str, behaviours: list[str], episodes: int, first_seed: int, overrides: dict,
                params_file: str | None = None, quiet: bool = False, label: str | None = None,
-               positions: list[pd.DataFrame] | None = None) -> tuple[pd.DataFrame, dict]:
-    """Per-episode rows of one policy on every behaviour, and the resolved configs by behaviour.
+               positions: list[pd.DataFrame] | None = None, fleet: dict | None = None
+               ) -> tuple[pd.DataFrame, dict]:
+    """Per-episode rows of one policy on every behaviour, and the resolved configs by behaviour (``fleet``: the
+    baseline's ``FleetParams`` fields, ``load_policy``).
 
     ``positions``: a list to which each behaviour's recorded drone positions are appended (every
     ``evaluation.POSITIONS_EVERY``-th step, ``evaluation.run_episodes_recorded``, with ``policy`` and ``behaviour``
@@ -199,7 +203,7 @@ def run_policy(policy: str, preset: str, behaviours: list[str], episodes: int, f
     for b in behaviours:
         cfg = resolve(preset, behaviour=b, **overrides)
         path = policy.replace("{behaviour}", b)
-        pol = load_policy(path, cfg, params_file)
+        pol = load_policy(path, cfg, params_file, fleet)
         trained = (run_config(path) or {}).get("args", {}).get("behaviour") if path != "baseline" else None
         if trained is not None and trained != b:
             print(f"warning: {label or policy} was trained on {trained!r} and is evaluated on {b!r}",
@@ -237,6 +241,7 @@ def evaluate(policy: str, preset: str, behaviours: list[str], episodes: int, fir
     record = {b: s[["mean", "std"]].to_dict() | {"endings": ends[b]} for b, s in summaries.items()}
     if invocation is not None:
         record["invocation"] = invocation
+    record["machine"] = machine()  # exact on this CPU kind only (docs/setup.md, "Where results are exact")
     files.write_text(out / "summary.json", json.dumps(_finite(record), indent=2, allow_nan=False) + "\n")
     return summaries, ends
 
@@ -323,7 +328,8 @@ def compare(specs: list[str], preset: str, behaviours: list[str], episodes: int,
         ["mean", "std"]).to_dict() for b in behaviours} for label in labels}
     files.write_text(out / "compare.json", json.dumps(_finite({"policies": dict(zip(labels, specs, strict=True)),
                                                           "summary": summary, "paired_tests": tests}
-                                                         | ({} if invocation is None else {"invocation": invocation})),
+                                                         | ({} if invocation is None else {"invocation": invocation})
+                                                         | {"machine": machine()}),
                                                   indent=2, allow_nan=False) + "\n")
     if not quiet:
         print(header + table)

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from wildsim import cli, evaluation, files
+from wildsim import cli, evaluation, files, report
 from wildsim.config import FIDELITIES, ConfigError, EnvConfig, parse_overrides, resolve
 from wildsim.eval.evaluate import LABELS, add_policy_flags, command_note, load_policy, paired_test, trained_env
 from wildsim.geometry import camera_axes
@@ -353,7 +353,8 @@ def run(policy: str, preset: str, behaviour: str, episodes: int, first_seed: int
     files.write_text(out / "fidelity.json", json.dumps(
         {"policy": policy, "preset": preset, "behaviour": behaviour, "episodes": episodes, "first_seed": first_seed,
          "overrides": overrides, "metrics": summary, "step_response": steps, **res}
-        | ({} if invocation is None else {"invocation": invocation}), indent=2, default=str) + "\n")
+        | ({} if invocation is None else {"invocation": invocation}) | {"machine": report.machine()}, indent=2,
+        default=str) + "\n")
     print(text)
     print(f"\nwrote {out}/table.md, fidelity.json, episodes.parquet, " + ", ".join(p.name for p in pics))
     return {"table": text, "results": res, "episodes": df}

@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from wildsim import files
+from wildsim import files, report
 
 CONNECT_TIMEOUT_S = 8.0  # s: an unreachable scheduler is reported within 10 s
 NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._=+-]*(/[A-Za-z0-9][A-Za-z0-9._=+-]*)*$")
@@ -137,7 +137,8 @@ def execute(fn: str, params: dict, inputs: dict) -> dict:
         canonical(data)  # JSON, or the cell fails here rather than in the store
         if not all(isinstance(k, str) and isinstance(v, bytes) for k, v in blobs.items()):
             raise TypeError("files must map relative paths to bytes")
-        return {"data": data, "files": blobs, "log": buf.getvalue(), "seconds": time.perf_counter() - t0}
+        return {"data": data, "files": blobs, "log": buf.getvalue(), "seconds": time.perf_counter() - t0,
+                "machine": report.machine()}
     except Exception:  # noqa: BLE001  (a cell's failure is data: reported, the sweep goes on)
         return {"error": traceback.format_exc(), "log": buf.getvalue(), "seconds": time.perf_counter() - t0}
 
@@ -200,7 +201,8 @@ class Store:
             files.write_bytes(folder / rel, blob)
         files.write_text(folder / "result.json", json.dumps(
             {"id": cid, "seconds": round(result["seconds"], 3), "data": result["data"],
-             "files": sorted(result["files"])}, indent=2, allow_nan=False) + "\n")
+             "files": sorted(result["files"])} | ({"machine": result["machine"]} if "machine" in result else {}),
+            indent=2, allow_nan=False) + "\n")
 
 
 # ---------------------------------------------------------------------------------------------------

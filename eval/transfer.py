@@ -49,6 +49,7 @@ from wildsim.eval.evaluate import LABELS, compare, paired_test
 from wildsim.eval.paper import PAPER_TRANSFER
 from wildsim.eval.paper.reference import paper_best_prior
 from wildsim.eval.runs import train_run
+from wildsim.report import machine
 from wildsim.train.progress import train_all
 
 METRICS = ("total_reward", "distance_reward", "disturbance_penalty")
@@ -280,7 +281,7 @@ def run(data: str, fitted: str, budget_name: str, out: Path, runs: Path, name: s
            "paired_tests": {"vs_baseline": tests, f"{GPS_LEARNER}_gps_vs": gps_tests},
            "fit_scores": preset["fit"].get("scores", {}), **numbers,
            "wall_clock_s": {"training_runs": train_wall, "this_training": t_train, "evaluation": t_eval},
-           "evaluation_key": key} | ({} if invocation is None else {"invocation": invocation})
+           "evaluation_key": key} | ({} if invocation is None else {"invocation": invocation}) | {"machine": machine()}
     files.write_text(out / "transfer.json", json.dumps(doc, indent=2, default=str) + "\n")
     print(header + text)
     print(f"\nwrote {out}/transfer.md, transfer.json, episodes.csv, compare.md")

@@ -94,3 +94,53 @@ def test_fleet_baseline_spreads_two_drones_around_their_target():
     b = np.arctan2(q[..., 1], q[..., 0])
     gap = np.degrees(np.abs(np.angle(np.exp(1j * (b[:, 0] - b[:, 1])))))
     assert (gap > 170.0).all(), gap
+
+
+def _rho_by_hand(budget_per_drone: float, multiplier: float, view_range: float, pitch_deg: float) -> float:
+    # Hovering on the animal's axis at elevation p (35 deg: no angle term), distance d, g = exp(-d (cos p / 80 +
+    # sin p / 60)): delta = m (1 - (1 - g)(1 - 0.2 g)) = m (1.2 g - 0.2 g^2); delta = b solves to
+    # g = (1.2 - sqrt(1.44 - 0.8 b / m)) / 0.4.
+    b = budget_per_drone / multiplier
+    g = (1.2 - math.sqrt(1.44 - 0.8 * b)) / 0.4
+    p = math.radians(pitch_deg)
+    return -math.log(g) / (math.cos(p) / 80.0 + math.sin(p) / 60.0) / view_range
+
+
+def test_team_stand_off_by_hand():
+    from wildsim.config import DisturbanceConfig
+
+    cfg, pitch = DisturbanceConfig(), np.radians(35.0)
+    one = baselines.team_stand_off(np.array([[0]]), 1, np.array([[200.0]]), np.array([[pitch]]), np.array([[1.1]]),
+                                   0.24, cfg, 0.85)
+    assert one[0, 0] == pytest.approx(_rho_by_hand(0.24, 1.1, 200.0, 35.0), abs=1e-6)  # 0.42: under the ratio 0.5
+    # Three D2 on one animal: 1 - (1 - delta)^3 = 0.24, so each delta = 1 - 0.76^(1/3); all three share one rho.
+    three = baselines.team_stand_off(np.zeros((1, 3), int), 1, np.full((1, 3), 200.0), np.full((1, 3), pitch),
+                                     np.full((1, 3), 1.1), 0.24, cfg, 0.85)
+    want = _rho_by_hand(1.0 - 0.76 ** (1.0 / 3.0), 1.1, 200.0, 35.0)
+    np.testing.assert_allclose(three, [[want] * 3], atol=1e-6)
+    assert 0.6 < want < 0.85
+    # Two animals, one drone each, and three D1 on one animal (120 m range): beyond max_ratio no fraction will do.
+    split = baselines.team_stand_off(np.array([[0, 1]]), 2, np.full((1, 2), 200.0), np.full((1, 2), pitch),
+                                     np.full((1, 2), 1.1), 0.24, cfg, 0.85)
+    np.testing.assert_allclose(split, one[:, [0, 0]], atol=0)
+    d1 = baselines.team_stand_off(np.zeros((1, 3), int), 1, np.full((1, 3), 120.0), np.full((1, 3), pitch),
+                                  np.ones((1, 3)), 0.24, cfg, 0.85)
+    np.testing.assert_array_equal(d1, [[0.85] * 3])
+
+
+def test_a_team_stands_off_where_together_it_keeps_the_animal_calm():
+    # Three D2 drones on one animal at the single drone's stand-off (ratio 0.5, 100 m) push it past the fleet avoid
+    # threshold all the time (-0.371, avoiding 100 % of the time, before the team stand-off); stood off together
+    # they keep it calm, and no episode ends early.
+    cfg = resolve("paper-multi", drones="D2,D2,D2", **{"world.max_steps": 600, "world.drone_spawn": "spread"})
+    sim = Simulator(cfg, n_envs=6, seed=42, autoreset=False)
+    fleet, ended, calm, dist = baselines.policy(cfg), np.zeros(6, bool), [], []
+    for t in range(599):
+        _, _, term, trunc, info = sim.step(fleet(sim.obs))
+        ended |= term | trunc
+        if t >= 200:  # after the drones have moved out to their stand-off
+            calm.append(info["response"] == 0)
+            dist.append(np.linalg.norm(sim.drones.pos - sim.animals.pos[:, :1], axis=-1))
+    assert not ended.any()
+    assert np.mean(calm) > 0.97
+    assert 120.0 < np.mean(dist) < 170.0  # about 0.7 of the 200 m range (the single drone: 100 m)

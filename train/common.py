@@ -44,7 +44,7 @@ import pandas as pd
 import torch
 from tqdm import tqdm
 
-from wildsim import animals, baselines, cli, evaluation, files
+from wildsim import animals, baselines, cli, evaluation, files, report
 from wildsim.config import PRESETS, ConfigError, EnvConfig, parse_overrides, resolve, to_dict
 from wildsim.train.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from wildsim.train.policy import batched
@@ -626,7 +626,7 @@ class Run:
                    "best_eval_total_reward": self.best,
                    "baseline_eval_total_reward": self._baseline,
                    "passed_baseline_at_s": self.passed_baseline_at(),
-                   "invocation": self.invocation()}
+                   "invocation": self.invocation(), "machine": report.machine()}
         files.write_text(self.dir / "summary.json", json.dumps(summary, indent=2) + "\n")
         base = "" if self._baseline is None else f" (baseline on the same episodes {self._baseline:.3f})"
         print(f"{self.algo}: {self.step:,} steps in {self.elapsed:.0f} s ({summary['env_steps_per_s']:,.0f} "

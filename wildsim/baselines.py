@@ -6,10 +6,13 @@ zone ``sz(x) = x (1 - exp(-(|x| / 0.01)^2))``; direction ``(forward, 0, up)``, s
 ``a_v = 2 clip(|(forward, up)|, 0, 1) - 1``. Target not visible: search by holding 0.3 x 150 = 45 m
 altitude (the up command is the altitude error times ``k_u``), forward 0, yaw command 0.25.
 
-Fleets (``fleet_act``; ``policy(cfg)`` picks it for any fleet size, and with one drone it is ``act``): each drone
-keeps that controller on its own target and adds a lateral camera-frame command that circles the target to the
-drone's own stand-off bearing (the drones sharing a target spread evenly around it, in their circular order:
-``stand_off_bearing_error``) and a repulsion from every other drone within the drone-drone proximity radius.
+Fleets (``fleet_act``; ``policy(cfg)`` picks it for any fleet size): each drone keeps that controller on its own
+target, at a stand-off that the drones sharing the target choose together (``team_stand_off``: the nearest common
+fraction of their view ranges at which their aggregated disturbance stays within a budget below the avoid threshold,
+and never nearer than ``ratio``), and adds a lateral camera-frame command that circles the target to the drone's own
+stand-off bearing (the drones sharing a target spread evenly around it, in their circular order:
+``stand_off_bearing_error``) and a repulsion from every other drone within the drone-drone proximity radius. Where
+the budget asks for no more than ``ratio`` (one paper-single drone: always), the actions are ``act``'s, bit for bit.
 
 The 189-point grid search over (ratio, k_f, k_u, k_y) is ``python -m wildsim.baselines --help``.
 """
@@ -25,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from wildsim import cli, files
+from wildsim.config import DisturbanceConfig
 from wildsim.sim import ANIMAL_FEATURES, ObsLayout
 
 
@@ -116,26 +120,93 @@ def _compose(fwd: np.ndarray, lat: np.ndarray, up: np.ndarray, yaw: np.ndarray) 
 
 @dataclass(frozen=True)
 class FleetParams:
-    """The fleet baseline's extra gains (``fleet_act``); the single-drone gains stay in ``BaselineParams``."""
+    """The fleet baseline's extra gains and its stand-off rule (``fleet_act``); the single-drone gains stay in
+    ``BaselineParams``."""
 
     # Lateral command per rad of stand-off bearing error (full speed beyond 14 deg). A proportional command lags
     # an animal crossing at speed V by V / (k_lateral v_max) rad per drone: 4 deg at 6 m/s with a 20 m/s D2.
     k_lateral: float = 4.0
     k_repel: float = 1.0  # repulsion command at zero distance from another drone, falling linearly to 0 at ...
-    repel_radius: float = 60.0  # m, ... this distance (paper-multi's drone-drone proximity radius)
+    repel_radius: float | None = None  # m, ... this distance (None: the env's ``reward.prox_drone_radius``, 60 m)
     min_xy: float = 5.0  # m, a drone this close horizontally to the animal has no bearing around it
+    # The drones sharing a target stand off far enough that their aggregated worst-case disturbance
+    # (``team_stand_off``) is at most this fraction of the avoid threshold: a margin for what the worst case leaves
+    # out (a drone closing in on the animal while it holds its stand-off, g_head).
+    disturbance_budget: float = 0.6
+    max_ratio: float = 0.85  # the farthest stand-off, as a fraction of a drone's view range (the target stays in view)
+
+    def validate(self) -> FleetParams:
+        if self.repel_radius is not None and not self.repel_radius > 0.0:
+            raise ValueError(f"FleetParams.repel_radius must be > 0, got {self.repel_radius}")
+        if not 0.0 < self.disturbance_budget <= 1.0:
+            raise ValueError(f"FleetParams.disturbance_budget must be in (0, 1], got {self.disturbance_budget}")
+        if not 0.0 < self.max_ratio <= 1.0:
+            raise ValueError(f"FleetParams.max_ratio must be in (0, 1], got {self.max_ratio}")
+        return self
 
 
 @dataclass(frozen=True)
 class FleetScales:
-    """The env constants the observation is normalised by, needed to read it back in metres."""
+    """The env constants the baseline reads the observation back with (in metres) and plans its stand-off by."""
 
     max_range: float  # m, the fleet's largest view range (the observation's ``range`` is range / this)
     other_scale: float  # m, ``observation.other_drone_scale`` (other drones' relative positions are / this)
+    type_ranges: tuple[float, ...] = ()  # m, the view range of each drone type of the fleet ...
+    type_multipliers: tuple[float, ...] = ()  # ... and its disturbance multiplier (a drone's type: by its range)
+    tau_avoid: float = 0.5  # the animal avoids above this disturbance (``response.tau_avoid``)
+    disturbance: DisturbanceConfig = DisturbanceConfig()
 
     @staticmethod
     def of(cfg) -> FleetScales:
-        return FleetScales(max(t.view_range for t in cfg.drones), cfg.observation.other_drone_scale)
+        types = {t.view_range: t.multiplier for t in cfg.drones}
+        if len(types) != len({(t.view_range, t.multiplier) for t in cfg.drones}):
+            raise ValueError("the fleet baseline tells drone types apart by their view range; these types share one "
+                             "with different multipliers: "
+                             + ", ".join(f"{t.name} {t.view_range:g} m x{t.multiplier:g}" for t in cfg.drones))
+        return FleetScales(max(t.view_range for t in cfg.drones), cfg.observation.other_drone_scale,
+                           tuple(types), tuple(types.values()), cfg.response.tau_avoid, cfg.disturbance)
+
+    def multipliers(self, view_range: np.ndarray) -> np.ndarray:
+        """(...) the disturbance multiplier of the drone type with the nearest view range to (...) ``view_range``, m."""
+        ranges = np.asarray(self.type_ranges)
+        nearest = np.argmin(np.abs(view_range[..., None] - ranges), axis=-1)
+        return np.asarray(self.type_multipliers)[nearest]
+
+
+def team_stand_off(target: np.ndarray, n_animals: int, view_range: np.ndarray, pitch: np.ndarray,
+                   multiplier: np.ndarray, budget: float, cfg: DisturbanceConfig, max_ratio: float,
+                   iterations: int = 24) -> np.ndarray:
+    """(..., D) for each drone, the nearest common fraction ``rho`` of their view ranges at which the drones sharing
+    its target disturb that animal by at most ``budget`` together, in the worst case of the disturbance model;
+    ``max_ratio`` where no fraction up to it does.
+
+    Drone j of a team stands at ``rho * view_range[j]`` along its camera's centre line (elevation ``pitch[j]``:
+    the baseline centres its target), hovering (no approach term), on the animal's axis (the axis term at its
+    largest); the team's disturbance is the paper's aggregation ``1 - prod(1 - delta_j)``, which falls as ``rho``
+    grows, so each animal's ``rho`` is found by bisection (``iterations`` halvings of ``[0, max_ratio]``).
+
+    Args:
+      target: (..., D) int, each drone's target animal, in ``[0, n_animals)``.
+      view_range: (..., D) m. pitch: (..., D) rad, the camera's depression below the horizontal.
+      multiplier: (..., D) each drone's disturbance multiplier. budget: the team's disturbance, in [0, 1].
+    """
+    from wildsim import disturbance
+
+    team = target[..., None, :] == np.arange(n_animals)[:, None]  # (..., A, D) drone d is on animal a's team
+    lo = np.zeros(team.shape[:-1])  # (..., A)
+    hi = np.full(team.shape[:-1], float(max_ratio))
+    centre = np.stack([np.cos(pitch), np.zeros_like(pitch), np.sin(pitch)], -1)  # (..., D, 3) animal -> drone, unit
+    still = np.zeros_like(centre)
+    heading = np.broadcast_to(np.array([1.0, 0.0, 0.0]), centre.shape)  # along rel_xy: the axis term at its largest
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)  # (..., A) each animal's trial fraction
+        at = np.take_along_axis(mid, target, axis=-1)  # (..., D) each drone's, its target's
+        delta = disturbance.pairwise((at * view_range)[..., None] * centre, still, heading, cfg, multiplier)
+        total = 1.0 - np.prod(np.where(team, 1.0 - delta[..., None, :], 1.0), axis=-1)  # (..., A)
+        ok = total <= budget
+        hi = np.where(ok, mid, hi)
+        lo = np.where(ok, lo, mid)
+    return np.take_along_axis(hi, target, axis=-1)
 
 
 def camera_axes_from_view(view: np.ndarray) -> np.ndarray:
@@ -201,8 +272,8 @@ def fleet_offsets(obs: np.ndarray, layout: ObsLayout, scales: FleetScales, axes:
 
 
 def fleet_act(obs: np.ndarray, layout: ObsLayout, scales: FleetScales,
-              params: BaselineParams | dict[str, np.ndarray] = BaselineParams(), fleet: FleetParams = FleetParams()
-              ) -> np.ndarray:
+              params: BaselineParams | dict[str, np.ndarray] = BaselineParams(), fleet: FleetParams = FleetParams(),
+              memo: dict | None = None) -> np.ndarray:
     """Fleet baseline actions for a batch: the single-drone stand-off controller (``act``) on each drone's own
     target, plus a lateral command that circles the target to the drone's own stand-off bearing
     (``stand_off_bearing_error``) and a repulsion from other drones within ``fleet.repel_radius``.
@@ -214,22 +285,36 @@ def fleet_act(obs: np.ndarray, layout: ObsLayout, scales: FleetScales,
 
     Args:
       obs: (E, D, obs) observations. layout: their layout. scales: the env's normalising constants.
-      params: the single-drone gains. fleet: the lateral and repulsion gains.
+      params: the single-drone gains. fleet: the lateral and repulsion gains and the stand-off rule.
+      memo: a dict kept between calls (``policy`` keeps one), where the last stand-off is remembered with what it
+        was computed from: the teams, ranges and camera pitches rarely change from one step to the next.
     Returns:
       (E, D, 5) actions in [-1, 1].
     """
     obs = np.asarray(obs, dtype=np.float64)
-    fwd, up, yaw, tgt = _stand_off(obs, layout, _as_dict(params))
     e, d = obs.shape[:2]
+    lay = ObsLayout
+    target = np.argmax(layout.animal_blocks(obs)[..., lay.IS_TARGET], axis=-1)  # (E, D)
+    p = _as_dict(params)
+    view_range = obs[..., layout.index("range")] * scales.max_range  # (E, D) m
+    pitch = np.arcsin(np.clip(-obs[..., lay.VIEW][..., 2], 0.0, 1.0))  # (E, D) rad below the horizontal
+    key = (target.tobytes(), view_range.tobytes(), pitch.tobytes())
+    if memo is not None and memo.get("key") == key:
+        rho = memo["rho"]
+    else:
+        rho = team_stand_off(target, layout.n_animals, view_range, pitch, scales.multipliers(view_range),
+                             fleet.disturbance_budget * scales.tau_avoid, scales.disturbance, fleet.max_ratio)
+        if memo is not None:
+            memo.update(key=key, rho=rho)
+    p = p | {"ratio": np.maximum(p["ratio"], rho)}  # where the budget asks for less: the ratio itself, bit for bit
+    fwd, up, yaw, tgt = _stand_off(obs, layout, p)
     if d == 1:
         return _compose(fwd, np.zeros_like(fwd), up, yaw)
-    lay = ObsLayout
     axes = camera_axes_from_view(obs[..., lay.VIEW])  # (E, D, 3, 3)
     r, pos = fleet_offsets(obs, layout, scales, axes)
     q = (pos - r[:, :, None, :])[..., :2]  # (E, D, D, 2) [i, j]: drone i's target -> drone j, horizontal, m
     qn = np.linalg.norm(q, axis=-1)
     bearing = np.arctan2(q[..., 1], q[..., 0])  # (E, D, D) rad
-    target = np.argmax(layout.animal_blocks(obs)[..., lay.IS_TARGET], axis=-1)  # (E, D)
     has = qn > fleet.min_xy
     own = np.diagonal(has, axis1=1, axis2=2) & (tgt[..., lay.VISIBLE] > 0.5)  # (E, D) sees its target, has a bearing
     share = (target[:, :, None] == target[:, None, :]) & has & own[..., None]
@@ -246,14 +331,19 @@ def fleet_act(obs: np.ndarray, layout: ObsLayout, scales: FleetScales,
     return _compose(fwd + move[..., 0], move[..., 1], up + move[..., 2], yaw)
 
 
-def policy(cfg, params: BaselineParams = BaselineParams(), fleet: FleetParams | None = None):
+def policy(cfg, params: BaselineParams = BaselineParams(), fleet: FleetParams | dict | None = None):
     """The baseline as a batched policy ``obs (E, D, obs) -> (E, D, 5)`` for an env of config ``cfg``:
-    ``fleet_act`` (``act`` with one drone); by default it repels within the env's drone-drone proximity radius
+    ``fleet_act`` (its actions are ``act``'s for a drone whose stand-off the budget does not move); ``fleet``: its
+    ``FleetParams`` (or their fields as a dict), by default repelling within the env's drone-drone proximity radius
     ``reward.prox_drone_radius``."""
     layout = ObsLayout(cfg.n_drones, cfg.n_animals)
     scales = FleetScales.of(cfg)
-    fleet = FleetParams(repel_radius=cfg.reward.prox_drone_radius) if fleet is None else fleet
-    return lambda obs: fleet_act(obs, layout, scales, params, fleet)
+    fleet = FleetParams(**fleet) if isinstance(fleet, dict) else (fleet or FleetParams())
+    if fleet.repel_radius is None:
+        fleet = dataclasses.replace(fleet, repel_radius=cfg.reward.prox_drone_radius)
+    fleet = fleet.validate()
+    memo: dict = {}
+    return lambda obs: fleet_act(obs, layout, scales, params, fleet, memo)
 
 
 def grid_search(cfg, episodes: int = 10, first_seed: int = 42, points: list[BaselineParams] | None = None,

@@ -142,7 +142,9 @@ def fit(params: dict, inputs: dict) -> dict:
 
 def evaluate(params: dict, inputs: dict) -> dict:
     """``params``: ``policy`` ("baseline" or the name of the training cell among the inputs), ``label``,
-    ``preset``, ``behaviour``, ``overrides`` (dotted config keys), ``episodes``, ``first_seed``."""
+    ``preset``, ``behaviour``, ``overrides`` (dotted config keys), ``episodes``, ``first_seed``; the fleet
+    experiments' baseline cells also ``fleet``, the baseline's ``FleetParams`` fields (so that a change of the fleet
+    baseline's rule is a change of those cells' ids)."""
     from wildsim import evaluation
     from wildsim.eval.evaluate import endings, run_policy
 
@@ -156,7 +158,8 @@ def evaluate(params: dict, inputs: dict) -> dict:
             policy = str(run)
         positions: list[pd.DataFrame] = []
         df, _ = run_policy(policy, params["preset"], [params["behaviour"]], params["episodes"], params["first_seed"],
-                           dict(params["overrides"]), quiet=True, label=params["label"], positions=positions)
+                           dict(params["overrides"]), quiet=True, label=params["label"], positions=positions,
+                           fleet=params.get("fleet"))
     summary = evaluation.summarise(df)
     data = {"mean": _plain(summary["mean"].to_dict()), "std": _plain(summary["std"].to_dict()),
             "endings": endings(df), "episodes": int(len(df))}

@@ -23,11 +23,13 @@ one-drone row is the same cell in Tables 3, 4 and 5's single rows.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from wildsim import baselines
 from wildsim import config as wcfg
 from wildsim.eval.sweep import Cell
 
@@ -175,7 +177,8 @@ def fleet(budget: Budget, drones: str, n_animals: int) -> list[Cell]:
     """MAPPO (trained per seed) and the fleet baseline on one fleet, spawned spread."""
     sets = [f"drones={drones}", f"n_animals={n_animals}", "world.drone_spawn=spread"]
     key = team_key(drones, n_animals)
-    cells = [eval_cell(f"fleet/eval/baseline/{key}", budget, "baseline", "baseline", "paper-multi", "crw", sets)]
+    base = eval_cell(f"fleet/eval/baseline/{key}", budget, "baseline", "baseline", "paper-multi", "crw", sets)
+    cells = [dataclasses.replace(base, params=base.params | {"fleet": dataclasses.asdict(baselines.FleetParams())})]
     for s in budget.fleet_seeds:
         t = f"fleet/train/mappo/{key}/s{s}"
         cells.append(train_cell(t, budget, "mappo", "paper-multi", "crw", s, sets))
@@ -374,8 +377,12 @@ def plan(budget: str, experiments: tuple[str, ...] = EXPERIMENTS, data: list[Dat
         else:
             prefix = "synthetic/train/" if data else "synthetic/train/ppo/crw/"
             cells += [c for c in syn if c.name.startswith(prefix)]
-    for drones, n in fleet_configs(b, experiments):
-        cells += fleet(b, drones, n)
+    # The fleets seed by seed (every fleet's baseline, then every fleet's first seed, ...): the pool runs cells in
+    # plan order, so a sweep cut short has covered every fleet once before it repeats any.
+    fleets = [fleet(b, drones, n) for drones, n in fleet_configs(b, experiments)]
+    cells += [c for group in fleets for c in group if c.params.get("policy") == "baseline"]
+    for s in b.fleet_seeds:
+        cells += [c for group in fleets for c in group if c.name.endswith(f"/s{s}")]
     if "pareto" in experiments:
         cells += pareto(b, {c.name for c in cells})
     if "maps" in experiments:
