@@ -107,7 +107,7 @@ def run_config(path: str) -> dict | None:
     try:
         return read_run_config(folder)
     except ConfigError as e:
-        raise SystemExit(f"--policy: {e}") from e
+        raise cli.UserError(f"--policy: {e}") from e
 
 
 def load_policy(name: str, cfg: EnvConfig, params_file: str | None = None, fleet: dict | None = None):
@@ -122,13 +122,13 @@ def load_policy(name: str, cfg: EnvConfig, params_file: str | None = None, fleet
         try:
             policy = load(name, cfg)
         except CheckpointError as e:
-            raise SystemExit(f"--policy: {e}") from e
+            raise cli.UserError(f"--policy: {e}") from e
         saved, recorded = run_config(name), policy.checkpoint.get("run", {}).get("config_sha256")
         if saved is not None and recorded is not None and saved["sha256"] != recorded:
-            raise SystemExit(f"--policy: {policy.checkpoint['path']} was trained under another config.json than the "
+            raise cli.UserError(f"--policy: {policy.checkpoint['path']} was trained under another config.json than the "
                              f"one beside it (sha256 {recorded[:12]}.. vs {saved['sha256'][:12]}..)")
         return policy
-    raise SystemExit(f"--policy {name!r}: not 'baseline' and no such run folder or checkpoint file")
+    raise cli.UserError(f"--policy {name!r}: not 'baseline' and no such run folder or checkpoint file")
 
 
 def trained_env(policies: list[str], preset: str | None, overrides: dict) -> tuple[str, dict]:
@@ -168,7 +168,7 @@ def animals_flag(animals_spec: str | None, behaviour: str | None, policies: list
     if animals_spec is None:
         return behaviour or "crw", {}
     if behaviour is not None:
-        raise SystemExit(f"--behaviour {behaviour} and --animals {animals_spec} both choose the animals; give one")
+        raise cli.UserError(f"--behaviour {behaviour} and --animals {animals_spec} both choose the animals; give one")
     try:
         overrides, _ = check_animals(animals_spec)
     except ValueError as e:
@@ -311,7 +311,7 @@ def compare(specs: list[str], preset: str, behaviours: list[str], episodes: int,
     for spec in specs:
         label, path = split_label(spec)
         if label in labels:
-            raise SystemExit(f"--compare: two policies labelled {label!r}; name them with label=path")
+            raise cli.UserError(f"--compare: two policies labelled {label!r}; name them with label=path")
         labels.append(label)
         frames.append(run_policy(path, preset, behaviours, episodes, first_seed, overrides, params_file, quiet,
                                  label)[0])

@@ -375,7 +375,7 @@ def main(argv: list[str] | None = None) -> dict:
     try:
         overrides = parse_overrides(args.set)
         if "fidelity" in overrides:
-            raise SystemExit("--set fidelity=...: the tool runs both fidelities")
+            raise cli.UserError("--set fidelity=...: the tool runs both fidelities")
         preset, overrides = trained_env([args.policy], args.preset, overrides)
         overrides.pop("fidelity", None)  # a run trained in either fidelity is compared in both
         overrides.pop("n_threads", None)  # --threads decides

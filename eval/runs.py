@@ -15,6 +15,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from wildsim import cli
+
 
 def flags(args: dict[str, Any]) -> list[str]:
     """Command-line flags of learner arguments: ``{"num_envs": 4, "set": ["a=1"]}`` -> ``--num-envs 4 --set a=1``
@@ -54,11 +56,11 @@ def train_run(algo: str, run: Path, steps: int, args: dict[str, Any]) -> dict:
     summary_file = run / "summary.json"
     if run.exists():
         if not (run / "config.json").is_file():
-            raise SystemExit(f"{run}: exists without config.json; remove it to retrain")
+            raise cli.UserError(f"{run}: exists without config.json; remove it to retrain")
         saved = read_run_config(run)
         diff = mismatch(saved["args"], args) + ([] if saved["algo"] == algo else ["algo"])
         if diff:
-            raise SystemExit(f"{run}: trained with other settings ({', '.join(diff)}: "
+            raise cli.UserError(f"{run}: trained with other settings ({', '.join(diff)}: "
                              + ", ".join(f"{k}={saved['args'].get(k, saved['algo'])!r}" for k in diff)
                              + "); remove it, or choose another runs folder")
         if summary_file.is_file() and json.loads(summary_file.read_text())["steps"] >= steps:

@@ -216,7 +216,8 @@ class LocalEngine:
     def __init__(self, workers: int | None = None):
         self.workers = workers or os.cpu_count() or 1
         self.slots = self.workers
-        self.pool = cf.ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"))
+        self.pool = cf.ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"),
+                                           initializer=die_with_parent, initargs=(os.getpid(),))
 
     def submit(self, fn: str, params: dict, inputs: dict, key: str):
         return self.pool.submit(execute, fn, params, inputs)
@@ -281,6 +282,22 @@ class DaskEngine:
             self.cluster.close()
 
 
+def die_with_parent(parent: int) -> None:
+    """A pool worker's first act: ask Linux to kill it when its parent (the sweep) dies, however it dies (``kill
+    -9`` included: the pool's own clean-up never runs then, and its workers would wait on their pipe forever); and
+    exit now if the parent is already gone. Elsewhere than on Linux only the second."""
+    import ctypes
+    import signal
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent:
+        os._exit(1)
+
+
 def make_engine(scheduler: str | None, workers: int | None = None):
     """``None``/``"local"``: the process pool; ``"dask-local"``: a local dask cluster; ``tcp://...``: a cluster."""
     if scheduler in (None, "local"):
@@ -311,11 +328,53 @@ def run(cells: list[Cell], out: Path, engine, progress: Callable[[int, int, str]
     """Run every cell not yet done (dependencies first, as many at once as the engine takes: ``engine.slots``, None
     for no limit; the ready cell earliest in the plan first); the outcome.
 
-    ``progress(done, total, name)`` is called as each cell finishes (skipped ones count at the start).
+    ``progress(done, total, name)`` is called as each cell finishes (skipped ones count at the start). The output
+    folder is locked for the sweep (``lock_output``): a second sweep into it is refused, naming the first.
     """
     cells = order(cells)
     ids = cell_ids(cells)
     store = Store(out)
+    lock_output(Path(out))
+    try:
+        return _run(cells, ids, store, engine, progress)
+    finally:
+        release_output(Path(out))
+
+
+_HELD: dict[Path, list[int]] = {}  # output folder -> [lock file descriptor, holds] of this process
+
+
+def lock_output(out: Path) -> int:
+    """An exclusive lock on ``out/.sweep.lock`` for this process (released when it ends, however it ends, or after
+    as many ``release_output`` as calls); a ``SweepError`` naming the holder while another process writes into
+    ``out``. A process may take it again (a tool locks its output before it starts, then runs the sweep)."""
+    out.mkdir(parents=True, exist_ok=True)
+    key = out.resolve()
+    if key in _HELD:
+        _HELD[key][1] += 1
+        return _HELD[key][0]
+    path = out / ".sweep.lock"
+    fd, holder = files.take_lock(path)
+    if fd is None:
+        raise SweepError(f"{out} is being written by another sweep ({holder}; lock {path}): wait for it to finish, "
+                         "stop it, or choose another --out")
+    _HELD[key] = [fd, 1]
+    return fd
+
+
+def release_output(out: Path) -> None:
+    """Give back one hold of ``lock_output(out)``; the last one unlocks the folder."""
+    held = _HELD.get(out.resolve())
+    if held is None:
+        return
+    held[1] -= 1
+    if held[1] == 0:
+        del _HELD[out.resolve()]
+        os.close(held[0])
+
+
+def _run(cells: list[Cell], ids: dict[str, str], store: Store, engine,
+         progress: Callable[[int, int, str], None] | None) -> Outcome:
     res = Outcome()
     finished: set[str] = set()
     for c in cells:

@@ -77,7 +77,7 @@ def main(argv: list[str] | None = None) -> None:
     algos = args.algos.split(",")
     for a in algos:
         if a not in LEARNERS:
-            raise SystemExit(f"--algos: unknown algorithm {a!r}; choose from {LEARNERS}")
+            raise cli.UserError(f"--algos: unknown algorithm {a!r}; choose from {LEARNERS}")
     behaviours = args.behaviour
     try:
         overrides = parse_overrides(args.set)

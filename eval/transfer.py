@@ -85,22 +85,22 @@ def fitted_preset(spec: str, data_info: dict) -> tuple[str, dict]:
     if not path.is_file() and (SPECIES_DIR / f"{spec}.json").is_file():
         path = SPECIES_DIR / f"{spec}.json"
     if not path.is_file():
-        raise SystemExit(f"--fitted {spec}: no such preset file or fitted preset in {SPECIES_DIR}")
+        raise cli.UserError(f"--fitted {spec}: no such preset file or fitted preset in {SPECIES_DIR}")
     try:
         preset = json.loads(path.read_text())
         fit = preset["fit"]
         sha, split, best = fit["source_sha256"], fit["split"], fit["best"]
     except (ValueError, KeyError, TypeError) as e:
-        raise SystemExit(f"--fitted {spec}: not a fitted preset (python -m wildsim.data.fit writes one): "
+        raise cli.UserError(f"--fitted {spec}: not a fitted preset (python -m wildsim.data.fit writes one): "
                          f"{type(e).__name__} {e}") from e
     if sha != data_info["source_sha256"]:
-        raise SystemExit(f"--fitted {spec}: fitted on another file ({fit.get('source')}, SHA-256 {sha[:12]}..) than "
+        raise cli.UserError(f"--fitted {spec}: fitted on another file ({fit.get('source')}, SHA-256 {sha[:12]}..) than "
                          f"--data {data_info['folder']} was ingested from ({data_info['source_sha256'][:12]}..)")
     if split != "train":
-        raise SystemExit(f"--fitted {spec}: fitted on the {split!r} split, which holds test individuals; fit the "
+        raise cli.UserError(f"--fitted {spec}: fitted on the {split!r} split, which holds test individuals; fit the "
                          f"train split (python -m wildsim.data.fit {data_info['folder']} --split train)")
     if best not in animals.synthetic():
-        raise SystemExit(f"--fitted {spec}: its best model {best!r} is not a registered synthetic model")
+        raise cli.UserError(f"--fitted {spec}: its best model {best!r} is not a registered synthetic model")
     return spec if path == Path(spec) else path.stem, preset
 
 

@@ -107,7 +107,7 @@ def render_video(cfg, policy, out: str | Path, seed: int = 42, steps: int | None
 def main(argv: list[str] | None = None) -> Path:
     args = parse_args(argv)
     if Path(args.out).suffix.lower() != ".mp4":
-        raise SystemExit(f"eval.video: --out {args.out}: must end in .mp4")
+        raise cli.UserError(f"eval.video: --out {args.out}: must end in .mp4")
     behaviour, replay = animals_flag(args.animals, args.behaviour, [args.policy])
     try:
         preset, overrides = trained_env([args.policy], args.preset, parse_overrides(args.set) | replay)

@@ -51,11 +51,11 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as e:
         raise cli.UserError(f"config error: {e}") from e
     if not 0 <= args.drone < cfg.n_drones:
-        raise SystemExit(f"--drone {args.drone}: the fleet has {cfg.n_drones} drone(s)")
+        raise cli.UserError(f"--drone {args.drone}: the fleet has {cfg.n_drones} drone(s)")
     try:
         launch = viewer.launcher()  # before building anything: a missing display is told at once
     except viewer.NoDisplayError as e:
-        raise SystemExit(f"eval.view: {e}") from None
+        raise cli.UserError(f"eval.view: {e}") from None
     live = viewer.LiveEpisode(cfg, load_policy(args.policy, cfg), seed=episode_seed(args.seed, args.episode))
     viewer.run(live, args.speed, args.camera, args.drone, args.steps, launch=launch)
     return 0

@@ -26,3 +26,11 @@ def boom(params: dict, inputs: dict) -> dict:
 def pid(params: dict, inputs: dict) -> dict:
     time.sleep(params.get("sleep", 0.0))
     return {"data": {"x": params["x"]}, "files": {"pid.txt": str(os.getpid()).encode()}}
+
+
+def announce_and_wait(params: dict, inputs: dict) -> dict:
+    """Write this worker's pid to ``params['pid_file']``, then sleep ``params['sleep']`` s."""
+    with open(params["pid_file"], "w") as f:
+        f.write(str(os.getpid()))
+    time.sleep(params["sleep"])
+    return {"data": {}}

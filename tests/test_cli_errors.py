@@ -117,3 +117,21 @@ def test_a_tool_run_as_a_program_prints_no_traceback(tmp_path):
                          capture_output=True, text=True, cwd=Path(__file__).resolve().parents[1])
     assert out.returncode != 0 and "Traceback" not in out.stderr
     assert "bad.pt: not a readable checkpoint" in out.stderr
+
+
+@pytest.mark.parametrize("module, argv, message", [
+    ("wildsim.eval.evaluate", ["--policy", "no/such/run", "--episodes", "1"], "--policy 'no/such/run': not 'baseline'"),
+    ("wildsim.eval.paper", ["--budget", "smoke", "--workers", "0"], "--workers: must be >= 1"),
+    ("wildsim.eval.paper", ["--budget", "smoke", "--only", "nothing/like/this"], "--only 'nothing/like/this'"),
+    ("wildsim.data.ingest", ["no-such-file.csv", "--out", "{tmp}/x"], "no-such-file.csv"),
+    ("wildsim.eval.evaluate", ["--episodes", "1", "--set", "n_threads=20000"], "n_threads: must be in 0..1024"),
+])
+def test_user_errors_of_every_kind_exit_2_in_one_line(tmp_path, module, argv, message):
+    # The documented contract (docs/cli.md): a user's or the environment's error is one line and exit status 2;
+    # these exited 1 before (a plain SystemExit with a message).
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
+    out = subprocess.run([sys.executable, "-m", module, *argv, "--out", str(tmp_path / "o")] if "--out" not in argv
+                         else [sys.executable, "-m", module, *argv], capture_output=True, text=True, timeout=120)
+    err = out.stderr.strip().splitlines()
+    assert out.returncode == 2, out.stderr
+    assert len(err) == 1 and message in err[0] and "Traceback" not in out.stderr

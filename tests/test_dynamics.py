@@ -264,7 +264,10 @@ def test_the_automatic_thread_count_uses_every_cpu_for_large_batches_and_changes
 
     cpus = len(os.sched_getaffinity(0))
     assert mujoco_threads(None, AUTO_THREADS_MIN_SIMS) == cpus and mujoco_threads(None, 64) == 1
-    assert mujoco_threads(1, 1024) == 1 and mujoco_threads(0, 4) == 0 and mujoco_threads(3, 4) == 3
+    assert mujoco_threads(1, 1024) == 1 and mujoco_threads(0, 4) == 0 and mujoco_threads(3, 4) == min(3, cpus)
+    assert mujoco_threads(20_000, 4) == cpus  # no more threads than CPUs, whatever a saved config asks
+    with pytest.raises(ConfigError, match=r"n_threads: must be in 0\.\.1024"):
+        resolve("paper-single", n_threads=20_000)
     assert resolve("paper-single").n_threads is None  # the default: automatic
     n = AUTO_THREADS_MIN_SIMS
     acts = np.random.default_rng(5).uniform(-1, 1, (12, n, 1, 5))

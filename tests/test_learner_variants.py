@@ -21,7 +21,7 @@ from wildsim.config import ConfigError, resolve
 from wildsim.eval import table2
 from wildsim.sim import ObsLayout
 from wildsim.train import common, dqn, mappo, ppo, sac, squashed, toy
-from wildsim.train.checkpoint import save_checkpoint
+from wildsim.train.checkpoint import load_checkpoint, save_checkpoint
 from wildsim.train.policy import CheckpointError, load, mlp, policy_section, read_checkpoint
 
 torch.set_num_threads(1)
@@ -290,12 +290,18 @@ def _ppo_args(runs, **kw) -> ppo.Args:
 
 
 def _make_old(run, keys):
-    """Rewrite ``run``'s config.json as a run from before ``keys`` existed (with a matching digest)."""
+    """Rewrite ``run``'s config.json as a run from before ``keys`` existed (with a matching digest), and its
+    checkpoints' record of that digest, as such a run's would be."""
     doc = json.loads((run / "config.json").read_text())
     for k in keys:
         del doc["args"][k]
     doc["sha256"] = common.config_digest(doc)
     (run / "config.json").write_text(json.dumps(doc, indent=2) + "\n")
+    for name in ("last.pt", "best.pt"):
+        if (run / name).is_file():
+            ckpt = load_checkpoint(run / name)
+            ckpt["run"]["config_sha256"] = doc["sha256"]
+            save_checkpoint(ckpt, run / name)
 
 
 def test_a_ppo_run_records_its_distribution_and_saves_a_squashed_policy(tmp_path):

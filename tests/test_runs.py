@@ -214,3 +214,34 @@ def test_one_bar_over_training_runs_reaches_the_sum_of_their_budgets(tmp_path, c
     bars = re.findall(r"runs: +\d+%\|[^|]*\| *(\d+)/(\d+)", capsys.readouterr().err)
     assert bars[-1] == ("300", "300")  # a run past its budget counts its budget: the bar ends at its total
     assert all(int(n) <= int(t) for n, t in bars)
+
+
+def test_resume_refuses_a_config_replaced_and_re_hashed(tmp_path):
+    # An edited config.json (another learning rate) with its digest recomputed passes its own check, but the
+    # checkpoint recorded the digest of the config it was trained under: --resume refuses it, naming the file.
+    run = sac.train(_args(tmp_path), task=toy.ToyReach)
+    doc = json.loads((run / "config.json").read_text())
+    doc["args"]["lr"] = 0.01
+    doc["sha256"] = common.config_digest(doc)
+    (run / "config.json").write_text(json.dumps(doc, indent=2) + "\n")
+    before = (run / "last.pt").read_bytes()
+    with pytest.raises(ConfigError, match=r"config\.json is not the config .*last\.pt was trained under"):
+        sac.train(sac.Args(resume=run, total_steps=1200, progress=False), task=toy.ToyReach)
+    assert (run / "last.pt").read_bytes() == before  # nothing lost
+
+
+def test_a_real_failed_checkpoint_write_is_one_line_and_exit_2(tmp_path):
+    # No monkeypatching: the process may write no file beyond 64 KB (RLIMIT_FSIZE, as a full disk would stop it;
+    # SIGXFSZ ignored so the write fails with EFBIG), so torch's own zip writer fails on the first checkpoint.
+    code = ("import resource, signal, sys; signal.signal(signal.SIGXFSZ, signal.SIG_IGN); "
+            "resource.setrlimit(resource.RLIMIT_FSIZE, (65536, 65536)); from wildsim import cli; "
+            "from wildsim.train import sac; cli.run(sac.main, sys.argv[1:])")
+    out = subprocess.run([sys.executable, "-c", code, "--total-steps", "64", "--learning-starts", "32", "--num-envs",
+                          "4", "--eval-every", "64", "--eval-episodes", "1", "--set", "world.max_steps=16",
+                          "--out", str(tmp_path / "run"), "--no-progress"], capture_output=True, text=True,
+                         cwd=os.getcwd(), timeout=300)
+    assert out.returncode == 2, out.stderr
+    err = out.stderr.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("I/O error: ") and "writing the checkpoint failed" in err[0]
+    assert "internal error" not in out.stderr
+    assert not any(p.name.startswith(".") and ".tmp-" in p.name for p in (tmp_path / "run").iterdir())

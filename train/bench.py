@@ -62,7 +62,7 @@ def versus(algo: str, steps: int, ref: str, repeats: int, sets: list[str], out: 
                               capture_output=True, text=True)
     if resolved.returncode:
         why = resolved.stderr.strip() or "not a git checkout"
-        raise SystemExit(f"--vs-ref {ref!r}: not a revision of {root} ({why})")
+        raise cli.UserError(f"--vs-ref {ref!r}: not a revision of {root} ({why})")
     result = {"benchmark": "train.bench --vs-ref", "algo": algo, "steps": steps, "set": list(sets),
               "new": {"revision": head.stdout.strip(), "dirty": _dirty(root), "runs": []},
               "old": {"revision": resolved.stdout.strip(), "runs": []},
@@ -131,7 +131,7 @@ def parse_budgets(items: list[str], defaults: dict[str, int] = BUDGETS, option: 
     for it in items:
         algo, eq, steps = it.partition("=")
         if algo not in defaults or not (steps.isdigit() or (only and not eq)):
-            raise SystemExit(f"{option} {it!r}: expected ALGO=STEPS with ALGO in {sorted(defaults)}")
+            raise cli.UserError(f"{option} {it!r}: expected ALGO=STEPS with ALGO in {sorted(defaults)}")
         budgets[algo] = int(steps) if eq else defaults[algo]
     return budgets
 

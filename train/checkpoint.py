@@ -119,13 +119,19 @@ def digest(tree) -> str:
 
 
 def save_checkpoint(tree: dict, path: str | Path) -> None:
-    """Write ``tree`` (plain types, tensors and numpy arrays) atomically to ``path`` with its digest."""
+    """Write ``tree`` (plain types, tensors and numpy arrays) atomically to ``path`` with its digest. A failed write
+    (a full disk: torch reports it as a ``RuntimeError`` of its zip writer) is an ``OSError`` naming ``path``; the
+    previous file is kept."""
     path = Path(path)
     content = _encode(tree, "checkpoint")
     with files.replacing(path) as tmp, open(tmp, "wb") as f:  # a full disk or an interrupt leaves no partial file
-        torch.save({"format": FORMAT, "sha256": digest(content), "content": content}, f)
-        f.flush()
-        os.fsync(f.fileno())
+        try:
+            torch.save({"format": FORMAT, "sha256": digest(content), "content": content}, f)
+            f.flush()
+            os.fsync(f.fileno())
+        except RuntimeError as e:  # torch's PytorchStreamWriter: "failed writing file ..." on ENOSPC and the like
+            raise OSError(f"{path}: writing the checkpoint failed ({str(e).strip().splitlines()[0][:200]}); the "
+                          "previous file is kept") from e
 
 
 def load_checkpoint(path: str | Path) -> dict:

@@ -22,7 +22,6 @@ written to a temporary file and renamed, so a killed run never leaves a half-wri
 from __future__ import annotations
 
 import dataclasses
-import fcntl
 import hashlib
 import itertools
 import json
@@ -31,7 +30,6 @@ import os
 import random
 import shutil
 import signal
-import socket
 import sys
 import threading
 import time
@@ -303,16 +301,10 @@ def lock_run_folder(folder: Path) -> int:
     if key in _HELD_LOCKS:
         return _HELD_LOCKS[key]
     path = folder / ".lock"
-    fd = files.open_lock(path)
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        holder = os.read(fd, 200).decode(errors="replace").strip() or "another process"
-        os.close(fd)
+    fd, holder = files.take_lock(path)
+    if fd is None:
         raise ConfigError(f"run folder {folder} is in use by {holder} (lock {path}); wait for it to finish or "
-                          f"stop it first") from None
-    os.ftruncate(fd, 0)
-    os.write(fd, f"process {os.getpid()} on {socket.gethostname()}".encode())
+                          f"stop it first")
     _HELD_LOCKS[key] = fd
     return fd
 
@@ -564,6 +556,11 @@ class Run:
             raise ConfigError(f"resume: {e}") from e
         if ckpt.get("algo") != self.algo or "train" not in ckpt:
             raise ConfigError(f"resume: {path} is not a {self.algo} training checkpoint")
+        recorded = (ckpt.get("run") or {}).get("config_sha256")
+        if recorded is not None and recorded != self.config_sha256:
+            raise ConfigError(f"resume: {self.dir / 'config.json'} is not the config {path} was trained under "
+                              f"(sha256 {self.config_sha256[:12]}.. vs {str(recorded)[:12]}.. recorded in the "
+                              "checkpoint): it was replaced or edited and re-hashed; restore it, or start a new run")
         self.step, self.elapsed0, self.best = int(ckpt["step"]), float(ckpt["wall_clock_s"]), float(ckpt["best"])
         self.t0 = time.perf_counter()
         self.history = [h for h in self.history if h["step"] <= self.step]

@@ -245,8 +245,10 @@ def add_threads(p: argparse.ArgumentParser, default: int, help: str = THREADS_HE
 
 
 def threads(n: int) -> int:
-    """The thread count ``--threads n`` means (0: every CPU of this process), applied to torch when it is loaded."""
-    count = n or (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+    """The thread count ``--threads n`` means: n up to the CPUs of this process (0: all of them; more threads than
+    CPUs only wait on each other), applied to torch when it is loaded."""
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    count = min(n, cpus) if n else cpus
     if "torch" in sys.modules:
         sys.modules["torch"].set_num_threads(count)
     return count

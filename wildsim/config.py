@@ -41,16 +41,23 @@ def _check(cond: bool, name: str, msg: str) -> None:
 # threads step 256 envs 1.46x and 64 envs 1.21x as fast as one; with three other jobs on the two CPUs, 256 envs ran
 # 1.06x, 64 envs 0.74x, 16 envs 0.70x and 1 env 1.02x. From 256 on, all CPUs win or tie; below, they can lose.
 AUTO_THREADS_MIN_SIMS = 256
+MAX_THREADS = 1024  # EnvConfig.n_threads above this is refused (what is used is at most the CPUs: mujoco_threads)
 
 
 def mujoco_threads(n_threads: int | None, n_sims: int) -> int:
     """The ``nthread`` of a ``mujoco.batch.Batch`` of ``n_sims`` simulations for ``EnvConfig.n_threads``: an int is
-    used as it is (0: MuJoCo's all CPUs); None: the CPUs this process may run on when ``n_sims`` is at least
-    ``AUTO_THREADS_MIN_SIMS``, else 1. Any thread count gives bit-identical results (tests/test_dynamics.py)."""
+    used up to the CPUs this process may run on (0: MuJoCo's all CPUs; more threads than CPUs only wait on each
+    other, so a run configured on a bigger machine starts no more than this one has); None: those CPUs when
+    ``n_sims`` is at least ``AUTO_THREADS_MIN_SIMS``, else 1. Any thread count gives bit-identical results
+    (tests/test_dynamics.py)."""
     if n_threads is not None:
-        return int(n_threads)
+        return min(int(n_threads), _cpus())
     if n_sims < AUTO_THREADS_MIN_SIMS:
         return 1
+    return _cpus()
+
+
+def _cpus() -> int:
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # not on Linux
@@ -632,7 +639,8 @@ class EnvConfig:
         _check(self.animal_kind in ("mammal", "bird"), "animal_kind",
                f"must be mammal or bird, got {self.animal_kind!r}")
         _check(self.fidelity in FIDELITIES, "fidelity", f"must be one of {FIDELITIES}, got {self.fidelity!r}")
-        _check(self.n_threads is None or self.n_threads >= 0, "n_threads", "must be >= 0 (or None: automatic)")
+        _check(self.n_threads is None or 0 <= self.n_threads <= MAX_THREADS, "n_threads",
+               f"must be in 0..{MAX_THREADS} (or None: automatic), got {self.n_threads}")
         _check(self.team_assignment in TEAM_ASSIGNMENTS, "team_assignment",
                f"must be one of {TEAM_ASSIGNMENTS}, got {self.team_assignment!r}")
         if self.team_assignment == "random":

@@ -56,6 +56,25 @@ def open_lock(path: str | Path) -> int:
     return fd
 
 
+def take_lock(path: str | Path) -> tuple[int | None, str]:
+    """An exclusive ``flock`` on the lock file ``path`` (``open_lock``) for this process, released when the process
+    ends, however it ends, or when the descriptor is closed: ``(fd, "")``, the file then naming this process; or
+    ``(None, holder)`` when another process holds it, ``holder`` what that one wrote ("process N on HOST")."""
+    import fcntl
+    import socket
+
+    fd = open_lock(path)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        holder = os.read(fd, 200).decode(errors="replace").strip() or "another process"
+        os.close(fd)
+        return None, holder
+    os.ftruncate(fd, 0)
+    os.write(fd, f"process {os.getpid()} on {socket.gethostname()}".encode())
+    return fd, ""
+
+
 def write_text(path: str | Path, text: str) -> None:
     """``Path.write_text``, atomically."""
     with replacing(path) as tmp:

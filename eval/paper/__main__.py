@@ -58,7 +58,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.only:
         cells = needed(cells, args.only)
     if args.workers is not None and args.workers < 1:
-        raise SystemExit("--workers: must be >= 1")
+        raise cli.UserError("--workers: must be >= 1")
     out = args.out or Path("outputs/paper") / args.budget
     est = P.estimate(cells, P.measured_rates())
     print(f"plan {args.budget}: {est['cells']} cells ({est['train_cells']} training runs, {est['eval_cells']} "
@@ -68,20 +68,24 @@ def main(argv: list[str] | None = None) -> None:
         for c in cells:
             print(f"  {c.name}")
         return
-    engine = sweep.make_engine(args.scheduler, args.workers)
-    t0 = time.perf_counter()
+    sweep.lock_output(out)  # a second sweep into this folder stops here, before it starts anything
     try:
-        with tqdm(total=len(cells), unit="cell", desc=f"paper {args.budget}") as bar:
-            def progress(done, total, name):
-                bar.n = done
-                bar.set_postfix_str(name[-40:])
-                bar.refresh()
+        engine = sweep.make_engine(args.scheduler, args.workers)
+        t0 = time.perf_counter()
+        try:
+            with tqdm(total=len(cells), unit="cell", desc=f"paper {args.budget}") as bar:
+                def progress(done, total, name):
+                    bar.n = done
+                    bar.set_postfix_str(name[-40:])
+                    bar.refresh()
 
-            outcome = sweep.run(cells, out, engine, progress)
+                outcome = sweep.run(cells, out, engine, progress)
+        finally:
+            engine.close()
+        command = cli.command_line("wildsim.eval.paper", argv)
+        path = report.write(out, args.budget, experiments, outcome, time.perf_counter() - t0, command, data, planned)
     finally:
-        engine.close()
-    command = cli.command_line("wildsim.eval.paper", argv)
-    path = report.write(out, args.budget, experiments, outcome, time.perf_counter() - t0, command, data, planned)
+        sweep.release_output(out)
     print(f"{len(outcome.done)} cells run, {len(outcome.skipped)} reused, {len(outcome.failed)} failed; wrote {path}")
     for name, err in outcome.failed.items():
         print(f"  failed: {name}: {err} (see {out}/cells/{name}/error.txt)")
@@ -97,7 +101,7 @@ def needed(cells: list[sweep.Cell], prefixes: str | list[str]) -> list[sweep.Cel
     for prefix in [prefixes] if isinstance(prefixes, str) else prefixes:
         match = [c.name for c in cells if c.name.startswith(prefix)]
         if not match:
-            raise SystemExit(f"--only {prefix!r}: no cell starts with it; cells start with "
+            raise cli.UserError(f"--only {prefix!r}: no cell starts with it; cells start with "
                              f"{', '.join(sorted({c.name.split('/')[0] for c in cells}))}")
         todo += match
     keep = set()

@@ -25,6 +25,7 @@ import json
 import math
 import os
 import shutil
+import stat
 import tempfile
 from pathlib import Path
 
@@ -46,12 +47,31 @@ def _plain(x):
 
 def scratch_folder(algo: str, args: list[str]) -> Path:
     """Where a training cell's run lives on this worker while it trains: ``$WILDSIM_CELL_SCRATCH`` (default
-    ``<tmp>/wildsim-cells``) / a digest of the learner and its arguments. It outlives a killed sweep, so the cell's
-    next try resumes the run from its ``last.pt`` (the learners resume exactly: the same result as one run through);
-    it is removed once the cell's result is made."""
-    root = Path(os.environ.get("WILDSIM_CELL_SCRATCH") or Path(tempfile.gettempdir()) / "wildsim-cells")
+    ``<tmp>/wildsim-cells-<uid>``, this user's own: ``scratch_root``) / a digest of the learner and its arguments.
+    It outlives a killed sweep, so the cell's next try resumes the run from its ``last.pt`` (the learners resume
+    exactly: the same result as one run through); it is removed once the cell's result is made."""
     key = hashlib.sha256(json.dumps({"algo": algo, "args": args}).encode()).hexdigest()[:16]
-    return root / f"{algo}-{key}" / "run"
+    return scratch_root() / f"{algo}-{key}" / "run"
+
+
+def scratch_root() -> Path:
+    """The training cells' scratch folder: ``$WILDSIM_CELL_SCRATCH``, else ``<tmp>/wildsim-cells-<uid>``, made
+    private (0700) to this user; an ``OSError`` naming it when that folder is a link, not a folder, or someone
+    else's (it would hold runs this worker resumes from)."""
+    given = os.environ.get("WILDSIM_CELL_SCRATCH")
+    root = Path(given) if given else Path(tempfile.gettempdir()) / f"wildsim-cells-{os.getuid()}"
+    try:
+        root.mkdir(mode=0o700, parents=bool(given), exist_ok=True)
+    except FileExistsError:
+        pass
+    st = os.stat(root) if given else os.lstat(root)  # the user's own choice may be a link; the default in /tmp not
+    if not stat.S_ISDIR(st.st_mode):
+        raise OSError(f"{root}: the training cells' scratch is not a folder (a link or a file); remove it or set "
+                      "WILDSIM_CELL_SCRATCH")
+    if not given and (st.st_uid != os.getuid() or st.st_mode & 0o077):
+        raise OSError(f"{root}: the training cells' scratch belongs to another user or is open to others; remove "
+                      "it or set WILDSIM_CELL_SCRATCH")
+    return root
 
 
 def _claim(folder: Path) -> int:

@@ -823,7 +823,7 @@ def main(argv: list[str] | None = None) -> dict:
         preset = run(args.folder, args.out, cfg, args.compare, args.animal_kind, report, progress=sys.stderr.isatty(),
                      invocation=invocation)
     except (DataError, ConfigError) as e:
-        raise SystemExit(f"error: {e}") from e
+        raise cli.UserError(f"error: {e}") from e
     print(report.read_text())
     print(f"wrote {args.out}, {report}, {report.with_suffix('.png')}")
     return preset

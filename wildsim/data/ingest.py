@@ -50,7 +50,7 @@ def main(argv: list[str] | None = None) -> dict:
         record = process(args.csv, args.out, cfg, columns, force=args.force, progress=sys.stderr.isatty(),
                          invocation=invocation)
     except (DataError, ConfigError) as e:
-        raise SystemExit(f"error: {e}") from e
+        raise cli.UserError(f"error: {e}") from e
     print(summary_markdown(record))
     how = "reused the cached folder" if record["cached"] else "wrote"
     print(f"\n{how} {args.out} ({time.perf_counter() - t0:.2f} s)")
