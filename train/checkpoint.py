@@ -12,6 +12,18 @@ flipped byte anywhere in the data is reported rather than loaded: ``load_checkpo
 
 Writes go to a temporary file in the same folder, flushed to disk, then renamed over the target, so a killed run
 never leaves a half-written checkpoint under the real name.
+
+Loading bounds its memory by the file's own size before it allocates anything large (``_check_archive``,
+``_check_tree``): the archive's entries must be stored uncompressed and fit in the file; the tree may nest at most
+``MAX_DEPTH`` deep and hold at most ``MAX_NODES`` entries; every tensor must be contiguous in its storage (a stride-0
+tensor claiming 2^35 elements of a 4-byte storage is refused), and all tensors together may not claim more than
+``MAX_TENSOR_RATIO`` times the file's bytes. A hostile file is then refused naming it, at a cost of a small multiple
+of its size.
+
+What the digest promises: that the content was not changed since it was written (a flipped byte, a truncation, an
+edit that did not recompute it). It is unkeyed: anyone can recompute it, so it says nothing of who wrote the file.
+A checkpoint from someone else is safe to load (nothing in it can run, and its size is bounded) but it is their
+policy: trust its numbers as much as you trust them.
 """
 
 from __future__ import annotations
@@ -30,6 +42,9 @@ from wildsim import files
 
 FORMAT = 2
 _NUMPY_TAG = "__numpy__"
+MAX_DEPTH = 64  # nesting of a checkpoint's tree (a training state nests about 8 deep)
+MAX_NODES = 1_000_000  # dict entries, list items and leaves of a checkpoint's tree
+MAX_TENSOR_RATIO = 4  # all tensors together may claim at most this many times the file's bytes (shared storages)
 
 
 class CheckpointError(ValueError):
@@ -92,7 +107,8 @@ def _feed(h, obj) -> None:
     elif isinstance(obj, torch.Tensor):
         t = obj.detach().cpu().contiguous()
         head = f"{t.dtype}|{tuple(t.shape)}".encode()
-        raw = t.reshape(-1).view(torch.uint8).numpy()  # hashed in place, not copied
+        # hashed in place, not copied (an empty tensor has no bytes, whatever its strides)
+        raw = t.reshape(-1).view(torch.uint8).numpy() if t.numel() else np.empty(0, np.uint8)
         h.update(b"t" + struct.pack("<q", len(head)) + head + struct.pack("<q", raw.nbytes))
         h.update(raw)
     elif isinstance(obj, dict):
@@ -143,6 +159,8 @@ def load_checkpoint(path: str | Path) -> dict:
         raise CheckpointError(f"{path}: no such checkpoint file")
     if not zipfile.is_zipfile(path):
         raise CheckpointError(f"{path}: not a readable checkpoint (not a torch.save archive: truncated or foreign)")
+    size = path.stat().st_size
+    _check_archive(path, size)
     try:
         wrapper = torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as e:
@@ -158,9 +176,54 @@ def load_checkpoint(path: str | Path) -> dict:
                               f"older checkpoints stored Python objects and are refused")
     if wrapper.get("format") != FORMAT:
         raise CheckpointError(f"{path}: checkpoint format {wrapper.get('format')!r}, this wildsim reads {FORMAT}")
+    _check_tree(wrapper["content"], path, size)
     if not isinstance(wrapper["content"], dict) or digest(wrapper["content"]) != wrapper["sha256"]:
         raise CheckpointError(f"{path}: corrupt: its content does not match the digest written with it")
     try:
         return _decode(wrapper["content"])
     except (KeyError, TypeError, ValueError) as e:
         raise CheckpointError(f"{path}: corrupt numpy entry ({type(e).__name__}: {e})") from e
+
+
+def _check_archive(path: Path, size: int) -> None:
+    """Before torch reads it: every entry of the zip archive stored uncompressed (``torch.save`` compresses nothing;
+    a deflated entry could inflate to any size) and no bigger than the file itself."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            for info in z.infolist():
+                packed = info.compress_type != zipfile.ZIP_STORED
+                if packed or info.file_size > size:
+                    why = "compressed" if packed else "larger than the file"
+                    raise CheckpointError(f"{path}: not a torch.save archive (entry {info.filename[:80]!r} is {why})")
+    except CheckpointError:
+        raise
+    except (zipfile.BadZipFile, OSError, ValueError, NotImplementedError) as e:
+        raise CheckpointError(f"{path}: not a readable checkpoint ({type(e).__name__}: {e})") from e
+
+
+def _check_tree(tree, path: Path, size: int) -> None:
+    """Before anything walks the tree recursively or copies a tensor: its depth and size within ``MAX_DEPTH`` and
+    ``MAX_NODES`` (walked with a stack, not recursion), and its tensors contiguous, each within its storage, all
+    together within ``MAX_TENSOR_RATIO`` times the file."""
+    stack, nodes, claimed = [(tree, 1)], 0, 0
+    while stack:
+        obj, depth = stack.pop()
+        nodes += 1
+        if depth > MAX_DEPTH or nodes > MAX_NODES:
+            raise CheckpointError(f"{path}: refused: its tree nests deeper than {MAX_DEPTH} or holds more than "
+                                  f"{MAX_NODES:,} entries (a checkpoint of wildsim's is far smaller)")
+        if isinstance(obj, dict):
+            stack += [(v, depth + 1) for v in obj.values()]
+            nodes += len(obj)
+        elif isinstance(obj, list | tuple):
+            stack += [(v, depth + 1) for v in obj]
+        elif isinstance(obj, torch.Tensor):
+            nbytes = obj.numel() * obj.element_size()
+            if not obj.is_contiguous() or obj.storage_offset() * obj.element_size() + nbytes > \
+                    obj.untyped_storage().nbytes():
+                raise CheckpointError(f"{path}: refused: a tensor of shape {tuple(obj.shape)[:8]} is not a "
+                                      "contiguous block of its storage (a forged stride or size)")
+            claimed += nbytes
+            if claimed > MAX_TENSOR_RATIO * size + (1 << 20):
+                raise CheckpointError(f"{path}: refused: its tensors claim more than {MAX_TENSOR_RATIO} times the "
+                                      f"file's {size:,} bytes")

@@ -131,7 +131,8 @@ def check_section(section: dict, path: str | Path = "policy") -> None:
     weights = section.get("state_dict")
     if not isinstance(weights, dict) or not all(isinstance(v, torch.Tensor) for v in weights.values()):
         raise CheckpointError(f"{path}: policy state_dict must map parameter names to tensors")
-    want = {k: tuple(v.shape) for k, v in _network(section).state_dict().items()}
+    with torch.device("meta"):  # shapes only: a forged size allocates nothing before it is compared
+        want = {k: tuple(v.shape) for k, v in _network(section).state_dict().items()}
     got = {k: tuple(v.shape) for k, v in weights.items()}
     if got != want:
         diff = sorted(set(want.items()) ^ set(got.items()))[:3]
