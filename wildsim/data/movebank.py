@@ -30,6 +30,7 @@ against their recorded hashes. Re-running on the same input and configuration re
 from __future__ import annotations
 
 import contextlib
+import csv
 import dataclasses
 import gzip
 import hashlib
@@ -40,6 +41,7 @@ import os
 import re
 import shutil
 import tempfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -136,15 +138,34 @@ def file_sha256(path: Path) -> str:
     return h.hexdigest()
 
 
+# Bounds on what a file may ask of the reader (a Movebank export: tens of columns, lines of a few hundred bytes, gzip
+# compressing CSV text 10-12 times: the pigeons 11.2, the bats 9.9).
+MAX_RATIO = 100  # a gzip file may inflate to at most this many times its size (a decompression bomb: 1000x)
+MAX_LINE_BYTES = 1 << 20  # the longest line (the header included)
+MAX_COLUMNS = 4096
+SHOWN = 60  # characters of a cell an error message shows at most
+
+
 def _raw_bytes(path: Path) -> bytes:
+    """The file's bytes, gunzipped if it is gzip: inflated once without keeping the bytes, to refuse a file that
+    inflates past ``MAX_RATIO`` times its size before holding any of it, then read."""
     with open(path, "rb") as f:
         head = f.read(2)
-    opener = gzip.open if head == b"\x1f\x8b" else open
+    if head != b"\x1f\x8b":
+        return path.read_bytes()
+    limit = MAX_RATIO * path.stat().st_size + (1 << 20)
     try:
-        with opener(path, "rb") as f:
+        with gzip.open(path, "rb") as f:
+            total = 0
+            while block := f.read(1 << 20):
+                total += len(block)
+                if total > limit:
+                    raise DataError(f"{path}: refused: it inflates to more than {MAX_RATIO} times its size "
+                                    f"({path.stat().st_size:,} bytes; a CSV compresses about 10 times)")
+        with gzip.open(path, "rb") as f:
             return f.read()
-    except (OSError, EOFError) as e:
-        raise DataError(f"{path}: cannot read ({e})") from e
+    except (OSError, EOFError, zlib.error) as e:  # gzip.BadGzipFile is an OSError; a corrupt stream a zlib.error
+        raise DataError(f"{path}: cannot read the gzip stream ({type(e).__name__}: {str(e)[:120]})") from None
 
 
 def _decode(path: Path, raw: bytes) -> str:
@@ -157,9 +178,60 @@ def _decode(path: Path, raw: bytes) -> str:
                         f"re-export the file as UTF-8") from None
 
 
-def _line(i: int) -> int:
-    """File line of data row ``i`` (0-based; line 1 is the header)."""
-    return int(i) + 2
+def _check_lines(path: Path, raw: bytes) -> None:
+    """No line longer than ``MAX_LINE_BYTES`` (found with numpy over the newlines, never echoed)."""
+    ends = np.flatnonzero(np.frombuffer(raw, np.uint8) == 10)
+    starts = np.concatenate([[0], ends + 1])
+    lengths = np.append(ends, len(raw)) - starts
+    long = np.flatnonzero(lengths > MAX_LINE_BYTES)
+    if long.size:
+        raise DataError(f"{path}: line {long[0] + 1} is {lengths[long[0]]:,} bytes long; a CSV line of a tracking "
+                        f"export is far shorter (limit {MAX_LINE_BYTES:,})")
+
+
+def _header(path: Path, text: str) -> list[str]:
+    """The header's column names, duplicates made unique in one pass (``name``, ``name.1``, ``name.2``, ... as
+    pandas names them, without its quadratic search)."""
+    end = text.find("\n")
+    first = next(csv.reader(io.StringIO(text[: end if end >= 0 else len(text)])), [])
+    if len(first) > MAX_COLUMNS:
+        raise DataError(f"{path}: the header has {len(first):,} columns (limit {MAX_COLUMNS:,})")
+    taken, out = set(first), []
+    seen: dict[str, int] = {}
+    for name in first:
+        if name in seen:
+            k = seen[name]
+            while f"{name}.{k}" in taken:
+                k += 1
+            seen[name] = k + 1
+            name = f"{name}.{k}"
+            taken.add(name)
+        else:
+            seen[name] = 1
+        out.append(name)
+    return out
+
+
+def show(value) -> str:
+    """A cell as an error message shows it: quoted, at most ``SHOWN`` characters."""
+    text = str(value)
+    return repr(text) if len(text) <= SHOWN else repr(text[:SHOWN]) + f"... ({len(text):,} characters)"
+
+
+def file_line(text: str, row: int) -> int:
+    """The physical line (1-based) on which data row ``row`` (0-based) starts, as the CSV reader counts rows: a
+    quoted field may hold newlines (the row goes on over them) and blank lines are no rows. Walked only for an
+    error message."""
+    record, quoted = -1, False
+    for lineno, line in enumerate(text.split("\n"), start=1):
+        if not quoted:
+            if line.strip("\r") == "":
+                continue
+            record += 1
+            if record == row + 1:  # record 0 is the header
+                return lineno
+        quoted ^= line.count('"') % 2 == 1
+    return row + 2
 
 
 # Timestamps a tracking fix can carry (and pandas can hold at nanosecond resolution).
@@ -178,7 +250,10 @@ def read_movebank(path: str | Path, columns: dict[str, str] | None = None) -> tu
         raise DataError(f"{path}: no such file")
     if path.stat().st_size == 0:
         raise DataError(f"{path}: the file is empty")
-    text = _decode(path, _raw_bytes(path))
+    raw = _raw_bytes(path)
+    _check_lines(path, raw)
+    text = _decode(path, raw)
+    del raw
     if not text.strip():
         raise DataError(f"{path}: the file is empty")
     names = {k: (columns or {}).get(k, k) for k in REQUIRED}
@@ -186,20 +261,31 @@ def read_movebank(path: str | Path, columns: dict[str, str] | None = None) -> tu
     if unknown:
         raise DataError(f"column mapping: unknown Movebank column(s) {sorted(unknown)}; mappable: "
                         f"{list(REQUIRED) + [VISIBLE, OUTLIER]}")
-    try:
-        df = pd.read_csv(io.StringIO(text), dtype=str, keep_default_na=False)
-    except pd.errors.ParserError as e:
-        raise DataError(f"{path}: not a CSV file ({e})") from e
+    header = _header(path, text.lstrip("\ufeff"))
     missing = [f"{want!r}" + (f" (mapped from {k!r})" if want != k else "") for k, want in names.items()
-               if want not in df.columns]
+               if want not in header]
     if missing:
-        raise DataError(f"{path}: missing required column(s) {', '.join(missing)}; the file has "
-                        f"{list(df.columns)}; map other names with --column NAME=COLUMN")
+        shown = ", ".join(show(h) for h in header[:30]) + (f", ... ({len(header)} columns)" if len(header) > 30
+                                                           else "")
+        raise DataError(f"{path}: missing required column(s) {', '.join(missing)}; the file has [{shown}]; map "
+                        f"other names with --column NAME=COLUMN")
+    wanted = set(names.values()) | {(columns or {}).get(k, k) for k in (VISIBLE, OUTLIER)}
+    use = [i for i, h in enumerate(header) if h in wanted]
+    try:  # only the columns read are converted; the header's names given, so pandas does not rename duplicates
+        df = pd.read_csv(io.StringIO(text), dtype=str, keep_default_na=False, header=0, names=header, usecols=use,
+                         encoding_errors="strict")
+    except (pd.errors.ParserError, ValueError) as e:
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise DataError(f"{path}: not a CSV file ({first[:200]})") from None
+
+    def _line(i) -> int:
+        return file_line(text, int(i))
+
     if len(df) == 0:
         raise DataError(f"{path}: no data rows after the header")
     n_read = len(df)
-    lon = _numbers(path, df[names[LON]], names[LON])
-    lat = _numbers(path, df[names[LAT]], names[LAT])
+    lon = _numbers(path, df[names[LON]], names[LON], _line)
+    lat = _numbers(path, df[names[LAT]], names[LAT], _line)
     for col, vals, lim in ((names[LAT], lat, 90.0), (names[LON], lon, 180.0)):
         bad = np.nonzero(np.abs(vals) > lim)[0]
         if bad.size:
@@ -209,12 +295,12 @@ def read_movebank(path: str | Path, columns: dict[str, str] | None = None) -> tu
     bad = np.nonzero(time.isna().to_numpy())[0]
     if bad.size:
         raise DataError(f"{path}: line {_line(bad[0])}, column {names[TIMESTAMP]!r}: cannot parse timestamp "
-                        f"{df[names[TIMESTAMP]].iloc[bad[0]]!r} ({bad.size} row(s) unparseable; expected "
+                        f"{show(df[names[TIMESTAMP]].iloc[bad[0]])} ({bad.size} row(s) unparseable; expected "
                         f"YYYY-MM-DD HH:MM:SS[.fff], UTC)")
     out_of_range = np.nonzero(((time < TIME_RANGE[0]) | (time >= TIME_RANGE[1])).to_numpy())[0]
     if out_of_range.size:
         raise DataError(f"{path}: line {_line(out_of_range[0])}, column {names[TIMESTAMP]!r}: timestamp "
-                        f"{df[names[TIMESTAMP]].iloc[out_of_range[0]]!r} is outside {TIME_RANGE[0].year}.."
+                        f"{show(df[names[TIMESTAMP]].iloc[out_of_range[0]])} is outside {TIME_RANGE[0].year}.."
                         f"{TIME_RANGE[1].year - 1} ({out_of_range.size} row(s))")
     track = df[names[TRACK]].to_numpy()
     empty = np.nonzero(track == "")[0]
@@ -239,12 +325,13 @@ def read_movebank(path: str | Path, columns: dict[str, str] | None = None) -> tu
     return fixes, {"file": str(path), "rows_read": n_read, "dropped": drop}
 
 
-def _numbers(path: Path, col: pd.Series, name: str) -> np.ndarray:
-    """Floats of a coordinate column; empty cells are NaN (dropped later), anything else unparseable errs."""
+def _numbers(path: Path, col: pd.Series, name: str, _line) -> np.ndarray:
+    """Floats of a coordinate column; empty cells are NaN (dropped later), anything else unparseable errs (``_line``:
+    a data row's line in the file)."""
     vals = pd.to_numeric(col.replace("", np.nan), errors="coerce").to_numpy(np.float64)
     bad = np.nonzero(np.isnan(vals) & (col != "").to_numpy() & (col.str.lower() != "nan").to_numpy())[0]
     if bad.size:
-        raise DataError(f"{path}: line {_line(bad[0])}, column {name!r}: not a number: {col.iloc[bad[0]]!r}")
+        raise DataError(f"{path}: line {_line(bad[0])}, column {name!r}: not a number: {show(col.iloc[bad[0]])}")
     return vals
 
 
