@@ -20,7 +20,12 @@ env steps (64 envs x 32), 10 epochs, minibatch 256 (drone-samples), log-std init
 Actions are tanh-squashed with the log-prob correction, as PPO's (``--distribution tanh-gaussian``, the
 default, ``wildsim.train.squashed``: the rollout stores the squashed action and both log-probabilities are computed
 from it; evaluation uses tanh(mean)); ``--distribution gaussian`` is ours before: the Gaussian's samples,
-clipped to [-1, 1] by the simulator (evaluation uses clip(mean)). The entropy bonus is the base Gaussian's.
+clipped to [-1, 1] by the simulator (evaluation uses clip(mean)). The entropy bonus is the squashed policy's
+(``--entropy squashed``: the base Gaussian's plus the squash's expected log-Jacobian at the rollout's standardised
+draws, reparameterised); the base Gaussian's alone (``--entropy base``, ours before) rewards a growing std that
+saturates the actions: its std tripled by 1 M steps and the two-drone curve collapsed after 2.5 M (docs/results.md).
+Logged besides the losses: ``loss/approx_kl`` (the mean of ``(r - 1) - log r`` over the update) and
+``loss/clip_fraction`` (samples whose ratio left ``1 +- clip``).
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import ClassVar, Literal
 
 import numpy as np
 import torch
@@ -58,6 +64,12 @@ class Args(ppo.Args):
     """optimisation epochs per rollout"""
     entropy_end: float = 0.002
     """entropy coefficient at the end (linear)"""
+    entropy: Literal["squashed", "base"] = "squashed"
+    """the entropy the bonus rewards: squashed, the tanh-squashed policy's (the base Gaussian's plus the expected
+    log-Jacobian of the squash, reparameterised over the rollout's samples), or base, the base Gaussian's (ours
+    before: with a tanh squash it grows without bound, saturating the actions, and the curves collapsed late)"""
+
+    BEFORE: ClassVar[dict] = ppo.Args.BEFORE | {"entropy": "base"}
 
 
 def gae(rewards: np.ndarray, values: np.ndarray, dones: np.ndarray, last_values: np.ndarray, gamma: float,
@@ -89,9 +101,9 @@ class ActorCritic(nn.Module):
         self.critic = mlp(obs_dim * (n_drones + 1), 1, hidden)
 
     def critic_input(self, obs: torch.Tensor) -> torch.Tensor:
-        """(E, D, obs) -> (E, D, obs (own) + D obs (joint))."""
-        e, d, n = obs.shape
-        joint = obs.reshape(e, 1, d * n).expand(e, d, d * n)
+        """(..., D, obs) -> (..., D, obs (own) + D obs (joint))."""
+        *lead, d, n = obs.shape
+        joint = obs.reshape(*lead, 1, d * n).expand(*lead, d, d * n)
         return torch.cat([obs, joint], -1)
 
     def value(self, obs: torch.Tensor) -> torch.Tensor:
@@ -110,6 +122,27 @@ class ActorCritic(nn.Module):
         """Log-probability (...,) of actions (..., A), with the tanh correction when squashed."""
         return squashed.log_prob(dist, act) if self.squash else dist.log_prob(act).sum(-1)
 
+    def base_sample(self, act: torch.Tensor) -> torch.Tensor:
+        """The Gaussian sample (..., A) behind actions (..., A): ``atanh`` of them when squashed."""
+        return squashed.unsquash(act) if self.squash else act
+
+    def base_log_prob(self, mean: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        """The Gaussian's log-density (...,) of base samples ``u`` (..., A) about the actor's ``mean`` (..., A),
+        summed over A, written out (no distribution object). The update's probability ratio needs no more: the tanh
+        correction depends on ``u`` alone and cancels between the new and the old log-probability."""
+        z = (u - mean) * torch.exp(-self.log_std)
+        return (-0.5 * z * z - self.log_std).sum(-1) - 0.5 * math.log(2.0 * math.pi) * u.shape[-1]
+
+    def entropy(self, mean: torch.Tensor | None = None, eps: torch.Tensor | None = None) -> torch.Tensor:
+        """The policy's entropy, a scalar: the base Gaussian's (the same for every observation: its std does not
+        depend on it), plus, given the actor's ``mean`` (B, A) and standard-normal draws ``eps`` (B, A), the
+        squash's expected log-Jacobian ``E[sum_i log(1 - tanh(u_i)^2)]`` at ``u = mean + std eps``
+        (reparameterised: the tanh-squashed policy's entropy, which saturated actions lower)."""
+        base = (self.log_std + 0.5 * (1.0 + math.log(2.0 * math.pi))).sum()
+        if mean is None or not self.squash:
+            return base
+        return base + squashed.tanh_log_det(mean + torch.exp(self.log_std) * eps).sum(-1).mean()
+
 
 def train(args: Args, task=None) -> Path:
     """Train; returns the run folder. ``task``: a ``wildsim.contract.BatchedEnv`` class (``task(n_envs,
@@ -126,7 +159,7 @@ def train(args: Args, task=None) -> Path:
         raise common.ConfigError(f"minibatch: {rollout * d} drone-samples per rollout is not a multiple of "
                                  f"{args.minibatch}")
     model = ActorCritic(obs_dim, d, args.hidden, args.init_log_std, squash=args.distribution == "tanh-gaussian")
-    opt = torch.optim.Adam(model.parameters(), lr=args.lr)
+    opt = torch.optim.Adam(model.parameters(), lr=args.lr, fused=True)  # one kernel over every parameter
     run = common.Run("mappo", args, cfg, None if task is None else task.episodes)
     total_iters = max(1, math.ceil(args.total_steps / rollout))
     if run.resuming:
@@ -141,7 +174,8 @@ def train(args: Args, task=None) -> Path:
     t_len = args.steps_per_env
     obs_buf = np.zeros((t_len, e, d, obs_dim), np.float32)
     act_buf = np.zeros((t_len, e, d, ACTION_SIZE), np.float32)
-    logp_buf = np.zeros((t_len, e, d), np.float32)
+    logp_buf = np.zeros((t_len, e, d), np.float32)  # the base Gaussian's log-density of each action's base sample
+    eps_buf = np.zeros((t_len, e, d, ACTION_SIZE), np.float32)  # that sample, standardised (the entropy's draws)
     val_buf = np.zeros((t_len, e, d), np.float32)
     rew_buf = np.zeros((t_len, e, d), np.float32)
     done_buf = np.zeros((t_len, e, d), np.float32)
@@ -159,7 +193,9 @@ def train(args: Args, task=None) -> Path:
                 dist = model.dist(o)
                 a = model.sample(dist)
                 obs_buf[t], act_buf[t] = obs, a.numpy()
-                logp_buf[t] = model.log_prob(dist, a).numpy()
+                u = model.base_sample(a)
+                logp_buf[t] = model.base_log_prob(dist.loc, u).numpy()
+                eps_buf[t] = ((u - dist.loc) / dist.scale).numpy()
                 val_buf[t] = model.value(o).numpy()
                 nxt, rew, term, trunc, info = env.step(a.numpy())
                 r = np.repeat(rew[:, None], d, 1).astype(np.float32)
@@ -176,40 +212,42 @@ def train(args: Args, task=None) -> Path:
             last_v = model.value(torch.as_tensor(obs)).numpy()
         adv, ret = gae(rew_buf, val_buf, done_buf, last_v, args.gamma, args.lam)
         run.advance(rollout)
-        # Update: every (t, env, drone) sample is one drone's step with its own advantage.
-        flat = {"obs": torch.as_tensor(obs_buf.reshape(t_len * e, d, obs_dim)),
-                "act": torch.as_tensor(act_buf.reshape(-1, ACTION_SIZE)),
-                "logp": torch.as_tensor(logp_buf.reshape(-1)),
+        # Update: every (t, env, drone) sample is one drone's step with its own advantage. Each sample's actor input
+        # (its drone's observation) and critic input (that, then the joint observation of its env-step) are laid out
+        # once per rollout, (T E D, ...) in (t, env, drone) order, so a minibatch is one gather of rows.
+        obs_t = torch.as_tensor(obs_buf)  # (T, E, D, obs)
+        flat = {"local": obs_t.reshape(-1, obs_dim), "critic": model.critic_input(obs_t).reshape(t_len * e * d, -1),
+                "u": model.base_sample(torch.as_tensor(act_buf.reshape(-1, ACTION_SIZE))),
+                "logp": torch.as_tensor(logp_buf.reshape(-1)), "eps": torch.as_tensor(eps_buf.reshape(-1, ACTION_SIZE)),
                 "adv": torch.as_tensor(adv.reshape(-1)), "ret": torch.as_tensor(ret.reshape(-1))}
         flat["adv"] = (flat["adv"] - flat["adv"].mean()) / (flat["adv"].std() + 1e-8)
         n = t_len * e * d
-        sums = {"surrogate": 0.0, "value": 0.0, "entropy": 0.0}
+        sums = torch.zeros(5)  # surrogate, value, entropy, approx KL, clip fraction: summed without a sync per step
         count = 0
         for _ in range(args.epochs):
             perm = torch.randperm(n)
             for start in range(0, n, args.minibatch):
                 idx = perm[start:start + args.minibatch]
-                step_i, drone_i = idx // d, idx % d
-                joint_obs = flat["obs"][step_i]  # (B, D, obs): the env-step each sample belongs to
-                local = joint_obs[torch.arange(len(idx)), drone_i]
-                dist = model.dist(local)
-                logp = model.log_prob(dist, flat["act"][idx])
+                mean = model.actor(flat["local"][idx])
+                logp = model.base_log_prob(mean, flat["u"][idx])
                 ratio = torch.exp(logp - flat["logp"][idx])
                 a_ = flat["adv"][idx]
                 surrogate = -torch.min(ratio * a_, ratio.clamp(1 - args.clip, 1 + args.clip) * a_).mean()
-                v = model.critic(model.critic_input(joint_obs)[torch.arange(len(idx)), drone_i]).squeeze(-1)
+                v = model.critic(flat["critic"][idx]).squeeze(-1)
                 v_loss = (v - flat["ret"][idx]).pow(2).mean()
-                entropy = dist.entropy().sum(-1).mean()
+                entropy = model.entropy(mean, flat["eps"][idx]) if args.entropy == "squashed" else model.entropy()
                 loss = surrogate + args.value_coef * v_loss - ent_coef * entropy
                 opt.zero_grad()
                 loss.backward()
-                nn.utils.clip_grad_norm_(model.parameters(), args.max_grad_norm)
+                nn.utils.clip_grad_norm_(model.parameters(), args.max_grad_norm, foreach=True)
                 opt.step()
-                sums["surrogate"] += surrogate.item()
-                sums["value"] += v_loss.item()
-                sums["entropy"] += entropy.item()
+                with torch.no_grad():
+                    log_r = logp - flat["logp"][idx]
+                    sums += torch.stack([surrogate, v_loss, entropy, (torch.expm1(log_r) - log_r).mean(),
+                                         ((ratio - 1.0).abs() > args.clip).float().mean()])
                 count += 1
-        run.check_finite({k: v / count for k, v in sums.items()})
+        run.check_finite(dict(zip(("surrogate", "value", "entropy", "approx_kl", "clip_fraction"),
+                                  (sums / count).tolist(), strict=True)))
         run.log({f"reward/{k}": float(np.mean(v)) for k, v in terms.items()} |
                 {"loss/entropy_coef": ent_coef, "loss/learning_rate": opt.param_groups[0]["lr"],
                  "loss/action_std": float(model.log_std.detach().exp().mean())})
