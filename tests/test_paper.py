@@ -24,7 +24,8 @@ from scipy import stats
 
 from wildsim.eval import sweep
 from wildsim.eval.paper import __main__ as paper_cli
-from wildsim.eval.paper import cells, report
+from wildsim.eval.paper import cells, evidence, report
+from wildsim.eval.paper import findings as F
 from wildsim.eval.paper import plan as P
 
 CORE = ("synthetic", "sensing", "fleets", "pareto", "maps")  # all but transfer, whose datasets vary by machine
@@ -38,10 +39,11 @@ def test_plan_ids_are_stable_and_cells_are_shared():
     assert sweep.cell_ids(a) == sweep.cell_ids(b)
     names = [c.name for c in a]
     assert len(names) == len(set(names))
-    # the one-drone fleet is one cell shared by Tables 3, 4 and 5's single rows; the paper alpha reuses Table 2's run
+    # the one-drone fleet is one cell shared by Tables 3, 4 and 5's single rows; the Pareto sweep trains its own runs,
+    # the paper's alpha included, so that its weights stand alone
     assert names.count("fleet/train/mappo/D2-a1/s1") == 1
-    pareto = next(c for c in a if c.name == "pareto/eval/ppo/alpha0.55")
-    assert pareto.deps == ("synthetic/train/ppo/crw/s1",)
+    pareto = next(c for c in a if c.name == "pareto/eval/ppo/alpha0.55/s1")
+    assert pareto.deps == ("pareto/train/ppo/alpha0.55/s1",)
     # a mixed team is dealt at random; homogeneous teams are fixed; every fleet cell spawns spread
     mixed = next(c for c in a if c.name == "fleet/train/mappo/random.D1.D2.D3-a1/s1")
     assert "drones=random:D1,D2,D3" in mixed.params["args"] and "world.drone_spawn=spread" in mixed.params["args"]
@@ -62,9 +64,9 @@ def test_the_synthetic_experiment_plans_the_position_figures_and_the_reward_stil
                                                                  for c in ("CRW", "EE")}
     stills = cells["figures/reward_stills"]
     assert stills.params["targets"] == [0.06, 0.5, 0.75]
-    crw = [n for n in evals if n.split("/")[3] == "crw"]
-    assert {c[0] for c in stills.params["candidates"]} == set(crw) == {n for n in stills.deps if "/eval/" in n}
-    assert {n for n in stills.deps if "/train/" in n} == {f"synthetic/train/{a}/crw/s{s}" for a in ("ppo", "sac", "dqn")
+    ppo = [n for n in evals if n.split("/")[2] == "ppo"]  # the paper's figure shows PPO: every model and seed
+    assert {c[0] for c in stills.params["candidates"]} == set(ppo) == {n for n in stills.deps if "/eval/" in n}
+    assert {n for n in stills.deps if "/train/" in n} == {f"synthetic/train/ppo/{b}/s{s}" for b in ("crw", "ee")
                                                           for s in (1, 2)}
 
 
@@ -83,7 +85,10 @@ def test_unknown_budget_experiment_and_cell_are_clear_errors(capsys):
 def test_list_prints_the_plan_and_its_cost_without_running(tmp_path, capsys):
     paper_cli.main(["--budget", "paper", "--experiments", ",".join(CORE), "--list", "--out", str(tmp_path)])
     out = capsys.readouterr().out
-    assert "plan paper: 205 cells (88 training runs, 110 evaluations)" in out and "CPU-hours" in out
+    # Pareto with 3 seeds per alpha, each alpha its own runs: 5 x 3 training runs and evaluations where there were
+    # 4 runs (the paper's alpha reused Table 2's) and 5 evaluations with one seed per alpha (205 cells, 88 training
+    # runs, 110 evaluations then): 205 + 11 + 10 = 226 cells.
+    assert "plan paper: 226 cells (99 training runs, 120 evaluations)" in out and "CPU-hours" in out
     assert not (tmp_path / "cells").exists()
 
 
@@ -114,7 +119,7 @@ def test_the_smoke_budget_writes_every_table_figure_and_the_report(smoke, capsys
     positions = pd.read_parquet(smoke / "cells/synthetic/eval/sac/crw/s1/positions.parquet")
     assert len(positions) > 0 and {"forward_m", "left_m", "radial_m", "altitude_m"} <= set(positions.columns)
     findings = json.loads((smoke / "findings.json").read_text())
-    assert {f["verdict"] for f in findings} <= {"holds", "does not hold", "inconclusive", "not run"}
+    assert all(_a_verdict(f["verdict"]) for f in findings)
     assert len(findings) >= 8 and "## Findings" in report
     # table 2 has every learner with its CI over the two seeds and the paper's rows beside
     t2 = (smoke / "tables/table2.md").read_text()
@@ -123,6 +128,12 @@ def test_the_smoke_budget_writes_every_table_figure_and_the_report(smoke, capsys
     capsys.readouterr()
     paper_cli.main(["--budget", "smoke", "--experiments", ",".join(CORE), "--out", str(smoke)])
     assert "0 cells run, 63 reused, 0 failed" in capsys.readouterr().out
+
+
+def _a_verdict(v: str) -> bool:
+    """One of the verdicts ``eval.paper.evidence`` gives."""
+    return v in ("holds", "does not hold", "inconclusive", "not run", "not testable") or v.startswith(
+        ("inconclusive (", "cannot be decided ("))
 
 
 def _deterministic(result: dict) -> dict:
@@ -180,7 +191,9 @@ def test_the_transfer_plan_its_cells_and_ids(birds):
         ("SAC-GPS", "birds")} and grid["dataset"] == "gps"
     ev = by["transfer/eval/sac/ee/s2/birds"]
     assert ev.deps == ("synthetic/train/sac/ee/s2",) and ev.params["behaviour"] == "replay"
-    assert ev.params["overrides"] == {"world.max_steps": 64, "replay.data": str(birds), "replay.split": "test"}
+    assert ev.params["overrides"] == {"world.max_steps": 64, "replay.data": str(birds), "replay.split": "test",
+                                      "replay.draw": "by_seed"}  # each test episode once, not drawn with replacement
+    assert ev.params["episodes"] == min(b.episodes, data[0].test_episodes)
     assert ev.params["first_seed"] == by["transfer/eval/baseline/birds"].params["first_seed"]  # paired episodes
     gps = by["transfer/train/sac/gps/birds/s1"].params["args"]
     assert gps[gps.index("--animals") + 1] == f"replay:{birds}:train" and "--behaviour" not in gps
@@ -221,7 +234,7 @@ def test_transfer_options_and_no_data_are_clear(birds, tmp_path, monkeypatch, ca
     out = capsys.readouterr().out
     assert "transfer: skipped, no processed dataset" in out and "python -m wildsim.data.ingest" in out
     assert "plan smoke: 0 cells" in out  # nor the synthetic runs it would need
-    verdicts = report.findings_transfer({}, {}, P.BUDGETS["smoke"])
+    verdicts = F.findings_transfer({}, {}, P.BUDGETS["smoke"], report.NO_DATA)
     assert [v for _, v, _ in verdicts] == ["not run", "not run"] and "wildsim.data.ingest" in verdicts[0][2]
 
 
@@ -251,8 +264,9 @@ def test_the_smoke_transfer_plan_writes_tables_6_to_8_the_figure_and_the_finding
     frame = pd.read_parquet(out / "figures/sac_vs_gps_birds.parquet")
     assert set(frame.trained_on) == {"fitted", "gps"} and len(frame) == 2 * P.BUDGETS["smoke"].episodes
     findings = {f["finding"]: f["verdict"] for f in json.loads((out / "findings.json").read_text())}
-    for claim in report.TRANSFER_CLAIMS:
-        assert findings[claim] in ("holds", "does not hold", "inconclusive") and claim in text
+    for claim in (F.CLAIMS["transfer"], F.CLAIMS["fit"]):
+        assert (findings[claim] in ("holds", "does not hold", "inconclusive")
+                or findings[claim].startswith("cannot be decided")) and claim in text
     # the fitted prior's run trained on the fit's best model with its preset
     fit = json.loads((out / "cells/transfer/fit/birds/result.json").read_text())["data"]
     run = json.loads((out / "cells/transfer/train/sac/fitted/birds/s1/config.json").read_text())["args"]
@@ -266,7 +280,7 @@ def test_the_smoke_transfer_plan_writes_tables_6_to_8_the_figure_and_the_finding
 
 def test_the_contrast_test_against_welch_and_by_hand():
     a, b = [2.0, 4.0, 6.0], [1.0, 3.0]  # means 4 and 2, variances 4 and 2
-    c = report.contrast([a, b], [1.0, -1.0])
+    c = evidence.contrast([a, b], [1.0, -1.0])
     welch = stats.ttest_ind(a, b, equal_var=False)
     assert c["diff"] == pytest.approx(2.0)
     assert c["df"] == pytest.approx((7 / 3) ** 2 / ((4 / 3) ** 2 / 2 + 1.0))  # 98/34
@@ -274,17 +288,17 @@ def test_the_contrast_test_against_welch_and_by_hand():
     half = stats.t.ppf(0.975, 98 / 34) * math.sqrt(7 / 3)
     assert (c["low"], c["high"]) == pytest.approx((2.0 - half, 2.0 + half))
     # a mixed team against the mean of two others: variance 4/3 + (1/4)(2/2) + (1/4)(2/2) = 11/6
-    m = report.contrast([a, b, [5.0, 7.0]], [1.0, -0.5, -0.5])
+    m = evidence.contrast([a, b, [5.0, 7.0]], [1.0, -0.5, -0.5])
     assert m["diff"] == pytest.approx(4.0 - 0.5 * (2.0 + 6.0))
     assert m["p"] == pytest.approx(1.0)
     assert m["high"] - m["diff"] == pytest.approx(stats.t.ppf(0.975, m["df"]) * math.sqrt(11 / 6))
-    assert report.contrast([[1.0], b], [1.0, -1.0])["p"] == 1.0  # one value: no test
+    assert evidence.contrast([[1.0], b], [1.0, -1.0])["p"] == 1.0  # one value: no test
 
 
 def test_holm_adjusts_in_the_given_order():
-    assert report.holm([0.01, 0.04, 0.03]) == pytest.approx([0.03, 0.06, 0.06])
-    assert report.holm([0.5]) == [0.5]
-    assert report.holm([0.6, 0.01]) == pytest.approx([0.6, 0.02])
+    assert evidence.holm([0.01, 0.04, 0.03]) == pytest.approx([0.03, 0.06, 0.06])
+    assert evidence.holm([0.5]) == [0.5]
+    assert evidence.holm([0.6, 0.01]) == pytest.approx([0.6, 0.02])
 
 
 def test_the_cell_times_table_counts_done_and_missing_cells(tmp_path):
@@ -334,7 +348,8 @@ def test_the_smoke_landscapes_plan_writes_its_table_figures_and_verdicts(smoke, 
     assert "missing" not in table and "tables/landscapes.md" in text
     for world in ("flat", "savanna", "forest"):
         assert f"| PPO trained forest | {world} |" in table and f"| baseline | {world} |" in table
-    assert table.count("| holds |") + table.count("| does not hold |") + table.count("| inconclusive |") == 3
+    beyond = table.split("| Beyond the paper | Verdict here | Evidence |")[1].strip().splitlines()[1:]
+    assert len(beyond) == 3 and all(_a_verdict(row.split(" | ")[1]) for row in beyond)
     for kind in ("positions_side", "positions_top"):
         assert _is_png(out / f"figures/{kind}_landscapes.png") and f"figures/{kind}_landscapes.png" in text
         assert set(pd.read_parquet(out / f"figures/{kind}_landscapes.parquet").column) == {"flat", "savanna",

@@ -254,6 +254,7 @@ class ResponseConfig:
 
 
 REPLAY_SPLITS = ("train", "test", "all")
+REPLAY_DRAWS = ("random", "by_seed")
 
 
 @dataclass(frozen=True)
@@ -264,14 +265,22 @@ class ReplayConfig:
     drawn from ``split`` by the env's generator, linearly interpolated at ``world.dt``. Disturbance and the
     response state are computed and scored as for the models; the animal ignores them unless ``react``, which
     blends the avoid / flee response onto the track (the track continues from where the response left it).
+
+    ``draw``: ``random`` (each reset draws the episode from the env's generator: with replacement, for training) or
+    ``by_seed`` (the first episode after an env is seeded with ``s`` replays entry ``perm[(s n_animals + j) mod n]``
+    of a fixed shuffle ``perm`` of the split's ``n`` episodes, animal ``j``: consecutive seeds replay distinct
+    episodes until all ``n`` are used, so an evaluation of up to ``n`` episodes samples them without replacement;
+    later episodes of the same env draw as ``random`` does).
     """
 
     data: str | None = None  # processed folder
     split: str = "test"  # train | test | all
     react: bool = False
+    draw: str = "random"  # random | by_seed
 
     def validate(self) -> None:
         _check(self.split in REPLAY_SPLITS, "replay.split", f"must be one of {REPLAY_SPLITS}, got {self.split!r}")
+        _check(self.draw in REPLAY_DRAWS, "replay.draw", f"must be one of {REPLAY_DRAWS}, got {self.draw!r}")
 
 
 WIND_KINDS = ("none", "constant", "gusty", "dryden")

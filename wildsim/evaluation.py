@@ -50,8 +50,15 @@ def run_episodes_recorded(cfg: EnvConfig, policy: Policy, episodes: int, first_s
     rows, positions = [], []
     for start in range(0, episodes, batch):
         sim = Simulator(cfg, n_envs=min(batch, episodes - start), seed=first_seed + start)
+        labels = getattr(sim.animal_model, "labels", None)  # what each env's first episode replays, if anything
+        labels = labels(sim.animal_params) if labels else {}
         recorders = [] if every is None else [PositionRecords(sim, every)]
-        rows += episode_rows(first_episodes(sim, policy, recorders, progress=progress), first_seed + start, start)
+        batch_rows = episode_rows(first_episodes(sim, policy, recorders, progress=progress), first_seed + start, start)
+        for k, v in labels.items():
+            for row in batch_rows:
+                x = v[row["episode"] - start]
+                row[k] = x.item() if hasattr(x, "item") else x
+        rows += batch_rows
         positions += [r.frame(first_seed + start, start) for r in recorders]
     return pd.DataFrame(rows), (pd.concat(positions, ignore_index=True) if every is not None else None)
 

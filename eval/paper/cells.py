@@ -197,10 +197,10 @@ def figure(params: dict, inputs: dict) -> dict:
     ``<kind>.png`` and ``.parquet``, or ``<kind>_<dataset>`` for a figure of one dataset."""
     from wildsim.eval.paper import figures
 
-    png, table = getattr(figures, params["kind"])(params, inputs)
+    png, table, *extra = getattr(figures, params["kind"])(params, inputs)  # extra: a figure's own result data
     buf = io.BytesIO()
     frame = pd.DataFrame(table)
     frame.to_parquet(buf, index=False)
     stem = params["kind"] + (f"_{params['dataset']}" if "dataset" in params else "")
-    return {"data": {"kind": params["kind"], "rows": int(len(frame))},
+    return {"data": {"kind": params["kind"], "rows": int(len(frame))} | (_plain(extra[0]) if extra else {}),
             "files": {f"{stem}.png": png, f"{stem}.parquet": buf.getvalue()}}

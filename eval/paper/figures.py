@@ -1,10 +1,11 @@
 """The paper's figures, each ``kind(params, inputs) -> (PNG bytes, table)``: the table (a dict of columns) is the
 data behind the figure, saved beside it as parquet by ``eval.paper.cells.figure``.
 
-* ``training_curves``: held-out evaluation reward against env steps, mean and min-max band over seeds, per learner
-  and movement model;
-* ``pareto``: monitoring (distance) reward against disturbance penalty over a sweep of ``reward.alpha``, the
-  Pareto-optimal points and a fitted frontier ``y = c (1 - exp(-k x))``;
+* ``training_curves``: the held-out evaluations' total reward, distance reward and disturbance penalty against env
+  steps, mean and min-max band over seeds, per learner and movement model;
+* ``pareto``: monitoring (distance) reward against disturbance penalty over a sweep of ``reward.alpha``, every
+  seed and the mean over seeds per alpha, a quadratic frontier with its curvature bootstrapped over seeds then
+  episodes (``frontier_curvature``), the baseline as a reference point;
 * ``resource_map``: one episode's encounter-probability map with its points of interest;
 * ``sac_vs_gps``: SAC trained on a dataset's fitted prior against SAC trained on its train-split GPS tracks, on the
   same test-split episodes: split violins of total reward, monitoring (distance) reward and disturbance penalty;
@@ -42,33 +43,50 @@ def _png(fig) -> bytes:
     return buf.getvalue()
 
 
+CURVE_PANELS = (("total_reward", "total reward"), ("distance_reward", "distance reward"),
+                ("disturbance_penalty", "disturbance penalty"))
+
+
 def training_curves(params: dict, inputs: dict) -> tuple[bytes, dict]:
-    """``params["runs"]``: [cell name, learner, behaviour, seed] of each training cell among the inputs."""
+    """``params["runs"]``: [cell name, learner, behaviour, seed] of each training cell among the inputs. A row per
+    reward component of the held-out evaluations (total reward, distance reward, disturbance penalty, as the
+    paper's figure), a column per movement model; the mean over seeds with the min-max band, the legend outside."""
     rows, presets = [], set()
     for name, algo, behaviour, seed in params["runs"]:
         curve = pd.read_csv(io.BytesIO(inputs[name]["files"]["eval.csv"]))
         config = inputs[name]["files"].get("config.json")
         if config:
             presets.add(json.loads(config).get("args", {}).get("preset", "?"))
-        for step, reward in zip(curve["step"], curve["total_reward"], strict=True):
-            rows.append({"learner": algo, "behaviour": behaviour, "seed": seed, "step": int(step),
-                         "total_reward": float(reward)})
+        for rec in curve.to_dict("records"):
+            rows.append({"learner": algo, "behaviour": behaviour, "seed": seed, "step": int(rec["step"])}
+                        | {m: float(rec[m]) if m in rec else float("nan") for m, _ in CURVE_PANELS})
     df = pd.DataFrame(rows)
     behaviours = list(dict.fromkeys(b for _, _, b, _ in params["runs"]))
-    fig, axes = plt.subplots(1, len(behaviours), figsize=(4.2 * len(behaviours), 3.4), squeeze=False, sharey=True)
-    for ax, b in zip(axes[0], behaviours, strict=True):
-        for algo, part in df[df.behaviour == b].groupby("learner", sort=False):
-            stats = part.groupby("step")["total_reward"].agg(["mean", "min", "max", "count"])
-            colour = LEARNER_COLOURS.get(algo)
-            ax.plot(stats.index, stats["mean"], color=colour, label=f"{algo.upper()} (n={int(stats['count'].max())})")
-            ax.fill_between(stats.index, stats["min"], stats["max"], color=colour, alpha=0.2, linewidth=0)
-        n_seeds = df[df.behaviour == b].seed.nunique()
-        where = f" on {', '.join(sorted(presets))}" if presets else ""
-        ax.set_title(f"{b.upper()}{where}: held-out evaluation\nduring training ({n_seeds} seeds)", fontsize=10)
-        ax.set_xlabel("environment steps")
-        ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("total reward per episode (mean over seeds; band: min-max)")
-    axes[0][-1].legend(fontsize=8)
+    fig, axes = plt.subplots(len(CURVE_PANELS), len(behaviours), figsize=(4.0 * len(behaviours), 8.4),
+                             squeeze=False, sharex=True, sharey="row")
+    where = f" ({', '.join(sorted(presets))})" if presets else ""
+    for col, b in enumerate(behaviours):
+        part_b = df[df.behaviour == b]
+        for row, (metric, label) in enumerate(CURVE_PANELS):
+            ax = axes[row][col]
+            for algo, part in part_b.groupby("learner", sort=False):
+                st = part.groupby("step")[metric].agg(["mean", "min", "max", "count"])
+                colour = LEARNER_COLOURS.get(algo)
+                ax.plot(st.index, st["mean"], color=colour, label=f"{algo.upper()} (mean of {int(st['count'].max())} "
+                                                                   "seeds; band min-max)")
+                ax.fill_between(st.index, st["min"], st["max"], color=colour, alpha=0.2, linewidth=0)
+            ax.grid(alpha=0.3)
+            if row == 0:
+                ax.set_title(f"{b.upper()}{where}", fontsize=11)
+            if col == 0:
+                ax.set_ylabel(f"{label}\n(held-out, per episode)", fontsize=10)
+            if row == len(CURVE_PANELS) - 1:
+                ax.set_xlabel("environment steps", fontsize=10)
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=max(1, len(labels)), fontsize=9,
+               frameon=False)
+    fig.suptitle("Held-out evaluation during training", fontsize=12)
+    fig.tight_layout()
     return _png(fig), df.to_dict("list")
 
 
@@ -81,48 +99,91 @@ def pareto_front(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return ~better.any(axis=1)
 
 
-def fit_frontier(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
-    """(c, k) of ``y = c (1 - exp(-k x))`` fitted to points (x, y) by least squares; NaN when it cannot be."""
-    from scipy.optimize import curve_fit
-
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    if len(x) < 2:
-        return float("nan"), float("nan")
-    try:
-        (c, k), _ = curve_fit(lambda t, c, k: c * (1.0 - np.exp(-k * t)), x, y, p0=(max(y.max(), 1e-3), 5.0),
-                              bounds=([0.0, 0.0], [10.0, 1e3]), maxfev=20000)
-    except (RuntimeError, ValueError):
-        return float("nan"), float("nan")
-    return float(c), float(k)
+BOOTSTRAP = 2000  # resamples of the frontier's curvature
+BOOTSTRAP_SEED = 7
 
 
-def pareto(params: dict, inputs: dict) -> tuple[bytes, dict]:
-    """``params["points"]``: [evaluation cell name, policy label, alpha] of each point."""
-    means = {name: inputs[name]["data"]["mean"] for name, _, _ in params["points"]}
-    rows = [{"policy": label, "alpha": alpha, "disturbance_penalty": means[name]["disturbance_penalty"],
-             "distance_reward": means[name]["distance_reward"], "total_reward": means[name]["total_reward"]}
-            for name, label, alpha in params["points"]]
+def frontier_curvature(points: dict[float, list[pd.DataFrame]], resamples: int = BOOTSTRAP,
+                       seed: int = BOOTSTRAP_SEED) -> dict:
+    """The shape of the monitoring-disturbance frontier with its uncertainty: a quadratic ``y = a + b x + c x^2``
+    fitted by least squares to one point per alpha, (mean disturbance penalty, mean distance reward) over that
+    alpha's seeds (each seed's mean over its episodes); its second derivative ``2 c`` (negative: concave,
+    diminishing returns), and a 95 % interval from a hierarchical bootstrap: per alpha, its seeds drawn with
+    replacement, then each drawn seed's episodes with replacement.
+
+    Args:
+      points: alpha -> one frame of episodes (``disturbance_penalty``, ``distance_reward``) per training seed.
+    Returns:
+      ``curvature``, ``curvature_low``, ``curvature_high``, ``min_seeds`` (the fewest seeds of an alpha).
+    """
+    rng = np.random.default_rng(seed)
+    alphas = sorted(points)
+    arrays = {a: [df[["disturbance_penalty", "distance_reward"]].to_numpy(float) for df in points[a]]
+              for a in alphas}
+
+    def curvature(xy: np.ndarray) -> float:
+        return 2.0 * float(np.polyfit(xy[:, 0], xy[:, 1], 2)[0]) if len(xy) >= 3 else float("nan")
+
+    centre = np.array([np.mean([s.mean(0) for s in arrays[a]], axis=0) for a in alphas])
+    draws = np.empty(resamples)
+    for r in range(resamples):
+        pts = []
+        for a in alphas:
+            seeds = arrays[a]
+            picked = [seeds[k] for k in rng.integers(len(seeds), size=len(seeds))]
+            pts.append(np.mean([s[rng.integers(len(s), size=len(s))].mean(0) for s in picked], axis=0))
+        draws[r] = curvature(np.array(pts))
+    lo, hi = np.nanquantile(draws, [0.025, 0.975]) if len(alphas) >= 3 else (float("nan"), float("nan"))
+    return {"curvature": curvature(centre), "curvature_low": float(lo), "curvature_high": float(hi),
+            "min_seeds": int(min(len(v) for v in arrays.values())), "alphas": len(alphas), "resamples": resamples}
+
+
+def pareto(params: dict, inputs: dict) -> tuple[bytes, dict, dict]:
+    """``params["points"]``: [evaluation cell name, policy label, alpha, training seed] of each point; the
+    ``baseline`` point is drawn as a reference, outside the frontier. The result data carries the frontier's
+    curvature and its bootstrap interval (``frontier_curvature``)."""
+    rows, by_alpha = [], {}
+    for name, label, alpha, *seed in params["points"]:
+        mean = inputs[name]["data"]["mean"]
+        rows.append({"policy": label, "alpha": alpha, "seed": seed[0] if seed else 1,
+                     "disturbance_penalty": mean["disturbance_penalty"], "distance_reward": mean["distance_reward"],
+                     "total_reward": mean["total_reward"]})
+        if label != "baseline":
+            episodes = pd.read_parquet(io.BytesIO(inputs[name]["files"]["episodes.parquet"]))
+            by_alpha.setdefault(alpha, []).append(episodes)
     df = pd.DataFrame(rows)
-    df["pareto_optimal"] = pareto_front(df.disturbance_penalty, df.distance_reward)
-    front = df[df.pareto_optimal].sort_values("disturbance_penalty")
-    c, k = fit_frontier(front.disturbance_penalty, front.distance_reward)
-    df["frontier_c"], df["frontier_k"] = c, k
-    fig, ax = plt.subplots(figsize=(5.6, 4.2))
-    for label, part in df.groupby("policy", sort=False):
-        sc = ax.scatter(part.disturbance_penalty, part.distance_reward, c=part.alpha, cmap="viridis", vmin=0, vmax=1,
-                        marker="o" if label != "baseline" else "s", edgecolor=LEARNER_COLOURS.get(label, "k"),
-                        label=label.upper(), s=45)
-    if np.isfinite(c):
-        xs = np.linspace(0.0, df.disturbance_penalty.max() * 1.05, 200)
-        ax.plot(xs, c * (1.0 - np.exp(-k * xs)), "k--", lw=1, label=f"frontier {c:.2f}(1-exp(-{k:.1f}x))")
-    ax.set_xlabel("disturbance penalty (mean D per step)")
-    ax.set_ylabel("monitoring reward (mean 1 - d/range while visible)")
-    ax.set_title(f"Pareto frontier over reward.alpha (n={len(df)} policies,\neach the mean over its evaluation "
-                 "episodes)", fontsize=10)
+    learned = df[df.policy != "baseline"]
+    per_alpha = learned.groupby("alpha")[["disturbance_penalty", "distance_reward"]].agg(["mean", "std", "count"])
+    x, y = per_alpha["disturbance_penalty"]["mean"], per_alpha["distance_reward"]["mean"]
+    front = pareto_front(x.to_numpy(), y.to_numpy())
+    df["pareto_optimal"] = df.alpha.map(dict(zip(per_alpha.index, front, strict=True))) & (df.policy != "baseline")
+    curve = frontier_curvature(by_alpha)
+    fig, ax = plt.subplots(figsize=(7.6, 4.6))
+    ax.scatter(learned.disturbance_penalty, learned.distance_reward, c=learned.alpha, cmap="viridis", vmin=0, vmax=1,
+               s=14, alpha=0.5, label="PPO, one training seed")
+    sc = ax.scatter(x, y, c=per_alpha.index, cmap="viridis", vmin=0, vmax=1, s=70, edgecolor="k",
+                    label="PPO, mean over seeds (bars: seed std)")
+    ax.errorbar(x, y, xerr=per_alpha["disturbance_penalty"]["std"].fillna(0), yerr=per_alpha["distance_reward"]["std"]
+                .fillna(0), fmt="none", ecolor="0.3", lw=0.8)
+    if len(x) >= 3:
+        coef = np.polyfit(x, y, 2)
+        xs = np.linspace(x.min(), x.max(), 100)
+        ax.plot(xs, np.polyval(coef, xs), "k--", lw=1,
+                label=f"quadratic fit: curvature {curve['curvature']:+.2f} [{curve['curvature_low']:+.2f}, "
+                      f"{curve['curvature_high']:+.2f}]")
+    base = df[df.policy == "baseline"]
+    ax.scatter(base.disturbance_penalty, base.distance_reward, marker="s", s=60, facecolor="none", edgecolor="k",
+               label="rule-based baseline (reference, not on the frontier)")
+    for a, xi, yi in zip(per_alpha.index, x, y, strict=True):
+        ax.annotate(f"{a:g}", (xi, yi), textcoords="offset points", xytext=(6, -10), fontsize=9)
+    ax.set_xlabel("disturbance penalty (mean D per step)", fontsize=10)
+    ax.set_ylabel("monitoring reward\n(mean 1 - d/range while visible)", fontsize=10)
+    ax.set_title(f"Monitoring against disturbance over reward.alpha ({curve['min_seeds']} or more seeds each;\n"
+                 "curvature interval: 95 % bootstrap over seeds, then episodes)", fontsize=10)
     fig.colorbar(sc, ax=ax, label="reward.alpha")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.25, 1.0))
     ax.grid(alpha=0.3)
-    return _png(fig), df.to_dict("list")
+    return _png(fig), df.to_dict("list"), curve
 
 
 def resource_map(params: dict, inputs: dict) -> tuple[bytes, dict]:
@@ -435,16 +496,18 @@ def reward_stills(params: dict, inputs: dict) -> tuple[bytes, dict]:
                            ("rerun_total_reward", float(rewards.sum() / cfg.world.max_steps)),
                            ("frame_step", int(snaps[k]["step"])), ("frame_reward", float(rewards[k]))):
                 table[key].append(v)
-    fig, axes = plt.subplots(1, len(images), figsize=(4.4 * len(images), 3.2), squeeze=False)
+    # Each panel at its rendered size (w px at the figure's 120 dpi), so the renderer's own text stays legible.
+    fig, axes = plt.subplots(1, len(images), figsize=(w / 120.0 * len(images), h / 120.0 + 1.1), squeeze=False)
     for ax, img, j in zip(axes[0], images, range(len(images)), strict=True):
         ax.imshow(img)
         ax.set_axis_off()
-        near = (f"nearest {table['target'][j]:.2f}" if abs(table["total_reward"][j] - table["target"][j]) <= close
-                else f"none near {table['target'][j]:.2f}: nearest found")
-        ax.set_title(f"{near}: {table['policy'][j]}, seed {table['seed'][j]}\n"
-                     f"total reward {table['total_reward'][j]:.3f} (re-run {table['rerun_total_reward'][j]:.3f}); "
-                     f"step {table['frame_step'][j]}, step reward {table['frame_reward'][j]:.2f}", fontsize=8)
+        near = (f"near {table['target'][j]:.2f}" if abs(table["total_reward"][j] - table["target"][j]) <= close
+                else f"none within {close:.2f} of {table['target'][j]:.2f}; nearest")
+        ax.set_title(f"{near}: {table['policy'][j].upper()} {table['cell'][j].split('/')[-2].upper()}, episode seed "
+                     f"{table['seed'][j]}\ntotal reward {table['total_reward'][j]:.3f} (re-run "
+                     f"{table['rerun_total_reward'][j]:.3f}); step {table['frame_step'][j]}, step reward "
+                     f"{table['frame_reward'][j]:.2f}", fontsize=11)
     n = sum(len(f) for f in frames)
-    fig.suptitle(f"Reward interpretation, {params.get('setting', '')}: chase view of the episode nearest each total "
-                 f"reward\namong {n} evaluated episodes, at the step of its median step reward", fontsize=9)
+    fig.suptitle(f"Reward interpretation, {params.get('setting', '')}: the episode nearest each total reward among "
+                 f"{n} evaluated episodes, chase view at the step of its median step reward", fontsize=12)
     return _png(fig), table

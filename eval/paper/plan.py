@@ -56,6 +56,7 @@ class Budget:
     joint: tuple[int, ...] = (1, 2, 3)  # N D2 drones on N animals
     alphas: tuple[float, ...] = (0.25, 0.4, 0.55, 0.7, 0.85)
     pareto_steps: int = 2_000_000  # PPO per alpha
+    pareto_seeds: tuple[int, ...] = (1,)  # PPO's training seeds per alpha
     args: dict = field(default_factory=dict)  # extra learner arguments per learner
     overrides: tuple[str, ...] = ()  # env overrides of every cell (smoke: short episodes)
     fit: dict = field(default_factory=dict)  # wildsim.data.fit.FitConfig fields of the transfer fits (default: its)
@@ -80,7 +81,7 @@ BUDGETS = {
         steps={"ppo": 500_000, "sac": 40_000, "dqn": 200_000, "mappo": 200_000},
         pareto_steps=300_000, args={k: ["--eval-episodes", "16"] for k in ("ppo", "sac", "dqn", "mappo")}),
     "paper": Budget(
-        "paper", seeds=(1, 2, 3), fleet_seeds=(1, 2, 3), episodes=100,
+        "paper", seeds=(1, 2, 3), fleet_seeds=(1, 2, 3), episodes=100, pareto_seeds=(1, 2, 3),
         steps={"ppo": 2_000_000, "sac": 800_000, "dqn": 2_000_000, "mappo": 3_000_000}),
 }
 
@@ -126,8 +127,8 @@ def synthetic(budget: Budget) -> list[Cell]:
                f"{', '.join(map(str, budget.seeds))} pooled)")
     cells += position_figures([[c.name, c.params["label"].upper() if c.params["label"] != "baseline" else "baseline",
                                 c.params["behaviour"].upper()] for c in evals], setting, "paper-single")
-    crw = [c for c in evals if c.params["behaviour"] == "crw"]
-    cells.append(reward_stills(crw, f"{budget.name} budget, CRW"))
+    ppo = [c for c in evals if c.params["label"] == "ppo"]
+    cells.append(reward_stills(ppo, f"{budget.name} budget, PPO on every movement model and seed"))
     return cells
 
 
@@ -158,14 +159,16 @@ STILL_TARGETS = (0.06, 0.50, 0.75)  # total rewards whose episodes the reward-in
 
 def reward_stills(evals: list[Cell], setting: str) -> Cell:
     """``figures/reward_stills``: a chase-camera frame of the episode nearest each of ``STILL_TARGETS`` among the
-    evaluation cells ``evals`` (each re-run from its policy: the baseline or its training cell, a dependency)."""
+    evaluation cells ``evals`` (each re-run from its policy: the baseline or its training cell, a dependency). The
+    paper's figure shows PPO's episodes: the synthetic experiment passes every PPO evaluation (each movement model
+    and seed), so that episodes far from the usual 0.9 can be found; the caption says when none is near a target."""
     candidates = [[c.name, c.params["policy"], c.params["preset"], c.params["behaviour"], c.params["overrides"]]
                   for c in evals]
     deps = tuple(dict.fromkeys([c.name for c in evals] + [c.params["policy"] for c in evals
                                                           if c.params["policy"] != "baseline"]))
     return Cell("figures/reward_stills", "wildsim.eval.paper.cells:figure",
                 {"kind": "reward_stills", "targets": list(STILL_TARGETS), "candidates": candidates,
-                 "width": 480, "height": 270, "close": 0.05, "setting": setting}, deps)
+                 "width": 800, "height": 450, "close": 0.05, "setting": setting}, deps)
 
 
 def team_key(drones: str, n_animals: int) -> str:
@@ -198,20 +201,20 @@ def fleet_configs(budget: Budget, experiments: tuple[str, ...]) -> list[tuple[st
     return list(dict.fromkeys(out))
 
 
-def pareto(budget: Budget, reuse: set[str]) -> list[Cell]:
+def pareto(budget: Budget) -> list[Cell]:
+    """PPO trained and evaluated at every alpha with every seed of ``budget.pareto_seeds`` (the paper's alpha too:
+    the experiment's runs are its own, whatever else is planned, so its cells and weights stand alone), the baseline
+    as a reference point, and the figure with the frontier's shape bootstrapped over seeds, then episodes."""
     cells, points = [], []
     for a in budget.alphas:
-        sets = [f"reward.alpha={a}"]
-        t = f"pareto/train/ppo/alpha{a}"
-        e = f"pareto/eval/ppo/alpha{a}"
-        if a == PAPER_ALPHA and budget.pareto_steps == budget.steps["ppo"] and "synthetic/train/ppo/crw/s1" in reuse:
-            t, sets = "synthetic/train/ppo/crw/s1", []  # the synthetic experiment's run at the paper's alpha
-        else:
-            cells.append(train_cell(t, budget, "ppo", "paper-single", "crw", 1, sets, budget.pareto_steps))
-        cells.append(eval_cell(e, budget, t, "ppo", "paper-single", "crw", sets))
-        points.append([e, "ppo", a])
+        for s in budget.pareto_seeds:
+            sets = [f"reward.alpha={a}"]
+            t, e = f"pareto/train/ppo/alpha{a}/s{s}", f"pareto/eval/ppo/alpha{a}/s{s}"
+            cells.append(train_cell(t, budget, "ppo", "paper-single", "crw", s, sets, budget.pareto_steps))
+            cells.append(eval_cell(e, budget, t, "ppo", "paper-single", "crw", sets))
+            points.append([e, "ppo", a, s])
     cells.append(eval_cell("pareto/eval/baseline", budget, "baseline", "baseline", "paper-single", "crw", []))
-    points.append(["pareto/eval/baseline", "baseline", PAPER_ALPHA])
+    points.append(["pareto/eval/baseline", "baseline", PAPER_ALPHA, 0])
     cells.append(Cell("figures/pareto", "wildsim.eval.paper.cells:figure", {"kind": "pareto", "points": points},
                       tuple(p[0] for p in points)))
     return cells
@@ -233,13 +236,14 @@ GPS_LEARNER = "sac"  # trained on the fitted prior and on the GPS tracks (the pa
 @dataclass(frozen=True)
 class Dataset:
     """A processed track folder of the transfer experiment: its name (the folder's, in cell names), the folder as
-    workers read it, the SHA-256 of the file it was ingested from (in the cells' params: new data, new ids) and the
-    fit overrides (``--fit-set``)."""
+    workers read it, the SHA-256 of the file it was ingested from (in the cells' params: new data, new ids), the
+    fit overrides (``--fit-set``) and the number of its test-split episodes (from its ``ingest.json``)."""
 
     name: str
     folder: str
     source_sha256: str
     fit: dict = field(default_factory=dict)
+    test_episodes: int | None = None
 
 
 def datasets(folders: list[str] | None = None, fit_sets: list[str] = ()) -> list[Dataset]:
@@ -252,11 +256,13 @@ def datasets(folders: list[str] | None = None, fit_sets: list[str] = ()) -> list
     for f in folders:
         record = Path(f) / "ingest.json"
         try:
-            sha = json.loads(record.read_text())["source_sha256"]
+            doc = json.loads(record.read_text())
+            sha = doc["source_sha256"]
         except (OSError, ValueError, KeyError, TypeError) as e:
             raise ValueError(f"--data {f}: not an ingested track folder ({type(e).__name__} reading {record}); "
                              f"make one with python -m wildsim.data.ingest <csv> --out {f}") from None
-        out.append(Dataset(Path(f).resolve().name, str(Path(f)), str(sha)))
+        test = ((doc.get("summary") or {}).get("episodes") or {}).get("test")
+        out.append(Dataset(Path(f).resolve().name, str(Path(f)), str(sha), test_episodes=test))
     names = [d.name for d in out]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
@@ -274,14 +280,18 @@ def datasets(folders: list[str] | None = None, fit_sets: list[str] = ()) -> list
         if name not in names:
             raise ValueError(f"--fit-set {item!r}: no dataset {name!r}; datasets are {', '.join(names) or 'none'}")
         fits.setdefault(name, []).append(kv)
-    return [Dataset(d.name, d.folder, d.source_sha256, _overrides(fits.get(d.name, []))) for d in out]
+    return [dataclasses.replace(d, fit=_overrides(fits.get(d.name, []))) for d in out]
 
 
 def transfer_eval(name: str, budget: Budget, policy: str, label: str, ds: Dataset) -> Cell:
-    """``policy`` on the dataset's replayed test-split tracks: the same ``budget.episodes`` episodes for all."""
+    """``policy`` on the dataset's replayed test-split tracks: the same episodes for all, each a distinct test
+    episode (``replay.draw=by_seed``: drawn without replacement), as many as the budget's episodes or, when the split
+    holds fewer, all of them once."""
     c = eval_cell(name, budget, policy, label, "paper-single", "replay", [])
-    params = c.params | {"overrides": c.params["overrides"] | {"replay.data": ds.folder, "replay.split": "test"},
-                         "source_sha256": ds.source_sha256}
+    episodes = min(budget.episodes, ds.test_episodes) if ds.test_episodes else budget.episodes
+    params = c.params | {"overrides": c.params["overrides"] | {"replay.data": ds.folder, "replay.split": "test",
+                                                               "replay.draw": "by_seed"},
+                         "source_sha256": ds.source_sha256, "episodes": episodes}
     return Cell(name, c.fn, params, c.deps)
 
 
@@ -384,7 +394,7 @@ def plan(budget: str, experiments: tuple[str, ...] = EXPERIMENTS, data: list[Dat
     for s in b.fleet_seeds:
         cells += [c for group in fleets for c in group if c.name.endswith(f"/s{s}")]
     if "pareto" in experiments:
-        cells += pareto(b, {c.name for c in cells})
+        cells += pareto(b)
     if "maps" in experiments:
         cells += maps()
     if data:

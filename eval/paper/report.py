@@ -24,6 +24,8 @@ import pandas as pd
 from scipy import stats
 
 from wildsim import files
+from wildsim.eval.paper import evidence as E
+from wildsim.eval.paper import findings as F
 from wildsim.eval.paper import plan as P
 from wildsim.eval.paper.reference import (
     PAPER_ROWS,
@@ -35,7 +37,6 @@ from wildsim.eval.paper.reference import (
 )
 from wildsim.eval.sweep import Store
 
-ALPHA = 0.05  # significance level of the findings' tests
 METRIC_LABELS = {"total_reward": "Total reward", "distance_reward": "Distance reward",
                  "disturbance_penalty": "Disturbance penalty", "distance_m": "Mean distance (m)",
                  "angular_separation": "Mean angular sep."}
@@ -96,34 +97,6 @@ def unpaired(a: pd.DataFrame, b: pd.DataFrame, metric: str = "total_reward") -> 
     x, y = a[metric].astype(float), b[metric].astype(float)
     p = float(stats.mannwhitneyu(y, x).pvalue) if len(x) > 1 and len(y) > 1 else 1.0
     return {"diff": float(y.mean() - x.mean()), "p": p, "n": (int(len(x)), int(len(y)))}
-
-
-def contrast(groups: list, weights: list[float], level: float = 0.95) -> dict:
-    """The linear contrast sum_i w_i mean(group_i) of independent samples: its value, Welch's t-test of it against
-    zero (standard error sqrt(sum w_i^2 s_i^2 / n_i), Welch-Satterthwaite degrees of freedom), two-sided p and the
-    ``level`` confidence interval. Groups of fewer than two values give p = 1 and an unbounded interval."""
-    xs = [np.asarray(g, float) for g in groups]
-    diff = float(sum(w * x.mean() for w, x in zip(weights, xs, strict=True)))
-    if any(len(x) < 2 for x in xs):
-        return {"diff": diff, "p": 1.0, "low": -math.inf, "high": math.inf, "df": math.nan}
-    v = [w * w * x.var(ddof=1) / len(x) for w, x in zip(weights, xs, strict=True)]
-    se = math.sqrt(sum(v))
-    if se == 0.0:
-        return {"diff": diff, "p": 1.0 if diff == 0.0 else 0.0, "low": diff, "high": diff, "df": math.inf}
-    df = sum(v) ** 2 / sum(vi * vi / (len(x) - 1) for vi, x in zip(v, xs, strict=True))
-    p = float(2.0 * stats.t.sf(abs(diff) / se, df))
-    half = float(stats.t.ppf(0.5 + level / 2.0, df)) * se
-    return {"diff": diff, "p": p, "low": diff - half, "high": diff + half, "df": float(df)}
-
-
-def holm(p: list[float]) -> list[float]:
-    """Holm's step-down adjusted p-values, in the order given."""
-    order = np.argsort(p, kind="stable")
-    out, running = np.empty(len(p)), 0.0
-    for rank, i in enumerate(order):
-        running = max(running, min(1.0, (len(p) - rank) * p[i]))
-        out[i] = running
-    return [float(x) for x in out]
 
 
 def fmt_test(t: dict) -> str:
@@ -230,6 +203,25 @@ def table5(res: Results, budget: P.Budget) -> tuple[str, dict]:
     return "\n".join(lines), frames
 
 
+def behaviour_table(frames: dict[str, pd.DataFrame | None], seeds: tuple[int, ...]) -> str:
+    """The paper's metrics of the animals' response, per policy (its seeds pooled): the fractions of steps its
+    target spends calm, avoiding and fleeing, and the tracked fraction (steps the drone sees its target), mean ± std
+    over episodes; and the training seed whose target avoids or flees most, with its fractions."""
+    lines = ["| Policy | Calm | Avoid | Flee | Tracked fraction | Most disturbing seed: avoid, flee |",
+             "|---|---|---|---|---|---|"]
+    for label, df in frames.items():
+        if df is None:
+            lines.append(f"| {label} | missing | | | | |")
+            continue
+        by = df.groupby("run")[["avoid", "flee"]].mean()
+        worst = int((by["avoid"] + by["flee"]).idxmax())
+        seed = "" if len(by) < 2 else f"seed {seeds[worst] if worst < len(seeds) else worst + 1}: "
+        avoid, flee = by["avoid"].loc[worst], by["flee"].loc[worst]
+        lines.append(f"| {label} | {cell(df, 'calm')} | {cell(df, 'avoid')} | {cell(df, 'flee')} | "
+                     f"{cell(df, 'track_fraction')} | {seed}{avoid:.1%}, {flee:.1%} |")
+    return "\n".join(lines)
+
+
 def _landscape_names(budget: P.Budget, policy: str, land: str) -> list[str]:
     if policy == "baseline":
         return [f"landscapes/eval/baseline/{land}"]
@@ -237,16 +229,16 @@ def _landscape_names(budget: P.Budget, policy: str, land: str) -> list[str]:
 
 
 def where_it_flies(res: Results, names: list[str]) -> pd.DataFrame | None:
-    """Per episode seed (averaged over the cells' runs): the median altitude above the ground and the median
-    horizontal distance to the target over the recorded steps, m; None if a cell has no positions."""
+    """Per cell (``run``, the training seed's index) and episode ``seed``: the median altitude above the ground and
+    the median horizontal distance to the target over the recorded steps, m; None if a cell has no positions."""
     parts = []
-    for n in names:
+    for i, n in enumerate(names):
         path = res.store.folder(n) / "positions.parquet"
         if not path.is_file():
             return None
         pos = pd.read_parquet(path, columns=["seed", "radial_m", "altitude_m"])
-        parts.append(pos.groupby("seed")[["altitude_m", "radial_m"]].median())
-    return pd.concat(parts).groupby(level=0)[["altitude_m", "radial_m"]].mean() if parts else None
+        parts.append(pos.groupby("seed")[["altitude_m", "radial_m"]].median().reset_index().assign(run=i))
+    return pd.concat(parts, ignore_index=True) if parts else None
 
 
 def _quartiles(x: pd.Series) -> str:
@@ -273,167 +265,63 @@ def table_landscapes(res: Results, budget: P.Budget) -> tuple[str, dict]:
                 continue
             frac = cell(df, "visible_fraction") if "visible_fraction" in df else "not recorded"
             coll = int((df["reason"] == "collision").sum()) if "reason" in df else 0
-            alt = _quartiles(w["altitude_m"]) if w is not None else "not recorded"
-            rad = _quartiles(w["radial_m"]) if w is not None else "not recorded"
+            per_episode = w.groupby("seed")[["altitude_m", "radial_m"]].mean() if w is not None else None
+            alt = _quartiles(per_episode["altitude_m"]) if w is not None else "not recorded"
+            rad = _quartiles(per_episode["radial_m"]) if w is not None else "not recorded"
             lines.append(f"| {label[pol]} | {land} | {cell(df, 'total_reward')} | {frac} | {coll} of {len(df)} | "
                          f"{alt} | {rad} |")
-    lines += ["", "Paired differences on the same episode seeds (a PPO's per-episode value averaged over its seeds; "
-                  "Wilcoxon):", "", "| World | PPO trained flat - baseline | PPO trained forest - baseline | "
-                  "forest-trained - flat-trained | altitude, forest - flat-trained (m) | horizontal distance, forest - "
-                  "flat-trained (m) |", "|---|---|---|---|---|---|"]
+    lines += ["", "Differences on the same episode seeds, decided on the training seeds (a PPO against the "
+                  "baseline: each seed's mean paired difference, one-sample t over seeds; forest- against "
+                  "flat-trained: Welch's t on seed means), the episode-level Wilcoxon beside:", "",
+              "| World | PPO trained flat - baseline | PPO trained forest - baseline | forest-trained - flat-trained | "
+              "altitude, forest - flat-trained (m) | horizontal distance, forest - flat-trained (m) |",
+              "|---|---|---|---|---|---|"]
     tests = {}
     for land in P.LANDSCAPE_SETS:
         b, fl, fo = (frames[p, land] for p in policies)
         row = []
-        for k, (x, y) in (("flat", (b, fl)), ("forest", (b, fo)), ("trained", (fl, fo))):
-            tests[land, k] = t = paired(x, y) if x is not None and y is not None else None
-            row.append(fmt_test(t) if t else "missing")
+        for k, (x, y) in (("flat", (b, fl)), ("forest", (b, fo))):
+            tests[land, k] = t = E.vs_baseline(x, y) if x is not None and y is not None else None
+            row.append(E.fmt(t) if t else "missing")
+        tests[land, "trained"] = t = E.vs_other(fl, fo) if fl is not None and fo is not None else None
+        row.append(E.fmt(t) if t else "missing")
         wf, wo = flies["ppo-flat", land], flies["ppo-forest", land]
         for m in ("altitude_m", "radial_m"):
             if wf is None or wo is None:
                 row.append("missing")
                 continue
-            d = (wo[m] - wf[m].reindex(wo.index)).dropna()
-            p = float(stats.wilcoxon(d).pvalue) if len(d) > 1 and (d != 0).any() else 1.0
-            tests[land, m] = {"diff": float(d.mean()), "p": p, "n": int(len(d))}
-            row.append(f"{d.mean():+.1f} (p={p:.2g})")
+            tests[land, m] = t = E.vs_other(wf.assign(total_reward=0.0), wo.assign(total_reward=0.0), m)
+            row.append(f"{t['diff']:+.1f} over {t['n_seeds']} seeds (seed-level p={t['p']:.2g}; episodes: "
+                       f"p={t['episode']['p']:.2g})")
         lines.append(f"| {land} | " + " | ".join(row) + " |")
     frames["verdicts"] = verdicts = []
     t = tests.get(("forest", "forest"))
     if t:
-        verdicts.append(("PPO trained in the forest beats the baseline in the forest",
-                         _verdict(True if t["p"] < ALPHA and t["diff"] > 0 else False if t["p"] < ALPHA else None),
-                         f"paired Wilcoxon {fmt_test(t)}"))
+        verdicts.append(("PPO trained in the forest beats the baseline in the forest", E.decide([(t, +1)]), E.fmt(t)))
     t = tests.get(("forest", "trained"))
     if t:
         verdicts.append(("Training in the forest pays there: the forest-trained PPO beats the flat-trained one in the "
-                         "forest", _verdict(True if t["p"] < ALPHA and t["diff"] > 0 else False if t["p"] < ALPHA
-                                            else None), f"paired Wilcoxon {fmt_test(t)}"))
+                         "forest", E.decide([(t, +1)]), E.fmt(t)))
     a, r = tests.get(("forest", "altitude_m")), tests.get(("forest", "radial_m"))
     if a and r:
-        moved = [f"{'higher' if a['diff'] > 0 else 'lower'} by {abs(a['diff']):.1f} m" if a["p"] < ALPHA else "",
-                 f"{'farther' if r['diff'] > 0 else 'closer'} by {abs(r['diff']):.1f} m" if r["p"] < ALPHA else ""]
+        moved = [f"{'higher' if a['diff'] > 0 else 'lower'} by {abs(a['diff']):.1f} m" if a["p"] < E.ALPHA else "",
+                 f"{'farther' if r['diff'] > 0 else 'closer'} by {abs(r['diff']):.1f} m" if r["p"] < E.ALPHA else ""]
+        n = min(a["n_seeds"], r["n_seeds"])
+        verdict = ("holds" if any(moved) and n >= E.MIN_SEEDS else f"inconclusive ({n} seeds)" if n < E.MIN_SEEDS
+                   else "inconclusive")
         verdicts.append(("The forest-trained PPO takes other viewpoints in the forest (altitude or stand-off)",
-                         _verdict(True if any(moved) else None),
-                         "per-episode median altitude above the ground and horizontal distance, forest- minus "
-                         f"flat-trained, paired Wilcoxon: altitude {a['diff']:+.1f} m (p={a['p']:.2g}), distance "
-                         f"{r['diff']:+.1f} m (p={r['p']:.2g})" + (f"; it flies {' and '.join(m for m in moved if m)}"
-                                                                     if any(moved) else "")))
+                         verdict, "per-episode median altitude above the ground and horizontal distance, forest- minus "
+                         f"flat-trained, Welch's t on seed means: altitude {a['diff']:+.1f} m (p={a['p']:.2g}; "
+                         f"episodes p={a['episode']['p']:.2g}), distance {r['diff']:+.1f} m (p={r['p']:.2g}; episodes "
+                         f"p={r['episode']['p']:.2g})" + (f"; it flies {' and '.join(m for m in moved if m)}"
+                                                           if any(moved) else "")))
     lines += ["", "| Beyond the paper | Verdict here | Evidence |", "|---|---|---|"]
     lines += [f"| {c} | {v} | {e} |" for c, v, e in verdicts]
     return "\n".join(lines), frames
 
 
-# ---------------------------------------------------------------------------------------------------
-# Findings: the paper's claims with our verdict and the test behind it
 
 
-def _verdict(ok: bool | None) -> str:
-    return {True: "holds", False: "does not hold", None: "inconclusive"}[ok]
-
-
-def findings_synthetic(t2: dict, budget: P.Budget) -> list[tuple[str, str, str]]:
-    out = []
-    behaviours = [b for b in budget.behaviours if all(t2[m, b] is not None for m in ("baseline", *P.LEARNERS))]
-    if not behaviours:
-        return [("Learned controllers beat the rule-based baseline", "not run", "")]
-    tests = {(a, b): paired(t2["baseline", b], t2[a, b]) for a in P.LEARNERS for b in behaviours}
-    sig = [t["p"] < ALPHA and t["diff"] > 0 for t in tests.values()]
-    worse = [t["p"] < ALPHA and t["diff"] < 0 for t in tests.values()]
-    out.append(("DQN, PPO and SAC beat the rule-based baseline on every movement model",
-                _verdict(True if all(sig) else False if any(worse) else None),
-                "paired Wilcoxon per learner and model: " + ", ".join(
-                    f"{a.upper()}/{b.upper()} {fmt_test(t)}" for (a, b), t in tests.items())))
-    best, sac_vs = {}, []
-    for b in behaviours:
-        means = {a: t2[a, b]["total_reward"].mean() for a in P.LEARNERS}
-        best[b] = max(means, key=means.get)
-        other = max((a for a in P.LEARNERS if a != "sac"), key=means.get)
-        sac_vs.append((b, other, paired(t2[other, b], t2["sac", b])))
-    stds = {b: {a: t2[a, b]["total_reward"].std(ddof=1) for a in P.LEARNERS} for b in behaviours}
-    holds = all(t["p"] < ALPHA and t["diff"] > 0 for _, _, t in sac_vs) and all(
-        min(s, key=s.get) == "sac" for s in stds.values())
-    fails = any(t["p"] < ALPHA and t["diff"] < 0 for _, _, t in sac_vs)
-    out.append(("SAC is the best and most consistent learner", _verdict(True if holds else False if fails else None),
-                "best learner per model: " + ", ".join(f"{b.upper()} {best[b].upper()}" for b in behaviours)
-                + "; SAC against the next best (paired): " + ", ".join(
-                    f"{b.upper()} vs {o.upper()} {fmt_test(t)}" for b, o, t in sac_vs)
-                + "; lowest episode std: " + ", ".join(f"{b.upper()} {min(s, key=s.get).upper()}"
-                                                      for b, s in stds.items())))
-    cons = []
-    for b in behaviours:
-        dist = {a: t2[a, b]["distance_reward"].mean() for a in P.LEARNERS}
-        pen = {a: t2[a, b]["disturbance_penalty"].mean() for a in P.LEARNERS}
-        cons.append((b, min(pen, key=pen.get) == "ppo" and min(dist, key=dist.get) == "ppo", pen, dist))
-    n = sum(c[1] for c in cons)
-    out.append(("PPO is the most conservative learner (lowest disturbance and lowest distance reward)",
-                _verdict(True if n == len(cons) else False if n == 0 else None),
-                f"PPO lowest on both in {n} of {len(cons)} models; lowest disturbance: " + ", ".join(
-                    f"{b.upper()} {min(p, key=p.get).upper()}" for b, _, p, _ in cons)))
-    return out
-
-
-def _ordered(frames: list[pd.DataFrame | None], labels: list[str], claim: list[int]) -> tuple[str, str]:
-    """Verdict for ``claim`` signs (+1: the next one is higher, -1: lower) between consecutive frames."""
-    if any(f is None for f in frames):
-        return "not run", ""
-    tests = [unpaired(a, b) for a, b in zip(frames, frames[1:], strict=False)]
-    ok = [t["p"] < ALPHA and np.sign(t["diff"]) == s for t, s in zip(tests, claim, strict=True)]
-    bad = [t["p"] < ALPHA and np.sign(t["diff"]) == -s for t, s in zip(tests, claim, strict=True)]
-    evidence = "; ".join(f"{labels[i + 1]} vs {labels[i]} {fmt_test(t)} (Mann-Whitney)" for i, t in enumerate(tests))
-    return _verdict(True if all(ok) else False if any(bad) else None), evidence
-
-
-def findings_fleets(t3: dict, t4: dict, t5: dict, budget: P.Budget) -> list[tuple[str, str, str]]:
-    out = []
-    if {1, 2, 3} <= set(t3):
-        v, e = _ordered([t3[n]["mappo"] for n in (1, 2, 3)], ["1 drone", "2 drones", "3 drones"], [+1, -1])
-        out.append(("Two D2 drones on one animal do better than one, three worse (MAPPO)", v, e))
-    ns = sorted(t4)
-    if len(ns) >= 2:
-        v, e = _ordered([t4[n]["mappo"] for n in ns], [f"{n}:{n}" for n in ns], [-1] * (len(ns) - 1))
-        out.append(("Joint scaling (N drones on N animals) degrades the reward (MAPPO)", v, e))
-    homo = [f"{t},{t},{t}" for t in ("D1", "D2", "D3")]
-    if all(h in t5 for h in homo):
-        v, e = _ordered([t5[h]["mappo"] for h in homo], homo, [+1, +1])
-        out.append(("Sensing dominates: D3 teams > D2 teams > D1 teams (MAPPO)", v, e))
-    mixed = [t for t in t5 if len(set(t.split(","))) > 1 and len(t.split(",")) == 3]
-    if mixed and all(h in t5 and t5[h]["mappo"] is not None for h in homo):
-        tests = {}
-        for t in mixed:
-            if t5[t]["mappo"] is None:
-                continue
-            members = [t5[f"{m},{m},{m}"]["mappo"]["total_reward"] for m in t.split(",")]
-            tests[t] = contrast([t5[t]["mappo"]["total_reward"], *members], [1.0] + [-1.0 / len(members)] * 3)
-        adjusted = holm([c["p"] for c in tests.values()])
-        synergy = sum(p < ALPHA and c["diff"] > 0 for c, p in zip(tests.values(), adjusted, strict=True))
-        rows = [f"{t} {c['diff']:+.3f} (95 % CI {c['low']:+.3f}..{c['high']:+.3f}; Holm p={p:.2g})"
-                for (t, c), p in zip(tests.items(), adjusted, strict=True)]
-        out.append(("Mixed teams show no synergy: their reward is not above the mean of their members' homogeneous "
-                    "teams (MAPPO)", _verdict(False if synergy else True if rows else None),
-                    "mixed team minus the mean of its members' homogeneous teams (Welch t of the contrast, Holm over "
-                    f"{len(rows)} teams; holds when no team is significantly above): " + ", ".join(rows)))
-    return out
-
-
-def finding_pareto(res: Results) -> list[tuple[str, str, str]]:
-    path = res.store.folder("figures/pareto") / "pareto.parquet"
-    if not path.is_file():
-        return []
-    df = pd.read_parquet(path)
-    front = df[df.pareto_optimal].sort_values("disturbance_penalty")
-    if len(front) < 3:
-        return [("The monitoring-disturbance trade-off has diminishing returns", "inconclusive",
-                 f"only {len(front)} Pareto-optimal policies")]
-    slopes = np.diff(front.distance_reward) / np.diff(front.disturbance_penalty)
-    ok = bool(np.all(np.diff(slopes) < 0))
-    return [("The monitoring-disturbance trade-off has diminishing returns (concave frontier)", _verdict(ok),
-             f"slopes between consecutive Pareto-optimal points {', '.join(f'{s:.2f}' for s in slopes)}; fitted "
-             f"frontier c={df.frontier_c.iloc[0]:.3f}, k={df.frontier_k.iloc[0]:.2f}")]
-
-
-TRANSFER_CLAIMS = ("Policies trained on synthetic priors transfer to real GPS tracks (Tables 6, 7)",
-                   "The better-fitting movement prior gives the better policy (Table 8)")
 NO_DATA = (f"no processed dataset: make one with python -m wildsim.data.ingest <csv> --out {P.PROCESSED}/<name> "
            "(docs/real-tracks.md), or name folders with --data")
 METRICS3 = ("total_reward", "distance_reward", "disturbance_penalty")
@@ -558,7 +446,7 @@ def table8(frames: dict[str, dict], budget: P.Budget) -> tuple[str, dict]:
                   + "a negative rho means the better-fitting prior gave the better policy."
                   + (f" With {t['n']} priors the test has little power: the smallest exact two-sided p is "
                      f"2/{math.factorial(t['n'])} = {2 / math.factorial(t['n']):.2g}"
-                     + (", so no order of them is significant at 0.05." if 2 / math.factorial(t["n"]) > ALPHA
+                     + (", so no order of them is significant at 0.05." if 2 / math.factorial(t["n"]) > E.ALPHA
                         else ".") if t["n"] >= 3 else ""), ""]
     return "\n".join(lines).rstrip(), tests
 
@@ -577,40 +465,6 @@ def sac_vs_gps_table(frames: dict[str, dict]) -> tuple[str, dict]:
         tests[ds] = {m: paired(f, g, m) for m in METRICS3}
         lines.append(f"| {ds} | " + " | ".join(fmt_test(tests[ds][m]) for m in METRICS3) + " |")
     return "\n".join(lines), tests
-
-
-def findings_transfer(frames: dict[str, dict], t8: dict, budget: P.Budget) -> list[tuple[str, str, str]]:
-    if not frames:
-        return [(c, "not run", NO_DATA) for c in TRANSFER_CLAIMS]
-    tests = {}
-    for ds, fr in frames.items():
-        for algo in P.LEARNERS:
-            runs = [fr[algo, p] for p in budget.behaviours]
-            if fr["baseline"] is not None and all(d is not None for d in runs):
-                tests[ds, algo] = paired(fr["baseline"], pd.concat(runs, ignore_index=True))
-    if tests:
-        sig = [t["p"] < ALPHA and t["diff"] > 0 for t in tests.values()]
-        worse = [t["p"] < ALPHA and t["diff"] < 0 for t in tests.values()]
-        out = [(TRANSFER_CLAIMS[0], _verdict(True if all(sig) else False if any(worse) else None),
-                "paired Wilcoxon per dataset and learner on the held-out individuals' tracks (the learner's "
-                "per-episode reward averaged over its priors and seeds, against the baseline): " + ", ".join(
-                    f"{ds} {a.upper()} {fmt_test(t)}" for (ds, a), t in tests.items()))]
-    else:
-        out = [(TRANSFER_CLAIMS[0], "not run", "the transfer evaluations did not finish")]
-    done = {ds: t for ds, t in t8.items() if np.isfinite(t["rho"])}
-    if not done:
-        out.append((TRANSFER_CLAIMS[1], "inconclusive" if t8 else "not run",
-                    "fewer than 3 priors with a fit score and transfer results" + (
-                        f" (budget {budget.name}: {', '.join(b.upper() for b in budget.behaviours)})" if t8 else "")))
-        return out
-    holds = all(t["rho"] < 0 and t["p_exact"] < ALPHA for t in done.values())
-    fails = any(t["rho"] > 0 and t["p_exact"] < ALPHA for t in done.values())
-    out.append((TRANSFER_CLAIMS[1], _verdict(True if holds else False if fails else None),
-                "Spearman's rho of fit score (lower is better) and learned transfer reward, per dataset (exact "
-                "permutation p; little power with 4 priors): " + ", ".join(
-                    f"{ds} rho={t['rho']:+.2f} over {t['n']} priors (p={t['p_exact']:.2g}; scipy "
-                    f"p={t['p']:.2g})" for ds, t in done.items())))
-    return out
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -654,7 +508,12 @@ def write(out: Path, budget: str, experiments: tuple[str, ...], outcome, wall_s:
         text, t2 = table2(res, b)
         files.write_text(out / "tables/table2.md", text + "\n")
         sections.append(("Table 2: synthetic generalisation", "tables/table2.md", text))
-        findings += findings_synthetic(t2, b)
+        findings += F.findings_synthetic(t2, b)
+        text = behaviour_table({f"{a} / {m.upper()}": t2[a, m] for a in ("baseline", *P.LEARNERS)
+                                for m in b.behaviours}, b.seeds)
+        files.write_text(out / "tables/behaviour.md", text + "\n")
+        sections.append(("The animals' responses: calm, avoid, flee and the tracked fraction", "tables/behaviour.md",
+                         text))
     t3 = t4 = t5 = {}
     if "fleets" in experiments:
         text, t3 = table3(res, b)
@@ -668,9 +527,9 @@ def write(out: Path, budget: str, experiments: tuple[str, ...], outcome, wall_s:
         files.write_text(out / "tables/table5.md", text + "\n")
         sections.append(("Table 5: sensing and team composition (three drones on one animal; one drone of each "
                          "type)", "tables/table5.md", text))
-    findings += findings_fleets(t3, t4, t5, b)
+    findings += F.findings_fleets(t3, t4, t5, b, experiments)
     if "pareto" in experiments:
-        findings += finding_pareto(res)
+        findings.append(F.finding_pareto(res.data("figures/pareto")))
     if "transfer" in experiments:
         frames = {d.name: transfer_frames(res, b, d.name) for d in data or []}
         t8 = {}
@@ -686,9 +545,13 @@ def write(out: Path, budget: str, experiments: tuple[str, ...], outcome, wall_s:
             text, _ = sac_vs_gps_table(frames)
             files.write_text(out / "tables/sac_vs_gps.md", text + "\n")
             sections.append(("SAC on GPS tracks against SAC on the fitted prior", "tables/sac_vs_gps.md", text))
-        findings += findings_transfer(frames, t8, b)
-    else:
-        findings += [(c, "not run", "not among --experiments") for c in TRANSFER_CLAIMS]
+        findings += F.findings_transfer(frames, t8, b, NO_DATA)
+        if frames:
+            text = behaviour_table({f"{ds}: {k if isinstance(k, str) else ' / '.join(k)}": df for ds, fr in
+                                    frames.items() for k, df in fr.items() if k != "fit" and df is not None},
+                                   b.seeds)
+            files.write_text(out / "tables/behaviour_transfer.md", text + "\n")
+            sections.append(("The animals' responses on the real tracks", "tables/behaviour_transfer.md", text))
     if "landscapes" in experiments:
         text, _ = table_landscapes(res, b)
         files.write_text(out / "tables/landscapes.md", text + "\n")

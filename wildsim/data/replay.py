@@ -124,6 +124,9 @@ def check_animals(spec: str, flag: str = "--animals", need_split: bool = False) 
     return {"behaviour": "replay", "replay.data": folder, "replay.split": split}, info
 
 
+BY_SEED_SHUFFLE = 20_240_501  # the seed of replay.draw=by_seed's fixed shuffle of a split's episodes
+
+
 @dataclass
 class ReplayTracks:
     """The bank and the replay's per-env arrays (E envs, A animals, T = ``world.max_steps``)."""
@@ -134,6 +137,9 @@ class ReplayTracks:
     offset: np.ndarray  # (E, A, 2) m, react: displacement of the response from the track
     episode_index: np.ndarray  # (E, A) int64, bank entry replayed by each animal
     envs: np.ndarray  # (E,) env indices
+    draw: str  # replay.draw: random | by_seed
+    order: np.ndarray  # (n,) the fixed shuffle of the bank's entries that by_seed walks
+    seeded: list  # by_seed: the generator each env drew its last by-seed episode from (a new one: seeded again)
     dt: float
     react: bool
     response: ResponseConfig
@@ -161,9 +167,11 @@ class Replay:
 
     def setup(self, cfg: EnvConfig, n_envs: int) -> ReplayTracks:
         e, a, t = n_envs, cfg.n_animals, cfg.world.max_steps
-        return ReplayTracks(load_bank(cfg.replay.data, cfg.replay.split), np.zeros((e, a, t + 1, 2)),
-                            np.arange(t + 1) * cfg.world.dt, np.zeros((e, a, 2)), np.zeros((e, a), np.int64),
-                            np.arange(e), cfg.world.dt, cfg.replay.react, cfg.response, ground_of(cfg.terrain))
+        bank = load_bank(cfg.replay.data, cfg.replay.split)
+        order = np.random.default_rng(BY_SEED_SHUFFLE).permutation(len(bank))
+        return ReplayTracks(bank, np.zeros((e, a, t + 1, 2)), np.arange(t + 1) * cfg.world.dt, np.zeros((e, a, 2)),
+                            np.zeros((e, a), np.int64), np.arange(e), cfg.replay.draw, order, [None] * e,
+                            cfg.world.dt, cfg.replay.react, cfg.response, ground_of(cfg.terrain))
 
     def slots(self, n_animals: int) -> dict[str, int]:
         return {}  # no kernel noise
@@ -172,7 +180,12 @@ class Replay:
         """Draw an episode per animal from each env's generator; the start of its track."""
         n_animals = p.track.shape[1]
         for i in ids:
-            p.episode_index[i] = gens[i].integers(len(p.bank), size=n_animals)
+            if p.draw == "by_seed" and p.seeded[i] is not gens[i]:  # the env's first episode since it was seeded
+                p.seeded[i] = gens[i]
+                s = int(gens[i].bit_generator.seed_seq.entropy)
+                p.episode_index[i] = p.order[(s * n_animals + np.arange(n_animals)) % len(p.bank)]
+            else:
+                p.episode_index[i] = gens[i].integers(len(p.bank), size=n_animals)
             for j in range(n_animals):
                 p.track[i, j] = p.bank.positions(int(p.episode_index[i, j]), p.times)
         p.offset[ids] = 0.0
@@ -204,6 +217,12 @@ class Replay:
 
     def state_arrays(self, p: ReplayTracks) -> dict[str, np.ndarray]:
         return {"track": p.track, "offset": p.offset, "episode_index": p.episode_index}
+
+    def labels(self, p: ReplayTracks) -> dict[str, np.ndarray]:
+        """(E,) what each env's current episode replays, for its target animal (animal 0): the processed folder's
+        ``individual`` and ``replay_episode`` (its manifest episode id); evaluations record them per episode."""
+        j = p.episode_index[:, 0]
+        return {"individual": p.bank.individuals[j].astype(str), "replay_episode": p.bank.episodes[j]}
 
 
 MODEL = Replay()
