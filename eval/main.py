@@ -1,7 +1,7 @@
 """The main job: the rule-based baseline on CRW, EE, POI and LPOI, a PPO policy trained on CRW, videos.
 
-    python -m eval.main [--episodes 100] [--ppo-steps 1000000] [--out outputs/main] [--video-steps 600]
-        [--set KEY=VALUE ...] [--runs-out runs]
+    python -m eval.main [--episodes 100] [--ppo-steps 2000000] [--seed 1] [--threads 0] [--out outputs/main]
+        [--video-steps 600] [--set KEY=VALUE ...] [--runs-out runs]
     python -m eval.main --out results/main --fidelity-out results/fidelity   # regenerate the committed results
 
 Outputs go to the untracked ``outputs/`` by default, so running the main job never rewrites a committed file;
@@ -10,8 +10,10 @@ the committed ``results/main`` and ``results/fidelity`` change only when asked f
 
 1. Evaluates the baseline on ``paper-single`` on the paired episode seeds 42.., prints the paper-metric
    table beside the paper's Table 2 (rule-based rows) and writes it to ``<out>/baseline_table.md``.
-2. Trains PPO (``train.ppo``, rsl-rl) on CRW for ``--ppo-steps`` env steps into ``<runs-out>/main-ppo-crw/``
-   (reused when that run already finished with the same budget, seed and overrides), evaluates its best
+2. Trains PPO (``train.ppo``, rsl-rl) on CRW for ``--ppo-steps`` env steps (the paper's 2 M) with training seed
+   ``--seed`` and ``--threads`` torch threads (0: every CPU) into ``<runs-out>/main-ppo-crw/`` (``main-ppo-crw-s<N>``
+   for another seed; reused when that run already finished with the same budget, seed, threads and overrides),
+   evaluates its best
    checkpoint against the baseline on the same 100 CRW episodes, prints the comparison with the paired
    test and writes ``<out>/ppo_vs_baseline.md``.
 3. Compares the kinematic and the dynamic fidelity (a MuJoCo quadrotor under a velocity controller) on the
@@ -46,7 +48,9 @@ def main(argv: list[str] | None = None) -> None:
     cli.add_out(ap, "output folder (outputs/ is untracked)", "outputs/main")
     ap.add_argument("--video-steps", type=int, default=600, help="steps of the rendered episode (2048 = all)")
     ap.add_argument("--no-video", action="store_true", help="render no video")
-    ap.add_argument("--ppo-steps", type=int, default=1_000_000, help="PPO training budget on CRW (0: skip PPO)")
+    ap.add_argument("--ppo-steps", type=int, default=2_000_000, help="PPO training budget on CRW (0: skip PPO)")
+    cli.add_seed(ap, 1, "PPO's training seed")
+    cli.add_threads(ap, 0, "torch threads of PPO's training (0: every CPU; 1: one, another float order)")
     ap.add_argument("--runs-out", type=Path, default=Path("runs"), metavar="PATH",
                     help="where the PPO run folder goes (<runs-out>/main-ppo-crw)")
     cli.add_alias(ap, "--runs", "--runs-out")
@@ -72,7 +76,8 @@ def main(argv: list[str] | None = None) -> None:
     files.write_text(args.out / "baseline_table.md", text)
     print("\n" + text)
     print(f"evaluation: {time.perf_counter() - t0:.1f} s; wrote {args.out}/baseline_table.md, episodes.parquet")
-    ppo_run = train_ppo(args.ppo_steps, args.runs_out, args.set) if args.ppo_steps > 0 else None
+    ppo_run = train_ppo(args.ppo_steps, args.runs_out, args.set, args.seed, args.threads) if args.ppo_steps > 0 \
+        else None
     if ppo_run is not None:
         text, _ = compare(["baseline", f"ppo={ppo_run}"], "paper-single", ["crw"], args.episodes, 42,
                           args.out / "ppo_vs_baseline", overrides, reference=PAPER_ROWS, quiet=True,
@@ -116,17 +121,17 @@ def main(argv: list[str] | None = None) -> None:
         print(f"videos: {time.perf_counter() - t1:.1f} s")
 
 
-def train_ppo(steps: int, runs: Path, sets: list[str] = ()) -> Path:
-    """``runs/main-ppo-crw``: reused if it finished with this budget, seed 1 and env overrides ``sets``, records
-    every option of today's PPO (a run from before ``ppo.Args.BEFORE``'s options was trained with the earlier
-    behaviour) and its files check out, else trained afresh."""
+def train_ppo(steps: int, runs: Path, sets: list[str] = (), seed: int = 1, threads: int = 0) -> Path:
+    """``runs/main-ppo-crw`` (``-s<seed>`` for a seed other than 1): reused if it finished with this budget, seed,
+    threads and env overrides ``sets``, records every option of today's PPO (a run from before ``ppo.Args.BEFORE``'s
+    options was trained with the earlier behaviour) and its files check out, else trained afresh."""
     import shutil
 
     from wildsim.train import ppo
     from wildsim.train.checkpoint import CheckpointError, load_checkpoint
     from wildsim.train.common import read_run_config
 
-    run = runs / "main-ppo-crw"
+    run = runs / ("main-ppo-crw" if seed == 1 else f"main-ppo-crw-s{seed}")
     if (run / "summary.json").is_file():
         s = json.loads((run / "summary.json").read_text())
         try:
@@ -135,17 +140,17 @@ def train_ppo(steps: int, runs: Path, sets: list[str] = ()) -> Path:
             if older:
                 print(f"\nPPO: not reusing {run}: trained before the options {', '.join(older)}")
             usable = (saved["total_steps"] == steps and list(saved["set"]) == list(sets) and not older
-                      and bool(load_checkpoint(run / "best.pt")))
+                      and saved.get("threads", 1) == threads and bool(load_checkpoint(run / "best.pt")))
         except (ConfigError, CheckpointError) as e:  # an older wildsim's run folder, or a damaged one
             print(f"\nPPO: not reusing {run}: {e}")
             usable = False
-        if s["seed"] == 1 and usable:
+        if s["seed"] == seed and usable:
             print(f"\nPPO: reusing {run} ({s['steps']:,} steps, trained in {s['wall_clock_s']:.0f} s)")
             return run
     if run.exists():
         shutil.rmtree(run)
-    print(f"\nPPO: training on CRW for {steps:,} env steps -> {run}")
-    return ppo.train(ppo.Args(total_steps=steps, out=run, seed=1, set=tuple(sets)))
+    print(f"\nPPO: training on CRW for {steps:,} env steps (seed {seed}, threads {threads or 'all'}) -> {run}")
+    return ppo.train(ppo.Args(total_steps=steps, out=run, seed=seed, threads=threads, set=tuple(sets)))
 
 
 if __name__ == "__main__":
