@@ -28,7 +28,7 @@ import re
 import sys
 from pathlib import Path
 
-from wildsim import cli
+from wildsim.tools import cli
 
 ROOT = Path(__file__).resolve().parent.parent
 # A fenced code block (left as it is, so markers can be shown in one), or a generated block.

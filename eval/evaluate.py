@@ -15,7 +15,7 @@ it was trained with.
 Prints mean +- std of total reward (sum of rewards / 2048), distance reward, disturbance penalty,
 calm / avoid / flee fractions and track length, and for fleets the mean drone-to-target distance (m; per drone
 type when the types differ), the mean angular separation (the authors' uniformity score of the drones' bearings,
-``wildsim.fleet_metrics``) and each animal's calm / avoid / flee fractions (several animals); writes per-episode
+``wildsim.task.fleet_metrics``) and each animal's calm / avoid / flee fractions (several animals); writes per-episode
 rows (every metric, fleet ones included) to ``<out>/episodes.parquet``, every 10th step's drone positions relative to
 the target animal in its heading frame (forward, left, up, radial distance, altitude, m; whether the drone sees it) to
 ``<out>/positions.parquet``, the summary to ``<out>/summary.md`` and ``summary.json`` (with the command, its
@@ -35,11 +35,15 @@ import pandas as pd
 from scipy import stats
 from tqdm import tqdm
 
-from wildsim import animals, baselines, cli, evaluation, files
 from wildsim.config import ConfigError, EnvConfig, parse_overrides, resolve, to_dict
+from wildsim.core import files
+from wildsim.core.machine import machine
 from wildsim.data import DataError
-from wildsim.episode import TERMINATION_REASONS
-from wildsim.report import machine
+from wildsim.policies import baselines
+from wildsim.sim import evaluation
+from wildsim.task import animals
+from wildsim.task.episode import TERMINATION_REASONS
+from wildsim.tools import cli
 
 LABELS = {"total_reward": "Total reward", "distance_reward": "Distance reward",
           "disturbance_penalty": "Disturbance penalty", "calm": "Calm fraction", "avoid": "Avoid fraction",
@@ -225,7 +229,7 @@ def evaluate(policy: str, preset: str, behaviours: list[str], episodes: int, fir
              overrides: dict, params_file: str | None = None, quiet: bool = False, invocation: dict | None = None
              ) -> tuple[dict[str, pd.DataFrame], dict[str, dict[str, int]]]:
     """Run every behaviour, write the per-episode parquet (``episodes.parquet``), the recorded drone positions
-    (``positions.parquet``, ``run_policy``) and the summary (with ``invocation``, ``wildsim.cli.invocation``, when
+    (``positions.parquet``, ``run_policy``) and the summary (with ``invocation``, ``wildsim.tools.cli.invocation``, when
     given); returns the summaries and the episode endings (``endings``), each by behaviour."""
     out.mkdir(parents=True, exist_ok=True)
     positions: list[pd.DataFrame] = []
@@ -247,7 +251,7 @@ def evaluate(policy: str, preset: str, behaviours: list[str], episodes: int, fir
 
 
 def endings(df: pd.DataFrame) -> dict[str, int]:
-    """How many of the episodes in ``df`` ended for each reason (``wildsim.episode.TERMINATION_REASONS``)."""
+    """How many of the episodes in ``df`` ended for each reason (``wildsim.task.episode.TERMINATION_REASONS``)."""
     counts = df["reason"].value_counts()
     return {r: int(counts.get(r, 0)) for r in TERMINATION_REASONS if r != "running"}
 
@@ -365,7 +369,8 @@ def main(argv: list[str] | None = None) -> None:
     cli.add_episodes(ap, 100, "episodes per behaviour (paper: 100)")
     cli.add_seed(ap, evaluation.PAPER_SEED, "the first episode's seed: episode i has seed --seed + i (paper: 42)")
     cli.add_alias(ap, "--first-seed", "--seed")
-    ap.add_argument("--baseline-params", default=None, help="JSON from the grid search (python -m wildsim.baselines)")
+    ap.add_argument("--baseline-params", default=None,
+                    help="JSON from the grid search (python -m wildsim.tools.baseline_grid)")
     cli.add_out(ap, "output folder (default a fresh outputs/eval/<policy>_<preset>-<time>)")
     args = ap.parse_args(argv)
     invocation = cli.invocation("wildsim.eval.evaluate", argv, args.set, [args.animals])

@@ -34,19 +34,22 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from wildsim import cli, evaluation, files, report
 from wildsim.config import FIDELITIES, ConfigError, EnvConfig, parse_overrides, resolve
+from wildsim.core import files
+from wildsim.core.geometry import camera_axes
+from wildsim.core.machine import machine
 from wildsim.eval.evaluate import LABELS, add_policy_flags, command_note, load_policy, paired_test, trained_env
-from wildsim.geometry import camera_axes
-from wildsim.rollout import Step, first_episodes, unroll
-from wildsim.sim import Simulator
+from wildsim.sim import evaluation
+from wildsim.sim.rollout import Step, first_episodes, unroll
+from wildsim.sim.simulator import Simulator
+from wildsim.tools import cli
 
 STEP_SPEEDS = (5.0, 10.0, 15.0, 20.0)  # m/s, step-response probe
 DIVERGENCE_TIMES = (1.0, 5.0, 10.0, 30.0, 60.0, 120.0, 200.0)  # s
 
 
 class Traces:
-    """Recorder for ``wildsim.rollout``: per-step traces of every drone of ``sim`` while its env's first episode
+    """Recorder for ``wildsim.sim.rollout``: per-step traces of every drone of ``sim`` while its env's first episode
     runs (NaN after), and the saturation and failure counts over those drone-steps.
 
     ``trace``: ``pos``, ``vel`` (ground velocity), ``cmd`` (commanded velocity), ``view`` (camera view direction),
@@ -90,7 +93,7 @@ class Traces:
 
 def rollout(cfg: EnvConfig, policy, episodes: int, first_seed: int, progress=None) -> dict:
     """One episode per env (seeds first_seed..), each to its end; per-step traces of every drone. ``progress(n)``:
-    called as episodes end (``wildsim.rollout.first_episodes``)."""
+    called as episodes end (``wildsim.sim.rollout.first_episodes``)."""
     sim = Simulator(cfg, n_envs=episodes, seed=first_seed, autoreset=False)
     traces = Traces(sim, cfg.world.max_steps)
     t0 = time.perf_counter()
@@ -316,7 +319,7 @@ def plots(runs: dict, res: dict, out: Path, dt: float, n_show: int = 4, title: s
 
 def run(policy: str, preset: str, behaviour: str, episodes: int, first_seed: int, overrides: dict, out: Path,
         n_threads: int = 0, invocation: dict | None = None) -> dict:
-    """Run and write the comparison (``invocation``, ``wildsim.cli.invocation``: recorded in fidelity.json and
+    """Run and write the comparison (``invocation``, ``wildsim.tools.cli.invocation``: recorded in fidelity.json and
     table.md when given); returns the table, the results and the per-episode rows."""
     from tqdm import tqdm
 
@@ -353,7 +356,7 @@ def run(policy: str, preset: str, behaviour: str, episodes: int, first_seed: int
     files.write_text(out / "fidelity.json", json.dumps(
         {"policy": policy, "preset": preset, "behaviour": behaviour, "episodes": episodes, "first_seed": first_seed,
          "overrides": overrides, "metrics": summary, "step_response": steps, **res}
-        | ({} if invocation is None else {"invocation": invocation}) | {"machine": report.machine()}, indent=2,
+        | ({} if invocation is None else {"invocation": invocation}) | {"machine": machine()}, indent=2,
         default=str) + "\n")
     print(text)
     print(f"\nwrote {out}/table.md, fidelity.json, episodes.parquet, " + ", ".join(p.name for p in pics))

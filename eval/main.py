@@ -32,11 +32,13 @@ import json
 import time
 from pathlib import Path
 
-from wildsim import animals, cli, files
 from wildsim.config import ConfigError, parse_overrides, resolve
+from wildsim.core import files
 from wildsim.eval.evaluate import compare, evaluate, format_table
 from wildsim.eval.paper import PAPER_BASELINE, PAPER_ROWS
 from wildsim.eval.runs import options_missing
+from wildsim.task import animals
+from wildsim.tools import cli
 
 TABLE_METRICS = ("total_reward", "distance_reward", "disturbance_penalty", "calm", "avoid", "flee", "length")
 
@@ -99,9 +101,9 @@ def main(argv: list[str] | None = None) -> None:
                      invocation=invocation)
         print(f"fidelity comparison: {time.perf_counter() - t1:.1f} s")
     if not args.no_video:
-        from wildsim import baselines
         from wildsim.eval.video import render_video
-        from wildsim.sim import ObsLayout
+        from wildsim.policies import baselines
+        from wildsim.sim.simulator import ObsLayout
 
         t1 = time.perf_counter()
         cfg = resolve("paper-single", behaviour="crw", **overrides)

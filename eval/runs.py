@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from wildsim import cli
+from wildsim.tools import cli
 
 
 def flags(args: dict[str, Any]) -> list[str]:

@@ -37,7 +37,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from wildsim import files, report
+from wildsim.core import files
+from wildsim.core.machine import machine
 
 CONNECT_TIMEOUT_S = 8.0  # s: an unreachable scheduler is reported within 10 s
 NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._=+-]*(/[A-Za-z0-9][A-Za-z0-9._=+-]*)*$")
@@ -138,7 +139,7 @@ def execute(fn: str, params: dict, inputs: dict) -> dict:
         if not all(isinstance(k, str) and isinstance(v, bytes) for k, v in blobs.items()):
             raise TypeError("files must map relative paths to bytes")
         return {"data": data, "files": blobs, "log": buf.getvalue(), "seconds": time.perf_counter() - t0,
-                "machine": report.machine()}
+                "machine": machine()}
     except Exception:  # noqa: BLE001  (a cell's failure is data: reported, the sweep goes on)
         return {"error": traceback.format_exc(), "log": buf.getvalue(), "seconds": time.perf_counter() - t0}
 

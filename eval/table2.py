@@ -22,11 +22,12 @@ import json
 from functools import partial
 from pathlib import Path
 
-from wildsim import cli, files
 from wildsim.config import ConfigError, parse_overrides, resolve
+from wildsim.core import files
 from wildsim.eval.evaluate import compare
 from wildsim.eval.paper import PAPER_ROWS
 from wildsim.eval.runs import options_missing, train_run
+from wildsim.tools import cli
 from wildsim.train.bench import parse_budgets
 from wildsim.train.common import read_run_config
 from wildsim.train.progress import train_all

@@ -40,8 +40,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from wildsim import animals, cli, files
 from wildsim.config import SPECIES_DIR, parse_overrides
+from wildsim.core import files
+from wildsim.core.machine import machine
 from wildsim.data import DataError
 from wildsim.data.movebank import file_sha256
 from wildsim.data.replay import check_animals
@@ -49,7 +50,8 @@ from wildsim.eval.evaluate import LABELS, compare, paired_test
 from wildsim.eval.paper import PAPER_TRANSFER
 from wildsim.eval.paper.reference import paper_best_prior
 from wildsim.eval.runs import train_run
-from wildsim.report import machine
+from wildsim.task import animals
+from wildsim.tools import cli
 from wildsim.train.progress import train_all
 
 METRICS = ("total_reward", "distance_reward", "disturbance_penalty")
@@ -211,7 +213,7 @@ def evaluated(out: Path, key: dict) -> tuple[pd.DataFrame | None, float]:
 def run(data: str, fitted: str, budget_name: str, out: Path, runs: Path, name: str, seed: int = 1,
         fitted_behaviour: str | None = None, sets: tuple[str, ...] = (), invocation: dict | None = None) -> dict:
     """Train (or reuse), evaluate and tabulate; returns what ``transfer.json`` holds. ``sets``: env overrides
-    added to the budget's; ``invocation`` (``wildsim.cli.invocation``): recorded in transfer.json."""
+    added to the budget's; ``invocation`` (``wildsim.tools.cli.invocation``): recorded in transfer.json."""
     t0 = time.perf_counter()
     budget = BUDGETS[budget_name]
     if sets:

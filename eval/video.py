@@ -5,6 +5,9 @@
         [--fidelity kinematic|dynamic] [--set KEY=VALUE ...] [--episode 0] [--seed 42] [--steps N]
         [--width 640 --height 360] [--fps 30] [--every 2] [--msaa 0] [--closeup]
 
+``--out still.png`` writes one frame instead, the last of ``--steps`` (the README's picture:
+``python -m eval.video --policy baseline --steps 400 --out docs/images/episode.png``).
+
 ``--episode i`` is the evaluation episode ``i`` of ``python -m eval.evaluate`` with the same ``--seed`` (its seed is
 ``--seed`` + i: the ``episode`` and ``seed`` columns of its episodes.parquet), so a row of an evaluation can be
 watched.
@@ -15,9 +18,9 @@ of the chase view; ``--no-closeup`` drops it) and each drone's tilt and gimbal a
 The chase view follows the drone as close as keeps its target in view, draws the drone and the animals at a
 visible size (scaled-up stand-ins, the scale in their labels), their trails, the drone's altitude line, a top-down
 inset (the camera's footprint and the stand-off ring) and the distance, altitude and disturbance in numbers; the
-drone-camera panel boxes each animal in view (``wildsim.render.EpisodeRenderer``).
+drone-camera panel boxes each animal in view (``wildsim.view.render.EpisodeRenderer``).
 
-The episode is rolled out first, then rendered and streamed to ffmpeg (``wildsim.render``), with a progress bar
+The episode is rolled out first, then rendered and streamed to ffmpeg (``wildsim.view.render``), with a progress bar
 (stderr) for each. Default ``--steps``: the whole episode, 2048 steps of 0.1 s; by default every 2nd step is a
 frame at 30 fps, six times real time (the text says ``x6 speed``), so a whole episode is 1024 frames = 34 s of
 video. ``--every 1 --fps 10`` plays it in real time (204.8 s).
@@ -32,10 +35,11 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from wildsim import cli, evaluation
 from wildsim.config import FIDELITIES, ConfigError, parse_overrides, resolve
 from wildsim.eval.evaluate import add_policy_flags, animals_flag, load_policy, trained_env
-from wildsim.render import EpisodeRenderer, record_episode, write_video
+from wildsim.sim import evaluation
+from wildsim.tools import cli
+from wildsim.view.render import EpisodeRenderer, record_episode, write_video
 
 FPS = 30.0  # frames per second of video
 EVERY = 2  # a frame every EVERY-th env step: at 30 fps, 6 x real time, a 2048-step episode in 34 s
@@ -78,7 +82,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 
 def episode_seed(seed: int, episode: int) -> int:
-    """The seed of evaluation episode ``episode`` when the first one's is ``seed`` (as ``wildsim.evaluation``
+    """The seed of evaluation episode ``episode`` when the first one's is ``seed`` (as ``wildsim.sim.evaluation``
     seeds ``eval.evaluate``'s episodes)."""
     return seed + episode
 
@@ -104,10 +108,31 @@ def render_video(cfg, policy, out: str | Path, seed: int = 42, steps: int | None
     return path, len(snaps), speed
 
 
+def render_still(cfg, policy, out: str | Path, seed: int = 42, steps: int | None = None, width: int = 640,
+                 height: int = 360, samples: int = 0, closeup: bool = False) -> Path:
+    """Roll out one episode for ``steps`` steps (default: all) and write its last frame (chase view | drone camera)
+    as the PNG ``out``, written whole (``wildsim.core.files``)."""
+    import io
+
+    from PIL import Image
+
+    from wildsim.core import files
+
+    sim, snaps = record_episode(cfg, policy, seed=seed, max_steps=steps, every=1, progress=False)
+    with EpisodeRenderer(sim.model, sim.ids, width, height, samples=samples, closeup=closeup) as r:
+        frame = r.render(snaps[-1])
+    buf = io.BytesIO()
+    Image.fromarray(frame).save(buf, format="png")
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    files.write_bytes(out, buf.getvalue())
+    return Path(out)
+
+
 def main(argv: list[str] | None = None) -> Path:
     args = parse_args(argv)
-    if Path(args.out).suffix.lower() != ".mp4":
-        raise cli.UserError(f"eval.video: --out {args.out}: must end in .mp4")
+    suffix = Path(args.out).suffix.lower()
+    if suffix not in (".mp4", ".png"):
+        raise cli.UserError(f"eval.video: --out {args.out}: must end in .mp4 (a video) or .png (one frame)")
     behaviour, replay = animals_flag(args.animals, args.behaviour, [args.policy])
     try:
         preset, overrides = trained_env([args.policy], args.preset, parse_overrides(args.set) | replay)
@@ -117,6 +142,11 @@ def main(argv: list[str] | None = None) -> Path:
         raise cli.UserError(f"config error: {e}") from e
     policy = load_policy(args.policy, cfg)
     closeup = args.fidelity == "dynamic" if args.closeup is None else args.closeup
+    if suffix == ".png":
+        path = render_still(cfg, policy, args.out, seed=episode_seed(args.seed, args.episode), steps=args.steps,
+                            width=args.width, height=args.height, samples=args.msaa, closeup=closeup)
+        print(f"{path}: the frame of step {args.steps or cfg.world.max_steps}")
+        return path
     t0 = time.perf_counter()
     path, n, speed = render_video(cfg, policy, args.out, seed=episode_seed(args.seed, args.episode),
                                   steps=args.steps, every=args.every,

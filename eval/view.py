@@ -8,7 +8,7 @@ One env step per frame at real time times ``--speed``; episodes follow one anoth
 until the window is closed; the first is evaluation episode ``--episode`` (seed ``--seed`` + episode, as in
 ``eval.evaluate`` and ``eval.video``), the later ones continue its random generator. The mouse moves the camera
 as in MuJoCo's viewer. Headless, it stops with one line saying so: render a video with ``python -m eval.video``
-instead. The loop is ``wildsim.viewer``.
+instead. The loop is ``wildsim.view.viewer``.
 """
 
 from __future__ import annotations
@@ -16,10 +16,12 @@ from __future__ import annotations
 import argparse
 import math
 
-from wildsim import cli, evaluation, viewer
 from wildsim.config import FIDELITIES, ConfigError, parse_overrides, resolve
 from wildsim.eval.evaluate import add_policy_flags, load_policy, trained_env
 from wildsim.eval.video import episode_seed
+from wildsim.sim import evaluation
+from wildsim.tools import cli
+from wildsim.view import viewer
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:

@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 
 import wildsim
-from wildsim import animals
-from wildsim import movement as mv
-from wildsim.animals.common import respond
 from wildsim.config import ConfigError, Kernel, MovementConfig, resolve
 from wildsim.data import fit
-from wildsim.sim import Simulator
-from wildsim.terrain import above_ground, ground_height, sampled_above
+from wildsim.sim.simulator import Simulator
+from wildsim.task import animals
+from wildsim.task import movement as mv
+from wildsim.task.animals.common import respond
+from wildsim.world.terrain import above_ground, ground_height, sampled_above
 
 
 class Wobble:
@@ -121,7 +121,7 @@ def test_fit_paths_are_the_simulators_animal():
     pos = fit.simulate("crw", env, world, np.array([[0, 1, 2, 3]]), seed=7)
     sim = Simulator(resolve("paper-single"), n_envs=1, seed=0)  # no wind: the same noise layout as the fit
     gen = np.random.default_rng([7, 0])
-    key, _ = wildsim.rng.episode_seeds(gen)
+    key, _ = wildsim.core.rng.episode_seeds(gen)
     u = gen.random(2)
     sim.keys[:] = key
     sim.step_count[:] = 0
@@ -174,7 +174,7 @@ def test_the_replay_model_is_an_entry_point_imported_only_when_used():
     import sys
     from pathlib import Path
 
-    code = ("import sys, wildsim; from wildsim import animals\n"
+    code = ("import sys, wildsim; from wildsim.task import animals\n"
             "wildsim.Simulator(wildsim.resolve('paper-single', behaviour='ee'), n_envs=1)\n"
             "print(animals.names(), animals.synthetic(), 'wildsim.data.replay' in sys.modules,"
             " any(m.startswith('wildsim.data') for m in sys.modules))\n"

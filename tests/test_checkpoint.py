@@ -15,7 +15,7 @@ import torch
 
 from wildsim.config import ConfigError, resolve
 from wildsim.eval import evaluate
-from wildsim.sim import ObsLayout
+from wildsim.sim.simulator import ObsLayout
 from wildsim.train import policy, sac, toy
 from wildsim.train.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 

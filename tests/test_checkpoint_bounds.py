@@ -9,6 +9,7 @@ of a real checkpoint, in-process, under the same ceiling."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -17,7 +18,7 @@ from pathlib import Path
 import pytest
 import torch
 from checkpoint_probes import deep_nesting, deflated, peak_rss_mb, stride_zero
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from wildsim.train import policy
@@ -113,6 +114,8 @@ def test_fuzz_mutated_checkpoints_load_or_are_refused_within_the_memory_ceiling(
     # computed cheaply (so the file passes the digest check, and only the bounds stand in the way) or a wrong one.
     from wildsim.train.checkpoint import FORMAT, _encode, digest
 
+    if mutation[0] == "expanded":
+        assume(math.prod(mutation[1]) < 2**62)  # torch itself refuses a view of more elements (int64 overflow)
     path = tmp_path_factory.mktemp("fuzz") / "m.pt"
     tree = _encode(_mutate(_base_tree(), *mutation), "checkpoint")
     sha = digest(tree) if redigest and _small(tree) and mutation[0] != "nest" else "0" * 64

@@ -6,9 +6,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from wildsim import baselines, bench
 from wildsim.config import resolve
 from wildsim.eval import evaluate as ev
+from wildsim.policies import baselines
+from wildsim.tools import baseline_grid, bench
 
 
 def test_evaluate_cli_writes_parquet_and_summary(tmp_path, capsys):
@@ -49,9 +50,9 @@ def test_grid_search_has_189_points_and_ranks(tmp_path):
 
 def test_grid_search_cli_saves_loadable_params(tmp_path, monkeypatch):
     two = [baselines.BaselineParams(ratio=0.4), baselines.BaselineParams(ratio=0.6)]
-    monkeypatch.setattr(baselines, "grid_points", lambda: two)
+    monkeypatch.setattr(baseline_grid, "grid_points", lambda: two)
     out = tmp_path / "best.json"
-    baselines.main(["--episodes", "1", "--out", str(out)])
+    baseline_grid.main(["--episodes", "1", "--out", str(out)])
     p = baselines.BaselineParams.load(out)
     assert p.ratio in (0.4, 0.6)
     with pytest.raises(ValueError, match="baseline params file"):
@@ -124,8 +125,8 @@ def test_fidelity_cli_compares_both_fidelities(tmp_path, capsys):
 
 @pytest.mark.parametrize("module", ["eval.main", "eval.evaluate", "eval.video", "eval.view", "eval.table2",
                                     "eval.fidelity", "eval.transfer", "eval.paper", "train.ppo",
-                                    "train.sac", "train.dqn", "train.mappo", "train.bench", "wildsim.bench",
-                                    "wildsim.baselines"])
+                                    "train.sac", "train.dqn", "train.mappo", "train.bench", "wildsim.tools.bench",
+                                    "wildsim.tools.baseline_grid"])
 def test_every_command_runs_as_a_module(module):
     import subprocess
     import sys
@@ -156,8 +157,8 @@ HELP_DEFAULTS = {  # every tool, and a default its --help must show
     "wildsim.eval.video": "(default: episode.mp4)", "wildsim.eval.view": "(default: chase)",
     "wildsim.eval.main": "(default: outputs/main)", "wildsim.eval.table2": "(default: runs/table2)",
     "wildsim.eval.fidelity": "(default: 50)", "wildsim.eval.transfer": "(default: small)", "wildsim.eval.docs": None,
-    "wildsim.eval.paper.__main__": "(default: local)", "wildsim.bench": "(default: 15)",
-    "wildsim.baselines": "(default: 1000)", "wildsim.data.ingest": "(default: flying)",
+    "wildsim.eval.paper.__main__": "(default: local)", "wildsim.tools.bench": "(default: 15)",
+    "wildsim.tools.baseline_grid": "(default: 1000)", "wildsim.data.ingest": "(default: flying)",
     "wildsim.data.fit": "(default train)", "wildsim.data.bench": "(default: 3)",
 }
 
@@ -178,8 +179,8 @@ def test_every_tool_shows_its_defaults_in_help(module, capsys):
 
 SIMULATOR_TOOLS = ("wildsim.train.ppo", "wildsim.train.sac", "wildsim.train.dqn", "wildsim.train.mappo",
                    "wildsim.eval.evaluate", "wildsim.eval.video", "wildsim.eval.view", "wildsim.eval.main",
-                   "wildsim.eval.table2", "wildsim.eval.fidelity", "wildsim.eval.transfer", "wildsim.bench",
-                   "wildsim.baselines")
+                   "wildsim.eval.table2", "wildsim.eval.fidelity", "wildsim.eval.transfer", "wildsim.tools.bench",
+                   "wildsim.tools.baseline_grid")
 
 
 @pytest.mark.parametrize("module", SIMULATOR_TOOLS)
@@ -193,14 +194,14 @@ def test_every_tool_that_builds_a_simulator_speaks_the_shared_flags(module, caps
     assert "--out PATH" in out or module == "wildsim.eval.view"  # the viewer writes nothing
     for old in ("--runs ", "--name ", "--behaviours", "--first-seed"):  # the renamed ones are hidden
         assert old not in out, old
-    if module not in ("wildsim.eval.main", "wildsim.bench"):
+    if module not in ("wildsim.eval.main", "wildsim.tools.bench"):
         assert "--seed N" in out
-    if module not in ("wildsim.eval.main", "wildsim.eval.transfer", "wildsim.bench"):
+    if module not in ("wildsim.eval.main", "wildsim.eval.transfer", "wildsim.tools.bench"):
         assert "--behaviour " in out
 
 
 def test_a_learner_takes_every_field_as_a_flag_with_its_type():
-    from wildsim import cli
+    from wildsim.tools import cli
     from wildsim.train import dqn, ppo
 
     argv = ["--hidden", "8", "16", "--set", "a=1", "b=2", "--no-progress", "--distribution", "gaussian", "--lr",
@@ -244,15 +245,15 @@ def test_a_learner_records_its_command_in_config_and_summary(tmp_path):
 
 def test_video_episode_i_is_evaluate_episode_i():
     """``eval.video --episode I`` starts from the state of ``eval.evaluate``'s episode I (seed --seed + I)."""
-    from wildsim import evaluation
     from wildsim.eval import video
-    from wildsim.sim import Simulator
+    from wildsim.sim import evaluation
+    from wildsim.sim.simulator import Simulator
 
     cfg = resolve("paper-single", behaviour="crw", **{"world.max_steps": 30})
     args = video.parse_args(["--episode", "3"])
     assert (args.seed, args.episode) == (42, 3) and video.episode_seed(args.seed, args.episode) == 45
-    batch = Simulator(cfg, n_envs=4, seed=42)  # as wildsim.evaluation.run_episodes builds eval.evaluate's episodes
-    one = Simulator(cfg, n_envs=1, seed=45, autoreset=False)  # as wildsim.render.record_episode builds the video's
+    batch = Simulator(cfg, n_envs=4, seed=42)  # as wildsim.sim.evaluation.run_episodes builds eval.evaluate's episodes
+    one = Simulator(cfg, n_envs=1, seed=45, autoreset=False)  # as render.record_episode builds the video's
     for a, b in ((one.drones.pos, batch.drones.pos), (one.animals.pos, batch.animals.pos),
                  (one.drones.vel, batch.drones.vel)):
         np.testing.assert_array_equal(a[0], b[3])

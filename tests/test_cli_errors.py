@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from wildsim import cli
 from wildsim.eval import evaluate, video
+from wildsim.tools import cli
 
 
 @pytest.mark.parametrize("flags, message", [
@@ -57,8 +57,8 @@ def test_evaluate_refuses_bad_shared_flags_in_one_line_with_status_2(tmp_path, c
     ("wildsim.eval.fidelity", ["--threads", "-1"], "argument --threads: -1: must be in 0..1024"),
     ("wildsim.eval.table2", ["--behaviour", "walk"], "argument --behaviour: unknown 'walk'"),
     ("wildsim.eval.table2", ["--seed", "x"], "argument --seed: 'x': must be an integer"),
-    ("wildsim.baselines", ["--behaviour", "walk"], "argument --behaviour: invalid choice: 'walk'"),
-    ("wildsim.bench", ["--threads", "2000"], "argument --threads: 2000: must be in 0..1024"),
+    ("wildsim.tools.baseline_grid", ["--behaviour", "walk"], "argument --behaviour: invalid choice: 'walk'"),
+    ("wildsim.tools.bench", ["--threads", "2000"], "argument --threads: 2000: must be in 0..1024"),
     ("wildsim.eval.video", ["--out"], "argument --out: expected one argument"),
     ("wildsim.train.ppo", ["--threads", "x"], "argument --threads: invalid int value: 'x'"),
     ("wildsim.train.sac", ["--progress", "yes"], "unrecognized arguments: yes"),

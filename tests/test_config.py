@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from wildsim.config import DRONE_TYPES, ConfigError, DroneType, EnvConfig, resolve
-from wildsim.sim import Simulator
+from wildsim.sim.simulator import Simulator
 
 # ---------------------------------------------------------------------------------------------------
 # Presets and overrides

@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 import wildsim
 from wildsim import config as C
 from wildsim.config import ConfigError, parse_overrides, resolve
-from wildsim.sim import Simulator
+from wildsim.sim.simulator import Simulator
 
 
 @pytest.mark.parametrize("item, message", [
@@ -26,7 +26,7 @@ from wildsim.sim import Simulator
     ("reward.weights=[[\"trade\", \"x\"]]", r"reward.weights\[0\]\[1\]: expected a number"),
     ("drones=5", "drones: expected drone type names"),
     ("occluders=xyz", "occluders: expected a list"),
-    ("occluders=[1]", r"occluders\[0\]: must be a wildsim.scene.Occluder"),
+    ("occluders=[1]", r"occluders\[0\]: must be a wildsim.world.scene.Occluder"),
     ("world.max_steps=1.5", "world.max_steps: expected an integer, got 1.5"),
     ("world.max_steps=true", "world.max_steps: expected an integer"),
     ("n_animals=1000000", "n_animals: must be at most 256"),

@@ -1,4 +1,4 @@
-"""The learners' env contract (``wildsim.contract``) holds for every env a learner trains on, and ``check``
+"""The learners' env contract (``wildsim.interfaces.contract``) holds for every env a learner trains on, and ``check``
 catches an env that breaks it."""
 
 from __future__ import annotations
@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from wildsim.config import resolve
-from wildsim.contract import ACTION_SIZE, BatchedEnv, ContractError, check
-from wildsim.sim import Simulator
+from wildsim.interfaces.contract import ACTION_SIZE, BatchedEnv, ContractError, check
+from wildsim.sim.simulator import Simulator
 from wildsim.train import toy
 
 

@@ -16,7 +16,7 @@ from wildsim.data import DataError
 from wildsim.data import ingest as ingest_cli
 from wildsim.data import movebank as mb
 from wildsim.data.replay import ReplayBank, animals_option
-from wildsim.sim import Simulator
+from wildsim.sim.simulator import Simulator
 
 # The folder holding the two public Movebank CSVs (data/README.md): $MOVEBANK, else ../shared/data/movebank beside the
 # checkout (as scripts/real_tracks.sh); the tests that read them skip where they are absent.

@@ -12,8 +12,8 @@ import math
 import numpy as np
 import pytest
 
-from wildsim import disturbance as dm
 from wildsim.config import DisturbanceConfig
+from wildsim.task import disturbance as dm
 
 HOVER = np.zeros(3)  # drone direction of a hovering drone: g_head = 0
 BESIDE = np.array([0.0, 1.0, 0.0])  # animal heading perpendicular to r_xy = (x, 0): g_axis = 0

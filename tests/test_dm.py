@@ -1,4 +1,4 @@
-"""The dm_env adapter (``wildsim.dm``): dm_env's own conformance tests, and discounts on termination vs
+"""The dm_env adapter (``wildsim.interfaces.dm``): dm_env's own conformance tests, and discounts on termination vs
 truncation."""
 
 from __future__ import annotations

@@ -7,11 +7,13 @@ import numpy as np
 import pytest
 
 import wildsim
-from wildsim import control, names, scene, wind
 from wildsim.config import ConfigError, WindConfig, resolve
-from wildsim.dynamics import build_flight_model
-from wildsim.quadrotor import PhysicsError, read_airframe
-from wildsim.sim import TERMINATION_REASONS, Simulator
+from wildsim.core import names
+from wildsim.flight import control, wind
+from wildsim.flight.dynamics import build_flight_model
+from wildsim.flight.quadrotor import PhysicsError, read_airframe
+from wildsim.sim.simulator import TERMINATION_REASONS, Simulator
+from wildsim.world import scene
 
 PITCH = np.radians(35.0)
 V_MAX = 45.0  # D2-single: a_v = -1 .. 1 maps to 0 .. 45 m/s

@@ -130,7 +130,7 @@ def test_the_frontiers_curvature_and_its_bootstrap_interval():
 def test_replayed_test_episodes_are_drawn_without_replacement_and_labelled(tracks_folder):
     from wildsim.config import resolve
     from wildsim.data.replay import load_bank
-    from wildsim.evaluation import run_episodes
+    from wildsim.sim.evaluation import run_episodes
 
     bank = load_bank(str(tracks_folder), "test")
     n = len(bank)

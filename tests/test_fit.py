@@ -9,13 +9,14 @@ import numpy as np
 import pytest
 
 import wildsim
-from wildsim import animals, resources
-from wildsim import movement as mv
 from wildsim.config import ConfigError, Kernel, MovementConfig, resolve
 from wildsim.data import fit, synthetic
 from wildsim.data import movebank as mb
 from wildsim.data import tracks as tr
-from wildsim.sim import Simulator
+from wildsim.sim.simulator import Simulator
+from wildsim.task import animals
+from wildsim.task import movement as mv
+from wildsim.world import resources
 
 # ---------------------------------------------------------------------------------------------------
 # Statistics and scores, worked by hand.

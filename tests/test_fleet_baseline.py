@@ -1,4 +1,4 @@
-"""The fleet-aware rule-based baseline (``wildsim.baselines.fleet_act``): it is the single-drone baseline with one
+"""The fleet-aware rule-based baseline (``baselines.fleet_act``): it is the single-drone baseline with one
 drone, reads the world back from the observations, assigns stand-off bearings by hand-computable rules and spreads
 a fleet around its target."""
 
@@ -9,10 +9,10 @@ import math
 import numpy as np
 import pytest
 
-from wildsim import baselines
 from wildsim.config import resolve
-from wildsim.geometry import camera_axes, view_direction
-from wildsim.sim import Simulator
+from wildsim.core.geometry import camera_axes, view_direction
+from wildsim.policies import baselines
+from wildsim.sim.simulator import Simulator
 
 
 def test_with_one_drone_the_fleet_baseline_is_the_single_baseline_bit_for_bit():

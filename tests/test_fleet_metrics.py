@@ -1,4 +1,4 @@
-"""The fleet metrics of Tables 3-5 (``wildsim.fleet_metrics``), their per-episode records (``EpisodeStats``) and
+"""The fleet metrics of Tables 3-5 (``wildsim.task.fleet_metrics``), their per-episode records (``EpisodeStats``) and
 their columns in ``eval.evaluate``: hand-computed values."""
 
 from __future__ import annotations
@@ -10,12 +10,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from wildsim import fleet_metrics as fm
-from wildsim import movement as mv
 from wildsim.config import resolve
-from wildsim.episode import EpisodeStats
 from wildsim.eval import evaluate as ev
-from wildsim.sim import Simulator
+from wildsim.sim.simulator import Simulator
+from wildsim.task import fleet_metrics as fm
+from wildsim.task import movement as mv
+from wildsim.task.episode import EpisodeStats
 
 
 def _score(*deg):

@@ -10,11 +10,11 @@ import math
 import numpy as np
 import pytest
 
-from wildsim import baselines
 from wildsim.config import ConfigError, RewardConfig, resolve
-from wildsim.reward_terms import drone_proximity, proximity_mean, separation_term
-from wildsim.rollout import first_episodes
-from wildsim.sim import Simulator
+from wildsim.policies import baselines
+from wildsim.sim.rollout import first_episodes
+from wildsim.sim.simulator import Simulator
+from wildsim.task.reward_terms import drone_proximity, proximity_mean, separation_term
 
 STILL = {"movement.crw.speed_sigma": 0.0, "movement.crw.target_speed": 0.0, "movement.crw.turn_sigma": 0.0,
          "response.tau_avoid": 1.0, "response.tau_flee": 1.0}

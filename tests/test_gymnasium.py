@@ -1,4 +1,4 @@
-"""Gymnasium conventions: every preset registered as an id (``wildsim.registration``), the batched vector entry
+"""Gymnasium conventions: every preset registered as an id (``interfaces.registration``), the batched vector entry
 point, specs that rebuild the env, and the episode records beside Gymnasium's and SB3's episode statistics."""
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import wildsim
-from wildsim import registration
 from wildsim.config import PRESETS
-from wildsim.envs import MonitoringEnv, MonitoringVectorEnv
+from wildsim.interfaces import registration
+from wildsim.interfaces.envs import MonitoringEnv, MonitoringVectorEnv
 
 SHORT = {"world.max_steps": 4}
 

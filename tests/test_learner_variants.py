@@ -19,7 +19,7 @@ import torch
 
 from wildsim.config import ConfigError, resolve
 from wildsim.eval import table2
-from wildsim.sim import ObsLayout
+from wildsim.sim.simulator import ObsLayout
 from wildsim.train import common, dqn, mappo, ppo, sac, squashed, toy
 from wildsim.train.checkpoint import load_checkpoint, save_checkpoint
 from wildsim.train.policy import CheckpointError, load, mlp, policy_section, read_checkpoint

@@ -14,9 +14,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wildsim import cli, files, render
+from wildsim.core import files
 from wildsim.eval.paper import cells
+from wildsim.tools import cli
 from wildsim.train import common, sac, toy
+from wildsim.view import render
 
 
 def _outside(tmp_path: Path) -> Path:

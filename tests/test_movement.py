@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from wildsim import movement as mv
 from wildsim.config import resolve
-from wildsim.sim import Simulator
+from wildsim.sim.simulator import Simulator
+from wildsim.task import movement as mv
 
 N = 20000  # animals for the kernel statistics
 

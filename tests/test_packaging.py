@@ -23,7 +23,7 @@ from pathlib import Path
 import pytest
 
 from wildsim import __main__ as dispatcher
-from wildsim import checkout
+from wildsim.core import checkout
 
 ROOT = Path(__file__).resolve().parent.parent
 PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
@@ -172,7 +172,7 @@ def test_a_command_passes_the_rest_of_its_line_to_its_tools_main(monkeypatch, ca
     monkeypatch.setitem(sys.modules, "fake_tool", types.SimpleNamespace(main=main))
     monkeypatch.setitem(dispatcher.COMMANDS, "fake", ("fake_tool", "a tool"))
     monkeypatch.setattr(sys, "argv", list(sys.argv))
-    with pytest.raises(SystemExit) as e:  # through wildsim.cli.run: an int is the exit status
+    with pytest.raises(SystemExit) as e:  # through wildsim.tools.cli.run: an int is the exit status
         dispatcher.main(["fake", "--x", "1", "rest"])
     assert e.value.code == 3 and seen == [(["--x", "1", "rest"], "wildsim fake")]
     with pytest.raises(SystemExit) as e:  # a user error is one line and exit 2

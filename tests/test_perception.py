@@ -9,9 +9,11 @@ import numpy as np
 import pytest
 
 from wildsim import config as wcfg
-from wildsim import names, perception, scene
-from wildsim.observation import ObsLayout
-from wildsim.sim import Simulator
+from wildsim.core import names
+from wildsim.sensing import perception
+from wildsim.sensing.observation import ObsLayout
+from wildsim.sim.simulator import Simulator
+from wildsim.world import scene
 
 DEFAULTS = wcfg.PerceptionConfig(size_px50=16.0, size_px_scale=4.0)  # the hand-worked points below use these
 
@@ -154,8 +156,8 @@ def test_in_the_forest_the_visible_fraction_lowers_detection():
 
 
 def test_the_episode_rows_carry_the_detection_rate_and_snapshots_keep_it():
-    from wildsim import baselines
-    from wildsim.evaluation import run_episodes
+    from wildsim.policies import baselines
+    from wildsim.sim.evaluation import run_episodes
 
     cfg = wcfg.resolve("paper-single", **{"perception.enabled": True, "world.max_steps": 200})
     rows = run_episodes(cfg, baselines.policy(cfg), 6)

@@ -1,4 +1,4 @@
-"""Recorded drone positions (``wildsim.rollout.PositionRecords``, ``positions.parquet``) and the paper's figures
+"""Recorded drone positions (``wildsim.sim.rollout.PositionRecords``, ``positions.parquet``) and the paper's figures
 drawn from them: the heading frame against hand-worked positions, recording leaving the episode rows unchanged,
 ``eval.evaluate`` writing the file, the density figures from a tiny table and the reward stills of re-run
 episodes."""
@@ -12,12 +12,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from wildsim import baselines, evaluation
 from wildsim import config as wcfg
 from wildsim.config import parse_overrides, resolve
 from wildsim.eval import evaluate as ev
 from wildsim.eval.paper import figures
-from wildsim.rollout import HEADING_FRAME, heading_frame
+from wildsim.policies import baselines
+from wildsim.sim import evaluation
+from wildsim.sim.rollout import HEADING_FRAME, heading_frame
 
 COLUMNS = ["episode", "seed", "drone", "step", *HEADING_FRAME, "visible"]
 
@@ -107,7 +108,7 @@ def test_nearest_episodes_picks_the_closest_total_reward():
 
 
 def test_reward_stills_re_runs_the_chosen_episodes(short):
-    from wildsim.render import EpisodeRenderer, record_episode
+    from wildsim.view.render import EpisodeRenderer, record_episode
 
     try:  # skipped without offscreen GL, as the video tests
         sim, _ = record_episode(short, baselines.policy(short), seed=42, max_steps=1)

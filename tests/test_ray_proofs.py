@@ -1,4 +1,4 @@
-"""Segments proved clear of the plants or the terrain, or through them (wildsim.ray_proofs), against MuJoCo's rays.
+"""Segments proved clear of the plants or the terrain, or through them (sensing.ray_proofs), against MuJoCo's rays.
 
 Hand-placed trees with hand-worked verdicts (the terrain's: tests/test_terrain.py), then random segments in a forest
 and over hills: every proof must be what MuJoCo's ray says when it casts the same segment against the same geometry.
@@ -11,11 +11,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from wildsim import names, terrain
 from wildsim.config import TerrainConfig, VegetationConfig
-from wildsim.ray_proofs import INNER, prove_plant_segments, prove_terrain_segments
-from wildsim.scene import compile_scene
-from wildsim.sensing import LineOfSight
+from wildsim.core import names
+from wildsim.sensing.line_of_sight import LineOfSight
+from wildsim.sensing.ray_proofs import INNER, prove_plant_segments, prove_terrain_segments
+from wildsim.world import terrain
+from wildsim.world.scene import compile_scene
 
 
 def _one_tree() -> terrain.Vegetation:
@@ -116,7 +117,7 @@ def test_the_kernels_compile_where_no_cache_folder_can_be_written(monkeypatch):
     # compiled without a cache, and gives the same answers.
     from numba.core import caching
 
-    from wildsim import ray_proofs
+    from wildsim.sensing import ray_proofs
 
     monkeypatch.setattr(caching.CacheImpl, "_locator_classes", [])
     fn = ray_proofs._kernel(ray_proofs._ellipsoid.py_func)

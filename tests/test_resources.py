@@ -6,7 +6,7 @@ import numpy as np
 import opensimplex
 import pytest
 
-from wildsim.resources import (
+from wildsim.world.resources import (
     encounter_probability,
     extract_pois,
     filter_cells,

@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from wildsim import reward
 from wildsim.config import RewardConfig, resolve
-from wildsim.geometry import camera_axes
-from wildsim.sim import Simulator
+from wildsim.core.geometry import camera_axes
+from wildsim.sim.simulator import Simulator
+from wildsim.task import reward
 
 # An animal that stays put: speed 0, AR(1) target 0 with no noise, no turning noise.
 STILL = {"movement.crw.speed_sigma": 0.0, "movement.crw.target_speed": 0.0, "movement.crw.turn_sigma": 0.0}

@@ -1,4 +1,4 @@
-"""The one rollout loop (``wildsim.rollout``) and the import boundaries of the library."""
+"""The one rollout loop (``wildsim.sim.rollout``) and the import boundaries of the library."""
 
 import ast
 import re
@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from wildsim.config import resolve
-from wildsim.rollout import EpisodeRecords, Step, Stopwatch, first_episodes, unroll
-from wildsim.sim import Simulator
+from wildsim.sim.rollout import EpisodeRecords, Step, Stopwatch, first_episodes, unroll
+from wildsim.sim.simulator import Simulator
 
 ROOT = Path(__file__).resolve().parent.parent
 HOVER = np.zeros((1, 1, 5))  # zero direction: hover
@@ -79,9 +79,9 @@ def test_stopwatch_stops_a_rollout_after_its_time():
 # (or launches) the learners or the tools, ``wildsim.train`` and ``wildsim.eval`` (the checkout's train/ and eval/,
 # the top-level packages ``train`` and ``eval`` before they were installed under ``wildsim``), and its folders import
 # each other one way only. Two modules name them, by design, in strings: the ``wildsim`` command (wildsim/__main__.py),
-# which imports a tool only to run it, and wildsim/checkout.py, which says where a checkout keeps them.
+# which imports a tool only to run it, and wildsim/core/checkout.py, which says where a checkout keeps them.
 LIBRARY = sorted((ROOT / "wildsim").rglob("*.py"))
-NAMING_THEM = {ROOT / "wildsim" / "__main__.py", ROOT / "wildsim" / "checkout.py"}
+NAMING_THEM = {ROOT / "wildsim" / "__main__.py", ROOT / "wildsim" / "core" / "checkout.py"}
 
 
 def module_name(path: Path) -> str:
@@ -107,7 +107,7 @@ def imports(path: Path) -> set[str]:
 
 
 def test_the_library_imports_nothing_from_train_or_eval():
-    assert module_name(LIBRARY[0]).startswith("wildsim") and "wildsim.sim" in map(module_name, LIBRARY)
+    assert module_name(LIBRARY[0]).startswith("wildsim") and "wildsim.sim.simulator" in map(module_name, LIBRARY)
     bad = {module_name(p): sorted(m for m in imports(p) if learner_or_tool(m)) for p in LIBRARY}
     assert {k: v for k, v in bad.items() if v} == {}
 
@@ -152,7 +152,7 @@ def test_no_folder_level_import_loop_between_wildsim_and_wildsim_data():
     into_data = {(module_name(p), as_module(m)) for p in top for m in imports(p) if m.startswith("wildsim.data")}
     assert into_data <= KNOWN_LOOP_EDGES
     data = [p for p in LIBRARY if p.parent.name == "data"]
-    assert not any(m.startswith("wildsim.bench") for p in data for m in imports(p))
+    assert not any(m.startswith("wildsim.tools.bench") for p in data for m in imports(p))
 
 
 def test_camera_frames_are_a_read_only_view_of_the_observed_frames():

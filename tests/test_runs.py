@@ -234,7 +234,7 @@ def test_a_real_failed_checkpoint_write_is_one_line_and_exit_2(tmp_path):
     # No monkeypatching: the process may write no file beyond 64 KB (RLIMIT_FSIZE, as a full disk would stop it;
     # SIGXFSZ ignored so the write fails with EFBIG), so torch's own zip writer fails on the first checkpoint.
     code = ("import resource, signal, sys; signal.signal(signal.SIGXFSZ, signal.SIG_IGN); "
-            "resource.setrlimit(resource.RLIMIT_FSIZE, (65536, 65536)); from wildsim import cli; "
+            "resource.setrlimit(resource.RLIMIT_FSIZE, (65536, 65536)); from wildsim.tools import cli; "
             "from wildsim.train import sac; cli.run(sac.main, sys.argv[1:])")
     out = subprocess.run([sys.executable, "-c", code, "--total-steps", "64", "--learning-starts", "32", "--num-envs",
                           "4", "--eval-every", "64", "--eval-episodes", "1", "--set", "world.max_steps=16",

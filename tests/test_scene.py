@@ -6,8 +6,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from wildsim import geometry, names
-from wildsim.scene import ASSETS_DIR, Occluder, build_spec, compile_scene, los_geomgroup
+from wildsim.core import geometry, names
+from wildsim.world.scene import ASSETS_DIR, Occluder, build_spec, compile_scene, los_geomgroup
 
 OBJ = mujoco.mjtObj
 
@@ -72,8 +72,8 @@ def test_every_name_exists(scene):
         "VEGETATION_MATERIAL", "GROUND_MATERIAL",
     }  # fmt: skip
     # The terrain's names exist in a scene with terrain and vegetation (tests/test_terrain.py builds one).
-    from wildsim import terrain
     from wildsim.config import resolve
+    from wildsim.world import terrain
 
     cfg = resolve("paper-single", **{"terrain.enabled": True, "terrain.size_m": 100.0, "terrain.edge_m": 20.0,
                                      "vegetation.tree_cover": 0.5, "vegetation.extent_m": 50.0})

@@ -8,12 +8,12 @@ import math
 import numpy as np
 import pytest
 
-from wildsim import baselines
 from wildsim.config import ConfigError, resolve
-from wildsim.geometry import camera_axes
-from wildsim.scene import Occluder
-from wildsim.sensing import view
-from wildsim.sim import ObsLayout, Simulator
+from wildsim.core.geometry import camera_axes
+from wildsim.policies import baselines
+from wildsim.sensing.line_of_sight import view
+from wildsim.sim.simulator import ObsLayout, Simulator
+from wildsim.world.scene import Occluder
 
 STILL = {"movement.crw.speed_sigma": 0.0, "movement.crw.target_speed": 0.0, "movement.crw.turn_sigma": 0.0}
 
@@ -451,8 +451,8 @@ def test_species_preset_file(tmp_path):
 
 def test_unsafe_spawn_raises_a_clear_error(monkeypatch):
     # Two drones on one animal that spawn 1-2 m from it cannot keep 25 m from the animal: refused at construction
-    from wildsim import spawn
     from wildsim.config import ConfigError, DroneType
+    from wildsim.task import spawn
 
     near = DroneType("near", spawn_min=1.0, spawn_max=2.0)
     cfg = resolve("paper-multi", drones=[near, near], **{"world.safe_tries": 3})
@@ -496,7 +496,7 @@ def test_another_animal_on_the_line_of_sight_blocks_the_target():
 def test_static_and_per_env_rays_agree():
     # One drone and one animal: only static occluders can block, so all rays go to one simulation. The
     # same positions through per-env simulations (forced) must give the same answers, wall or not.
-    from wildsim.sensing import LineOfSight
+    from wildsim.sensing.line_of_sight import LineOfSight
 
     wall = Occluder("wall", (30.0, 0.0, 10.0), (1.0, 20.0, 30.0))
     sim = Simulator(resolve("paper-single", occluders=(wall,)), n_envs=64, seed=0)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from wildsim import bench, soak
+from wildsim.tools import bench, soak
 
 
 def test_the_verdict_compares_the_end_and_the_peak_with_the_rss_after_warm_up():
@@ -23,4 +23,4 @@ def test_a_short_soak_of_every_run_writes_its_json(tmp_path):
     result = json.loads(out.read_text())
     assert [r["run"] for r in result["runs"]] == ["kinematic stepping", "dynamic stepping", "video rendering"]
     assert result["runs"][0]["env_steps"] == 20480 and len(result["runs"][0]["rss_mb"]) == 20
-    assert result["runs"][2]["frames"] == 16 and result["benchmark"] == "wildsim.bench --soak"
+    assert result["runs"][2]["frames"] == 16 and result["benchmark"] == "wildsim.tools.bench --soak"

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from wildsim import disturbance
 from wildsim.config import DRONE_TYPES, ConfigError, resolve
-from wildsim.geometry import norm
-from wildsim.sim import Simulator
+from wildsim.core.geometry import norm
+from wildsim.sim.simulator import Simulator
+from wildsim.task import disturbance
 
 MIXED = "random:D1,D2,D3"
 

@@ -1,4 +1,4 @@
-"""Terrain, vegetation and partial visibility (wildsim.terrain, wildsim.sensing; docs/terrain.md).
+"""Terrain, vegetation and partial visibility (wildsim.world.terrain, wildsim.sensing.line_of_sight; docs/terrain.md).
 
 Real MuJoCo scenes, hand-placed geometry and hand-worked expected values.
 """
@@ -11,12 +11,14 @@ import mujoco
 import numpy as np
 import pytest
 
-from wildsim import names, ray_proofs, terrain
 from wildsim.config import LANDSCAPES, ConfigError, resolve
-from wildsim.episode import TERMINATION_REASONS
-from wildsim.scene import Occluder, compile_scene, drone_radius
-from wildsim.sensing import LineOfSight, body_points
-from wildsim.sim import Simulator
+from wildsim.core import names
+from wildsim.sensing import ray_proofs
+from wildsim.sensing.line_of_sight import LineOfSight, body_points
+from wildsim.sim.simulator import Simulator
+from wildsim.task.episode import TERMINATION_REASONS
+from wildsim.world import terrain
+from wildsim.world.scene import Occluder, compile_scene, drone_radius
 
 # A small world: hills on a 200 m square, a few trees; fast to build.
 SMALL = {"terrain.enabled": True, "terrain.size_m": 200.0, "terrain.edge_m": 40.0, "terrain.grid_m": 10.0,
@@ -446,7 +448,7 @@ def test_bad_values_name_their_field(key, value, field):
 def test_both_views_draw_the_terrain_and_trees_and_the_overlay_the_visible_fraction():
     # The same recorded state drawn from a scene with hills and trees and from the bare scene (raw MuJoCo images, no
     # overlay): both panels (chase view, drone camera) differ; the snapshot carries what the overlay prints.
-    from wildsim.render import EpisodeRenderer, record_episode
+    from wildsim.view.render import EpisodeRenderer, record_episode
 
     cfg = resolve("paper-single", **SMALL, **{"world.animal_spawn_radius": 60.0})
     sim, snaps = record_episode(cfg, lambda obs: np.zeros(obs.shape[:-1] + (5,)), seed=1, max_steps=3)

@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from wildsim.config import resolve
-from wildsim.sim import Simulator
+from wildsim.sim.simulator import Simulator
 from wildsim.train import common, dqn, mappo, ppo, sac, toy
 from wildsim.train.checkpoint import load_checkpoint
 from wildsim.train.policy import (

@@ -10,9 +10,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from wildsim import cli
 from wildsim.data.replay import ReplayBank, check_animals
 from wildsim.eval import evaluate
+from wildsim.tools import cli
 from wildsim.train import common, dqn, mappo, ppo, sac
 
 TINY = ["--eval-episodes", "2", "--no-progress", "--set", "world.max_steps=64"]

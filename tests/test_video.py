@@ -1,4 +1,4 @@
-"""Episode rendering and video output (wildsim.render, eval.video): small, fast, skipped without GL.
+"""Episode rendering and video output (wildsim.view.render, eval.video): small, fast, skipped without GL.
 
 Headless GL (MUJOCO_GL=egl) is set up by conftest.py before mujoco is imported.
 """
@@ -8,10 +8,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from wildsim import baselines, geometry
 from wildsim.config import resolve
-from wildsim.render import EpisodeRenderer, read_video, record_episode, write_video
-from wildsim.sim import ObsLayout
+from wildsim.core import geometry
+from wildsim.policies import baselines
+from wildsim.sim.simulator import ObsLayout
+from wildsim.view.render import EpisodeRenderer, read_video, record_episode, write_video
 
 W, H, STEPS = 160, 120, 20
 
@@ -141,6 +142,22 @@ def test_cli(renderer, tmp_path, capsys):
         video.main(["--out", str(tmp_path / "ep.gif")])
 
 
+def test_cli_writes_one_frame_as_a_png(renderer, tmp_path):
+    # The README's picture: the frame of the last step, chase view | drone camera, the same pixels the video has there.
+    from PIL import Image
+
+    from wildsim.eval import video
+
+    out = video.main(["--policy", "baseline", "--out", str(tmp_path / "still.png"), "--steps", "6", "--width", "64",
+                      "--height", "48"])
+    img = np.asarray(Image.open(out))
+    assert img.shape == (48, 128, 3) and img.std() > 0
+    cfg = resolve("paper-single")
+    sim, snaps = record_episode(cfg, baselines.policy(cfg), seed=42, max_steps=6)
+    with EpisodeRenderer(sim.model, sim.ids, 64, 48) as r:
+        np.testing.assert_array_equal(r.render(snaps[-1]), img)
+
+
 def test_cli_on_a_recorded_track(renderer, tracks_folder, tmp_path, capsys):
     from wildsim.eval import video
 
@@ -197,7 +214,7 @@ def overlay_frames(episode):
 
 
 def test_drone_camera_panel_boxes_the_animal(overlay_frames):
-    from wildsim.render import box_colour
+    from wildsim.view.render import box_colour
 
     snap, shown, raw, (u, v), depth, *_ = overlay_frames
     assert snap["target_visible"][0] and depth > 0 and 0 <= u < 320 and 0 <= v < 180
@@ -214,7 +231,7 @@ def test_drone_camera_panel_boxes_the_animal(overlay_frames):
 
 
 def test_top_down_inset_shows_the_camera_footprint(overlay_frames):
-    from wildsim.render import FOOTPRINT_RGBA, INSET_BG_RGBA
+    from wildsim.view.render import FOOTPRINT_RGBA, INSET_BG_RGBA
 
     snap, shown, raw, _, _, s, _ = overlay_frames
     region = (slice(2, 2 + s), slice(320 - s - 2, 318))
@@ -243,7 +260,7 @@ def test_chase_view_draws_markers_and_trails(overlay_frames):
 def test_chase_keeps_drone_and_target_in_view(episode):
     import mujoco
 
-    from wildsim.render import _free_camera_axes, chase
+    from wildsim.view.render import _free_camera_axes, chase
 
     _, _, snaps = episode
     for snap in snaps[::5]:
@@ -266,9 +283,9 @@ def test_chase_keeps_drone_and_target_in_view(episode):
 
 
 def test_standoff_radius_is_where_the_disturbance_crosses_tau():
-    from wildsim import disturbance
     from wildsim.config import DisturbanceConfig
-    from wildsim.render import standoff_radius
+    from wildsim.task import disturbance
+    from wildsim.view.render import standoff_radius
 
     cfg = DisturbanceConfig()
     for h in (10.0, 30.0, 58.0):

@@ -12,9 +12,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from wildsim import baselines, viewer
 from wildsim.config import resolve
-from wildsim.render import RESPONSE_RGBA
+from wildsim.policies import baselines
+from wildsim.view import viewer
+from wildsim.view.render import RESPONSE_RGBA
 
 
 def _live(**overrides) -> viewer.LiveEpisode:

@@ -8,13 +8,15 @@ import inspect
 import numpy as np
 import pytest
 
-from wildsim import episode, flight, sim
 from wildsim.config import resolve
-from wildsim.contract import ACTION_SIZE
-from wildsim.dynamics import DynamicFlight
-from wildsim.kinematics import KinematicFlight
-from wildsim.observation import ANIMAL_FEATURES, DRONE_FEATURES, ObsLayout
-from wildsim.reward_terms import TERMS
+from wildsim.flight import base as flight
+from wildsim.flight.dynamics import DynamicFlight
+from wildsim.flight.kinematics import KinematicFlight
+from wildsim.interfaces.contract import ACTION_SIZE
+from wildsim.sensing.observation import ANIMAL_FEATURES, DRONE_FEATURES, ObsLayout
+from wildsim.sim import simulator as sim
+from wildsim.task import episode
+from wildsim.task.reward_terms import TERMS
 
 PROTOCOL_METHODS = ("reset", "move", "frames", "quat", "gimbal", "yaw_reference", "get_state", "set_state")
 

@@ -8,7 +8,7 @@
 Trains each learner alone on CRW for its budget (``python -m train.<algo>``, one at a time, each in its own process,
 in a temporary runs folder) and records its env-steps/s during training, its wall-clock, and the wall-clock at
 which its held-out evaluation first beat the baseline on the same episodes. (The simulator's own throughput is
-``python -m wildsim.bench``.)
+``python -m wildsim.tools.bench``.)
 
 ``--vs-ref REF`` measures this checkout against the code of git revision ``REF`` (checked out into a temporary
 worktree): the two are run in turn, new then old, ``--repeats`` times, each a fresh process on the same task, and
@@ -26,8 +26,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from wildsim import cli, files
-from wildsim.report import machine, utc_now, write_result
+from wildsim.core import files
+from wildsim.core.machine import machine, utc_now, write_result
+from wildsim.tools import cli
 
 BUDGETS = {"ppo": 2_000_000, "sac": 100_000, "dqn": 300_000, "mappo": 300_000}  # env-steps per learner
 

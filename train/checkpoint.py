@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from wildsim import files
+from wildsim.core import files
 
 FORMAT = 2
 _NUMPY_TAG = "__numpy__"

@@ -42,8 +42,13 @@ import pandas as pd
 import torch
 from tqdm import tqdm
 
-from wildsim import animals, baselines, cli, evaluation, files, report
 from wildsim.config import PRESETS, ConfigError, EnvConfig, parse_overrides, resolve, to_dict
+from wildsim.core import files
+from wildsim.core.machine import machine
+from wildsim.policies import baselines
+from wildsim.sim import evaluation
+from wildsim.task import animals
+from wildsim.tools import cli
 from wildsim.train.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from wildsim.train.policy import batched
 
@@ -213,7 +218,7 @@ def env_config(args: CommonArgs) -> EnvConfig:
 
 
 def seed_everything(seed: int, threads: int = 1) -> None:
-    """Seed Python, numpy and torch; torch uses ``threads`` CPU threads (0: all, ``wildsim.cli.threads``)."""
+    """Seed Python, numpy and torch; torch uses ``threads`` CPU threads (0: all, ``wildsim.tools.cli.threads``)."""
     torch.set_num_threads(cli.threads(threads))
     random.seed(seed)
     np.random.seed(seed % 2**32)
@@ -441,7 +446,7 @@ class Run:
         """Remove what an attempt that never wrote last.pt left (it is redone from step 0)."""
         for name in ("eval.csv", "best.pt", "summary.json"):
             (self.dir / name).unlink(missing_ok=True)
-        for tmp in self.dir.glob(".*.tmp-*"):  # wildsim.files' temporary files of a killed write
+        for tmp in self.dir.glob(".*.tmp-*"):  # wildsim.core.files' temporary files of a killed write
             tmp.unlink(missing_ok=True)
         shutil.rmtree(self.dir / "tb", ignore_errors=True)
 
@@ -623,7 +628,7 @@ class Run:
                    "best_eval_total_reward": self.best,
                    "baseline_eval_total_reward": self._baseline,
                    "passed_baseline_at_s": self.passed_baseline_at(),
-                   "invocation": self.invocation(), "machine": report.machine()}
+                   "invocation": self.invocation(), "machine": machine()}
         files.write_text(self.dir / "summary.json", json.dumps(summary, indent=2) + "\n")
         base = "" if self._baseline is None else f" (baseline on the same episodes {self._baseline:.3f})"
         print(f"{self.algo}: {self.step:,} steps in {self.elapsed:.0f} s ({summary['env_steps_per_s']:,.0f} "
@@ -635,9 +640,9 @@ _command: str | None = None  # the command line of the learner run by ``main`` (
 
 
 def main(prog: str, args_cls: type, train_fn, argv: list[str] | None, doc: str | None = None) -> Path:
-    """A learner's command line: ``args_cls`` from ``argv`` (``wildsim.cli.parse_dataclass``: one flag per field,
+    """A learner's command line: ``args_cls`` from ``argv`` (``wildsim.tools.cli.parse_dataclass``: one flag per field,
     help from the field docstrings, defaults shown), trained by ``train_fn`` through ``run_main``; the command
-    (``wildsim.cli.command_line``) goes into the run's config.json and summary.json."""
+    (``wildsim.tools.cli.command_line``) goes into the run's config.json and summary.json."""
     return run_main(train_fn, cli.parse_dataclass(args_cls, argv, prog, doc), cli.command_line(prog, argv))
 
 

@@ -33,9 +33,9 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from wildsim import cli
-from wildsim.contract import BatchedEnv
-from wildsim.sim import Simulator
+from wildsim.interfaces.contract import BatchedEnv
+from wildsim.sim.simulator import Simulator
+from wildsim.tools import cli
 from wildsim.train import common
 from wildsim.train.policy import BRANCHES, BranchingQNet, decode_bins, policy_section
 from wildsim.train.sac import Replay, transitions
@@ -107,7 +107,7 @@ def explore(greedy: np.ndarray, eps: float, rng: np.random.Generator, mode: str,
 
 
 def train(args: Args, task=None) -> Path:
-    """Train; returns the run folder. ``task``: a ``wildsim.contract.BatchedEnv`` class (``task(n_envs,
+    """Train; returns the run folder. ``task``: a ``wildsim.interfaces.contract.BatchedEnv`` class (``task(n_envs,
     seed=...)``, e.g. ``train.toy.ToyReach``) used instead of the simulator."""
     args = common.prepare(Args, args)
     cfg = common.env_config(args) if task is None else None

@@ -39,9 +39,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from wildsim import cli
-from wildsim.contract import ACTION_SIZE, BatchedEnv
-from wildsim.sim import Simulator
+from wildsim.interfaces.contract import ACTION_SIZE, BatchedEnv
+from wildsim.sim.simulator import Simulator
+from wildsim.tools import cli
 from wildsim.train import common, ppo, squashed
 from wildsim.train.policy import mlp, policy_section
 
@@ -145,7 +145,7 @@ class ActorCritic(nn.Module):
 
 
 def train(args: Args, task=None) -> Path:
-    """Train; returns the run folder. ``task``: a ``wildsim.contract.BatchedEnv`` class (``task(n_envs,
+    """Train; returns the run folder. ``task``: a ``wildsim.interfaces.contract.BatchedEnv`` class (``task(n_envs,
     seed=...)``, e.g. ``train.toy.ToyReach``) used instead of the simulator."""
     args = common.prepare(Args, args)
     cfg = common.env_config(args) if task is None else None

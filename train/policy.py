@@ -7,14 +7,14 @@ against the digest written with it) holds a ``"policy"`` section that needs no t
                 the net outputs means and log-stds) or "branching" (DQN: greedy bin of each branch, decoded)
     squash      "gaussian" only: "tanh" (action = tanh(mean), a tanh-squashed Gaussian, ``wildsim.train.squashed``) or
                 "clip" (action = clip(mean, -1, 1)); absent in runs saved before the option existed: "clip"
-    obs_dim     size of one drone's observation (``wildsim.sim.ObsLayout``)
+    obs_dim     size of one drone's observation (``wildsim.sim.simulator.ObsLayout``)
     n_drones    drones the policy was trained with (1, or the fleet size for MAPPO)
     hidden      hidden layer sizes; activation is LeakyReLU (the paper's)
     obs_norm    None, or (shift, scale): the actor sees (obs - shift) / scale
     state_dict  the actor's weights
 
 ``load(path, cfg)`` turns a run folder (its ``best.pt``) or a checkpoint file into
-``policy(obs (E, D, obs)) -> action (E, D, 5)`` for ``wildsim.evaluation.run_episodes``, after
+``policy(obs (E, D, obs)) -> action (E, D, 5)`` for ``wildsim.sim.evaluation.run_episodes``, after
 checking that the section is well formed (kinds, sizes, finite weights of the expected shapes) and that it fits
 the config (observation size, drone count).
 """
@@ -29,8 +29,8 @@ import torch
 from torch import nn
 
 from wildsim.config import EnvConfig
-from wildsim.contract import ACTION_SIZE
-from wildsim.sim import ObsLayout
+from wildsim.interfaces.contract import ACTION_SIZE
+from wildsim.sim.simulator import ObsLayout
 from wildsim.train.checkpoint import CheckpointError, load_checkpoint
 
 KINDS = ("gaussian", "tanh_gaussian", "branching")

@@ -33,8 +33,8 @@ import numpy as np
 import torch
 from rsl_rl.runners import OnPolicyRunner
 
-from wildsim import cli
-from wildsim.rsl import RslRlVecEnv
+from wildsim.interfaces.rsl import RslRlVecEnv
+from wildsim.tools import cli
 from wildsim.train import common
 from wildsim.train.policy import policy_section
 
@@ -128,7 +128,7 @@ def actor_policy(alg, args: Args, obs_dim: int) -> dict:
 
 
 def train(args: Args, task=None) -> Path:
-    """Train; returns the run folder. ``task``: a single-drone ``wildsim.contract.BatchedEnv`` class
+    """Train; returns the run folder. ``task``: a single-drone ``wildsim.interfaces.contract.BatchedEnv`` class
     (``task(n_envs, seed=...)``, e.g. ``train.toy.ToyReach``) used instead of the simulator."""
     args = common.prepare(Args, args)
     cfg = common.env_config(args) if task is None else None

@@ -6,8 +6,9 @@
 (truncation). The observation is ``(x, 0, 0, 0)`` (the zero padding makes it 5 wide). A random
 policy scores about -0.8 per step, the optimum about -0.15 (20 steps).
 
-It keeps the learners' env contract, ``wildsim.contract.BatchedEnv`` (as ``wildsim.sim.Simulator`` does), and
-adds ``episodes`` for evaluation (like ``wildsim.evaluation.run_episodes``).
+It keeps the learners' env contract, ``wildsim.interfaces.contract.BatchedEnv`` (as ``wildsim.sim.simulator.Simulator``
+does), and
+adds ``episodes`` for evaluation (like ``wildsim.sim.evaluation.run_episodes``).
 """
 
 from __future__ import annotations

@@ -6,15 +6,15 @@ Entry points:
   make_parallel(preset, **overrides)        -> pettingzoo ParallelEnv (fleets)
   make_rsl(preset, num_envs, **overrides)   -> rsl-rl VecEnv
   make_dm(preset, seed, **overrides)        -> dm_env.Environment (one env)
-  gymnasium.make("wildsim/PaperSingle-v0")  every preset as a Gymnasium id (``wildsim.registration``),
+  gymnasium.make("wildsim/PaperSingle-v0")  every preset as a Gymnasium id (``wildsim.interfaces.registration``),
                                             registered by ``import wildsim``
   Simulator(resolve(preset, **overrides), n_envs)  the batched core itself
 
 Overrides are dotted config paths (``**{"reward.alpha": 0.5}``), ``behaviour="ee"``,
 ``drones="D1,D2"``, ``species="pigeon"`` (or a fitted preset: ``"pigeon_fitted"``, a JSON file), and
 ``behaviour="replay"`` with ``**{"replay.data": <processed folder>}`` for recorded GPS tracks, and
-``fidelity="dynamic"`` for MuJoCo quadrotors under a velocity controller (``wildsim.dynamics``); see
-``wildsim.config``, ``wildsim.animals`` (the movement models, and how to register one) and ``wildsim.data``.
+``fidelity="dynamic"`` for MuJoCo quadrotors under a velocity controller (``wildsim.flight.dynamics``); see
+``wildsim.config``, ``wildsim.task.animals`` (the movement models, and how to register one) and ``wildsim.data``.
 """
 
 from __future__ import annotations
@@ -26,22 +26,28 @@ import os
 if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
     os.environ.setdefault("MUJOCO_GL", "egl")
 
-from wildsim import checkout  # noqa: E402
+from wildsim.core import checkout  # noqa: E402
 
 checkout.install()  # in a source checkout, wildsim.train and wildsim.eval are its folders train/ and eval/
 
 from wildsim.config import PRESETS, ConfigError, EnvConfig, resolve  # noqa: E402
-from wildsim.registration import IDS as GYMNASIUM_IDS  # noqa: E402  (registers them)
-from wildsim.sim import ObsLayout, Simulator  # noqa: E402
+from wildsim.core.registry import ANIMAL_MODELS  # noqa: E402
+from wildsim.interfaces.registration import IDS as GYMNASIUM_IDS  # noqa: E402  (registers them)
+from wildsim.sim.simulator import ObsLayout, Simulator  # noqa: E402  (registers the built-in animal models)
+
+# Recorded GPS tracks as an animal model: the data floor, named from here, the top, and imported on first use (it
+# needs pandas and parquet); then every model that other installed packages declare (docs/extending.md).
+ANIMAL_MODELS.register("replay", "wildsim.data.replay:MODEL", synthetic=False)
+ANIMAL_MODELS.load_entry_points()
 
 __version__ = "0.1.0"
 
 
 def make(preset: str = "paper-single", render_mode: str | None = None, **overrides):
-    """A single-drone ``gymnasium.Env`` of a preset (see ``wildsim.envs.MonitoringEnv``), its ``spec`` that of
+    """A single-drone ``gymnasium.Env`` of a preset (``interfaces.envs.MonitoringEnv``), its ``spec`` that of
     the preset's Gymnasium id with these overrides."""
-    from wildsim import registration
-    from wildsim.envs import MonitoringEnv
+    from wildsim.interfaces import registration
+    from wildsim.interfaces.envs import MonitoringEnv
 
     cfg = resolve(preset, **overrides)
     if cfg.n_drones != 1:
@@ -55,14 +61,14 @@ def make(preset: str = "paper-single", render_mode: str | None = None, **overrid
 
 def make_vec(preset: str = "paper-single", num_envs: int = 16, **overrides):
     """A ``gymnasium.vector.VectorEnv`` of ``num_envs`` envs stepped by one batched simulator."""
-    from wildsim.envs import MonitoringVectorEnv
+    from wildsim.interfaces.envs import MonitoringVectorEnv
 
     return MonitoringVectorEnv(resolve(preset, **overrides), num_envs)
 
 
 def make_parallel(preset: str = "paper-multi", render_mode: str | None = None, **overrides):
     """A PettingZoo ``ParallelEnv`` of a fleet (agents ``drone0``, ``drone1``, ...)."""
-    from wildsim.envs import MonitoringParallelEnv
+    from wildsim.interfaces.envs import MonitoringParallelEnv
 
     return MonitoringParallelEnv(resolve(preset, **overrides), render_mode=render_mode)
 
@@ -70,14 +76,14 @@ def make_parallel(preset: str = "paper-multi", render_mode: str | None = None, *
 def make_rsl(preset: str = "paper-single", num_envs: int = 64, seed: int | None = None, device: str = "cpu",
              **overrides):
     """An rsl-rl ``VecEnv`` (TensorDict observation groups ``policy`` and ``critic``)."""
-    from wildsim.rsl import RslRlVecEnv
+    from wildsim.interfaces.rsl import RslRlVecEnv
 
     return RslRlVecEnv(resolve(preset, **overrides), num_envs, seed=seed, device=device)
 
 
 def make_dm(preset: str = "paper-single", seed: int | None = None, **overrides):
-    """A ``dm_env.Environment`` of one env (``wildsim.dm``; a fleet is one controller: ``(D, O)``, ``(D, 5)``)."""
-    from wildsim.dm import MonitoringDmEnv
+    """A ``dm_env.Environment`` of one env (``interfaces.dm``; a fleet is one controller: ``(D, O)``, ``(D, 5)``)."""
+    from wildsim.interfaces.dm import MonitoringDmEnv
 
     return MonitoringDmEnv(resolve(preset, **overrides), seed=seed)
 

@@ -4,7 +4,7 @@
     wildsim eval --policy baseline --behaviour crw --episodes 100
     wildsim COMMAND --help
 
-Each command passes the rest of its line to one tool's ``main(argv)`` through ``wildsim.cli.run``: ``wildsim eval
+Each command passes the rest of its line to one tool's ``main(argv)`` through ``wildsim.tools.cli.run``: ``wildsim eval
 ARGS`` is ``python -m wildsim.eval.evaluate ARGS`` (and, from a checkout's root, ``python -m eval.evaluate ARGS``).
 The table below names the tools' modules; a tool is imported only when its command runs, so ``wildsim --help`` is
 fast. This is the one module of ``wildsim`` itself that names the learners and tools (``wildsim.train``,
@@ -36,9 +36,9 @@ COMMANDS: dict[str, tuple[str, str] | dict[str, tuple[str, str]]] = {
     "transfer": ("wildsim.eval.transfer", "transfer to recorded tracks (the paper's Tables 6-8)"),
     "ingest": ("wildsim.data.ingest", "ingest a Movebank CSV into a folder of replay episodes"),
     "fit": ("wildsim.data.fit", "fit the animal models to a processed track folder and score them"),
-    "bench": ("wildsim.bench", "the simulator's throughput benchmark"),
+    "bench": ("wildsim.tools.bench", "the simulator's throughput benchmark"),
     "data-bench": ("wildsim.data.bench", "timings of the track pipeline (ingest, fit)"),
-    "baselines": ("wildsim.baselines", "grid search of the rule-based baseline"),
+    "baselines": ("wildsim.tools.baseline_grid", "grid search of the rule-based baseline"),
     "docs": ("wildsim.eval.docs", "rewrite (or --check) the docs' blocks generated from committed results"),
 }
 
@@ -86,7 +86,7 @@ def main(argv: list[str] | None = None) -> None:
         if rest[0] not in entry:
             fail(f"unknown {name} command {rest[0]!r}; the {name} commands are {', '.join(entry)}")
         entry, prog, rest = entry[rest[0]], f"{prog} {rest[0]}", rest[1:]
-    from wildsim import cli
+    from wildsim.tools import cli
 
     tool = importlib.import_module(entry[0])
     sys.argv = [prog, *rest]  # usage lines of the tools that take their name from argv[0] say "wildsim ..."

@@ -18,10 +18,10 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from wildsim import cli
 from wildsim.eval import sweep
 from wildsim.eval.paper import plan as P
 from wildsim.eval.paper import report
+from wildsim.tools import cli
 
 
 def main(argv: list[str] | None = None) -> None:

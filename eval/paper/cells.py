@@ -31,7 +31,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from wildsim import files
+from wildsim.core import files
 
 RUN_FILES = ("best.pt", "config.json", "summary.json", "eval.csv")
 
@@ -88,7 +88,7 @@ def _claim(folder: Path) -> int:
 
 
 def _train(algo: str, args: list[str]) -> dict:
-    from wildsim import cli
+    from wildsim.tools import cli
 
     module = importlib.import_module(f"wildsim.train.{algo}")
     folder = scratch_folder(algo, args)
@@ -165,8 +165,8 @@ def evaluate(params: dict, inputs: dict) -> dict:
     ``preset``, ``behaviour``, ``overrides`` (dotted config keys), ``episodes``, ``first_seed``; the fleet
     experiments' baseline cells also ``fleet``, the baseline's ``FleetParams`` fields (so that a change of the fleet
     baseline's rule is a change of those cells' ids)."""
-    from wildsim import evaluation
     from wildsim.eval.evaluate import endings, run_policy
+    from wildsim.sim import evaluation
 
     with tempfile.TemporaryDirectory() as tmp:
         policy = params["policy"]

@@ -188,7 +188,7 @@ def pareto(params: dict, inputs: dict) -> tuple[bytes, dict, dict]:
 
 def resource_map(params: dict, inputs: dict) -> tuple[bytes, dict]:
     """``params``: ``seed`` (the map's) and the preset's ``half_width`` (m) and resource settings."""
-    from wildsim import resources
+    from wildsim.world import resources
 
     r = params["resources"]
     tables = resources.simplex_tables([params["seed"]])
@@ -211,8 +211,8 @@ def resource_map(params: dict, inputs: dict) -> tuple[bytes, dict]:
 
 def disturbance_field(params: dict, inputs: dict) -> tuple[bytes, dict]:
     """``params``: the preset's ``disturbance`` settings; a hovering drone beside a standing animal."""
-    from wildsim import disturbance
     from wildsim.config import DisturbanceConfig
+    from wildsim.task import disturbance
 
     cfg = DisturbanceConfig(**params["disturbance"])
     rho, z = np.meshgrid(np.linspace(0.0, 250.0, 126), np.linspace(0.0, 150.0, 76))
@@ -289,7 +289,7 @@ def sac_vs_gps(params: dict, inputs: dict) -> tuple[bytes, dict]:
 
 
 # ------------------------------------------------------------------------------------------------
-# Drone positions (``positions.parquet`` of the evaluation cells, ``wildsim.rollout.PositionRecords``).
+# Drone positions (``positions.parquet`` of the evaluation cells, ``wildsim.sim.rollout.PositionRecords``).
 
 
 def _panel_positions(params: dict, inputs: dict) -> tuple[list[str], list[str], dict, list[str]]:
@@ -377,8 +377,8 @@ def positions_side(params: dict, inputs: dict) -> tuple[bytes, dict]:
     and behaviour words), ``disturbance`` (the preset's settings), ``drone`` (its type name) and ``multiplier``
     (its m_d). Radial distance against height above the animal (``up_m``; the altitude on the flat ground), with
     the static disturbance of a hovering drone beside a standing animal (``disturbance_field``'s) as contours."""
-    from wildsim import disturbance
     from wildsim.config import DisturbanceConfig
+    from wildsim.task import disturbance
 
     _, _, panels, _ = _panel_positions(params, inputs)
     rho_max = _range([df.radial_m for df in panels.values()], 50.0)
@@ -457,14 +457,14 @@ def reward_stills(params: dict, inputs: dict) -> tuple[bytes, dict]:
     """``params``: ``targets`` (total rewards), ``candidates`` ([evaluation cell, policy ("baseline" or the training
     cell among the inputs), preset, behaviour, overrides] each), ``width``/``height`` of a frame (px), ``close``
     (a gap above which the caption says no episode is near the target). Picks the evaluated episode nearest each
-    target, re-runs it (its policy, env seed and config; ``wildsim.render.record_episode``, as ``eval.video``)
+    target, re-runs it (its policy, env seed and config; ``wildsim.view.render.record_episode``, as ``eval.video``)
     and draws the chase view at the step of the episode's median step reward."""
     import tempfile
     from pathlib import Path
 
     from wildsim.config import resolve
     from wildsim.eval.evaluate import load_policy
-    from wildsim.render import EpisodeRenderer, record_episode
+    from wildsim.view.render import EpisodeRenderer, record_episode
 
     frames = []
     for name, policy, preset, behaviour, overrides in params["candidates"]:
@@ -475,8 +475,8 @@ def reward_stills(params: dict, inputs: dict) -> tuple[bytes, dict]:
     picks = nearest_episodes(pd.concat(frames, ignore_index=True), params["targets"])
     w, h = int(params.get("width", 480)), int(params.get("height", 270))
     close = float(params.get("close", 0.05))
-    images, table = [], {k: [] for k in ("target", "cell", "policy", "seed", "total_reward", "rerun_total_reward",
-                                         "frame_step", "frame_reward")}
+    images, table = [], {k: [] for k in ("target", "cell", "policy", "behaviour", "seed", "total_reward",
+                                         "rerun_total_reward", "frame_step", "frame_reward")}
     with tempfile.TemporaryDirectory() as tmp:
         for i, p in enumerate(picks.itertuples()):
             cfg = resolve(p.preset, behaviour=p.behaviour, **dict(p.overrides))
@@ -491,7 +491,8 @@ def reward_stills(params: dict, inputs: dict) -> tuple[bytes, dict]:
             k = _still_step(rewards)
             with EpisodeRenderer(sim.model, sim.ids, w, h) as r:
                 images.append(r.render(snaps[k])[:, :w])  # the chase view (left panel)
-            for key, v in (("target", p.target), ("cell", p.cell), ("policy", p.policy), ("seed", int(p.seed)),
+            for key, v in (("target", p.target), ("cell", p.cell), ("policy", p.policy),
+                           ("behaviour", p.behaviour), ("seed", int(p.seed)),
                            ("total_reward", float(p.total_reward)),
                            ("rerun_total_reward", float(rewards.sum() / cfg.world.max_steps)),
                            ("frame_step", int(snaps[k]["step"])), ("frame_reward", float(rewards[k]))):
@@ -503,7 +504,7 @@ def reward_stills(params: dict, inputs: dict) -> tuple[bytes, dict]:
         ax.set_axis_off()
         near = (f"near {table['target'][j]:.2f}" if abs(table["total_reward"][j] - table["target"][j]) <= close
                 else f"none within {close:.2f} of {table['target'][j]:.2f}; nearest")
-        ax.set_title(f"{near}: {table['policy'][j].upper()} {table['cell'][j].split('/')[-2].upper()}, episode seed "
+        ax.set_title(f"{near}: {table['policy'][j].upper()} {table['behaviour'][j].upper()}, episode seed "
                      f"{table['seed'][j]}\ntotal reward {table['total_reward'][j]:.3f} (re-run "
                      f"{table['rerun_total_reward'][j]:.3f}); step {table['frame_step'][j]}, step reward "
                      f"{table['frame_reward'][j]:.2f}", fontsize=11)

@@ -29,9 +29,9 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from wildsim import baselines
 from wildsim import config as wcfg
 from wildsim.eval.sweep import Cell
+from wildsim.policies import baselines
 
 EXPERIMENTS = ("synthetic", "sensing", "fleets", "pareto", "maps", "transfer", "landscapes")
 BEHAVIOURS = ("crw", "ee", "poi", "lpoi")
@@ -139,8 +139,8 @@ def position_figures(panels: list[list[str]], setting: str, preset: str, grid: s
     and the baseline's stand-off ring (``ratio`` x the drone's view range). General over the grid: learner x prior
     on synthetic episodes, learner x species on recorded tracks (``grid="gps"``: cells ``figures/positions_side_gps``
     and ``figures/positions_top_gps``, files ``positions_side_gps.png`` ...)."""
-    from wildsim.baselines import BaselineParams
-    from wildsim.evaluation import POSITIONS_EVERY
+    from wildsim.policies.baselines import BaselineParams
+    from wildsim.sim.evaluation import POSITIONS_EVERY
 
     cfg = wcfg.resolve(preset)
     drone = cfg.drones[0]

@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from wildsim import files
+from wildsim.core import files
 from wildsim.eval.paper import evidence as E
 from wildsim.eval.paper import findings as F
 from wildsim.eval.paper import plan as P

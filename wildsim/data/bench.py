@@ -15,11 +15,12 @@ import tempfile
 import time
 from pathlib import Path
 
-from wildsim import cli, files
 from wildsim.config import override, parse_overrides
+from wildsim.core import files
+from wildsim.core.machine import machine, utc_now, write_result
 from wildsim.data import fit as fit_mod
 from wildsim.data import movebank as mb
-from wildsim.report import machine, utc_now, write_result
+from wildsim.tools import cli
 
 
 def main(argv: list[str] | None = None) -> dict:

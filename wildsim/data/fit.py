@@ -29,7 +29,7 @@ Method (``parameters.md``, GPS data pipeline, Fit; choices where it is silent ar
    (``min_samples`` 20, *eps ``poi_eps_m``) on exploit fixes of each individual in projected coordinates;
    *arrival radius = eps; LPOI initial preference of a POI = its revisit rate (repeated entries / entries); *the
    preset's ``lpoi_initial_value`` is their mean;
-6. scores: each registered synthetic model (``wildsim.animals.synthetic()``) is simulated (``sim_paths`` seeds x
+6. scores: each registered synthetic model (``wildsim.task.animals.synthetic()``) is simulated (``sim_paths`` seeds x
    ``sim_steps`` steps of 0.1 s, as the paper's 20 x 50,000), sampled like the data, against all fixes of the
    split. *Simulated animals start at an individual's first fix, heading anywhere, at a speed drawn from the
    data's, and move among that individual's POIs (POI / LPOI targets, LPOI initial preferences, and the revisit
@@ -37,8 +37,8 @@ Method (``parameters.md``, GPS data pipeline, Fit; choices where it is silent ar
    data's (``details.simulated_exploit_fraction``).
 
 Every simulated path is the simulator's animal: the fitted preset is read as the simulator reads it
-(``config.species_movement``), and the path steps through the model's own ``step`` (``wildsim.animals``) with the
-simulator's per-episode counter-based noise streams and resource maps (``wildsim.rng``), one episode per path;
+(``config.species_movement``), and the path steps through the model's own ``step`` (``wildsim.task.animals``) with the
+simulator's per-episode counter-based noise streams and resource maps (``wildsim.core.rng``), one episode per path;
 there are no drones, so no disturbance. *Simulated fixes are observed as the data's were (``Observation``: GPS
 noise estimated by ``tracks.gps_noise``, and the pipeline's smoother if it ran) before any statistic of them is
 compared with the data's.
@@ -57,8 +57,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from wildsim import animals, cli, files, resources
-from wildsim import movement as mv
 from wildsim.config import (
     SPECIES,
     ConfigError,
@@ -70,10 +68,15 @@ from wildsim.config import (
     parse_overrides,
     species_movement,
 )
+from wildsim.core import files
+from wildsim.core.rng import StepNoise, episode_seeds
 from wildsim.data import DataError, velocity
 from wildsim.data import tracks as tr
 from wildsim.data.movebank import kalman_smooth, load_processed
-from wildsim.rng import StepNoise, episode_seeds
+from wildsim.task import animals
+from wildsim.task import movement as mv
+from wildsim.tools import cli
+from wildsim.world import resources
 
 SEARCH_MODEL = "crw"  # the one-kernel model whose turning the kernel search fits
 SCORES = ("speed", "turn", "tortuosity", "revisit")
@@ -726,7 +729,7 @@ PAPER_FIT = {  # parameters.md: the authors' fit scores are given as means only;
 def run(folder: str | Path, out: str | Path, cfg: FitConfig, compare: str | None = None, animal_kind: str | None = None,
         report: Path | None = None, progress: bool = False, invocation: dict | None = None) -> dict:
     """Fit, score, and write the preset JSON, the report Markdown and the histogram figure (``invocation``,
-    ``wildsim.cli.invocation``: recorded in the preset's ``fit`` and the report when given)."""
+    ``wildsim.tools.cli.invocation``: recorded in the preset's ``fit`` and the report when given)."""
     from tqdm import tqdm
 
     cfg = cfg.validate()

@@ -14,10 +14,10 @@ import sys
 import time
 from pathlib import Path
 
-from wildsim import cli
 from wildsim.config import ConfigError, parse_overrides
 from wildsim.data import DataError
 from wildsim.data.movebank import PROFILES, REQUIRED, PipelineConfig, pipeline_config, process, summary_markdown
+from wildsim.tools import cli
 
 
 def main(argv: list[str] | None = None) -> dict:

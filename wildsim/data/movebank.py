@@ -604,7 +604,7 @@ def process(csv: str | Path, out: str | Path, cfg: PipelineConfig | None = None,
             columns: dict[str, str] | None = None, force: bool = False, progress: bool = False,
             invocation: dict | None = None) -> dict:
     """Ingest ``csv`` into the folder ``out`` (see the module docstring); returns the ingest record (with
-    ``invocation``, ``wildsim.cli.invocation``, when given: the command that made the folder).
+    ``invocation``, ``wildsim.tools.cli.invocation``, when given: the command that made the folder).
 
     Reuses ``out`` when it already holds this file (same SHA-256) processed with the same configuration.
     """

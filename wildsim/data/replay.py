@@ -17,12 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
-from wildsim import movement as mv
-from wildsim.animals.base import Start, Surroundings
-from wildsim.animals.common import respond
 from wildsim.config import REPLAY_SPLITS, ConfigError, EnvConfig, ResponseConfig
 from wildsim.data import DataError
-from wildsim.terrain import Ground, ground_of
+from wildsim.task import movement as mv
+from wildsim.task.animals.base import Start, Surroundings
+from wildsim.task.animals.common import respond
+from wildsim.world.terrain import Ground, ground_of
 
 
 class ReplayBank:

@@ -1,0 +1,226 @@
+"""Gymnasium, PettingZoo and rsl-rl interfaces over the batched ``Simulator``.
+
+* ``MonitoringEnv``: one env (``gymnasium.Env``); one drone: observation ``(obs,)``, action ``(5,)``; a fleet under
+  one controller: ``(D, obs)`` and ``(D, 5)``, the drones' observations stacked (``gymnasium.make`` of
+  ``wildsim/PaperMulti-v0``; ``wildsim.make`` is single-drone).
+* ``MonitoringVectorEnv``: ``num_envs`` envs (``gymnasium.vector.VectorEnv``, same-step autoreset: the
+  last observation of a finished episode is ``info["final_obs"]`` where ``info["_final_obs"]``), with the single
+  spaces of ``MonitoringEnv``.
+* ``MonitoringParallelEnv``: a fleet as a PettingZoo ``ParallelEnv``, agents ``drone0``, ``drone1``, ...,
+  each with its local observation and the team reward.
+
+``info`` holds the step's quantities (``reward_terms``, ``disturbance``, ``response``, ``visible``, ...); when an
+episode ends, its record (the paper's metrics and more: ``wildsim.task.episode.EpisodeStats.records``) is
+``info["wildsim_episode"]`` (``wildsim.task.episode.INFO_KEY``) with ``reason`` a name (``"time_limit"``, ``"lost"``,
+``"hard"``, ``"physics_failure"``); the vector env batches it as ``(num_envs,)`` arrays valid where
+``info["_wildsim_episode"]``. ``info["episode"]`` is left to Gymnasium's ``RecordEpisodeStatistics`` and SB3's
+``Monitor``.
+
+Actions outside [-1, 1] are clipped; NaN/inf or a wrong shape raise ``ValueError`` naming ``action``.
+See ``wildsim.sim.simulator.ObsLayout`` for the observation table.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+from pettingzoo import ParallelEnv
+
+from wildsim.config import EnvConfig
+from wildsim.interfaces.contract import ACTION_SIZE
+from wildsim.sim.simulator import ObsLayout, Simulator
+from wildsim.task.episode import INFO_KEY, named
+
+_RECORD_KEYS = ("episode", "episode_ids", "final_obs", "_final")  # the simulator's end-of-episode entries
+
+
+def _obs_space(layout: ObsLayout) -> spaces.Box:
+    """Every feature lies in [-1, 1] except other drones' relative positions (unbounded)."""
+    low = -np.ones(layout.size, np.float32)
+    low[layout.others] = -np.inf
+    return spaces.Box(low, -low, (layout.size,), np.float32)
+
+
+def _act_space(shape: tuple[int, ...] = (ACTION_SIZE,)) -> spaces.Box:
+    return spaces.Box(-1.0, 1.0, shape, np.float32)
+
+
+def _spaces(sim: Simulator) -> tuple[tuple[int, ...], spaces.Box, spaces.Box]:
+    """One env's observation shape and spaces: ``(O,)`` and ``(5,)`` for one drone, ``(D, O)`` and ``(D, 5)`` for
+    a fleet under one controller."""
+    one = _obs_space(sim.layout)
+    d = sim.n_drones
+    if d == 1:
+        return (sim.obs_size,), one, _act_space()
+    shape = (d, sim.obs_size)
+    box = spaces.Box(np.broadcast_to(one.low, shape), np.broadcast_to(one.high, shape), shape, np.float32)
+    return shape, box, _act_space((d, ACTION_SIZE))
+
+
+def _env_info(info: dict, i: int) -> dict:
+    """The info of env ``i`` of a batched info dict (scalars as Python numbers), with its episode record under
+    ``INFO_KEY`` if its episode ended."""
+    out: dict[str, Any] = {}
+    for k, v in info.items():
+        if k in _RECORD_KEYS:
+            continue
+        if isinstance(v, dict):
+            out[k] = {kk: float(vv[i]) for kk, vv in v.items()}
+        else:
+            out[k] = v[i].item() if np.ndim(v[i]) == 0 else np.array(v[i])
+    if "episode" in info:
+        where = np.nonzero(info["episode_ids"] == i)[0]
+        if where.size:
+            rec = named(info["episode"])
+            out[INFO_KEY] = {k: v[where[0]] if v.dtype == object else v[where[0]].item() for k, v in rec.items()}
+    return out
+
+
+class _Rendering:
+    """``render()`` (rgb_array: chase view | drone camera) and ``close()`` for the single-sim envs."""
+
+    render_mode: str | None
+    sim: Simulator
+    _last_info: dict | None
+    _renderer = None
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        from wildsim.view import render
+
+        if self._renderer is None:
+            self._renderer = render.EpisodeRenderer(self.sim.model, self.sim.ids)
+        return self._renderer.render(render.snapshot(self.sim, self._last_info))
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+class MonitoringEnv(_Rendering, gym.Env):
+    """Monitoring as a Gymnasium env: one drone, or a fleet under one controller (see the module docstring; the
+    observation table: ``wildsim.sim.simulator.ObsLayout``). The episode truncates itself at ``world.max_steps``."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, cfg: EnvConfig, render_mode: str | None = None):
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode: must be None or 'rgb_array', got {render_mode!r}")
+        self.cfg = cfg
+        self.render_mode = render_mode
+        self.sim = Simulator(cfg, n_envs=1, seed=None, autoreset=False)
+        self._shape, self.observation_space, self.action_space = _spaces(self.sim)
+        self._last_info: dict | None = None
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        obs = self.sim.reset(seed=seed)
+        self._last_info = None
+        return obs[0].reshape(self._shape).copy(), {}
+
+    def step(self, action):
+        act = np.asarray(action, dtype=np.float64)
+        if act.shape != self.action_space.shape:
+            raise ValueError(f"action: expected shape {self.action_space.shape}, got {act.shape}")
+        obs, rew, term, trunc, info = self.sim.step(act.reshape(1, self.cfg.n_drones, ACTION_SIZE))
+        self._last_info = info
+        return obs[0].reshape(self._shape).copy(), float(rew[0]), bool(term[0]), bool(trunc[0]), _env_info(info, 0)
+
+
+class MonitoringVectorEnv(VectorEnv):
+    """``num_envs`` episodes stepped by one batched simulator (same-step autoreset); single spaces as
+    ``MonitoringEnv``'s."""
+
+    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
+
+    def __init__(self, cfg: EnvConfig, num_envs: int):
+        self.cfg = cfg
+        self.sim = Simulator(cfg, n_envs=num_envs, seed=None)
+        self.num_envs = num_envs
+        self._shape, self.single_observation_space, self.single_action_space = _spaces(self.sim)
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+
+    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
+        obs = self.sim.reset(seed=seed)
+        return obs.reshape((self.num_envs,) + self._shape).copy(), {}
+
+    def step(self, actions):
+        act = np.asarray(actions, dtype=np.float64)
+        want = (self.num_envs,) + self.single_action_space.shape
+        if act.shape != want:
+            raise ValueError(f"action: expected shape {want}, got {act.shape}")
+        obs, rew, term, trunc, info = self.sim.step(act.reshape(self.num_envs, self.cfg.n_drones, ACTION_SIZE))
+        out = {k: v for k, v in info.items() if k not in _RECORD_KEYS}
+        if "episode" in info:
+            ids = info["episode_ids"]
+            final = np.zeros((self.num_envs,) + self._shape, np.float32)
+            final[ids] = info["final_obs"].reshape((len(ids),) + self._shape)
+            mask = np.zeros(self.num_envs, bool)
+            mask[ids] = True
+            out["final_obs"], out["_final_obs"] = final, mask
+            ep = {}
+            for k, v in named(info["episode"]).items():
+                full = np.full(self.num_envs, None, object) if v.dtype == object else np.zeros(self.num_envs, v.dtype)
+                full[ids] = v
+                ep[k] = full
+            out[INFO_KEY], out["_" + INFO_KEY] = ep, mask
+        return obs.reshape((self.num_envs,) + self._shape).copy(), rew.copy(), term.copy(), trunc.copy(), out
+
+
+class MonitoringParallelEnv(_Rendering, ParallelEnv):
+    """A fleet monitoring its animals: PettingZoo parallel API, team reward for every agent."""
+
+    metadata = {"render_modes": ["rgb_array"], "name": "wildsim_monitoring_v0"}
+
+    def __init__(self, cfg: EnvConfig, render_mode: str | None = None):
+        self.cfg = cfg
+        self.render_mode = render_mode
+        self.sim = Simulator(cfg, n_envs=1, seed=None, autoreset=False)
+        self.possible_agents = [f"drone{i}" for i in range(cfg.n_drones)]
+        self.agents: list[str] = []
+        self._last_info: dict | None = None
+
+    @functools.cache  # noqa: B019 - spaces must be the same object each call
+    def observation_space(self, agent: str) -> spaces.Box:
+        return _obs_space(self.sim.layout)
+
+    @functools.cache  # noqa: B019
+    def action_space(self, agent: str) -> spaces.Box:
+        return _act_space()
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        obs = self.sim.reset(seed=seed)
+        self.agents = list(self.possible_agents)
+        return {a: obs[0, i].copy() for i, a in enumerate(self.agents)}, {a: {} for a in self.agents}
+
+    def step(self, actions: dict[str, np.ndarray]):
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(f"action: missing actions for agents {missing}")
+        act = np.zeros((1, self.cfg.n_drones, ACTION_SIZE))
+        for i, a in enumerate(self.possible_agents):
+            if a in actions:
+                x = np.asarray(actions[a], dtype=np.float64)
+                if x.shape != (ACTION_SIZE,):
+                    raise ValueError(f"action: agent {a} expected shape ({ACTION_SIZE},), got {x.shape}")
+                act[0, i] = x
+        obs, rew, term, trunc, info = self.sim.step(act)
+        self._last_info = info
+        shared = _env_info(info, 0)
+        agents = self.agents
+        out = ({a: obs[0, i].copy() for i, a in enumerate(agents)}, {a: float(rew[0]) for a in agents},
+               {a: bool(term[0]) for a in agents}, {a: bool(trunc[0]) for a in agents},
+               {a: shared for a in agents})
+        if term[0] or trunc[0]:
+            self.agents = []
+        return out
+
