@@ -126,7 +126,7 @@ def test_fidelity_cli_compares_both_fidelities(tmp_path, capsys):
 @pytest.mark.parametrize("module", ["eval.main", "eval.evaluate", "eval.video", "eval.view", "eval.table2",
                                     "eval.fidelity", "eval.transfer", "eval.paper", "train.ppo",
                                     "train.sac", "train.dqn", "train.mappo", "train.bench", "wildsim.tools.bench",
-                                    "wildsim.tools.baseline_grid"])
+                                    "wildsim.tools.baseline_grid", "eval.agree"])
 def test_every_command_runs_as_a_module(module):
     import subprocess
     import sys

@@ -40,6 +40,7 @@ COMMANDS: dict[str, tuple[str, str] | dict[str, tuple[str, str]]] = {
     "data-bench": ("wildsim.data.bench", "timings of the track pipeline (ingest, fit)"),
     "baselines": ("wildsim.tools.baseline_grid", "grid search of the rule-based baseline"),
     "docs": ("wildsim.eval.docs", "rewrite (or --check) the docs' blocks generated from committed results"),
+    "agree": ("wildsim.eval.agree", "does a regenerated result agree with the committed one, within a tolerance"),
 }
 
 
