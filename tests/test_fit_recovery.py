@@ -1,8 +1,7 @@
 """The fit recovers tracks of an independent generator and ranks the generating model best.
 
 The generator below shares no code with the simulator's animals (``wildsim.task.movement``, ``wildsim.task.animals``,
-the
-resource map): a heading random walk at 0.1 s, at a constant speed per state; EE switches to exploit at Poisson
+the resource map): a heading random walk at 0.1 s, at a constant speed per state; EE switches to exploit at Poisson
 encounters of a fixed rate and back ``dwell`` s after the last one. Tracks are recorded at irregular 1-3 s fixes
 with Gaussian position noise, written as a Movebank CSV and ingested through the real pipeline.
 """

@@ -7,8 +7,7 @@
 policy scores about -0.8 per step, the optimum about -0.15 (20 steps).
 
 It keeps the learners' env contract, ``wildsim.interfaces.contract.BatchedEnv`` (as ``wildsim.sim.simulator.Simulator``
-does), and
-adds ``episodes`` for evaluation (like ``wildsim.sim.evaluation.run_episodes``).
+does), and adds ``episodes`` for evaluation (like ``wildsim.sim.evaluation.run_episodes``).
 """
 
 from __future__ import annotations

@@ -110,8 +110,7 @@ class LineOfSight:
     ``ground``: that terrain (``wildsim.world.terrain.Heightfield``); ``vegetation``: the plants of the model's
     ``names.VEGETATION_MESH`` (``wildsim.world.terrain.Vegetation``). On the static path each ray is first put to the
     proofs of ``wildsim.sensing.ray_proofs`` (``plant_proof``, ``terrain_proof``): one proved through a plant or the
-    ground
-    is blocked and one proved clear of both is clear, neither cast; the rest are cast with only the groups they
+    ground is blocked and one proved clear of both is clear, neither cast; the rest are cast with only the groups they
     still need (the plants' group stays in while it holds other geoms, such as boxes). With several drones or
     animals each env's rays are cast against the drones and animals alone, and the static part of each ray that
     reaches its target (up to the target's surface) goes the same way in the shared scene. The same answers at a

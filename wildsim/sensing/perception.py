@@ -2,8 +2,7 @@
 
 The paper's camera sees an animal whenever it is in the field of view and range and a line of sight reaches it
 (``wildsim.sensing.line_of_sight``). With ``perception.enabled`` the observation instead reports what a detector on the
-drone's
-image would: each step, an animal that the camera sees is *detected* with probability
+drone's image would: each step, an animal that the camera sees is *detected* with probability
 
     p = p_max * p_size * p_visible * p_blur
 

@@ -1,7 +1,6 @@
 """Line-of-sight segments proved clear of the terrain and the plants, or proved through them, so that MuJoCo need
 not cast them (``wildsim.sensing.line_of_sight.LineOfSight``). Both proofs are numba kernels, one pass per segment;
-each answers
-1 (proved clear), -1 (proved blocked) or 0 (MuJoCo casts it). Every proof is checked against MuJoCo's rays
+each answers 1 (proved clear), -1 (proved blocked) or 0 (MuJoCo casts it). Every proof is checked against MuJoCo's rays
 (``tests/test_ray_proofs.py``, ``tests/test_terrain.py``).
 
 **Terrain** (``prove_terrain_segments``; a ``wildsim.world.terrain.Heightfield``). Along a segment's horizontal run rho

@@ -7,8 +7,7 @@ recorder over this loop:
 
 * evaluation and grid search: :class:`EpisodeRecords` (the first episode record of each env) through
   :func:`first_episodes` (``wildsim.sim.evaluation``, ``wildsim.policies.baselines``), and :class:`PositionRecords`
-  (every
-  k-th step of each env's first episode: the drones' positions in their target animal's heading frame,
+  (every k-th step of each env's first episode: the drones' positions in their target animal's heading frame,
   :func:`heading_frame`);
 * the fidelity tool: per-step traces of every drone (``eval.fidelity``);
 * rendering: per-step snapshots for the renderer (``wildsim.view.render.record_episode``);

@@ -5,8 +5,7 @@ Arrays are shaped ``(n_envs, n_drones, ...)`` for drones and ``(n_envs, n_animal
 each in its own module:
 
 1. drones (``wildsim.task.fleet``, ``wildsim.flight.base``): decode the action in the camera frame, advance the wind,
-fly
-   (the *flight* chosen at construction by ``cfg.fidelity``: ``wildsim.flight.kinematics``, the paper's
+   fly (the *flight* chosen at construction by ``cfg.fidelity``: ``wildsim.flight.kinematics``, the paper's
    ``x += (v u + wind) dt`` with the altitude clamped, or ``wildsim.flight.dynamics``, a MuJoCo quadrotor under a
    velocity controller), smooth the camera yaw;
 2. disturbance of every drone on every animal, saturating aggregation, escape direction

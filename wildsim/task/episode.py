@@ -4,8 +4,7 @@ restarts the finished envs after reading their records here).
 
 The batched ``Simulator`` (what the learners use) keeps its records in ``info["episode"]`` with integer reason
 codes; the Gymnasium, vector and PettingZoo wrappers (``wildsim.interfaces.envs``) hand them on under ``INFO_KEY`` with
-the
-reason by name (``named``), leaving ``info["episode"]`` to Gymnasium's ``RecordEpisodeStatistics`` and SB3's
+the reason by name (``named``), leaving ``info["episode"]`` to Gymnasium's ``RecordEpisodeStatistics`` and SB3's
 ``Monitor``.
 """
 

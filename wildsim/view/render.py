@@ -151,8 +151,7 @@ def standoff_radius(height: float, cfg, multiplier: float = 1.0, tau: float = 0.
     """Horizontal stand-off, m: the largest horizontal distance at which a drone hovering ``height`` m above an
     animal disturbs it at ``tau`` (``response.tau_avoid``: closer, the animal avoids) or more, by
     ``wildsim.task.disturbance.pairwise`` (a hovering drone beside the animal: no heading or axis term); 0 when a drone
-    at
-    that height disturbs it less than ``tau`` everywhere. Drawn as the avoid ring of the top-down inset."""
+    at that height disturbs it less than ``tau`` everywhere. Drawn as the avoid ring of the top-down inset."""
     from wildsim.task import disturbance
 
     rho = np.linspace(0.0, reach, 2001)
