@@ -72,8 +72,13 @@ def test_termination_reasons_by_name():
     lost = np.array([True, False, False, True, False])
     hard = np.array([False, True, False, True, False])
     failed = np.array([False, False, False, True, True])
-    names = [episode.TERMINATION_REASONS[r] for r in episode.termination_reason(lost, hard, failed)]
+    ended = [("physics_failure", failed), ("lost", lost), ("hard", hard)]  # in priority order
+    names = [episode.TERMINATION_REASONS[r] for r in episode.termination_reason(ended)]
     assert names == ["lost", "hard", "time_limit", "physics_failure", "physics_failure"]
+    # The endings a config has, chosen once, in that order; a hard violation ends nothing unless it terminates.
+    assert [e.reason for e in episode.endings(50, False)] == ["physics_failure", "lost"]
+    assert [e.reason for e in episode.endings(50, True, collision=lambda pos: pos[..., 2] < 0)] == [
+        "physics_failure", "collision", "lost", "hard"]
 
 
 def test_action_size_from_the_contract():

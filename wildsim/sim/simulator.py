@@ -35,7 +35,8 @@ from wildsim.core.rng import StepNoise, episode_seeds
 from wildsim.flight import wind
 from wildsim.flight.base import DroneState, make_flight
 from wildsim.sensing import perception
-from wildsim.sensing.line_of_sight import LineOfSight, View, body_points, view
+from wildsim.sensing import pipeline as sensing
+from wildsim.sensing.line_of_sight import LineOfSight, View, view
 from wildsim.sensing.observation import (
     ANIMAL_FEATURES,
     DRONE_FEATURES,
@@ -50,7 +51,7 @@ from wildsim.sim import snapshot
 from wildsim.task import animals, reward
 from wildsim.task import disturbance as dist_model
 from wildsim.task import movement as mv
-from wildsim.task.episode import TERMINATION_REASONS, EpisodeStats, termination_reason
+from wildsim.task.episode import TERMINATION_REASONS, EpisodeStats, StepFacts, endings, termination_reason
 from wildsim.task.fleet import check_action, deal, decode_action, drone_constants
 from wildsim.task.reward_terms import reward_terms
 from wildsim.task.spawn import draw_starts, episode_pois, spawn_spec
@@ -118,6 +119,10 @@ class Simulator:
         self.collides = self.ground.enabled or self.vegetation.n > 0
         self.drone_radius = scene.drone_radius(self.model, self.ids)
         self.flight = make_flight(cfg, e, self.pitch, c.ed.z_min, c.ed.z_max, c.ed.yaw_rate)
+        # How an episode ends, chosen once: physics failure, collision (only with terrain or vegetation), lost
+        # target, hard safety violation (only where the reward terminates on it), in that priority.
+        self.endings = endings(self.reward_cfg.lost_grace, self.reward_cfg.terminate_on_hard,
+                               self._collided if self.collides else None)
         self.spawn = spawn_spec(cfg, c, self.target, self.pitch, self.ground, self.vegetation, self.drone_radius)
         # Partial visibility: K rays per pair to the body points (visible fraction); off: the paper's one ray to the
         # animal's ground point (0/1).
@@ -130,11 +135,14 @@ class Simulator:
                                 ground=self.ground, vegetation=self.vegetation)
                     if cfg.line_of_sight else None)
         self.perception = cfg.perception if cfg.perception.enabled else None  # None: the paper's camera
+        detector = None
         if self.perception is not None:
             size = cfg.perception.size_m
-            self.animal_size = np.array([size if size is not None else
-                                         perception.body_length(self.model, int(b), names.GROUP_ANIMAL)
-                                         for b in self.ids.animal_body])  # (A,) m
+            detector = sensing.Detector(self.perception, np.array([
+                size if size is not None else perception.body_length(self.model, int(b), names.GROUP_ANIMAL)
+                for b in self.ids.animal_body]))  # (A,) m
+        # What a drone sees, chosen once: field of view and range, then the line of sight, then the detector.
+        self.sensing = sensing.stages(self.los, self.partial, self.silhouette, vis.min_fraction, detector)
         self.animal_model = model = animals.get(cfg.movement.behaviour)
         self.animal_params = model.setup(cfg, e)  # the model's constants and per-env arrays
         self.uses_resource_map = model.uses_map or model.uses_pois
@@ -323,16 +331,9 @@ class Simulator:
         terms, metric, d_bar, hard = reward_terms(vw, tv, d_total, reversal, dr, an, self.target, self.consts.ed,
                                                   self.s_r, rc, tfrac if cfg.visibility.score == "fraction" else None)
         rew = reward.total(terms, rc)
-        lost_out = (dr.lost >= rc.lost_grace).any(axis=1)
-        hard_out = hard & rc.terminate_on_hard
-        failed = flags["physics_failure"]
-        terminated = lost_out | hard_out | failed
-        collided = None
-        if self.collides:
-            hit = terrain.collided(dr.pos, self.ground, self.vegetation, self.drone_radius, self._drone_ground)
-            flags["collided"] = hit
-            collided = hit.any(axis=1)
-            terminated = terminated | collided
+        facts = StepFacts(dr.lost, hard, flags, dr.pos)
+        ended = [(e.reason, e.test(facts)) for e in self.endings]
+        terminated = np.logical_or.reduce([mask for _, mask in ended])
         truncated = (self.step_count >= cfg.world.max_steps) & ~terminated
         tdet = None if self.perception is None else (self.detected[:, self._drone_idx, self.target], tv)
         self.episodes.add(rew, metric, d_bar, an.response, vw.dist, dr.pos, an.pos,
@@ -341,8 +342,13 @@ class Simulator:
         info.update(flags)
         done = terminated | truncated
         if done.any():
-            self._finish(info, done, lost_out, hard_out, failed, collided)
+            self._finish(info, done, ended)
         return self.obs, rew, terminated, truncated, info
+
+    def _collided(self, pos: np.ndarray) -> np.ndarray:
+        """(E, D) drones at ``pos`` touching the ground or a plant (the ground under them from this step's
+        sensing)."""
+        return terrain.collided(pos, self.ground, self.vegetation, self.drone_radius, self._drone_ground)
 
     def _sense(self, ids: np.ndarray, stepping: bool = False) -> tuple[np.ndarray, View]:
         """Visibility, memory and observations of envs ``ids``; returns (n, D) target-visible and the view.
@@ -359,25 +365,12 @@ class Simulator:
         n = pos.shape[0]
         c = self.consts.eda
         hh, hv, rr = c.half_hfov[:n], c.half_vfov[:n], c.range[:n]  # (n, D, A)
-        vw = view(pos, axes, apos, hh, hv, rr)
-        vis = vw.in_fov
-        frac = None
-        if self.partial:
-            height, radius = self.silhouette
-            centre = apos + np.array([0.0, 0.0, height])  # (n, A, 3) the animals' silhouette centres, m
-            pts = body_points(pos, centre, radius, self.los.points)  # (n, D, A, K, 3)
-            frac = self.los.reaching(ids, pos, pts, vis, apos).mean(axis=-1)  # (n, D, A) visible fraction
-            vis = frac > self.cfg.visibility.min_fraction
-        elif self.los is not None:
-            vis = self.los.clear(ids, pos, apos, vis)
-        seen_vw, seen_vis = vw, vis  # what the observation reports: the truth, or the detector's (perception)
         avel = an.heading[sel] * an.speed[sel][..., None]  # (n, A, 3) animal velocities, world frame, m/s
-        if self.perception is not None:
-            seen_vis, p, seen_vw = perception.observe(self.perception, vw, vis,
-                                                      vis.astype(float) if frac is None else frac, pos, dr.vel[sel],
-                                                      apos, avel, hh, hv, self.animal_size, self.keys[sel],
-                                                      self.step_count[sel])
-            self.detected[sel], self.detection_p[sel] = seen_vis, p
+        s = sensing.sense(sensing.Sight(ids, pos, dr.vel[sel], apos, avel, hh, hv, self.keys[sel],
+                                        self.step_count[sel], view(pos, axes, apos, hh, hv, rr)), self.sensing)
+        vw, vis, frac, seen_vw, seen_vis = s.view, s.visible, s.fraction, s.seen_view, s.seen
+        if s.p is not None:  # the detector's
+            self.detected[sel], self.detection_p[sel] = seen_vis, s.p
         dnorm, v_norm, h_norm, seen, since = remember(seen_vw, seen_vis, hh, hv, rr, dr.seen[sel], dr.since[sel],
                                                       self.cfg.observation.memory_steps)
         tvis = vis[:, self._drone_idx, self.target]  # (n, D) does each drone see its own target
@@ -419,11 +412,10 @@ class Simulator:
             "step": self.step_count.copy(),
         }
 
-    def _finish(self, info: dict, done: np.ndarray, lost: np.ndarray, hard: np.ndarray, failed: np.ndarray,
-                collided: np.ndarray | None = None) -> None:
-        """Episode records and per-env auto-reset of the finished envs."""
+    def _finish(self, info: dict, done: np.ndarray, ended: list[tuple[str, np.ndarray]]) -> None:
+        """Episode records and per-env auto-reset of the finished envs (``ended``: each ending's (E,) mask)."""
         ids = np.nonzero(done)[0]
-        reason = termination_reason(lost[ids], hard[ids], failed[ids], None if collided is None else collided[ids])
+        reason = termination_reason([(r, mask[ids]) for r, mask in ended])
         info["episode"] = self.episodes.records(ids, reason)
         info["episode_ids"] = ids
         info["final_obs"] = self.obs[ids]  # fancy indexing copies

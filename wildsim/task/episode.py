@@ -10,7 +10,8 @@ the reason by name (``named``), leaving ``info["episode"]`` to Gymnasium's ``Rec
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -30,15 +31,52 @@ SUMS = ("reward", "distance_reward", "disturbance_penalty", "steps")  # columns 
 RESPONSE_NAMES = ("calm", "avoid", "flee")  # record keys of the ``RESPONSES`` fractions (``calm_a0``: animal 0)
 
 
-def termination_reason(lost: np.ndarray, hard: np.ndarray, failed: np.ndarray, collided: np.ndarray | None = None
-                       ) -> np.ndarray:
-    """(k,) reason codes of k finished episodes from their (k,) flags; no flag set: the time limit.
-    A physics failure wins over a collision with the ground or vegetation (``collided``, None: none), which wins
-    over a lost target, which wins over a hard safety violation."""
-    code = np.where(lost, REASON["lost"], np.where(hard, REASON["hard"], REASON["time_limit"]))
-    if collided is not None:
-        code = np.where(collided, REASON["collision"], code)
-    return np.where(failed, REASON["physics_failure"], code)
+@dataclass(frozen=True)
+class Ending:
+    """A reason an episode terminates: its name (``TERMINATION_REASONS``) and its predicate, ``test(step) -> (E,)
+    bool`` over the step's facts (``StepFacts``). A simulator keeps the endings its config has, chosen once."""
+
+    reason: str
+    test: Callable[[StepFacts], np.ndarray]
+
+
+@dataclass
+class StepFacts:
+    """What the endings of one step read: ``lost`` (E, D) consecutive steps without the target, ``hard`` (E,) a hard
+    radius violated, ``flags`` the flight's per-step flags (``physics_failure`` (E,); an ending may add its own, as
+    ``collided`` (E, D), which the step's ``info`` carries), ``pos`` (E, D, 3) the drones, world frame, m."""
+
+    lost: np.ndarray
+    hard: np.ndarray
+    flags: dict
+    pos: np.ndarray
+
+
+def endings(lost_grace: int, terminate_on_hard: bool, collision: Callable[[np.ndarray], np.ndarray] | None = None
+            ) -> tuple[Ending, ...]:
+    """The endings of a simulator, in priority order (where several end one episode, the first names it): a physics
+    failure; with ``collision`` (drones (E, D, 3) -> (E, D) touching the ground or a plant), a collision; the target
+    lost for ``lost_grace`` steps; with ``terminate_on_hard``, a hard safety violation."""
+    out = [Ending("physics_failure", lambda f: f.flags["physics_failure"])]
+    if collision is not None:
+        def collided(f: StepFacts) -> np.ndarray:
+            f.flags["collided"] = hit = collision(f.pos)
+            return hit.any(axis=1)
+
+        out.append(Ending("collision", collided))
+    out.append(Ending("lost", lambda f: (f.lost >= lost_grace).any(axis=1)))
+    if terminate_on_hard:
+        out.append(Ending("hard", lambda f: f.hard))
+    return tuple(out)
+
+
+def termination_reason(ended: list[tuple[str, np.ndarray]]) -> np.ndarray:
+    """(k,) reason codes of k finished episodes from their endings' (k,) masks in priority order (the first set
+    names it; none set: the time limit)."""
+    code = np.full(ended[0][1].shape if ended else (0,), REASON["time_limit"], dtype=np.int64)
+    for reason, mask in reversed(ended):
+        code = np.where(mask, REASON[reason], code)
+    return code
 
 
 def named(records: dict) -> dict:
