@@ -31,7 +31,7 @@ from wildsim.core import checkout  # noqa: E402
 checkout.install()  # in a source checkout, wildsim.train and wildsim.eval are its folders train/ and eval/
 
 from wildsim.config import PRESETS, ConfigError, EnvConfig, resolve  # noqa: E402
-from wildsim.core.registry import ANIMAL_MODELS  # noqa: E402
+from wildsim.core.registry import ANIMAL_MODELS, REWARD_TERMS  # noqa: E402
 from wildsim.interfaces.registration import IDS as GYMNASIUM_IDS  # noqa: E402  (registers them)
 from wildsim.sim.simulator import ObsLayout, Simulator  # noqa: E402  (registers the built-in animal models)
 
@@ -39,6 +39,7 @@ from wildsim.sim.simulator import ObsLayout, Simulator  # noqa: E402  (registers
 # needs pandas and parquet); then every model that other installed packages declare (docs/extending.md).
 ANIMAL_MODELS.register("replay", "wildsim.data.replay:MODEL", synthetic=False)
 ANIMAL_MODELS.load_entry_points()
+REWARD_TERMS.load_entry_points()
 
 __version__ = "0.1.0"
 

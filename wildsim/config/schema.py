@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from wildsim.core.registry import ANIMAL_MODELS
+from wildsim.core.registry import ANIMAL_MODELS, REWARD_TERMS
 
 
 class ConfigError(ValueError):
@@ -506,8 +506,6 @@ class PerceptionConfig:
         _check(self.angle_noise_deg >= 0.0, "perception.angle_noise_deg", "must be >= 0")
 
 
-REWARD_TERMS = ("trade", "align", "sep", "bonus", "speed", "yaw", "turn", "lost", "state",
-                "prox_drone", "prox_animal", "hard")
 SEP_BEARINGS = ("horizontal", "3d")
 PROXIMITY_MEANS = ("pairs", "nearest")
 
@@ -567,7 +565,8 @@ class RewardConfig:
         _check(self.exponent > 0.0, "reward.exponent", "must be > 0")
         for field in ("weights", "one_drone_weights"):
             for k, w in getattr(self, field) or ():
-                _check(k in REWARD_TERMS, f"reward.{field}", f"unknown term {k!r}; terms are {REWARD_TERMS}")
+                terms = REWARD_TERMS.names()  # filled where the terms are defined (wildsim.task.reward_terms)
+                _check(k in terms, f"reward.{field}", f"unknown term {k!r}; terms are {terms}")
                 _check(math.isfinite(w), f"reward.{field}", f"weight of {k!r} must be finite")
         _check(self.sep_bearing in SEP_BEARINGS, "reward.sep_bearing",
                f"must be one of {SEP_BEARINGS}, got {self.sep_bearing!r}")

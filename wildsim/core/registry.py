@@ -66,3 +66,6 @@ class Registry:
 
 
 ANIMAL_MODELS = Registry("animal model", "wildsim.animal_models", flags=("synthetic",))
+REWARD_TERMS = Registry("reward term", "wildsim.reward_terms")
+"""Reward terms by name: the built-in ones (``wildsim.task.reward_terms``) and any other, each a function of the
+step's ``RewardFacts`` giving (E,) values, weighted by ``reward.weights``."""

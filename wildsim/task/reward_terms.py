@@ -22,10 +22,14 @@ hard           1 if any drone-animal or drone-drone distance is below ``reward.h
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import NamedTuple
+
 import numpy as np
 
 from wildsim.config import RewardConfig
 from wildsim.core.geometry import mean1, norm
+from wildsim.core.registry import REWARD_TERMS
 from wildsim.flight.base import DroneState
 from wildsim.sensing.line_of_sight import View
 from wildsim.task import movement as mv
@@ -34,7 +38,37 @@ from wildsim.task.fleet import FullShapeED
 
 TERMS = ("trade", "align", "sep", "bonus", "speed", "yaw", "turn", "lost", "state", "prox_drone", "prox_animal",
          "hard")
-"""The names of the terms, in the order ``reward_terms`` returns them."""
+"""The built-in terms, in the order ``reward_terms`` returns them; any other registered term follows them."""
+
+
+class RewardFacts(NamedTuple):
+    """What a reward term reads of one step (shapes as ``reward_terms``'s arguments)."""
+
+    view: View  # (E, D, A)
+    target_visible: np.ndarray  # (E, D)
+    disturbance: np.ndarray  # (E, A)
+    reversal: np.ndarray  # (E, D)
+    drones: DroneState
+    animals: mv.AnimalState
+    target: np.ndarray  # (D,)
+    constants: FullShapeED  # (E, D)
+    cfg: RewardConfig
+
+
+def register(name: str, term: Callable[[RewardFacts], np.ndarray], replace: bool = False) -> None:
+    """Add a reward term: ``term(facts) -> (E,)`` values, reported in ``info["reward_terms"][name]`` and weighted by
+    ``reward.weights`` (``--set reward.weights=[["trade",0.9],...,["name",w]]``); docs/extending.md."""
+    if name in TERMS:
+        raise ValueError(f"reward term {name!r} is built in")
+    REWARD_TERMS.register(name, term, replace=replace)
+
+
+def _builtin(facts: RewardFacts) -> np.ndarray:
+    raise AssertionError("built-in terms are computed together by reward_terms")
+
+
+for _name in TERMS:
+    REWARD_TERMS.register(_name, _builtin)
 
 
 def reward_terms(vw: View, tvis: np.ndarray, d_total: np.ndarray, reversal: np.ndarray, dr: DroneState,
@@ -83,6 +117,10 @@ def reward_terms(vw: View, tvis: np.ndarray, d_total: np.ndarray, reversal: np.n
         hard = hard | np.any(dd < rc.hard_radius, axis=(1, 2))
         terms["sep"] = separation_term(dr.pos, an.pos, tvis, target, rc)
     terms["hard"] = hard.astype(np.float64)
+    extra = [n for n in REWARD_TERMS.names() if n not in terms]
+    if extra:
+        facts = RewardFacts(vw, tvis, d_total, reversal, dr, an, target, c, rc)
+        terms |= {n: np.asarray(REWARD_TERMS.get(n)(facts), np.float64) for n in extra}
     metric = mean1(np.where(tvis, closeness, 0.0))
     return terms, metric, d_bar, hard
 
