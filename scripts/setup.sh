@@ -17,9 +17,10 @@ if [ -n "$missing" ]; then
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq $missing >/dev/null
 fi
 
-# 2. The virtual environment (pip: it follows pip's configuration, where a machine may keep the CPU build of
-#    torch 2.13.0; otherwise pip downloads torch 2.13.0 from PyPI, or the CPU build from PyTorch's index with
-#    PIP_EXTRA_INDEX_URL=https://download.pytorch.org/whl/cpu).
+# 2. The virtual environment. pip installs, following pip's own configuration (pip.conf, PIP_FIND_LINKS,
+#    PIP_EXTRA_INDEX_URL): the package index is the machine's choice, not this script's. For the CPU build of
+#    torch 2.13.0 (no CUDA, ~200 MB instead of ~3 GB), configure pip with a find-links folder or an index that
+#    carries the "+cpu" wheel before running this.
 PY="${PYTHON:-}"
 if [ -z "$PY" ]; then
   if command -v python3.11 >/dev/null 2>&1; then PY=python3.11; else PY=python3; fi
