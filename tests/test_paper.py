@@ -127,7 +127,8 @@ def test_the_smoke_budget_writes_every_table_figure_and_the_report(smoke, capsys
     # a re-run reuses every cell
     capsys.readouterr()
     paper_cli.main(["--budget", "smoke", "--experiments", ",".join(CORE), "--out", str(smoke)])
-    assert "0 cells run, 63 reused, 0 failed" in capsys.readouterr().out
+    n = len(P.plan("smoke", CORE))
+    assert n > 60 and f"0 cells run, {n} reused, 0 failed" in capsys.readouterr().out
 
 
 def _a_verdict(v: str) -> bool:
