@@ -48,3 +48,23 @@ def test_an_unknown_reward_term_is_refused_naming_the_registered_ones():
 
     with pytest.raises(ConfigError, match="reward.weights: unknown term 'nope'; terms are .*'trade'"):
         resolve("paper-single", **{"reward.weights": [["nope", 1.0]]})
+
+
+def test_a_registered_model_that_is_not_synthetic_reaches_the_command_line():
+    import argparse
+
+    from wildsim.task import animals
+    from wildsim.tools import cli
+
+    animals.register("still", animals.get("crw"), synthetic=False)  # not one of the paper's fitted four
+    try:
+        one, many = argparse.ArgumentParser(), argparse.ArgumentParser()
+        cli.add_behaviour(one)
+        cli.add_behaviour(many, many=True, default="all")
+        assert one.parse_args(["--behaviour", "still"]).behaviour == "still"
+        assert many.parse_args(["--behaviour", "still,crw"]).behaviour == ["still", "crw"]
+        assert many.parse_args([]).behaviour == ["crw", "ee", "poi", "lpoi"]  # all: the synthetic ones
+        with pytest.raises(ValueError, match="unknown 'zigzag'; choose from crw, ee, poi, lpoi, replay, still"):
+            cli.behaviours("zigzag")
+    finally:
+        animals.unregister("still")

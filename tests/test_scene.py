@@ -277,3 +277,25 @@ def test_renders_offscreen():
             assert img.std() > 1.0  # not a blank frame
     finally:
         renderer.close()
+
+
+def test_a_second_compile_of_the_same_scene_is_a_copy_of_the_kept_model(tmp_path):
+    from wildsim.world import scene as scene_mod
+
+    first, _ = compile_scene([60.0, 70.0], ["mammal"], fidelity="dynamic")
+    first.opt.timestep = 0.5  # a caller's change stays in its own model
+    again, _ = compile_scene([60.0, 70.0], ["mammal"], fidelity="dynamic")
+    fresh = build_spec([60.0, 70.0], ["mammal"], fidelity="dynamic").compile()
+    assert again is not first and again.opt.timestep == fresh.opt.timestep != 0.5
+    for field in ("body_mass", "body_inertia", "geom_size", "cam_fovy", "actuator_gear"):
+        np.testing.assert_array_equal(getattr(again, field), getattr(fresh, field))
+    # a changed airframe file is a different scene, although its path is the same
+    xml = tmp_path / "quadrotor.xml"
+    xml.write_text((ASSETS_DIR / names.QUADROTOR_XML).read_text())
+    light, _ = compile_scene([60.0], ["mammal"], fidelity="dynamic", quadrotor_xml=xml)
+    text = xml.read_text()
+    assert 'pos="0 0 0.06" mass="0.7"' in text
+    xml.write_text(text.replace('pos="0 0 0.06" mass="0.7"', 'pos="0 0 0.06" mass="1.4"'))  # the frame's mass
+    heavy, _ = compile_scene([60.0], ["mammal"], fidelity="dynamic", quadrotor_xml=xml)
+    assert heavy.body_mass.sum() == pytest.approx(light.body_mass.sum() + 0.7)
+    assert len(scene_mod._COMPILED) <= scene_mod._COMPILED_KEPT

@@ -144,6 +144,95 @@ class ActorCritic(nn.Module):
         return base + squashed.tanh_log_det(mean + torch.exp(self.log_std) * eps).sum(-1).mean()
 
 
+class Rollout:
+    """One rollout's buffers, (T, E, D, ...) in (step, env, drone) order."""
+
+    def __init__(self, t_len: int, e: int, d: int, obs_dim: int):
+        self.obs = np.zeros((t_len, e, d, obs_dim), np.float32)
+        self.act = np.zeros((t_len, e, d, ACTION_SIZE), np.float32)
+        self.logp = np.zeros((t_len, e, d), np.float32)  # the base Gaussian's log-density of each action's base sample
+        self.eps = np.zeros((t_len, e, d, ACTION_SIZE), np.float32)  # that sample, standardised (the entropy's draws)
+        self.val = np.zeros((t_len, e, d), np.float32)
+        self.rew = np.zeros((t_len, e, d), np.float32)
+        self.done = np.zeros((t_len, e, d), np.float32)
+
+
+def collect(env: BatchedEnv, model: ActorCritic, obs: np.ndarray, buf: Rollout, gamma: float
+            ) -> tuple[np.ndarray, np.ndarray, dict[str, list[float]]]:
+    """Step ``env`` for one rollout from ``obs`` (E, D, obs) with the stochastic policy, filling ``buf``; time-outs
+    bootstrap from the true final observation. Returns the next observation, its values (E, D) and the reward
+    terms' per-step means."""
+    d = env.n_drones
+    terms: dict[str, list[float]] = {}
+    with torch.no_grad():
+        for t in range(len(buf.obs)):
+            o = torch.as_tensor(obs)
+            dist = model.dist(o)
+            a = model.sample(dist)
+            buf.obs[t], buf.act[t] = obs, a.numpy()
+            u = model.base_sample(a)
+            buf.logp[t] = model.base_log_prob(dist.loc, u).numpy()
+            buf.eps[t] = ((u - dist.loc) / dist.scale).numpy()
+            buf.val[t] = model.value(o).numpy()
+            nxt, rew, term, trunc, info = env.step(a.numpy())
+            r = np.repeat(rew[:, None], d, 1).astype(np.float32)
+            if trunc.any():  # bootstrap time-outs from the true final observation
+                ids = info["episode_ids"]
+                final_v = model.value(torch.as_tensor(info["final_obs"])).numpy()
+                tr_ids = trunc[ids] & ~term[ids]
+                r[ids[tr_ids]] += gamma * final_v[tr_ids]
+            buf.rew[t] = r
+            buf.done[t] = (term | trunc)[:, None]
+            obs = nxt.copy()
+            for k, v in info.get("reward_terms", {}).items():
+                terms.setdefault(k, []).append(float(np.mean(v)))
+        last_v = model.value(torch.as_tensor(obs)).numpy()
+    return obs, last_v, terms
+
+
+def update(model: ActorCritic, opt: torch.optim.Optimizer, buf: Rollout, adv: np.ndarray, ret: np.ndarray,
+           args: Args, ent_coef: float) -> dict[str, float]:
+    """``args.epochs`` epochs of clipped-surrogate minibatch steps over the rollout; the mean losses.
+
+    Every (t, env, drone) sample is one drone's step with its own advantage. Each sample's actor input (its drone's
+    observation) and critic input (that, then the joint observation of its env-step) are laid out once per rollout,
+    (T E D, ...) in (t, env, drone) order, so a minibatch is one gather of rows."""
+    t_len, e, d, obs_dim = buf.obs.shape
+    obs_t = torch.as_tensor(buf.obs)  # (T, E, D, obs)
+    flat = {"local": obs_t.reshape(-1, obs_dim), "critic": model.critic_input(obs_t).reshape(t_len * e * d, -1),
+            "u": model.base_sample(torch.as_tensor(buf.act.reshape(-1, ACTION_SIZE))),
+            "logp": torch.as_tensor(buf.logp.reshape(-1)), "eps": torch.as_tensor(buf.eps.reshape(-1, ACTION_SIZE)),
+            "adv": torch.as_tensor(adv.reshape(-1)), "ret": torch.as_tensor(ret.reshape(-1))}
+    flat["adv"] = (flat["adv"] - flat["adv"].mean()) / (flat["adv"].std() + 1e-8)
+    n = t_len * e * d
+    sums = torch.zeros(5)  # surrogate, value, entropy, approx KL, clip fraction: summed without a sync per step
+    count = 0
+    for _ in range(args.epochs):
+        perm = torch.randperm(n)
+        for start in range(0, n, args.minibatch):
+            idx = perm[start:start + args.minibatch]
+            mean = model.actor(flat["local"][idx])
+            logp = model.base_log_prob(mean, flat["u"][idx])
+            ratio = torch.exp(logp - flat["logp"][idx])
+            a_ = flat["adv"][idx]
+            surrogate = -torch.min(ratio * a_, ratio.clamp(1 - args.clip, 1 + args.clip) * a_).mean()
+            v = model.critic(flat["critic"][idx]).squeeze(-1)
+            v_loss = (v - flat["ret"][idx]).pow(2).mean()
+            entropy = model.entropy(mean, flat["eps"][idx]) if args.entropy == "squashed" else model.entropy()
+            loss = surrogate + args.value_coef * v_loss - ent_coef * entropy
+            opt.zero_grad()
+            loss.backward()
+            nn.utils.clip_grad_norm_(model.parameters(), args.max_grad_norm, foreach=True)
+            opt.step()
+            with torch.no_grad():
+                log_r = logp - flat["logp"][idx]
+                sums += torch.stack([surrogate, v_loss, entropy, (torch.expm1(log_r) - log_r).mean(),
+                                     ((ratio - 1.0).abs() > args.clip).float().mean()])
+            count += 1
+    return dict(zip(("surrogate", "value", "entropy", "approx_kl", "clip_fraction"), (sums / count).tolist(),
+                    strict=True))
+
+
 def train(args: Args, task=None) -> Path:
     """Train; returns the run folder. ``task``: a ``wildsim.interfaces.contract.BatchedEnv`` class (``task(n_envs,
     seed=...)``, e.g. ``train.toy.ToyReach``) used instead of the simulator."""
@@ -171,89 +260,23 @@ def train(args: Args, task=None) -> Path:
     def policy_sec() -> dict:
         return policy_section("gaussian", model.actor, obs_dim, d, args.hidden, squash=ppo.SQUASH[args.distribution])
 
-    t_len = args.steps_per_env
-    obs_buf = np.zeros((t_len, e, d, obs_dim), np.float32)
-    act_buf = np.zeros((t_len, e, d, ACTION_SIZE), np.float32)
-    logp_buf = np.zeros((t_len, e, d), np.float32)  # the base Gaussian's log-density of each action's base sample
-    eps_buf = np.zeros((t_len, e, d, ACTION_SIZE), np.float32)  # that sample, standardised (the entropy's draws)
-    val_buf = np.zeros((t_len, e, d), np.float32)
-    rew_buf = np.zeros((t_len, e, d), np.float32)
-    done_buf = np.zeros((t_len, e, d), np.float32)
+    buf = Rollout(args.steps_per_env, e, d, obs_dim)
     obs = env.obs.copy()
     while run.step < total_iters * rollout:
         frac = min(1.0, run.step / (total_iters * rollout))
         for g in opt.param_groups:
             g["lr"] = args.lr * (1.0 - (1.0 - args.lr_final) * frac)
         ent_coef = args.entropy_start + (args.entropy_end - args.entropy_start) * frac
-        # Rollout.
-        terms: dict[str, list[float]] = {}
-        with torch.no_grad():
-            for t in range(t_len):
-                o = torch.as_tensor(obs)
-                dist = model.dist(o)
-                a = model.sample(dist)
-                obs_buf[t], act_buf[t] = obs, a.numpy()
-                u = model.base_sample(a)
-                logp_buf[t] = model.base_log_prob(dist.loc, u).numpy()
-                eps_buf[t] = ((u - dist.loc) / dist.scale).numpy()
-                val_buf[t] = model.value(o).numpy()
-                nxt, rew, term, trunc, info = env.step(a.numpy())
-                r = np.repeat(rew[:, None], d, 1).astype(np.float32)
-                if trunc.any():  # bootstrap time-outs from the true final observation
-                    ids = info["episode_ids"]
-                    final_v = model.value(torch.as_tensor(info["final_obs"])).numpy()
-                    tr_ids = trunc[ids] & ~term[ids]
-                    r[ids[tr_ids]] += args.gamma * final_v[tr_ids]
-                rew_buf[t] = r
-                done_buf[t] = (term | trunc)[:, None]
-                obs = nxt.copy()
-                for k, v in info.get("reward_terms", {}).items():
-                    terms.setdefault(k, []).append(float(np.mean(v)))
-            last_v = model.value(torch.as_tensor(obs)).numpy()
-        adv, ret = gae(rew_buf, val_buf, done_buf, last_v, args.gamma, args.lam)
+        obs, last_v, terms = collect(env, model, obs, buf, args.gamma)
+        adv, ret = gae(buf.rew, buf.val, buf.done, last_v, args.gamma, args.lam)
         run.advance(rollout)
-        # Update: every (t, env, drone) sample is one drone's step with its own advantage. Each sample's actor input
-        # (its drone's observation) and critic input (that, then the joint observation of its env-step) are laid out
-        # once per rollout, (T E D, ...) in (t, env, drone) order, so a minibatch is one gather of rows.
-        obs_t = torch.as_tensor(obs_buf)  # (T, E, D, obs)
-        flat = {"local": obs_t.reshape(-1, obs_dim), "critic": model.critic_input(obs_t).reshape(t_len * e * d, -1),
-                "u": model.base_sample(torch.as_tensor(act_buf.reshape(-1, ACTION_SIZE))),
-                "logp": torch.as_tensor(logp_buf.reshape(-1)), "eps": torch.as_tensor(eps_buf.reshape(-1, ACTION_SIZE)),
-                "adv": torch.as_tensor(adv.reshape(-1)), "ret": torch.as_tensor(ret.reshape(-1))}
-        flat["adv"] = (flat["adv"] - flat["adv"].mean()) / (flat["adv"].std() + 1e-8)
-        n = t_len * e * d
-        sums = torch.zeros(5)  # surrogate, value, entropy, approx KL, clip fraction: summed without a sync per step
-        count = 0
-        for _ in range(args.epochs):
-            perm = torch.randperm(n)
-            for start in range(0, n, args.minibatch):
-                idx = perm[start:start + args.minibatch]
-                mean = model.actor(flat["local"][idx])
-                logp = model.base_log_prob(mean, flat["u"][idx])
-                ratio = torch.exp(logp - flat["logp"][idx])
-                a_ = flat["adv"][idx]
-                surrogate = -torch.min(ratio * a_, ratio.clamp(1 - args.clip, 1 + args.clip) * a_).mean()
-                v = model.critic(flat["critic"][idx]).squeeze(-1)
-                v_loss = (v - flat["ret"][idx]).pow(2).mean()
-                entropy = model.entropy(mean, flat["eps"][idx]) if args.entropy == "squashed" else model.entropy()
-                loss = surrogate + args.value_coef * v_loss - ent_coef * entropy
-                opt.zero_grad()
-                loss.backward()
-                nn.utils.clip_grad_norm_(model.parameters(), args.max_grad_norm, foreach=True)
-                opt.step()
-                with torch.no_grad():
-                    log_r = logp - flat["logp"][idx]
-                    sums += torch.stack([surrogate, v_loss, entropy, (torch.expm1(log_r) - log_r).mean(),
-                                         ((ratio - 1.0).abs() > args.clip).float().mean()])
-                count += 1
-        run.check_finite(dict(zip(("surrogate", "value", "entropy", "approx_kl", "clip_fraction"),
-                                  (sums / count).tolist(), strict=True)))
+        run.check_finite(update(model, opt, buf, adv, ret, args, ent_coef))
         run.log({f"reward/{k}": float(np.mean(v)) for k, v in terms.items()} |
                 {"loss/entropy_coef": ent_coef, "loss/learning_rate": opt.param_groups[0]["lr"],
                  "loss/action_std": float(model.log_std.detach().exp().mean())})
         run.log_perf()
         run.periodic(policy_sec, lambda: {"model": model.state_dict(), "opt": opt.state_dict(),
-                                                        "sim": env.get_state()},
+                                          "sim": env.get_state()},
                      last=run.step >= total_iters * rollout)
     run.finish()
     return run.dir

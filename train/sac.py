@@ -138,6 +138,65 @@ def transitions(obs: np.ndarray, act: np.ndarray, nxt: np.ndarray, rew: np.ndarr
             "term": term.astype(np.float32)}
 
 
+class Learner:
+    """The SAC learner: actor, twin critics and their Polyak targets, the temperature ``log_alpha`` and the three
+    Adam optimisers (critics together, actor, temperature); ``update`` is one gradient step on a replay batch."""
+
+    def __init__(self, obs_dim: int, args: Args):
+        self.args = args
+        self.actor = Actor(obs_dim, args.hidden, args.log_std_min)
+        self.q1, self.q2 = QNet(obs_dim, args.hidden), QNet(obs_dim, args.hidden)
+        self.q1_t, self.q2_t = QNet(obs_dim, args.hidden), QNet(obs_dim, args.hidden)
+        self.q1_t.load_state_dict(self.q1.state_dict())
+        self.q2_t.load_state_dict(self.q2.state_dict())
+        self.log_alpha = torch.tensor(math.log(args.alpha_init), requires_grad=True)
+        self.q_params = list(self.q1.parameters()) + list(self.q2.parameters())
+        self.q_opt = torch.optim.Adam(self.q_params, lr=args.lr)
+        self.a_opt = torch.optim.Adam(self.actor.parameters(), lr=args.lr)
+        self.t_opt = torch.optim.Adam([self.log_alpha], lr=args.lr)
+        self.target_entropy = -float(ACTION_SIZE)
+        self.modules = {"actor": self.actor, "q1": self.q1, "q2": self.q2, "q1_t": self.q1_t, "q2_t": self.q2_t}
+        self.optims = {"q": self.q_opt, "actor": self.a_opt, "alpha": self.t_opt}
+
+    def state(self) -> dict:
+        return {"modules": {k: m.state_dict() for k, m in self.modules.items()},
+                "optims": {k: o.state_dict() for k, o in self.optims.items()},
+                "log_alpha": self.log_alpha.detach().clone()}
+
+    def load(self, tr: dict) -> None:
+        for k, m in self.modules.items():
+            m.load_state_dict(tr["modules"][k])
+        for k, o in self.optims.items():
+            o.load_state_dict(tr["optims"][k])
+        with torch.no_grad():
+            self.log_alpha.copy_(tr["log_alpha"])
+
+    def update(self, b: dict[str, torch.Tensor]) -> dict[str, float]:
+        """One gradient step of the critics, the actor and the temperature on batch ``b``, then the targets'
+        Polyak step; the losses as floats."""
+        args, actor, q1, q2 = self.args, self.actor, self.q1, self.q2
+        alpha = self.log_alpha.exp().detach()
+        with torch.no_grad():
+            a2, logp2 = actor(b["next"])
+            q_next = torch.min(self.q1_t(b["next"], a2), self.q2_t(b["next"], a2)) - alpha * logp2
+            y = b["rew"] + args.gamma * (1.0 - b["term"]) * q_next
+        q_loss = F.mse_loss(q1(b["obs"], b["act"]), y) + F.mse_loss(q2(b["obs"], b["act"]), y)
+        common.optimise(self.q_opt, q_loss, self.q_params, args.grad_clip)
+        a, logp = actor(b["obs"])
+        actor_loss = (alpha * logp - torch.min(q1(b["obs"], a), q2(b["obs"], a))).mean()
+        common.optimise(self.a_opt, actor_loss, list(actor.parameters()), args.grad_clip)
+        alpha_loss = -(self.log_alpha * (logp.detach() + self.target_entropy)).mean()
+        self.t_opt.zero_grad()
+        alpha_loss.backward()
+        self.t_opt.step()
+        with torch.no_grad():
+            for net, tgt in ((q1, self.q1_t), (q2, self.q2_t)):
+                for p, pt in zip(net.parameters(), tgt.parameters(), strict=True):
+                    pt.mul_(1.0 - args.tau).add_(p, alpha=args.tau)
+        return {"q": q_loss.item(), "actor": actor_loss.item(), "alpha": alpha_loss.item(),
+                "temperature": float(alpha), "entropy": float(-logp.detach().mean())}
+
+
 def train(args: Args, task=None) -> Path:
     """Train; returns the run folder. ``task``: a ``wildsim.interfaces.contract.BatchedEnv`` class (``task(n_envs,
     seed=...)``, e.g. ``train.toy.ToyReach``) used instead of the simulator."""
@@ -150,68 +209,25 @@ def train(args: Args, task=None) -> Path:
     if env.n_drones != 1:
         raise common.ConfigError(f"drones: SAC is single-drone, the config has {env.n_drones} (use train.mappo)")
     obs_dim = env.obs_size
-    actor = Actor(obs_dim, args.hidden, args.log_std_min)
-    q1, q2 = QNet(obs_dim, args.hidden), QNet(obs_dim, args.hidden)
-    q1_t, q2_t = QNet(obs_dim, args.hidden), QNet(obs_dim, args.hidden)
-    q1_t.load_state_dict(q1.state_dict())
-    q2_t.load_state_dict(q2.state_dict())
-    log_alpha = torch.tensor(math.log(args.alpha_init), requires_grad=True)
-    q_params = list(q1.parameters()) + list(q2.parameters())
-    q_opt = torch.optim.Adam(q_params, lr=args.lr)
-    a_opt = torch.optim.Adam(actor.parameters(), lr=args.lr)
-    t_opt = torch.optim.Adam([log_alpha], lr=args.lr)
-    target_entropy = -float(ACTION_SIZE)
+    learner = Learner(obs_dim, args)
     buffer = Replay(args.buffer_size, obs_dim, ACTION_SIZE)  # zero pages: memory grows as it fills
     rng = np.random.default_rng(args.seed)
-    modules = {"actor": actor, "q1": q1, "q2": q2, "q1_t": q1_t, "q2_t": q2_t}
-    optims = {"q": q_opt, "actor": a_opt, "alpha": t_opt}
     run = common.Run("sac", args, cfg, None if task is None else task.episodes)
     updates_due = 0.0
     if run.resuming:
-        ckpt = run.load_last()
-        tr = ckpt["train"]
-        for k, m in modules.items():
-            m.load_state_dict(tr["modules"][k])
-        for k, o in optims.items():
-            o.load_state_dict(tr["optims"][k])
-        with torch.no_grad():
-            log_alpha.copy_(tr["log_alpha"])
+        tr = run.load_last()["train"]
+        learner.load(tr)
         buffer.load(tr["buffer"])
         rng.bit_generator.state = tr["rng_np"]
         env.set_state(tr["sim"])
         updates_due = tr["updates_due"]
 
     def policy_sec() -> dict:
-        return policy_section("tanh_gaussian", actor.net, obs_dim, 1, args.hidden)
+        return policy_section("tanh_gaussian", learner.actor.net, obs_dim, 1, args.hidden)
 
     def state() -> dict:
-        return {"modules": {k: m.state_dict() for k, m in modules.items()},
-                "optims": {k: o.state_dict() for k, o in optims.items()}, "log_alpha": log_alpha.detach().clone(),
-                "buffer": buffer.state(), "rng_np": rng.bit_generator.state, "sim": env.get_state(),
-                "updates_due": updates_due}
-
-    def update() -> dict[str, float]:
-        b = buffer.sample(args.batch_size, rng)
-        alpha = log_alpha.exp().detach()
-        with torch.no_grad():
-            a2, logp2 = actor(b["next"])
-            q_next = torch.min(q1_t(b["next"], a2), q2_t(b["next"], a2)) - alpha * logp2
-            y = b["rew"] + args.gamma * (1.0 - b["term"]) * q_next
-        q_loss = F.mse_loss(q1(b["obs"], b["act"]), y) + F.mse_loss(q2(b["obs"], b["act"]), y)
-        common.optimise(q_opt, q_loss, q_params, args.grad_clip)
-        a, logp = actor(b["obs"])
-        actor_loss = (alpha * logp - torch.min(q1(b["obs"], a), q2(b["obs"], a))).mean()
-        common.optimise(a_opt, actor_loss, list(actor.parameters()), args.grad_clip)
-        alpha_loss = -(log_alpha * (logp.detach() + target_entropy)).mean()
-        t_opt.zero_grad()
-        alpha_loss.backward()
-        t_opt.step()
-        with torch.no_grad():
-            for net, tgt in ((q1, q1_t), (q2, q2_t)):
-                for p, pt in zip(net.parameters(), tgt.parameters(), strict=True):
-                    pt.mul_(1.0 - args.tau).add_(p, alpha=args.tau)
-        return {"q": q_loss.item(), "actor": actor_loss.item(), "alpha": alpha_loss.item(),
-                "temperature": float(alpha), "entropy": float(-logp.detach().mean())}
+        return learner.state() | {"buffer": buffer.state(), "rng_np": rng.bit_generator.state,
+                                  "sim": env.get_state(), "updates_due": updates_due}
 
     next_log = run.step + 10 * args.num_envs * args.update_every
     obs = env.obs[:, 0].copy()
@@ -221,13 +237,14 @@ def train(args: Args, task=None) -> Path:
             act = rng.uniform(-1.0, 1.0, (args.num_envs, ACTION_SIZE)).astype(np.float32)
         else:
             with torch.no_grad():
-                act = actor(torch.as_tensor(obs))[0].numpy()
+                act = learner.actor(torch.as_tensor(obs))[0].numpy()
         nxt, rew, term, _trunc, info = env.step(act[:, None])
         buffer.add(**transitions(obs, act, nxt, rew, term, info))
         obs = nxt[:, 0].copy()
         run.advance(args.num_envs)
         if run.step >= args.learning_starts:
-            updates_due = run.gradient_steps(updates_due + args.num_envs / args.update_every, update, losses)
+            updates_due = run.gradient_steps(updates_due + args.num_envs / args.update_every,
+                                             lambda: learner.update(buffer.sample(args.batch_size, rng)), losses)
         if run.step >= next_log:
             next_log += 10 * args.num_envs * args.update_every
             run.flush_losses(losses)

@@ -495,6 +495,93 @@ def cell_times(res: Results, planned: list[str]) -> str:
     return "\n".join(lines)
 
 
+Section = tuple[str, str, str]  # (title, path under the report's folder, markdown)
+
+
+def _table(out: Path, key: str, title: str, text: str) -> Section:
+    """Write ``tables/<key>.md``; its report section."""
+    files.write_text(out / f"tables/{key}.md", text + "\n")
+    return title, f"tables/{key}.md", text
+
+
+def _synthetic(out: Path, res: Results, b) -> tuple[list[Section], list]:
+    text, t2 = table2(res, b)
+    sections = [_table(out, "table2", "Table 2: synthetic generalisation", text)]
+    text = behaviour_table({f"{a} / {m.upper()}": t2[a, m] for a in ("baseline", *P.LEARNERS)
+                            for m in b.behaviours}, b.seeds)
+    sections.append(_table(out, "behaviour", "The animals' responses: calm, avoid, flee and the tracked fraction",
+                           text))
+    return sections, F.findings_synthetic(t2, b)
+
+
+def _fleets(out: Path, res: Results, b, experiments: tuple[str, ...]) -> tuple[list[Section], list]:
+    sections, t3, t4, t5 = [], {}, {}, {}
+    if "fleets" in experiments:
+        text, t3 = table3(res, b)
+        sections.append(_table(out, "table3", "Table 3: D2 drones on one animal", text))
+        text, t4 = table4(res, b)
+        sections.append(_table(out, "table4", "Table 4: joint scaling", text))
+    if "sensing" in experiments:
+        text, t5 = table5(res, b)
+        sections.append(_table(out, "table5", "Table 5: sensing and team composition (three drones on one animal; "
+                                              "one drone of each type)", text))
+    return sections, F.findings_fleets(t3, t4, t5, b, experiments)
+
+
+def _transfer(out: Path, res: Results, b, data: list | None) -> tuple[list[Section], list]:
+    frames = {d.name: transfer_frames(res, b, d.name) for d in data or []}
+    sections, t8 = [], {}
+    if frames:
+        sections.append(_table(out, "table6", "Table 6: transfer to real tracks, the best prior per learner",
+                               table6(frames, b)))
+        sections.append(_table(out, "table7", "Table 7: every learner and prior on the real tracks",
+                               table7(frames, b)))
+        text, t8 = table8(frames, b)
+        sections.append(_table(out, "table8", "Table 8: model fit against transfer", text))
+        text, _ = sac_vs_gps_table(frames)
+        sections.append(_table(out, "sac_vs_gps", "SAC on GPS tracks against SAC on the fitted prior", text))
+    findings = F.findings_transfer(frames, t8, b, NO_DATA)
+    if frames:
+        text = behaviour_table({f"{ds}: {k if isinstance(k, str) else ' / '.join(k)}": df for ds, fr in
+                                frames.items() for k, df in fr.items() if k != "fit" and df is not None}, b.seeds)
+        sections.append(_table(out, "behaviour_transfer", "The animals' responses on the real tracks", text))
+    return sections, findings
+
+
+def _copy_figures(res: Results, out: Path) -> list[str]:
+    """Every figure cell's PNG (and its data, parquet) into ``out/figures``; their names."""
+    figures = []
+    for folder in sorted(res.store.root.glob("figures/**/")):
+        for png in sorted(folder.glob("*.png")):
+            shutil.copyfile(png, out / "figures" / png.name)
+            parquet = png.with_suffix(".parquet")
+            if parquet.is_file():
+                shutil.copyfile(parquet, out / "figures" / parquet.name)
+            figures.append(png.name)
+    return figures
+
+
+def _preamble(budget: str, b, experiments: tuple[str, ...], outcome, wall_s: float, command: str,
+              data: list | None) -> list[str]:
+    """The report's title, command, wall-clock and budget lines."""
+    part = " --only " in f" {command} "
+    return [f"# The paper's experiments, budget `{budget}`", "",
+            ("Last command" if part else "Command") + f": `{command}`. Wall-clock of this sweep: {wall_s / 60:.1f} "
+            f"min on this machine; cells run now {len(outcome.done)}, reused {len(outcome.skipped)}, failed "
+            f"{len(outcome.failed)}, skipped after a failure {len(outcome.blocked)}."
+            + (" It ran only the cells its `--only` names (and what they need): the tables and findings below use "
+               "every cell done in this folder so far, whichever command ran it; the cell table at the end gives "
+               "each one's own time." if part else ""), "",
+            "Budget: " + ", ".join(f"{k.upper()} {v:,} steps" for k, v in b.steps.items())
+            + f"; synthetic seeds {list(b.seeds)}, fleet seeds {list(b.fleet_seeds)}; {b.episodes} paired "
+            f"evaluation episodes (seeds {P.PAPER_SEED}..{P.PAPER_SEED + b.episodes - 1})"
+            + (f"; every cell with {', '.join(b.overrides)}" if b.overrides else "") + "."
+            + ("" if "transfer" not in experiments else " Transfer datasets: " + (", ".join(
+                f"{d.name} (`{d.folder}`, source SHA-256 {d.source_sha256[:12]}..; fit settings "
+                f"{json.dumps(b.fit | d.fit) if b.fit | d.fit else 'the defaults'})" for d in data or [])
+                or "none (" + NO_DATA + ")") + "."), ""]
+
+
 def write(out: Path, budget: str, experiments: tuple[str, ...], outcome, wall_s: float, command: str,
           data: list | None = None, planned: list[str] | None = None) -> Path:
     """Write ``tables/``, ``figures/`` and ``REPORT.md`` under ``out``; returns the report's path. ``planned``: the
@@ -505,83 +592,23 @@ def write(out: Path, budget: str, experiments: tuple[str, ...], outcome, wall_s:
     (out / "figures").mkdir(parents=True, exist_ok=True)
     sections, findings = [], []
     if "synthetic" in experiments:
-        text, t2 = table2(res, b)
-        files.write_text(out / "tables/table2.md", text + "\n")
-        sections.append(("Table 2: synthetic generalisation", "tables/table2.md", text))
-        findings += F.findings_synthetic(t2, b)
-        text = behaviour_table({f"{a} / {m.upper()}": t2[a, m] for a in ("baseline", *P.LEARNERS)
-                                for m in b.behaviours}, b.seeds)
-        files.write_text(out / "tables/behaviour.md", text + "\n")
-        sections.append(("The animals' responses: calm, avoid, flee and the tracked fraction", "tables/behaviour.md",
-                         text))
-    t3 = t4 = t5 = {}
-    if "fleets" in experiments:
-        text, t3 = table3(res, b)
-        files.write_text(out / "tables/table3.md", text + "\n")
-        sections.append(("Table 3: D2 drones on one animal", "tables/table3.md", text))
-        text, t4 = table4(res, b)
-        files.write_text(out / "tables/table4.md", text + "\n")
-        sections.append(("Table 4: joint scaling", "tables/table4.md", text))
-    if "sensing" in experiments:
-        text, t5 = table5(res, b)
-        files.write_text(out / "tables/table5.md", text + "\n")
-        sections.append(("Table 5: sensing and team composition (three drones on one animal; one drone of each "
-                         "type)", "tables/table5.md", text))
-    findings += F.findings_fleets(t3, t4, t5, b, experiments)
+        sections, findings = _synthetic(out, res, b)
+    more, fleet_findings = _fleets(out, res, b, experiments)
+    sections += more
+    findings += fleet_findings
     if "pareto" in experiments:
         findings.append(F.finding_pareto(res.data("figures/pareto")))
     if "transfer" in experiments:
-        frames = {d.name: transfer_frames(res, b, d.name) for d in data or []}
-        t8 = {}
-        if frames:
-            for key, title, fn in (("table6", "Table 6: transfer to real tracks, the best prior per learner", table6),
-                                   ("table7", "Table 7: every learner and prior on the real tracks", table7)):
-                text = fn(frames, b)
-                files.write_text(out / f"tables/{key}.md", text + "\n")
-                sections.append((title, f"tables/{key}.md", text))
-            text, t8 = table8(frames, b)
-            files.write_text(out / "tables/table8.md", text + "\n")
-            sections.append(("Table 8: model fit against transfer", "tables/table8.md", text))
-            text, _ = sac_vs_gps_table(frames)
-            files.write_text(out / "tables/sac_vs_gps.md", text + "\n")
-            sections.append(("SAC on GPS tracks against SAC on the fitted prior", "tables/sac_vs_gps.md", text))
-        findings += F.findings_transfer(frames, t8, b, NO_DATA)
-        if frames:
-            text = behaviour_table({f"{ds}: {k if isinstance(k, str) else ' / '.join(k)}": df for ds, fr in
-                                    frames.items() for k, df in fr.items() if k != "fit" and df is not None},
-                                   b.seeds)
-            files.write_text(out / "tables/behaviour_transfer.md", text + "\n")
-            sections.append(("The animals' responses on the real tracks", "tables/behaviour_transfer.md", text))
+        more, transfer_findings = _transfer(out, res, b, data)
+        sections += more
+        findings += transfer_findings
     if "landscapes" in experiments:
         text, _ = table_landscapes(res, b)
-        files.write_text(out / "tables/landscapes.md", text + "\n")
-        sections.append(("Beyond the paper: terrain and vegetation (flat, savanna, forest)", "tables/landscapes.md",
-                         text))
-    figures = []
-    for folder in sorted(res.store.root.glob("figures/**/")):
-        for png in sorted(folder.glob("*.png")):
-            shutil.copyfile(png, out / "figures" / png.name)
-            parquet = png.with_suffix(".parquet")
-            if parquet.is_file():
-                shutil.copyfile(parquet, out / "figures" / parquet.name)
-            figures.append(png.name)
-    part = " --only " in f" {command} "
-    lines = [f"# The paper's experiments, budget `{budget}`", "",
-             ("Last command" if part else "Command") + f": `{command}`. Wall-clock of this sweep: {wall_s / 60:.1f} "
-             f"min on this machine; cells run now {len(outcome.done)}, reused {len(outcome.skipped)}, failed "
-             f"{len(outcome.failed)}, skipped after a failure {len(outcome.blocked)}."
-             + (" It ran only the cells its `--only` names (and what they need): the tables and findings below use "
-                "every cell done in this folder so far, whichever command ran it; the cell table at the end gives "
-                "each one's own time." if part else ""), "",
-             "Budget: " + ", ".join(f"{k.upper()} {v:,} steps" for k, v in b.steps.items())
-             + f"; synthetic seeds {list(b.seeds)}, fleet seeds {list(b.fleet_seeds)}; {b.episodes} paired "
-             f"evaluation episodes (seeds {P.PAPER_SEED}..{P.PAPER_SEED + b.episodes - 1})"
-             + (f"; every cell with {', '.join(b.overrides)}" if b.overrides else "") + "."
-             + ("" if "transfer" not in experiments else " Transfer datasets: " + (", ".join(
-                 f"{d.name} (`{d.folder}`, source SHA-256 {d.source_sha256[:12]}..; fit settings "
-                 f"{json.dumps(b.fit | d.fit) if b.fit | d.fit else 'the defaults'})" for d in data or [])
-                 or "none (" + NO_DATA + ")") + "."), "",
-             "## Findings", "", "| The paper's finding | Verdict here | Evidence |", "|---|---|---|"]
+        sections.append(_table(out, "landscapes", "Beyond the paper: terrain and vegetation (flat, savanna, forest)",
+                               text))
+    figures = _copy_figures(res, out)
+    lines = _preamble(budget, b, experiments, outcome, wall_s, command, data)
+    lines += ["## Findings", "", "| The paper's finding | Verdict here | Evidence |", "|---|---|---|"]
     lines += [f"| {claim} | {verdict} | {evidence} |" for claim, verdict, evidence in findings]
     if outcome.failed:
         lines += ["", "## Failed cells", ""] + [f"- `{n}`: {err} (log: `cells/{n}/error.txt`)"

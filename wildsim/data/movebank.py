@@ -246,6 +246,37 @@ def read_movebank(path: str | Path, columns: dict[str, str] | None = None) -> tu
     and time, duplicates resolved. The report counts rows read and dropped by reason.
     """
     path = Path(path)
+    df, names, text = _read_table(path, columns)
+
+    def _line(i) -> int:
+        return file_line(text, int(i))
+
+    if len(df) == 0:
+        raise DataError(f"{path}: no data rows after the header")
+    n_read = len(df)
+    lon, lat, time, track = _checked_fields(path, df, names, _line)
+    drop = {r: 0 for r in DROP_REASONS}
+    keep = np.isfinite(lon) & np.isfinite(lat)
+    drop["missing_coordinates"] = int((~keep).sum())
+    for key, reason, flag in ((VISIBLE, "not_visible", "false"), (OUTLIER, "marked_outlier", "true")):
+        col = (columns or {}).get(key, key)
+        if col in df.columns:
+            hit = keep & (df[col].str.strip().str.lower() == flag).to_numpy()
+            drop[reason] = int(hit.sum())
+            keep &= ~hit
+    fixes = pd.DataFrame({"track": track, "time": time, "lon": lon, "lat": lat, "row": np.arange(n_read)})[keep]
+    fixes = fixes.sort_values(["track", "time"], kind="stable")
+    dup = fixes.duplicated(["track", "time"], keep="first").to_numpy()
+    drop["duplicate_timestamp"] = int(dup.sum())
+    fixes = fixes[~dup].reset_index(drop=True)
+    if len(fixes) == 0:
+        raise DataError(f"{path}: all {n_read} rows were dropped ({_reasons(drop)})")
+    return fixes, {"file": str(path), "rows_read": n_read, "dropped": drop}
+
+
+def _read_table(path: Path, columns: dict[str, str] | None) -> tuple[pd.DataFrame, dict[str, str], str]:
+    """The file's text and the columns read (as strings), with the required names mapped through ``columns``; a
+    ``DataError`` for a missing, empty, undecodable or malformed file, an unknown mapping or a missing column."""
     if not path.is_file():
         raise DataError(f"{path}: no such file")
     if path.stat().st_size == 0:
@@ -278,12 +309,13 @@ def read_movebank(path: str | Path, columns: dict[str, str] | None = None) -> tu
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         raise DataError(f"{path}: not a CSV file ({first[:200]})") from None
 
-    def _line(i) -> int:
-        return file_line(text, int(i))
+    return df, names, text
 
-    if len(df) == 0:
-        raise DataError(f"{path}: no data rows after the header")
-    n_read = len(df)
+
+def _checked_fields(path: Path, df: pd.DataFrame, names: dict[str, str], _line
+                    ) -> tuple[np.ndarray, np.ndarray, pd.Series, np.ndarray]:
+    """Longitude, latitude (degrees), time (UTC) and track of every row, each checked: coordinates in range,
+    timestamps parseable and within ``TIME_RANGE``, no empty identifier (``_line``: a data row's line in the file)."""
     lon = _numbers(path, df[names[LON]], names[LON], _line)
     lat = _numbers(path, df[names[LAT]], names[LAT], _line)
     for col, vals, lim in ((names[LAT], lat, 90.0), (names[LON], lon, 180.0)):
@@ -306,23 +338,7 @@ def read_movebank(path: str | Path, columns: dict[str, str] | None = None) -> tu
     empty = np.nonzero(track == "")[0]
     if empty.size:
         raise DataError(f"{path}: line {_line(empty[0])}, column {names[TRACK]!r}: empty individual identifier")
-    drop = {r: 0 for r in DROP_REASONS}
-    keep = np.isfinite(lon) & np.isfinite(lat)
-    drop["missing_coordinates"] = int((~keep).sum())
-    for key, reason, flag in ((VISIBLE, "not_visible", "false"), (OUTLIER, "marked_outlier", "true")):
-        col = (columns or {}).get(key, key)
-        if col in df.columns:
-            hit = keep & (df[col].str.strip().str.lower() == flag).to_numpy()
-            drop[reason] = int(hit.sum())
-            keep &= ~hit
-    fixes = pd.DataFrame({"track": track, "time": time, "lon": lon, "lat": lat, "row": np.arange(n_read)})[keep]
-    fixes = fixes.sort_values(["track", "time"], kind="stable")
-    dup = fixes.duplicated(["track", "time"], keep="first").to_numpy()
-    drop["duplicate_timestamp"] = int(dup.sum())
-    fixes = fixes[~dup].reset_index(drop=True)
-    if len(fixes) == 0:
-        raise DataError(f"{path}: all {n_read} rows were dropped ({_reasons(drop)})")
-    return fixes, {"file": str(path), "rows_read": n_read, "dropped": drop}
+    return lon, lat, time, track
 
 
 def _numbers(path: Path, col: pd.Series, name: str, _line) -> np.ndarray:

@@ -160,18 +160,19 @@ def add_alias(p: argparse.ArgumentParser, old: str, new: str) -> None:
 
 
 def behaviours(values: str | Sequence[str] | None, many: bool = True) -> list[str]:
-    """The behaviours that ``--behaviour`` values name: each value one model or comma-separated ones, ``all``
-    every synthetic model (``wildsim.task.animals.synthetic()``); ``ValueError`` for an unknown one."""
+    """The behaviours that ``--behaviour`` values name: each value one registered model (``wildsim.task.animals
+    .names()``, a third party's too) or comma-separated ones, ``all`` every synthetic model (the paper's four,
+    ``wildsim.task.animals.synthetic()``); ``ValueError`` for an unknown one."""
     from wildsim.task import animals
 
     if values is None:
         return []
-    names = animals.synthetic()
+    names = animals.names()
     out: list[str] = []
     for value in [values] if isinstance(values, str) else values:
         for name in filter(None, value.split(",")):
             if name == "all" and many:
-                out += names
+                out += animals.synthetic()
             elif name in names:
                 out.append(name)
             else:
@@ -189,13 +190,14 @@ class _Behaviours(argparse.Action):
 
 def add_behaviour(p: argparse.ArgumentParser, many: bool = False, default: str | None = "crw",
                   help: str | None = None) -> None:
-    """``--behaviour``: the animal movement model (``wildsim.task.animals.synthetic()``); with ``many``, one or more
-    (space- or comma-separated, ``all``: every model), parsed into a list."""
+    """``--behaviour``: the animal movement model (any registered one, ``wildsim.task.animals.names()``); with
+    ``many``, one or more (space- or comma-separated, ``all``: the synthetic models), parsed into a list."""
     from wildsim.task import animals
 
-    names = animals.synthetic()
+    names = animals.names()
     if many:
-        text = help or f"animal movement models: one or more of {', '.join(names)}, or all"
+        text = help or (f"animal movement models: one or more of {', '.join(names)}, or all "
+                        f"({', '.join(animals.synthetic())})")
         p.add_argument("--behaviour", nargs="+", action=_Behaviours, metavar="MODEL",
                        default=None if default is None else behaviours(default),
                        help=text if default is None or "default" in text else f"{text} (default: {default})")

@@ -7,6 +7,10 @@ resolves the ids code needs (:class:`SceneIds`) by name from the compiled model.
 
 from __future__ import annotations
 
+import copy
+import dataclasses
+import hashlib
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -289,15 +293,64 @@ def compile_scene(
     ground: Ground = FLAT,
     vegetation: Vegetation = NO_VEGETATION,
 ) -> tuple[mujoco.MjModel, SceneIds]:
-    """Compile :func:`build_spec` and resolve its ids; see there for the arguments."""
-    spec = build_spec(drone_vfov_deg, animal_kinds, occluders, fidelity, quadrotor_xml=quadrotor_xml, ground=ground,
-                      vegetation=vegetation)
-    try:
-        model = spec.compile()
-    except ValueError as e:
-        raise ValueError(f"scene: MuJoCo cannot compile the model "
-                         f"({quadrotor_xml or names.QUADROTOR_XML}): {e}") from e
+    """Compile :func:`build_spec` and resolve its ids; see there for the arguments.
+
+    The last few compiled models are kept in this process, keyed by a digest of the arguments and of the MJCF
+    files they read (``scene_digest``): a second env of the same scene gets a copy of the model rather than a
+    second compile (a forest's vegetation mesh takes MuJoCo about 10 s)."""
+    key = scene_digest(drone_vfov_deg, animal_kinds, occluders, fidelity, quadrotor_xml, ground, vegetation)
+    if key not in _COMPILED:
+        spec = build_spec(drone_vfov_deg, animal_kinds, occluders, fidelity, quadrotor_xml=quadrotor_xml,
+                          ground=ground, vegetation=vegetation)
+        try:
+            _COMPILED[key] = spec.compile()
+        except ValueError as e:
+            raise ValueError(f"scene: MuJoCo cannot compile the model "
+                             f"({quadrotor_xml or names.QUADROTOR_XML}): {e}") from e
+        while len(_COMPILED) > _COMPILED_KEPT:
+            _COMPILED.popitem(last=False)
+    _COMPILED.move_to_end(key)
+    model = copy.copy(_COMPILED[key])  # callers may change options of their model; the kept one stays as compiled
     return model, SceneIds.from_model(model, len(drone_vfov_deg), animal_kinds)
+
+
+_COMPILED: OrderedDict[str, mujoco.MjModel] = OrderedDict()  # scene_digest -> compiled model, least recent first
+_COMPILED_KEPT = 4
+
+
+def scene_digest(drone_vfov_deg: Sequence[float], animal_kinds: Sequence[str], occluders: Sequence[Occluder],
+                 fidelity: str, quadrotor_xml: str | Path | None, ground: Ground, vegetation: Vegetation) -> str:
+    """SHA-256 of everything ``compile_scene`` compiles: its arguments (arrays by their bytes) and the content of
+    every file under ``assets/mjcf`` and of ``quadrotor_xml``."""
+    h = hashlib.sha256()
+
+    def put(v) -> None:
+        if isinstance(v, np.ndarray):
+            h.update(f"{v.dtype}{v.shape}".encode())
+            h.update(np.ascontiguousarray(v).tobytes())
+        elif dataclasses.is_dataclass(v) and not isinstance(v, type):
+            h.update(type(v).__qualname__.encode())
+            for f in dataclasses.fields(v):
+                put(getattr(v, f.name))
+        elif isinstance(v, (list, tuple)):
+            h.update(f"seq{len(v)}".encode())
+            for x in v:
+                put(x)
+        elif isinstance(v, Ground):
+            h.update(type(v).__qualname__.encode())
+            for k in sorted(vars(v)):
+                h.update(k.encode())
+                put(vars(v)[k])
+        else:
+            h.update(repr(v).encode())
+
+    put([[float(f) for f in drone_vfov_deg], list(animal_kinds), list(occluders), fidelity, str(quadrotor_xml),
+         ground, vegetation])
+    files = sorted(ASSETS_DIR.glob("*.xml")) + ([Path(quadrotor_xml)] if quadrotor_xml is not None else [])
+    for f in files:
+        h.update(str(f).encode())
+        h.update(f.read_bytes() if f.is_file() else b"missing")
+    return h.hexdigest()
 
 
 def drone_radius(model: mujoco.MjModel, ids: SceneIds) -> float:
