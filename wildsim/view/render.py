@@ -30,40 +30,27 @@ from pathlib import Path
 
 import mujoco  # the rendering backend (MUJOCO_GL) is chosen once, in wildsim/__init__.py, before MuJoCo loads
 import numpy as np
-from PIL import Image, ImageDraw, ImageFont
 
 from wildsim.core import files, names
 from wildsim.core.geometry import yaw_quat
 from wildsim.sim.rollout import Policy, Step, unroll
-from wildsim.task.movement import RESPONSE_NAMES
+from wildsim.view import overlay
+from wildsim.view.overlay import (  # noqa: F401  (re-exported: the colours and drawing constants)
+    ANIMAL_TRAIL_RGBA,
+    BOX_HIDDEN_RGB,
+    BOX_MIN_PX,
+    DRONE_TRAIL_RGBA,
+    FOOTPRINT_RGBA,
+    INSET_BG_RGBA,
+    INSET_EXTENTS_M,
+    RESPONSE_RGBA,
+    STANDOFF_RGB,
+    Sprites,
+    box_colour,
+)
 from wildsim.world.scene import SceneIds
 
-# Marker disc colours by response state (calm, avoid, flee), RGBA.
-RESPONSE_RGBA = np.array([
-    [0.15, 0.85, 0.2, 0.6],  # calm: green
-    [1.0, 0.55, 0.0, 0.7],  # avoid: orange
-    [0.95, 0.1, 0.1, 0.8],  # flee: red
-])
-
 TRAIL_SECONDS = 60.0  # s of the drones' and animals' paths drawn behind them
-DRONE_TRAIL_RGBA = (0.2, 0.85, 1.0, 0.9)  # cyan
-ANIMAL_TRAIL_RGBA = (1.0, 0.9, 0.2, 0.9)  # yellow
-BOX_MIN_PX = 7.0  # smallest half size of the boxes round the animals in the drone-camera panel, px
-BOX_HIDDEN_RGB = (170, 170, 170)  # box of an animal in the image that the drone does not see
-STANDOFF_RGB = (255, 150, 30)  # the avoid ring of the top-down inset
-INSET_BG_RGBA = (28, 40, 28, 200)
-FOOTPRINT_RGBA = (70, 130, 230, 220)
-INSET_EXTENTS_M = (50, 75, 100, 150, 200, 300, 400, 600, 800, 1200, 1600, 2400, 3200, 4800)  # half widths, m
-
-
-def _rgb255(rgba) -> tuple[int, int, int]:
-    return tuple(int(round(255 * c)) for c in rgba[:3])
-
-
-def box_colour(response: int) -> tuple[int, int, int]:
-    """RGB of an animal's box and dot: its response colour (calm green, avoid orange, flee red), brightened."""
-    rgb = np.minimum(RESPONSE_RGBA[int(np.clip(response, 0, 2))][:3] * 255 + 40, 255)
-    return tuple(int(c) for c in rgb)
 
 
 def _body_radius(model: mujoco.MjModel, body: int) -> float:
@@ -276,13 +263,6 @@ def scene_option(option: mujoco.MjvOption) -> mujoco.MjvOption:
 # Rendering.
 
 
-def _font(size: int) -> ImageFont.ImageFont:
-    try:
-        return ImageFont.load_default(size=size)
-    except (TypeError, OSError, ImportError):  # Pillow without FreeType: the fixed bitmap font
-        return ImageFont.load_default()
-
-
 class EpisodeRenderer:
     """Draws snapshots as ``(height, 2 width, 3)`` uint8 frames: chase view | drone camera.
 
@@ -365,11 +345,7 @@ class EpisodeRenderer:
         self.chase.type = mujoco.mjtCamera.mjCAMERA_FREE
         self.chase.elevation = -30.0
         self.fovy = float(m.vis.global_.fovy)  # free camera fovy, deg
-        self.font = _font(max(9, self.height // 26))
-        self.line_h = max(9, self.height // 26) + 2
-        self.small = _font(max(8, self.height // 34))
-        self.small_h = max(8, self.height // 34) + 2
-        self._sprites: dict = {}
+        self.sprites = Sprites(self.height)
         # Bounding radii (m) of the drawn airframes and animals: how much the markers must be scaled up.
         self.drone_radius = np.array([_body_radius(m, b) for b in ids.drone_body])
         self.animal_radius = np.array([_body_radius(m, b) for b in ids.animal_body])
@@ -484,33 +460,11 @@ class EpisodeRenderer:
             frame = self._annotate(frame, snap, marks, scale)
         return frame
 
-    # Chase-view markers: extra geoms added to the scene MuJoCo just built for the chase camera (rendering only:
-    # the model and data are not changed, and the drone camera's scene, built afresh, has none of them).
-    def _geom(self, kind, size, pos, mat, rgba):
-        scn = self.renderer.scene
-        if scn.ngeom >= scn.maxgeom:
-            return None
-        g = scn.geoms[scn.ngeom]
-        mujoco.mjv_initGeom(g, kind, np.asarray(size, np.float64), np.asarray(pos, np.float64),
-                            np.asarray(mat, np.float64).reshape(9), np.asarray(rgba, np.float32))
-        g.category = mujoco.mjtCatBit.mjCAT_DECOR
-        scn.ngeom += 1
-        return g
-
-    def _line(self, a, b, rgba, width: float = 2.0) -> None:
-        g = self._geom(mujoco.mjtGeom.mjGEOM_LINE, np.zeros(3), np.zeros(3), np.eye(3), rgba)
-        if g is not None:
-            mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_LINE, width, np.asarray(a, np.float64),
-                                 np.asarray(b, np.float64))
-
-    def _polyline(self, pts: np.ndarray, rgba, width: float = 2.0, most: int = 400) -> None:
-        pts = pts[:: max(1, -(-len(pts) // most))] if len(pts) > most else pts
-        for a, b in zip(pts[:-1], pts[1:], strict=True):
-            self._line(a, b, rgba, width)
-
     def _decorate(self, snap: dict) -> dict:
-        """Add the chase view's markers, altitude lines, sight line and trails; returns each marker's scale."""
-        cam = self.renderer.scene.camera[0]
+        """Add the chase view's markers, altitude lines, sight line and trails (``overlay.add_*``, to the scene
+        MuJoCo just built for the chase camera); returns each marker's scale."""
+        scn = self.renderer.scene
+        cam = scn.camera[0]
         eye, fwd = np.asarray(cam.pos), np.asarray(cam.forward)
         m_per_px = 2.0 * np.tan(np.radians(self.fovy) / 2.0) / self.height  # per m of depth
         eye3 = np.eye(3)
@@ -519,9 +473,9 @@ class EpisodeRenderer:
             d_tr = np.stack([p for _, p, _ in self._trail])  # (T, D, 3)
             a_tr = np.stack([q for _, _, q in self._trail])  # (T, A, 3)
             for k in range(d_tr.shape[1]):
-                self._polyline(d_tr[:, k], DRONE_TRAIL_RGBA)
+                overlay.add_polyline(scn, d_tr[:, k], DRONE_TRAIL_RGBA)
             for j in range(a_tr.shape[1]):
-                self._polyline(a_tr[:, j] + [0.0, 0.0, 0.3], ANIMAL_TRAIL_RGBA)
+                overlay.add_polyline(scn, a_tr[:, j] + [0.0, 0.0, 0.3], ANIMAL_TRAIL_RGBA)
         for j, centre in enumerate(self.data.site_xpos[self.ids.animal_center_site]):
             depth = max(float((centre - eye) @ fwd), 1e-3)
             r = max(float(self.animal_radius[j]), 0.5 * self.marker_px * depth * m_per_px)
@@ -529,7 +483,7 @@ class EpisodeRenderer:
             if scale[("animal", j)] > 1.3:
                 rgba = RESPONSE_RGBA[int(np.clip(snap["response"][j], 0, 2))].copy()
                 rgba[3] = 0.55
-                self._geom(mujoco.mjtGeom.mjGEOM_SPHERE, [r, r, r], centre, eye3, rgba)
+                overlay.add_geom(scn, mujoco.mjtGeom.mjGEOM_SPHERE, [r, r, r], centre, eye3, rgba)
         for k, (p, q) in enumerate(zip(snap["drone_pos"], snap["drone_quat"], strict=True)):
             p = np.asarray(p, np.float64)
             depth = max(float((p - eye) @ fwd), 1e-3)
@@ -537,78 +491,23 @@ class EpisodeRenderer:
             r = max(r0, 0.5 * self.marker_px * depth * m_per_px)
             scale[("drone", k)] = s = r / max(r0, 1e-6)
             ground = np.array([p[0], p[1], float(snap.get("drone_ground", np.zeros(len(snap["drone_pos"])))[k])])
-            self._line(p, ground, (1.0, 1.0, 1.0, 0.55), 1.5)  # altitude
-            self._geom(mujoco.mjtGeom.mjGEOM_CYLINDER, [r, r, 0.02], ground + [0.0, 0.0, 0.05], eye3,
+            overlay.add_line(scn, p, ground, (1.0, 1.0, 1.0, 0.55), 1.5)  # altitude
+            overlay.add_geom(scn, mujoco.mjtGeom.mjGEOM_CYLINDER, [r, r, 0.02], ground + [0.0, 0.0, 0.05], eye3,
                        (0.0, 0.0, 0.0, 0.35))  # shadow
             if snap["target_visible"][k]:
                 a = self.data.site_xpos[self.ids.animal_center_site[int(snap["target"][k])]]
-                self._line(p, a, (0.3, 1.0, 0.4, 0.7), 1.5)  # sight line
+                overlay.add_line(scn, p, a, (0.3, 1.0, 0.4, 0.7), 1.5)  # sight line
             if s > 1.5:
-                self._airframe(p, np.asarray(q, np.float64), r)
+                overlay.add_airframe(scn, p, np.asarray(q, np.float64), r)
         return scale
 
-    def _airframe(self, p: np.ndarray, q: np.ndarray, r: float) -> None:
-        """A stand-in quadrotor of radius ``r`` m at ``p`` with attitude ``q`` (w, x, y, z): two crossed arms,
-        four rotor discs and a red nose on the +x (camera) side."""
-        rot = np.zeros(9)
-        mujoco.mju_quat2Mat(rot, q)
-        rot = rot.reshape(3, 3)
-        for ang in (np.pi / 4, -np.pi / 4):
-            c, s = np.cos(ang), np.sin(ang)
-            arm = rot @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-            self._geom(mujoco.mjtGeom.mjGEOM_BOX, [0.75 * r, 0.06 * r, 0.04 * r], p, arm, (0.12, 0.12, 0.14, 1.0))
-            for sign in (1.0, -1.0):
-                tip = p + arm @ [sign * 0.75 * r, 0.0, 0.06 * r]
-                self._geom(mujoco.mjtGeom.mjGEOM_CYLINDER, [0.3 * r, 0.3 * r, 0.015 * r], tip, rot,
-                           DRONE_TRAIL_RGBA[:3] + (0.8,))
-        self._geom(mujoco.mjtGeom.mjGEOM_BOX, [0.22 * r, 0.16 * r, 0.09 * r], p, rot, (0.9, 0.9, 0.95, 1.0))
-        self._geom(mujoco.mjtGeom.mjGEOM_SPHERE, [0.1 * r] * 3, p + rot @ [0.25 * r, 0.0, 0.0], rot,
-                   (1.0, 0.15, 0.1, 1.0))
-
-    # Overlay: small RGBA sprites drawn with Pillow and alpha-blended into the frame with numpy (no
-    # full-frame PIL round trip); constant sprites (labels, rings, text lines that repeat) are cached.
-    def _sprite(self, key, draw_fn, size) -> np.ndarray:
-        spr = self._sprites.get(key)
-        if spr is None:
-            img = Image.new("RGBA", (max(1, int(size[0])), max(1, int(size[1]))), (0, 0, 0, 0))
-            draw_fn(ImageDraw.Draw(img))
-            spr = np.asarray(img)
-            if len(self._sprites) > 512:
-                self._sprites.clear()
-            self._sprites[key] = spr
-        return spr
-
-    def _text_sprite(self, text: str, fill=(255, 255, 255, 255), box: int | None = 140, small: bool = False
-                     ) -> np.ndarray:
-        """A line of text, optionally on a translucent dark box."""
-        font, lh = (self.small, self.small_h) if small else (self.font, self.line_h)
-        tw = int(np.ceil(font.getlength(text))) + 8
-
-        def draw(d):
-            if box:
-                d.rectangle([0, 0, tw, lh + 2], fill=(0, 0, 0, box))
-            d.text((4, 1), text, fill=fill, font=font)
-
-        return self._sprite(("text", text, fill, box, small), draw, (tw, lh + 2))
-
-    @staticmethod
-    def _blit(frame: np.ndarray, rgba: np.ndarray, x: int, y: int) -> None:
-        """Alpha-blend an RGBA sprite into ``frame`` with its top-left corner at (x, y), clipped."""
-        h, w = rgba.shape[:2]
-        x0, y0, x1, y1 = max(x, 0), max(y, 0), min(x + w, frame.shape[1]), min(y + h, frame.shape[0])
-        if x1 <= x0 or y1 <= y0:
-            return
-        src = rgba[y0 - y:y1 - y, x0 - x:x1 - x]
-        a = src[..., 3:4].astype(np.uint16)
-        dst = frame[y0:y1, x0:x1]
-        dst[:] = ((src[..., :3] * a + dst * (255 - a) + 127) // 255).astype(np.uint8)
-
     def _annotate(self, frame: np.ndarray, snap: dict, marks, scale: dict | None = None) -> np.ndarray:
-        w, h, lh = self.width, self.height, self.line_h
+        """The 2-D overlay (``wildsim.view.overlay``): marker labels in the chase view, the drone-camera panel's
+        boxes, the text block, the inset map and the panel labels."""
+        w, h, sp = self.width, self.height, self.sprites
         n_d = len(snap["drone_pos"])
         scale = scale or {}
-        # Labels in the chase view, beside the markers.
-        uv, front = marks
+        uv, front = marks  # labels in the chase view, beside the markers
         rad = max(4, h // 40)
         left = frame[:, :w]
         for i, ((u, v), ok) in enumerate(zip(uv, front, strict=True)):
@@ -616,163 +515,37 @@ class EpisodeRenderer:
                 continue
             is_drone = i < n_d
             col = (255, 255, 255, 230) if is_drone else (255, 255, 0, 220)
-            key = ("drone", i) if is_drone else ("animal", i - n_d)
-            s = scale.get(key, 1.0)
+            s = scale.get(("drone", i) if is_drone else ("animal", i - n_d), 1.0)
             name = f"drone{i}" if is_drone else f"animal{i - n_d}"
-            text = f"{name} x{s:.0f}" if s > 1.5 else name
             r = int(round(0.5 * self.marker_px)) + 2
             ui, vi = int(round(u)), int(round(v))
-            label = self._text_sprite(text, col, box=100, small=True)
+            label = sp.text(f"{name} x{s:.0f}" if s > 1.5 else name, col, box=100, small=True)
             lx = ui - r - label.shape[1] if is_drone and i % 2 else ui + r  # odd drones: on the left
-            self._blit(left, label, lx, vi - label.shape[0] // 2)
-        # Boxes round the animals in the drone-camera panel.
-        self._boxes(frame[:, w:], snap)
-        # Text block, top left of the chase view.
-        rew = snap["reward"]
-        head = f"t {snap['time']:.1f} s  step {snap['step']}"
-        if self.speed is not None:
-            head += f"  (x{self.speed:.3g} speed)"
-        lines = [(head, (255, 255, 255, 255)),
-                 ("reward -" if not np.isfinite(rew) else f"reward {rew:+.3f}", (255, 255, 255, 255))]
-        for k in range(n_d):
-            j = int(snap["target"][k])
-            rel = np.asarray(snap["drone_pos"][k], float) - np.asarray(snap["animal_pos"][j], float)
-            seen = "sees it" if snap["target_visible"][k] else "does not see it"
-            lines.append((f"drone{k} -> animal{j}: {np.linalg.norm(rel):.1f} m ({np.hypot(rel[0], rel[1]):.1f} m "
-                          f"horiz.)", (255, 255, 255, 255)))
-            alt = float(snap["drone_pos"][k][2] - snap.get("drone_ground", np.zeros(n_d))[k])
-            if snap.get("partial"):
-                seen += f", {snap['visible_fraction'][k][j]:.0%} of it visible"
-            lines.append((f"  altitude {alt:.1f} m above the ground, {seen}" if snap.get("partial") else
-                          f"  altitude {alt:.1f} m, {seen}",
-                          (160, 255, 170, 255) if snap["target_visible"][k] else (255, 190, 190, 255)))
-        for j, (dist, resp) in enumerate(zip(snap["disturbance"], snap["response"], strict=True)):
-            ds = "-" if not np.isfinite(dist) else f"{dist:.2f}"
-            rgb = np.minimum(RESPONSE_RGBA[int(resp)][:3] * 255 + 60, 255).astype(int)
-            lines.append((f"animal{j}: disturbance {ds}, {RESPONSE_NAMES[int(resp)]}", (*(int(c) for c in rgb), 255)))
-        q = np.asarray(snap["drone_quat"])
-        tilt = np.degrees(np.arccos(np.clip(1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2), -1.0, 1.0)))
-        if np.any(tilt > 0.05):  # dynamic fidelity: the airframe's tilt and the gimbal's turn
-            gimbal = np.degrees(np.asarray(snap.get("gimbal", np.zeros(n_d))))
-            for k in range(n_d):
-                lines.append((f"drone{k} tilt {tilt[k]:4.1f} deg, gimbal {gimbal[k]:+5.1f} deg", (200, 220, 255, 255)))
-        sprites = [self._text_sprite(t, c, box=None) for t, c in lines]
-        bw, bh = min(max(sp.shape[1] for sp in sprites), w), min(lh * len(lines) + 6, h)
+            sp.blit(left, label, lx, vi - label.shape[0] // 2)
+        cam = int(self.ids.camera[self.drone])
+        focal = (self.height / 2.0) / np.tan(np.radians(float(self.model.cam_fovy[cam])) / 2.0)
+        uv, depth = self.project_drone_camera(self.data.site_xpos[self.ids.animal_center_site])
+        overlay.draw_boxes(frame[:, w:], snap, self.drone, uv, depth, focal, self.animal_radius, sp)
+        sprites = [sp.text(t, c, box=None) for t, c in overlay.text_block(snap, self.speed)]
+        bw, bh = min(max(x.shape[1] for x in sprites), w), min(sp.line_h * len(sprites) + 6, h)
         region = frame[:bh, :bw]
         region[:] = (region.astype(np.uint16) * (255 - 140) // 255).astype(np.uint8)  # dark translucent box
-        for i, sp in enumerate(sprites):
-            self._blit(frame, sp, 0, 2 + i * lh)
-        # Top-down inset, top right of the chase view.
-        if "camera_axes" in snap:
-            self._blit(frame, self._inset(snap), w - self.inset_size - 2, 2)
+        for i, x in enumerate(sprites):
+            sp.blit(frame, x, 0, 2 + i * sp.line_h)
+        if "camera_axes" in snap:  # the top-down inset, top right of the chase view
+            dp, ap = np.asarray(snap["drone_pos"], float), np.asarray(snap["animal_pos"], float)
+            centre = ap[int(snap["target"][self.drone])]
+            ring = float(snap.get("standoff_m", np.zeros(len(dp)))[self.drone])
+            need = 1.15 * max(float(np.hypot(*(dp[self.drone, :2] - centre[:2]))), ring, 40.0)
+            self._inset_half = overlay.inset_extent(need, self._inset_half)
+            inset = overlay.inset_map(snap, self.drone, self.inset_size, self._inset_half, self._trail, sp)
+            sp.blit(frame, inset, w - self.inset_size - 2, 2)
         if self.closeup is not None:
-            sp = self._text_sprite(f"drone{self.drone} close-up", box=None)
-            self._blit(frame, sp, 0, h - self.closeup.height)
-        # Panel labels, bottom right of each panel.
-        for x0, t in ((0, "chase"), (w, f"drone{self.drone} camera")):
-            sp = self._text_sprite(t)
-            self._blit(frame, sp, x0 + w - sp.shape[1], h - sp.shape[0])
+            sp.blit(frame, sp.text(f"drone{self.drone} close-up", box=None), 0, h - self.closeup.height)
+        for x0, t in ((0, "chase"), (w, f"drone{self.drone} camera")):  # panel labels, bottom right of each
+            label = sp.text(t)
+            sp.blit(frame, label, x0 + w - label.shape[1], h - label.shape[0])
         return frame
-
-    def _boxes(self, panel: np.ndarray, snap: dict) -> None:
-        """Draw a box round each animal in front of the drone camera, with its name and distance."""
-        k = self.drone
-        centres = self.data.site_xpos[self.ids.animal_center_site]
-        uv, depth = self.project_drone_camera(centres)
-        cam = int(self.ids.camera[k])
-        f = (self.height / 2.0) / np.tan(np.radians(float(self.model.cam_fovy[cam])) / 2.0)
-        dist = np.linalg.norm(np.asarray(snap["animal_pos"], float) - np.asarray(snap["drone_pos"][k], float), axis=1)
-        img = Image.fromarray(panel)
-        d = ImageDraw.Draw(img)
-        drawn = False
-        for j, ((u, v), z) in enumerate(zip(uv, depth, strict=True)):
-            half = max(BOX_MIN_PX, self.height / 36.0, 1.6 * f * float(self.animal_radius[j]) / max(z, 1e-6))
-            if z <= 0.0 or not (-half < u < self.width + half and -half < v < self.height + half):
-                continue
-            seen = bool(snap["visible"][k][j])
-            col = box_colour(int(snap["response"][j])) if seen else BOX_HIDDEN_RGB
-            x0, y0, x1, y1 = u - half, v - half, u + half, v + half
-            if seen:
-                d.rectangle([x0, y0, x1, y1], outline=col, width=2)
-            else:  # dashed: in the image, not seen (out of range or hidden)
-                for a, b in ((x0, x1), (y0, y1)):
-                    for t0 in np.arange(a, b, 8.0):
-                        t1 = min(t0 + 4.0, b)
-                        if a == x0:
-                            d.line([t0, y0, t1, y0], fill=col, width=2)
-                            d.line([t0, y1, t1, y1], fill=col, width=2)
-                        else:
-                            d.line([x0, t0, x0, t1], fill=col, width=2)
-                            d.line([x1, t0, x1, t1], fill=col, width=2)
-            label = f"animal{j} {dist[j]:.0f} m" + ("" if seen else " (not seen)")
-            d.text((x0, max(0.0, y0 - self.small_h - 1)), label, fill=col, font=self.small)
-            drawn = True
-        if drawn:
-            panel[:] = np.asarray(img)
-
-    def _inset(self, snap: dict) -> np.ndarray:
-        """The top-down map (RGBA, ``inset_size`` square): north up, centred on the target of the drone."""
-        from wildsim.sensing.line_of_sight import view
-
-        s, k = self.inset_size, self.drone
-        dp, ap = np.asarray(snap["drone_pos"], float), np.asarray(snap["animal_pos"], float)
-        centre = ap[int(snap["target"][k])]
-        ring = float(snap.get("standoff_m", np.zeros(len(dp)))[k])
-        need = 1.15 * max(float(np.hypot(*(dp[k, :2] - centre[:2]))), ring, 40.0)
-        if self._inset_half is None or need > self._inset_half or need < 0.45 * self._inset_half:
-            self._inset_half = next((x for x in INSET_EXTENTS_M if x >= need), need)
-        half = self._inset_half
-        px_per_m = 0.5 * s / half
-
-        def to_px(xy):
-            xy = np.asarray(xy, float)
-            return np.stack([(xy[..., 0] - centre[0]) * px_per_m + s / 2, s / 2 - (xy[..., 1] - centre[1]) * px_per_m],
-                            -1)
-
-        # The camera footprint on the ground at the target's height: the sensing model's field-of-view and range
-        # test (wildsim.sensing.line_of_sight.view) on a grid of ground points.
-        n = max(8, s // 2)
-        g = (np.arange(n) + 0.5) / n * 2.0 * half - half
-        gx, gy = np.meshgrid(centre[0] + g, centre[1] - g)  # rows run north to south
-        pts = np.stack([gx.ravel(), gy.ravel(), np.full(gx.size, centre[2])], -1)
-        half_h = np.radians(np.asarray(snap["hfov_deg"], float)[k:k + 1] / 2.0)
-        half_v = np.radians(np.asarray(snap["vfov_deg"], float)[k:k + 1] / 2.0)
-        seen = view(dp[None, k:k + 1], np.asarray(snap["camera_axes"], float)[None, k:k + 1], pts[None],
-                    half_h, half_v, np.asarray(snap["view_range"], float)[k:k + 1]).in_fov[0, 0].reshape(n, n)
-        cell = (np.arange(s) * n) // s  # the grid cell under each inset pixel
-        seen = seen[cell][:, cell]
-        arr = np.empty((s, s, 4), np.uint8)
-        arr[:] = INSET_BG_RGBA
-        arr[seen] = FOOTPRINT_RGBA
-        img = Image.fromarray(arr, "RGBA")
-        d = ImageDraw.Draw(img)
-        d.rectangle([0, 0, s - 1, s - 1], outline=(255, 255, 255, 200))
-        c = s / 2
-        if ring > 0.0:
-            rp = max(ring * px_per_m, 6.0)
-            d.ellipse([c - rp, c - rp, c + rp, c + rp], outline=STANDOFF_RGB + (255,), width=2)
-        if len(self._trail) > 1:
-            d_tr = to_px(np.stack([p for _, p, _ in self._trail])[..., :2])
-            a_tr = to_px(np.stack([q for _, _, q in self._trail])[..., :2])
-            for j in range(a_tr.shape[1]):
-                d.line([tuple(x) for x in a_tr[:, j]], fill=_rgb255(ANIMAL_TRAIL_RGBA) + (255,), width=1)
-            for i in range(d_tr.shape[1]):
-                d.line([tuple(x) for x in d_tr[:, i]], fill=_rgb255(DRONE_TRAIL_RGBA) + (255,), width=1)
-        for j, (u, v) in enumerate(to_px(ap[:, :2])):
-            r = 4 if j == int(snap["target"][k]) else 3
-            d.ellipse([u - r, v - r, u + r, v + r], fill=box_colour(int(snap["response"][j])) + (255,),
-                      outline=(0, 0, 0, 255))
-        for i, (u, v) in enumerate(to_px(dp[:, :2])):
-            yaw, r = float(snap["drone_yaw"][i]), 7.0 if i == k else 5.0
-            tri = [(u + r * np.cos(yaw), v - r * np.sin(yaw)),
-                   (u + 0.6 * r * np.cos(yaw + 2.4), v - 0.6 * r * np.sin(yaw + 2.4)),
-                   (u + 0.6 * r * np.cos(yaw - 2.4), v - 0.6 * r * np.sin(yaw - 2.4))]
-            d.polygon(tri, fill=(255, 255, 255, 255) if i == k else (190, 190, 190, 255), outline=(0, 0, 0, 255))
-        d.text((3, 1), f"top-down, N up, {2 * half:.0f} m across", fill=(255, 255, 255, 255), font=self.small)
-        d.text((3, s - 2 * self.small_h - 1), "blue: camera view", fill=(140, 180, 255, 255), font=self.small)
-        d.text((3, s - self.small_h - 1), f"orange: avoid ring {ring:.0f} m", fill=STANDOFF_RGB + (255,),
-               font=self.small)
-        return np.asarray(img)
 
     def frames(self, snaps: Iterable[dict]) -> Iterator[np.ndarray]:
         """Render snapshots lazily (pass to :func:`write_video` to stream without holding all frames)."""
