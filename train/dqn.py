@@ -12,9 +12,9 @@ averaged, ``y = r + gamma (1 - terminated) mean_b Q'_b(s', argmax_a Q_b(s', a))`
 As the authors did (the defaults): the branch mean ``Q(s, a) = mean_b Q_b(s, a_b)`` regresses on y with the
 Huber loss (``--loss branch-mean``); one epsilon coin per env step decides for all branches together, every
 branch random or every branch greedy (``--exploration joint``); gradients are clipped at norm 1
-(``--grad-clip 1.0``). Ours before (still there by name): every branch's Q_b(s, a_b) regresses on y, Huber
-averaged over branches, as in Tavakoli et al. (``--loss per-branch``); one coin per branch
-(``--exploration per-branch``); no clipping (``--grad-clip 0``).
+(``--grad-clip 1.0``). The other values: every branch's Q_b(s, a_b) regresses on y, Huber averaged over branches,
+as in Tavakoli et al. (``--loss per-branch``); one coin per branch (``--exploration per-branch``); no clipping
+(``--grad-clip 0``); a run folder without these options resumes with them (``Args.BEFORE``).
 
 Soft target updates (tau 0.005), epsilon from 1 to 0.05 over 500 k steps, replay 200 k, learning after
 10 k steps, one gradient step per 10 env steps, minibatch 256, Adam 3e-4, gamma 0.99, 2 M steps.

@@ -19,10 +19,10 @@ Hyperparameters (the paper's): 2 x 256 LeakyReLU networks, Adam 3e-4 decayed lin
 env steps (64 envs x 32), 10 epochs, minibatch 256 (drone-samples), log-std initialised at -1, 3 M steps.
 Actions are tanh-squashed with the log-prob correction, as PPO's (``--distribution tanh-gaussian``, the
 default, ``wildsim.train.squashed``: the rollout stores the squashed action and both log-probabilities are computed
-from it; evaluation uses tanh(mean)); ``--distribution gaussian`` is ours before: the Gaussian's samples,
+from it; evaluation uses tanh(mean)); ``--distribution gaussian``: the Gaussian's samples,
 clipped to [-1, 1] by the simulator (evaluation uses clip(mean)). The entropy bonus is the squashed policy's
 (``--entropy squashed``: the base Gaussian's plus the squash's expected log-Jacobian at the rollout's standardised
-draws, reparameterised); the base Gaussian's alone (``--entropy base``, ours before) rewards a growing std that
+draws, reparameterised); the base Gaussian's alone (``--entropy base``) rewards a growing std that
 saturates the actions: its std tripled by 1 M steps and the two-drone curve collapsed after 2.5 M (docs/results.md).
 Logged besides the losses: ``loss/approx_kl`` (the mean of ``(r - 1) - log r`` over the update) and
 ``loss/clip_fraction`` (samples whose ratio left ``1 +- clip``).

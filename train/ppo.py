@@ -8,7 +8,7 @@ clip 0.5, entropy coefficient 0.02 -> 0.001 (linear), rollout 8192 (256 envs x 3
 256, 4 epochs, state-independent log-std initialised at -1, 2 M steps. Actions are tanh-squashed with
 the log-prob correction, as in the paper (``--distribution tanh-gaussian``, the default: rsl-rl 5.5.1 has
 no such distribution, ``wildsim.train.squashed.TanhGaussianDistribution`` adds it through rsl-rl's ``module:Class``
-names; evaluation uses tanh(mean)); ``--distribution gaussian`` is rsl-rl's own Gaussian, ours before
+names; evaluation uses tanh(mean)); ``--distribution gaussian`` is rsl-rl's own Gaussian
 (the simulator clips actions to [-1, 1]; evaluation uses clip(mean)). Differences, because rsl-rl
 has no such option: the value loss is clipped (rsl-rl's default); and the two schedules are applied by
 this file before every update (rsl-rl has only fixed or KL-adaptive learning rates). Time-outs are

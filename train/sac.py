@@ -12,8 +12,9 @@ episode comes from ``info["final_obs"]``.
 
 As the authors did (the defaults): learning starts after 256 random steps (``--learning-starts 256``), the
 actor's log-std is clamped to [-20, 2] (``--log-std-min -20``), and the gradients of the critics (both together)
-and of the actor are clipped at norm 1 (``--grad-clip 1.0``; the temperature's are not). Ours before (still there
-by name): ``--learning-starts 10000 --log-std-min -5 --grad-clip 0``.
+and of the actor are clipped at norm 1 (``--grad-clip 1.0``; the temperature's are not). The other values
+(``Args.BEFORE``, with which a run folder made without these options resumes): ``--learning-starts 10000
+--log-std-min -5 --grad-clip 0``.
 
 ``last.pt`` holds networks, optimisers, temperature, the filled part of the replay buffer, the
 simulator state and RNG states: ``--resume`` continues the same run.

@@ -9,7 +9,7 @@ decided on the training seeds, with the episode-level test shown beside it:
   means against zero (``vs_baseline``);
 * one learner against another (or one fleet against another): Welch's t-test on the two sets of seed means
   (``vs_other``); the seeds of two learners are not paired (seed 1 of SAC has nothing to do with seed 1 of PPO);
-* beside each, the episode-level test the reports gave before (Wilcoxon on the per-episode reward averaged over
+* beside each, the episode-level test (Wilcoxon on the per-episode reward averaged over
   seeds, paired; Mann-Whitney where the episodes differ), as what it is: a test of the seeds' pooled policies.
 
 A verdict (``decide``): "holds" when every seed-level test a finding needs is significant (p < ``ALPHA``) in its

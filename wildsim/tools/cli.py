@@ -15,10 +15,8 @@ default) and the ``add_*`` functions below, each of which adds one shared flag w
 vocabulary, ``docs/cli.md``): ``--behaviour``, ``--animals``, ``--preset``, ``--set``, ``--seed``, ``--episodes``,
 ``--threads``, ``--out``. The learners' arguments are dataclasses (``train.common.CommonArgs``, cleanrl style):
 ``dataclass_parser`` turns one into flags (``--field-name``; help from the field's docstring; ``bool`` fields are
-``--flag/--no-flag``). Why argparse rather than tyro (which the learners used before): it is in the standard
-library, every other tool already used it, its errors are one line with status 2, and the few things tyro gave
-the learners (flags from a dataclass, help from field docstrings) are the 60 lines of ``dataclass_parser``; one
-library means one help layout, one error format and one way to add a shared flag.
+``--flag/--no-flag``), so every tool has one help layout, one error format (one line, status 2) and one way to add
+a shared flag.
 
 Records. ``command_line`` is the exact command a tool was run with (``python -m <tool> <argv>``, shell-quoted), and
 ``invocation`` what a tool records beside its results: that command, its ``--set`` overrides and the data folders
