@@ -44,9 +44,12 @@ REWARD_TERMS.load_entry_points()
 __version__ = "0.1.0"
 
 
-def make(preset: str = "paper-single", render_mode: str | None = None, **overrides):
+def make(preset: str = "paper-single", render_mode: str | None = None, *, obs_type: str = "state",
+         width: int | None = None, height: int | None = None, camera_name: str | None = None, **overrides):
     """A single-drone ``gymnasium.Env`` of a preset (``interfaces.envs.MonitoringEnv``), its ``spec`` that of
-    the preset's Gymnasium id with these overrides."""
+    the preset's Gymnasium id with these overrides. ``obs_type`` ``"pixels"`` or ``"pixels_state"``: the drone
+    camera's image (``interfaces.pixels``); ``width``, ``height``, ``camera_name``: its size and camera, and those
+    of ``render()``."""
     from wildsim.interfaces import registration
     from wildsim.interfaces.envs import MonitoringEnv
 
@@ -54,17 +57,22 @@ def make(preset: str = "paper-single", render_mode: str | None = None, **overrid
     if cfg.n_drones != 1:
         raise ConfigError(f"drones: make() is single-drone, got {cfg.n_drones} drones; use make_parallel(), or "
                           f"gymnasium.make({registration.env_id('paper-multi')!r}) for one controller of the fleet")
-    env = MonitoringEnv(cfg, render_mode=render_mode)
+    view = {k: v for k, v in (("obs_type", obs_type), ("width", width), ("height", height),
+                              ("camera_name", camera_name)) if v is not None and (k, v) != ("obs_type", "state")}
+    env = MonitoringEnv(cfg, render_mode=render_mode, **view)
     if isinstance(preset, str) and preset in PRESETS:
-        env.spec = registration.spec(preset, render_mode=render_mode, **overrides)
+        env.spec = registration.spec(preset, render_mode=render_mode, **view, **overrides)
     return env
 
 
-def make_vec(preset: str = "paper-single", num_envs: int = 16, **overrides):
-    """A ``gymnasium.vector.VectorEnv`` of ``num_envs`` envs stepped by one batched simulator."""
+def make_vec(preset: str = "paper-single", num_envs: int = 16, *, obs_type: str = "state", width: int | None = None,
+             height: int | None = None, camera_name: str | None = None, **overrides):
+    """A ``gymnasium.vector.VectorEnv`` of ``num_envs`` envs stepped by one batched simulator (``obs_type``,
+    ``width``, ``height``, ``camera_name``: pixel observations, as for ``make``)."""
     from wildsim.interfaces.envs import MonitoringVectorEnv
 
-    return MonitoringVectorEnv(resolve(preset, **overrides), num_envs)
+    return MonitoringVectorEnv(resolve(preset, **overrides), num_envs, obs_type=obs_type, width=width, height=height,
+                               camera_name=camera_name)
 
 
 def make_parallel(preset: str = "paper-multi", render_mode: str | None = None, **overrides):

@@ -33,11 +33,13 @@ from gymnasium.vector.utils import batch_space
 from pettingzoo import ParallelEnv
 
 from wildsim.config import EnvConfig
+from wildsim.core import names
+from wildsim.interfaces import pixels
 from wildsim.interfaces.contract import ACTION_SIZE
 from wildsim.sim.simulator import ObsLayout, Simulator
 from wildsim.task.episode import INFO_KEY, named
 
-_RECORD_KEYS = ("episode", "episode_ids", "final_obs", "_final")  # the simulator's end-of-episode entries
+_RECORD_KEYS = ("episode", "episode_ids", "final_obs", "_final", "final_pose")  # the simulator's end-of-episode entries
 
 
 def _obs_space(layout: ObsLayout) -> spaces.Box:
@@ -83,26 +85,64 @@ def _env_info(info: dict, i: int) -> dict:
 
 
 class _Rendering:
-    """``render()`` (rgb_array: chase view | drone camera) and ``close()`` for the single-sim envs."""
+    """``render()`` and ``close()`` for the single-sim envs. ``rgb_array``: the chase view | drone camera composite
+    (``wildsim.view.render.EpisodeRenderer``, ``height`` x ``width``, each panel ``width / 2`` wide; default 360 x
+    1280), or with ``camera_name`` (or pixel observations) that one camera's image as Gymnasium's MuJoCo envs give it
+    (``wildsim.view.camera``; default 480 x 480, or the pixel observation's size and camera)."""
 
     render_mode: str | None
     sim: Simulator
     _last_info: dict | None
     _renderer = None
+    _render_size: tuple[int | None, int | None] = (None, None)  # (width, height), None: the default
+    _render_camera: str | None = None
+    _pixels = None  # wildsim.interfaces.pixels.PixelObservations, with pixel observations
+
+    def _setup_rendering(self, render_mode: str | None, width: int | None, height: int | None,
+                         camera_name: str | None) -> None:
+        from wildsim.view.camera import camera_id, check_size
+
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode: must be None or 'rgb_array', got {render_mode!r}")
+        if width is not None or height is not None:
+            check_size(1 if width is None else width, 1 if height is None else height)
+        if camera_name is not None:
+            camera_id(self.sim.model, camera_name)  # a clear error naming the scene's cameras
+        elif self._pixels is None and width is not None and width % 2:
+            raise ValueError(f"width: the two-panel frame (no camera_name) needs an even width, got {width}")
+        self.render_mode = render_mode
+        self._render_size, self._render_camera = (width, height), camera_name
 
     def render(self):
         if self.render_mode != "rgb_array":
             return None
+        if self._renderer is None:
+            self._renderer = self._make_renderer()
+        if isinstance(self._renderer, tuple):  # one camera
+            cam, camera = self._renderer
+            return cam.render(self.sim.poses(), camera)
         from wildsim.view import render
 
-        if self._renderer is None:
-            self._renderer = render.EpisodeRenderer(self.sim.model, self.sim.ids)
         return self._renderer.render(render.snapshot(self.sim, self._last_info))
+
+    def _make_renderer(self):
+        from wildsim.view import camera, render
+
+        (w, h), name, px = self._render_size, self._render_camera, self._pixels
+        if name is None and px is None:
+            return render.EpisodeRenderer(self.sim.model, self.sim.ids, 640 if w is None else w // 2,
+                                          360 if h is None else h)
+        size = (px.camera.width, px.camera.height) if px is not None else (480, 480)
+        cam = camera.SceneCamera(self.sim.model, self.sim.ids, size[0] if w is None else w,
+                                 size[1] if h is None else h, groups=names.GROUP_VISUAL)
+        return cam, camera.camera_id(self.sim.model, name) if name is not None else int(px.cameras[0])
 
     def close(self):
         if self._renderer is not None:
-            self._renderer.close()
+            (self._renderer[0] if isinstance(self._renderer, tuple) else self._renderer).close()
             self._renderer = None
+        if self._pixels is not None:
+            self._pixels.close()
 
 
 class MonitoringEnv(_Rendering, gym.Env):
@@ -111,20 +151,29 @@ class MonitoringEnv(_Rendering, gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
-    def __init__(self, cfg: EnvConfig, render_mode: str | None = None):
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode: must be None or 'rgb_array', got {render_mode!r}")
+    def __init__(self, cfg: EnvConfig, render_mode: str | None = None, *, obs_type: str = "state",
+                 width: int | None = None, height: int | None = None, camera_name: str | None = None):
         self.cfg = cfg
-        self.render_mode = render_mode
         self.sim = Simulator(cfg, n_envs=1, seed=None, autoreset=False)
         self._shape, self.observation_space, self.action_space = _spaces(self.sim)
+        self._pixels = pixels.make(self.sim, obs_type, self.observation_space, width, height, camera_name)
+        if self._pixels is not None:
+            self.observation_space = self._pixels.single_space
+        self._setup_rendering(render_mode, width, height, camera_name)
         self._last_info: dict | None = None
+
+    def _observe(self, obs: np.ndarray):
+        """One env's observation from the simulator's (1, D, O) state observation."""
+        state = obs[0].reshape(self._shape).copy()
+        if self._pixels is None:
+            return state
+        return pixels.unbatch(self._pixels.observe(state[None], self.sim.poses()))
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         obs = self.sim.reset(seed=seed)
         self._last_info = None
-        return obs[0].reshape(self._shape).copy(), {}
+        return self._observe(obs), {}
 
     def step(self, action):
         act = np.asarray(action, dtype=np.float64)
@@ -132,7 +181,7 @@ class MonitoringEnv(_Rendering, gym.Env):
             raise ValueError(f"action: expected shape {self.action_space.shape}, got {act.shape}")
         obs, rew, term, trunc, info = self.sim.step(act.reshape(1, self.cfg.n_drones, ACTION_SIZE))
         self._last_info = info
-        return obs[0].reshape(self._shape).copy(), float(rew[0]), bool(term[0]), bool(trunc[0]), _env_info(info, 0)
+        return self._observe(obs), float(rew[0]), bool(term[0]), bool(trunc[0]), _env_info(info, 0)
 
 
 class MonitoringVectorEnv(VectorEnv):
@@ -141,17 +190,28 @@ class MonitoringVectorEnv(VectorEnv):
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
 
-    def __init__(self, cfg: EnvConfig, num_envs: int):
+    def __init__(self, cfg: EnvConfig, num_envs: int, *, obs_type: str = "state", width: int | None = None,
+                 height: int | None = None, camera_name: str | None = None):
         self.cfg = cfg
         self.sim = Simulator(cfg, n_envs=num_envs, seed=None)
         self.num_envs = num_envs
         self._shape, self.single_observation_space, self.single_action_space = _spaces(self.sim)
+        self._pixels = pixels.make(self.sim, obs_type, self.single_observation_space, width, height, camera_name)
+        if self._pixels is not None:
+            self.single_observation_space = self._pixels.single_space
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
 
+    def _observe(self, obs: np.ndarray, poses: dict | None = None):
+        """Batched observations from the simulator's (n, D, O) state observations (and the envs' poses)."""
+        state = obs.reshape((len(obs),) + self._shape).copy()
+        if self._pixels is None:
+            return state
+        return self._pixels.observe(state, self.sim.poses() if poses is None else poses)
+
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         obs = self.sim.reset(seed=seed)
-        return obs.reshape((self.num_envs,) + self._shape).copy(), {}
+        return self._observe(obs), {}
 
     def step(self, actions):
         act = np.asarray(actions, dtype=np.float64)
@@ -164,6 +224,8 @@ class MonitoringVectorEnv(VectorEnv):
             ids = info["episode_ids"]
             final = np.zeros((self.num_envs,) + self._shape, np.float32)
             final[ids] = info["final_obs"].reshape((len(ids),) + self._shape)
+            if self._pixels is not None:  # each finished env's last image, posed before its reset
+                final = self._pixels.scatter(self._pixels.observe(final[ids], info["final_pose"]), ids, self.num_envs)
             mask = np.zeros(self.num_envs, bool)
             mask[ids] = True
             out["final_obs"], out["_final_obs"] = final, mask
@@ -173,7 +235,11 @@ class MonitoringVectorEnv(VectorEnv):
                 full[ids] = v
                 ep[k] = full
             out[INFO_KEY], out["_" + INFO_KEY] = ep, mask
-        return obs.reshape((self.num_envs,) + self._shape).copy(), rew.copy(), term.copy(), trunc.copy(), out
+        return self._observe(obs), rew.copy(), term.copy(), trunc.copy(), out
+
+    def close_extras(self, **kwargs):
+        if self._pixels is not None:
+            self._pixels.close()
 
 
 class MonitoringParallelEnv(_Rendering, ParallelEnv):

@@ -13,7 +13,9 @@
 | ``paper-multi`` | ``wildsim/PaperMulti-v0`` | ``(D, O)``, ``(D, 5)``: the fleet's drones stacked, the team reward |
 
 Keyword arguments are config overrides, as for ``wildsim.resolve`` (``drones="D1,D2"``, ``species=...``,
-``**{"reward.alpha": 0.5}``), besides ``render_mode`` (``"rgb_array"``). ``gymnasium.make_vec`` builds
+``**{"reward.alpha": 0.5}``), besides ``render_mode`` (``"rgb_array"``), ``width``, ``height`` and ``camera_name``
+(the rendered image, as Gymnasium's MuJoCo envs take them) and ``obs_type`` (``"state"``, ``"pixels"``,
+``"pixels_state"``: ``wildsim.interfaces.pixels``). ``gymnasium.make_vec`` builds
 ``wildsim.interfaces.envs.MonitoringVectorEnv`` (one batched simulator, same-step autoreset) unless another
 ``vectorization_mode`` is asked for (``"sync"``/``"async"``: copies of the single env, next-step autoreset).
 
@@ -42,20 +44,28 @@ def env_id(preset: str) -> str:
     return f"{NAMESPACE}/{''.join(w.capitalize() for w in preset.split('-'))}-v{VERSION}"
 
 
-def make_env(preset: str = "paper-single", render_mode: str | None = None, **overrides) -> MonitoringEnv:
-    """``gymnasium.make``'s entry point: one env of a preset, any number of drones (``wildsim.interfaces.envs``)."""
-    return MonitoringEnv(resolve(preset, **overrides), render_mode=render_mode)
+def make_env(preset: str = "paper-single", render_mode: str | None = None, *, obs_type: str = "state",
+             width: int | None = None, height: int | None = None, camera_name: str | None = None,
+             **overrides) -> MonitoringEnv:
+    """``gymnasium.make``'s entry point: one env of a preset, any number of drones (``wildsim.interfaces.envs``);
+    ``obs_type``, ``width``, ``height``, ``camera_name``: pixel observations and rendering
+    (``wildsim.interfaces.pixels``)."""
+    return MonitoringEnv(resolve(preset, **overrides), render_mode=render_mode, obs_type=obs_type, width=width,
+                         height=height, camera_name=camera_name)
 
 
 make_env.metadata = MonitoringEnv.metadata  # gymnasium.make reads the creator's render modes
 
 
-def make_vector_env(num_envs: int = 1, preset: str = "paper-single", render_mode: str | None = None,
-                    **overrides) -> MonitoringVectorEnv:
-    """``gymnasium.make_vec``'s vector entry point: ``num_envs`` envs of one batched simulator."""
+def make_vector_env(num_envs: int = 1, preset: str = "paper-single", render_mode: str | None = None, *,
+                    obs_type: str = "state", width: int | None = None, height: int | None = None,
+                    camera_name: str | None = None, **overrides) -> MonitoringVectorEnv:
+    """``gymnasium.make_vec``'s vector entry point: ``num_envs`` envs of one batched simulator (pixel observations
+    as ``make_env``)."""
     if render_mode is not None:
         raise ValueError(f"render_mode: the batched vector env does not render, got {render_mode!r}")
-    return MonitoringVectorEnv(resolve(preset, **overrides), num_envs)
+    return MonitoringVectorEnv(resolve(preset, **overrides), num_envs, obs_type=obs_type, width=width, height=height,
+                               camera_name=camera_name)
 
 
 def spec(preset: str, **kwargs) -> EnvSpec:

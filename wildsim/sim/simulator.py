@@ -31,6 +31,7 @@ import numpy as np
 
 from wildsim.config import EnvConfig
 from wildsim.core import names
+from wildsim.core.geometry import yaw_quat
 from wildsim.core.rng import StepNoise, episode_seeds
 from wildsim.flight import wind
 from wildsim.flight.base import DroneState, make_flight
@@ -420,6 +421,7 @@ class Simulator:
         info["episode_ids"] = ids
         info["final_obs"] = self.obs[ids]  # fancy indexing copies
         info["_final"] = done
+        info["final_pose"] = self.poses(ids)  # the finished envs as drawn, before the reset below
         if not self.autoreset:
             return
         self._reset_many(ids)
@@ -443,3 +445,18 @@ class Simulator:
     def gimbal_angle(self) -> np.ndarray:
         """(E, D) gimbal yaw relative to the airframe, rad (0 in kinematic fidelity)."""
         return self.flight.gimbal(self.drones)
+
+    def poses(self, ids: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """How the scene stands in envs ``ids`` (all by default), copied: what ``wildsim.view.render.write_state``
+        poses a scene with. ``drone_pos`` (n, D, 3) world frame, m; ``drone_quat`` (n, D, 4) airframe attitude
+        (w, x, y, z); ``gimbal`` (n, D) rad; ``animal_pos`` (n, A, 3) m; ``animal_quat`` (n, A, 4), each animal
+        facing its heading; ``vfov_deg`` (n, D) each camera's vertical field of view this episode; ``response``
+        (n, A) 0 calm / 1 avoid / 2 flee."""
+        ids = self._all if ids is None else np.asarray(ids, dtype=np.int64)
+        heading = self.animals.heading[ids]
+        return {"drone_pos": self.drones.pos[ids], "drone_quat": self.drone_quat()[ids],
+                "gimbal": np.asarray(self.gimbal_angle())[ids],
+                "animal_pos": self.animals.pos[ids],
+                "animal_quat": yaw_quat(np.arctan2(heading[..., 1], heading[..., 0])),
+                "vfov_deg": np.degrees(2.0 * self.consts.ed.half_vfov[ids]),
+                "response": np.asarray(self.animals.response[ids]).astype(np.int64)}

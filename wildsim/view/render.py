@@ -33,7 +33,6 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from wildsim.core import files, names
-from wildsim.core.geometry import yaw_quat
 from wildsim.sim.rollout import Policy, Step, unroll
 from wildsim.task.movement import RESPONSE_NAMES
 from wildsim.world.scene import SceneIds
@@ -102,20 +101,13 @@ def snapshot(sim, info: dict | None = None, env: int = 0) -> dict:
       height under each drone, m, and with partial visibility (``partial`` True) ``visible_fraction`` (D, A).
     """
     e = int(env)
-    heading = sim.animals.heading[e]
     step = int(sim.step_count[e])
-    snap = {
+    snap = {k: v[0] for k, v in sim.poses([e]).items()}  # this episode's camera types (random teams deal them)
+    snap |= {
         "step": step,
         "time": step * float(sim.cfg.world.dt),
-        "drone_pos": sim.drones.pos[e].copy(),
-        "drone_quat": sim.drone_quat()[e].copy(),
         "drone_yaw": sim.drones.yaw[e].copy(),
-        "gimbal": sim.gimbal_angle()[e].copy(),
         "target": np.asarray(sim.target).copy(),
-        "vfov_deg": np.degrees(2.0 * sim.consts.ed.half_vfov[e]),  # this episode's types (random teams deal them)
-        "animal_pos": sim.animals.pos[e].copy(),
-        "animal_quat": yaw_quat(np.arctan2(heading[:, 1], heading[:, 0])),
-        "response": np.asarray(sim.animals.response[e]).astype(np.int64),
         "visible": np.asarray(sim.visible[e]).copy(),
         "drone_ground": np.asarray(sim.ground.height(sim.drones.pos[e][:, :2]), dtype=np.float64),
         "partial": bool(sim.partial),
