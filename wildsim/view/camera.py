@@ -43,9 +43,9 @@ def camera_id(model: mujoco.MjModel, name: str) -> int:
     return int(i)
 
 
-def scene_option(groups: int = SEEN_GROUPS) -> mujoco.MjvOption:
-    """Draw geom groups 0 .. ``groups`` and no others."""
-    option = mujoco.MjvOption()
+def scene_option(groups: int = SEEN_GROUPS, option: mujoco.MjvOption | None = None) -> mujoco.MjvOption:
+    """``option`` (a new ``MjvOption`` if None) drawing geom groups 0 .. ``groups`` and no others."""
+    option = mujoco.MjvOption() if option is None else option
     option.geomgroup[:] = 0
     option.geomgroup[: groups + 1] = 1
     return option
