@@ -5,7 +5,9 @@
 ``outputs/bench/<time>/`` unless ``--out`` names the file (the committed ones: ``--out results/bench/NAME.json``).
 ``--landscapes forest savanna`` measures the kinematic fidelity on those landscapes (terrain, vegetation, partial
 visibility: ``wildsim.config.LANDSCAPES``) against the flat world in alternating windows (``landscapes``), into
-``terrain.json``.
+``terrain.json``. ``--pixels 84`` measures the vector env with 84 x 84 pixel observations
+(``wildsim.interfaces.pixels``)
+against state observations into ``pixels.json``.
 (The learners' training benchmark is ``python -m train.bench``.)
 
 Measures env-steps per second of the batched simulator (single drone, CRW, uniform random actions,
@@ -241,6 +243,64 @@ def dynamic_threads(n_envs: int, seconds: float, repeats: int, thread_counts: li
          "windows": rates[t], "env_steps": steps[t] * n_envs} for t in sims]}
 
 
+def gl_renderer() -> dict:
+    """What draws the images: ``MUJOCO_GL`` and the OpenGL vendor, renderer and version strings of a MuJoCo
+    offscreen context (``llvmpipe``: Mesa's software rasteriser on the CPU)."""
+    import mujoco
+    from OpenGL import GL
+
+    ctx = mujoco.GLContext(16, 16)
+    ctx.make_current()
+    try:
+        return {"MUJOCO_GL": os.environ.get("MUJOCO_GL")} | {
+            k: GL.glGetString(v).decode() for k, v in (("vendor", GL.GL_VENDOR), ("renderer", GL.GL_RENDERER),
+                                                      ("version", GL.GL_VERSION))}
+    finally:
+        ctx.free()
+
+
+def pixels(n_envs: int, seconds: float, repeats: int, size: int = 84, seed: int = 0, progress=None) -> dict:
+    """Env-steps/s of the vector env (``wildsim.make_vec``) with pixel observations of ``size`` x ``size`` against
+    the same env with state observations, in alternating windows of about ``seconds`` (medians over ``repeats``),
+    and the bare image rate of the pixel observations' renderer (``PixelObservations.images`` of the envs' poses)."""
+    import wildsim
+
+    envs = {"state": wildsim.make_vec("paper-single", n_envs), "pixels": wildsim.make_vec(
+        "paper-single", n_envs, obs_type="pixels", width=size, height=size)}
+    actions = np.random.default_rng(seed).uniform(-1.0, 1.0, (64, n_envs, ACTION_SIZE)).astype(np.float32)
+    for env in envs.values():
+        env.reset(seed=seed)
+        for k in range(5):
+            env.step(actions[k])
+    rates = {key: [] for key in (*envs, "images")}
+    px = envs["pixels"]._pixels
+    k = 0
+    for _ in range(repeats):
+        for key, env in envs.items():
+            n, t0 = 0, time.perf_counter()
+            while time.perf_counter() - t0 < seconds:
+                env.step(actions[k % len(actions)])
+                n, k = n + 1, k + 1
+            rates[key].append(n * n_envs / (time.perf_counter() - t0))
+            if progress:
+                progress()
+        poses = envs["pixels"].sim.poses()
+        n, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < seconds / 2:
+            px.images(poses)
+            n += 1
+        rates["images"].append(n * n_envs / (time.perf_counter() - t0))
+    ratios = [a / b for a, b in zip(rates["pixels"], rates["state"], strict=True)]
+    for env in envs.values():
+        env.close()
+    return {"n_envs": n_envs, "width": size, "height": size,
+            "pixels_env_steps_per_s": statistics.median(rates["pixels"]),
+            "state_env_steps_per_s": statistics.median(rates["state"]),
+            "ratio_pixels_to_state": statistics.median(ratios),
+            "images_per_s": statistics.median(rates["images"]),
+            "windows": rates}
+
+
 def main(argv: list[str] | None = None) -> dict:
     ap = cli.parser("wildsim.tools.bench", __doc__, epilog=True)
     ap.add_argument("--fidelity", default="kinematic", choices=FIDELITIES,
@@ -260,6 +320,9 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--preset", default="paper-single", choices=("paper-single", "paper-multi"),
                     help="--landscapes: the preset the landscapes are laid on (paper-multi: two drones)")
     cli.add_out(ap, "JSON output path (default outputs/bench/<time>/{kinematic,dynamic,soak,terrain}.json)")
+    ap.add_argument("--pixels", type=cli.integer(16), default=None, metavar="SIZE",
+                    help="pixel observations of SIZE x SIZE (84: pixels.json) against state observations, alternating "
+                         "windows, vector env of each --envs (default 1 8)")
     ap.add_argument("--soak", action="store_true",
                     help="RSS over 10 M kinematic and 1 M dynamic env-steps and a full video render "
                          "(wildsim.tools.soak; soak.json)")
@@ -276,6 +339,23 @@ def main(argv: list[str] | None = None) -> dict:
         return write_result(out, {"benchmark": "wildsim.tools.bench --soak", "machine": machine(), "time": utc_now(),
                                   "command": command} | soak(*args.soak_steps))
     from tqdm import tqdm
+
+    if args.pixels is not None:
+        envs = args.envs or [1, 8]
+        result = {"benchmark": f"wildsim.tools.bench --pixels {args.pixels}",
+                  "task": "paper-single vector env (wildsim.make_vec), CRW, uniform random actions, auto-resets "
+                          "included; obs_type='pixels' (the drone camera) against obs_type='state'",
+                  "machine": machine(), "gl": gl_renderer(), "time": utc_now(), "command": command,
+                  "load": os.getloadavg() if hasattr(os, "getloadavg") else None, "envs": []}
+        with tqdm(total=len(envs) * args.repeats * 2, desc="bench pixels", unit="window", dynamic_ncols=True) as b:
+            for n in envs:
+                r = pixels(n, args.seconds, args.repeats, args.pixels, progress=b.update)
+                result["envs"].append(r)
+                b.write(f"n_envs={n:4d}: pixels {r['pixels_env_steps_per_s']:9,.0f} env-steps/s, state "
+                        f"{r['state_env_steps_per_s']:9,.0f} (ratio {r['ratio_pixels_to_state']:.3f}); "
+                        f"{r['images_per_s']:8,.0f} images/s")
+        result["load_after"] = os.getloadavg() if hasattr(os, "getloadavg") else None
+        return write_result(args.out or files.fresh_folder("bench") / "pixels.json", result)
 
     def bar(windows: int):  # one bar over every timed window (stderr)
         return tqdm(total=windows, desc=f"bench {args.fidelity}", unit="window", dynamic_ncols=True)

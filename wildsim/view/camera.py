@@ -83,6 +83,7 @@ class SceneCamera:
         width: int = 84,
         height: int = 84,
         groups: int = SEEN_GROUPS,
+        samples: int = 0,
         floor_grid: float | None = 50.0,
     ):
         self.width, self.height = check_size(width, height)
@@ -90,6 +91,7 @@ class SceneCamera:
         self.model = m = copy.deepcopy(model)
         m.vis.global_.offwidth = max(int(m.vis.global_.offwidth), self.width)
         m.vis.global_.offheight = max(int(m.vis.global_.offheight), self.height)
+        m.vis.quality.offsamples = int(samples)
         floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, names.FLOOR_GEOM)
         if floor_grid is not None and floor >= 0:
             m.geom_size[floor, 2] = float(floor_grid)
