@@ -17,7 +17,7 @@ from dm_control.suite.wrappers import pixels
 from dm_control.viewer import renderer, runtime
 
 import wildsim
-from wildsim.interfaces.dm import ScenePhysics
+from wildsim.interfaces.physics import ScenePhysics
 
 PAGE = Path(__file__).resolve().parent.parent / "docs" / "dm-control.md"
 CAMERA = "drone0/camera"

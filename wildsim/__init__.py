@@ -5,7 +5,7 @@ Entry points:
   make_vec(preset, num_envs, **overrides)   -> gymnasium.vector.VectorEnv (batched core)
   make_parallel(preset, **overrides)        -> pettingzoo ParallelEnv (fleets)
   make_rsl(preset, num_envs, **overrides)   -> rsl-rl VecEnv
-  make_dm(preset, seed, **overrides)        -> dm_env.Environment (one env)
+  make_dm(preset, seed, **overrides)        -> dm_env.Environment (one env; .physics for dm_control's tools)
   gymnasium.make("wildsim/PaperSingle-v0")  every preset as a Gymnasium id (``wildsim.interfaces.registration``),
                                             registered by ``import wildsim``
   Simulator(resolve(preset, **overrides), n_envs)  the batched core itself
@@ -91,7 +91,8 @@ def make_rsl(preset: str = "paper-single", num_envs: int = 64, seed: int | None 
 
 
 def make_dm(preset: str = "paper-single", seed: int | None = None, **overrides):
-    """A ``dm_env.Environment`` of one env (``interfaces.dm``; a fleet is one controller: ``(D, O)``, ``(D, 5)``)."""
+    """A ``dm_env.Environment`` of one env (``interfaces.dm``; a fleet is one controller: ``(D, O)``, ``(D, 5)``), its
+    ``physics`` a ``dm_control.mujoco.Physics`` of the scene for dm_control's viewer, pixels wrapper and render."""
     from wildsim.interfaces.dm import MonitoringDmEnv
 
     return MonitoringDmEnv(resolve(preset, **overrides), seed=seed)

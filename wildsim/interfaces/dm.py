@@ -22,10 +22,10 @@ is ignored), as the dm_env contract asks. ``seed`` seeds the first episode; the 
 so one seed gives one sequence of episodes. ``info`` is the last step's Gymnasium ``info`` (reward terms, the
 paper's per-step quantities, the episode record), which dm_env's ``TimeStep`` has no place for.
 
-dm_control (``docs/dm-control.md``): ``env.physics`` is a :class:`ScenePhysics`, a ``dm_control.mujoco.Physics`` of
-the scene (``sim.model``, copied), posed after every reset and step as the simulator stands, in both fidelities (the
-drones and animals are its mocap bodies; ``data.time`` is the episode's time, s), so dm_control's tools work on the
-env as on a suite task::
+dm_control (``docs/dm-control.md``): ``env.physics`` is a ``wildsim.interfaces.physics.ScenePhysics``, a
+``dm_control.mujoco.Physics`` of the scene (``sim.model``, copied), posed after every reset and step as the simulator
+stands, in both fidelities (the drones and animals are its mocap bodies; ``data.time`` is the episode's time, s), so
+dm_control's tools work on the env as on a suite task::
 
     from dm_control import viewer
     from dm_control.suite.wrappers import pixels
@@ -36,68 +36,28 @@ env as on a suite task::
     viewer.launch(env, policy=lambda ts: np.zeros(5, np.float32))   # needs a display
 
 The physics shows the simulation; it does not run it: the env's step is the simulator's (kinematic drones, or
-MuJoCo quadrotors in their own ``mujoco.batch``), and ``physics.step()`` would change nothing the env reads.
-``physics.render`` draws what a camera sees by default (geom groups 0 .. ``names.GROUP_DRONE``: no markers), and
-any ``scene_option`` given.
+MuJoCo quadrotors in their own ``mujoco.batch``), and ``physics.step()`` would change nothing the env reads. It is
+built on first use (dm_control, and its GL backend, are imported then).
 """
 
 from __future__ import annotations
 
-import copy
+from typing import TYPE_CHECKING
 
 import dm_env
-import mujoco
 import numpy as np
-from dm_control import mujoco as dm_mujoco
-from dm_control.mujoco import wrapper
 from dm_env import specs
 
 from wildsim.config import EnvConfig
 from wildsim.interfaces.envs import MonitoringEnv
-from wildsim.sim.simulator import Simulator
-from wildsim.view.camera import camera_names
-from wildsim.view.camera import scene_option as camera_option
-from wildsim.view.render import write_state
 
-
-class ScenePhysics(dm_mujoco.Physics):
-    """The wildsim scene as a ``dm_control.mujoco.Physics``, posed by :func:`pose`.
-
-    ``render()`` takes dm_control's arguments (``camera_id``: any name of :meth:`cameras` or an id; -1 the free
-    camera); without a ``scene_option`` it draws what a camera sees (``wildsim.view.camera.SEEN_GROUPS``).
-    """
-
-    @classmethod
-    def of_scene(cls, model: mujoco.MjModel) -> ScenePhysics:
-        """A physics of a copy of ``model`` (``sim.model``; the pose writes cameras' fields of view and marker
-        colours into the copy)."""
-        return cls.from_model(wrapper.MjModel(copy.deepcopy(model)))
-
-    def cameras(self) -> tuple[str, ...]:
-        """The scene's camera names, in id order (``overview``, ``drone0/camera``, ...)."""
-        return camera_names(self.model.ptr)
-
-    def render(self, height=240, width=320, camera_id=-1, overlays=(), depth=False, segmentation=False,
-               scene_option=None, render_flag_overrides=None, scene_callback=None):
-        if isinstance(camera_id, str) and camera_id not in self.cameras():
-            raise ValueError(f"camera_id: the scene has no camera {camera_id!r}; its cameras: "
-                             f"{', '.join(self.cameras())}")
-        if scene_option is None:
-            scene_option = camera_option(option=wrapper.MjvOption())
-        return super().render(height, width, camera_id, overlays, depth, segmentation, scene_option,
-                              render_flag_overrides, scene_callback)
-
-
-def pose(physics: ScenePhysics, sim: Simulator, env: int = 0) -> None:
-    """Pose ``physics`` as env ``env`` of ``sim`` stands now: its drones, gimbals, animals, cameras' fields of view and
-    marker colours (``wildsim.view.render.write_state``), ``data.time`` the episode's time (s), then ``mj_forward``."""
-    write_state(physics.model.ptr, physics.data.ptr, sim.ids, {k: v[0] for k, v in sim.poses([env]).items()})
-    physics.data.time = float(sim.step_count[env]) * float(sim.cfg.world.dt)
-    physics.forward()
+if TYPE_CHECKING:
+    from wildsim.interfaces.physics import ScenePhysics
 
 
 class MonitoringDmEnv(dm_env.Environment):
-    """``dm_env.Environment`` over one ``wildsim.interfaces.envs.MonitoringEnv`` (see the module docstring).
+    """``dm_env.Environment`` over one ``wildsim.interfaces.envs.MonitoringEnv``, with a dm_control ``physics`` of
+    the scene (see the module docstring).
 
     Args:
       cfg: a validated config (``wildsim.resolve``); one drone or a fleet under one controller.
@@ -119,8 +79,10 @@ class MonitoringDmEnv(dm_env.Environment):
         """The scene as a ``dm_control.mujoco.Physics`` (see the module docstring), built on first use and posed
         after every reset and step from then on."""
         if self._physics is None:
+            from wildsim.interfaces.physics import ScenePhysics  # dm_control and its GL backend: on first use
+
             self._physics = ScenePhysics.of_scene(self.gym_env.sim.model)
-            pose(self._physics, self.gym_env.sim)
+            self._physics.pose(self.gym_env.sim)
         return self._physics
 
     def control_timestep(self) -> float:
@@ -129,7 +91,7 @@ class MonitoringDmEnv(dm_env.Environment):
 
     def _posed(self) -> None:
         if self._physics is not None:
-            pose(self._physics, self.gym_env.sim)
+            self._physics.pose(self.gym_env.sim)
 
     def reset(self) -> dm_env.TimeStep:
         obs, self.info = self.gym_env.reset(seed=self._seed)
