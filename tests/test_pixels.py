@@ -197,3 +197,12 @@ def test_the_pages_pixel_example_runs():
     scope: dict = {}
     exec(compile(blocks[0], str(PAGE), "exec"), scope)  # noqa: S102 - our own documentation
     assert scope["obs"].shape == (84, 84, 3) and scope["batch"]["pixels"].shape == (8, 48, 128, 3)
+
+
+def test_gymnasiums_add_render_observation_takes_the_rendered_camera():
+    env = gym.wrappers.AddRenderObservation(wildsim.make("paper-single", render_mode="rgb_array",
+                                                         camera_name="drone0/camera", width=84, height=84))
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.shape == obs.shape == (84, 84, 3) and obs.std() > 5
+    obs, *_ = env.step(np.zeros(5, np.float32))
+    assert env.observation_space.contains(obs)

@@ -39,7 +39,8 @@ from wildsim.interfaces.contract import ACTION_SIZE
 from wildsim.sim.simulator import ObsLayout, Simulator
 from wildsim.task.episode import INFO_KEY, named
 
-_RECORD_KEYS = ("episode", "episode_ids", "final_obs", "_final", "final_pose")  # the simulator's end-of-episode entries
+# The simulator's end-of-episode entries.
+_RECORD_KEYS = ("episode", "episode_ids", "final_obs", "_final", "final_pose")
 
 
 def _obs_space(layout: ObsLayout) -> spaces.Box:
@@ -96,6 +97,7 @@ class _Rendering:
     _renderer = None
     _render_size: tuple[int | None, int | None] = (None, None)  # (width, height), None: the default
     _render_camera: str | None = None
+    _render_camera_id: int | None = None  # set with the renderer when it is one camera's
     _pixels = None  # wildsim.interfaces.pixels.PixelObservations, with pixel observations
 
     def _setup_rendering(self, render_mode: str | None, width: int | None, height: int | None,
@@ -118,9 +120,8 @@ class _Rendering:
             return None
         if self._renderer is None:
             self._renderer = self._make_renderer()
-        if isinstance(self._renderer, tuple):  # one camera
-            cam, camera = self._renderer
-            return cam.render(self.sim.poses(), camera)
+        if self._render_camera_id is not None:  # one camera (wildsim.view.camera.SceneCamera)
+            return self._renderer.render(self.sim.poses(), self._render_camera_id)
         from wildsim.view import render
 
         return self._renderer.render(render.snapshot(self.sim, self._last_info))
@@ -133,13 +134,13 @@ class _Rendering:
             return render.EpisodeRenderer(self.sim.model, self.sim.ids, 640 if w is None else w // 2,
                                           360 if h is None else h)
         size = (px.camera.width, px.camera.height) if px is not None else (480, 480)
-        cam = camera.SceneCamera(self.sim.model, self.sim.ids, size[0] if w is None else w,
-                                 size[1] if h is None else h, groups=names.GROUP_VISUAL)
-        return cam, camera.camera_id(self.sim.model, name) if name is not None else int(px.cameras[0])
+        self._render_camera_id = camera.camera_id(self.sim.model, name) if name is not None else int(px.cameras[0])
+        return camera.SceneCamera(self.sim.model, self.sim.ids, size[0] if w is None else w,
+                                  size[1] if h is None else h, groups=names.GROUP_VISUAL)
 
     def close(self):
         if self._renderer is not None:
-            (self._renderer[0] if isinstance(self._renderer, tuple) else self._renderer).close()
+            self._renderer.close()
             self._renderer = None
         if self._pixels is not None:
             self._pixels.close()
