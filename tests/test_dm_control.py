@@ -34,8 +34,11 @@ def gl():
 
 
 def test_pixels_wrapper_gives_the_drone_cameras_image_and_it_changes_as_the_drone_moves():
-    env = pixels.Wrapper(wildsim.make_dm("paper-single", seed=0), pixels_only=True,
-                         render_kwargs={"camera_id": CAMERA, "height": 84, "width": 84})
+    env = pixels.Wrapper(
+        wildsim.make_dm("paper-single", seed=0),
+        pixels_only=True,
+        render_kwargs={"camera_id": CAMERA, "height": 84, "width": 84},
+    )
     spec = env.observation_spec()
     assert isinstance(spec, collections.OrderedDict) and list(spec) == ["pixels"]
     assert spec["pixels"].shape == (84, 84, 3) and spec["pixels"].dtype == np.uint8
@@ -55,8 +58,11 @@ def test_pixels_wrapper_gives_the_drone_cameras_image_and_it_changes_as_the_dron
 
 
 def test_pixels_wrapper_keeps_the_state_observation():
-    env = pixels.Wrapper(wildsim.make_dm("paper-single", seed=1), pixels_only=False,
-                         render_kwargs={"camera_id": CAMERA, "height": 48, "width": 64})
+    env = pixels.Wrapper(
+        wildsim.make_dm("paper-single", seed=1),
+        pixels_only=False,
+        render_kwargs={"camera_id": CAMERA, "height": 48, "width": 64},
+    )
     spec = env.observation_spec()
     assert list(spec) == ["state", "pixels"] and spec["state"].shape == (20,)
     plain = wildsim.make_dm("paper-single", seed=1)
@@ -107,8 +113,10 @@ def test_physics_renders_every_named_camera_and_names_them_for_an_unknown_one():
     assert physics.render(60, 80).shape == (60, 80, 3)  # -1: the free camera
     depth = physics.render(60, 80, camera_id=CAMERA, depth=True)
     assert depth.shape == (60, 80) and np.all(depth > 0)
-    with pytest.raises(ValueError, match="camera_id: the scene has no camera 'chase'; its cameras: overview, "
-                                         "drone0/camera, drone1/camera"):
+    with pytest.raises(
+        ValueError,
+        match="camera_id: the scene has no camera 'chase'; its cameras: overview, drone0/camera, drone1/camera",
+    ):
         physics.render(camera_id="chase")
 
 
@@ -159,8 +167,11 @@ def test_the_pages_examples_run(monkeypatch):
     launched = {}
 
     def launch(environment_loader, policy=None, **_):
-        env = environment_loader() if callable(environment_loader) and not isinstance(
-            environment_loader, dm_env.Environment) else environment_loader
+        env = (
+            environment_loader()
+            if callable(environment_loader) and not isinstance(environment_loader, dm_env.Environment)
+            else environment_loader
+        )
         rt = runtime.Runtime(env, policy)
         for _ in range(3):
             rt.tick(0.2, False)

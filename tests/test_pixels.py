@@ -40,8 +40,7 @@ def test_pixels_is_a_uint8_image_of_the_drone_camera_and_passes_gymnasiums_check
     assert env.observation_space.contains(obs)
     # The observation is what the drone's camera shows of the simulator's scene now.
     with SceneCamera(env.unwrapped.sim.model, env.unwrapped.sim.ids, 84, 84) as cam:
-        np.testing.assert_array_equal(obs, cam.render(env.unwrapped.sim.poses(), camera_id(cam.model,
-                                                                                             "drone0/camera")))
+        np.testing.assert_array_equal(obs, cam.render(env.unwrapped.sim.poses(), camera_id(cam.model, "drone0/camera")))
     check_env(env, skip_render_check=True)  # Gymnasium's own checker, determinism of reset(seed) included
     env.close()
 
@@ -126,8 +125,9 @@ def test_vector_pixels_are_batched_and_final_obs_is_the_last_image_before_the_re
 
 
 def test_vector_pixels_state_final_obs_is_a_dict_as_syncvectorenv_gives_it():
-    vec = wildsim.make_vec("paper-single", num_envs=2, obs_type="pixels_state", width=32, height=24,
-                           **{"world.max_steps": 2})
+    vec = wildsim.make_vec(
+        "paper-single", num_envs=2, obs_type="pixels_state", width=32, height=24, **{"world.max_steps": 2}
+    )
     vec.reset(seed=0)
     for _ in range(2):
         obs, *_, info = vec.step(np.zeros((2, 5), np.float32))
@@ -149,8 +149,9 @@ def test_bad_options_are_refused_by_name():
         wildsim.make("paper-single", obs_type="rgb")
     with pytest.raises(ValueError, match="width: must be an int >= 1, got 0"):
         wildsim.make("paper-single", obs_type="pixels", width=0)
-    with pytest.raises(ValueError, match="camera_name: the scene has no camera 'drone7/camera'; its cameras: "
-                                         "overview, drone0/camera"):
+    with pytest.raises(
+        ValueError, match="camera_name: the scene has no camera 'drone7/camera'; its cameras: overview, drone0/camera"
+    ):
         wildsim.make_vec("paper-single", num_envs=2, obs_type="pixels", camera_name="drone7/camera")
     sim = Simulator(wildsim.resolve("paper-single"), 1, seed=0)
     with pytest.raises(ValueError, match="'state' has no pixels"):
@@ -174,8 +175,9 @@ def test_render_takes_width_height_and_camera_name():
     square = wildsim.make("paper-single", render_mode="rgb_array", camera_name="overview")
     square.reset(seed=0)
     assert square.render().shape == (480, 480, 3)  # Gymnasium MuJoCo's default size
-    with pytest.raises(ValueError, match="camera_name: the scene has no camera 'chase'; its cameras: overview, "
-                                         "drone0/camera"):
+    with pytest.raises(
+        ValueError, match="camera_name: the scene has no camera 'chase'; its cameras: overview, drone0/camera"
+    ):
         wildsim.make("paper-single", render_mode="rgb_array", camera_name="chase")
     with pytest.raises(ValueError, match="width: the two-panel frame .* needs an even width, got 321"):
         wildsim.make("paper-single", render_mode="rgb_array", width=321)
@@ -200,8 +202,9 @@ def test_the_pages_pixel_example_runs():
 
 
 def test_gymnasiums_add_render_observation_takes_the_rendered_camera():
-    env = gym.wrappers.AddRenderObservation(wildsim.make("paper-single", render_mode="rgb_array",
-                                                         camera_name="drone0/camera", width=84, height=84))
+    env = gym.wrappers.AddRenderObservation(
+        wildsim.make("paper-single", render_mode="rgb_array", camera_name="drone0/camera", width=84, height=84)
+    )
     obs, _ = env.reset(seed=0)
     assert env.observation_space.shape == obs.shape == (84, 84, 3) and obs.std() > 5
     obs, *_ = env.step(np.zeros(5, np.float32))

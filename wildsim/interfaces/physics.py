@@ -44,12 +44,24 @@ class ScenePhysics(dm_mujoco.Physics):
         """The scene's camera names, in id order (``overview``, ``drone0/camera``, ...)."""
         return camera_names(self.model.ptr)
 
-    def render(self, height=240, width=320, camera_id=-1, overlays=(), depth=False, segmentation=False,
-               scene_option=None, render_flag_overrides=None, scene_callback=None):
+    def render(
+        self,
+        height=240,
+        width=320,
+        camera_id=-1,
+        overlays=(),
+        depth=False,
+        segmentation=False,
+        scene_option=None,
+        render_flag_overrides=None,
+        scene_callback=None,
+    ):
         if isinstance(camera_id, str) and camera_id not in self.cameras():
-            raise ValueError(f"camera_id: the scene has no camera {camera_id!r}; its cameras: "
-                             f"{', '.join(self.cameras())}")
+            raise ValueError(
+                f"camera_id: the scene has no camera {camera_id!r}; its cameras: {', '.join(self.cameras())}"
+            )
         if scene_option is None:
             scene_option = camera_option(option=wrapper.MjvOption())
-        return super().render(height, width, camera_id, overlays, depth, segmentation, scene_option,
-                              render_flag_overrides, scene_callback)
+        return super().render(
+            height, width, camera_id, overlays, depth, segmentation, scene_option, render_flag_overrides, scene_callback
+        )
