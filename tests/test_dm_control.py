@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import collections
 import re
+import types
 from pathlib import Path
 
 import dm_env
@@ -14,7 +15,8 @@ import pytest
 from dm_control import _render
 from dm_control import mujoco as dm_mujoco
 from dm_control.suite.wrappers import pixels
-from dm_control.viewer import renderer, runtime
+from dm_control.viewer import renderer, runtime, user_input, util
+from dm_control.viewer import viewer as viewer_lib
 
 import wildsim
 from wildsim.interfaces.physics import ScenePhysics
@@ -120,9 +122,10 @@ def test_physics_renders_every_named_camera_and_names_them_for_an_unknown_one():
         physics.render(camera_id="chase")
 
 
-def test_the_viewers_runtime_flies_a_policy_and_its_renderer_draws_the_physics():
-    """What ``dm_control.viewer.launch(env, policy)`` runs each frame, without its window: the runtime's tick (reset,
-    then steps of the policy for the elapsed time) and the viewer's camera and offscreen renderer on the physics."""
+def test_the_viewer_flies_a_policy_and_draws_the_drone_camera():
+    """What ``dm_control.viewer.launch(env, policy)`` does each frame, without its window: dm_control's runtime ticks
+    (a reset, then the policy's steps for the elapsed time) and dm_control's viewer draws the physics offscreen, with
+    its own key bindings (``]`` cycles the scene's cameras) driven through its input map."""
     env = wildsim.make_dm("paper-single", seed=0, **{"world.max_steps": 8})
     seen: list[dm_env.TimeStep] = []
 
@@ -132,29 +135,45 @@ def test_the_viewers_runtime_flies_a_policy_and_its_renderer_draws_the_physics()
 
     rt = runtime.Runtime(env, policy)
     physics = env.physics
-    surface = _render.Renderer(max_width=96, max_height=64)
-    view = renderer.OffScreenRenderer(physics.model, surface)
-    camera = renderer.SceneCamera(physics.model, physics.data, renderer.RenderSettings())
-    camera.set_fixed_mode(physics.model.name2id(CAMERA, "camera"))
-    viewport = renderer.Viewport(96, 64)
-    frames = []
+    keyboard = types.SimpleNamespace(on_key=util.QuietSet())
+    mouse = types.SimpleNamespace(
+        on_click=util.QuietSet(), on_double_click=util.QuietSet(), on_move=util.QuietSet(), on_scroll=util.QuietSet()
+    )
+    view = renderer.OffScreenRenderer(physics.model, _render.Renderer(max_width=96, max_height=64))
+    viewer = viewer_lib.Viewer(renderer.Viewport(96, 64), mouse, keyboard)
+    viewer.initialize(physics, view, touchpad=False)
+
+    def frame(paused: bool = False, elapsed: float = 0.2) -> np.ndarray:  # Application._tick
+        with viewer.perturbation.apply(paused):
+            rt.tick(elapsed, paused)  # 0.2 s of real time at x1: two 0.1 s steps
+        viewer.render()
+        return view.pixels.copy()
+
+    def press(key) -> None:
+        for handler in list(keyboard.on_key):
+            handler(key, user_input.PRESS, 0)
+
     try:
-        for _ in range(3):
-            rt.tick(0.2, False)  # 0.2 s of real time at x1: two 0.1 s steps
-            view.render(viewport, camera.render())
-            frames.append(view.pixels.copy())
+        free = frame()
+        press(user_input.KEY_RIGHT_BRACKET)  # overview
+        press(user_input.KEY_RIGHT_BRACKET)  # drone0/camera
+        assert viewer.camera.name == CAMERA
+        frames = [frame() for _ in range(2)]
         assert rt.state == runtime.State.RUNNING and physics.data.time == pytest.approx(0.6)
         assert seen[0].first() and len(seen) == 6
         assert frames[0].shape == (64, 96, 3) and frames[0].std() > 1
+        assert np.abs(frames[0].astype(int) - free).mean() > 5  # another camera than the free one
         assert np.abs(frames[0].astype(int) - frames[-1]).mean() > 1  # the view moves with the drone
-        for _ in range(3):  # the episode ends at step 8: the runtime stops, as the viewer's does
-            rt.tick(0.2, False)
+        np.testing.assert_array_equal(frames[-1], physics.render(64, 96, camera_id=CAMERA))
+        for _ in range(2):  # the episode ends at step 8: the runtime stops, as the viewer's does
+            frame()
         assert rt.state == runtime.State.STOPPED and len(seen) == 8
         rt.restart()
-        rt.tick(0.1, False)
+        frame(elapsed=0.1)
         assert rt.state == runtime.State.RUNNING and physics.data.time == pytest.approx(0.1)
-        rt.tick(0.1, True)  # paused: the viewer calls mj_forward on the physics, which keeps the pose
+        paused = frame(paused=True)  # paused: the runtime calls mj_forward on the physics, which keeps the pose
         assert physics.data.time == pytest.approx(0.1)
+        np.testing.assert_array_equal(paused, physics.render(64, 96, camera_id=CAMERA))
     finally:
         view.release()
 
