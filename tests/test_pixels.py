@@ -209,3 +209,18 @@ def test_gymnasiums_add_render_observation_takes_the_rendered_camera():
     assert env.observation_space.shape == obs.shape == (84, 84, 3) and obs.std() > 5
     obs, *_ = env.step(np.zeros(5, np.float32))
     assert env.observation_space.contains(obs)
+
+
+def test_the_batched_pixels_equal_gymnasiums_syncvectorenv_of_single_envs():
+    kw = {"num_envs": 2, "obs_type": "pixels", "width": 32, "height": 32}
+    batched = gym.make_vec("wildsim/PaperSingle-v0", **kw)
+    sync = gym.make_vec("wildsim/PaperSingle-v0", vectorization_mode="sync", **kw)
+    assert type(sync).__name__ == "SyncVectorEnv" and sync.observation_space == batched.observation_space
+    a, _ = batched.reset(seed=4)
+    b, _ = sync.reset(seed=4)
+    np.testing.assert_array_equal(a, b)
+    actions = np.random.default_rng(1).uniform(-1, 1, (3, 2, 5)).astype(np.float32)
+    for act in actions:
+        a, *_ = batched.step(act)
+        b, *_ = sync.step(act)
+        np.testing.assert_array_equal(a, b)
