@@ -38,7 +38,8 @@ def test_video_flags_are_checked_before_anything_runs(tmp_path, capsys, flags, m
     (["--first-seed", "-1"], "argument --first-seed: -1: must be in 0..2**63 - 1"),  # the deprecated spelling
     (["--episodes", "0"], "argument --episodes: 0: must be >= 1"),
     (["--episodes", "many"], "argument --episodes: 'many': must be an integer"),
-    (["--behaviour", "zigzag"], "argument --behaviour: unknown 'zigzag'; choose from crw, ee, poi, lpoi, replay or all"),
+    (["--behaviour", "zigzag"],
+     "argument --behaviour: unknown 'zigzag'; choose from crw, ee, poi, lpoi, replay or all"),
     (["--behaviour", "crw,walk"], "argument --behaviour: unknown 'walk'"),
     (["--preset", "nope"], "argument --preset: invalid choice: 'nope'"),
     (["--set"], None),  # no overrides: fine, stops at the next error
