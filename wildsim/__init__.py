@@ -6,6 +6,7 @@ Entry points:
   make_parallel(preset, **overrides)        -> pettingzoo ParallelEnv (fleets)
   make_rsl(preset, num_envs, **overrides)   -> rsl-rl VecEnv
   make_dm(preset, seed, **overrides)        -> dm_env.Environment (one env)
+  make_torchrl(preset, num_envs, seed, device, **overrides) -> torchrl.envs.EnvBase, batch size (num_envs,)
   gymnasium.make("wildsim/PaperSingle-v0")  every preset as a Gymnasium id (``wildsim.interfaces.registration``),
                                             registered by ``import wildsim``
   Simulator(resolve(preset, **overrides), n_envs)  the batched core itself
@@ -89,5 +90,14 @@ def make_dm(preset: str = "paper-single", seed: int | None = None, **overrides):
     return MonitoringDmEnv(resolve(preset, **overrides), seed=seed)
 
 
+def make_torchrl(preset: str = "paper-single", num_envs: int = 16, seed: int | None = None, device: str = "cpu",
+                 **overrides):
+    """A TorchRL ``EnvBase`` of batch size ``(num_envs,)`` over one batched simulator (``interfaces.torchrl``;
+    the optional extra: ``pip install wildsim[torchrl]``)."""
+    from wildsim.interfaces.torchrl import MonitoringTorchRLEnv
+
+    return MonitoringTorchRLEnv(resolve(preset, **overrides), num_envs, seed=seed, device=device)
+
+
 __all__ = ["GYMNASIUM_IDS", "ConfigError", "EnvConfig", "ObsLayout", "PRESETS", "Simulator", "make", "make_dm",
-           "make_parallel", "make_rsl", "make_vec", "resolve"]
+           "make_parallel", "make_rsl", "make_torchrl", "make_vec", "resolve"]
