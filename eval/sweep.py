@@ -15,7 +15,13 @@ next run. A killed sweep therefore resumes where it stopped. A failing cell is r
 reported; the cells that need it are skipped, and the rest go on.
 
 Engines: ``local`` (a process pool over this machine's cores, the default), ``dask`` (a ``distributed.Client`` on
-``tcp://HOST:PORT``, or a local dask cluster). A dask task whose worker dies is rescheduled on another worker.
+``tcp://HOST:PORT``, or a local dask cluster), ``slurm`` (one Slurm job per cell through submitit, the cells made
+ready together submitted as one job array; ``submitit-local`` runs the same jobs as processes on this machine). A
+dask task whose worker dies is rescheduled on another worker.
+
+submitit hands each job its function and arguments, and its result back, as pickles in its job folder
+(``<out>/.submitit/`` by default: the user's own files, written and read by the user's own jobs); what the store
+keeps, and what reports read, is only the cells' JSON and files above.
 """
 
 from __future__ import annotations
@@ -207,7 +213,9 @@ class Store:
 
 
 # ---------------------------------------------------------------------------------------------------
-# Engines: submit(fn, params, inputs, key) -> future; wait(futures) -> the finished ones.
+# Engines: submit(fn, params, inputs, key) -> future; wait(futures) -> the finished ones; result(future) -> the
+# cell's result (a failure as {"error": ...}); close(); slots (cells given at once, None: no limit); optionally
+# batch(), a context whose submissions go together.
 
 class LocalEngine:
     """A process pool over this machine's cores (``spawn``: each worker imports afresh). ``slots``: it is given no
@@ -283,6 +291,91 @@ class DaskEngine:
             self.cluster.close()
 
 
+@dataclass(frozen=True)
+class SlurmOptions:
+    """What each cell's Slurm job asks for (submitit's ``AutoExecutor`` parameters)."""
+
+    partition: str | None = None  # None: the cluster's default partition
+    time_min: int = 120  # wall-clock limit of one cell's job, min (a cell past it fails; a re-run resumes)
+    cpus: int = 1  # CPUs per job (a cell runs one thread: ``execute``)
+    mem_gb: float = 4.0  # memory per job, GB
+    array_parallelism: int = 256  # jobs of one array running at once (submitit's default)
+
+    def __post_init__(self):  # the flags of eval.paper named beside the fields
+        for name, flag in (("time_min", "--slurm-time"), ("cpus", "--slurm-cpus"),
+                           ("array_parallelism", "--slurm-array-parallelism")):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise SweepError(f"slurm {name} ({flag}): must be an integer >= 1, got {value!r}")
+        if not self.mem_gb > 0:
+            raise SweepError(f"slurm mem_gb (--slurm-mem): must be > 0, got {self.mem_gb!r}")
+
+
+class SubmititEngine:
+    """One job per cell through ``submitit.AutoExecutor``: on Slurm (``cluster="slurm"``: ``slots`` None, the queue
+    decides what runs; the cells made ready together go as one job array), or as ``workers`` processes on this
+    machine (``cluster="local"``, submitit's local executor, for a trial run and the tests). ``folder`` holds
+    submitit's job files (its pickles and the jobs' stdout and stderr): it must be on a filesystem the compute
+    nodes share, as must the Python environment (jobs run this interpreter, ``sys.executable``)."""
+
+    def __init__(self, folder: Path, cluster: str = "slurm", options: SlurmOptions | None = None,
+                 workers: int | None = None):
+        try:
+            import submitit
+        except ModuleNotFoundError as e:
+            raise SweepError("the slurm scheduler needs submitit: pip install wildsim[slurm]") from e
+        if cluster not in ("slurm", "local"):
+            raise SweepError(f"submitit cluster {cluster!r}: expected slurm or local")
+        opt = options or SlurmOptions()
+        self.cluster = cluster
+        self.slots = None if cluster == "slurm" else workers or os.cpu_count() or 1
+        self.poll_s = 5.0 if cluster == "slurm" else 0.2  # s between status checks (submitit caches sacct's)
+        try:
+            self.executor = submitit.AutoExecutor(folder=Path(folder) / "%j", cluster=cluster)
+        except RuntimeError as e:  # no srun on PATH
+            raise SweepError(f"--scheduler slurm: {e} (submitit looks for srun on PATH); --scheduler submitit-local "
+                             "runs the same jobs on this machine") from None
+        params: dict[str, Any] = {"name": "wildsim-cell", "timeout_min": opt.time_min, "cpus_per_task": opt.cpus,
+                                  "mem_gb": opt.mem_gb}
+        if cluster == "slurm":
+            params["slurm_array_parallelism"] = opt.array_parallelism
+            if opt.partition:
+                params["slurm_partition"] = opt.partition
+        self.executor.update_parameters(**params)
+        self.jobs: list = []  # every job submitted: the unfinished are cancelled on close
+
+    def batch(self):
+        """A context whose submissions go to the cluster as one job array when it closes."""
+        return self.executor.batch()
+
+    def submit(self, fn: str, params: dict, inputs: dict, key: str):
+        job = self.executor.submit(execute, fn, params, inputs)
+        self.jobs.append(job)
+        return job
+
+    def wait(self, jobs) -> set:
+        while True:
+            done = {j for j in jobs if j.done()}
+            if done:
+                return done
+            time.sleep(self.poll_s)
+
+    @staticmethod
+    def result(job) -> dict:
+        try:
+            return job.result()
+        except Exception as e:  # noqa: BLE001  (the job died: time limit, memory, node failure; the cell failed)
+            return {"error": f"{e}\nsubmitit job {job.job_id}: {type(e).__name__}: the job ended without a result "
+                             f"(time limit, memory, node failure or a crash; its stderr: {job.paths.stderr})",
+                    "log": "", "seconds": 0.0}
+
+    def close(self) -> None:
+        for job in self.jobs:
+            if not job.done():
+                job.cancel(check=False)
+        self.jobs = []
+
+
 def die_with_parent(parent: int) -> None:
     """A pool worker's first act: ask Linux to kill it when its parent (the sweep) dies, however it dies (``kill
     -9`` included: the pool's own clean-up never runs then, and its workers would wait on their pipe forever); and
@@ -299,14 +392,24 @@ def die_with_parent(parent: int) -> None:
         os._exit(1)
 
 
-def make_engine(scheduler: str | None, workers: int | None = None):
-    """``None``/``"local"``: the process pool; ``"dask-local"``: a local dask cluster; ``tcp://...``: a cluster."""
+SCHEDULERS = "local, dask-local, tcp://HOST:PORT, slurm or submitit-local"
+
+
+def make_engine(scheduler: str | None, workers: int | None = None, jobs: Path | None = None,
+                slurm: SlurmOptions | None = None):
+    """``None``/``"local"``: the process pool; ``"dask-local"``: a local dask cluster; ``tcp://...``: a cluster;
+    ``"slurm"``: Slurm jobs through submitit (``slurm`` their resources), ``"submitit-local"``: the same jobs as
+    ``workers`` local processes, their job files in ``jobs``."""
     if scheduler in (None, "local"):
         return LocalEngine(workers)
     if scheduler == "dask-local":
         return DaskEngine(None, workers)
+    if scheduler in ("slurm", "submitit-local"):
+        if jobs is None:
+            raise SweepError(f"--scheduler {scheduler}: needs a folder for submitit's job files")
+        return SubmititEngine(jobs, "slurm" if scheduler == "slurm" else "local", slurm, workers)
     if not re.match(r"^(tcp|tls)://[^/\s]+:\d+$", scheduler):
-        raise SweepError(f"--scheduler {scheduler!r}: expected local, dask-local or tcp://HOST:PORT")
+        raise SweepError(f"--scheduler {scheduler!r}: expected {SCHEDULERS}")
     return DaskEngine(scheduler)
 
 
@@ -401,6 +504,7 @@ def _run(cells: list[Cell], ids: dict[str, str], store: Store, engine,
     running: dict[Any, Cell] = {}
     bad: set[str] = set()
     while pending or running:
+        ready = []
         for c in list(pending):
             if any(d in bad for d in c.deps):
                 pending.remove(c)
@@ -408,10 +512,15 @@ def _run(cells: list[Cell], ids: dict[str, str], store: Store, engine,
                 res.blocked.append(c.name)
                 if progress:
                     progress(len(finished) + len(bad), total, c.name)
-            elif all(d in finished for d in c.deps) and (engine.slots is None or len(running) < engine.slots):
+            elif all(d in finished for d in c.deps) and (engine.slots is None
+                                                         or len(running) + len(ready) < engine.slots):
                 pending.remove(c)
-                inputs = {d: store.load(d) for d in c.deps}
-                running[engine.submit(c.fn, c.params, inputs, f"{c.name}-{ids[c.name]}")] = c
+                ready.append(c)
+        if ready:  # submitted together (one job array on Slurm)
+            with getattr(engine, "batch", contextlib.nullcontext)():
+                for c in ready:
+                    inputs = {d: store.load(d) for d in c.deps}
+                    running[engine.submit(c.fn, c.params, inputs, f"{c.name}-{ids[c.name]}")] = c
         if not running:
             continue
         for fut in engine.wait(running):

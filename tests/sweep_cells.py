@@ -34,3 +34,8 @@ def announce_and_wait(params: dict, inputs: dict) -> dict:
         f.write(str(os.getpid()))
     time.sleep(params["sleep"])
     return {"data": {}}
+
+
+def die(params: dict, inputs: dict) -> dict:
+    """End the worker's process at once (no exception for ``execute`` to catch: the job itself dies)."""
+    os._exit(3)

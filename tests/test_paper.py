@@ -16,6 +16,7 @@ import struct
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -155,6 +156,27 @@ def test_the_smoke_plan_through_dask_with_a_worker_killed_matches_the_local_run(
         remote = json.loads((tmp_path / "dask/cells" / c.name / "result.json").read_text())
         assert remote["id"] == local["id"]
         assert _deterministic(remote) == _deterministic(local), c.name
+
+
+@pytest.mark.slow
+def test_the_smoke_budget_through_submitit_local_jobs_matches_the_local_run(smoke, tmp_path, monkeypatch, capsys):
+    """``eval.paper --budget smoke --scheduler submitit-local``: the Slurm launcher on submitit's local executor, each
+    cell a job process of its own; every cell's result is the local pool's, and a re-run reuses every cell."""
+    monkeypatch.setenv("PYTHONPATH", str(Path(__file__).resolve().parents[1]))  # the jobs import this checkout
+    out = tmp_path / "slurm"
+    argv = ["--budget", "smoke", "--experiments", ",".join(CORE), "--out", str(out), "--scheduler", "submitit-local",
+            "--workers", "2"]
+    paper_cli.main(argv)
+    cells = P.plan("smoke", CORE)
+    for c in cells:
+        local = json.loads((smoke / "cells" / c.name / "result.json").read_text())
+        jobs = json.loads((out / "cells" / c.name / "result.json").read_text())
+        assert jobs["id"] == local["id"]
+        assert _deterministic(jobs) == _deterministic(local), c.name
+    assert (out / "REPORT.md").is_file() and any((out / ".submitit").iterdir())  # submitit's own job files
+    capsys.readouterr()
+    paper_cli.main(argv)
+    assert f"0 cells run, {len(cells)} reused, 0 failed" in capsys.readouterr().out
 
 
 # ---------------------------------------------------------------------------------------------------

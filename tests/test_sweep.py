@@ -124,7 +124,7 @@ def test_bad_cells_and_schedulers_are_refused():
         Cell("../up", "m:f")
     with pytest.raises(SweepError, match="plain JSON"):
         Cell("a", "m:f", {"x": float("nan")})
-    with pytest.raises(SweepError, match="expected local, dask-local or tcp://HOST:PORT"):
+    with pytest.raises(SweepError, match="expected local, dask-local, tcp://HOST:PORT, slurm or submitit-local"):
         sweep.make_engine("http://example.org")
 
 
@@ -152,3 +152,77 @@ def test_dask_workers_give_the_local_results_even_when_one_is_killed(tmp_path):
     for c in cells:
         assert result(tmp_path / "dask", c.name)["data"] == result(tmp_path / "local", c.name)["data"]
         assert result(tmp_path / "dask", c.name)["id"] == result(tmp_path / "local", c.name)["id"]
+
+
+# ---------------------------------------------------------------------------------------------------
+# Slurm through submitit: its local executor runs the same jobs as processes here
+
+
+@pytest.fixture
+def job_env(monkeypatch):
+    """submitit's local jobs are processes started from this environment: they import ``wildsim`` from this
+    checkout and ``sweep_cells`` from tests/."""
+    root = Path(__file__).resolve().parents[1]
+    monkeypatch.setenv("PYTHONPATH", f"{root}:{root / 'tests'}")
+
+
+def test_one_cell_through_submitit_local(tmp_path, job_env):
+    engine = sweep.make_engine("submitit-local", 1, tmp_path / "jobs")
+    try:
+        res = sweep.run([Cell("sq/x3", "sweep_cells:square", {"x": 3})], tmp_path / "out", engine)
+    finally:
+        engine.close()
+    assert res.done == ["sq/x3"] and result(tmp_path / "out", "sq/x3")["data"] == {"value": 9}
+    assert (tmp_path / "out/cells/sq/x3/value.txt").read_text() == "9"
+
+
+@pytest.mark.slow
+def test_submitit_local_jobs_give_the_local_results_and_resume(tmp_path, job_env):
+    cells = plan(xs=(1, 2)) + [Cell("bad", "sweep_cells:boom", {"why": "in a job"}), Cell("dies", "sweep_cells:die")]
+    local = sweep.LocalEngine(2)
+    try:
+        sweep.run(cells, tmp_path / "local", local)
+    finally:
+        local.close()
+    engine = sweep.make_engine("submitit-local", 3, tmp_path / "jobs")
+    try:
+        assert isinstance(engine, sweep.SubmititEngine) and engine.slots == 3
+        res = sweep.run(cells, tmp_path / "slurm", engine)
+        again = sweep.run(cells, tmp_path / "slurm", engine)
+    finally:
+        engine.close()
+    assert sorted(res.done) == ["sq/x1", "sq/x2", "total"]
+    assert res.failed["bad"] == "RuntimeError: boom: in a job"  # the cell's own error, as the local engine has it
+    assert res.failed["dies"].startswith("submitit job ")  # the job died: submitit's report of it
+    for c in plan(xs=(1, 2)):
+        assert result(tmp_path / "slurm", c.name) == result(tmp_path / "local", c.name) | {
+            "seconds": result(tmp_path / "slurm", c.name)["seconds"]}
+    assert (tmp_path / "slurm/cells/sq/x2/log.txt").read_text() == "squaring 2\n"
+    assert sorted(again.skipped) == ["sq/x1", "sq/x2", "total"] and sorted(again.failed) == ["bad", "dies"]
+    assert list((tmp_path / "jobs").iterdir())  # submitit's job folders, outside the store
+
+
+def test_slurm_jobs_ask_for_the_options(tmp_path, monkeypatch):
+    """The sbatch script submitit's own Slurm executor writes (no cluster needed to write it; submitit only looks
+    for an ``srun`` on PATH, which a stand-in that is never run satisfies)."""
+    monkeypatch.setenv("PATH", str(tmp_path))
+    with pytest.raises(SweepError, match="--scheduler slurm: .*srun.*submitit-local"):
+        sweep.make_engine("slurm", jobs=tmp_path / "jobs")
+    (tmp_path / "srun").write_text("#!/bin/sh\nexit 1\n")
+    (tmp_path / "srun").chmod(0o755)
+    opts = sweep.SlurmOptions(partition="cpu", time_min=600, cpus=2, mem_gb=8, array_parallelism=16)
+    engine = sweep.make_engine("slurm", jobs=tmp_path / "jobs", slurm=opts)
+    assert engine.slots is None
+    script = engine.executor._executor._make_submission_file_text("python -m submitit.core._submit x", "uid")
+    for line in ("#SBATCH --partition=cpu", "#SBATCH --time=600", "#SBATCH --cpus-per-task=2", "#SBATCH --mem=8GB",
+                 "#SBATCH --job-name=wildsim-cell"):
+        assert line in script, line
+    assert engine.executor._executor.parameters["array_parallelism"] == 16
+
+
+@pytest.mark.parametrize("kw, match", [({"time_min": 0}, r"time_min \(--slurm-time\)"),
+                                       ({"cpus": 1.5}, r"cpus \(--slurm-cpus\)"),
+                                       ({"mem_gb": 0}, r"mem_gb \(--slurm-mem\)")])
+def test_bad_slurm_options_are_refused(kw, match):
+    with pytest.raises(SweepError, match=match):
+        sweep.SlurmOptions(**kw)

@@ -4,6 +4,7 @@
     python -m eval.paper --budget small --out results/paper/small   # what this machine finishes; committed
     python -m eval.paper --budget paper --list               # the paper's budgets: cells and CPU-hours, no run
     python -m eval.paper --budget paper --scheduler tcp://HOST:8786  # on a dask cluster
+    python -m eval.paper --budget paper --scheduler slurm --slurm-partition cpu --slurm-time 600  # Slurm jobs
     python -m eval.paper --budget small --experiments transfer --data data/processed/bats --fit-set bats:poi_eps_m=100
 
 Writes ``<out>/cells/<cell>/`` (one folder per cell, with its log), ``<out>/tables/``, ``<out>/figures/`` (PNG and
@@ -31,9 +32,24 @@ def main(argv: list[str] | None = None) -> None:
                     help=f"comma-separated subset of {', '.join(P.EXPERIMENTS)}")
     cli.add_out(ap, "output folder (default outputs/paper/<budget>)")
     ap.add_argument("--scheduler", default="local",
-                    help="local (a process pool), dask-local (a local dask cluster) or tcp://HOST:PORT (a dask "
-                         "scheduler; start workers with `dask worker tcp://HOST:PORT`)")
-    ap.add_argument("--workers", type=int, default=None, help="processes for local and dask-local (default: CPUs)")
+                    help="local (a process pool), dask-local (a local dask cluster), tcp://HOST:PORT (a dask "
+                         "scheduler; start workers with `dask worker tcp://HOST:PORT`), slurm (one Slurm job per "
+                         "cell through submitit) or submitit-local (the same jobs as local processes)")
+    ap.add_argument("--workers", type=int, default=None,
+                    help="processes for local, dask-local and submitit-local (default: CPUs)")
+    slurm = ap.add_argument_group("slurm", "each cell's job (--scheduler slurm)")
+    default = sweep.SlurmOptions()
+    slurm.add_argument("--slurm-partition", default=None, help="partition (default: the cluster's)")
+    slurm.add_argument("--slurm-time", type=int, default=default.time_min, metavar="MIN",
+                       help=f"wall-clock limit of one cell, minutes (default {default.time_min}; --list estimates "
+                            "the training CPU-hours)")
+    slurm.add_argument("--slurm-cpus", type=int, default=default.cpus, help=f"CPUs per job (default {default.cpus})")
+    slurm.add_argument("--slurm-mem", type=float, default=default.mem_gb, metavar="GB",
+                       help=f"memory per job, GB (default {default.mem_gb:g})")
+    slurm.add_argument("--slurm-array-parallelism", type=int, default=default.array_parallelism, metavar="N",
+                       help=f"jobs of one array running at once (default {default.array_parallelism})")
+    slurm.add_argument("--slurm-folder", type=Path, default=None,
+                       help="submitit's job files, on a filesystem the nodes share (default <out>/.submitit)")
     ap.add_argument("--only", nargs="+", default=None, metavar="PREFIX",
                     help="run only the cells whose names start with one of these (and what they need)")
     ap.add_argument("--data", nargs="+", default=None, metavar="FOLDER",
@@ -70,7 +86,9 @@ def main(argv: list[str] | None = None) -> None:
         return
     sweep.lock_output(out)  # a second sweep into this folder stops here, before it starts anything
     try:
-        engine = sweep.make_engine(args.scheduler, args.workers)
+        options = sweep.SlurmOptions(args.slurm_partition, args.slurm_time, args.slurm_cpus, args.slurm_mem,
+                                     args.slurm_array_parallelism)
+        engine = sweep.make_engine(args.scheduler, args.workers, args.slurm_folder or out / ".submitit", options)
         t0 = time.perf_counter()
         try:
             with tqdm(total=len(cells), unit="cell", desc=f"paper {args.budget}") as bar:
