@@ -3,8 +3,11 @@ resets, seeding, and the same episodes as the Gymnasium vector env."""
 
 from __future__ import annotations
 
+import json
+import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -123,3 +126,37 @@ def test_missing_torchrl_names_the_extra():
             "try:\n    import wildsim.interfaces.torchrl\nexcept ModuleNotFoundError as e:\n    print(e)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert "pip install wildsim[torchrl]" in out
+
+
+def test_the_torchrl_ppo_loop_runs_and_is_seeded(tmp_path):
+    """``python -m train.torchrl_ppo`` at a tiny budget (short episodes, so some end inside it): two batches, the
+    final evaluation against the baseline, the JSON summary; the same seed gives the same run."""
+    from wildsim.train import torchrl_ppo
+
+    argv = ["--total-steps", "512", "--num-envs", "8", "--steps-per-env", "32", "--minibatch", "64", "--epochs", "1",
+            "--hidden", "32", "32", "--set", "world.max_steps=20", "--eval-episodes", "2"]
+    a = torchrl_ppo.main([*argv, "--out", str(tmp_path / "a.json")])
+    b = torchrl_ppo.main(argv)
+    assert [c["step"] for c in a["curve"]] == [256, 512]
+    assert all(c["episodes"] > 0 and np.isfinite(c["total_reward"]) for c in a["curve"])  # 20-step episodes ended
+    assert [c["reward_per_step"] for c in a["curve"]] == [c["reward_per_step"] for c in b["curve"]]
+    assert a["eval"]["episodes"] == 2 and np.isfinite(a["eval"]["ppo_total_reward"])
+    assert a["eval"] == b["eval"]
+    saved = json.loads((tmp_path / "a.json").read_text())
+    assert saved["eval"] == a["eval"] and saved["args"]["total_steps"] == 512
+
+
+def test_the_torchrl_ppo_loop_refuses_a_fleet():
+    from wildsim.train import torchrl_ppo
+
+    with pytest.raises(SystemExit, match="one actor for one drone, got 2 drones"):
+        torchrl_ppo.main(["--preset", "paper-multi", "--total-steps", "256", "--num-envs", "8"])
+
+
+def test_the_docs_example_runs():
+    """docs/torchrl.md's Python block as it stands."""
+    page = Path(__file__).resolve().parents[1] / "docs" / "torchrl.md"
+    (code,) = re.findall(r"```python\n(.*?)```", page.read_text(), re.S)
+    scope: dict = {}
+    exec(compile(code, str(page), "exec"), scope)  # noqa: S102 - our own documentation
+    assert scope["td"]["next", "terminated"].shape == (8, 1)
