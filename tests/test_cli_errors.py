@@ -123,6 +123,8 @@ def test_a_tool_run_as_a_program_prints_no_traceback(tmp_path):
     ("wildsim.eval.evaluate", ["--policy", "no/such/run", "--episodes", "1"], "--policy 'no/such/run': not 'baseline'"),
     ("wildsim.eval.paper", ["--budget", "smoke", "--workers", "0"], "--workers: must be >= 1"),
     ("wildsim.eval.paper", ["--budget", "smoke", "--only", "nothing/like/this"], "--only 'nothing/like/this'"),
+    ("wildsim.eval.paper", ["--budget", "smoke", "--scheduler", "slurm", "--slurm-time", "0"],
+     "slurm time_min (--slurm-time): must be an integer >= 1, got 0"),
     ("wildsim.data.ingest", ["no-such-file.csv", "--out", "{tmp}/x"], "no-such-file.csv"),
     ("wildsim.eval.evaluate", ["--episodes", "1", "--set", "n_threads=20000"], "n_threads: must be in 0..1024"),
 ])

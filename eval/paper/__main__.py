@@ -75,6 +75,11 @@ def main(argv: list[str] | None = None) -> None:
         cells = needed(cells, args.only)
     if args.workers is not None and args.workers < 1:
         raise cli.UserError("--workers: must be >= 1")
+    try:
+        slurm = sweep.SlurmOptions(args.slurm_partition, args.slurm_time, args.slurm_cpus, args.slurm_mem,
+                                   args.slurm_array_parallelism)
+    except sweep.SweepError as e:
+        raise cli.UserError(str(e)) from None
     out = args.out or Path("outputs/paper") / args.budget
     est = P.estimate(cells, P.measured_rates())
     print(f"plan {args.budget}: {est['cells']} cells ({est['train_cells']} training runs, {est['eval_cells']} "
@@ -86,9 +91,7 @@ def main(argv: list[str] | None = None) -> None:
         return
     sweep.lock_output(out)  # a second sweep into this folder stops here, before it starts anything
     try:
-        options = sweep.SlurmOptions(args.slurm_partition, args.slurm_time, args.slurm_cpus, args.slurm_mem,
-                                     args.slurm_array_parallelism)
-        engine = sweep.make_engine(args.scheduler, args.workers, args.slurm_folder or out / ".submitit", options)
+        engine = sweep.make_engine(args.scheduler, args.workers, args.slurm_folder or out / ".submitit", slurm)
         t0 = time.perf_counter()
         try:
             with tqdm(total=len(cells), unit="cell", desc=f"paper {args.budget}") as bar:

@@ -97,10 +97,6 @@ class MonitoringTorchRLEnv(EnvBase):
         self._make_specs(obs_space, act_space)
         self._set_seed(seed)  # the first reset draws from these generators
 
-    @property
-    def observation_key(self) -> tuple[str, ...] | str:
-        return (*self._group, "observation") if self._group else "observation"
-
     # Specs ---------------------------------------------------------------------------------------
 
     def _make_specs(self, obs_space, act_space) -> None:
