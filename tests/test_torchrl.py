@@ -80,8 +80,11 @@ def test_rollout_resets_finished_envs_and_matches_the_vector_env():
             ep = td["next", "wildsim_episode"][:, k]
             assert torch.equal(ep["length"][torch.as_tensor(done)], torch.full((int(done.sum()),), MAX_STEPS))
             assert torch.all(ep["reason"][torch.as_tensor(done)] == REASON["time_limit"])
-            np.testing.assert_allclose(ep["total_reward"][torch.as_tensor(done)].numpy(),
-                                       info["wildsim_episode"]["total_reward"][done], rtol=1e-6)
+            np.testing.assert_allclose(
+                ep["total_reward"][torch.as_tensor(done)].numpy(),
+                info["wildsim_episode"]["total_reward"][done],
+                rtol=1e-6,
+            )
     assert td["next", "done"][:, MAX_STEPS - 1].all() and td["next", "done"][:, 2 * MAX_STEPS - 1].all()
 
 
@@ -122,8 +125,10 @@ def test_bad_action_is_a_clear_error():
 
 
 def test_missing_torchrl_names_the_extra():
-    code = ("import sys; sys.modules['torchrl'] = None\n"
-            "try:\n    import wildsim.interfaces.torchrl\nexcept ModuleNotFoundError as e:\n    print(e)")
+    code = (
+        "import sys; sys.modules['torchrl'] = None\n"
+        "try:\n    import wildsim.interfaces.torchrl\nexcept ModuleNotFoundError as e:\n    print(e)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert "pip install wildsim[torchrl]" in out
 
@@ -133,8 +138,25 @@ def test_the_torchrl_ppo_loop_runs_and_is_seeded(tmp_path):
     final evaluation against the baseline, the JSON summary; the same seed gives the same run."""
     from wildsim.train import torchrl_ppo
 
-    argv = ["--total-steps", "512", "--num-envs", "8", "--steps-per-env", "32", "--minibatch", "64", "--epochs", "1",
-            "--hidden", "32", "32", "--set", "world.max_steps=20", "--eval-episodes", "2"]
+    argv = [
+        "--total-steps",
+        "512",
+        "--num-envs",
+        "8",
+        "--steps-per-env",
+        "32",
+        "--minibatch",
+        "64",
+        "--epochs",
+        "1",
+        "--hidden",
+        "32",
+        "32",
+        "--set",
+        "world.max_steps=20",
+        "--eval-episodes",
+        "2",
+    ]
     a = torchrl_ppo.main([*argv, "--out", str(tmp_path / "a.json")])
     b = torchrl_ppo.main(argv)
     assert [c["step"] for c in a["curve"]] == [256, 512]

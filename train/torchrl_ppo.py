@@ -93,15 +93,23 @@ class Args:
 def make_modules(env, hidden: tuple[int, ...]) -> tuple[ProbabilisticActor, ValueOperator]:
     """The tutorial's actor (MLP -> loc, scale -> TanhNormal on the action bounds) and critic (MLP -> value)."""
     n_obs, n_act = env.observation_spec["observation"].shape[-1], env.action_spec.shape[-1]
-    body = nn.Sequential(MLP(in_features=n_obs, out_features=2 * n_act, num_cells=list(hidden),
-                             activation_class=nn.Tanh), NormalParamExtractor())
+    body = nn.Sequential(
+        MLP(in_features=n_obs, out_features=2 * n_act, num_cells=list(hidden), activation_class=nn.Tanh),
+        NormalParamExtractor(),
+    )
     space = env.action_spec.space
-    actor = ProbabilisticActor(TensorDictModule(body, in_keys=["observation"], out_keys=["loc", "scale"]),
-                               spec=env.action_spec, in_keys=["loc", "scale"], distribution_class=TanhNormal,
-                               distribution_kwargs={"low": space.low[0], "high": space.high[0]},
-                               return_log_prob=True)
-    critic = ValueOperator(MLP(in_features=n_obs, out_features=1, num_cells=list(hidden), activation_class=nn.Tanh),
-                           in_keys=["observation"])
+    actor = ProbabilisticActor(
+        TensorDictModule(body, in_keys=["observation"], out_keys=["loc", "scale"]),
+        spec=env.action_spec,
+        in_keys=["loc", "scale"],
+        distribution_class=TanhNormal,
+        distribution_kwargs={"low": space.low[0], "high": space.high[0]},
+        return_log_prob=True,
+    )
+    critic = ValueOperator(
+        MLP(in_features=n_obs, out_features=1, num_cells=list(hidden), activation_class=nn.Tanh),
+        in_keys=["observation"],
+    )
     return actor, critic
 
 
@@ -121,20 +129,31 @@ def train(args: Args) -> dict:
     overrides = parse_overrides(list(args.set))
     cfg = wildsim.resolve(args.preset, behaviour=args.behaviour, **overrides)
     if cfg.n_drones != 1:
-        raise ConfigError(f"drones: train.torchrl_ppo has one actor for one drone, got {cfg.n_drones} drones (a "
-                          "fleet's TorchRL env groups them under 'agents': wildsim.make_torchrl('paper-multi'))")
+        raise ConfigError(
+            f"drones: train.torchrl_ppo has one actor for one drone, got {cfg.n_drones} drones (a "
+            "fleet's TorchRL env groups them under 'agents': wildsim.make_torchrl('paper-multi'))"
+        )
     batch = args.num_envs * args.steps_per_env
     if batch % args.minibatch:
         raise ConfigError(f"minibatch: num_envs x steps_per_env = {batch} must be a multiple of {args.minibatch}")
     env = MonitoringTorchRLEnv(cfg, args.num_envs, seed=TRAIN_SEED + 10_000 * args.seed)
     actor, critic = make_modules(env, args.hidden)
-    collector = Collector(env, actor, frames_per_batch=batch, total_frames=args.total_steps,
-                          auto_register_policy_transforms=False)  # the env needs no transform (no recurrent state)
-    buffer = ReplayBuffer(storage=LazyTensorStorage(batch), sampler=SamplerWithoutReplacement(),
-                          batch_size=args.minibatch)
+    collector = Collector(
+        env, actor, frames_per_batch=batch, total_frames=args.total_steps, auto_register_policy_transforms=False
+    )  # the env needs no transform (no recurrent state)
+    buffer = ReplayBuffer(
+        storage=LazyTensorStorage(batch), sampler=SamplerWithoutReplacement(), batch_size=args.minibatch
+    )
     advantage = GAE(gamma=args.gamma, lmbda=args.lam, value_network=critic, average_gae=True)
-    loss_fn = ClipPPOLoss(actor, critic, clip_epsilon=args.clip, entropy_bonus=args.entropy > 0,
-                          entropy_coeff=args.entropy, critic_coeff=args.value_coef, loss_critic_type="smooth_l1")
+    loss_fn = ClipPPOLoss(
+        actor,
+        critic,
+        clip_epsilon=args.clip,
+        entropy_bonus=args.entropy > 0,
+        entropy_coeff=args.entropy,
+        critic_coeff=args.value_coef,
+        loss_critic_type="smooth_l1",
+    )
     optim = torch.optim.Adam(loss_fn.parameters(), args.lr)
 
     curve, t0, steps = [], time.perf_counter(), 0
@@ -156,27 +175,45 @@ def train(args: Args) -> dict:
         collector.update_policy_weights_()
         done = data["next", "done"].squeeze(-1)
         returns = data["next", "wildsim_episode", "total_reward"][done]  # sum of rewards / max_steps, as the paper
-        curve.append({"step": steps, "reward_per_step": data["next", "reward"].mean().item(),
-                      "episodes": int(done.sum()), "total_reward": returns.mean().item() if returns.numel() else None,
-                      "seconds": round(time.perf_counter() - t0, 1)})
+        curve.append(
+            {
+                "step": steps,
+                "reward_per_step": data["next", "reward"].mean().item(),
+                "episodes": int(done.sum()),
+                "total_reward": returns.mean().item() if returns.numel() else None,
+                "seconds": round(time.perf_counter() - t0, 1),
+            }
+        )
         c = curve[-1]
         shown = "" if c["total_reward"] is None else f" episode total_reward {c['total_reward']:.3f} ({c['episodes']})"
-        print(f"step {steps:>9,}  reward/step {c['reward_per_step']:+.4f}{shown}  "
-              f"{steps / max(c['seconds'], 1e-9):,.0f} steps/s", flush=True)
+        print(
+            f"step {steps:>9,}  reward/step {c['reward_per_step']:+.4f}{shown}  "
+            f"{steps / max(c['seconds'], 1e-9):,.0f} steps/s",
+            flush=True,
+        )
     collector.shutdown()
 
-    result = {"args": {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(args).items()},
-              "curve": curve, "train_seconds": round(time.perf_counter() - t0, 1)}
+    result = {
+        "args": {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(args).items()},
+        "curve": curve,
+        "train_seconds": round(time.perf_counter() - t0, 1),
+    }
     if args.eval_episodes:
         ppo = evaluation.run_episodes(cfg, deterministic(actor), args.eval_episodes, first_seed=VALIDATION_SEED)
         base = evaluation.run_episodes(cfg, baselines.policy(cfg), args.eval_episodes, first_seed=VALIDATION_SEED)
-        result["eval"] = {"episodes": args.eval_episodes, "first_seed": VALIDATION_SEED,
-                          "ppo_total_reward": float(ppo["total_reward"].mean()),
-                          "baseline_total_reward": float(base["total_reward"].mean()),
-                          "ppo_calm": float(ppo["calm"].mean()), "baseline_calm": float(base["calm"].mean())}
+        result["eval"] = {
+            "episodes": args.eval_episodes,
+            "first_seed": VALIDATION_SEED,
+            "ppo_total_reward": float(ppo["total_reward"].mean()),
+            "baseline_total_reward": float(base["total_reward"].mean()),
+            "ppo_calm": float(ppo["calm"].mean()),
+            "baseline_calm": float(base["calm"].mean()),
+        }
         e = result["eval"]
-        print(f"evaluation ({args.eval_episodes} episodes, seeds {VALIDATION_SEED}..): total_reward PPO "
-              f"{e['ppo_total_reward']:.3f}, baseline {e['baseline_total_reward']:.3f}")
+        print(
+            f"evaluation ({args.eval_episodes} episodes, seeds {VALIDATION_SEED}..): total_reward PPO "
+            f"{e['ppo_total_reward']:.3f}, baseline {e['baseline_total_reward']:.3f}"
+        )
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(result, indent=2, allow_nan=False) + "\n")

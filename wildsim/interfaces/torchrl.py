@@ -49,8 +49,9 @@ from __future__ import annotations
 try:
     import torchrl  # noqa: F401  (the optional extra: a clear message when it is missing)
 except ModuleNotFoundError as e:  # pragma: no cover - exercised by a test that hides the package
-    raise ModuleNotFoundError("wildsim.interfaces.torchrl needs TorchRL: pip install wildsim[torchrl]",
-                              name=e.name) from e
+    raise ModuleNotFoundError(
+        "wildsim.interfaces.torchrl needs TorchRL: pip install wildsim[torchrl]", name=e.name
+    ) from e
 
 import numpy as np
 import torch
@@ -90,9 +91,10 @@ class MonitoringTorchRLEnv(EnvBase):
         self._sim_action = (num_envs, self.n_drones, ACTION_SIZE)
         self._terms = REWARD_TERMS.names()  # every reward term the step reports (the built-ins and registered ones)
         # every record field of this config (names follow its drone types and animals), from an empty record
-        self._record_dtypes = {k: torch.int64 if np.issubdtype(v.dtype, np.integer) else torch.float32
-                               for k, v in self.sim.episodes.records(np.zeros(0, np.int64),
-                                                                     np.zeros(0, np.int64)).items()}
+        self._record_dtypes = {
+            k: torch.int64 if np.issubdtype(v.dtype, np.integer) else torch.float32
+            for k, v in self.sim.episodes.records(np.zeros(0, np.int64), np.zeros(0, np.int64)).items()
+        }
         self._finished = np.zeros(num_envs, bool)  # envs whose episode ended and that wait for their reset
         self._make_specs(obs_space, act_space)
         self._set_seed(seed)  # the first reset draws from these generators
@@ -108,27 +110,49 @@ class MonitoringTorchRLEnv(EnvBase):
         def grouped(name: str, spec) -> Composite:  # at the root for one drone, under "agents" for a fleet
             if not self._group:
                 return Composite({name: spec}, shape=(e,), device=dev)
-            return Composite({AGENTS: Composite({name: spec}, shape=(e, self.n_drones), device=dev)}, shape=(e,),
-                             device=dev)
+            return Composite(
+                {AGENTS: Composite({name: spec}, shape=(e, self.n_drones), device=dev)}, shape=(e,), device=dev
+            )
 
         def record_spec(name: str, dtype: torch.dtype):
             if name == "reason":
                 return Categorical(len(TERMINATION_REASONS), shape=(e,), dtype=torch.int64, device=dev)
             return Unbounded(shape=(e,), dtype=dtype, device=dev)
 
-        obs = grouped("observation", Bounded(batched(obs_space.low), batched(obs_space.high),
-                                             shape=(e,) + obs_space.shape, dtype=torch.float32, device=dev))
-        obs["reward_terms"] = Composite({t: Unbounded(shape=(e,), dtype=torch.float32, device=dev)
-                                         for t in self._terms}, shape=(e,), device=dev)
-        obs[INFO_KEY] = Composite({k: record_spec(k, d) for k, d in self._record_dtypes.items()}, shape=(e,),
-                                  device=dev)
+        obs = grouped(
+            "observation",
+            Bounded(
+                batched(obs_space.low),
+                batched(obs_space.high),
+                shape=(e,) + obs_space.shape,
+                dtype=torch.float32,
+                device=dev,
+            ),
+        )
+        obs["reward_terms"] = Composite(
+            {t: Unbounded(shape=(e,), dtype=torch.float32, device=dev) for t in self._terms}, shape=(e,), device=dev
+        )
+        obs[INFO_KEY] = Composite(
+            {k: record_spec(k, d) for k, d in self._record_dtypes.items()}, shape=(e,), device=dev
+        )
         self.observation_spec = obs
-        self.action_spec = grouped("action", Bounded(batched(act_space.low), batched(act_space.high),
-                                                     shape=(e,) + act_space.shape, dtype=torch.float32, device=dev))
-        self.reward_spec = grouped("reward", Unbounded(shape=(e,) + (self.n_drones,) * bool(self._group) + (1,),
-                                                       dtype=torch.float32, device=dev))
-        self.done_spec = Composite({k: Binary(1, shape=(e, 1), dtype=torch.bool, device=dev) for k in DONE_KEYS},
-                                   shape=(e,), device=dev)
+        self.action_spec = grouped(
+            "action",
+            Bounded(
+                batched(act_space.low),
+                batched(act_space.high),
+                shape=(e,) + act_space.shape,
+                dtype=torch.float32,
+                device=dev,
+            ),
+        )
+        self.reward_spec = grouped(
+            "reward",
+            Unbounded(shape=(e,) + (self.n_drones,) * bool(self._group) + (1,), dtype=torch.float32, device=dev),
+        )
+        self.done_spec = Composite(
+            {k: Binary(1, shape=(e, 1), dtype=torch.bool, device=dev) for k in DONE_KEYS}, shape=(e,), device=dev
+        )
 
     # Reset and seeds -----------------------------------------------------------------------------
 
@@ -155,8 +179,10 @@ class MonitoringTorchRLEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         if self._finished.any():
-            raise RuntimeError(f"envs {np.nonzero(self._finished)[0].tolist()} finished their episodes: reset them "
-                               "first (env.reset(td) with td['_reset'] marking them, as rollout and collectors do)")
+            raise RuntimeError(
+                f"envs {np.nonzero(self._finished)[0].tolist()} finished their episodes: reset them "
+                "first (env.reset(td) with td['_reset'] marking them, as rollout and collectors do)"
+            )
         key = (*self._group, "action") if self._group else "action"
         act = tensordict.get(key).detach().to("cpu", torch.float64).numpy()
         want = tuple(self.full_action_spec[key].shape)
@@ -189,8 +215,14 @@ class MonitoringTorchRLEnv(EnvBase):
             ids = torch.as_tensor(info["episode_ids"], device=dev)
             for k, v in info["episode"].items():
                 records[k][ids] = torch.as_tensor(v, device=dev).to(self._record_dtypes[k])
-        out = TensorDict({"reward_terms": TensorDict(terms, batch_size=(e,), device=dev),
-                          INFO_KEY: TensorDict(records, batch_size=(e,), device=dev)}, batch_size=(e,), device=dev)
+        out = TensorDict(
+            {
+                "reward_terms": TensorDict(terms, batch_size=(e,), device=dev),
+                INFO_KEY: TensorDict(records, batch_size=(e,), device=dev),
+            },
+            batch_size=(e,),
+            device=dev,
+        )
         if self._group:
             out[AGENTS] = TensorDict({"observation": obs}, batch_size=(e, self.n_drones), device=dev)
         else:
