@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from wildsim.core import names
 from wildsim.core.registry import ANIMAL_MODELS, REWARD_TERMS
 
 
@@ -408,6 +409,7 @@ class VisibilityConfig:
 
 
 FIDELITIES = ("kinematic", "dynamic")
+COMMAND_SCALINGS = ("saturate", "envelope")  # DynamicsConfig.command_scaling
 
 
 @dataclass(frozen=True)
@@ -422,7 +424,15 @@ class DynamicsConfig:
     thrusts through the inverse mixer (roll and pitch first, then collective, yaw last).
     """
 
-    quadrotor: str | None = None  # airframe MJCF file (None: assets/mjcf/quadrotor.xml)
+    quadrotor: str | None = None  # airframe MJCF file (None: the shipped airframe of ``gimbal``)
+    # The shipped airframe (when ``quadrotor`` is None), by its camera gimbal: "yaw" (assets/mjcf/quadrotor.xml, the
+    # paper's camera geometry: the camera pitches and rolls with the airframe) or "two_axis"
+    # (quadrotor_two_axis.xml: yaw and pitch stabilised, rate-limited)
+    gimbal: str = "yaw"
+    # How the action's speed becomes a velocity command: "saturate" (the paper's speed, scaled down where it
+    # exceeds max_speed, max_climb or max_descent) or "envelope" (the action's speed range [0, v_max] mapped onto
+    # the largest speed within those limits in the commanded direction, so no command saturates)
+    command_scaling: str = "saturate"
     control_every: int = 2  # physics steps per controller update (5 ms timestep: 100 Hz)
     max_speed: float = 20.0  # m/s, horizontal ground-speed command limit (the command is scaled, keeping direction)
     max_climb: float = 8.0  # m/s, upward speed command limit
@@ -457,6 +467,13 @@ class DynamicsConfig:
         _check(0.0 < self.fail_tilt_deg <= 180.0, "dynamics.fail_tilt_deg", "must be in (0, 180]")
         _check(self.quadrotor is None or Path(self.quadrotor).is_file(), "dynamics.quadrotor",
                f"no such file: {self.quadrotor}")
+        _check(self.gimbal in names.AIRFRAMES, "dynamics.gimbal",
+               f"must be one of {tuple(names.AIRFRAMES)}, got {self.gimbal!r}")
+        _check(self.quadrotor is None or self.gimbal == "yaw", "dynamics.gimbal",
+               f"chooses a shipped airframe; with dynamics.quadrotor={self.quadrotor} the file's own gimbal is used "
+               f"(leave gimbal at 'yaw')")
+        _check(self.command_scaling in COMMAND_SCALINGS, "dynamics.command_scaling",
+               f"must be one of {COMMAND_SCALINGS}, got {self.command_scaling!r}")
 
 
 @dataclass(frozen=True)

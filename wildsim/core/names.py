@@ -11,6 +11,10 @@ from __future__ import annotations
 SCENE_XML = "scene.xml"
 FLIGHT_XML = "flight.xml"  # physics world of the dynamic fidelity (drones only)
 QUADROTOR_XML = "quadrotor.xml"
+QUADROTOR_TWO_AXIS_XML = "quadrotor_two_axis.xml"  # the same airframe, camera on a yaw-and-pitch gimbal
+# The shipped airframes by their gimbal (``dynamics.gimbal``): "yaw", the paper's camera geometry (pitched with the
+# airframe), is the default.
+AIRFRAMES = {"yaw": QUADROTOR_XML, "two_axis": QUADROTOR_TWO_AXIS_XML}
 ANIMAL_XML = {"mammal": "mammal.xml", "bird": "bird.xml"}
 
 # Scene-level elements (scene.xml).
@@ -32,7 +36,11 @@ DRONE_CENTER_SITE = "center"
 IMU_SITE = "imu"
 ROTOR_SITES = ("rotor0", "rotor1", "rotor2", "rotor3")  # counter-clockwise from front-left
 ROTOR_ACTUATORS = ROTOR_SITES  # thrust actuators (N), one per rotor site
-GIMBAL_ACTUATOR = "gimbal"  # position servo on GIMBAL_JOINT (rad)
+GIMBAL_ACTUATOR = "gimbal"  # servo on GIMBAL_JOINT: position (rad), or integrated velocity (rad/s, rate-limited)
+# Only in a two-axis airframe (QUADROTOR_TWO_AXIS_XML): the pitch stage inside GIMBAL_BODY, holding the camera.
+GIMBAL_PITCH_BODY = "gimbal_pitch"
+GIMBAL_PITCH_JOINT = "gimbal_pitch"  # hinge about the stage's y axis, rad; + pitches the camera down
+GIMBAL_PITCH_ACTUATOR = "gimbal_pitch"  # integrated-velocity servo on GIMBAL_PITCH_JOINT (rad/s, rate-limited)
 DRAG_GEOM = "drag"  # the fluid-model ellipsoid (hidden, massless)
 
 # Elements inside mammal.xml / bird.xml (before prefixing).

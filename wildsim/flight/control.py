@@ -11,7 +11,9 @@ Beneath the paper's action (camera-frame direction, speed, camera yaw):
 4. ``attitude_torque``: PD on the rotation error of Lee et al. (2010), e_R = (R_d^T R - R^T R_d)^v / 2;
 5. ``allocate``: rotor thrusts from [thrust; torques] through the inverse mixer, saturating in priority order:
    roll and pitch are kept, the collective gives way, yaw torque is scaled down last;
-6. ``gimbal_target``: the gimbal servo angle that turns the camera's view heading to the commanded yaw.
+6. ``gimbal_target``: the gimbal servo angle that turns the camera's view heading to the commanded yaw; for a
+   two-axis gimbal ``two_axis_targets`` (yaw and pitch that hold the nominal view whatever the airframe's attitude)
+   and ``rate_servo`` (the rate command of a rate-limited servo).
 
 Units: m, s, rad, N, N m. Frames: world (x, y, z up) unless a name says body.
 """
@@ -69,6 +71,15 @@ def limit_command(v: np.ndarray, max_speed: float, max_climb: float, max_descent
                            np.where(vz > 0.0, max_climb / vz, np.where(vz < 0.0, -max_descent / vz, 1.0)))
     saturated = scale < 1.0
     return v * scale[:, None], saturated
+
+
+def envelope_command(u: np.ndarray, speed: np.ndarray, v_max: np.ndarray, max_speed: float, max_climb: float,
+                     max_descent: float) -> np.ndarray:
+    """Velocity commands (N, 3) for unit directions ``u`` (N, 3) and action speeds ``speed`` (N,) in [0, v_max]:
+    the action's speed range mapped onto the envelope, ``limit_command(v_max u) * speed / v_max``, so the fastest
+    action is the fastest command the limits allow in that direction and no command saturates."""
+    full, _ = limit_command(u * v_max[:, None], max_speed, max_climb, max_descent)
+    return full * (speed / np.maximum(v_max, 1e-12))[:, None]
 
 
 def altitude_limit(vz: np.ndarray, z: np.ndarray, z_floor: np.ndarray, z_ceiling: np.ndarray, gain: float
@@ -214,3 +225,31 @@ def view_heading(rot: np.ndarray, gimbal: np.ndarray, view_local: np.ndarray) ->
 def gimbal_target(gimbal: np.ndarray, heading: np.ndarray, yaw_ref: np.ndarray) -> np.ndarray:
     """Servo angle (N,) turning the view heading to ``yaw_ref`` the short way round (the gimbal turns freely)."""
     return gimbal + (yaw_ref - heading + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def two_axis_targets(rot: np.ndarray, yaw_ref: np.ndarray, pitch: float, yaw_now: np.ndarray, depression: float,
+                     pitch_sign: float, pitch_range: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """Yaw and pitch angles (N,), rad, of a two-axis gimbal (a yaw hinge about the airframe's z axis carrying a pitch
+    hinge about its own y axis) that point the camera along heading ``yaw_ref`` (N,) at ``pitch`` rad below the
+    horizon, exactly, whatever the airframe's attitude ``rot`` (N, 3, 3).
+
+    The camera's view at zero angles lies in the gimbal's x-z plane, ``depression`` rad below its x axis; a pitch
+    angle q turns it by ``pitch_sign * q`` further down; a yaw angle turns it about the airframe's z axis. So the
+    desired view in body axes, b = R^T (cos p cos y, cos p sin y, -sin p), gives yaw = atan2(b_y, b_x) (the short
+    way round from ``yaw_now``: the yaw hinge turns freely) and pitch = pitch_sign (asin(-b_z) - depression),
+    clipped to the pitch hinge's ``pitch_range``.
+    """
+    cp = np.cos(pitch)
+    b = np.stack([rot[:, 0, 0] * np.cos(yaw_ref) * cp + rot[:, 1, 0] * np.sin(yaw_ref) * cp - rot[:, 2, 0] * np.sin(pitch),
+                  rot[:, 0, 1] * np.cos(yaw_ref) * cp + rot[:, 1, 1] * np.sin(yaw_ref) * cp - rot[:, 2, 1] * np.sin(pitch),
+                  rot[:, 0, 2] * np.cos(yaw_ref) * cp + rot[:, 1, 2] * np.sin(yaw_ref) * cp - rot[:, 2, 2] * np.sin(pitch)],
+                 -1)
+    yaw = yaw_now + (np.arctan2(b[:, 1], b[:, 0]) - yaw_now + np.pi) % (2.0 * np.pi) - np.pi
+    q = pitch_sign * (np.arcsin(np.clip(-b[:, 2], -1.0, 1.0)) - depression)
+    return yaw, np.clip(q, pitch_range[0], pitch_range[1])
+
+
+def rate_servo(target: np.ndarray, setpoint: np.ndarray, dt: float, rate_max: float) -> np.ndarray:
+    """Rate command (N,) rad/s of an integrated-velocity servo whose set point ``setpoint`` (N,) should reach
+    ``target`` (N,) in one control period ``dt`` s, limited to +-``rate_max`` (the gimbal's rate limit)."""
+    return np.clip((target - setpoint) / dt, -rate_max, rate_max)

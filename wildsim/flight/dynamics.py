@@ -29,6 +29,8 @@ are finite) and the simulator terminates its episode.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import mujoco
 import mujoco.batch
 import numpy as np
@@ -55,18 +57,104 @@ def _index(idx: np.ndarray) -> slice | np.ndarray:
 
 def quadrotor_source(cfg: EnvConfig) -> str:
     """The airframe MJCF file of ``cfg`` (the shipped one by default), as errors name it."""
-    return cfg.dynamics.quadrotor or str(scene.ASSETS_DIR / names.QUADROTOR_XML)
+    return str(scene.quadrotor_file(cfg.dynamics))
 
 
 def build_flight_model(cfg: EnvConfig) -> mujoco.MjModel:
     """The physics model of one env: ``flight.xml`` with ``cfg``'s drones (free joints kept)."""
     src = quadrotor_source(cfg)
     spec = scene.build_spec([t.vfov_deg for t in cfg.drones], [], fidelity="dynamic", world_xml=names.FLIGHT_XML,
-                            quadrotor_xml=cfg.dynamics.quadrotor)
+                            quadrotor_xml=scene.quadrotor_file(cfg.dynamics))
     try:
         return spec.compile()
     except ValueError as e:
         raise PhysicsError(f"quadrotor model {src}: MuJoCo cannot compile it: {e}") from e
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """What the dynamic drone can track, for a policy that commands within it (``envelope``): the controller's
+    command limits and response (``DynamicsConfig``) and the accelerations they allow on the airframe (its MJCF)."""
+
+    max_speed: float  # m/s, horizontal ground-speed command limit (dynamics.max_speed)
+    max_climb: float  # m/s (dynamics.max_climb)
+    max_descent: float  # m/s (dynamics.max_descent)
+    accel_horizontal: float  # m/s^2, g tan(dynamics.tilt_max_deg), g from the flight model
+    accel_up: float  # m/s^2 (dynamics.accel_up)
+    accel_down: float  # m/s^2 (dynamics.accel_down)
+    response_time: float  # s, 1 / dynamics.vel_kp: the velocity loop's time constant
+    camera_pitch: float  # rad, the camera's nominal depression below the horizon (the airframe's MJCF)
+    pitch_stabilised: bool  # the airframe's gimbal holds the camera's pitch (a two-axis gimbal)
+
+
+def envelope(cfg: EnvConfig) -> Envelope:
+    """The ``Envelope`` of ``cfg``'s dynamic drone (its airframe compiled and read, as ``DynamicFlight`` does)."""
+    m = build_flight_model(cfg)
+    dyn, pre = cfg.dynamics, names.drone_prefix(0)
+    cam = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, pre + names.CAMERA)
+    mat = np.zeros(9)
+    mujoco.mju_quat2Mat(mat, m.cam_quat[cam])
+    view = -mat.reshape(3, 3)[:, 2]
+    return Envelope(max_speed=dyn.max_speed, max_climb=dyn.max_climb, max_descent=dyn.max_descent,
+                    accel_horizontal=float(-m.opt.gravity[2] * np.tan(np.radians(dyn.tilt_max_deg))),
+                    accel_up=dyn.accel_up, accel_down=dyn.accel_down, response_time=1.0 / dyn.vel_kp,
+                    camera_pitch=float(np.arctan2(-view[2], np.hypot(view[0], view[1]))),
+                    pitch_stabilised=_two_axis_gimbal(m, [pre], quadrotor_source(cfg), view) is not None)
+
+
+@dataclass(frozen=True)
+class TwoAxisGimbal:
+    """A two-axis gimbal's geometry and rate limits, read from the airframe model (``_two_axis_gimbal``)."""
+
+    depression: float  # rad, the camera's view below the gimbal's x axis at zero angles
+    pitch_sign: float  # +1: a positive pitch angle turns the view down (hinge axis +y), -1 (axis -y)
+    pitch_range: tuple[float, float]  # rad, the pitch hinge's range (+-inf if not limited)
+    yaw_rate_max: float  # rad/s, the yaw servo's rate limit (its ctrlrange)
+    pitch_rate_max: float  # rad/s, the pitch servo's
+
+
+def _two_axis_gimbal(m: mujoco.MjModel, prefixes: list[str], source: str, view_local: np.ndarray
+                     ) -> TwoAxisGimbal | None:
+    """The two-axis gimbal of the airframe (None: the airframe has no ``names.GIMBAL_PITCH_JOINT``, a yaw gimbal).
+
+    Raises:
+      PhysicsError: a pitch joint without its rate-limited servos, or a geometry that ``two_axis_targets`` does not
+        describe (hinges not about the airframe's z and the stage's y axis, stage bodies rotated, or the camera's
+        view not in the gimbal's x-z plane).
+    """
+    o = mujoco.mjtObj
+    p = prefixes[0]
+    joint = mujoco.mj_name2id(m, o.mjOBJ_JOINT, p + names.GIMBAL_PITCH_JOINT)
+    if joint < 0:
+        return None
+
+    def fail(msg: str):
+        raise PhysicsError(f"quadrotor model {source}: two-axis gimbal: {msg}")
+
+    yaw_joint = mujoco.mj_name2id(m, o.mjOBJ_JOINT, p + names.GIMBAL_JOINT)
+    if not np.allclose(m.jnt_axis[yaw_joint], [0.0, 0.0, 1.0]) or not np.allclose(np.abs(m.jnt_axis[joint]),
+                                                                                 [0.0, 1.0, 0.0]):
+        fail(f"hinge {names.GIMBAL_JOINT!r} must turn about z and {names.GIMBAL_PITCH_JOINT!r} about +-y, got "
+             f"{m.jnt_axis[yaw_joint]} and {m.jnt_axis[joint]}")
+    for body in (names.GIMBAL_BODY, names.GIMBAL_PITCH_BODY):
+        b = mujoco.mj_name2id(m, o.mjOBJ_BODY, p + body)
+        if b < 0 or not np.allclose(m.body_quat[b], [1.0, 0.0, 0.0, 0.0]):
+            fail(f"body {body!r} must exist, unrotated in its parent")
+    if abs(view_local[1]) > 1e-9:
+        fail(f"the camera's view at zero angles must lie in the gimbal's x-z plane, got {view_local}")
+    rates = []
+    for name in (names.GIMBAL_ACTUATOR, names.GIMBAL_PITCH_ACTUATOR):
+        a = mujoco.mj_name2id(m, o.mjOBJ_ACTUATOR, p + name)
+        lo, hi = m.actuator_ctrlrange[a] if a >= 0 else (0.0, 0.0)
+        if (a < 0 or m.actuator_dyntype[a] != mujoco.mjtDyn.mjDYN_INTEGRATOR or not m.actuator_ctrllimited[a]
+                or not (lo < 0.0 < hi and np.isfinite(hi)) or lo != -hi):
+            fail(f"actuator {name!r} must be an integrated-velocity servo (intvelocity) with a symmetric ctrlrange, "
+                 f"its rate limit in rad/s")
+        rates.append(float(hi))
+    lo, hi = m.jnt_range[joint] if m.jnt_limited[joint] else (-np.inf, np.inf)
+    return TwoAxisGimbal(depression=float(np.arctan2(-view_local[2], view_local[0])),
+                         pitch_sign=float(np.sign(m.jnt_axis[joint][1])), pitch_range=(float(lo), float(hi)),
+                         yaw_rate_max=rates[0], pitch_rate_max=rates[1])
 
 
 class DynamicFlight:
@@ -132,6 +220,16 @@ class DynamicFlight:
         cam_mat = np.zeros(9)
         mujoco.mju_quat2Mat(cam_mat, m.cam_quat[self._cams[0]])
         self._view_local = -cam_mat.reshape(3, 3)[:, 2]  # view direction in the gimbal frame
+        self.two_axis = _two_axis_gimbal(m, pre, src, self._view_local)
+        if self.two_axis is not None:
+            self._pitch_q = _index(m.jnt_qposadr[[mujoco.mj_name2id(m, o.mjOBJ_JOINT, p + names.GIMBAL_PITCH_JOINT)
+                                                  for p in pre]])
+            servos = [[mujoco.mj_name2id(m, o.mjOBJ_ACTUATOR, p + a) for p in pre]
+                      for a in (names.GIMBAL_ACTUATOR, names.GIMBAL_PITCH_ACTUATOR)]
+            self._pitch_ctrl = _index(servos[1])
+            self._gimbal_set = [_index(m.actuator_actadr[s_]) for s_ in servos]  # the servos' set points (act)
+        self.envelope = dyn.command_scaling == "envelope"
+        self.v_max = np.tile([t.v_max for t in cfg.drones], e).astype(float)  # (N,) m/s, the action's top speed
 
         self.n_threads = mujoco_threads(cfg.n_threads, n_envs)
         self.batch = mujoco.batch.Batch(m, n_envs, nthread=self.n_threads)
@@ -159,6 +257,8 @@ class DynamicFlight:
         qpos[:, self._pos_idx] = pos.reshape(n, d * 3)
         qpos[:, self._quat_idx] = quat.reshape(n, d * 4)
         qpos[:, self._gimbal_q] = 0.0
+        if self.two_axis is not None:
+            qpos[:, self._pitch_q] = 0.0
         self.qpos[ids] = qpos
         self.qvel[ids] = 0.0
         ctrl = self.ctrl[ids]
@@ -169,6 +269,9 @@ class DynamicFlight:
         if self.act is not None:
             act = self.act[ids]
             act[:, self._rotor_act] = self._hover[0]
+            if self.two_axis is not None:  # the gimbal's set points: zero angles, as the joints
+                act[:, self._gimbal_set[0]] = 0.0
+                act[:, self._gimbal_set[1]] = 0.0
             self.act[ids] = act
         self.integral.reshape(self.n_envs, d, 3)[ids] = 0.0
         self.yaw_ref[ids] = yaw
@@ -184,8 +287,13 @@ class DynamicFlight:
     def move(self, dr, u: np.ndarray, speed: np.ndarray, theta: np.ndarray, wind: np.ndarray) -> dict:
         e, d, g, dyn = self.n_envs, self.n_drones, self.gains, self.dyn
         n = e * d
-        v_cmd, cmd_sat = control.limit_command((speed[..., None] * u).reshape(n, 3), dyn.max_speed, dyn.max_climb,
-                                               dyn.max_descent)
+        if self.envelope:
+            v_cmd = control.envelope_command(u.reshape(n, 3), speed.reshape(n), self.v_max, dyn.max_speed,
+                                             dyn.max_climb, dyn.max_descent)
+            cmd_sat = np.zeros(n, bool)
+        else:
+            v_cmd, cmd_sat = control.limit_command((speed[..., None] * u).reshape(n, 3), dyn.max_speed,
+                                                   dyn.max_climb, dyn.max_descent)
         self.yaw_ref = (self.yaw_ref + self.yaw_rate * theta + np.pi) % (2.0 * np.pi) - np.pi
         yaw_ref = self.yaw_ref.reshape(n)
         air_wind = np.repeat(wind, d, axis=0)  # (N, 3)
@@ -216,10 +324,21 @@ class DynamicFlight:
             f, sat = control.allocate(thrust, torque, g)
             thrust_sat |= sat
             ctrl[:, self._rotor_ctrl] = f.reshape(e, d * 4)
-            # The gimbal counter-turns the airframe's yaw rate; leading the target by kv / kp x that rate removes
-            # the servo's lag (its kv term) while the airframe turns.
-            lead = -self._gimbal_lead * (rot[:, 2, 2] * rate[:, 2])
-            ctrl[:, self._gimbal_ctrl] = (control.gimbal_target(gim, heading, yaw_ref) + lead).reshape(e, d)
+            if self.two_axis is None:
+                # The gimbal counter-turns the airframe's yaw rate; leading the target by kv / kp x that rate removes
+                # the servo's lag (its kv term) while the airframe turns.
+                lead = -self._gimbal_lead * (rot[:, 2, 2] * rate[:, 2])
+                ctrl[:, self._gimbal_ctrl] = (control.gimbal_target(gim, heading, yaw_ref) + lead).reshape(e, d)
+            else:  # yaw and pitch set points that hold the nominal view, approached at the servos' rate limits
+                ax = self.two_axis
+                sp_yaw = self.act[:, self._gimbal_set[0]].reshape(n)
+                sp_pitch = self.act[:, self._gimbal_set[1]].reshape(n)
+                t_yaw, t_pitch = control.two_axis_targets(rot, yaw_ref, self.pitch, sp_yaw, ax.depression,
+                                                          ax.pitch_sign, ax.pitch_range)
+                ctrl[:, self._gimbal_ctrl] = control.rate_servo(t_yaw, sp_yaw, self.dt_control,
+                                                                ax.yaw_rate_max).reshape(e, d)
+                ctrl[:, self._pitch_ctrl] = control.rate_servo(t_pitch, sp_pitch, self.dt_control,
+                                                               ax.pitch_rate_max).reshape(e, d)
             last = k == self.n_control - 1
             try:
                 self.batch.step(nstep=self.dyn.control_every, stage=stage_pos if last else stage_none)

@@ -331,6 +331,103 @@ def fleet_act(obs: np.ndarray, layout: ObsLayout, scales: FleetScales,
     return _compose(fwd + move[..., 0], move[..., 1], up + move[..., 2], yaw)
 
 
+@dataclass(frozen=True)
+class AirframeParams:
+    """The airframe-aware baseline's planning margins (``airframe_act``); every limit itself is the airframe's
+    (``wildsim.flight.dynamics.Envelope``)."""
+
+    accel_fraction: float = 0.5  # the approach profile brakes at this fraction of the envelope's smallest acceleration
+    gain_fraction: float = 0.25  # m/s per m of error, as a fraction of 1 / response_time (1/4: no overshoot for a
+    #   first-order velocity response under a proportional position loop)
+
+    def validate(self) -> AirframeParams:
+        for name in ("accel_fraction", "gain_fraction"):
+            if not 0.0 < getattr(self, name) <= 1.0:
+                raise ValueError(f"AirframeParams.{name} must be in (0, 1], got {getattr(self, name)}")
+        return self
+
+
+@dataclass(frozen=True)
+class AirframeScales:
+    """What ``airframe_act`` reads the observation back with and plans by: the dynamic drone's ``Envelope`` and the
+    env's normalising constants."""
+
+    envelope: object  # wildsim.flight.dynamics.Envelope
+    max_range: float  # m, the observation's ``range`` is view range / this
+    z_max: float  # m, the observation's ``altitude`` is height / this
+    v_min: float  # m/s, the action's speed range (the drone type's)
+    v_max: float
+
+    @staticmethod
+    def of(cfg) -> AirframeScales:
+        from wildsim.flight.dynamics import envelope
+
+        if cfg.n_drones != 1:
+            raise ValueError(f"the airframe-aware baseline flies one drone; this env has {cfg.n_drones}")
+        t = cfg.drones[0]
+        return AirframeScales(envelope(cfg), t.view_range, t.z_max, t.v_min, t.v_max)
+
+
+def approach(error: np.ndarray, gain: float, accel: float, v_max: float) -> np.ndarray:
+    """Speed (m/s, signed like ``error``) that closes a distance ``error`` (m) and can still stop at it: the least of
+    ``gain |error|`` (the proportional loop near the goal), ``sqrt(2 accel |error|)`` (braking at ``accel``) and
+    ``v_max``."""
+    e = np.abs(error)
+    return np.sign(error) * np.minimum(np.minimum(gain * e, np.sqrt(2.0 * accel * e)), v_max)
+
+
+def airframe_act(obs: np.ndarray, layout: ObsLayout, scales: AirframeScales,
+                 params: BaselineParams = BaselineParams(), airframe: AirframeParams = AirframeParams()) -> np.ndarray:
+    """Baseline actions (..., 1, 5) for a dynamic drone: the stand-off controller of ``act`` with commands the
+    airframe can track, and the camera's real attitude accounted for.
+
+    * Tilt-aware geometry: without a pitch-stabilised gimbal the camera pitches with the airframe, so the target's
+      vertical angle is read back into the commanded camera frame (the nominal pitch): ``v - (p - p0)``, ``p`` the
+      camera's depression (from the observation's view direction), ``p0`` the nominal one.
+    * Speeds from errors in metres: along the view axis ``(d / range - ratio) range``, across it
+      ``d tan(v)``; each through ``approach`` with the envelope's response time (gain) and smallest acceleration
+      (braking), and the whole camera-frame velocity then scaled, direction kept, into the envelope's horizontal,
+      climb and descent limits; searching, the altitude error is closed the same way along the vertical.
+    * The yaw command and the dead zones are ``act``'s.
+    """
+    from wildsim.flight.control import limit_command
+
+    obs = np.asarray(obs, dtype=np.float64)
+    env, p, lay = scales.envelope, dataclasses.asdict(params), ObsLayout
+    blocks = layout.animal_blocks(obs)
+    mine = np.argmax(blocks[..., lay.IS_TARGET], axis=-1)[..., None, None]
+    tgt = np.take_along_axis(blocks, mine, axis=-2)[..., 0, :]
+    vis = tgt[..., lay.VISIBLE] > 0.0
+    half_v = obs[..., layout.index("vfov")] * (np.pi / 2.0)  # rad (vfov / 180 deg -> half in rad)
+    view_range = obs[..., layout.index("range")] * scales.max_range  # m
+    v = tgt[..., lay.V_ANGLE] * half_v  # rad, in the camera's real frame
+    if not env.pitch_stabilised:
+        v = v - (np.arcsin(np.clip(-obs[..., lay.VIEW][..., 2], -1.0, 1.0)) - env.camera_pitch)
+    dist = tgt[..., lay.DISTANCE] * view_range
+    gain = airframe.gain_fraction / env.response_time
+    accel = airframe.accel_fraction * min(env.accel_horizontal, env.accel_up, env.accel_down)
+    dz = p["dead_zone"]
+    fwd = approach(dead_zone(tgt[..., lay.DISTANCE] - p["ratio"], dz) * view_range, gain, accel, env.max_speed)
+    up = approach(dist * np.tan(dead_zone(v / half_v, dz) * half_v), gain, accel, env.max_speed)
+    yaw = np.clip(p["k_yaw"] * dead_zone(tgt[..., lay.H_ANGLE], dz), -1.0, 1.0)
+    c, s_ = np.cos(env.camera_pitch), np.sin(env.camera_pitch)
+    climb = approach((p["search_altitude"] - obs[..., layout.index("altitude")]) * scales.z_max, gain, accel,
+                     env.max_climb)
+    fwd = np.where(vis, fwd, -climb * s_)  # searching: the world vertical in the commanded camera frame
+    up = np.where(vis, up, climb * c)
+    yaw = np.where(vis, yaw, p["search_yaw"])
+    # Camera frame (forward, up) -> horizontal and vertical, limited there with the direction kept.
+    world = np.stack([fwd * c + up * s_, np.zeros_like(fwd), up * c - fwd * s_], -1)
+    limited, _ = limit_command(world.reshape(-1, 3), env.max_speed, env.max_climb, env.max_descent)
+    speed = np.linalg.norm(limited, axis=-1).reshape(fwd.shape)
+    k = speed / np.maximum(np.sqrt(fwd * fwd + up * up), 1e-12)
+    fwd, up = fwd * k, up * k
+    a = _compose(fwd, np.zeros_like(fwd), up, yaw)
+    a[..., 3] = np.where(speed > 1e-12, 2.0 * np.clip((speed - scales.v_min) / (scales.v_max - scales.v_min), 0.0, 1.0)
+                         - 1.0, -1.0)
+    return a
+
+
 def policy(cfg, params: BaselineParams = BaselineParams(), fleet: FleetParams | dict | None = None):
     """The baseline as a batched policy ``obs (E, D, obs) -> (E, D, 5)`` for an env of config ``cfg``:
     ``fleet_act`` (its actions are ``act``'s for a drone whose stand-off the budget does not move); ``fleet``: its

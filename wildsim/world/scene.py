@@ -50,6 +50,12 @@ def _load(filename: str) -> mujoco.MjSpec:
     return mujoco.MjSpec.from_file(str(ASSETS_DIR / filename))
 
 
+def quadrotor_file(dynamics) -> Path:
+    """The airframe MJCF of a ``DynamicsConfig``: its ``quadrotor`` file, else the shipped airframe of its ``gimbal``
+    (``names.AIRFRAMES``: ``quadrotor.xml`` for "yaw", the paper's camera geometry)."""
+    return Path(dynamics.quadrotor) if dynamics.quadrotor else ASSETS_DIR / names.AIRFRAMES[dynamics.gimbal]
+
+
 def load_quadrotor(path: str | Path | None = None) -> mujoco.MjSpec:
     """The airframe spec (default ``assets/mjcf/quadrotor.xml``); a clear error for a bad file.
 
