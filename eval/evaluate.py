@@ -93,7 +93,7 @@ def split_label(spec: str) -> tuple[str, str]:
     if "=" in spec:
         label, path = spec.split("=", 1)
         return label, path
-    if spec == "baseline":
+    if spec in ("baseline", "baseline-paper"):
         return spec, spec
     run_cfg = run_config(spec.replace("{behaviour}", animals.synthetic()[0]))
     return (run_cfg["algo"] if run_cfg else Path(spec).name), spec
@@ -116,10 +116,11 @@ def run_config(path: str) -> dict | None:
 
 def load_policy(name: str, cfg: EnvConfig, params_file: str | None = None, fleet: dict | None = None):
     """A batched policy ``obs (E, D, obs) -> action (E, D, 5)``: 'baseline' (``fleet``: its ``FleetParams`` fields,
-    default the defaults), a run folder or a checkpoint."""
-    if name == "baseline":
+    default the defaults; airframe-aware for one drone in dynamic fidelity, ``baselines.policy``), 'baseline-paper'
+    (the paper's controller in either fidelity), a run folder or a checkpoint."""
+    if name in ("baseline", "baseline-paper"):
         params = baselines.BaselineParams.load(params_file) if params_file else baselines.BaselineParams()
-        return baselines.policy(cfg, params, fleet)
+        return baselines.policy(cfg, params, fleet, airframe=False if name == "baseline-paper" else None)
     if Path(name).exists():
         from wildsim.train.policy import CheckpointError, load
 
@@ -141,7 +142,7 @@ def trained_env(policies: list[str], preset: str | None, overrides: dict) -> tup
         return preset, overrides
     for spec in policies:
         path = spec.split("=", 1)[1] if "=" in spec else spec  # split_label would also read the run's config
-        if path != "baseline":
+        if path not in ("baseline", "baseline-paper"):
             cfg = run_config(path.replace("{behaviour}", animals.synthetic()[0]))
             if cfg is not None:
                 return cfg["args"]["preset"], parse_overrides(list(cfg["args"]["set"])) | overrides
@@ -350,7 +351,9 @@ def add_policy_flags(ap) -> None:
     """``--policy``, ``--preset``, ``--set``: what policy and env an evaluation tool runs (shared with eval.video,
     eval.view and eval.fidelity)."""
     ap.add_argument("--policy", default="baseline",
-                    help="'baseline' (the rule-based stand-off controller), a run folder or a checkpoint file")
+                    help="'baseline' (the rule-based stand-off controller; for one drone in dynamic fidelity its "
+                         "airframe-aware form), 'baseline-paper' (the paper's controller in either fidelity), a run "
+                         "folder or a checkpoint file")
     cli.add_preset(ap, None, "environment preset (default: the preset a run was trained with, else paper-single)")
     cli.add_set(ap, "env config overrides by dotted path, e.g. reward.alpha=0.5 drones=D1 (added to a run's own)")
 

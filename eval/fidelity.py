@@ -2,6 +2,7 @@
 
     python -m eval.fidelity --policy baseline --episodes 50
     python -m eval.fidelity --policy runs/<run> --episodes 50 --set wind.kind=constant --out results/fidelity-wind
+    python -m eval.fidelity --ablate baseline-paper baseline --episodes 50 --out results/fidelity-transfer
 
 Runs the same episode seeds (42.. as ``eval.evaluate``) with the same policy in both fidelities, every episode to
 its end (one env per episode, no auto-reset), and reports side by side:
@@ -18,6 +19,12 @@ its end (one env per episode, no auto-reset), and reports side by side:
   one (reference yaw at the nominal 35 deg pitch); zero by construction in kinematic fidelity;
 * saturation and physics failures; throughput of each fidelity (env-steps/s of these rollouts, every env stepped
   until the last episode ends, policy included).
+
+``--ablate``: where the gap comes from instead (``ablate``): the total reward of each policy in kinematic
+fidelity, in dynamic fidelity, and in dynamic fidelity with each cause of the gap removed in turn by a real config
+option (``ABLATIONS``: commands within the airframe's envelope, a faster response, a pitch-stabilised camera, no
+altitude bounds, no wind) and with all removed, in calm air and in Dryden wind; ``ablation.md`` and
+``ablation.json``.
 
 Writes ``table.md``, ``fidelity.json``, ``episodes.parquet`` and plots ``trajectories.png`` (overlay of the first
 episodes), ``tracking_error.png`` (histogram) and ``divergence.png`` to ``--out`` (default a fresh
@@ -363,6 +370,111 @@ def run(policy: str, preset: str, behaviour: str, episodes: int, first_seed: int
     return {"table": text, "results": res, "episodes": df}
 
 
+# Where the gap comes from (``--ablate``): each cause of the kinematic-to-dynamic gap, and the config options that
+# remove it from the dynamic fidelity (real options of the flight config; "lag" can only be shortened: the
+# airframe's thrust-to-weight ratio bounds its acceleration, so the row says by how much, from the step response).
+ABLATIONS = (
+    ("saturation", "commands within the envelope (dynamics.command_scaling=envelope)",
+     {"dynamics.command_scaling": "envelope"}),
+    ("lag", "faster response (dynamics.vel_kp=8, dynamics.tilt_max_deg=55)",
+     {"dynamics.vel_kp": 8.0, "dynamics.tilt_max_deg": 55.0}),
+    ("camera", "pitch-stabilised camera (dynamics.gimbal=two_axis)", {"dynamics.gimbal": "two_axis"}),
+    ("altitude", "no altitude bounds (dynamics.floor_margin=0, dynamics.altitude_gain=10)",
+     {"dynamics.floor_margin": 0.0, "dynamics.altitude_gain": 10.0}),
+    ("wind", "no wind (wind.kind=none)", {"wind.kind": "none"}),
+)
+ABLATION_WINDS = (("calm", "the paper's setting (no wind)", {}),
+                  ("dryden", "Dryden wind, 5 m/s mean", {"wind.kind": "dryden", "wind.speed": 5.0}))
+
+
+def _summary(r: dict) -> dict:
+    """One rollout's row of the ablation table: reward and episode metrics, how episodes ended, tracking."""
+    df, tr = r["episodes"], r["trace"]
+    return {"total_reward": {"mean": float(df.total_reward.mean()), "std": float(df.total_reward.std(ddof=1))},
+            "track_fraction": float(df.track_fraction.mean()), "length": float(df.length.mean()),
+            "reasons": {str(k): int(v) for k, v in df.reason.value_counts().items()},
+            "velocity_error_rms": _stats(np.linalg.norm(tr["vel"] - tr["cmd"], axis=-1))["rms"],
+            "camera_error_deg_rms": _stats(_angle_deg(tr["view"], tr["ref"]))["rms"],
+            "command_saturated_fraction": r["command_saturated"] / max(r["drone_steps"], 1),
+            "thrust_saturated_fraction": r["thrust_saturated"] / max(r["drone_steps"], 1),
+            "physics_failures": r["physics_failures"]}
+
+
+def ablate(policies: list[str], preset: str, behaviour: str, episodes: int, first_seed: int, overrides: dict,
+           out: Path, n_threads: int = 0, invocation: dict | None = None, rows: tuple = ABLATIONS,
+           winds: tuple = ABLATION_WINDS) -> dict:
+    """The ablation table: for each policy and wind setting, its total reward in kinematic fidelity, in dynamic
+    fidelity, with each cause of ``rows`` removed alone, and with all removed, on the same episode seeds; the paired
+    difference of each dynamic row to the kinematic one (Wilcoxon). Writes ``ablation.md`` and ``ablation.json``."""
+    from tqdm import tqdm
+
+    out.mkdir(parents=True, exist_ok=True)
+    plan = []  # (policy, wind, row key, fidelity, overrides)
+    for pol in policies:
+        for wkey, _, wind in winds:
+            plan.append((pol, wkey, "kinematic", "kinematic", wind))
+            plan.append((pol, wkey, "dynamic", "dynamic", wind))
+            for key, _, extra in rows:
+                if all(wind.get(k, getattr_path(resolve(preset, **overrides), k)) == v for k, v in extra.items()):
+                    continue  # nothing to remove in this setting (no wind to take away): the dynamic row is it
+                plan.append((pol, wkey, key, "dynamic", wind | extra))
+            plan.append((pol, wkey, "all", "dynamic", wind | {k: v for _, _, x in rows for k, v in x.items()}))
+    bar = tqdm(total=len(plan) * episodes, desc=f"ablation {behaviour}", unit="ep", dynamic_ncols=True)
+    res: dict = {}
+    frames = {}
+    for pol, wkey, key, f, extra in plan:
+        cfg = resolve(preset, behaviour=behaviour, fidelity=f, n_threads=n_threads, **(overrides | extra))
+        bar.set_postfix_str(f"{pol} {wkey} {key}")
+        r = rollout(cfg, load_policy(pol, cfg), episodes, first_seed, progress=bar.update)
+        row = _summary(r) | {"overrides": extra}
+        if key in ("dynamic", "all") or f == "kinematic":
+            row["step_response"] = step_response(cfg) if f == "dynamic" else None
+        frames[pol, wkey, key] = r["episodes"].assign(policy=key, behaviour=behaviour)
+        if f == "dynamic":
+            both = pd.concat([frames[pol, wkey, "kinematic"], frames[pol, wkey, key]])
+            row["paired_vs_kinematic"] = paired_test(both, "kinematic", key, behaviour)
+        res.setdefault(pol, {}).setdefault(wkey, {})[key] = row
+    bar.close()
+    labels = {"kinematic": "kinematic fidelity", "dynamic": "dynamic fidelity, nothing removed",
+              **{k: f"dynamic, {label}" for k, label, _ in rows}, "all": "dynamic, all of the above removed"}
+    lines = [f"Where the kinematic-to-dynamic gap comes from: {', '.join(policies)} on {preset}, "
+             f"{behaviour.upper()}, {episodes} episodes (seeds {first_seed}..{first_seed + episodes - 1}), the same "
+             f"seeds in every row; total reward mean ± sample std; the paired difference to the kinematic row of the "
+             f"same policy and wind (Wilcoxon p)" + (f"; overrides {overrides}" if overrides else ""), ""]
+    for pol in policies:
+        for wkey, wlabel, _ in winds:
+            lines += [f"**{pol}, {wlabel}**", "", "| setting | total reward | vs kinematic (p) | track fraction | "
+                      "episodes lost | camera error RMS (deg) | command saturated |", "|---|---|---|---|---|---|---|"]
+            for key, row in res[pol][wkey].items():
+                t = row.get("paired_vs_kinematic")
+                vs = "" if t is None else f"{t['mean_diff']:+.3f} ({t['p_wilcoxon']:.1g})"
+                lines.append(f"| {labels[key]} | {row['total_reward']['mean']:.3f} ± {row['total_reward']['std']:.3f} "
+                             f"| {vs} | {row['track_fraction']:.2f} | {row['reasons'].get('lost', 0)} of {episodes} "
+                             f"| {row['camera_error_deg_rms']:.1f} | {100 * row['command_saturated_fraction']:.0f} % |")
+            skipped = [labels[k] for k, _, _ in rows if k not in res[pol][wkey]]
+            if skipped:
+                lines.append(f"\n(not run: {'; '.join(skipped)}: nothing to remove in this setting)")
+            lines.append("")
+    text = "\n".join(lines)
+    files.write_text(out / "ablation.md", text + command_note(invocation))
+    files.write_text(out / "ablation.json", json.dumps(
+        {"policies": policies, "preset": preset, "behaviour": behaviour, "episodes": episodes,
+         "first_seed": first_seed, "overrides": overrides, "rows": {k: label for k, label, _ in rows},
+         "winds": {k: {"label": label, "overrides": w} for k, label, w in winds}, "results": res}
+        | ({} if invocation is None else {"invocation": invocation}) | {"machine": machine()}, indent=2,
+        default=str) + "\n")
+    print(text)
+    print(f"\nwrote {out}/ablation.md, ablation.json")
+    return res
+
+
+def getattr_path(obj, dotted: str):
+    """The config value at a dotted path (``wind.kind``)."""
+    for part in dotted.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
 def main(argv: list[str] | None = None) -> dict:
     ap = cli.parser("wildsim.eval.fidelity", __doc__)
     add_policy_flags(ap)
@@ -372,6 +484,10 @@ def main(argv: list[str] | None = None) -> dict:
     cli.add_alias(ap, "--first-seed", "--seed")
     cli.add_threads(ap, 0)
     cli.add_out(ap, "output folder (default outputs/fidelity/<time>)")
+    ap.add_argument("--ablate", nargs="*", default=None, metavar="POLICY",
+                    help="instead of the comparison, the ablation table (ablation.md, ablation.json): --policy, or "
+                         "the policies given here, in kinematic and dynamic fidelity, with each cause of the gap "
+                         "removed in turn (ABLATIONS), without wind and in Dryden wind of 5 m/s")
     args = ap.parse_args(argv)
     invocation = cli.invocation("wildsim.eval.fidelity", argv, args.set)
     cli.threads(args.threads)
@@ -382,6 +498,9 @@ def main(argv: list[str] | None = None) -> dict:
         preset, overrides = trained_env([args.policy], args.preset, overrides)
         overrides.pop("fidelity", None)  # a run trained in either fidelity is compared in both
         overrides.pop("n_threads", None)  # --threads decides
+        if args.ablate is not None:
+            return ablate(args.ablate or [args.policy], preset, args.behaviour, args.episodes, args.seed, overrides,
+                          args.out or files.fresh_folder("fidelity"), args.threads, invocation)
         return run(args.policy, preset, args.behaviour, args.episodes, args.seed, overrides,
                    args.out or files.fresh_folder("fidelity"), args.threads, invocation)
     except ConfigError as e:

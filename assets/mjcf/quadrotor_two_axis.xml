@@ -2,8 +2,8 @@
 rate-limited. Select it with dynamics.gimbal=two_axis (wildsim/world/scene.py, quadrotor_file); the shipped default,
 quadrotor.xml, is the paper's camera geometry (a yaw gimbal only, so the camera pitches and rolls with the airframe).
 
-Everything but the gimbal is quadrotor.xml's (the same masses, inertia, rotors, drag; the gimbal's 0.01 kg is split
-between its two stages, so the drone's mass is the same 1.31 kg). Read quadrotor.xml for the frame, rotor numbering
+Everything but the gimbal is quadrotor.xml's (the same rotors, drag and 1.31 kg: the pitch stage's 0.005 kg is taken
+from the frame, so the inertia differs by a fraction of a percent). Read quadrotor.xml for the frame, rotor numbering
 and thrust model.
 
 Gimbal: body `gimbal` turns about the airframe's z axis (hinge `gimbal_yaw`, turns freely); inside it body
@@ -38,8 +38,9 @@ axis's set point from the airframe's attitude so that the camera looks along the
   <worldbody>
     <body name="drone" childclass="drone">
       <freejoint name="root"/>
-      <!-- Masses: frame 0.7 + arms 4 x 0.05 + rotors/motors 4 x 0.1 = 1.3 kg (+ gimbal 0.01 kg). -->
-      <geom name="frame" type="box" size="0.08 0.05 0.03" pos="0 0 0.06" mass="0.7"/>
+      <!-- Masses: frame 0.695 + arms 4 x 0.05 + rotors/motors 4 x 0.1 = 1.295 kg (+ gimbal 0.01 kg yaw stage,
+           0.005 kg pitch stage): 1.31 kg, as quadrotor.xml. -->
+      <geom name="frame" type="box" size="0.08 0.05 0.03" pos="0 0 0.06" mass="0.695"/>
       <geom name="arm0" class="arm" fromto="0.04 0.04 0.065 0.127279 0.127279 0.065"/>
       <geom name="arm1" class="arm" fromto="-0.04 0.04 0.065 -0.127279 0.127279 0.065"/>
       <geom name="arm2" class="arm" fromto="-0.04 -0.04 0.065 -0.127279 -0.127279 0.065"/>
@@ -63,13 +64,15 @@ axis's set point from the airframe's attitude so that the camera looks along the
       <body name="gimbal" pos="0 0 0">
         <joint name="gimbal_yaw" type="hinge" axis="0 0 1" armature="0.0005" damping="0.001"/>
         <!-- Housing behind the lens (x < -0.02), so the camera never sees it. Visual only. -->
-        <geom name="gimbal_housing" type="box" size="0.02 0.025 0.02" pos="-0.045 0 0" mass="0.005"
+        <geom name="gimbal_housing" type="box" size="0.02 0.025 0.02" pos="-0.045 0 0" mass="0.01"
               group="4" contype="0" conaffinity="0" rgba="0.1 0.1 0.1 1"/>
         <body name="gimbal_pitch" pos="0 0 0">
           <joint name="gimbal_pitch" type="hinge" axis="0 1 0" range="-1.05 0.96" armature="0.0005" damping="0.001"/>
-          <!-- The pitch stage's cradle, behind the lens as well. Visual only. -->
+          <!-- The pitch stage's cradle, behind the lens as well. Visual only; no drag of its own (a zero-coefficient
+               fluid ellipsoid, so MuJoCo's inertia-box drag does not add it): the drag is the airframe's. -->
           <geom name="gimbal_cradle" type="box" size="0.01 0.02 0.015" pos="-0.03 0 0" mass="0.005"
-                group="4" contype="0" conaffinity="0" rgba="0.15 0.15 0.15 1"/>
+                group="4" contype="0" conaffinity="0" rgba="0.15 0.15 0.15 1" fluidshape="ellipsoid"
+                fluidcoef="0 0 0 0 0"/>
           <!-- Pitched 35 deg down at zero angles, as in quadrotor.xml. fovy is set per drone type by the composer. -->
           <camera name="camera" mode="fixed" pos="0 0 0"
                   xyaxes="0 -1 0 0.573576436351046 0 0.819152044288992" fovy="90"/>

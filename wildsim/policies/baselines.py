@@ -14,6 +14,11 @@ stand-off bearing (the drones sharing a target spread evenly around it, in their
 ``stand_off_bearing_error``) and a repulsion from every other drone within the drone-drone proximity radius. Where
 the budget asks for no more than ``ratio`` (one paper-single drone: always), the actions are ``act``'s, bit for bit.
 
+In dynamic fidelity a single drone flies ``airframe_act`` instead (``policy`` picks it): the same stand-off,
+commanded within what the quadrotor can track (its speed and acceleration limits and response time, read from the
+airframe and its controller's config) and with the camera's real pitch accounted for; the kinematic baseline is
+untouched.
+
 The 189-point grid search over (ratio, k_f, k_u, k_y) is ``grid_search`` (the command: ``python -m
 wildsim.tools.baseline_grid --help``).
 """
@@ -428,11 +433,23 @@ def airframe_act(obs: np.ndarray, layout: ObsLayout, scales: AirframeScales,
     return a
 
 
-def policy(cfg, params: BaselineParams = BaselineParams(), fleet: FleetParams | dict | None = None):
+def policy(cfg, params: BaselineParams = BaselineParams(), fleet: FleetParams | dict | None = None,
+           airframe: bool | None = None, airframe_params: AirframeParams = AirframeParams()):
     """The baseline as a batched policy ``obs (E, D, obs) -> (E, D, 5)`` for an env of config ``cfg``:
     ``fleet_act`` (its actions are ``act``'s for a drone whose stand-off the budget does not move); ``fleet``: its
     ``FleetParams`` (or their fields as a dict), by default repelling within the env's drone-drone proximity radius
-    ``reward.prox_drone_radius``."""
+    ``reward.prox_drone_radius``.
+
+    ``airframe``: fly the airframe-aware controller (``airframe_act``, with ``airframe_params``): None (default)
+    does so exactly for one drone in dynamic fidelity, so the paper's kinematic baseline is ``act``'s, bit for bit;
+    True asks for it (one drone, either fidelity: its limits are the dynamic drone's), False never.
+    """
+    if airframe is None:
+        airframe = cfg.fidelity == "dynamic" and cfg.n_drones == 1
+    if airframe:
+        scales_a, layout = AirframeScales.of(cfg), ObsLayout(cfg.n_drones, cfg.n_animals)
+        airframe_params = airframe_params.validate()
+        return lambda obs: airframe_act(obs, layout, scales_a, params, airframe_params)
     layout = ObsLayout(cfg.n_drones, cfg.n_animals)
     scales = FleetScales.of(cfg)
     fleet = FleetParams(**fleet) if isinstance(fleet, dict) else (fleet or FleetParams())
