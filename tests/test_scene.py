@@ -69,8 +69,15 @@ def test_every_name_exists(scene):
         "ROTOR_SITES", "ROTOR_ACTUATORS", "GIMBAL_ACTUATOR", "DRAG_GEOM", "ANIMAL_BODY", "ANIMAL_CENTER_SITE",
         "ANIMAL_MARKER_GEOM", "GROUP_GROUND", "GROUP_OCCLUDER", "GROUP_ANIMAL", "GROUP_DRONE", "GROUP_VISUAL",
         "GROUP_AERO", "LOS_GROUPS", "ANIMAL_SILHOUETTE_SITE", "TERRAIN_HFIELD", "TERRAIN_GEOM", "VEGETATION_MESH",
-        "VEGETATION_MATERIAL", "GROUND_MATERIAL",
+        "VEGETATION_MATERIAL", "GROUND_MATERIAL", "QUADROTOR_TWO_AXIS_XML", "AIRFRAMES", "GIMBAL_PITCH_BODY",
+        "GIMBAL_PITCH_JOINT", "GIMBAL_PITCH_ACTUATOR",
     }  # fmt: skip
+    # The two-axis airframe's own names, and every shipped airframe file.
+    assert set(names.AIRFRAMES.values()) == {names.QUADROTOR_XML, names.QUADROTOR_TWO_AXIS_XML}
+    two = mujoco.MjModel.from_xml_path(str(ASSETS_DIR / names.QUADROTOR_TWO_AXIS_XML))
+    for name, obj in ((names.GIMBAL_PITCH_BODY, OBJ.mjOBJ_BODY), (names.GIMBAL_PITCH_JOINT, OBJ.mjOBJ_JOINT),
+                      (names.GIMBAL_PITCH_ACTUATOR, OBJ.mjOBJ_ACTUATOR), *drone.items()):
+        assert _id(two, obj, name) >= 0, name
     # The terrain's names exist in a scene with terrain and vegetation (tests/test_terrain.py builds one).
     from wildsim.config import resolve
     from wildsim.world import terrain

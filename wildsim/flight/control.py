@@ -240,10 +240,8 @@ def two_axis_targets(rot: np.ndarray, yaw_ref: np.ndarray, pitch: float, yaw_now
     clipped to the pitch hinge's ``pitch_range``.
     """
     cp = np.cos(pitch)
-    b = np.stack([rot[:, 0, 0] * np.cos(yaw_ref) * cp + rot[:, 1, 0] * np.sin(yaw_ref) * cp - rot[:, 2, 0] * np.sin(pitch),
-                  rot[:, 0, 1] * np.cos(yaw_ref) * cp + rot[:, 1, 1] * np.sin(yaw_ref) * cp - rot[:, 2, 1] * np.sin(pitch),
-                  rot[:, 0, 2] * np.cos(yaw_ref) * cp + rot[:, 1, 2] * np.sin(yaw_ref) * cp - rot[:, 2, 2] * np.sin(pitch)],
-                 -1)
+    want = np.stack([cp * np.cos(yaw_ref), cp * np.sin(yaw_ref), np.full_like(yaw_ref, -np.sin(pitch))], -1)
+    b = np.einsum("nji,nj->ni", rot, want)  # R^T d
     yaw = yaw_now + (np.arctan2(b[:, 1], b[:, 0]) - yaw_now + np.pi) % (2.0 * np.pi) - np.pi
     q = pitch_sign * (np.arcsin(np.clip(-b[:, 2], -1.0, 1.0)) - depression)
     return yaw, np.clip(q, pitch_range[0], pitch_range[1])

@@ -112,7 +112,8 @@ class Simulator:
         self.vegetation = terrain.vegetation_of(cfg.terrain, cfg.vegetation)
         # The scene (mocap drones and animals): line of sight and rendering, in both fidelities.
         self.model, self.ids = scene.compile_scene([t.vfov_deg for t in cfg.drones], [cfg.animal_kind] * a,
-                                                   occluders=cfg.occluders, quadrotor_xml=scene.quadrotor_file(cfg.dynamics),
+                                                   occluders=cfg.occluders,
+                                                   quadrotor_xml=scene.quadrotor_file(cfg.dynamics),
                                                    ground=self.ground, vegetation=self.vegetation)
         self.pitch = self.ids.camera_pitch
         # Drones hitting the ground or vegetation end their episode (``collision``); off on the paper's bare plane.
