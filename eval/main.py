@@ -17,7 +17,8 @@ the committed ``results/main`` and ``results/fidelity`` change only when asked f
    checkpoint against the baseline on the same 100 CRW episodes, prints the comparison with the paired
    test and writes ``<out>/ppo_vs_baseline.md``.
 3. Compares the kinematic and the dynamic fidelity (a MuJoCo quadrotor under a velocity controller) on the
-   baseline, CRW, ``--fidelity-episodes`` paired episodes (``eval.fidelity``): ``<fidelity-out>/``.
+   paper's baseline (``baseline-paper``), CRW, ``--fidelity-episodes`` paired episodes (``eval.fidelity``):
+   ``<fidelity-out>/``.
 4. Renders one CRW episode (seed 42) of each policy: ``<out>/episode.mp4`` (baseline) and
    ``<out>/ppo_episode.mp4``; and the baseline's episode in dynamic fidelity, ``<out>/dynamic_episode.mp4``
    (with a close-up of the tilting drone).
@@ -96,7 +97,9 @@ def main(argv: list[str] | None = None) -> None:
 
         t1 = time.perf_counter()
         print()
-        fidelity.run("baseline", "paper-single", "crw", args.fidelity_episodes, 42,
+        # The paper's controller in both fidelities (results/fidelity is the paper's gap; the airframe-aware baseline,
+        # --policy baseline of eval.fidelity, is results/fidelity-baseline-airframe).
+        fidelity.run("baseline-paper", "paper-single", "crw", args.fidelity_episodes, 42,
                      {k: v for k, v in overrides.items() if k not in ("fidelity", "n_threads")}, args.fidelity_out,
                      invocation=invocation)
         print(f"fidelity comparison: {time.perf_counter() - t1:.1f} s")

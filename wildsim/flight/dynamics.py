@@ -19,6 +19,15 @@ camera frame the gimbal is commanded to hold: the reference camera yaw (the pape
 commands) at the nominal pitch. Reading it in the tilted frame instead closes a loop through the airframe
 (rolling turns a pitched-down camera's heading, which turns the command, which rolls the airframe) that
 oscillates at cruise.
+The gimbal: the shipped airframe's yaw servo turns the camera to the commanded yaw (the camera pitches and rolls
+with the airframe, the paper's geometry). An airframe with a ``names.GIMBAL_PITCH_JOINT`` (``dynamics.gimbal=
+two_axis``: ``quadrotor_two_axis.xml``) is a two-axis gimbal: both axes are rate-limited servos (MuJoCo's
+intvelocity; the limit is their ctrlrange), steered to the yaw and pitch that hold the commanded view whatever the
+airframe's attitude (``control.two_axis_targets``, ``control.rate_servo``).
+``dynamics.command_scaling=envelope`` maps the action's speed range onto the controller's limits in the commanded
+direction instead of saturating it (``control.envelope_command``). ``envelope(cfg)``: what the drone can track, for
+a policy that commands within it (``wildsim.policies.baselines.airframe_act``).
+
 The interface is ``wildsim.flight.base.Flight``, as for ``wildsim.flight.kinematics``.
 
 Physics health: after every env step a drone with a non-finite state, a speed above ``dynamics.fail_speed``, a
