@@ -27,6 +27,8 @@ Actions are ``(E, D, ACTION_SIZE)`` in [-1, 1] (``wildsim.task.fleet``). Observa
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from wildsim.config import EnvConfig
@@ -51,6 +53,7 @@ from wildsim.sim import snapshot
 from wildsim.task import animals, reward
 from wildsim.task import disturbance as dist_model
 from wildsim.task import movement as mv
+from wildsim.task.animals.common import KernelModel
 from wildsim.task.episode import TERMINATION_REASONS, EpisodeStats, StepFacts, endings, termination_reason
 from wildsim.task.fleet import check_action, deal, decode_action, drone_constants
 from wildsim.task.reward_terms import reward_terms
@@ -61,6 +64,7 @@ __all__ = ["ANIMAL_FEATURES", "DRONE_FEATURES", "OTHER_FEATURES", "TERMINATION_R
            "Simulator"]
 
 # Sanity bounds against typing slips (num_envs=10**9 allocated until memory ran out): far above any run here.
+ENGINES = ("numpy", "numba")  # the step's engines: the numpy reference and the compiled kernels (docs/speed.md)
 MAX_ENVS = 65_536  # envs in one simulator
 MAX_PAIRS = 2**22  # envs x drones x animals: the per-step disturbance and visibility arrays have this many rows
 
@@ -83,11 +87,18 @@ class Simulator:
       seed: env ``e`` is seeded with ``seed + e`` (None: fresh entropy).
       autoreset: reset finished envs inside ``step`` (their last observation goes to
         ``info["final_obs"]``); False leaves them finished until ``reset(ids=...)``.
+      engine: ``"numpy"`` (the reference) or ``"numba"``: the disturbance, the kernel animal models' response and
+        move, the view and, in a world where no ray can hit a geom, the line of sight as compiled kernels
+        (``wildsim.task.compiled``, ``wildsim.sensing.compiled``) with the numpy path's results (docs/speed.md).
     """
 
-    def __init__(self, cfg: EnvConfig, n_envs: int = 1, seed: int | None = None, autoreset: bool = True):
+    def __init__(self, cfg: EnvConfig, n_envs: int = 1, seed: int | None = None, autoreset: bool = True,
+                 engine: str = "numpy"):
         cfg = cfg.validate()
         _check_size(cfg, n_envs)
+        if engine not in ENGINES:
+            raise ValueError(f"engine: must be one of {', '.join(ENGINES)}, got {engine!r}")
+        self.engine = engine
         self.cfg = cfg
         self.n_envs, self.n_drones, self.n_animals = n_envs, cfg.n_drones, cfg.n_animals
         self.autoreset = autoreset
@@ -144,6 +155,10 @@ class Simulator:
         # What a drone sees, chosen once: field of view and range, then the line of sight, then the detector.
         self.sensing = sensing.stages(self.los, self.partial, self.silhouette, vis.min_fraction, detector)
         self.animal_model = model = animals.get(cfg.movement.behaviour)
+        # The stages the engine compiles, chosen once (the numpy functions are the reference).
+        self._of_fleet, self._view, self._animal_step = dist_model.of_fleet, view, model.step
+        if engine == "numba":
+            self._compile_stages(model)
         self.animal_params = model.setup(cfg, e)  # the model's constants and per-env arrays
         self.uses_resource_map = model.uses_map or model.uses_pois
         self.n_pois = cfg.resources.max_pois if model.uses_pois else 0
@@ -155,6 +170,19 @@ class Simulator:
         self._all = np.arange(e)
         self._allocate(seed)
         self.reset(seed=seed)
+
+    def _compile_stages(self, model) -> None:
+        """The compiled engine's stages in place of their numpy references (imported here: numba loads only for
+        it)."""
+        from wildsim.sensing import compiled as sensing_compiled
+        from wildsim.task import compiled as task_compiled
+
+        self._of_fleet, self._view = task_compiled.of_fleet, sensing_compiled.view
+        if isinstance(model, KernelModel):  # the built-in models; any other model steps as it is
+            self._animal_step = functools.partial(model.step, stages=(task_compiled.respond, task_compiled.move))
+        if self.los is not None and isinstance(self.sensing[0], sensing.OneRay) and sensing_compiled.hits_nothing(
+                self.los, self.model.geom_group):
+            self.sensing = (sensing_compiled.FlatRay(),) + self.sensing[1:]
 
     def _allocate(self, seed: int | None) -> None:
         """The per-env state arrays."""
@@ -310,14 +338,14 @@ class Simulator:
         dr.u, dr.speed, dr.theta = u, speed, theta
 
         # 2. Disturbance of every drone on every animal.
-        delta, d_total, escape, d_single = dist_model.of_fleet(dr.pos, dr.vel, an.pos, an.heading,
-                                                               self.flight.still_speed, cfg.disturbance,
-                                                               self.multiplier)
+        delta, d_total, escape, d_single = self._of_fleet(dr.pos, dr.vel, an.pos, an.heading,
+                                                            self.flight.still_speed, cfg.disturbance,
+                                                            self.multiplier)
 
         # 3. Animals.
         world = animals.Surroundings(noise, d_total, d_single, escape, self.tables, self.pois, self.step_count,
                                      self.ground)
-        self.animal_model.step(self.animal_params, an, world)
+        self._animal_step(self.animal_params, an, world)
         if cfg.world.bounds is not None:
             mv.reflect(an, cfg.world.bounds, self.ground)
 
@@ -367,7 +395,7 @@ class Simulator:
         hh, hv, rr = c.half_hfov[:n], c.half_vfov[:n], c.range[:n]  # (n, D, A)
         avel = an.heading[sel] * an.speed[sel][..., None]  # (n, A, 3) animal velocities, world frame, m/s
         s = sensing.sense(sensing.Sight(ids, pos, dr.vel[sel], apos, avel, hh, hv, self.keys[sel],
-                                        self.step_count[sel], view(pos, axes, apos, hh, hv, rr)), self.sensing)
+                                        self.step_count[sel], self._view(pos, axes, apos, hh, hv, rr)), self.sensing)
         vw, vis, frac, seen_vw, seen_vis = s.view, s.visible, s.fraction, s.seen_view, s.seen
         if s.p is not None:  # the detector's
             self.detected[sel], self.detection_p[sel] = seen_vis, s.p

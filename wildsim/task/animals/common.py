@@ -110,8 +110,12 @@ class KernelModel:
     def state_arrays(self, p: KernelParams) -> dict[str, np.ndarray]:
         return {}
 
-    def step(self, p: KernelParams, state: mv.AnimalState, world: Surroundings) -> None:
-        respond(state, p.response, world)
+    def step(self, p: KernelParams, state: mv.AnimalState, world: Surroundings, stages: tuple = (respond, move)
+             ) -> None:
+        """One step in place. ``stages``: the (respond, move) functions, this module's or the compiled engine's
+        (``wildsim.task.compiled``)."""
+        respond_, move_ = stages
+        respond_(state, p.response, world)
         frozen = state.response == mv.FLEE
         encounter = np.zeros(state.speed.shape, bool)
         if self.uses_map and p.encounter_p is not None:  # Poisson encounters at a fixed rate (fitted presets)
@@ -123,4 +127,4 @@ class KernelModel:
             encounter = world.noise["encounter"] < prob
         bias_dir = self.behaviour(p, state, world, encounter, frozen)
         rows = p.kernels[state.mode] if self.two_state else p.kernels[0]  # (E, A, 6), or one (6,) row
-        move(state, p, world, bias_dir, rows)
+        move_(state, p, world, bias_dir, rows)

@@ -1,0 +1,81 @@
+"""The compiled engine's sensing stages: numba kernels that mirror ``wildsim.sensing.line_of_sight.view`` (every
+animal in every camera) and, where the rays' scene holds nothing they could hit, the line of sight itself
+(``FlatRay``, the flat ground's test of ``OneRay``). Each floating-point operation is the reference's, in its order
+(``wildsim.task.compiled.dot3``: numpy's ``einsum`` sums), so the results are the numpy path's bit for bit on one CPU
+(``tests/test_compiled.py``). Chosen by ``Simulator(..., engine="numba")`` (docs/speed.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from wildsim.core.jit import kernel
+from wildsim.sensing.line_of_sight import LineOfSight, View
+from wildsim.task.compiled import dot3
+from wildsim.world.terrain import GROUND_CLEARANCE
+
+
+@kernel
+def _view(cam_pos, axes, animal_pos, half_hfov, half_vfov, view_range):
+    n_e, n_d, n_a = cam_pos.shape[0], cam_pos.shape[1], animal_pos.shape[1]
+    cam = np.empty((n_e, n_d, n_a, 3))
+    dist = np.empty((n_e, n_d, n_a))
+    v = np.empty((n_e, n_d, n_a))
+    h = np.empty((n_e, n_d, n_a))
+    ok = np.empty((n_e, n_d, n_a), np.bool_)
+    for e in range(n_e):
+        for d in range(n_d):
+            for a in range(n_a):
+                rx = animal_pos[e, a, 0] - cam_pos[e, d, 0]
+                ry = animal_pos[e, a, 1] - cam_pos[e, d, 1]
+                rz = animal_pos[e, a, 2] - cam_pos[e, d, 2]
+                for i in range(3):
+                    cam[e, d, a, i] = dot3(axes[e, d, i, 0], axes[e, d, i, 1], axes[e, d, i, 2], rx, ry, rz)
+                c0, c1, c2 = cam[e, d, a, 0], cam[e, d, a, 1], cam[e, d, a, 2]
+                dist[e, d, a] = np.sqrt(dot3(c0, c1, c2, c0, c1, c2))
+                v[e, d, a] = np.arctan2(c2, c0)
+                h[e, d, a] = np.arctan2(c1, c0)
+                ok[e, d, a] = ((c0 > 0.0) & (np.abs(v[e, d, a]) <= half_vfov[e, d, a])
+                               & (np.abs(h[e, d, a]) <= half_hfov[e, d, a]) & (dist[e, d, a] <= view_range[e, d, a]))
+    return cam, dist, v, h, ok
+
+
+def view(cam_pos: np.ndarray, axes: np.ndarray, animal_pos: np.ndarray, half_hfov: np.ndarray,
+         half_vfov: np.ndarray, view_range: np.ndarray) -> View:
+    """``wildsim.sensing.line_of_sight.view``, compiled: the same arguments and result."""
+    shape = (cam_pos.shape[0], cam_pos.shape[1], animal_pos.shape[1])
+    if np.ndim(view_range) == 1:
+        half_hfov, half_vfov, view_range = (x[None, :, None] for x in (half_hfov, half_vfov, view_range))
+    half_hfov, half_vfov, view_range = (np.broadcast_to(x, shape) for x in (half_hfov, half_vfov, view_range))
+    return View(*_view(cam_pos, axes, animal_pos, half_hfov, half_vfov, view_range))
+
+
+def hits_nothing(los: LineOfSight, geom_group: np.ndarray) -> bool:
+    """Whether ``los`` casts its rays into one shared scene (``LineOfSight.static``) that holds no geom of the
+    groups they test (``geom_group``: the model's (ngeom,) geom groups): every ray misses, and what is left of the line
+    of sight is the flat ground's test (``FlatRay``). The paper's world: no occluders, one drone, one animal."""
+    return bool(los.static and los.points == 1 and not los.geomgroup[np.asarray(geom_group)].any())
+
+
+@kernel
+def _flat_clear(cam_pos, animal_pos, candidates, clearance):
+    n_e, n_d, n_a = candidates.shape
+    out = np.empty(candidates.shape, np.bool_)
+    for e in range(n_e):
+        for d in range(n_d):
+            for a in range(n_a):
+                start = cam_pos[e, d, 2]
+                end = start + (animal_pos[e, a, 2] - start)  # the ray's far end, as ``pnt + vec`` rounds it
+                out[e, d, a] = (min(start, end) >= -clearance) & candidates[e, d, a]
+    return out
+
+
+@dataclass(frozen=True)
+class FlatRay:
+    """``wildsim.sensing.pipeline.OneRay`` where no ray can hit a geom (``hits_nothing``): a ray is clear when it
+    stays above the flat ground (``wildsim.world.terrain.above_ground``); no MuJoCo call."""
+
+    def __call__(self, s) -> None:
+        s.visible = _flat_clear(s.pos, s.apos, s.visible, GROUND_CLEARANCE)

@@ -1,0 +1,222 @@
+"""The compiled engine's task stages: numba kernels that mirror, operation for operation, the numpy functions of
+``wildsim.task.disturbance`` (``of_fleet``), ``wildsim.task.movement`` (``response_state``, ``kernel_step``,
+``apply_response``) and ``wildsim.task.animals.common`` (``kernel_noise``, ``move``), one loop over envs and animals
+instead of a few dozen array operations. Same arguments, same results: each floating-point operation is the
+reference's, in the reference's order, so on one CPU the results are bit for bit the numpy path's
+(``tests/test_compiled.py`` compares the two over long runs). Chosen by ``Simulator(..., engine="numba")``
+(docs/speed.md).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from wildsim.config import DisturbanceConfig, ResponseConfig
+from wildsim.core.jit import kernel
+from wildsim.task import movement as mv
+from wildsim.task.animals.base import Surroundings
+
+
+@kernel
+def dot3(a0, a1, a2, b0, b1, b2):
+    """The dot product of two 3-vectors summed as numpy's ``einsum("...i,...i->...")`` sums it on this build (its
+    SIMD lanes pair the first and last products): ``(a0 b0 + a2 b2) + a1 b1``."""
+    return (a0 * b0 + a2 * b2) + a1 * b1
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Disturbance (``wildsim.task.disturbance``).
+
+
+@kernel
+def _of_fleet(drone_pos, drone_vel, animal_pos, animal_heading, still_speed, s_xy, s_z, lo, hi, low_peak,
+              w_angle, w_head, w_axis, mult):
+    """``disturbance.of_fleet`` (``mult``: (E, D) per-drone multipliers)."""
+    n_e, n_d, n_a = drone_pos.shape[0], drone_pos.shape[1], animal_pos.shape[1]
+    delta = np.empty((n_e, n_a, n_d))
+    total = np.empty((n_e, n_a))
+    escape = np.empty((n_e, n_a, 3))
+    single = np.empty((n_e, n_a))
+    ddir = np.empty((n_d, 3))
+    rel = np.empty((n_d, 3))
+    keep = np.empty(n_d)
+    inc = np.empty(n_d)
+    for e in range(n_e):
+        for d in range(n_d):
+            vx, vy, vz = drone_vel[e, d, 0], drone_vel[e, d, 1], drone_vel[e, d, 2]
+            vn = math.sqrt(dot3(vx, vy, vz, vx, vy, vz))
+            if vn > still_speed:
+                s = max(vn, 1e-9)
+                ddir[d, 0], ddir[d, 1], ddir[d, 2] = vx / s, vy / s, vz / s
+            else:
+                ddir[d, 0], ddir[d, 1], ddir[d, 2] = 0.0, 0.0, 0.0
+        for a in range(n_a):
+            hx, hy = animal_heading[e, a, 0], animal_heading[e, a, 1]
+            best = -np.inf
+            for d in range(n_d):
+                x = drone_pos[e, d, 0] - animal_pos[e, a, 0]
+                y = drone_pos[e, d, 1] - animal_pos[e, a, 1]
+                z = drone_pos[e, d, 2] - animal_pos[e, a, 2]
+                rel[d, 0], rel[d, 1], rel[d, 2] = x, y, z
+                rho = np.hypot(x, y)
+                gate = np.exp(-(rho / s_xy + np.abs(z) / s_z))
+                dist = np.hypot(rho, z)
+                elev = np.degrees(np.arctan2(z, rho))
+                below = low_peak * (lo - elev) / (lo + 90.0)
+                above = (elev - hi) / (90.0 - hi)
+                ga = min(max(below, 0.0) + max(above, 0.0), 1.0)
+                gh = max(0.0, -(ddir[d, 0] * x + ddir[d, 1] * y + ddir[d, 2] * z) / max(dist, 1e-12))
+                gx = np.abs(x * hx + y * hy) / max(rho * np.hypot(hx, hy), 1e-12)
+                u = (1.0 - gate) * max(1.0 - w_angle * ga * gate, 0.0)
+                u *= max(1.0 - w_head * gh * gate, 0.0)
+                u *= max(1.0 - w_axis * gx * gate, 0.0)
+                dl = min(max(mult[e, d] * (1.0 - min(max(u, 0.0), 1.0)), 0.0), 1.0)
+                delta[e, a, d] = dl
+                if dl > best:
+                    best = dl
+            single[e, a] = best
+            # Saturating aggregation in descending order of delta (ties in drone order: a stable sort).
+            if n_d == 1:
+                inc[0] = delta[e, a, 0]
+                total[e, a] = min(max(delta[e, a, 0], 0.0), 1.0)
+            else:
+                order = np.argsort(-delta[e, a], kind="mergesort")
+                prod = 1.0
+                for k in range(n_d):
+                    dk = delta[e, a, order[k]]
+                    inc[order[k]] = dk * prod
+                    prod = prod * (1.0 - dk)
+                    keep[k] = prod
+                total[e, a] = min(max(1.0 - keep[n_d - 1], 0.0), 1.0)
+            ex = ey = ez = 0.0
+            for d in range(n_d):
+                x, y, z = rel[d, 0], rel[d, 1], rel[d, 2]
+                w = inc[d] / max(math.sqrt(dot3(x, y, z, x, y, z)), 1e-12)
+                ex += w * -x
+                ey += w * -y
+                ez += w * -z
+            n = math.sqrt(dot3(ex, ey, ez, ex, ey, ez))
+            if n > 1e-12:
+                s = max(n, 1e-12)
+                escape[e, a, 0], escape[e, a, 1], escape[e, a, 2] = ex / s, ey / s, ez / s
+            else:
+                escape[e, a, 0] = animal_heading[e, a, 0]
+                escape[e, a, 1] = animal_heading[e, a, 1]
+                escape[e, a, 2] = animal_heading[e, a, 2]
+    return delta, total, escape, single
+
+
+def of_fleet(drone_pos: np.ndarray, drone_vel: np.ndarray, animal_pos: np.ndarray, animal_heading: np.ndarray,
+             still_speed: float, cfg: DisturbanceConfig, multiplier: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``wildsim.task.disturbance.of_fleet``, compiled: the same arguments and results (multiplier (D,) or
+    (E, 1, D))."""
+    n_e, n_d = drone_pos.shape[:2]
+    mult = np.broadcast_to(multiplier, (n_e, 1, n_d))[:, 0, :]
+    return _of_fleet(drone_pos, drone_vel, animal_pos, animal_heading, float(still_speed), cfg.s_xy, cfg.s_z,
+                     cfg.angle_low_deg, cfg.angle_high_deg, cfg.angle_low_peak, cfg.w_angle, cfg.w_head, cfg.w_axis,
+                     mult)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Animals (``wildsim.task.movement``, ``wildsim.task.animals.common``).
+
+
+@kernel
+def _response_state(total, single, tau_avoid, tau_flee, on_max_single, calm, avoid, flee):
+    out = np.empty(total.shape, np.int8)
+    for e in range(total.shape[0]):
+        for a in range(total.shape[1]):
+            t = total[e, a]
+            level = max(t, single[e, a]) if on_max_single else t
+            out[e, a] = flee if t > tau_flee else (avoid if level > tau_avoid else calm)
+    return out
+
+
+def respond(state: mv.AnimalState, rc: ResponseConfig, world: Surroundings) -> None:
+    """``wildsim.task.animals.common.respond``, compiled."""
+    state.response = _response_state(world.disturbance, world.disturbance_single, rc.tau_avoid, rc.tau_flee,
+                                     rc.avoid_on_max_single, mv.CALM, mv.AVOID, mv.FLEE)
+
+
+@kernel
+def _move(pos, heading, speed, rows, bias_dir, turn_u, speed_u, response, escape, speed_max, eta, renormalise,
+          flee_speed, dt, flat, avoid, flee, persist, turn, target, sigma, smooth, bias):
+    """``common.move`` (kernel noise, ``movement.kernel_step``, ``movement.apply_response``, the move): new
+    position, heading and speed arrays. ``rows`` (E, A, 6); columns named by the ``movement.K_*`` passed in."""
+    n_e, n_a = speed.shape
+    new_pos = np.empty_like(pos)
+    new_heading = np.empty_like(heading)
+    new_speed = np.empty_like(speed)
+    two_pi = 2 * np.pi
+    for e in range(n_e):
+        for a in range(n_a):
+            t0, t1 = turn_u[e, 2 * a], turn_u[e, 2 * a + 1]
+            rad = np.sqrt(-2.0 * np.log(t0))
+            n0 = rad * np.cos(two_pi * t1)
+            n1 = rad * np.sin(two_pi * t1)
+            sn = np.sqrt(-2.0 * np.log(speed_u[e, 2 * a])) * np.cos(2.0 * np.pi * speed_u[e, 2 * a + 1])
+            hx, hy = heading[e, a, 0], heading[e, a, 1]
+            r = rows[e, a]
+            dx = r[persist] * hx + r[turn] * n0 + r[bias] * bias_dir[e, a, 0]
+            dy = r[persist] * hy + r[turn] * n1 + r[bias] * bias_dir[e, a, 1]
+            n = np.sqrt(dx * dx + dy * dy)
+            if n > 1e-12:
+                kx, ky = dx / n, dy / n
+            else:
+                kx, ky = hx, hy
+            sm = r[smooth]
+            s = (1.0 - sm) * speed[e, a] + sm * r[target] + r[sigma] * sn
+            s = min(max(s, 0.0), speed_max)
+            # The response layer (calm: the kernel's heading and speed).
+            mx, my, mz = kx, ky, 0.0
+            resp = response[e, a]
+            if resp == avoid or resp == flee:
+                ex, ey = escape[e, a, 0], escape[e, a, 1]
+                en = np.sqrt(ex * ex + ey * ey)
+                if en > 1e-12:
+                    cx, cy = ex / en, ey / en
+                else:
+                    cx, cy = kx, ky
+                if resp == flee:
+                    kx, ky, s = cx, cy, flee_speed
+                    mx, my = cx, cy
+                else:
+                    bx = (1.0 - eta) * kx + eta * cx
+                    by = (1.0 - eta) * ky + eta * cy
+                    bz = (1.0 - eta) * 0.0 + eta * 0.0
+                    bn = np.sqrt(bx * bx + by * by + bz * bz)
+                    if bn > 1e-12:
+                        q = max(bn, 1e-12)
+                        ux, uy, uz = bx / q, by / q, bz / q
+                    else:
+                        ux, uy, uz = kx, ky, 0.0
+                    kx, ky = ux, uy
+                    if renormalise:
+                        mx, my, mz = ux, uy, uz
+                    else:
+                        mx, my, mz = bx, by, bz
+            step = s * dt
+            new_pos[e, a, 0] = pos[e, a, 0] + step * mx
+            new_pos[e, a, 1] = pos[e, a, 1] + step * my
+            new_pos[e, a, 2] = 0.0 if flat else pos[e, a, 2] + step * mz
+            new_heading[e, a, 0], new_heading[e, a, 1], new_heading[e, a, 2] = kx, ky, 0.0
+            new_speed[e, a] = s
+    return new_pos, new_heading, new_speed
+
+
+def move(state: mv.AnimalState, p, world: Surroundings, bias_dir: np.ndarray, rows: np.ndarray) -> None:
+    """``wildsim.task.animals.common.move``, compiled (``p`` the model's ``KernelParams``)."""
+    rc = p.response
+    shape = state.speed.shape
+    rows = np.broadcast_to(rows, shape + (rows.shape[-1],))
+    flat = not world.ground.enabled
+    pos, heading, speed = _move(state.pos, state.heading, state.speed, rows, bias_dir, world.noise["turn"],
+                                world.noise["speed"], state.response, world.escape, p.speed_max, rc.eta,
+                                rc.renormalise_avoid, rc.flee_speed, p.dt, flat, mv.AVOID, mv.FLEE, mv.K_PERSIST,
+                                mv.K_TURN, mv.K_TARGET, mv.K_SIGMA, mv.K_SMOOTH, mv.K_BIAS)
+    if not flat:
+        pos[..., 2] = world.ground.height(pos[..., :2])
+    state.pos, state.heading, state.speed = pos, heading, speed
