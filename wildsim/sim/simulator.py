@@ -157,6 +157,7 @@ class Simulator:
         self.animal_model = model = animals.get(cfg.movement.behaviour)
         # The stages the engine compiles, chosen once (the numpy functions are the reference).
         self._of_fleet, self._view, self._animal_step = dist_model.of_fleet, view, model.step
+        self._reward_terms = reward_terms
         if engine == "numba":
             self._compile_stages(model)
         self.animal_params = model.setup(cfg, e)  # the model's constants and per-env arrays
@@ -178,6 +179,8 @@ class Simulator:
         from wildsim.task import compiled as task_compiled
 
         self._of_fleet, self._view = task_compiled.of_fleet, sensing_compiled.view
+        if self.n_drones == 1 and self.n_animals == 1:
+            self._reward_terms = task_compiled.single_reward_terms
         if isinstance(model, KernelModel):  # the built-in models; any other model steps as it is
             self._animal_step = functools.partial(model.step, stages=(task_compiled.respond, task_compiled.move))
         if self.los is not None and isinstance(self.sensing[0], sensing.OneRay) and sensing_compiled.hits_nothing(
@@ -356,8 +359,9 @@ class Simulator:
         # 5. Reward and termination.
         rc = self.reward_cfg
         tfrac = self.visible_fraction[:, self._drone_idx, self.target]  # (E, D) each drone's target's fraction
-        terms, metric, d_bar, hard = reward_terms(vw, tv, d_total, reversal, dr, an, self.target, self.consts.ed,
-                                                  self.s_r, rc, tfrac if cfg.visibility.score == "fraction" else None)
+        terms, metric, d_bar, hard = self._reward_terms(vw, tv, d_total, reversal, dr, an, self.target,
+                                                        self.consts.ed, self.s_r, rc,
+                                                        tfrac if cfg.visibility.score == "fraction" else None)
         rew = reward.total(terms, rc)
         facts = StepFacts(dr.lost, hard, flags, dr.pos)
         ended = [(e.reason, e.test(facts)) for e in self.endings]

@@ -1,6 +1,7 @@
 """The compiled engine's task stages: numba kernels that mirror, operation for operation, the numpy functions of
 ``wildsim.task.disturbance`` (``of_fleet``), ``wildsim.task.movement`` (``response_state``, ``kernel_step``,
-``apply_response``) and ``wildsim.task.animals.common`` (``kernel_noise``, ``move``), one loop over envs and animals
+``apply_response``), ``wildsim.task.animals.common`` (``kernel_noise``, ``move``) and, for one drone watching one
+animal, ``wildsim.task.reward_terms`` (``single_reward_terms``), one loop over envs and animals
 instead of a few dozen array operations. Same arguments, same results: each floating-point operation is the
 reference's, in the reference's order, so on one CPU the results are bit for bit the numpy path's
 (``tests/test_compiled.py`` compares the two over long runs). Chosen by ``Simulator(..., engine="numba")``
@@ -15,8 +16,10 @@ import numpy as np
 
 from wildsim.config import DisturbanceConfig, ResponseConfig
 from wildsim.core.jit import kernel
+from wildsim.core.registry import REWARD_TERMS
 from wildsim.task import movement as mv
 from wildsim.task.animals.base import Surroundings
+from wildsim.task.reward_terms import TERMS, RewardFacts
 
 
 @kernel
@@ -220,3 +223,92 @@ def move(state: mv.AnimalState, p, world: Surroundings, bias_dir: np.ndarray, ro
     if not flat:
         pos[..., 2] = world.ground.height(pos[..., :2])
     state.pos, state.heading, state.speed = pos, heading, speed
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Reward terms of one drone watching one animal (``wildsim.task.reward_terms``, ``wildsim.task.reward``).
+
+# Rows of the kernel's (len(TERMS), E) output, by term name.
+_ROW = {name: i for i, name in enumerate(TERMS)}
+
+
+@kernel
+def _power(x, q):
+    """``reward._power``: ``x sqrt(x)`` for the paper's 1.5, else numpy's ``x ** q`` for an array and a scalar, which
+    takes the exponents 2, 0.5 and 1 as a square, a square root and a copy."""
+    if q == 1.5:
+        return x * np.sqrt(x)
+    if q == 2.0:
+        return x * x
+    if q == 0.5:
+        return np.sqrt(x)
+    if q == 1.0:
+        return x
+    return x**q
+
+
+@kernel
+def _single_terms(dist, v_angle, h_angle, tvis, d_total, reversal, pos, apos, speed, theta, lost, response,
+                  half_vfov, half_hfov, view_range, v_max, theta_max, tfrac, use_frac, s_r, alpha, align_delta, q,
+                  beta_speed, beta_yaw, beta_turn, prox_radius, prox_k, hard_radius, calm, rows):
+    """``reward_terms`` for D = A = 1 (the means over one drone and one animal are that drone's and animal's)."""
+    n_e = dist.shape[0]
+    out = np.zeros((len(rows), n_e))
+    metric = np.empty(n_e)
+    d_bar = np.empty(n_e)
+    hard = np.empty(n_e, np.bool_)
+    (trade, align, sep, bonus, p_speed, p_yaw, p_turn, p_lost, state, prox_drone, prox_animal, p_hard) = rows
+    for e in range(n_e):
+        vis = tvis[e, 0]
+        tdist, rng = dist[e, 0, 0], view_range[e, 0]
+        tv_ = v_angle[e, 0, 0] / half_vfov[e, 0]
+        th_ = h_angle[e, 0, 0] / half_hfov[e, 0]
+        r_dist = -tdist / rng if vis else -1.0
+        closeness = 1.0 - tdist / rng
+        if use_frac:
+            if vis:
+                r_dist = tfrac[e, 0] * closeness - 1.0
+            closeness = tfrac[e, 0] * closeness
+        db = d_total[e, 0]
+        d_bar[e] = db
+        speed_frac = speed[e, 0] / v_max[e, 0]
+        out[trade, e] = min(max((alpha * (1.0 - db) + (1.0 - alpha) * r_dist) / s_r, 0.0), 1.0)
+        a = 1.0 - (max(0.0, np.abs(tv_) - align_delta) + max(0.0, np.abs(th_) - align_delta)) / 2.0
+        out[align, e] = min(max(a, 0.0), 1.0) if vis else 0.0
+        out[bonus, e] = 1.0 if vis else 0.0
+        out[p_speed, e] = _power(beta_speed * speed_frac, q)
+        out[p_yaw, e] = _power(beta_yaw * (np.abs(theta[e, 0]) / theta_max[e, 0]), q)
+        out[p_turn, e] = _power(beta_turn * reversal[e, 0] * speed_frac, q)
+        out[p_lost, e] = float(lost[e, 0])
+        out[state, e] = 1.0 if response[e, 0] != calm else 0.0
+        rx, ry, rz = pos[e, 0, 0] - apos[e, 0, 0], pos[e, 0, 1] - apos[e, 0, 1], pos[e, 0, 2] - apos[e, 0, 2]
+        da = np.sqrt(dot3(rx, ry, rz, rx, ry, rz))
+        c = min(max(1.0 - da / prox_radius, 0.0), 1.0)
+        out[prox_animal, e] = np.expm1(prox_k * c) / np.expm1(prox_k)
+        hard[e] = da < hard_radius
+        out[p_hard, e] = 1.0 if hard[e] else 0.0
+        metric[e] = closeness if vis else 0.0
+    return out, metric, d_bar, hard
+
+
+def single_reward_terms(vw, tvis: np.ndarray, d_total: np.ndarray, reversal: np.ndarray, dr, an, target: np.ndarray,
+                        c, s_r: float, rc, tfrac: np.ndarray | None = None):
+    """``wildsim.task.reward_terms.reward_terms`` for one drone and one animal, compiled: the same arguments and
+    results (any registered term beyond the built-in ones is computed by its own function, as there)."""
+    if target.shape[0] != 1 or d_total.shape[1] != 1:
+        raise ValueError(f"single_reward_terms: one drone and one animal, got {target.shape[0]} drone(s) and "
+                         f"{d_total.shape[1]} animal(s); use wildsim.task.reward_terms.reward_terms")
+    use_frac = tfrac is not None
+    rows = tuple(_ROW[name] for name in TERMS)
+    out, metric, d_bar, hard = _single_terms(
+        vw.dist, vw.v_angle, vw.h_angle, tvis, d_total, reversal, dr.pos, an.pos, dr.speed, dr.theta, dr.lost,
+        an.response, c.half_vfov, c.half_hfov, c.range, c.v_max, c.theta_max, tfrac if use_frac else d_total,
+        use_frac, float(s_r), rc.alpha, rc.align_delta, float(rc.exponent), rc.beta_speed, rc.beta_yaw, rc.beta_turn,
+        rc.prox_animal_radius, rc.prox_animal_k, rc.hard_radius, mv.CALM, rows)
+    terms = {name: out[_ROW[name]] for name in TERMS}
+    terms["prox_drone"] = terms["sep"]  # one zeros array for both, as the reference's
+    extra = [n for n in REWARD_TERMS.names() if n not in terms]
+    if extra:
+        facts = RewardFacts(vw, tvis, d_total, reversal, dr, an, target, c, rc)
+        terms |= {n: np.asarray(REWARD_TERMS.get(n)(facts), np.float64) for n in extra}
+    return terms, metric, d_bar, hard
