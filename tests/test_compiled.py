@@ -10,8 +10,8 @@ import pytest
 
 from wildsim.config import resolve
 from wildsim.core import jit
-from wildsim.sensing import line_of_sight, pipeline
 from wildsim.sensing import compiled as sensing_compiled
+from wildsim.sensing import line_of_sight, pipeline
 from wildsim.sim.simulator import Simulator
 from wildsim.task import compiled as task_compiled
 from wildsim.task import disturbance

@@ -157,7 +157,8 @@ class Simulator:
         self.animal_model = model = animals.get(cfg.movement.behaviour)
         # The stages the engine compiles, chosen once (the numpy functions are the reference).
         self._of_fleet, self._view, self._animal_step = dist_model.of_fleet, view, model.step
-        self._reward_terms = reward_terms
+        self._reward_terms, self._decode_action = reward_terms, decode_action
+        self._remember, self._write_changing = remember, write_changing
         if engine == "numba":
             self._compile_stages(model)
         self.animal_params = model.setup(cfg, e)  # the model's constants and per-env arrays
@@ -179,6 +180,8 @@ class Simulator:
         from wildsim.task import compiled as task_compiled
 
         self._of_fleet, self._view = task_compiled.of_fleet, sensing_compiled.view
+        self._decode_action = task_compiled.decode_action
+        self._remember, self._write_changing = sensing_compiled.remember, sensing_compiled.write_changing
         if self.n_drones == 1 and self.n_animals == 1:
             self._reward_terms = task_compiled.single_reward_terms
         if isinstance(model, KernelModel):  # the built-in models; any other model steps as it is
@@ -333,7 +336,7 @@ class Simulator:
         noise = self.noise.draw(self.keys, self.step_count)
 
         # 1. Drones: camera-frame direction -> world, speed mapping, wind, flight (with yaw smoothing).
-        u, speed, theta = decode_action(act, self._cmd_axes, self.consts.ed)
+        u, speed, theta = self._decode_action(act, self._cmd_axes, self.consts.ed)
         if "wind" in noise:
             self.wind = wind.advance(cfg.wind, self.wind, self.wind_base, noise["wind"], cfg.world.dt)
         reversal = np.maximum(0.0, -np.einsum("...i,...i->...", u, dr.u))  # (E, D)
@@ -403,8 +406,8 @@ class Simulator:
         vw, vis, frac, seen_vw, seen_vis = s.view, s.visible, s.fraction, s.seen_view, s.seen
         if s.p is not None:  # the detector's
             self.detected[sel], self.detection_p[sel] = seen_vis, s.p
-        dnorm, v_norm, h_norm, seen, since = remember(seen_vw, seen_vis, hh, hv, rr, dr.seen[sel], dr.since[sel],
-                                                      self.cfg.observation.memory_steps)
+        dnorm, v_norm, h_norm, seen, since = self._remember(seen_vw, seen_vis, hh, hv, rr, dr.seen[sel],
+                                                            dr.since[sel], self.cfg.observation.memory_steps)
         tvis = vis[:, self._drone_idx, self.target]  # (n, D) does each drone see its own target
         if full:
             dr.seen, dr.since = seen, since
@@ -419,8 +422,8 @@ class Simulator:
             self._drone_ground = gz  # the step's collision test reads it
         out = self._obs64 if full else self._obs64[ids]
         obs_frac = frac if frac is None or self.perception is None else np.where(seen_vis, frac, 0.0)
-        write_changing(out, self.layout, pos, axes, avel, seen_vis, dnorm, v_norm, h_norm, seen, since,
-                       self.consts.ed.z_max[:n], self.cfg.observation, gz, obs_frac)
+        self._write_changing(out, self.layout, pos, axes, avel, seen_vis, dnorm, v_norm, h_norm, seen, since,
+                             self.consts.ed.z_max[:n], self.cfg.observation, gz, obs_frac)
         if full:
             self.obs[...] = out
         else:

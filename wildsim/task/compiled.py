@@ -17,6 +17,7 @@ import numpy as np
 from wildsim.config import DisturbanceConfig, ResponseConfig
 from wildsim.core.jit import kernel
 from wildsim.core.registry import REWARD_TERMS
+from wildsim.task import fleet
 from wildsim.task import movement as mv
 from wildsim.task.animals.base import Surroundings
 from wildsim.task.reward_terms import TERMS, RewardFacts
@@ -24,9 +25,39 @@ from wildsim.task.reward_terms import TERMS, RewardFacts
 
 @kernel
 def dot3(a0, a1, a2, b0, b1, b2):
-    """The dot product of two 3-vectors summed as numpy's ``einsum("...i,...i->...")`` sums it on this build (its
-    SIMD lanes pair the first and last products): ``(a0 b0 + a2 b2) + a1 b1``."""
+    """The dot product of two 3-vectors summed as numpy's ``einsum`` sums contiguous rows on this build (its SIMD
+    lanes pair the first and last products): ``(a0 b0 + a2 b2) + a1 b1``. (Over a strided column it sums in
+    order.)"""
     return (a0 * b0 + a2 * b2) + a1 * b1
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Actions (``wildsim.task.fleet``).
+
+
+@kernel
+def _decode(act, axes, v_span, v_min, theta_max, direction_at, speed_at, yaw_at):
+    n_e, n_d = act.shape[0], act.shape[1]
+    u = np.empty((n_e, n_d, 3))
+    speed = np.empty((n_e, n_d))
+    theta = np.empty((n_e, n_d))
+    for e in range(n_e):
+        for d in range(n_d):
+            x, y, z = act[e, d, direction_at], act[e, d, direction_at + 1], act[e, d, direction_at + 2]
+            dn = np.sqrt(dot3(x, y, z, x, y, z))
+            moving = dn > 1e-9
+            s = dn if moving else 1.0
+            cx, cy, cz = x / s, y / s, z / s
+            for i in range(3):  # the reference's einsum reads a column of axes: strided, summed in order
+                u[e, d, i] = (axes[e, d, 0, i] * cx + axes[e, d, 1, i] * cy) + axes[e, d, 2, i] * cz
+            speed[e, d] = (act[e, d, speed_at] + 1.0) * 0.5 * v_span[e, d] + v_min[e, d] if moving else 0.0
+            theta[e, d] = act[e, d, yaw_at] * theta_max[e, d]
+    return u, speed, theta
+
+
+def decode_action(act: np.ndarray, axes: np.ndarray, c) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``wildsim.task.fleet.decode_action``, compiled: the same arguments and results."""
+    return _decode(act, axes, c.v_span, c.v_min, c.theta_max, fleet.DIRECTION.start, fleet.SPEED, fleet.YAW)
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -36,7 +67,7 @@ def dot3(a0, a1, a2, b0, b1, b2):
 @kernel
 def _of_fleet(drone_pos, drone_vel, animal_pos, animal_heading, still_speed, s_xy, s_z, lo, hi, low_peak,
               w_angle, w_head, w_axis, mult):
-    """``disturbance.of_fleet`` (``mult``: (E, D) per-drone multipliers)."""
+    """``disturbance.of_fleet`` (``mult``: (E, D) per-drone multipliers, or (1, D) for every env)."""
     n_e, n_d, n_a = drone_pos.shape[0], drone_pos.shape[1], animal_pos.shape[1]
     delta = np.empty((n_e, n_a, n_d))
     total = np.empty((n_e, n_a))
@@ -75,7 +106,8 @@ def _of_fleet(drone_pos, drone_vel, animal_pos, animal_heading, still_speed, s_x
                 u = (1.0 - gate) * max(1.0 - w_angle * ga * gate, 0.0)
                 u *= max(1.0 - w_head * gh * gate, 0.0)
                 u *= max(1.0 - w_axis * gx * gate, 0.0)
-                dl = min(max(mult[e, d] * (1.0 - min(max(u, 0.0), 1.0)), 0.0), 1.0)
+                m = mult[e if mult.shape[0] > 1 else 0, d]
+                dl = min(max(m * (1.0 - min(max(u, 0.0), 1.0)), 0.0), 1.0)
                 delta[e, a, d] = dl
                 if dl > best:
                     best = dl
@@ -116,8 +148,7 @@ def of_fleet(drone_pos: np.ndarray, drone_vel: np.ndarray, animal_pos: np.ndarra
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``wildsim.task.disturbance.of_fleet``, compiled: the same arguments and results (multiplier (D,) or
     (E, 1, D))."""
-    n_e, n_d = drone_pos.shape[:2]
-    mult = np.broadcast_to(multiplier, (n_e, 1, n_d))[:, 0, :]
+    mult = multiplier.reshape(-1, drone_pos.shape[1])  # (1, D) or (E, D)
     return _of_fleet(drone_pos, drone_vel, animal_pos, animal_heading, float(still_speed), cfg.s_xy, cfg.s_z,
                      cfg.angle_low_deg, cfg.angle_high_deg, cfg.angle_low_peak, cfg.w_angle, cfg.w_head, cfg.w_axis,
                      mult)
@@ -148,7 +179,8 @@ def respond(state: mv.AnimalState, rc: ResponseConfig, world: Surroundings) -> N
 def _move(pos, heading, speed, rows, bias_dir, turn_u, speed_u, response, escape, speed_max, eta, renormalise,
           flee_speed, dt, flat, avoid, flee, persist, turn, target, sigma, smooth, bias):
     """``common.move`` (kernel noise, ``movement.kernel_step``, ``movement.apply_response``, the move): new
-    position, heading and speed arrays. ``rows`` (E, A, 6); columns named by the ``movement.K_*`` passed in."""
+    position, heading and speed arrays. ``rows`` (E A, 6) flat over envs and animals, or one (1, 6) row for all;
+    columns named by the ``movement.K_*`` passed in."""
     n_e, n_a = speed.shape
     new_pos = np.empty_like(pos)
     new_heading = np.empty_like(heading)
@@ -162,7 +194,7 @@ def _move(pos, heading, speed, rows, bias_dir, turn_u, speed_u, response, escape
             n1 = rad * np.sin(two_pi * t1)
             sn = np.sqrt(-2.0 * np.log(speed_u[e, 2 * a])) * np.cos(2.0 * np.pi * speed_u[e, 2 * a + 1])
             hx, hy = heading[e, a, 0], heading[e, a, 1]
-            r = rows[e, a]
+            r = rows[e * n_a + a if rows.shape[0] > 1 else 0]
             dx = r[persist] * hx + r[turn] * n0 + r[bias] * bias_dir[e, a, 0]
             dy = r[persist] * hy + r[turn] * n1 + r[bias] * bias_dir[e, a, 1]
             n = np.sqrt(dx * dx + dy * dy)
@@ -213,8 +245,7 @@ def _move(pos, heading, speed, rows, bias_dir, turn_u, speed_u, response, escape
 def move(state: mv.AnimalState, p, world: Surroundings, bias_dir: np.ndarray, rows: np.ndarray) -> None:
     """``wildsim.task.animals.common.move``, compiled (``p`` the model's ``KernelParams``)."""
     rc = p.response
-    shape = state.speed.shape
-    rows = np.broadcast_to(rows, shape + (rows.shape[-1],))
+    rows = rows.reshape(-1, rows.shape[-1])  # (E A, 6) or (1, 6)
     flat = not world.ground.enabled
     pos, heading, speed = _move(state.pos, state.heading, state.speed, rows, bias_dir, world.noise["turn"],
                                 world.noise["speed"], state.response, world.escape, p.speed_max, rc.eta,

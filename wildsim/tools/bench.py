@@ -5,7 +5,8 @@
 ``outputs/bench/<time>/`` unless ``--out`` names the file (the committed ones: ``--out results/bench/NAME.json``).
 ``--landscapes forest savanna`` measures the kinematic fidelity on those landscapes (terrain, vegetation, partial
 visibility: ``wildsim.config.LANDSCAPES``) against the flat world in alternating windows (``landscapes``), into
-``terrain.json``.
+``terrain.json``. ``--engines numpy numba`` measures the compiled step against the numpy reference in alternating
+windows (``engines``), into ``kinematic_compiled.json`` (docs/speed.md).
 (The learners' training benchmark is ``python -m train.bench``.)
 
 Measures env-steps per second of the batched simulator (single drone, CRW, uniform random actions,
@@ -30,7 +31,7 @@ from wildsim.core import files
 from wildsim.core.machine import machine, utc_now, write_result
 from wildsim.interfaces.contract import ACTION_SIZE
 from wildsim.sim.rollout import Policy, Step, Stopwatch, unroll
-from wildsim.sim.simulator import Simulator
+from wildsim.sim.simulator import ENGINES, Simulator
 from wildsim.tools import cli
 
 
@@ -109,6 +110,26 @@ def steps_per_second(n_envs: int, seconds: float, repeats: int, behaviour: str =
     return {"n_envs": n_envs, "behaviour": behaviour,
             "with_rays": record(True), "without_rays": record(False),
             "ratio_with_to_without": statistics.median(ratios)}
+
+
+def engines(n_envs: int, seconds: float, repeats: int, names: list[str], seed: int = 0, progress=None) -> dict:
+    """Kinematic env-steps/s (paper-single, CRW, uniform random actions, rays, auto-resets) of each step engine of
+    ``names`` (``Simulator(..., engine=...)``: the numpy reference, the compiled kernels) in alternating windows, so
+    that all see the same load; medians, and each engine's ratio to the first one's median and the median of its
+    per-round ratios (the fairer one under changing load). The kernels are compiled (or loaded from their cache)
+    in the warm-up steps, before the first window."""
+    cfg = resolve("paper-single")
+    sims = {name: Simulator(cfg, n_envs=n_envs, seed=seed, engine=name) for name in names}
+    actions = np.random.default_rng(seed).uniform(-1.0, 1.0, (64, n_envs, 1, ACTION_SIZE))
+    rates, steps, resets = _alternate(sims, actions, seconds, repeats, progress)
+    base = names[0]
+    return {"n_envs": n_envs, "behaviour": "crw", "baseline_engine": base, "engines": [
+        {"engine": name, "env_steps_per_s": statistics.median(rates[name]), "windows": rates[name],
+         "ratio_to_baseline": statistics.median(rates[name]) / statistics.median(rates[base]),
+         "median_round_ratio_to_baseline": statistics.median(a / b for a, b in zip(rates[name], rates[base],
+                                                                                   strict=True)),
+         "env_steps": steps[name] * n_envs, "episodes_ended": resets[name],
+         "mean_episode_steps": steps[name] * n_envs / max(resets[name], 1)} for name in names]}
 
 
 def landscapes(n_envs: int, seconds: float, repeats: int, names: list[str], seed: int = 0,
@@ -257,6 +278,10 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--landscapes", nargs="+", choices=sorted(LANDSCAPES), default=None, metavar="NAME",
                     help="kinematic: measure these landscapes against the flat world, alternating windows "
                          f"(terrain.json; {', '.join(sorted(LANDSCAPES))}; default envs 256)")
+    ap.add_argument("--engines", nargs="+", choices=ENGINES, default=None, metavar="ENGINE",
+                    help="kinematic: measure these step engines against each other in alternating windows "
+                         f"({', '.join(ENGINES)}; the first is the baseline; default envs 1 16 256; "
+                         "kinematic_compiled.json)")
     ap.add_argument("--preset", default="paper-single", choices=("paper-single", "paper-multi"),
                     help="--landscapes: the preset the landscapes are laid on (paper-multi: two drones)")
     cli.add_out(ap, "JSON output path (default outputs/bench/<time>/{kinematic,dynamic,soak,terrain}.json)")
@@ -280,6 +305,23 @@ def main(argv: list[str] | None = None) -> dict:
     def bar(windows: int):  # one bar over every timed window (stderr)
         return tqdm(total=windows, desc=f"bench {args.fidelity}", unit="window", dynamic_ncols=True)
 
+    if args.engines:
+        if args.fidelity != "kinematic" or args.landscapes:
+            ap.error("--engines: measures the kinematic fidelity on the flat world (no --landscapes)")
+        result = {"benchmark": "wildsim.tools.bench --engines " + " ".join(args.engines), "fidelity": "kinematic",
+                  "task": "paper-single, CRW, uniform random actions, rays and auto-resets included",
+                  "machine": machine(), "time": utc_now(), "command": command,
+                  "load": os.getloadavg() if hasattr(os, "getloadavg") else None, "envs": []}
+        envs = args.envs or [1, 16, 256]
+        with bar(len(envs) * args.repeats * len(args.engines)) as b:
+            for n in envs:
+                r = engines(n, args.seconds, args.repeats, args.engines, progress=b.update)
+                result["envs"].append(r)
+                b.write(f"n_envs={n:5d}: " + "; ".join(f"{x['engine']} {x['env_steps_per_s']:10,.0f} env-steps/s "
+                                                       f"({x['median_round_ratio_to_baseline']:.2f}x)"
+                                                       for x in r["engines"]))
+        result["load_after"] = os.getloadavg() if hasattr(os, "getloadavg") else None
+        return write_result(args.out or files.fresh_folder("bench") / "kinematic_compiled.json", result)
     if args.landscapes:
         if args.fidelity != "kinematic":
             ap.error("--landscapes: measures the kinematic fidelity")
