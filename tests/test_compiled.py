@@ -67,6 +67,7 @@ def test_every_preset_steps_as_the_reference(preset):
     {"visibility.score": "fraction", "reward.exponent": 2.0},  # numpy's fast square, the fraction-scored reward
     {"reward.exponent": 1.7, "reward.proximity_mean": "nearest", "reward.hard_radius": 15.0},
     {"team_assignment": "random", "line_of_sight": False},
+    {"wind.kind": "dryden", "wind.speed": 4.0, "observation.memory_steps": 7},
 ])
 def test_reward_and_config_variants_step_as_the_reference(overrides):
     assert _compare(resolve("paper-single", **overrides, **SHORT), n_envs=3, steps=120) >= 9
@@ -136,6 +137,22 @@ def test_the_view_kernel_is_the_reference():
         got = sensing_compiled.view(pos, axes, apos, *args)
         for name in ("cam", "dist", "v_angle", "h_angle", "in_fov"):
             _check_equal(getattr(ref, name), getattr(got, name), name)
+
+
+def test_the_step_noise_kernel_is_the_reference():
+    from wildsim.core import rng, rng_compiled
+
+    keys = np.random.default_rng(0).integers(0, 2**63, 9, dtype=np.int64).astype(np.uint64) * np.uint64(2)
+    step = np.arange(9, dtype=np.int64) * 1000
+    np.testing.assert_array_equal(rng_compiled.uniform(keys, step, 11), rng.uniform(keys, step, 11))  # integers
+
+
+def test_the_compiled_flight_is_the_flat_grounds():
+    from wildsim.flight import compiled as flight_compiled
+
+    sim = Simulator(resolve("forest"), n_envs=1, seed=0)
+    with pytest.raises(ValueError, match="flat ground only"):
+        flight_compiled.move(sim.flight, sim.drones, None, None, None, None)
 
 
 def test_kernels_are_cached_outside_the_source_tree():

@@ -155,12 +155,6 @@ class Simulator:
         # What a drone sees, chosen once: field of view and range, then the line of sight, then the detector.
         self.sensing = sensing.stages(self.los, self.partial, self.silhouette, vis.min_fraction, detector)
         self.animal_model = model = animals.get(cfg.movement.behaviour)
-        # The stages the engine compiles, chosen once (the numpy functions are the reference).
-        self._of_fleet, self._view, self._animal_step = dist_model.of_fleet, view, model.step
-        self._reward_terms, self._decode_action = reward_terms, decode_action
-        self._remember, self._write_changing = remember, write_changing
-        if engine == "numba":
-            self._compile_stages(model)
         self.animal_params = model.setup(cfg, e)  # the model's constants and per-env arrays
         self.uses_resource_map = model.uses_map or model.uses_pois
         self.n_pois = cfg.resources.max_pois if model.uses_pois else 0
@@ -169,6 +163,13 @@ class Simulator:
         if wind.DRAWS[cfg.wind.kind]:
             slots["wind"] = wind.DRAWS[cfg.wind.kind]
         self.noise = StepNoise(slots)
+        # The stages the engine compiles, chosen once (the numpy functions are the reference).
+        self._of_fleet, self._view, self._animal_step = dist_model.of_fleet, view, model.step
+        self._reward_terms, self._decode_action = reward_terms, decode_action
+        self._fly = self.flight.move
+        self._remember, self._write_changing = remember, write_changing
+        if engine == "numba":
+            self._compile_stages(model)
         self._all = np.arange(e)
         self._allocate(seed)
         self.reset(seed=seed)
@@ -176,8 +177,15 @@ class Simulator:
     def _compile_stages(self, model) -> None:
         """The compiled engine's stages in place of their numpy references (imported here: numba loads only for
         it)."""
+        from wildsim.core import rng_compiled
+        from wildsim.flight import compiled as flight_compiled
+        from wildsim.flight.kinematics import KinematicFlight
         from wildsim.sensing import compiled as sensing_compiled
         from wildsim.task import compiled as task_compiled
+
+        self.noise = rng_compiled.StepNoise(self.noise.layout)
+        if isinstance(self.flight, KinematicFlight) and not self.flight.ground.enabled:
+            self._fly = functools.partial(flight_compiled.move, self.flight)
 
         self._of_fleet, self._view = task_compiled.of_fleet, sensing_compiled.view
         self._decode_action = task_compiled.decode_action
@@ -340,7 +348,7 @@ class Simulator:
         if "wind" in noise:
             self.wind = wind.advance(cfg.wind, self.wind, self.wind_base, noise["wind"], cfg.world.dt)
         reversal = np.maximum(0.0, -np.einsum("...i,...i->...", u, dr.u))  # (E, D)
-        flags = self.flight.move(dr, u, speed, theta, self.wind)
+        flags = self._fly(dr, u, speed, theta, self.wind)
         dr.u, dr.speed, dr.theta = u, speed, theta
 
         # 2. Disturbance of every drone on every animal.
