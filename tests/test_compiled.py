@@ -155,6 +155,24 @@ def test_the_compiled_flight_is_the_flat_grounds():
         flight_compiled.move(sim.flight, sim.drones, None, None, None, None)
 
 
+def test_the_speed_pages_example_runs():
+    import re
+    from pathlib import Path
+
+    page = Path(__file__).resolve().parent.parent / "docs" / "speed.md"
+    (code,) = re.findall(r"```python\n(.*?)```", page.read_text(), re.S)
+    scope: dict = {}
+    exec(compile(code, str(page), "exec"), scope)  # noqa: S102 - our own documentation
+    assert scope["obs"].shape == (4, 1, scope["sims"]["numba"].obs_size)
+
+
+def test_the_gymnasium_envs_take_the_engine():
+    from wildsim.interfaces.envs import MonitoringEnv, MonitoringVectorEnv
+
+    assert MonitoringEnv(resolve("paper-single"), engine="numba").sim.engine == "numba"
+    assert MonitoringVectorEnv(resolve("paper-single"), 2, engine="numba").sim.engine == "numba"
+
+
 def test_kernels_are_cached_outside_the_source_tree():
     from pathlib import Path
 

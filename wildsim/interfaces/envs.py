@@ -111,12 +111,12 @@ class MonitoringEnv(_Rendering, gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
-    def __init__(self, cfg: EnvConfig, render_mode: str | None = None):
+    def __init__(self, cfg: EnvConfig, render_mode: str | None = None, engine: str = "numpy"):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode: must be None or 'rgb_array', got {render_mode!r}")
         self.cfg = cfg
         self.render_mode = render_mode
-        self.sim = Simulator(cfg, n_envs=1, seed=None, autoreset=False)
+        self.sim = Simulator(cfg, n_envs=1, seed=None, autoreset=False, engine=engine)  # engine: docs/speed.md
         self._shape, self.observation_space, self.action_space = _spaces(self.sim)
         self._last_info: dict | None = None
 
@@ -141,9 +141,9 @@ class MonitoringVectorEnv(VectorEnv):
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
 
-    def __init__(self, cfg: EnvConfig, num_envs: int):
+    def __init__(self, cfg: EnvConfig, num_envs: int, engine: str = "numpy"):
         self.cfg = cfg
-        self.sim = Simulator(cfg, n_envs=num_envs, seed=None)
+        self.sim = Simulator(cfg, n_envs=num_envs, seed=None, engine=engine)  # engine: docs/speed.md
         self.num_envs = num_envs
         self._shape, self.single_observation_space, self.single_action_space = _spaces(self.sim)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
