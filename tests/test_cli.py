@@ -67,6 +67,19 @@ def test_bench_writes_json(tmp_path):
     assert res["envs"][0]["ratio_with_to_without"] > 0
 
 
+def test_bench_engines_writes_json_comparing_them_in_alternating_windows(tmp_path):
+    out = tmp_path / "e.json"
+    res = bench.main(["--engines", "numpy", "numba", "--envs", "2", "--seconds", "0.05", "--repeats", "2",
+                      "--out", str(out)])
+    saved = json.loads(out.read_text())
+    (row,) = saved["envs"]
+    assert [x["engine"] for x in row["engines"]] == ["numpy", "numba"] and row["baseline_engine"] == "numpy"
+    assert all(len(x["windows"]) == 2 and x["env_steps_per_s"] > 0 for x in res["envs"][0]["engines"])
+    assert row["engines"][0]["ratio_to_baseline"] == 1.0
+    with pytest.raises(SystemExit):
+        bench.main(["--engines", "numba", "--fidelity", "dynamic", "--out", str(out)])
+
+
 def test_bench_landscapes_writes_json_with_each_thread_count(tmp_path):
     out = tmp_path / "t.json"
     bench.main(["--landscapes", "savanna", "--envs", "2", "--seconds", "0.05", "--repeats", "1", "--threads", "1", "2",
