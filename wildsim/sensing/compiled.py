@@ -51,7 +51,8 @@ def view(cam_pos: np.ndarray, axes: np.ndarray, animal_pos: np.ndarray, half_hfo
     shape = (cam_pos.shape[0], cam_pos.shape[1], animal_pos.shape[1])
     if np.ndim(view_range) == 1:
         half_hfov, half_vfov, view_range = (x[None, :, None] for x in (half_hfov, half_vfov, view_range))
-    half_hfov, half_vfov, view_range = (np.broadcast_to(x, shape) for x in (half_hfov, half_vfov, view_range))
+    if view_range.shape != shape:  # the step's are at full shape already
+        half_hfov, half_vfov, view_range = (np.broadcast_to(x, shape) for x in (half_hfov, half_vfov, view_range))
     return View(*_view(cam_pos, axes, animal_pos, half_hfov, half_vfov, view_range))
 
 
