@@ -38,7 +38,8 @@ def test_video_flags_are_checked_before_anything_runs(tmp_path, capsys, flags, m
     (["--first-seed", "-1"], "argument --first-seed: -1: must be in 0..2**63 - 1"),  # the deprecated spelling
     (["--episodes", "0"], "argument --episodes: 0: must be >= 1"),
     (["--episodes", "many"], "argument --episodes: 'many': must be an integer"),
-    (["--behaviour", "zigzag"], "argument --behaviour: unknown 'zigzag'; choose from crw, ee, poi, lpoi or all"),
+    (["--behaviour", "zigzag"],
+     "argument --behaviour: unknown 'zigzag'; choose from crw, ee, poi, lpoi, replay or all"),
     (["--behaviour", "crw,walk"], "argument --behaviour: unknown 'walk'"),
     (["--preset", "nope"], "argument --preset: invalid choice: 'nope'"),
     (["--set"], None),  # no overrides: fine, stops at the next error
@@ -123,6 +124,8 @@ def test_a_tool_run_as_a_program_prints_no_traceback(tmp_path):
     ("wildsim.eval.evaluate", ["--policy", "no/such/run", "--episodes", "1"], "--policy 'no/such/run': not 'baseline'"),
     ("wildsim.eval.paper", ["--budget", "smoke", "--workers", "0"], "--workers: must be >= 1"),
     ("wildsim.eval.paper", ["--budget", "smoke", "--only", "nothing/like/this"], "--only 'nothing/like/this'"),
+    ("wildsim.eval.paper", ["--budget", "smoke", "--scheduler", "slurm", "--slurm-time", "0"],
+     "slurm time_min (--slurm-time): must be an integer >= 1, got 0"),
     ("wildsim.data.ingest", ["no-such-file.csv", "--out", "{tmp}/x"], "no-such-file.csv"),
     ("wildsim.eval.evaluate", ["--episodes", "1", "--set", "n_threads=20000"], "n_threads: must be in 0..1024"),
 ])

@@ -5,7 +5,8 @@ Entry points:
   make_vec(preset, num_envs, **overrides)   -> gymnasium.vector.VectorEnv (batched core)
   make_parallel(preset, **overrides)        -> pettingzoo ParallelEnv (fleets)
   make_rsl(preset, num_envs, **overrides)   -> rsl-rl VecEnv
-  make_dm(preset, seed, **overrides)        -> dm_env.Environment (one env)
+  make_dm(preset, seed, **overrides)        -> dm_env.Environment (one env; .physics for dm_control's tools)
+  make_torchrl(preset, num_envs, seed, device, **overrides) -> torchrl.envs.EnvBase, batch size (num_envs,)
   gymnasium.make("wildsim/PaperSingle-v0")  every preset as a Gymnasium id (``wildsim.interfaces.registration``),
                                             registered by ``import wildsim``
   Simulator(resolve(preset, **overrides), n_envs)  the batched core itself
@@ -44,9 +45,12 @@ REWARD_TERMS.load_entry_points()
 __version__ = "0.1.0"
 
 
-def make(preset: str = "paper-single", render_mode: str | None = None, **overrides):
+def make(preset: str = "paper-single", render_mode: str | None = None, *, obs_type: str = "state",
+         width: int | None = None, height: int | None = None, camera_name: str | None = None, **overrides):
     """A single-drone ``gymnasium.Env`` of a preset (``interfaces.envs.MonitoringEnv``), its ``spec`` that of
-    the preset's Gymnasium id with these overrides."""
+    the preset's Gymnasium id with these overrides. ``obs_type`` ``"pixels"`` or ``"pixels_state"``: the drone
+    camera's image (``interfaces.pixels``); ``width``, ``height``, ``camera_name``: its size and camera, and those
+    of ``render()``."""
     from wildsim.interfaces import registration
     from wildsim.interfaces.envs import MonitoringEnv
 
@@ -54,17 +58,22 @@ def make(preset: str = "paper-single", render_mode: str | None = None, **overrid
     if cfg.n_drones != 1:
         raise ConfigError(f"drones: make() is single-drone, got {cfg.n_drones} drones; use make_parallel(), or "
                           f"gymnasium.make({registration.env_id('paper-multi')!r}) for one controller of the fleet")
-    env = MonitoringEnv(cfg, render_mode=render_mode)
+    view = {k: v for k, v in (("obs_type", obs_type), ("width", width), ("height", height),
+                              ("camera_name", camera_name)) if v is not None and (k, v) != ("obs_type", "state")}
+    env = MonitoringEnv(cfg, render_mode=render_mode, **view)
     if isinstance(preset, str) and preset in PRESETS:
-        env.spec = registration.spec(preset, render_mode=render_mode, **overrides)
+        env.spec = registration.spec(preset, render_mode=render_mode, **view, **overrides)
     return env
 
 
-def make_vec(preset: str = "paper-single", num_envs: int = 16, **overrides):
-    """A ``gymnasium.vector.VectorEnv`` of ``num_envs`` envs stepped by one batched simulator."""
+def make_vec(preset: str = "paper-single", num_envs: int = 16, *, obs_type: str = "state", width: int | None = None,
+             height: int | None = None, camera_name: str | None = None, **overrides):
+    """A ``gymnasium.vector.VectorEnv`` of ``num_envs`` envs stepped by one batched simulator (``obs_type``,
+    ``width``, ``height``, ``camera_name``: pixel observations, as for ``make``)."""
     from wildsim.interfaces.envs import MonitoringVectorEnv
 
-    return MonitoringVectorEnv(resolve(preset, **overrides), num_envs)
+    return MonitoringVectorEnv(resolve(preset, **overrides), num_envs, obs_type=obs_type, width=width, height=height,
+                               camera_name=camera_name)
 
 
 def make_parallel(preset: str = "paper-multi", render_mode: str | None = None, **overrides):
@@ -83,11 +92,21 @@ def make_rsl(preset: str = "paper-single", num_envs: int = 64, seed: int | None 
 
 
 def make_dm(preset: str = "paper-single", seed: int | None = None, **overrides):
-    """A ``dm_env.Environment`` of one env (``interfaces.dm``; a fleet is one controller: ``(D, O)``, ``(D, 5)``)."""
+    """A ``dm_env.Environment`` of one env (``interfaces.dm``; a fleet is one controller: ``(D, O)``, ``(D, 5)``), its
+    ``physics`` a ``dm_control.mujoco.Physics`` of the scene for dm_control's viewer, pixels wrapper and render."""
     from wildsim.interfaces.dm import MonitoringDmEnv
 
     return MonitoringDmEnv(resolve(preset, **overrides), seed=seed)
 
 
+def make_torchrl(preset: str = "paper-single", num_envs: int = 16, seed: int | None = None, device: str = "cpu",
+                 **overrides):
+    """A TorchRL ``EnvBase`` of batch size ``(num_envs,)`` over one batched simulator (``interfaces.torchrl``;
+    the optional extra: ``pip install wildsim[torchrl]``)."""
+    from wildsim.interfaces.torchrl import MonitoringTorchRLEnv
+
+    return MonitoringTorchRLEnv(resolve(preset, **overrides), num_envs, seed=seed, device=device)
+
+
 __all__ = ["GYMNASIUM_IDS", "ConfigError", "EnvConfig", "ObsLayout", "PRESETS", "Simulator", "make", "make_dm",
-           "make_parallel", "make_rsl", "make_vec", "resolve"]
+           "make_parallel", "make_rsl", "make_torchrl", "make_vec", "resolve"]

@@ -21,9 +21,28 @@ physics failure) and 1 when it was truncated at ``world.max_steps`` (a learner b
 is ignored), as the dm_env contract asks. ``seed`` seeds the first episode; the later ones continue its generator,
 so one seed gives one sequence of episodes. ``info`` is the last step's Gymnasium ``info`` (reward terms, the
 paper's per-step quantities, the episode record), which dm_env's ``TimeStep`` has no place for.
+
+dm_control (``docs/dm-control.md``): ``env.physics`` is a ``wildsim.interfaces.physics.ScenePhysics``, a
+``dm_control.mujoco.Physics`` of the scene (``sim.model``, copied), posed after every reset and step as the simulator
+stands, in both fidelities (the drones and animals are its mocap bodies; ``data.time`` is the episode's time, s), so
+dm_control's tools work on the env as on a suite task::
+
+    from dm_control import viewer
+    from dm_control.suite.wrappers import pixels
+
+    env = wildsim.make_dm("paper-single", seed=0)
+    env.physics.render(height=240, width=320, camera_id="drone0/camera")    # any named camera (``cameras``)
+    pixel_env = pixels.Wrapper(env, render_kwargs={"camera_id": "drone0/camera", "height": 84, "width": 84})
+    viewer.launch(env, policy=lambda ts: np.zeros(5, np.float32))   # needs a display
+
+The physics shows the simulation; it does not run it: the env's step is the simulator's (kinematic drones, or
+MuJoCo quadrotors in their own ``mujoco.batch``), and ``physics.step()`` would change nothing the env reads. It is
+built on first use (dm_control, and its GL backend, are imported then).
 """
 
 from __future__ import annotations
+
+from typing import TYPE_CHECKING
 
 import dm_env
 import numpy as np
@@ -32,9 +51,13 @@ from dm_env import specs
 from wildsim.config import EnvConfig
 from wildsim.interfaces.envs import MonitoringEnv
 
+if TYPE_CHECKING:
+    from wildsim.interfaces.physics import ScenePhysics
+
 
 class MonitoringDmEnv(dm_env.Environment):
-    """``dm_env.Environment`` over one ``wildsim.interfaces.envs.MonitoringEnv`` (see the module docstring).
+    """``dm_env.Environment`` over one ``wildsim.interfaces.envs.MonitoringEnv``, with a dm_control ``physics`` of
+    the scene (see the module docstring).
 
     Args:
       cfg: a validated config (``wildsim.resolve``); one drone or a fleet under one controller.
@@ -43,6 +66,7 @@ class MonitoringDmEnv(dm_env.Environment):
 
     def __init__(self, cfg: EnvConfig, seed: int | None = None):
         self.gym_env = MonitoringEnv(cfg)
+        self._physics: ScenePhysics | None = None
         self._seed = seed
         self._needs_reset = True
         self.info: dict = {}
@@ -50,16 +74,37 @@ class MonitoringDmEnv(dm_env.Environment):
         self._obs_spec = specs.BoundedArray(obs.shape, np.float32, obs.low, obs.high, name="observation")
         self._act_spec = specs.BoundedArray(act.shape, np.float32, act.low, act.high, name="action")
 
+    @property
+    def physics(self) -> ScenePhysics:
+        """The scene as a ``dm_control.mujoco.Physics`` (see the module docstring), built on first use and posed
+        after every reset and step from then on."""
+        if self._physics is None:
+            from wildsim.interfaces.physics import ScenePhysics  # dm_control and its GL backend: on first use
+
+            self._physics = ScenePhysics.of_scene(self.gym_env.sim.model)
+            self._physics.pose(self.gym_env.sim)
+        return self._physics
+
+    def control_timestep(self) -> float:
+        """Seconds of simulated time per step (``world.dt``), as dm_control's ``control.Environment`` says it."""
+        return float(self.gym_env.cfg.world.dt)
+
+    def _posed(self) -> None:
+        if self._physics is not None:
+            self._physics.pose(self.gym_env.sim)
+
     def reset(self) -> dm_env.TimeStep:
         obs, self.info = self.gym_env.reset(seed=self._seed)
         self._seed = None  # later episodes continue the generator
         self._needs_reset = False
+        self._posed()
         return dm_env.restart(obs)
 
     def step(self, action) -> dm_env.TimeStep:
         if self._needs_reset:
             return self.reset()
         obs, reward, terminated, truncated, self.info = self.gym_env.step(action)
+        self._posed()
         if terminated:
             self._needs_reset = True
             return dm_env.termination(reward, obs)
@@ -76,3 +121,6 @@ class MonitoringDmEnv(dm_env.Environment):
 
     def close(self) -> None:
         self.gym_env.close()
+        if self._physics is not None:
+            self._physics.free()
+            self._physics = None

@@ -15,10 +15,8 @@ default) and the ``add_*`` functions below, each of which adds one shared flag w
 vocabulary, ``docs/cli.md``): ``--behaviour``, ``--animals``, ``--preset``, ``--set``, ``--seed``, ``--episodes``,
 ``--threads``, ``--out``. The learners' arguments are dataclasses (``train.common.CommonArgs``, cleanrl style):
 ``dataclass_parser`` turns one into flags (``--field-name``; help from the field's docstring; ``bool`` fields are
-``--flag/--no-flag``). Why argparse rather than tyro (which the learners used before): it is in the standard
-library, every other tool already used it, its errors are one line with status 2, and the few things tyro gave
-the learners (flags from a dataclass, help from field docstrings) are the 60 lines of ``dataclass_parser``; one
-library means one help layout, one error format and one way to add a shared flag.
+``--flag/--no-flag``), so every tool has one help layout, one error format (one line, status 2) and one way to add
+a shared flag.
 
 Records. ``command_line`` is the exact command a tool was run with (``python -m <tool> <argv>``, shell-quoted), and
 ``invocation`` what a tool records beside its results: that command, its ``--set`` overrides and the data folders
@@ -160,18 +158,19 @@ def add_alias(p: argparse.ArgumentParser, old: str, new: str) -> None:
 
 
 def behaviours(values: str | Sequence[str] | None, many: bool = True) -> list[str]:
-    """The behaviours that ``--behaviour`` values name: each value one model or comma-separated ones, ``all``
-    every synthetic model (``wildsim.task.animals.synthetic()``); ``ValueError`` for an unknown one."""
+    """The behaviours that ``--behaviour`` values name: each value one registered model (``wildsim.task.animals
+    .names()``, a third party's too) or comma-separated ones, ``all`` every synthetic model (the paper's four,
+    ``wildsim.task.animals.synthetic()``); ``ValueError`` for an unknown one."""
     from wildsim.task import animals
 
     if values is None:
         return []
-    names = animals.synthetic()
+    names = animals.names()
     out: list[str] = []
     for value in [values] if isinstance(values, str) else values:
         for name in filter(None, value.split(",")):
             if name == "all" and many:
-                out += names
+                out += animals.synthetic()
             elif name in names:
                 out.append(name)
             else:
@@ -189,13 +188,14 @@ class _Behaviours(argparse.Action):
 
 def add_behaviour(p: argparse.ArgumentParser, many: bool = False, default: str | None = "crw",
                   help: str | None = None) -> None:
-    """``--behaviour``: the animal movement model (``wildsim.task.animals.synthetic()``); with ``many``, one or more
-    (space- or comma-separated, ``all``: every model), parsed into a list."""
+    """``--behaviour``: the animal movement model (any registered one, ``wildsim.task.animals.names()``); with
+    ``many``, one or more (space- or comma-separated, ``all``: the synthetic models), parsed into a list."""
     from wildsim.task import animals
 
-    names = animals.synthetic()
+    names = animals.names()
     if many:
-        text = help or f"animal movement models: one or more of {', '.join(names)}, or all"
+        text = help or (f"animal movement models: one or more of {', '.join(names)}, or all "
+                        f"({', '.join(animals.synthetic())})")
         p.add_argument("--behaviour", nargs="+", action=_Behaviours, metavar="MODEL",
                        default=None if default is None else behaviours(default),
                        help=text if default is None or "default" in text else f"{text} (default: {default})")
