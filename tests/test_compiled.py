@@ -63,6 +63,11 @@ def test_every_preset_steps_as_the_reference(preset):
     assert _compare(resolve(preset, **SHORT), n_envs=2, steps=120) >= 6
 
 
+def test_the_dynamic_fidelity_steps_as_the_reference():
+    # MuJoCo's quadrotors fly in both engines; the disturbance, animals, sensing and reward are compiled
+    assert _compare(resolve("paper-single", fidelity="dynamic", **SHORT), n_envs=2, steps=60) >= 2
+
+
 @pytest.mark.parametrize("overrides", [
     {"visibility.score": "fraction", "reward.exponent": 2.0},  # numpy's fast square, the fraction-scored reward
     {"reward.exponent": 1.7, "reward.proximity_mean": "nearest", "reward.hard_radius": 15.0},
