@@ -153,9 +153,10 @@ class MonitoringEnv(_Rendering, gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(self, cfg: EnvConfig, render_mode: str | None = None, *, obs_type: str = "state",
-                 width: int | None = None, height: int | None = None, camera_name: str | None = None):
+                 width: int | None = None, height: int | None = None, camera_name: str | None = None,
+                 engine: str = "numpy"):
         self.cfg = cfg
-        self.sim = Simulator(cfg, n_envs=1, seed=None, autoreset=False)
+        self.sim = Simulator(cfg, n_envs=1, seed=None, autoreset=False, engine=engine)  # engine: docs/speed.md
         self._shape, self.observation_space, self.action_space = _spaces(self.sim)
         self._pixels = pixels.make(self.sim, obs_type, self.observation_space, width, height, camera_name)
         if self._pixels is not None:
@@ -192,9 +193,10 @@ class MonitoringVectorEnv(VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
 
     def __init__(self, cfg: EnvConfig, num_envs: int, *, obs_type: str = "state", width: int | None = None,
-                 height: int | None = None, camera_name: str | None = None):
+                 height: int | None = None, camera_name: str | None = None,
+                 engine: str = "numpy"):
         self.cfg = cfg
-        self.sim = Simulator(cfg, n_envs=num_envs, seed=None)
+        self.sim = Simulator(cfg, n_envs=num_envs, seed=None, engine=engine)  # engine: docs/speed.md
         self.num_envs = num_envs
         self._shape, self.single_observation_space, self.single_action_space = _spaces(self.sim)
         self._pixels = pixels.make(self.sim, obs_type, self.single_observation_space, width, height, camera_name)

@@ -27,6 +27,8 @@ Actions are ``(E, D, ACTION_SIZE)`` in [-1, 1] (``wildsim.task.fleet``). Observa
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from wildsim.config import EnvConfig
@@ -52,6 +54,7 @@ from wildsim.sim import snapshot
 from wildsim.task import animals, reward
 from wildsim.task import disturbance as dist_model
 from wildsim.task import movement as mv
+from wildsim.task.animals.common import KernelModel
 from wildsim.task.episode import TERMINATION_REASONS, EpisodeStats, StepFacts, endings, termination_reason
 from wildsim.task.fleet import check_action, deal, decode_action, drone_constants
 from wildsim.task.reward_terms import reward_terms
@@ -62,6 +65,7 @@ __all__ = ["ANIMAL_FEATURES", "DRONE_FEATURES", "OTHER_FEATURES", "TERMINATION_R
            "Simulator"]
 
 # Sanity bounds against typing slips (num_envs=10**9 allocated until memory ran out): far above any run here.
+ENGINES = ("numpy", "numba")  # the step's engines: the numpy reference and the compiled kernels (docs/speed.md)
 MAX_ENVS = 65_536  # envs in one simulator
 MAX_PAIRS = 2**22  # envs x drones x animals: the per-step disturbance and visibility arrays have this many rows
 
@@ -84,11 +88,18 @@ class Simulator:
       seed: env ``e`` is seeded with ``seed + e`` (None: fresh entropy).
       autoreset: reset finished envs inside ``step`` (their last observation goes to
         ``info["final_obs"]``); False leaves them finished until ``reset(ids=...)``.
+      engine: ``"numpy"`` (the reference) or ``"numba"``: the disturbance, the kernel animal models' response and
+        move, the view and, in a world where no ray can hit a geom, the line of sight as compiled kernels
+        (``wildsim.task.compiled``, ``wildsim.sensing.compiled``) with the numpy path's results (docs/speed.md).
     """
 
-    def __init__(self, cfg: EnvConfig, n_envs: int = 1, seed: int | None = None, autoreset: bool = True):
+    def __init__(self, cfg: EnvConfig, n_envs: int = 1, seed: int | None = None, autoreset: bool = True,
+                 engine: str = "numpy"):
         cfg = cfg.validate()
         _check_size(cfg, n_envs)
+        if engine not in ENGINES:
+            raise ValueError(f"engine: must be one of {', '.join(ENGINES)}, got {engine!r}")
+        self.engine = engine
         self.cfg = cfg
         self.n_envs, self.n_drones, self.n_animals = n_envs, cfg.n_drones, cfg.n_animals
         self.autoreset = autoreset
@@ -154,9 +165,40 @@ class Simulator:
         if wind.DRAWS[cfg.wind.kind]:
             slots["wind"] = wind.DRAWS[cfg.wind.kind]
         self.noise = StepNoise(slots)
+        # The stages the engine compiles, chosen once (the numpy functions are the reference).
+        self._of_fleet, self._view, self._animal_step = dist_model.of_fleet, view, model.step
+        self._reward_terms, self._decode_action = reward_terms, decode_action
+        self._fly = self.flight.move
+        self._remember, self._write_changing = remember, write_changing
+        if engine == "numba":
+            self._compile_stages(model)
         self._all = np.arange(e)
         self._allocate(seed)
         self.reset(seed=seed)
+
+    def _compile_stages(self, model) -> None:
+        """The compiled engine's stages in place of their numpy references (imported here: numba loads only for
+        it)."""
+        from wildsim.core import rng_compiled
+        from wildsim.flight import compiled as flight_compiled
+        from wildsim.flight.kinematics import KinematicFlight
+        from wildsim.sensing import compiled as sensing_compiled
+        from wildsim.task import compiled as task_compiled
+
+        self.noise = rng_compiled.StepNoise(self.noise.layout)
+        if isinstance(self.flight, KinematicFlight) and not self.flight.ground.enabled:
+            self._fly = functools.partial(flight_compiled.move, self.flight)
+
+        self._of_fleet, self._view = task_compiled.of_fleet, sensing_compiled.view
+        self._decode_action = task_compiled.decode_action
+        self._remember, self._write_changing = sensing_compiled.remember, sensing_compiled.write_changing
+        if self.n_drones == 1 and self.n_animals == 1:
+            self._reward_terms = task_compiled.single_reward_terms
+        if isinstance(model, KernelModel):  # the built-in models; any other model steps as it is
+            self._animal_step = functools.partial(model.step, stages=(task_compiled.respond, task_compiled.move))
+        if self.los is not None and isinstance(self.sensing[0], sensing.OneRay) and sensing_compiled.hits_nothing(
+                self.los, self.model.geom_group):
+            self.sensing = (sensing_compiled.FlatRay(),) + self.sensing[1:]
 
     def _allocate(self, seed: int | None) -> None:
         """The per-env state arrays."""
@@ -304,22 +346,22 @@ class Simulator:
         noise = self.noise.draw(self.keys, self.step_count)
 
         # 1. Drones: camera-frame direction -> world, speed mapping, wind, flight (with yaw smoothing).
-        u, speed, theta = decode_action(act, self._cmd_axes, self.consts.ed)
+        u, speed, theta = self._decode_action(act, self._cmd_axes, self.consts.ed)
         if "wind" in noise:
             self.wind = wind.advance(cfg.wind, self.wind, self.wind_base, noise["wind"], cfg.world.dt)
         reversal = np.maximum(0.0, -np.einsum("...i,...i->...", u, dr.u))  # (E, D)
-        flags = self.flight.move(dr, u, speed, theta, self.wind)
+        flags = self._fly(dr, u, speed, theta, self.wind)
         dr.u, dr.speed, dr.theta = u, speed, theta
 
         # 2. Disturbance of every drone on every animal.
-        delta, d_total, escape, d_single = dist_model.of_fleet(dr.pos, dr.vel, an.pos, an.heading,
-                                                               self.flight.still_speed, cfg.disturbance,
-                                                               self.multiplier)
+        delta, d_total, escape, d_single = self._of_fleet(dr.pos, dr.vel, an.pos, an.heading,
+                                                            self.flight.still_speed, cfg.disturbance,
+                                                            self.multiplier)
 
         # 3. Animals.
         world = animals.Surroundings(noise, d_total, d_single, escape, self.tables, self.pois, self.step_count,
                                      self.ground)
-        self.animal_model.step(self.animal_params, an, world)
+        self._animal_step(self.animal_params, an, world)
         if cfg.world.bounds is not None:
             mv.reflect(an, cfg.world.bounds, self.ground)
 
@@ -330,8 +372,9 @@ class Simulator:
         # 5. Reward and termination.
         rc = self.reward_cfg
         tfrac = self.visible_fraction[:, self._drone_idx, self.target]  # (E, D) each drone's target's fraction
-        terms, metric, d_bar, hard = reward_terms(vw, tv, d_total, reversal, dr, an, self.target, self.consts.ed,
-                                                  self.s_r, rc, tfrac if cfg.visibility.score == "fraction" else None)
+        terms, metric, d_bar, hard = self._reward_terms(vw, tv, d_total, reversal, dr, an, self.target,
+                                                        self.consts.ed, self.s_r, rc,
+                                                        tfrac if cfg.visibility.score == "fraction" else None)
         rew = reward.total(terms, rc)
         facts = StepFacts(dr.lost, hard, flags, dr.pos)
         ended = [(e.reason, e.test(facts)) for e in self.endings]
@@ -369,12 +412,12 @@ class Simulator:
         hh, hv, rr = c.half_hfov[:n], c.half_vfov[:n], c.range[:n]  # (n, D, A)
         avel = an.heading[sel] * an.speed[sel][..., None]  # (n, A, 3) animal velocities, world frame, m/s
         s = sensing.sense(sensing.Sight(ids, pos, dr.vel[sel], apos, avel, hh, hv, self.keys[sel],
-                                        self.step_count[sel], view(pos, axes, apos, hh, hv, rr)), self.sensing)
+                                        self.step_count[sel], self._view(pos, axes, apos, hh, hv, rr)), self.sensing)
         vw, vis, frac, seen_vw, seen_vis = s.view, s.visible, s.fraction, s.seen_view, s.seen
         if s.p is not None:  # the detector's
             self.detected[sel], self.detection_p[sel] = seen_vis, s.p
-        dnorm, v_norm, h_norm, seen, since = remember(seen_vw, seen_vis, hh, hv, rr, dr.seen[sel], dr.since[sel],
-                                                      self.cfg.observation.memory_steps)
+        dnorm, v_norm, h_norm, seen, since = self._remember(seen_vw, seen_vis, hh, hv, rr, dr.seen[sel],
+                                                            dr.since[sel], self.cfg.observation.memory_steps)
         tvis = vis[:, self._drone_idx, self.target]  # (n, D) does each drone see its own target
         if full:
             dr.seen, dr.since = seen, since
@@ -389,8 +432,8 @@ class Simulator:
             self._drone_ground = gz  # the step's collision test reads it
         out = self._obs64 if full else self._obs64[ids]
         obs_frac = frac if frac is None or self.perception is None else np.where(seen_vis, frac, 0.0)
-        write_changing(out, self.layout, pos, axes, avel, seen_vis, dnorm, v_norm, h_norm, seen, since,
-                       self.consts.ed.z_max[:n], self.cfg.observation, gz, obs_frac)
+        self._write_changing(out, self.layout, pos, axes, avel, seen_vis, dnorm, v_norm, h_norm, seen, since,
+                             self.consts.ed.z_max[:n], self.cfg.observation, gz, obs_frac)
         if full:
             self.obs[...] = out
         else:
