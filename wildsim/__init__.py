@@ -6,6 +6,7 @@ Entry points:
   make_parallel(preset, **overrides)        -> pettingzoo ParallelEnv (fleets)
   make_rsl(preset, num_envs, **overrides)   -> rsl-rl VecEnv
   make_dm(preset, seed, **overrides)        -> dm_env.Environment (one env)
+  make_sb3(preset, num_envs, **overrides)   -> stable_baselines3 VecEnv (batched core; extra ``wildsim[sb3]``)
   gymnasium.make("wildsim/PaperSingle-v0")  every preset as a Gymnasium id (``wildsim.interfaces.registration``),
                                             registered by ``import wildsim``
   Simulator(resolve(preset, **overrides), n_envs)  the batched core itself
@@ -89,5 +90,14 @@ def make_dm(preset: str = "paper-single", seed: int | None = None, **overrides):
     return MonitoringDmEnv(resolve(preset, **overrides), seed=seed)
 
 
+def make_sb3(preset: str = "paper-single", num_envs: int = 16, seed: int | None = None,
+             render_mode: str | None = None, step_info: bool = False, **overrides):
+    """A Stable-Baselines3 ``VecEnv`` of ``num_envs`` envs stepped by one batched simulator
+    (``interfaces.sb3.WildsimVecEnv``; needs ``pip install wildsim[sb3]``)."""
+    from wildsim.interfaces import sb3
+
+    return sb3.make(resolve(preset, **overrides), num_envs, seed=seed, render_mode=render_mode, step_info=step_info)
+
+
 __all__ = ["GYMNASIUM_IDS", "ConfigError", "EnvConfig", "ObsLayout", "PRESETS", "Simulator", "make", "make_dm",
-           "make_parallel", "make_rsl", "make_vec", "resolve"]
+           "make_parallel", "make_rsl", "make_sb3", "make_vec", "resolve"]
