@@ -65,15 +65,31 @@ def test_parallel_env_team_reward_and_mixed_fleet_observation():
 
 
 def test_vector_env_same_step_autoreset():
-    env = wildsim.make_vec("paper-single", 4, **{"world.max_steps": 5})
+    env = wildsim.make_vec("paper-single", 4, autoreset_mode="SameStep", **{"world.max_steps": 5})
     obs, _ = env.reset(seed=10)
     assert obs.shape == (4, 20)
     for _ in range(5):
         obs, rew, term, trunc, info = env.step(np.zeros((4, 5)))
-    assert trunc.all() and info["_final_obs"].all() and info["final_obs"].shape == (4, 20)
-    assert np.all(info["wildsim_episode"]["length"] == 5) and info["_wildsim_episode"].all()
-    assert list(info["wildsim_episode"]["reason"]) == ["time_limit"] * 4 and "episode" not in info
-    assert not np.allclose(obs, info["final_obs"])  # the returned observation starts the next episode
+    assert trunc.all() and info["_final_obs"].all() and info["final_obs"].shape == (4,)  # SyncVectorEnv's objects
+    final, ep = np.stack(info["final_obs"]), info["final_info"]["wildsim_episode"]
+    assert final.shape == (4, 20) and info["_final_info"].all()
+    assert np.all(ep["length"] == 5) and info["final_info"]["_wildsim_episode"].all()
+    assert list(ep["reason"]) == ["time_limit"] * 4 and "episode" not in info and "wildsim_episode" not in info
+    assert not np.allclose(obs, final)  # the returned observation starts the next episode
+
+
+def test_vector_env_next_step_autoreset():
+    env = wildsim.make_vec("paper-single", 4, **{"world.max_steps": 5})  # Gymnasium's default mode
+    env.reset(seed=10)
+    for _ in range(5):
+        obs, rew, term, trunc, info = env.step(np.zeros((4, 5)))
+    assert trunc.all() and "final_obs" not in info  # the last observation is obs itself
+    assert list(info["wildsim_episode"]["reason"]) == ["time_limit"] * 4 and info["_wildsim_episode"].all()
+    nobs, rew, term, trunc, info = env.step(np.ones((4, 5)))  # the reset step: the actions are ignored
+    assert not (term | trunc).any() and (rew == 0).all() and not info["_reward"].any()
+    assert not np.allclose(obs, nobs)
+    _, _, _, _, info = env.step(np.zeros((4, 5)))
+    assert (info["step"] == 1).all() and info["_step"].all()  # the new episodes' first step
 
 
 def test_vector_env_batched_equals_single_env():

@@ -33,6 +33,23 @@ from wildsim.tools import cli
 ALGOS = ("ppo", "sac")
 
 
+def ppo_kwargs(num_envs: int) -> dict:
+    """SB3 PPO's settings here (``train.ppo``'s where SB3 has them): a rollout of 8192 env steps, minibatch 512,
+    4 epochs, lr 3e-4 decayed linearly to 10 %, log-std initialised at -1, 2 x 256 networks."""
+    return {"n_steps": max(8192 // num_envs, 8), "batch_size": 512, "n_epochs": 4,
+            "learning_rate": _linear(3e-4, 0.1), "gamma": 0.99, "gae_lambda": 0.95, "clip_range": 0.2,
+            "ent_coef": 0.005, "max_grad_norm": 0.5, "policy_kwargs": {"log_std_init": -1.0, "net_arch": [256, 256]},
+            "device": "cpu"}
+
+
+def sac_kwargs(num_envs: int, total_steps: int) -> dict:
+    """SB3 SAC's settings here (``train.sac``'s): one gradient step per 8 env steps after 256 random ones,
+    minibatch 256, tau 0.005, Adam 3e-4, 2 x 256 networks, automatic temperature (SB3's default)."""
+    return {"learning_rate": 3e-4, "buffer_size": min(total_steps, 1_000_000), "batch_size": 256,
+            "learning_starts": 256, "tau": 0.005, "gamma": 0.99, "train_freq": 1,
+            "gradient_steps": max(num_envs // 8, 1), "policy_kwargs": {"net_arch": [256, 256]}, "device": "cpu"}
+
+
 def build(algo: str, venv, seed: int, total_steps: int, log_dir: Path | None):
     """The SB3 model over ``venv`` (wrapped in ``VecMonitor``, and ``VecNormalize`` of rewards for PPO)."""
     from stable_baselines3 import PPO, SAC
@@ -42,15 +59,9 @@ def build(algo: str, venv, seed: int, total_steps: int, log_dir: Path | None):
     env = VecMonitor(venv)
     if algo == "ppo":
         env = VecNormalize(env, norm_obs=False, norm_reward=True, gamma=0.99)
-        n_steps = max(8192 // venv.num_envs, 8)  # a rollout of 8192 env steps, as train.ppo's
-        model = PPO("MlpPolicy", env, n_steps=n_steps, batch_size=512, n_epochs=4, learning_rate=_linear(3e-4, 0.1),
-                    gamma=0.99, gae_lambda=0.95, clip_range=0.2, ent_coef=0.005, max_grad_norm=0.5,
-                    policy_kwargs={"log_std_init": -1.0, "net_arch": [256, 256]}, seed=seed, device="cpu")
+        model = PPO("MlpPolicy", env, seed=seed, **ppo_kwargs(venv.num_envs))
     else:
-        model = SAC("MlpPolicy", env, learning_rate=3e-4, buffer_size=min(total_steps, 1_000_000), batch_size=256,
-                    learning_starts=256, tau=0.005, gamma=0.99, train_freq=1,
-                    gradient_steps=max(venv.num_envs // 8, 1),  # one gradient step per 8 env steps, as train.sac's
-                    policy_kwargs={"net_arch": [256, 256]}, seed=seed, device="cpu")
+        model = SAC("MlpPolicy", env, seed=seed, **sac_kwargs(venv.num_envs, total_steps))
     if log_dir is not None:
         model.set_logger(configure(str(log_dir), ["csv"]))
     return model

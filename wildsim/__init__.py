@@ -61,11 +61,15 @@ def make(preset: str = "paper-single", render_mode: str | None = None, **overrid
     return env
 
 
-def make_vec(preset: str = "paper-single", num_envs: int = 16, **overrides):
-    """A ``gymnasium.vector.VectorEnv`` of ``num_envs`` envs stepped by one batched simulator."""
-    from wildsim.interfaces.envs import MonitoringVectorEnv
+def make_vec(preset: str = "paper-single", num_envs: int = 16, autoreset_mode="NextStep",
+             vector_kwargs: dict | None = None, **overrides):
+    """A ``gymnasium.vector.VectorEnv`` of ``num_envs`` envs stepped by one batched simulator; ``autoreset_mode``
+    (or ``vector_kwargs={"autoreset_mode": ...}``): ``gymnasium.vector.AutoresetMode.NEXT_STEP`` (Gymnasium's default)
+    or ``SAME_STEP``, with the infos of ``gymnasium.vector.SyncVectorEnv`` in that mode."""
+    from wildsim.interfaces import registration
 
-    return MonitoringVectorEnv(resolve(preset, **overrides), num_envs)
+    return registration.make_vector_env(num_envs, preset, autoreset_mode=autoreset_mode, vector_kwargs=vector_kwargs,
+                                        **overrides)
 
 
 def make_parallel(preset: str = "paper-multi", render_mode: str | None = None, **overrides):

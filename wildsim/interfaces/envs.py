@@ -3,18 +3,17 @@
 * ``MonitoringEnv``: one env (``gymnasium.Env``); one drone: observation ``(obs,)``, action ``(5,)``; a fleet under
   one controller: ``(D, obs)`` and ``(D, 5)``, the drones' observations stacked (``gymnasium.make`` of
   ``wildsim/PaperMulti-v0``; ``wildsim.make`` is single-drone).
-* ``MonitoringVectorEnv``: ``num_envs`` envs (``gymnasium.vector.VectorEnv``, same-step autoreset: the
-  last observation of a finished episode is ``info["final_obs"]`` where ``info["_final_obs"]``), with the single
-  spaces of ``MonitoringEnv``.
+* ``MonitoringVectorEnv``: ``num_envs`` envs (``gymnasium.vector.VectorEnv``, next-step or same-step autoreset
+  with the infos of ``gymnasium.vector.SyncVectorEnv``), with the single spaces of ``MonitoringEnv``.
 * ``MonitoringParallelEnv``: a fleet as a PettingZoo ``ParallelEnv``, agents ``drone0``, ``drone1``, ...,
   each with its local observation and the team reward.
 
 ``info`` holds the step's quantities (``reward_terms``, ``disturbance``, ``response``, ``visible``, ...); when an
 episode ends, its record (the paper's metrics and more: ``wildsim.task.episode.EpisodeStats.records``) is
 ``info["wildsim_episode"]`` (``wildsim.task.episode.INFO_KEY``) with ``reason`` a name (``"time_limit"``, ``"lost"``,
-``"hard"``, ``"physics_failure"``); the vector env batches it as ``(num_envs,)`` arrays valid where
-``info["_wildsim_episode"]``. ``info["episode"]`` is left to Gymnasium's ``RecordEpisodeStatistics`` and SB3's
-``Monitor``.
+``"hard"``, ``"physics_failure"``); the vector env batches it as ``SyncVectorEnv`` does (next-step autoreset:
+``info["wildsim_episode"]``, same-step: ``info["final_info"]["wildsim_episode"]``). ``info["episode"]`` is left to
+Gymnasium's ``RecordEpisodeStatistics`` and SB3's ``Monitor``.
 
 Actions outside [-1, 1] are clipped; NaN/inf or a wrong shape raise ``ValueError`` naming ``action``.
 See ``wildsim.sim.simulator.ObsLayout`` for the observation table.
@@ -135,45 +134,126 @@ class MonitoringEnv(_Rendering, gym.Env):
         return obs[0].reshape(self._shape).copy(), float(rew[0]), bool(term[0]), bool(trunc[0]), _env_info(info, 0)
 
 
+def _masked(info: dict, mask: np.ndarray) -> dict:
+    """A batched info as ``gymnasium.vector.VectorEnv._add_info`` batches the single envs' infos of the envs in
+    ``mask`` (N,): every entry zero where ``mask`` is False, beside its ``_key`` mask; dicts recursively."""
+    out: dict[str, Any] = {}
+    for k, v in info.items():
+        if isinstance(v, dict):
+            out[k] = _masked(v, mask)
+        else:
+            v = np.asarray(v)
+            out[k] = np.where(mask.reshape((-1,) + (1,) * (v.ndim - 1)), v, np.zeros((), v.dtype))
+        out["_" + k] = mask.copy()
+    return out
+
+
+AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
+
+
 class MonitoringVectorEnv(VectorEnv):
-    """``num_envs`` episodes stepped by one batched simulator (same-step autoreset); single spaces as
-    ``MonitoringEnv``'s."""
+    """``num_envs`` episodes stepped by one batched simulator; single spaces as ``MonitoringEnv``'s.
 
-    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
+    Autoreset as ``gymnasium.vector.SyncVectorEnv`` over ``MonitoringEnv`` copies does it (the same observations,
+    rewards, terminations, truncations and infos for the same seeds), in either mode (``autoreset_mode``):
 
-    def __init__(self, cfg: EnvConfig, num_envs: int):
+    * ``NEXT_STEP`` (Gymnasium's default): the step that ends an episode returns its last observation and info
+      (with the episode record ``info["wildsim_episode"]``); the next step resets that env (its action is ignored):
+      the new episode's first observation, reward 0, not terminated or truncated, and its info entries masked off.
+    * ``SAME_STEP``: the ending step resets the env at once and returns the new episode's first observation; the last
+      observation is ``info["final_obs"]`` (an object array, None elsewhere) and the last info, with the episode
+      record, ``info["final_info"]``, where ``info["_final_obs"]`` and ``info["_final_info"]``.
+
+    Each info entry ``k`` is batched with its mask ``info["_k"]`` (envs that have it), as ``SyncVectorEnv`` batches.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(self, cfg: EnvConfig, num_envs: int, autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP):
+        try:
+            mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            mode = None
+        if mode not in AUTORESET_MODES:
+            raise ValueError(f"autoreset_mode: must be one of {[m.value for m in AUTORESET_MODES]} "
+                             f"(gymnasium.vector.AutoresetMode), got {autoreset_mode!r}")
         self.cfg = cfg
-        self.sim = Simulator(cfg, n_envs=num_envs, seed=None)
+        self.autoreset_mode = mode
+        self.metadata = {**type(self).metadata, "autoreset_mode": mode}
+        # NEXT_STEP keeps a finished episode until the next step resets it (the simulator's ``autoreset=False``).
+        self.sim = Simulator(cfg, n_envs=num_envs, seed=None, autoreset=mode == AutoresetMode.SAME_STEP)
         self.num_envs = num_envs
         self._shape, self.single_observation_space, self.single_action_space = _spaces(self.sim)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
+        self._pending = np.zeros(num_envs, bool)  # NEXT_STEP: envs whose episode ended at the last step
 
-    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
-        obs = self.sim.reset(seed=seed)
-        return obs.reshape((self.num_envs,) + self._shape).copy(), {}
+    def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
+        if isinstance(seed, int | np.integer) or seed is None:
+            seeds = [None if seed is None else int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+        if len(seeds) != self.num_envs:
+            raise ValueError(f"seed: need {self.num_envs} seeds, got {len(seeds)}")
+        given = [i for i, s in enumerate(seeds) if s is not None]
+        if given:
+            self.sim.reset(seed=[int(seeds[i]) for i in given], ids=np.array(given))
+        rest = [i for i, s in enumerate(seeds) if s is None]
+        if rest:
+            self.sim.reset(ids=np.array(rest))
+        self._pending[:] = False
+        return self._obs(self.sim.obs), {}
+
+    def _obs(self, obs: np.ndarray) -> np.ndarray:
+        return obs.reshape((self.num_envs,) + self._shape).copy()
 
     def step(self, actions):
         act = np.asarray(actions, dtype=np.float64)
         want = (self.num_envs,) + self.single_action_space.shape
         if act.shape != want:
             raise ValueError(f"action: expected shape {want}, got {act.shape}")
-        obs, rew, term, trunc, info = self.sim.step(act.reshape(self.num_envs, self.cfg.n_drones, ACTION_SIZE))
-        out = {k: v for k, v in info.items() if k not in _RECORD_KEYS}
-        if "episode" in info:
-            ids = info["episode_ids"]
-            final = np.zeros((self.num_envs,) + self._shape, np.float32)
-            final[ids] = info["final_obs"].reshape((len(ids),) + self._shape)
-            mask = np.zeros(self.num_envs, bool)
-            mask[ids] = True
-            out["final_obs"], out["_final_obs"] = final, mask
-            ep = {}
-            for k, v in named(info["episode"]).items():
-                full = np.full(self.num_envs, None, object) if v.dtype == object else np.zeros(self.num_envs, v.dtype)
-                full[ids] = v
-                ep[k] = full
-            out[INFO_KEY], out["_" + INFO_KEY] = ep, mask
-        return obs.reshape((self.num_envs,) + self._shape).copy(), rew.copy(), term.copy(), trunc.copy(), out
+        act = act.reshape(self.num_envs, self.cfg.n_drones, ACTION_SIZE)
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            return self._step_next(act)
+        obs, rew, term, trunc, info = self.sim.step(act)
+        done = term | trunc
+        out = _masked({k: v for k, v in info.items() if k not in _RECORD_KEYS}, ~done)
+        if done.any():
+            final_obs = np.full(self.num_envs, None, object)
+            final_info: dict = {}
+            for j, i in enumerate(info["episode_ids"].tolist()):
+                final_obs[i] = info["final_obs"][j].reshape(self._shape)
+                final_info = self._add_info(final_info, _env_info(info, i), i)
+            out["final_obs"], out["_final_obs"] = final_obs, done.copy()
+            out["final_info"], out["_final_info"] = final_info, done.copy()
+        return self._obs(obs), rew.copy(), term.copy(), trunc.copy(), out
+
+    def _step_next(self, act: np.ndarray):
+        """NEXT_STEP: reset the envs that ended at the last step instead of stepping them."""
+        pending = np.nonzero(self._pending)[0]
+        if pending.size:
+            # The simulator steps every env: step the reset ones too, then put them back as they were right after
+            # their reset (their generators rewound), so that they start their episode where SyncVectorEnv's do.
+            gens = [self.sim.gens[i].bit_generator.state for i in pending]
+            self.sim.reset(ids=pending)
+        obs, rew, term, trunc, info = self.sim.step(act)
+        obs, rew, term, trunc = self._obs(obs), rew.copy(), term.copy(), trunc.copy()
+        stepped = ~self._pending
+        if pending.size:
+            for i, g in zip(pending, gens, strict=True):
+                self.sim.gens[i].bit_generator.state = g
+            self.sim.reset(ids=pending)
+            obs[pending] = self.sim.obs[pending].reshape((len(pending),) + self._shape)
+            rew[pending], term[pending], trunc[pending] = 0.0, False, False
+        out = _masked({k: v for k, v in info.items() if k not in _RECORD_KEYS}, stepped)
+        ended = np.nonzero((term | trunc) & stepped)[0]
+        if ended.size:
+            records: dict = {}
+            for i in ended.tolist():
+                records = self._add_info(records, {INFO_KEY: _env_info(info, i)[INFO_KEY]}, i)
+            out.update(records)
+        self._pending = term | trunc
+        return obs, rew, term, trunc, out
 
 
 class MonitoringParallelEnv(_Rendering, ParallelEnv):

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 from gymnasium.envs.registration import EnvSpec
+from gymnasium.vector import AutoresetMode
 
 from wildsim.config import PRESETS, resolve
 from wildsim.interfaces.envs import MonitoringEnv, MonitoringVectorEnv
@@ -51,11 +52,20 @@ make_env.metadata = MonitoringEnv.metadata  # gymnasium.make reads the creator's
 
 
 def make_vector_env(num_envs: int = 1, preset: str = "paper-single", render_mode: str | None = None,
+                    autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP, vector_kwargs: dict | None = None,
                     **overrides) -> MonitoringVectorEnv:
-    """``gymnasium.make_vec``'s vector entry point: ``num_envs`` envs of one batched simulator."""
+    """``gymnasium.make_vec``'s vector entry point: ``num_envs`` envs of one batched simulator, ``autoreset_mode``
+    NEXT_STEP (Gymnasium's default) or SAME_STEP, given directly or in ``vector_kwargs`` (as for ``SyncVectorEnv``;
+    ``gymnasium.make_vec`` itself passes a vector entry point only keyword arguments, so there give
+    ``autoreset_mode=``)."""
     if render_mode is not None:
         raise ValueError(f"render_mode: the batched vector env does not render, got {render_mode!r}")
-    return MonitoringVectorEnv(resolve(preset, **overrides), num_envs)
+    vk = dict(vector_kwargs or {})
+    if "autoreset_mode" in vk:
+        autoreset_mode = vk.pop("autoreset_mode")
+    if vk:
+        raise ValueError(f"vector_kwargs: the batched vector env takes only 'autoreset_mode', got {sorted(vk)}")
+    return MonitoringVectorEnv(resolve(preset, **overrides), num_envs, autoreset_mode=autoreset_mode)
 
 
 def spec(preset: str, **kwargs) -> EnvSpec:
