@@ -35,9 +35,9 @@ def test_gymnasium_episode_ends_and_requires_reset():
     assert trunc and not term and rec["length"] == 3 and rec["reason"] == "time_limit" and "episode" not in info
 
 
-def test_make_rejects_fleet_and_bad_action():
-    with pytest.raises(wildsim.ConfigError, match="make_parallel"):
-        wildsim.make("paper-multi")
+def test_make_gives_a_fleet_one_controller_and_rejects_a_bad_action():
+    fleet = wildsim.make("paper-multi")  # as gymnasium.make("wildsim/PaperMulti-v0"): (D, O), (D, 5)
+    assert fleet.action_space.shape == (fleet.cfg.n_drones, 5) and fleet.cfg.n_drones > 1
     env = wildsim.make("paper-single")
     env.reset(seed=0)
     with pytest.raises(ValueError, match="action"):

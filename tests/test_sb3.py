@@ -215,3 +215,33 @@ def test_missing_sb3_names_the_extra(monkeypatch):
 def test_bad_render_mode_is_named():
     with pytest.raises(ValueError, match="render_mode"):
         wildsim.make_sb3(num_envs=1, render_mode="human")
+
+
+def test_the_pages_example_runs():
+    import re
+    from pathlib import Path
+
+    page = Path(__file__).resolve().parent.parent / "docs" / "sb3.md"
+    blocks = re.findall(r"```python\n(.*?)```", page.read_text(), re.S)
+    assert len(blocks) == 1
+    scope: dict = {}
+    exec(compile(blocks[0], str(page), "exec"), scope)  # noqa: S102 - our own documentation
+    assert scope["model"].num_timesteps == 8192
+    assert list(scope["scores"]["seed"]) == [42, 43] and scope["scores"]["total_reward"].between(0, 1).all()
+
+
+@pytest.mark.slow
+def test_train_sb3_runs_at_a_tiny_budget(tmp_path):
+    """``python -m train.sb3`` end to end, both algorithms, a few hundred steps and two paired episodes."""
+    import json
+
+    from wildsim.train import sb3 as run
+
+    for algo in ("ppo", "sac"):
+        out = tmp_path / algo
+        summary = run.main(["--algo", algo, "--envs", "8", "--total-steps", "512", "--eval-episodes", "2",
+                            "--set", "world.max_steps=64", "--out", str(out)])
+        saved = json.loads((out / "summary.json").read_text())
+        assert saved["result"] == summary["result"] and saved["total_steps"] >= 512
+        assert saved["result"]["paired"]["episodes"] == 2 and {"sb3", "baseline"} <= set(saved["result"])
+        assert (out / "episodes.csv").is_file() and (out / "progress.csv").is_file()

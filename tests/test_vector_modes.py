@@ -120,3 +120,39 @@ def test_every_gymnasium_vector_wrapper_runs(name):
         if name == "RecordEpisodeStatistics" and "episode" in info:
             assert (info["episode"]["l"][info["_episode"]] <= 9).all()
     assert episodes > 0
+
+
+def test_wildsim_make_and_gymnasium_make_accept_the_same_ids():
+    for preset, name in zip(wildsim.PRESETS, wildsim.GYMNASIUM_IDS, strict=True):
+        for ours in (wildsim.make(preset, **SHORT), wildsim.make(name, **SHORT), wildsim.make(f"wildsim:{name}",
+                                                                                              **SHORT)):
+            theirs = gym.make(name, **SHORT)
+            assert ours.observation_space == theirs.observation_space and ours.action_space == theirs.action_space
+            assert ours.spec.id == theirs.spec.id == name
+            o1, _ = ours.reset(seed=1)
+            o2, _ = theirs.reset(seed=1)
+            np.testing.assert_array_equal(o1, o2)
+    fleet = wildsim.make("paper-multi")
+    assert fleet.observation_space.shape[0] == fleet.cfg.n_drones > 1 and fleet.action_space.shape == (
+        fleet.cfg.n_drones, 5)
+    assert wildsim.make_vec("wildsim/PaperSingle-v0", 2).num_envs == 2
+    assert wildsim.make_parallel("wildsim/PaperMulti-v0").possible_agents == ["drone0", "drone1", "drone2"][
+        : fleet.cfg.n_drones]
+    with pytest.raises(wildsim.ConfigError, match="no wildsim Gymnasium id 'wildsim/Nope-v0'"):
+        wildsim.make("wildsim/Nope-v0")
+
+
+def test_the_gymnasium_pages_autoreset_example_runs():
+    import re
+    from pathlib import Path
+
+    page = Path(__file__).resolve().parent.parent / "docs" / "gymnasium.md"
+    blocks = [b for b in re.findall(r"```python\n(.*?)```", page.read_text(), re.S) if "AutoresetMode" in b]
+    assert len(blocks) == 1
+    scope: dict = {}
+    exec(compile(blocks[0], str(page), "exec"), scope)  # noqa: S102 - our own documentation
+    vec = scope["vec"]
+    assert isinstance(vec, gym.wrappers.vector.NormalizeObservation)
+    assert vec.unwrapped.autoreset_mode == AutoresetMode.NEXT_STEP
+    obs, _ = vec.reset(seed=0)
+    assert obs.shape == (8, 20)

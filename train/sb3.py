@@ -67,6 +67,20 @@ def build(algo: str, venv, seed: int, total_steps: int, log_dir: Path | None):
     return model
 
 
+def wall_clock_limit(seconds: float | None):
+    """An SB3 callback that stops ``learn`` once ``seconds`` of wall-clock have passed (None: no limit)."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class WallClock(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.t0 = time.perf_counter()
+
+        def _on_step(self) -> bool:
+            return seconds is None or time.perf_counter() - self.t0 < seconds
+
+    return WallClock()
+
+
 def _linear(start: float, final: float):
     """SB3 schedule: ``start`` decayed linearly to ``final * start`` (``progress`` runs from 1 to 0)."""
     return lambda progress: start * (final + (1.0 - final) * progress)
@@ -109,12 +123,15 @@ def train(args: argparse.Namespace) -> dict:
         out.mkdir(parents=True, exist_ok=True)
     model = build(args.algo, venv, args.seed, args.total_steps, out)
     t0 = time.perf_counter()
-    model.learn(total_timesteps=args.total_steps)
+    model.learn(total_timesteps=args.total_steps,
+                callback=wall_clock_limit(None if args.max_minutes is None else 60.0 * args.max_minutes))
     wall = time.perf_counter() - t0
     steps = int(model.num_timesteps)
     df = score(cfg, model, args.eval_episodes, args.first_seed)
     summary = {"algo": args.algo, "preset": args.preset, "behaviour": args.behaviour, "overrides": args.set,
-               "envs": args.envs, "seed": args.seed, "total_steps": steps, "train_wall_clock_s": wall,
+               "envs": args.envs, "seed": args.seed, "total_steps": steps, "budget_steps": args.total_steps,
+               "max_minutes": args.max_minutes, "stopped_by_wall_clock": steps < args.total_steps,
+               "train_wall_clock_s": wall,
                "env_steps_per_s": steps / wall, "torch_threads": args.threads,
                "eval_episodes": args.eval_episodes, "first_seed": args.first_seed,
                "command": "python -m train.sb3 " + " ".join(args.argv), "when": utc_now(), "machine": machine(),
@@ -133,6 +150,8 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--envs", type=cli.integer(1), default=64, help="envs of the batched VecEnv")
     ap.add_argument("--total-steps", type=cli.integer(1), default=1_000_000, help="env steps of training")
     ap.add_argument("--seed", type=cli.integer(0), default=1)
+    ap.add_argument("--max-minutes", type=float, default=None,
+                    help="stop training after this much wall-clock (then evaluate what was learnt)")
     ap.add_argument("--eval-episodes", type=cli.integer(1), default=100, help="paired evaluation episodes")
     ap.add_argument("--first-seed", type=cli.integer(0), default=evaluation.PAPER_SEED)
     ap.add_argument("--threads", type=cli.integer(1), default=1, help="torch threads")

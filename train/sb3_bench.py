@@ -60,7 +60,7 @@ def bench(rounds: int, steps: int, seed: int = 0) -> dict:
     import torch
     from stable_baselines3 import PPO
 
-    from train.sb3 import ppo_kwargs
+    from wildsim.train.sb3 import ppo_kwargs
 
     torch.set_num_threads(1)
     models = {}

@@ -1,7 +1,7 @@
 """wildsim: disturbance-aware drone monitoring of wild animals in MuJoCo.
 
 Entry points:
-  make(preset, **overrides)                 -> gymnasium.Env (one drone)
+  make(preset, **overrides)                 -> gymnasium.Env (a preset or its Gymnasium id, as gymnasium.make)
   make_vec(preset, num_envs, **overrides)   -> gymnasium.vector.VectorEnv (batched core)
   make_parallel(preset, **overrides)        -> pettingzoo ParallelEnv (fleets)
   make_rsl(preset, num_envs, **overrides)   -> rsl-rl VecEnv
@@ -46,16 +46,16 @@ __version__ = "0.1.0"
 
 
 def make(preset: str = "paper-single", render_mode: str | None = None, **overrides):
-    """A single-drone ``gymnasium.Env`` of a preset (``interfaces.envs.MonitoringEnv``), its ``spec`` that of
-    the preset's Gymnasium id with these overrides."""
+    """A ``gymnasium.Env`` of a preset (``interfaces.envs.MonitoringEnv``), its ``spec`` that of the preset's
+    Gymnasium id with these overrides. ``preset`` is a preset name (``"paper-multi"``) or its Gymnasium id
+    (``"wildsim/PaperMulti-v0"``, also ``"wildsim:wildsim/PaperMulti-v0"``): the same env as ``gymnasium.make`` of the
+    id. One drone: observation ``(O,)``, action ``(5,)``; a fleet under one controller: ``(D, O)``, ``(D, 5)`` (for
+    several agents, ``make_parallel``)."""
     from wildsim.interfaces import registration
     from wildsim.interfaces.envs import MonitoringEnv
 
-    cfg = resolve(preset, **overrides)
-    if cfg.n_drones != 1:
-        raise ConfigError(f"drones: make() is single-drone, got {cfg.n_drones} drones; use make_parallel(), or "
-                          f"gymnasium.make({registration.env_id('paper-multi')!r}) for one controller of the fleet")
-    env = MonitoringEnv(cfg, render_mode=render_mode)
+    preset = registration.preset_of(preset)
+    env = MonitoringEnv(resolve(preset, **overrides), render_mode=render_mode)
     if isinstance(preset, str) and preset in PRESETS:
         env.spec = registration.spec(preset, render_mode=render_mode, **overrides)
     return env
@@ -68,15 +68,16 @@ def make_vec(preset: str = "paper-single", num_envs: int = 16, autoreset_mode="N
     or ``SAME_STEP``, with the infos of ``gymnasium.vector.SyncVectorEnv`` in that mode."""
     from wildsim.interfaces import registration
 
-    return registration.make_vector_env(num_envs, preset, autoreset_mode=autoreset_mode, vector_kwargs=vector_kwargs,
-                                        **overrides)
+    return registration.make_vector_env(num_envs, registration.preset_of(preset), autoreset_mode=autoreset_mode,
+                                        vector_kwargs=vector_kwargs, **overrides)
 
 
 def make_parallel(preset: str = "paper-multi", render_mode: str | None = None, **overrides):
     """A PettingZoo ``ParallelEnv`` of a fleet (agents ``drone0``, ``drone1``, ...)."""
+    from wildsim.interfaces import registration
     from wildsim.interfaces.envs import MonitoringParallelEnv
 
-    return MonitoringParallelEnv(resolve(preset, **overrides), render_mode=render_mode)
+    return MonitoringParallelEnv(resolve(registration.preset_of(preset), **overrides), render_mode=render_mode)
 
 
 def make_rsl(preset: str = "paper-single", num_envs: int = 64, seed: int | None = None, device: str = "cpu",
@@ -98,9 +99,10 @@ def make_sb3(preset: str = "paper-single", num_envs: int = 16, seed: int | None 
              render_mode: str | None = None, step_info: bool = False, **overrides):
     """A Stable-Baselines3 ``VecEnv`` of ``num_envs`` envs stepped by one batched simulator
     (``interfaces.sb3.WildsimVecEnv``; needs ``pip install wildsim[sb3]``)."""
-    from wildsim.interfaces import sb3
+    from wildsim.interfaces import registration, sb3
 
-    return sb3.make(resolve(preset, **overrides), num_envs, seed=seed, render_mode=render_mode, step_info=step_info)
+    return sb3.make(resolve(registration.preset_of(preset), **overrides), num_envs, seed=seed, render_mode=render_mode,
+                    step_info=step_info)
 
 
 __all__ = ["GYMNASIUM_IDS", "ConfigError", "EnvConfig", "ObsLayout", "PRESETS", "Simulator", "make", "make_dm",

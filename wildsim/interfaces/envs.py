@@ -256,8 +256,41 @@ class MonitoringVectorEnv(VectorEnv):
         return obs, rew, term, trunc, out
 
 
+DRONE_STATE = ("x", "y", "z", "vx", "vy", "vz", "cos_yaw", "sin_yaw")
+"""Each drone's entries of the global state: position (m) and ground velocity (m/s), world frame, and its camera
+yaw as cos and sin."""
+ANIMAL_STATE = ("x", "y", "z", "vx", "vy", "vz", "response")
+"""Each animal's entries of the global state: position (m) and velocity (m/s), world frame, and its response state
+(0 calm, 1 avoid, 2 flee)."""
+
+
+def state_space(n_drones: int, n_animals: int) -> spaces.Box:
+    """The global state's space: ``D * 8 + A * 7 + 1`` floats (``DRONE_STATE`` of every drone, ``ANIMAL_STATE`` of
+    every animal, the episode's elapsed fraction of ``world.max_steps``); positions and velocities unbounded."""
+    drone = np.array([-np.inf] * 6 + [-1.0, -1.0]), np.array([np.inf] * 6 + [1.0, 1.0])
+    animal = np.array([-np.inf] * 6 + [0.0]), np.array([np.inf] * 6 + [2.0])
+    low = np.concatenate([np.tile(drone[0], n_drones), np.tile(animal[0], n_animals), [0.0]])
+    high = np.concatenate([np.tile(drone[1], n_drones), np.tile(animal[1], n_animals), [1.0]])
+    return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
+
+
+def global_state(sim: Simulator) -> np.ndarray:
+    """(E, D * 8 + A * 7 + 1) float32: every env's global state (``state_space``: the drones' ``DRONE_STATE``, then the
+    animals' ``ANIMAL_STATE``, in index order, then ``step / world.max_steps``)."""
+    dr, an = sim.drones, sim.animals
+    e = sim.n_envs
+    drones = np.concatenate([dr.pos, dr.vel, np.cos(dr.yaw)[..., None], np.sin(dr.yaw)[..., None]], axis=-1)
+    animals = np.concatenate([an.pos, an.heading * an.speed[..., None], an.response[..., None]], axis=-1)
+    t = np.minimum(sim.step_count / sim.max_steps, 1.0)[:, None]
+    return np.concatenate([drones.reshape(e, -1), animals.reshape(e, -1), t], axis=1).astype(np.float32)
+
+
 class MonitoringParallelEnv(_Rendering, ParallelEnv):
-    """A fleet monitoring its animals: PettingZoo parallel API, team reward for every agent."""
+    """A fleet monitoring its animals: PettingZoo parallel API, team reward for every agent.
+
+    ``state()`` is the global state for centralised critics (``state_space``: every drone's position, velocity and
+    camera yaw, every animal's position, velocity and response, world frame, m and m/s; ``global_state``).
+    """
 
     metadata = {"render_modes": ["rgb_array"], "name": "wildsim_monitoring_v0"}
 
@@ -268,6 +301,11 @@ class MonitoringParallelEnv(_Rendering, ParallelEnv):
         self.possible_agents = [f"drone{i}" for i in range(cfg.n_drones)]
         self.agents: list[str] = []
         self._last_info: dict | None = None
+        self.state_space = state_space(cfg.n_drones, cfg.n_animals)
+
+    def state(self) -> np.ndarray:
+        """The global state now (``state_space``, ``global_state``): float32 ``(D * 8 + A * 7 + 1,)``."""
+        return global_state(self.sim)[0]
 
     @functools.cache  # noqa: B019 - spaces must be the same object each call
     def observation_space(self, agent: str) -> spaces.Box:

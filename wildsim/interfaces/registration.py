@@ -29,7 +29,7 @@ import gymnasium as gym
 from gymnasium.envs.registration import EnvSpec
 from gymnasium.vector import AutoresetMode
 
-from wildsim.config import PRESETS, resolve
+from wildsim.config import PRESETS, ConfigError, resolve
 from wildsim.interfaces.envs import MonitoringEnv, MonitoringVectorEnv
 
 NAMESPACE = "wildsim"
@@ -41,6 +41,19 @@ VECTOR_ENTRY_POINT = f"{__name__}:make_vector_env"
 def env_id(preset: str) -> str:
     """The Gymnasium id of a preset: ``paper-single`` -> ``wildsim/PaperSingle-v0``."""
     return f"{NAMESPACE}/{''.join(w.capitalize() for w in preset.split('-'))}-v{VERSION}"
+
+
+def preset_of(name):
+    """The preset of a preset name or of its Gymnasium id (``"wildsim/PaperMulti-v0"``, or with the module prefix
+    ``"wildsim:wildsim/PaperMulti-v0"``) -> ``"paper-multi"``; anything else (a config, a JSON file) unchanged."""
+    if isinstance(name, str):
+        bare = name.split(":", 1)[1] if name.startswith(f"{NAMESPACE}:") else name
+        ids = {env_id(p): p for p in PRESETS}
+        if bare in ids:
+            return ids[bare]
+        if bare.startswith(f"{NAMESPACE}/"):
+            raise ConfigError(f"preset: no wildsim Gymnasium id {bare!r}; the ids are {sorted(ids)}")
+    return name
 
 
 def make_env(preset: str = "paper-single", render_mode: str | None = None, **overrides) -> MonitoringEnv:
