@@ -245,3 +245,13 @@ def test_train_sb3_runs_at_a_tiny_budget(tmp_path):
         assert saved["result"] == summary["result"] and saved["total_steps"] >= 512
         assert saved["result"]["paired"]["episodes"] == 2 and {"sb3", "baseline"} <= set(saved["result"])
         assert (out / "episodes.csv").is_file() and (out / "progress.csv").is_file()
+
+
+def test_a_fleet_is_one_controller_and_gymnasium_ids_are_accepted():
+    venv = wildsim.make_sb3("wildsim/PaperMulti-v0", num_envs=3, seed=0, **{"world.max_steps": 5})
+    d = venv.cfg.n_drones
+    assert venv.reset().shape == (3, d, venv.sim.obs_size) and venv.action_space.shape == (d, 5)
+    for _ in range(5):
+        _, _, done, infos = venv.step(np.zeros((3, d, 5), np.float32))
+    assert done.all() and infos[0]["terminal_observation"].shape == (d, venv.sim.obs_size)
+    assert all(i["TimeLimit.truncated"] for i in infos)
