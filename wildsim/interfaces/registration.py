@@ -14,8 +14,9 @@
 
 Keyword arguments are config overrides, as for ``wildsim.resolve`` (``drones="D1,D2"``, ``species=...``,
 ``**{"reward.alpha": 0.5}``), besides ``render_mode`` (``"rgb_array"``). ``gymnasium.make_vec`` builds
-``wildsim.interfaces.envs.MonitoringVectorEnv`` (one batched simulator, same-step autoreset) unless another
-``vectorization_mode`` is asked for (``"sync"``/``"async"``: copies of the single env, next-step autoreset).
+``wildsim.interfaces.envs.MonitoringVectorEnv`` (one batched simulator; ``autoreset_mode=`` NEXT_STEP, the default,
+or SAME_STEP, as ``SyncVectorEnv`` gives them) unless another ``vectorization_mode`` is asked for
+(``"sync"``/``"async"``: copies of the single env). ``wildsim.make`` and the other factories take these ids too.
 
 The specs set no ``max_episode_steps``: the env truncates its episodes itself at ``world.max_steps`` (an
 override like any other), so ``gymnasium.make`` adds no ``TimeLimit``. Gymnasium 1.x has no plugin entry points
