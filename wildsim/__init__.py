@@ -1,12 +1,13 @@
 """wildsim: disturbance-aware drone monitoring of wild animals in MuJoCo.
 
 Entry points:
-  make(preset, **overrides)                 -> gymnasium.Env (one drone)
+  make(preset, **overrides)                 -> gymnasium.Env (a preset or its Gymnasium id, as gymnasium.make)
   make_vec(preset, num_envs, **overrides)   -> gymnasium.vector.VectorEnv (batched core)
   make_parallel(preset, **overrides)        -> pettingzoo ParallelEnv (fleets)
   make_rsl(preset, num_envs, **overrides)   -> rsl-rl VecEnv
   make_dm(preset, seed, **overrides)        -> dm_env.Environment (one env; .physics for dm_control's tools)
   make_torchrl(preset, num_envs, seed, device, **overrides) -> torchrl.envs.EnvBase, batch size (num_envs,)
+  make_sb3(preset, num_envs, **overrides)   -> stable_baselines3 VecEnv (batched core; extra ``wildsim[sb3]``)
   gymnasium.make("wildsim/PaperSingle-v0")  every preset as a Gymnasium id (``wildsim.interfaces.registration``),
                                             registered by ``import wildsim``
   Simulator(resolve(preset, **overrides), n_envs)  the batched core itself
@@ -47,40 +48,44 @@ __version__ = "0.1.0"
 
 def make(preset: str = "paper-single", render_mode: str | None = None, *, obs_type: str = "state",
          width: int | None = None, height: int | None = None, camera_name: str | None = None, **overrides):
-    """A single-drone ``gymnasium.Env`` of a preset (``interfaces.envs.MonitoringEnv``), its ``spec`` that of
-    the preset's Gymnasium id with these overrides. ``obs_type`` ``"pixels"`` or ``"pixels_state"``: the drone
-    camera's image (``interfaces.pixels``); ``width``, ``height``, ``camera_name``: its size and camera, and those
-    of ``render()``."""
+    """A ``gymnasium.Env`` of a preset (``interfaces.envs.MonitoringEnv``), its ``spec`` that of the preset's
+    Gymnasium id with these overrides. ``preset`` is a preset name (``"paper-multi"``) or its Gymnasium id
+    (``"wildsim/PaperMulti-v0"``, also ``"wildsim:wildsim/PaperMulti-v0"``): the same env as ``gymnasium.make`` of the
+    id. One drone: observation ``(O,)``, action ``(5,)``; a fleet under one controller: ``(D, O)``, ``(D, 5)`` (for
+    several agents, ``make_parallel``). ``obs_type`` ``"pixels"`` or ``"pixels_state"``: the drone camera's image
+    (``interfaces.pixels``); ``width``, ``height``, ``camera_name``: its size and camera, and those of ``render()``."""
     from wildsim.interfaces import registration
     from wildsim.interfaces.envs import MonitoringEnv
 
-    cfg = resolve(preset, **overrides)
-    if cfg.n_drones != 1:
-        raise ConfigError(f"drones: make() is single-drone, got {cfg.n_drones} drones; use make_parallel(), or "
-                          f"gymnasium.make({registration.env_id('paper-multi')!r}) for one controller of the fleet")
+    preset = registration.preset_of(preset)
     view = {k: v for k, v in (("obs_type", obs_type), ("width", width), ("height", height),
                               ("camera_name", camera_name)) if v is not None and (k, v) != ("obs_type", "state")}
-    env = MonitoringEnv(cfg, render_mode=render_mode, **view)
+    env = MonitoringEnv(resolve(preset, **overrides), render_mode=render_mode, **view)
     if isinstance(preset, str) and preset in PRESETS:
         env.spec = registration.spec(preset, render_mode=render_mode, **view, **overrides)
     return env
 
 
-def make_vec(preset: str = "paper-single", num_envs: int = 16, *, obs_type: str = "state", width: int | None = None,
+def make_vec(preset: str = "paper-single", num_envs: int = 16, autoreset_mode="NextStep",
+             vector_kwargs: dict | None = None, *, obs_type: str = "state", width: int | None = None,
              height: int | None = None, camera_name: str | None = None, **overrides):
-    """A ``gymnasium.vector.VectorEnv`` of ``num_envs`` envs stepped by one batched simulator (``obs_type``,
-    ``width``, ``height``, ``camera_name``: pixel observations, as for ``make``)."""
-    from wildsim.interfaces.envs import MonitoringVectorEnv
+    """A ``gymnasium.vector.VectorEnv`` of ``num_envs`` envs stepped by one batched simulator; ``autoreset_mode``
+    (or ``vector_kwargs={"autoreset_mode": ...}``): ``gymnasium.vector.AutoresetMode.NEXT_STEP`` (Gymnasium's default)
+    or ``SAME_STEP``, with the infos of ``gymnasium.vector.SyncVectorEnv`` in that mode; ``obs_type``, ``width``,
+    ``height``, ``camera_name``: pixel observations, as for ``make``."""
+    from wildsim.interfaces import registration
 
-    return MonitoringVectorEnv(resolve(preset, **overrides), num_envs, obs_type=obs_type, width=width, height=height,
-                               camera_name=camera_name)
+    return registration.make_vector_env(num_envs, registration.preset_of(preset), autoreset_mode=autoreset_mode,
+                                        vector_kwargs=vector_kwargs, obs_type=obs_type, width=width, height=height,
+                                        camera_name=camera_name, **overrides)
 
 
 def make_parallel(preset: str = "paper-multi", render_mode: str | None = None, **overrides):
     """A PettingZoo ``ParallelEnv`` of a fleet (agents ``drone0``, ``drone1``, ...)."""
+    from wildsim.interfaces import registration
     from wildsim.interfaces.envs import MonitoringParallelEnv
 
-    return MonitoringParallelEnv(resolve(preset, **overrides), render_mode=render_mode)
+    return MonitoringParallelEnv(resolve(registration.preset_of(preset), **overrides), render_mode=render_mode)
 
 
 def make_rsl(preset: str = "paper-single", num_envs: int = 64, seed: int | None = None, device: str = "cpu",
@@ -108,5 +113,15 @@ def make_torchrl(preset: str = "paper-single", num_envs: int = 16, seed: int | N
     return MonitoringTorchRLEnv(resolve(preset, **overrides), num_envs, seed=seed, device=device)
 
 
+def make_sb3(preset: str = "paper-single", num_envs: int = 16, seed: int | None = None,
+             render_mode: str | None = None, step_info: bool = False, **overrides):
+    """A Stable-Baselines3 ``VecEnv`` of ``num_envs`` envs stepped by one batched simulator
+    (``interfaces.sb3.WildsimVecEnv``; needs ``pip install wildsim[sb3]``)."""
+    from wildsim.interfaces import registration, sb3
+
+    return sb3.make(resolve(registration.preset_of(preset), **overrides), num_envs, seed=seed, render_mode=render_mode,
+                    step_info=step_info)
+
+
 __all__ = ["GYMNASIUM_IDS", "ConfigError", "EnvConfig", "ObsLayout", "PRESETS", "Simulator", "make", "make_dm",
-           "make_parallel", "make_rsl", "make_torchrl", "make_vec", "resolve"]
+           "make_parallel", "make_rsl", "make_sb3", "make_torchrl", "make_vec", "resolve"]

@@ -16,8 +16,9 @@ Keyword arguments are config overrides, as for ``wildsim.resolve`` (``drones="D1
 ``**{"reward.alpha": 0.5}``), besides ``render_mode`` (``"rgb_array"``), ``width``, ``height`` and ``camera_name``
 (the rendered image, as Gymnasium's MuJoCo envs take them) and ``obs_type`` (``"state"``, ``"pixels"``,
 ``"pixels_state"``: ``wildsim.interfaces.pixels``). ``gymnasium.make_vec`` builds
-``wildsim.interfaces.envs.MonitoringVectorEnv`` (one batched simulator, same-step autoreset) unless another
-``vectorization_mode`` is asked for (``"sync"``/``"async"``: copies of the single env, next-step autoreset).
+``wildsim.interfaces.envs.MonitoringVectorEnv`` (one batched simulator; ``autoreset_mode=`` NEXT_STEP, the default,
+or SAME_STEP, as ``SyncVectorEnv`` gives them) unless another ``vectorization_mode`` is asked for
+(``"sync"``/``"async"``: copies of the single env). ``wildsim.make`` and the other factories take these ids too.
 
 The specs set no ``max_episode_steps``: the env truncates its episodes itself at ``world.max_steps`` (an
 override like any other), so ``gymnasium.make`` adds no ``TimeLimit``. Gymnasium 1.x has no plugin entry points
@@ -29,8 +30,9 @@ from __future__ import annotations
 
 import gymnasium as gym
 from gymnasium.envs.registration import EnvSpec
+from gymnasium.vector import AutoresetMode
 
-from wildsim.config import PRESETS, resolve
+from wildsim.config import PRESETS, ConfigError, resolve
 from wildsim.interfaces.envs import MonitoringEnv, MonitoringVectorEnv
 
 NAMESPACE = "wildsim"
@@ -42,6 +44,19 @@ VECTOR_ENTRY_POINT = f"{__name__}:make_vector_env"
 def env_id(preset: str) -> str:
     """The Gymnasium id of a preset: ``paper-single`` -> ``wildsim/PaperSingle-v0``."""
     return f"{NAMESPACE}/{''.join(w.capitalize() for w in preset.split('-'))}-v{VERSION}"
+
+
+def preset_of(name):
+    """The preset of a preset name or of its Gymnasium id (``"wildsim/PaperMulti-v0"``, or with the module prefix
+    ``"wildsim:wildsim/PaperMulti-v0"``) -> ``"paper-multi"``; anything else (a config, a JSON file) unchanged."""
+    if isinstance(name, str):
+        bare = name.split(":", 1)[1] if name.startswith(f"{NAMESPACE}:") else name
+        ids = {env_id(p): p for p in PRESETS}
+        if bare in ids:
+            return ids[bare]
+        if bare.startswith(f"{NAMESPACE}/"):
+            raise ConfigError(f"preset: no wildsim Gymnasium id {bare!r}; the ids are {sorted(ids)}")
+    return name
 
 
 def make_env(preset: str = "paper-single", render_mode: str | None = None, *, obs_type: str = "state",
@@ -57,15 +72,23 @@ def make_env(preset: str = "paper-single", render_mode: str | None = None, *, ob
 make_env.metadata = MonitoringEnv.metadata  # gymnasium.make reads the creator's render modes
 
 
-def make_vector_env(num_envs: int = 1, preset: str = "paper-single", render_mode: str | None = None, *,
-                    obs_type: str = "state", width: int | None = None, height: int | None = None,
+def make_vector_env(num_envs: int = 1, preset: str = "paper-single", render_mode: str | None = None,
+                    autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP, vector_kwargs: dict | None = None,
+                    *, obs_type: str = "state", width: int | None = None, height: int | None = None,
                     camera_name: str | None = None, **overrides) -> MonitoringVectorEnv:
-    """``gymnasium.make_vec``'s vector entry point: ``num_envs`` envs of one batched simulator (pixel observations
-    as ``make_env``)."""
+    """``gymnasium.make_vec``'s vector entry point: ``num_envs`` envs of one batched simulator, ``autoreset_mode``
+    NEXT_STEP (Gymnasium's default) or SAME_STEP, given directly or in ``vector_kwargs`` (as for ``SyncVectorEnv``;
+    ``gymnasium.make_vec`` itself passes a vector entry point only keyword arguments, so there give
+    ``autoreset_mode=``); pixel observations as ``make_env``."""
     if render_mode is not None:
         raise ValueError(f"render_mode: the batched vector env does not render, got {render_mode!r}")
-    return MonitoringVectorEnv(resolve(preset, **overrides), num_envs, obs_type=obs_type, width=width, height=height,
-                               camera_name=camera_name)
+    vk = dict(vector_kwargs or {})
+    if "autoreset_mode" in vk:
+        autoreset_mode = vk.pop("autoreset_mode")
+    if vk:
+        raise ValueError(f"vector_kwargs: the batched vector env takes only 'autoreset_mode', got {sorted(vk)}")
+    return MonitoringVectorEnv(resolve(preset, **overrides), num_envs, autoreset_mode=autoreset_mode,
+                               obs_type=obs_type, width=width, height=height, camera_name=camera_name)
 
 
 def spec(preset: str, **kwargs) -> EnvSpec:
