@@ -105,7 +105,8 @@ def test_the_image_changes_as_the_drone_moves_and_one_seed_gives_the_same_images
 
 def test_vector_pixels_are_batched_and_final_obs_is_the_last_image_before_the_reset():
     n, steps = 3, 4
-    vec = wildsim.make_vec("paper-single", num_envs=n, obs_type="pixels", **{"world.max_steps": steps})
+    vec = wildsim.make_vec("paper-single", num_envs=n, obs_type="pixels", autoreset_mode="SameStep",
+                           **{"world.max_steps": steps})
     assert vec.single_observation_space.shape == (84, 84, 3)
     assert vec.observation_space == gym.spaces.Box(0, 255, (n, 84, 84, 3), np.uint8)
     single = wildsim.make("paper-single", obs_type="pixels", **{"world.max_steps": steps})
@@ -117,22 +118,44 @@ def test_vector_pixels_are_batched_and_final_obs_is_the_last_image_before_the_re
         obs, _, term, trunc, info = vec.step(actions[k])
         last, *_ = single.step(actions[k, 0])
     assert (term | trunc).all() and info["_final_obs"].all()
-    assert info["final_obs"].shape == (n, 84, 84, 3) and info["final_obs"].dtype == np.uint8
-    np.testing.assert_array_equal(info["final_obs"][0], last)  # the episode's last image, not the reset's
-    assert not np.array_equal(info["final_obs"][0], obs[0])
+    final = np.stack(info["final_obs"])  # an object array of the envs' last images, as SyncVectorEnv gives it
+    assert final.shape == (n, 84, 84, 3) and final.dtype == np.uint8
+    np.testing.assert_array_equal(final[0], last)  # the episode's last image, not the reset's
+    assert not np.array_equal(final[0], obs[0])
     assert vec.observation_space.contains(obs)
+    vec.close()
+
+
+def test_vector_pixels_next_step_return_the_last_image_then_the_reset_one():
+    n, steps = 2, 3
+    vec = wildsim.make_vec("paper-single", num_envs=n, obs_type="pixels", **{"world.max_steps": steps})
+    single = wildsim.make("paper-single", obs_type="pixels", **{"world.max_steps": steps})
+    vec.reset(seed=7)
+    single.reset(seed=7)
+    actions = np.random.default_rng(0).uniform(-1, 1, (steps, n, 5)).astype(np.float32)
+    for k in range(steps):
+        obs, _, term, trunc, _ = vec.step(actions[k])
+        last, *_ = single.step(actions[k, 0])
+    assert (term | trunc).all()
+    np.testing.assert_array_equal(obs[0], last)  # NEXT_STEP: the ending step shows the episode's last image
+    obs, rew, term, trunc, _ = vec.step(actions[0])
+    first, _ = single.reset()
+    np.testing.assert_array_equal(obs[0], first)  # and the step after it the new episode's first
+    assert not (term | trunc).any() and (rew == 0).all()
     vec.close()
 
 
 def test_vector_pixels_state_final_obs_is_a_dict_as_syncvectorenv_gives_it():
     vec = wildsim.make_vec(
-        "paper-single", num_envs=2, obs_type="pixels_state", width=32, height=24, **{"world.max_steps": 2}
+        "paper-single", num_envs=2, obs_type="pixels_state", width=32, height=24, autoreset_mode="SameStep",
+        **{"world.max_steps": 2}
     )
     vec.reset(seed=0)
     for _ in range(2):
         obs, *_, info = vec.step(np.zeros((2, 5), np.float32))
-    assert set(info["final_obs"]) == {"pixels", "state"}
-    assert info["final_obs"]["pixels"].shape == (2, 24, 32, 3) and info["final_obs"]["state"].shape == (2, 20)
+    for last in info["final_obs"]:  # each env's last observation, a dict
+        assert set(last) == {"pixels", "state"}
+        assert last["pixels"].shape == (24, 32, 3) and last["state"].shape == (20,)
     assert vec.observation_space.contains(obs)
 
 

@@ -63,13 +63,15 @@ def test_rollout_resets_finished_envs_and_matches_the_vector_env():
     t = iter(range(steps))
     td = env.rollout(steps, policy=lambda td: td.set("action", actions[next(t)]), break_when_any_done=False)
 
-    vec = wildsim.make_vec("paper-single", num_envs=n, **kw)
+    vec = wildsim.make_vec("paper-single", num_envs=n, autoreset_mode="SameStep", **kw)
     obs, _ = vec.reset(seed=7)
     assert np.array_equal(td["observation"][:, 0].numpy(), obs)
     for k in range(steps):
         obs, rew, term, trunc, info = vec.step(actions[k].numpy())
         done = term | trunc
-        last = np.where(done[:, None], info["final_obs"], obs) if done.any() else obs
+        last = obs.copy()
+        if done.any():
+            last[done] = np.stack(info["final_obs"][done])
         assert np.array_equal(td["next", "observation"][:, k].numpy(), last)
         assert np.array_equal(td["next", "reward"][:, k, 0].numpy(), rew.astype(np.float32))
         assert np.array_equal(td["next", "done"][:, k, 0].numpy(), done)
@@ -82,7 +84,7 @@ def test_rollout_resets_finished_envs_and_matches_the_vector_env():
             assert torch.all(ep["reason"][torch.as_tensor(done)] == REASON["time_limit"])
             np.testing.assert_allclose(
                 ep["total_reward"][torch.as_tensor(done)].numpy(),
-                info["wildsim_episode"]["total_reward"][done],
+                info["final_info"]["wildsim_episode"]["total_reward"][done],
                 rtol=1e-6,
             )
     assert td["next", "done"][:, MAX_STEPS - 1].all() and td["next", "done"][:, 2 * MAX_STEPS - 1].all()
