@@ -19,7 +19,8 @@ drones, not the response-coloured markers (``wildsim.view.camera.SEEN_GROUPS``).
 drone type's; the horizontal one is that times ``width / height`` (the sensing model's own horizontal field of view
 spans ``tan(hfov / 2) / tan(vfov / 2)`` times its height, 2.75 for the paper's 140 x 90 deg camera: pick ``width``
 and ``height`` in that ratio to see all it sees). The vector env batches it: ``(num_envs, ...)``; a finished episode's
-last image is in ``info["final_obs"]`` (rendered from the simulator's ``info["final_pose"]``, before its reset).
+last image is the step's observation (NEXT_STEP) or in ``info["final_obs"]`` (SAME_STEP; rendered from the
+simulator's ``info["final_pose"]``, before its reset).
 Rendering runs on the CPU in software GL unless ``MUJOCO_GL=egl`` finds a GPU: its cost, at 84 x 84, is in
 ``results/bench/pixels.json`` (``python -m wildsim.tools.bench --pixels``).
 """
@@ -95,17 +96,6 @@ class PixelObservations:
         """The batched observations of ``n`` envs from their ``(n, ...)`` state observations and poses."""
         pixels = self.images(poses)
         return pixels if self.obs_type == "pixels" else {PIXELS_KEY: pixels, STATE_KEY: state}
-
-    def scatter(self, obs, ids: np.ndarray, n: int):
-        """Observations of envs ``ids`` (batched as :meth:`observe` gives them) at their places among ``n`` envs,
-        zeros elsewhere (as ``gymnasium.vector.SyncVectorEnv`` batches ``final_obs``)."""
-
-        def place(v: np.ndarray) -> np.ndarray:
-            full = np.zeros((n,) + v.shape[1:], v.dtype)
-            full[ids] = v
-            return full
-
-        return {k: place(v) for k, v in obs.items()} if isinstance(obs, dict) else place(obs)
 
     def close(self) -> None:
         self.camera.close()
