@@ -2,7 +2,8 @@
 model): the env builds, resets, steps past an episode's end (short episodes, so every interface's end and reset
 happen), keeps its spaces at every step, and gives the same trajectory again for the same seed while another seed
 gives another. Interfaces: Gymnasium (one env; a fleet under one controller through ``gymnasium.make``), the
-Gymnasium vector env, PettingZoo (fleets), rsl-rl and dm_env (single drone). The landscape presets (a terrain and
+Gymnasium vector env, Stable-Baselines3's VecEnv and TorchRL's EnvBase (both, a fleet too), PettingZoo (fleets),
+rsl-rl and dm_env (single drone). The landscape presets (a terrain and
 vegetation compile each) are marked slow."""
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ def _drones(preset: str) -> int:
 def _cases():
     for preset in wildsim.PRESETS:
         single = _drones(preset) == 1
-        interfaces = ("gymnasium", "vector", "rsl", "dm") if single else ("gymnasium", "vector", "pettingzoo")
+        interfaces = ("gymnasium", "vector", "sb3", "torchrl") + (("rsl", "dm") if single else ("pettingzoo",))
         for model in ANIMAL_MODELS.names(synthetic=True):
             for fidelity in ("kinematic", "dynamic"):
                 for interface in interfaces:
@@ -79,6 +80,39 @@ def _vector(preset, overrides, seed):
         trace += [obs, reward]
     env.close()
     return trace, ends
+
+
+def _sb3(preset, overrides, seed):
+    env = wildsim.make_sb3(preset, num_envs=3, seed=seed, **overrides)
+    obs = env.reset()
+    assert env.observation_space.contains(obs[0]) and obs.shape[0] == 3
+    trace, ends = [obs], 0
+    for a in _actions(seed, (3,) + env.action_space.shape):
+        obs, rewards, dones, infos = env.step(a)
+        assert all(env.observation_space.contains(o) for o in obs), "observation left its space"
+        assert rewards.shape == dones.shape == (3,) and np.isfinite(rewards).all() and len(infos) == 3
+        for i in np.nonzero(dones)[0]:
+            assert env.observation_space.contains(infos[i]["terminal_observation"])
+        ends += int(dones.sum())
+        trace += [obs.copy(), rewards.copy()]
+    env.close()
+    return trace, ends
+
+
+def _torchrl(preset, overrides, seed):
+    from torchrl.envs.utils import check_env_specs
+
+    env = wildsim.make_torchrl(preset, num_envs=3, seed=seed, **overrides)
+    check_env_specs(env)
+    env.set_seed(seed)
+    key = "observation" if _drones(preset) == 1 else ("agents", "observation")
+    acts = iter(_actions(seed, tuple(env.full_action_spec[env.action_keys[0]].shape)))
+    td = env.rollout(STEPS, policy=lambda td: td.set(env.action_keys[0], torch.as_tensor(next(acts))),
+                     break_when_any_done=False)
+    assert env.full_observation_spec[key].is_in(td[key][:, 0])
+    ends = int(td["next", "done"].sum())
+    return [td[key].numpy(), td["next", "reward"].numpy() if "reward" in td["next"].keys() else
+            td["next", "agents", "reward"].numpy()], ends
 
 
 def _pettingzoo(preset, overrides, seed):
@@ -143,7 +177,8 @@ def _dm(preset, overrides, seed):
     return trace, ends
 
 
-RUN = {"gymnasium": _gymnasium, "vector": _vector, "pettingzoo": _pettingzoo, "rsl": _rsl, "dm": _dm}
+RUN = {"gymnasium": _gymnasium, "vector": _vector, "sb3": _sb3, "torchrl": _torchrl, "pettingzoo": _pettingzoo,
+       "rsl": _rsl, "dm": _dm}
 
 
 def _same(a: list, b: list) -> bool:
