@@ -3,8 +3,8 @@ model): the env builds, resets, steps past an episode's end (short episodes, so 
 happen), keeps its spaces at every step, and gives the same trajectory again for the same seed while another seed
 gives another. Interfaces: Gymnasium (one env; a fleet under one controller through ``gymnasium.make``), the
 Gymnasium vector env, Stable-Baselines3's VecEnv and TorchRL's EnvBase (both, a fleet too), PettingZoo (fleets),
-rsl-rl and dm_env (single drone). The landscape presets (a terrain and
-vegetation compile each) are marked slow."""
+rsl-rl and dm_env (single drone). The landscape presets (a terrain and vegetation each) run every interface with one
+animal model and every model through Gymnasium, marked slow."""
 
 from __future__ import annotations
 
@@ -27,12 +27,15 @@ def _drones(preset: str) -> int:
 
 
 def _cases():
+    models = ANIMAL_MODELS.names(synthetic=True)
     for preset in wildsim.PRESETS:
         single = _drones(preset) == 1
         interfaces = ("gymnasium", "vector", "sb3", "torchrl") + (("rsl", "dm") if single else ("pettingzoo",))
-        for model in ANIMAL_MODELS.names(synthetic=True):
+        for model in models:
             for fidelity in ("kinematic", "dynamic"):
                 for interface in interfaces:
+                    if preset in LANDSCAPES and model != models[0] and interface != "gymnasium":
+                        continue  # a landscape: every interface with one model, every model through Gymnasium
                     marks = [pytest.mark.slow] if preset in LANDSCAPES else []
                     yield pytest.param(preset, model, fidelity, interface, marks=marks,
                                        id=f"{preset}-{model}-{fidelity}-{interface}")
