@@ -26,6 +26,7 @@ from wildsim.config.presets import (  # noqa: F401
     species_preset,
 )
 from wildsim.config.schema import (  # noqa: F401
+    ALPHA_DRAWS,
     AUTO_THREADS_MIN_SIMS,
     DRONE_SPAWNS,
     DRONE_TYPES,
@@ -42,6 +43,7 @@ from wildsim.config.schema import (  # noqa: F401
     TEAM_ASSIGNMENTS,
     VISIBILITY_SCORES,
     WIND_KINDS,
+    AlphaDraw,
     ConfigError,
     DisturbanceConfig,
     DroneType,
@@ -60,6 +62,7 @@ from wildsim.config.schema import (  # noqa: F401
     VisibilityConfig,
     WindConfig,
     WorldConfig,
+    alpha_draw,
     check_types,
     field_types,
     mujoco_threads,
@@ -84,6 +87,9 @@ __all__ = [
     "ObservationConfig",
     "PerceptionConfig",
     "RewardConfig",
+    "AlphaDraw",
+    "alpha_draw",
+    "ALPHA_DRAWS",
     "EnvConfig",
     "field_types",
     "check_types",

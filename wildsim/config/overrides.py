@@ -50,7 +50,14 @@ def _coerce(tp: Any, old: Any, value: Any, full: str) -> Any:
             if type(None) in args:
                 return None
         inner = [a for a in args if a is not type(None)]
-        return _coerce(inner[0], old, value, full)
+        errors = {}
+        for a in inner:  # the first member the value converts to (``float | str``: a number, else the string)
+            try:
+                return _coerce(a, old, value, full)
+            except ConfigError as e:
+                errors[a] = e
+        listed = [a for a in inner if a is tuple or typing.get_origin(a) is tuple]
+        raise errors[listed[0]] if listed and isinstance(value, list | tuple) else next(iter(errors.values()))
     if tp is bool:
         if isinstance(value, str) and value.lower() in ("1", "true", "yes", "0", "false", "no"):
             return value.lower() in ("1", "true", "yes")

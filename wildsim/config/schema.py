@@ -508,6 +508,65 @@ class PerceptionConfig:
 
 SEP_BEARINGS = ("horizontal", "3d")
 PROXIMITY_MEANS = ("pairs", "nearest")
+ALPHA_DRAWS = ("fixed", "uniform", "choice")
+ALPHA_FORMS = "a number in [0, 1], uniform:LO,HI, or a list of values A,B,... (choice:A,B,... or [A, B, ...])"
+
+
+@dataclass(frozen=True)
+class AlphaDraw:
+    """How ``reward.alpha`` is chosen for each episode (``alpha_draw`` reads it from the config's value):
+    ``fixed`` (one value, the paper's: nothing drawn), ``uniform`` (``values = (lo, hi)``, ``U(lo, hi)``) or
+    ``choice`` (one of ``values``, each equally likely); drawn from the episode's own generator
+    (``wildsim.task.reward.draw_alpha``)."""
+
+    kind: str
+    values: tuple[float, ...]
+
+    @property
+    def fixed(self) -> bool:
+        return self.kind == "fixed"
+
+
+def alpha_draw(value: float | str | tuple[float, ...], name: str = "reward.alpha") -> AlphaDraw:
+    """``reward.alpha``'s value read as a draw: a number (fixed), ``"uniform:LO,HI"`` (``0 < LO < HI < 1``),
+    ``"choice:A,B,..."``, ``"A,B,..."`` or a tuple of numbers (at least two values, each in (0, 1)); a
+    ``ConfigError`` naming ``name`` and the accepted forms for anything else. Drawn values stay inside (0, 1): the
+    trade-off's normaliser ``s_r`` is 0 at alpha 0 and undefined at 1."""
+    if isinstance(value, str) and not any(c in value for c in ",:"):
+        try:
+            value = float(value)  # one number written as a string ("nan" from the command line)
+        except ValueError:
+            raise ConfigError(f"{name}: {value!r} is not {ALPHA_FORMS}") from None
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        _check(math.isfinite(value), name, f"must be finite, got {value}")
+        _check(0.0 <= value <= 1.0, name, f"must be in [0, 1], got {value}")
+        return AlphaDraw("fixed", (float(value),))
+    if isinstance(value, str):
+        kind, sep, rest = value.strip().partition(":")
+        kind = kind.strip().lower()
+        if not sep:
+            kind, rest = "choice", value
+        _check(kind in ("uniform", "choice"), name,
+               f"unknown distribution {kind!r} in {value!r}; expected {ALPHA_FORMS}")
+        try:
+            values = tuple(float(v) for v in rest.split(","))
+        except ValueError:
+            raise ConfigError(f"{name}: {value!r} is not {ALPHA_FORMS}") from None
+    elif isinstance(value, tuple | list):
+        kind = "choice"
+        _check(all(isinstance(v, int | float) and not isinstance(v, bool) for v in value), name,
+               f"a list of alphas must hold numbers, got {list(value)!r}")
+        values = tuple(float(v) for v in value)
+    else:
+        raise ConfigError(f"{name}: expected {ALPHA_FORMS}, got {value!r}")
+    _check(all(math.isfinite(v) and 0.0 < v < 1.0 for v in values), name,
+           f"every value of a distribution must be in (0, 1) (s_r is 0 at alpha 0 and undefined at 1), got {value!r}")
+    if kind == "uniform":
+        _check(len(values) == 2 and values[0] < values[1], name,
+               f"uniform needs two bounds LO,HI with LO < HI, e.g. uniform:0.2,0.9; got {value!r}")
+    else:
+        _check(len(values) >= 2, name, f"a list needs at least two values (one value: give the number), got {value!r}")
+    return AlphaDraw(kind, values)
 
 
 @dataclass(frozen=True)
@@ -523,7 +582,8 @@ class RewardConfig:
       prox_drone, prox_animal: soft proximity penalties in [0, 1]; hard: 1 if a hard radius is violated
     """
 
-    alpha: float = 0.55
+    alpha: float | str | tuple[float, ...] = 0.55  # a number (the paper's 0.55), or a per-episode draw:
+    # ``uniform:LO,HI`` or a list ``A,B,...`` (``alpha_draw``), written into each episode's observation and record
     align_delta: float = 0.05  # dead zone of the normalised angular offsets
     beta_speed: float = 0.1
     beta_yaw: float = 0.1
@@ -549,6 +609,11 @@ class RewardConfig:
     def weight(self, term: str) -> float:
         return dict(self.weights).get(term, 0.0)
 
+    @property
+    def alpha_draw(self) -> AlphaDraw:
+        """``alpha`` as a per-episode draw (``alpha_draw``)."""
+        return alpha_draw(self.alpha)
+
     def for_fleet(self, n_drones: int) -> RewardConfig:
         """The reward a fleet of ``n_drones`` is scored by: with one drone and ``one_drone_weights`` set, those
         weights and no hard-safety stop (the authors' switch to the single-drone reward), else this one."""
@@ -558,7 +623,7 @@ class RewardConfig:
         return self
 
     def validate(self) -> None:
-        _check(0.0 <= self.alpha <= 1.0, "reward.alpha", f"must be in [0, 1], got {self.alpha}")
+        alpha_draw(self.alpha)  # a ConfigError naming reward.alpha for a bad value or distribution
         _check(self.align_delta >= 0.0, "reward.align_delta", "must be >= 0")
         for name in ("beta_speed", "beta_yaw", "beta_turn"):
             _check(getattr(self, name) >= 0.0, f"reward.{name}", "must be >= 0")

@@ -33,7 +33,8 @@ class ObsLayout:
     ============================  ==================  ==============================================================
     0, 1, 2                       view_x, _y, _z      camera view direction, unit vector, world frame
     3                             altitude            (height above the ground) / z_max, m / m
-    4                             alpha               the reward's trade-off weight ``reward.alpha`` (constant)
+    4                             alpha               the episode's trade-off weight ``reward.alpha`` (constant in
+                                                      an episode; drawn per episode for a distribution)
     5                             range               view range / largest view range in the fleet (constant)
     6                             hfov                horizontal field of view / 180 deg (constant)
     7                             vfov                vertical field of view / 180 deg (constant)
@@ -95,13 +96,14 @@ class ObsLayout:
         return obs[..., self.animals].reshape(obs.shape[:2] + (self.n_animals, len(ANIMAL_FEATURES)))
 
 
-def write_constant(obs: np.ndarray, lay: ObsLayout, alpha: float, view_range: np.ndarray, half_hfov: np.ndarray,
-                   half_vfov: np.ndarray, target: np.ndarray) -> None:
-    """Write the features that never change into ``obs`` (E, D, obs).
+def write_constant(obs: np.ndarray, lay: ObsLayout, alpha: float | np.ndarray, view_range: np.ndarray,
+                   half_hfov: np.ndarray, half_vfov: np.ndarray, target: np.ndarray) -> None:
+    """Write the features that never change during an episode into ``obs`` (E, D, obs).
 
-    Args: alpha the reward weight; view_range (D,) m; half_hfov, half_vfov (D,) rad; target (D,) animal index.
+    Args: alpha the reward weight, one or (E,) per episode; view_range (D,) m; half_hfov, half_vfov (D,) rad;
+    target (D,) animal index.
     """
-    obs[..., lay.index("alpha")] = alpha
+    obs[..., lay.index("alpha")] = np.asarray(alpha)[..., None]
     obs[..., lay.index("range")] = view_range / view_range.max()
     obs[..., lay.index("hfov")] = np.degrees(2 * half_hfov) / 180.0
     obs[..., lay.index("vfov")] = np.degrees(2 * half_vfov) / 180.0

@@ -16,7 +16,8 @@ each in its own module:
 4. sensing and observation: camera-frame view, field of view and range, MuJoCo line-of-sight rays
    (``sensing.line_of_sight``; K rays per pair and a visible fraction with ``cfg.visibility``, terrain or vegetation),
    memory and the observation vector (``wildsim.sensing.observation``);
-5. reward terms (``wildsim.task.reward_terms``), termination (target lost past grace, hard safety, physics failure, and
+5. reward terms (``wildsim.task.reward_terms``; the trade-off weight ``reward.alpha`` fixed or drawn per episode,
+   ``self.alpha``), termination (target lost past grace, hard safety, physics failure, and
    with terrain or vegetation a drone touching the ground or a plant: ``wildsim.world.terrain.collided``) and truncation
    (2048 steps);
 6. episode statistics (``wildsim.task.episode``) and per-env auto-reset of finished episodes (their final observation
@@ -102,8 +103,14 @@ class Simulator:
         self.target = np.arange(d) % a  # round-robin assignment a*_d = d mod N_a
         self._drone_idx = np.arange(d)
         self.reward_cfg = cfg.reward.for_fleet(d)  # the reward this fleet is scored by (RewardConfig.for_fleet)
-        self.s_r = float(np.mean(reward.normaliser(c.view_range, cfg.reward.alpha, cfg.disturbance.s_xy,
-                                                   cfg.disturbance.s_z)))
+        # reward.alpha: one number for every episode (the paper's), or drawn per episode (``alpha_draw``); each
+        # episode's alpha and trade-off normaliser s_r (the mean over the fleet's drones) are per-env arrays.
+        self.alpha_draw = cfg.reward.alpha_draw
+        self.drawn_alpha = not self.alpha_draw.fixed
+        alpha = self.alpha_draw.values[0]  # the fixed value (a drawn one replaces it at every reset)
+        self.alpha = np.full(e, alpha)  # (E,)
+        self.s_r = np.full(e, float(np.mean(reward.normaliser(c.view_range, alpha, cfg.disturbance.s_xy,
+                                                              cfg.disturbance.s_z))))  # (E,)
         self.layout = ObsLayout(d, a)
         self.obs_size = self.layout.size
         self.max_steps = cfg.world.max_steps  # truncation (the learners' contract, wildsim.interfaces.contract)
@@ -171,8 +178,7 @@ class Simulator:
         self.obs = np.zeros((e, d, self.obs_size), np.float32)
         self._obs64 = np.zeros((e, d, self.obs_size))  # assembled in float64, cast to ``obs`` once per pass
         c = self.consts
-        write_constant(self._obs64, self.layout, self.cfg.reward.alpha, c.view_range, c.half_hfov, c.half_vfov,
-                       self.target)
+        write_constant(self._obs64, self.layout, self.alpha, c.view_range, c.half_hfov, c.half_vfov, self.target)
         self.visible = np.zeros((e, d, a), bool)  # the camera sees the animal (the truth of metrics and reward)
         self.visible_fraction = np.zeros((e, d, a))  # (E, D, A) in [0, 1] (the paper's: ``visible`` as 0/1)
         self._drone_ground = None  # (E, D) m, the ground under the drones at the last full sensing (terrain on)
@@ -233,6 +239,18 @@ class Simulator:
             self.wind[ids] = base
         self.flight.reset(ids, start.dpos, start.yaw)
         self.episodes.reset(ids)
+        if self.drawn_alpha:  # drawn last: every other draw of the episode is the one a fixed alpha gives
+            self._draw_alpha(ids)
+
+    def _draw_alpha(self, ids: np.ndarray) -> None:
+        """Envs ``ids``' episodes draw their ``reward.alpha``, each from its own generator; their normaliser s_r and
+        the observation's alpha follow."""
+        cfg, c = self.cfg, self.consts
+        alpha = reward.draw_alpha(self.alpha_draw, [self.gens[i] for i in ids])  # (n,)
+        self.alpha[ids] = alpha
+        self.s_r[ids] = reward.normaliser(c.view_range[None, :], alpha[:, None], cfg.disturbance.s_xy,
+                                          cfg.disturbance.s_z).mean(axis=1)
+        self._obs64[ids, :, self.layout.index("alpha")] = alpha[:, None]
 
     def _deal(self, ids: np.ndarray) -> np.ndarray:
         """Random teams: deal the config's drone types to the drones of envs ``ids`` afresh, each env from its own
@@ -243,7 +261,7 @@ class Simulator:
         deal(c, ids, team)
         self.multiplier[ids, 0] = c.multiplier[team]
         out = self._obs64[ids]
-        write_constant(out, self.layout, self.cfg.reward.alpha, c.ed.range[ids], c.ed.half_hfov[ids],
+        write_constant(out, self.layout, self.alpha[ids], c.ed.range[ids], c.ed.half_hfov[ids],
                        c.ed.half_vfov[ids], self.target)
         self._obs64[ids] = out
         return team
@@ -263,7 +281,7 @@ class Simulator:
                 "visible": self.visible, "_axes": self._axes, "_cmd_axes": self._cmd_axes,
                 "_stats": self.episodes.sums, "_resp_steps": self.episodes.response_steps, "team": self.team,
                 "_fleet_stats": self.episodes.fleet, "_visible_stats": self.episodes.visible,
-                "_detection_stats": self.episodes.detections}
+                "_detection_stats": self.episodes.detections, "alpha": self.alpha, "s_r": self.s_r}
 
     def get_state(self) -> dict:
         """A copy of every per-env state (generators, drones, animals, episode statistics, observation):
@@ -329,7 +347,8 @@ class Simulator:
         rc = self.reward_cfg
         tfrac = self.visible_fraction[:, self._drone_idx, self.target]  # (E, D) each drone's target's fraction
         terms, metric, d_bar, hard = reward_terms(vw, tv, d_total, reversal, dr, an, self.target, self.consts.ed,
-                                                  self.s_r, rc, tfrac if cfg.visibility.score == "fraction" else None)
+                                                  self.s_r, rc, tfrac if cfg.visibility.score == "fraction" else None,
+                                                  self.alpha)
         rew = reward.total(terms, rc)
         facts = StepFacts(dr.lost, hard, flags, dr.pos)
         ended = [(e.reason, e.test(facts)) for e in self.endings]
@@ -417,6 +436,8 @@ class Simulator:
         ids = np.nonzero(done)[0]
         reason = termination_reason([(r, mask[ids]) for r, mask in ended])
         info["episode"] = self.episodes.records(ids, reason)
+        if self.drawn_alpha:  # the episode's own trade-off weight (a fixed one is the config's)
+            info["episode"]["alpha"] = self.alpha[ids].copy()
         info["episode_ids"] = ids
         info["final_obs"] = self.obs[ids]  # fancy indexing copies
         info["_final"] = done

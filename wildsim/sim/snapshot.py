@@ -26,7 +26,8 @@ def capture(arrays: dict[str, np.ndarray], gens: list[np.random.Generator], dron
 def check(state: dict, n_envs: int, arrays: dict[str, np.ndarray], model_arrays: dict[str, np.ndarray]) -> dict:
     """``state`` if it fits a simulator of ``n_envs`` envs with these arrays (snapshots from before the dynamic
     fidelity gain their ``_cmd_axes``, from before random teams their ``team``, from before the fleet metrics zero
-    sums of them); a clear ValueError naming the first mismatch otherwise."""
+    sums of them, from before drawn alphas the simulator's fixed alpha); a clear ValueError naming the first mismatch
+    otherwise."""
     if len(state.get("gens", ())) != n_envs:
         raise ValueError(f"state: snapshot of {len(state.get('gens', ()))} envs, simulator has {n_envs}")
     if "_cmd_axes" not in state and "_axes" in state:  # snapshots from before the dynamic fidelity
@@ -39,6 +40,8 @@ def check(state: dict, n_envs: int, arrays: dict[str, np.ndarray], model_arrays:
         state = dict(state, _visible_stats=np.zeros_like(arrays["_visible_stats"]))
     if "_detection_stats" not in state and "_detection_stats" in arrays:  # from before the perception model: at 0
         state = dict(state, _detection_stats=np.zeros_like(arrays["_detection_stats"]))
+    if "alpha" not in state and "alpha" in arrays:  # from before drawn alphas: the config's fixed one, as now
+        state = dict(state, alpha=arrays["alpha"].copy(), s_r=arrays["s_r"].copy())
     for k, v in arrays.items():
         if k not in state:
             raise ValueError(f"state: the snapshot has no {k!r} (not a Simulator.get_state snapshot?)")

@@ -8,21 +8,37 @@ from __future__ import annotations
 
 import numpy as np
 
-from wildsim.config import RewardConfig
+from wildsim.config import AlphaDraw, RewardConfig
 
 
-def normaliser(view_range: float | np.ndarray, alpha: float = 0.55, s_xy: float = 80.0,
+def draw_alpha(draw: AlphaDraw, gens: list[np.random.Generator]) -> np.ndarray:
+    """(n,) one ``reward.alpha`` per episode, each from its env's generator (one number drawn from each); the
+    fixed value (nothing drawn) for a fixed draw. ``uniform``: ``U(lo, hi)``; ``choice``: one of the values."""
+    if draw.kind == "fixed":
+        return np.full(len(gens), draw.values[0])
+    if draw.kind == "uniform":
+        lo, hi = draw.values
+        return np.array([g.uniform(lo, hi) for g in gens], dtype=np.float64)
+    values = np.asarray(draw.values, dtype=np.float64)
+    return values[[int(g.integers(len(values))) for g in gens]]
+
+
+def normaliser(view_range: float | np.ndarray, alpha: float | np.ndarray = 0.55, s_xy: float = 80.0,
                s_z: float = 60.0) -> np.ndarray:
     """s_r: the largest value of ``alpha (1 - D) + (1 - alpha) r_dist`` a hovering drone can reach.
 
     With ``S = sqrt(S_xy^2 + S_z^2)`` the optimum lies at distance ``lambda S`` along the direction
     ``(S_z, S_xy) / S`` (out, up), where ``lambda = S_xy S_z / S^2 ln(alpha r S / ((1 - alpha) S_xy S_z))``.
-    Returns ``(1 - alpha)(-lambda S / r) + alpha (1 - exp(-lambda S^2 / (S_xy S_z)))``, same shape as
-    ``view_range``.
+    Returns ``(1 - alpha)(-lambda S / r) + alpha (1 - exp(-lambda S^2 / (S_xy S_z)))``, the broadcast shape of
+    ``view_range`` and ``alpha`` (an array of alphas in [0, 1): one per episode).
     """
     r = np.asarray(view_range, dtype=np.float64)
     s = np.hypot(s_xy, s_z)
-    arg = alpha * r * s / ((1.0 - alpha) * s_xy * s_z) if alpha < 1.0 else np.inf
+    if np.ndim(alpha):
+        alpha = np.asarray(alpha, dtype=np.float64)
+        arg = alpha * r * s / ((1.0 - alpha) * s_xy * s_z)
+    else:
+        arg = alpha * r * s / ((1.0 - alpha) * s_xy * s_z) if alpha < 1.0 else np.inf
     lam = s_xy * s_z / s**2 * np.log(np.maximum(arg, 1.0))
     return (1.0 - alpha) * (-lam * s / r) + alpha * (1.0 - np.exp(-lam * s**2 / (s_xy * s_z)))
 
@@ -40,8 +56,9 @@ def distance_reward(visible: np.ndarray, dist: np.ndarray, view_range: np.ndarra
     return np.where(visible, -dist / view_range, -1.0)
 
 
-def trade(d_bar: np.ndarray, r_dist_mean: np.ndarray, s_r: np.ndarray, alpha: float) -> np.ndarray:
-    """clip((alpha (1 - D_bar) + (1 - alpha) mean r_dist) / s_r, 0, 1); (n_envs,) each."""
+def trade(d_bar: np.ndarray, r_dist_mean: np.ndarray, s_r: np.ndarray, alpha: float | np.ndarray) -> np.ndarray:
+    """clip((alpha (1 - D_bar) + (1 - alpha) mean r_dist) / s_r, 0, 1); (n_envs,) each (``s_r`` and ``alpha`` per
+    env, or one for all)."""
     return np.clip((alpha * (1.0 - d_bar) + (1.0 - alpha) * r_dist_mean) / s_r, 0.0, 1.0)
 
 

@@ -72,16 +72,17 @@ for _name in TERMS:
 
 
 def reward_terms(vw: View, tvis: np.ndarray, d_total: np.ndarray, reversal: np.ndarray, dr: DroneState,
-                 an: mv.AnimalState, target: np.ndarray, c: FullShapeED, s_r: float, rc: RewardConfig,
-                 tfrac: np.ndarray | None = None):
+                 an: mv.AnimalState, target: np.ndarray, c: FullShapeED, s_r: float | np.ndarray, rc: RewardConfig,
+                 tfrac: np.ndarray | None = None, alpha: float | np.ndarray | None = None):
     """Every named term (E,), the paper's distance metric (E,), D_bar (E,) and the hard flag (E,) of one step.
 
     Args:
       vw: the (E, D, A) view. tvis: (E, D) does each drone see its target. d_total: (E, A) disturbance.
       reversal: (E, D) max(0, -<u_t, u_{t-1}>). dr, an: drone and animal states after the step.
-      target: (D,) each drone's animal. c: (E, D) drone constants. s_r: the trade-off normaliser.
+      target: (D,) each drone's animal. c: (E, D) drone constants. s_r: the trade-off normaliser, (E,) or one.
       tfrac: (E, D) visible fraction of each drone's target, scaling the distance reward and metric
         (``visibility.score = "fraction"``: ``r_dist = -1 + f (1 - d / R)`` where visible); None: the paper's 0/1.
+      alpha: (E,) each episode's trade-off weight (``reward.alpha`` drawn per episode); None: ``rc.alpha``, a number.
     """
     di = np.arange(target.shape[0])
     tdist = vw.dist[:, di, target]  # (E, D) m to each drone's target
@@ -99,7 +100,7 @@ def reward_terms(vw: View, tvis: np.ndarray, d_total: np.ndarray, reversal: np.n
     n_e, d = d_total.shape[0], target.shape[0]
     zeros = np.zeros(n_e)
     terms = {
-        "trade": reward.trade(d_bar, mean1(r_dist), s_r, rc.alpha),
+        "trade": reward.trade(d_bar, mean1(r_dist), s_r, rc.alpha if alpha is None else alpha),
         "align": mean1(reward.align(tvis, tv_, th_, rc.align_delta)),
         "sep": zeros, "bonus": tvis.all(axis=1).astype(np.float64),
         "speed": mean1(p_speed), "yaw": mean1(p_yaw), "turn": mean1(p_turn),
