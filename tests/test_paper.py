@@ -30,8 +30,8 @@ from wildsim.eval.paper import plan as P
 
 CORE = ("synthetic", "sensing", "fleets", "pareto", "maps")  # all but transfer, whose datasets vary by machine
 TABLES = ("table2.md", "table3.md", "table4.md", "table5.md")
-FIGURES = ("training_curves", "pareto", "resource_map", "disturbance_field", "positions_side", "positions_top",
-           "reward_stills")
+FIGURES = ("training_curves", "pareto", "pareto_conditioned", "resource_map", "disturbance_field", "positions_side",
+           "positions_top", "reward_stills")
 
 
 def test_plan_ids_are_stable_and_cells_are_shared():
@@ -87,8 +87,9 @@ def test_list_prints_the_plan_and_its_cost_without_running(tmp_path, capsys):
     out = capsys.readouterr().out
     # Pareto with 3 seeds per alpha, each alpha its own runs: 5 x 3 training runs and evaluations where there were
     # 4 runs (the paper's alpha reused Table 2's) and 5 evaluations with one seed per alpha (205 cells, 88 training
-    # runs, 110 evaluations then): 205 + 11 + 10 = 226 cells.
-    assert "plan paper: 226 cells (99 training runs, 120 evaluations)" in out and "CPU-hours" in out
+    # runs, 110 evaluations then): 205 + 11 + 10 = 226 cells; then the conditioned policy, 3 seeds of a training run
+    # and a grid evaluation, and its figure: 226 + 7 = 233.
+    assert "plan paper: 233 cells (102 training runs, 123 evaluations)" in out and "CPU-hours" in out
     assert not (tmp_path / "cells").exists()
 
 

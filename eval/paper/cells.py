@@ -11,6 +11,9 @@ it makes goes back in the result, so a worker needs no shared filesystem.
 * ``evaluate``: one policy (the baseline, or the run of its one dependency) on paired episodes (seeds
   ``first_seed``..); returns the per-episode rows as ``episodes.parquet``, every 10th step's drone positions in the
   target animal's heading frame as ``positions.parquet`` (``eval.evaluate.run_policy``) and their summary.
+* ``evaluate_grid``: one run (conditioned on ``reward.alpha``) on the same paired episodes at every alpha of a grid;
+  returns the per-episode rows of all of them (an ``alpha`` column) as ``episodes.parquet`` and, per alpha, the
+  means with 95 % bootstrap intervals over the episodes (``frontier``): the frontier ``eval.choose_alpha`` reads.
 * ``figure``: one of ``eval.paper.figures``' figures from its dependencies' results; returns the PNG and the data
   behind it as parquet.
 """
@@ -184,6 +187,53 @@ def evaluate(params: dict, inputs: dict) -> dict:
     data = {"mean": _plain(summary["mean"].to_dict()), "std": _plain(summary["std"].to_dict()),
             "endings": endings(df), "episodes": int(len(df))}
     return {"data": data, "files": {"episodes.parquet": _parquet(df), "positions.parquet": _parquet(positions[0])}}
+
+
+FRONTIER_METRICS = ("total_reward", "distance_reward", "disturbance_penalty", "calm", "avoid", "flee",
+                    "track_fraction", "distance_m")
+FRONTIER_RESAMPLES = 2000
+FRONTIER_SEED = 7
+
+
+def frontier(df: pd.DataFrame, metrics: tuple[str, ...] = FRONTIER_METRICS, resamples: int = FRONTIER_RESAMPLES,
+             seed: int = FRONTIER_SEED) -> list[dict]:
+    """Per ``alpha`` of the episode rows ``df`` (sorted): ``episodes`` and, per metric, its mean and 95 % percentile
+    bootstrap interval (``<metric>``, ``<metric>_low``, ``<metric>_high``): over training seeds, then episodes, when
+    ``df`` pools several runs (a ``run`` column), else over the episodes (``evidence.seed_bootstrap``)."""
+    from wildsim.eval.paper.evidence import seed_bootstrap
+
+    out = []
+    for a, part in df.groupby("alpha", sort=True):
+        runs = [g for _, g in part.groupby("run")] if "run" in part else [part]
+        row = {"alpha": float(a), "episodes": int(len(part)), "seeds": len(runs)}
+        for m, (mean, lo, hi) in seed_bootstrap(runs, metrics, resamples, seed).items():
+            row |= {m: mean, f"{m}_low": lo, f"{m}_high": hi}
+        out.append(row)
+    return out
+
+
+def evaluate_grid(params: dict, inputs: dict) -> dict:
+    """``params``: those of ``evaluate`` (a trained ``policy``) and ``alphas``: the policy on the same episodes
+    (seeds ``first_seed``..) at each alpha, ``reward.alpha`` fixed to it over the cell's ``overrides``. Positions are
+    not recorded (the grid's evaluations are many)."""
+    from wildsim.eval.evaluate import endings, run_policy
+
+    with tempfile.TemporaryDirectory() as tmp:
+        run = Path(tmp) / "run"
+        run.mkdir()
+        for name, blob in inputs[params["policy"]]["files"].items():
+            (run / name).write_bytes(blob)
+        frames = []
+        for a in params["alphas"]:
+            df, _ = run_policy(str(run), params["preset"], [params["behaviour"]], params["episodes"],
+                               params["first_seed"], dict(params["overrides"]) | {"reward.alpha": float(a)},
+                               quiet=True, label=params["label"])
+            df.insert(2, "alpha", float(a))
+            frames.append(df)
+    df = pd.concat(frames, ignore_index=True)
+    data = {"frontier": _plain([_plain(r) for r in frontier(df)]), "endings": endings(df), "episodes": int(len(df)),
+            "alphas": [float(a) for a in params["alphas"]]}
+    return {"data": data, "files": {"episodes.parquet": _parquet(df)}}
 
 
 def _parquet(df: pd.DataFrame) -> bytes:

@@ -177,3 +177,19 @@ def holm(p: list[float]) -> list[float]:
         running = max(running, min(1.0, (len(p) - rank) * p[i]))
         out[i] = running
     return [float(x) for x in out]
+
+
+def seed_bootstrap(frames: list[pd.DataFrame], metrics: tuple[str, ...], resamples: int = 2000,
+                   seed: int = 7) -> dict[str, tuple[float, float, float]]:
+    """Each metric's mean over training seeds (each seed's mean over its episodes, ``frames`` one per seed) with a
+    95 % hierarchical bootstrap interval: seeds drawn with replacement, then each drawn seed's episodes (one seed:
+    the episodes alone). Returns metric -> (mean, low, high)."""
+    rng = np.random.default_rng(seed)
+    arrays = [f[list(metrics)].to_numpy(float) for f in frames]
+    centre = np.mean([x.mean(0) for x in arrays], axis=0)
+    draws = np.empty((resamples, len(metrics)))
+    for r in range(resamples):
+        picked = [arrays[k] for k in rng.integers(len(arrays), size=len(arrays))]
+        draws[r] = np.mean([x[rng.integers(len(x), size=len(x))].mean(0) for x in picked], axis=0)
+    lo, hi = np.quantile(draws, [0.025, 0.975], axis=0)
+    return {m: (float(centre[i]), float(lo[i]), float(hi[i])) for i, m in enumerate(metrics)}

@@ -6,6 +6,8 @@ data behind the figure, saved beside it as parquet by ``eval.paper.cells.figure`
 * ``pareto``: monitoring (distance) reward against disturbance penalty over a sweep of ``reward.alpha``, every
   seed and the mean over seeds per alpha, a quadratic frontier with its curvature bootstrapped over seeds then
   episodes (``frontier_curvature``), the baseline as a reference point;
+* ``pareto_conditioned``: the same sweep's per-alpha points beside one policy conditioned on alpha evaluated over a
+  fine grid of alphas, each with its 95 % bootstrap interval over seeds then episodes, and the baseline (ours);
 * ``resource_map``: one episode's encounter-probability map with its points of interest;
 * ``sac_vs_gps``: SAC trained on a dataset's fitted prior against SAC trained on its train-split GPS tracks, on the
   same test-split episodes: split violins of total reward, monitoring (distance) reward and disturbance penalty;
@@ -31,6 +33,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+
+from wildsim.eval.paper.evidence import seed_bootstrap  # noqa: E402
 
 LEARNER_COLOURS = {"baseline": "0.4", "ppo": "tab:blue", "sac": "tab:orange", "dqn": "tab:green",
                    "mappo": "tab:purple"}
@@ -184,6 +188,77 @@ def pareto(params: dict, inputs: dict) -> tuple[bytes, dict, dict]:
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.25, 1.0))
     ax.grid(alpha=0.3)
     return _png(fig), df.to_dict("list"), curve
+
+
+CONDITIONED_METRICS = ("disturbance_penalty", "distance_reward", "total_reward")
+
+
+def pareto_conditioned(params: dict, inputs: dict) -> tuple[bytes, dict]:
+    """Both frontiers: the per-alpha PPO policies (``params["points"]``, as ``pareto``: one policy per alpha and
+    seed) and the conditioned policy (``params["conditioned"]``: [grid evaluation cell, training seed] of each run,
+    every episode at every grid alpha), each point the mean over seeds with its 95 % hierarchical bootstrap interval
+    (``evidence.seed_bootstrap``), the rule-based baseline as a reference. Left: monitoring against disturbance;
+    right: total reward against alpha (each alpha's own reward), the acceptance's comparison. ``params["steps"]``:
+    the training steps of one per-alpha policy and of the conditioned one, for the title."""
+    per_alpha, base = {}, None
+    for name, label, alpha, *_ in params["points"]:
+        episodes = pd.read_parquet(io.BytesIO(inputs[name]["files"]["episodes.parquet"]))
+        if label == "baseline":
+            base = episodes
+        else:
+            per_alpha.setdefault(float(alpha), []).append(episodes)
+    runs = [pd.read_parquet(io.BytesIO(inputs[name]["files"]["episodes.parquet"])) for name, _ in params["conditioned"]]
+    rows = []
+    for policy, groups in (("ppo", per_alpha),
+                           ("ppo-conditioned", {float(a): [r[r.alpha == a] for r in runs]
+                                                for a in sorted(set().union(*(set(r.alpha) for r in runs)))})):
+        for a, frames in sorted(groups.items()):
+            st = seed_bootstrap(frames, CONDITIONED_METRICS, BOOTSTRAP, BOOTSTRAP_SEED)
+            rows.append({"policy": policy, "alpha": a, "seeds": len(frames)}
+                        | {k: v for m, (c, lo, hi) in st.items() for k, v in ((m, c), (f"{m}_low", lo),
+                                                                              (f"{m}_high", hi))})
+    if base is not None:
+        rows.append({"policy": "baseline", "alpha": 0.55, "seeds": 1}
+                    | {k: v for m in CONDITIONED_METRICS for k, v in ((m, float(base[m].mean())),
+                                                                      (f"{m}_low", np.nan), (f"{m}_high", np.nan))})
+    df = pd.DataFrame(rows)
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12.4, 4.6))
+    cond, sweep = df[df.policy == "ppo-conditioned"], df[df.policy == "ppo"]
+
+    def bars(axis, part, x, y, colour, **kw):
+        xerr = None if x == "alpha" else [part[x] - part[f"{x}_low"], part[f"{x}_high"] - part[x]]
+        axis.errorbar(part[x], part[y], xerr=xerr, yerr=[part[y] - part[f"{y}_low"], part[f"{y}_high"] - part[y]],
+                      color=colour, ecolor=colour, capsize=2, lw=1, **kw)
+
+    n_cond = int(cond.seeds.min()) if len(cond) else 0
+    n_sweep = int(sweep.seeds.min()) if len(sweep) else 0
+    bars(ax, cond, "disturbance_penalty", "distance_reward", "tab:red", fmt="-o", ms=3,
+         label=f"PPO conditioned on alpha, one policy ({n_cond} seed(s)), grid of {len(cond)} alphas")
+    bars(ax, sweep, "disturbance_penalty", "distance_reward", "tab:blue", fmt="s", ms=6,
+         label=f"PPO, one policy per alpha ({n_sweep} seed(s) each)")
+    for part, dy in ((sweep, -11), (cond, 5)):
+        for a, xi, yi in zip(part.alpha, part.disturbance_penalty, part.distance_reward, strict=True):
+            if part is sweep or any(abs(a - b) < 1e-9 for b in sweep.alpha):
+                ax.annotate(f"{a:g}", (xi, yi), textcoords="offset points", xytext=(5, dy), fontsize=8)
+    b = df[df.policy == "baseline"]
+    ax.scatter(b.disturbance_penalty, b.distance_reward, marker="D", s=50, facecolor="none", edgecolor="k",
+               label="rule-based baseline (reference)")
+    ax.set_xlabel("disturbance penalty (mean D per step)", fontsize=10)
+    ax.set_ylabel("monitoring reward\n(mean 1 - d/range while visible)", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    bars(bx, cond, "alpha", "total_reward", "tab:red", fmt="-o", ms=3, label="conditioned")
+    bars(bx, sweep, "alpha", "total_reward", "tab:blue", fmt="s", ms=6, label="one policy per alpha")
+    bx.set_xlabel("reward.alpha (the episode's own reward)", fontsize=10)
+    bx.set_ylabel("total reward (sum / 2048)", fontsize=10)
+    bx.grid(alpha=0.3)
+    bx.legend(fontsize=8, loc="lower right")
+    steps = params.get("steps", {})
+    fig.suptitle("One policy for the whole trade-off against one per alpha (ours; bars: 95 % bootstrap over seeds, "
+                 f"then episodes)\ntraining steps: {steps.get('conditioned', 0):,} for the conditioned policy, "
+                 f"{steps.get('per_alpha', 0):,} for each per-alpha one", fontsize=10)
+    fig.tight_layout()
+    return _png(fig), df.to_dict("list")
 
 
 def resource_map(params: dict, inputs: dict) -> tuple[bytes, dict]:

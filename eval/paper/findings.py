@@ -28,6 +28,8 @@ CLAIMS = {
                "(MAPPO)",
     "fleet_baseline": "MAPPO beats the fleet baseline on every fleet of D2 and D3 drones (ours)",
     "pareto": "The monitoring-disturbance trade-off has diminishing returns (concave frontier)",
+    "conditioned": "One PPO policy conditioned on alpha matches the per-alpha policies: its total reward is within "
+                   "0.02 of theirs or above at every alpha of the sweep, for at most twice one's training steps (ours)",
     "transfer": "Policies trained on synthetic priors transfer to real GPS tracks (Tables 6, 7)",
     "fit": "The better-fitting movement prior gives the better policy (Table 8)",
 }
@@ -226,6 +228,88 @@ def finding_pareto(curve: dict | None) -> Finding:
             f"derivative {curve['curvature']:+.2f} (95 % bootstrap interval over seeds, then episodes, "
             f"{lo:+.2f}..{hi:+.2f}; concave when below zero); {n} seed(s) per alpha; the rule-based baseline is a "
             "reference point, not on the frontier")
+
+
+MARGIN = 0.02  # the conditioned policy may fall this far below the per-alpha policies' total reward
+MAX_STEP_RATIO = 2.0  # and train on at most this many times one per-alpha policy's steps
+
+
+def finding_conditioned(per_alpha: dict[float, pd.DataFrame | None], conditioned: pd.DataFrame | None,
+                        budget: P.Budget) -> Finding:
+    """The conditioned policy against the per-alpha policies at every alpha of the sweep, on the same episodes.
+
+    ``per_alpha``: alpha -> the per-alpha evaluations' episodes pooled over seeds (``run`` column), None where
+    missing; ``conditioned``: the grid evaluations' episodes pooled over the conditioned runs (``run`` and ``alpha``
+    columns). Per alpha, on training seeds (``evidence``): the conditioned seed means minus the per-alpha ones, its
+    95 % Welch interval (``evidence.contrast``) and Welch's p (``evidence.vs_other``, the paired episode-level test
+    beside it). Non-inferiority at ``MARGIN``: holds when every interval lies above ``-MARGIN`` with
+    ``evidence.MIN_SEEDS`` seeds a side; does not hold when one lies below it (or the training took more than
+    ``MAX_STEP_RATIO`` times the steps). Also says where the conditioned grid lies against the per-alpha frontier:
+    points of one dominated (lower or equal disturbance, higher or equal monitoring) by a point of the other."""
+    claim = CLAIMS["conditioned"]
+    missing = [f"pareto/eval/ppo/alpha{a}" for a, df in per_alpha.items() if df is None]
+    if conditioned is None:
+        missing.append("pareto/eval/ppo-conditioned")
+    if missing:
+        return (claim, *_missing(missing))
+    absent = [a for a in per_alpha if not (conditioned["alpha"] == a).any()]
+    if absent:
+        return claim, "not run", f"the conditioned grid lacks the sweep's alphas {absent}"
+    frames = {f"alpha {a:g}": df for a, df in per_alpha.items()} | {"conditioned": conditioned}
+    failed = _failures(frames, {})
+    if failed:
+        return claim, "not testable", _not_testable(failed)
+    ratio = P.CONDITIONED_STEPS
+    tests, parts = {}, []
+    for a, df in sorted(per_alpha.items()):
+        mine = conditioned[conditioned["alpha"] == a]
+        t = E.vs_other(df, mine)
+        c = E.contrast([E.seed_means(mine).to_numpy(), E.seed_means(df).to_numpy()], [1.0, -1.0])
+        tests[a] = t | {"low": c["low"], "high": c["high"]}
+        ep = t["episode"]
+        ci = f"95 % CI {c['low']:+.3f}..{c['high']:+.3f}; " if np.isfinite(c["high"] - c["low"]) else ""
+        parts.append(f"{a:g}: {t['diff']:+.3f} ({ci}Welch p={t['p']:.2g}; episodes: p={ep['p']:.2g}, "
+                     f"{ep['wins']}/{ep['n']} won)")
+    n = min(t["n_seeds"] for t in tests.values())
+    below = [a for a, t in tests.items() if t["high"] < -MARGIN]
+    if below or ratio > MAX_STEP_RATIO:
+        verdict = "does not hold"
+    elif n < E.MIN_SEEDS:
+        verdict = f"inconclusive ({n} seed{'s' if n != 1 else ''})"
+    else:
+        verdict = "holds" if all(t["low"] > -MARGIN for t in tests.values()) else "inconclusive"
+    where = _frontier_position(per_alpha, conditioned)
+    return (claim, verdict,
+            f"conditioned minus per-alpha total reward, on seed means, at each alpha of the sweep (the same "
+            f"{budget.episodes} episodes; non-inferiority margin {MARGIN}): " + "; ".join(parts)
+            + f". {where} Training: {budget.pareto_steps * ratio:,} steps for the conditioned policy, "
+            f"{budget.pareto_steps:,} for each of the {len(per_alpha)} per-alpha ones ({ratio:g}x one, "
+            f"{ratio / len(per_alpha):.2g}x the sweep).")
+
+
+def _frontier_position(per_alpha: dict[float, pd.DataFrame], conditioned: pd.DataFrame) -> str:
+    """Where the conditioned grid's points lie against the per-alpha points, by (disturbance, monitoring) means."""
+    cols = ["disturbance_penalty", "distance_reward"]
+    sweep = np.array([df.groupby("run")[cols].mean().mean().to_numpy() for _, df in sorted(per_alpha.items())])
+    grid = conditioned.groupby(["alpha", "run"])[cols].mean().groupby("alpha").mean().to_numpy()
+
+    def dominated(p: np.ndarray, by: np.ndarray) -> np.ndarray:
+        le, ge = by[None, :, 0] <= p[:, None, 0], by[None, :, 1] >= p[:, None, 1]
+        strict = (by[None, :, 0] < p[:, None, 0]) | (by[None, :, 1] > p[:, None, 1])
+        return (le & ge & strict).any(axis=1)
+
+    inside, beyond = int(dominated(grid, sweep).sum()), int(dominated(sweep, grid).sum())
+    if inside == len(grid):
+        place = "inside"
+    elif beyond and not inside:
+        place = "beyond"
+    elif not beyond and not inside:
+        place = "on"
+    else:
+        place = "partly inside, partly beyond"
+    return (f"Against the per-alpha frontier the conditioned grid lies {place} it: {inside} of its {len(grid)} points "
+            f"are dominated by a per-alpha point, and {beyond} of the {len(sweep)} per-alpha points by one of its "
+            "(mean disturbance penalty and monitoring reward).")
 
 
 # Transfer -----------------------------------------------------------------------------------------------------

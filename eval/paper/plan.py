@@ -8,6 +8,8 @@ Experiments (names for ``--experiments``):
   D1/D2/D3 (mixed teams dealt at random each episode), MAPPO and the fleet baseline;
 * ``fleets`` (Tables 3 and 4): 1, 2 and 3 D2 drones on one animal; 1:1, 2:2 and 3:3 drones to animals;
 * ``pareto`` (the Pareto figure): PPO trained and evaluated over a sweep of ``reward.alpha``, and the baseline;
+  beyond the paper, one PPO policy conditioned on alpha (trained with ``reward.alpha`` drawn per episode over the
+  sweep's range) evaluated over a fine grid of alphas on the same episodes (``conditioned``);
 * ``maps`` (the resource-map and disturbance-field figures);
 * ``transfer`` (Tables 6-8, the SAC-vs-GPS figure): the synthetic experiment's policies (planned with it) on the
   replayed test-split tracks of every processed dataset (``datasets``), the baseline on the same episodes, a fit of
@@ -217,6 +219,52 @@ def pareto(budget: Budget) -> list[Cell]:
     points.append(["pareto/eval/baseline", "baseline", PAPER_ALPHA, 0])
     cells.append(Cell("figures/pareto", "wildsim.eval.paper.cells:figure", {"kind": "pareto", "points": points},
                       tuple(p[0] for p in points)))
+    return cells + conditioned(budget, points)
+
+
+CONDITIONED_STEPS = 1  # the conditioned policy's training steps, in per-alpha policies' (``Budget.pareto_steps``)
+GRID_STEP = 0.05  # the conditioned policy's evaluation grid: every GRID_STEP over the sweep's range
+MIN_GRID = 9  # alphas of that grid, at least
+
+
+def alpha_range(budget: Budget) -> tuple[float, float]:
+    """The range of ``reward.alpha`` the conditioned policy trains over: the sweep's, lowest to highest."""
+    return min(budget.alphas), max(budget.alphas)
+
+
+def alpha_grid(budget: Budget) -> list[float]:
+    """The alphas the conditioned policy is evaluated at: every ``GRID_STEP`` over ``alpha_range`` (both ends and
+    every alpha of the sweep among them), at least ``MIN_GRID`` of them; a ``ValueError`` for a budget whose range
+    is too narrow for that."""
+    lo, hi = alpha_range(budget)
+    grid = [round(lo + k * GRID_STEP, 4) for k in range(round((hi - lo) / GRID_STEP) + 1)]
+    grid = sorted(set(grid) | set(budget.alphas))
+    if len(grid) < MIN_GRID:
+        raise ValueError(f"budget {budget.name}: alphas {budget.alphas} span {lo}..{hi}, {len(grid)} grid values at "
+                         f"{GRID_STEP} apart; the conditioned policy's frontier needs at least {MIN_GRID}")
+    return grid
+
+
+def conditioned(budget: Budget, points: list[list]) -> list[Cell]:
+    """The conditioned policy (ours, beyond the paper): PPO trained once per seed of ``budget.pareto_seeds`` with
+    ``reward.alpha`` drawn per episode, uniform over the sweep's range, for ``CONDITIONED_STEPS`` times one per-alpha
+    policy's steps; each run evaluated at every alpha of ``alpha_grid`` on the per-alpha evaluations' episode seeds
+    (``cells.evaluate_grid``); and the figure of both frontiers, with the per-alpha ``points`` of ``pareto``."""
+    lo, hi = alpha_range(budget)
+    grid = alpha_grid(budget)
+    cells, runs = [], []
+    for s in budget.pareto_seeds:
+        t, e = f"pareto/train/ppo-conditioned/s{s}", f"pareto/eval/ppo-conditioned/s{s}"
+        cells.append(train_cell(t, budget, "ppo", "paper-single", "crw", s, [f"reward.alpha=uniform:{lo},{hi}"],
+                                budget.pareto_steps * CONDITIONED_STEPS))
+        base = eval_cell(e, budget, t, "ppo-conditioned", "paper-single", "crw", [])
+        cells.append(Cell(e, "wildsim.eval.paper.cells:evaluate_grid", base.params | {"alphas": grid}, base.deps))
+        runs.append([e, s])
+    cells.append(Cell("figures/pareto_conditioned", "wildsim.eval.paper.cells:figure",
+                      {"kind": "pareto_conditioned", "points": points, "conditioned": runs,
+                       "steps": {"per_alpha": budget.pareto_steps,
+                                 "conditioned": budget.pareto_steps * CONDITIONED_STEPS}},
+                      tuple(dict.fromkeys([p[0] for p in points] + [r[0] for r in runs]))))
     return cells
 
 
@@ -414,7 +462,8 @@ def estimate(cells: list[Cell], rates: dict[str, float]) -> dict:
     train_s = sum(int(c.params["args"][c.params["args"].index("--total-steps") + 1]) / rates[c.params["algo"]]
                   for c in cells if c.fn.endswith(TRAIN_FNS))
     return {"cells": len(cells), "train_cells": sum(c.fn.endswith(TRAIN_FNS) for c in cells),
-            "eval_cells": sum(c.fn.endswith(":evaluate") for c in cells), "train_cpu_hours": train_s / 3600.0}
+            "eval_cells": sum(c.fn.endswith((":evaluate", ":evaluate_grid")) for c in cells),
+            "train_cpu_hours": train_s / 3600.0}
 
 
 def measured_rates(path: Path = Path("results/bench/learners.json")) -> dict[str, float]:

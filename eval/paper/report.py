@@ -530,6 +530,10 @@ def write(out: Path, budget: str, experiments: tuple[str, ...], outcome, wall_s:
     findings += F.findings_fleets(t3, t4, t5, b, experiments)
     if "pareto" in experiments:
         findings.append(F.finding_pareto(res.data("figures/pareto")))
+        seeds = b.pareto_seeds
+        findings.append(F.finding_conditioned(
+            {a: res.pooled([f"pareto/eval/ppo/alpha{a}/s{s}" for s in seeds]) for a in b.alphas},
+            res.pooled([f"pareto/eval/ppo-conditioned/s{s}" for s in seeds]), b))
     if "transfer" in experiments:
         frames = {d.name: transfer_frames(res, b, d.name) for d in data or []}
         t8 = {}

@@ -26,6 +26,7 @@ from wildsim.sim.simulator import TERMINATION_REASONS, Simulator
 METRICS = ("total_reward", "distance_reward", "disturbance_penalty", "calm", "avoid", "flee", "length",
            "track_fraction")
 FLEET_METRICS = ("distance_m", "angular_separation")  # besides the per-type and per-animal columns
+CONDITIONS = ("episode", "seed", "alpha")  # numeric columns that say which episode it was, not how it went
 PAPER_SEED = 42
 POSITIONS_EVERY = 10  # steps between recorded positions: 100 full episodes of one drone, 20 k rows
 
@@ -74,8 +75,8 @@ def episode_rows(records: EpisodeRecords, first_seed: int, first_episode: int = 
 
 def metric_columns(df: pd.DataFrame) -> tuple[str, ...]:
     """The metric columns of per-episode rows: ``METRICS``, then the other numeric columns (the fleet metrics) in
-    row order; not the ``episode`` and ``seed`` numbers."""
-    extra = [c for c in df.select_dtypes("number").columns if c not in METRICS and c not in ("episode", "seed")]
+    row order; not the ``CONDITIONS`` (episode and seed numbers, a drawn ``alpha``)."""
+    extra = [c for c in df.select_dtypes("number").columns if c not in METRICS and c not in CONDITIONS]
     return METRICS + tuple(extra)
 
 
