@@ -162,3 +162,182 @@ def test_the_resolved_config_round_trips_through_json():
     cfg = resolve("paper-single", **{"reward.alpha": (0.25, 0.75)})
     back = override(resolve("paper-single"), {"reward": json.loads(json.dumps(to_dict(cfg)))["reward"]})
     assert back.reward.alpha_draw == cfg.reward.alpha_draw
+
+
+# ---------------------------------------------------------------------------------------------------
+# A conditioned PPO run: the learner needs nothing special; evaluated at a fixed alpha from the command line
+
+
+@pytest.fixture(scope="module")
+def conditioned_run(tmp_path_factory):
+    from wildsim.train import ppo
+
+    out = tmp_path_factory.mktemp("conditioned") / "run"
+    ppo.main(["--total-steps", "512", "--num-envs", "16", "--steps-per-env", "16", "--minibatch", "64",
+              "--eval-every", "256", "--eval-episodes", "2", "--threads", "1", "--out", str(out), "--no-progress",
+              "--set", "reward.alpha=uniform:0.2,0.9", "world.max_steps=16"])
+    return out
+
+
+def test_ppo_trains_on_drawn_alphas_and_evaluates_at_a_fixed_one(conditioned_run, tmp_path):
+    from wildsim.eval import evaluate
+
+    saved = json.loads((conditioned_run / "config.json").read_text())
+    assert "reward.alpha=uniform:0.2,0.9" in saved["args"]["set"]
+    evaluate.main(["--policy", str(conditioned_run), "--set", "reward.alpha=0.4", "--episodes", "3",
+                   "--out", str(tmp_path / "fixed")])
+    env = json.loads((tmp_path / "fixed/config.json").read_text())["crw"]
+    assert env["reward"]["alpha"] == 0.4 and env["world"]["max_steps"] == 16  # the run's own overrides, alpha given
+    import pandas as pd
+
+    fixed = pd.read_parquet(tmp_path / "fixed/episodes.parquet")
+    assert len(fixed) == 3 and "alpha" not in fixed  # a fixed alpha is the config's, not a per-episode column
+    evaluate.main(["--policy", str(conditioned_run), "--episodes", "3", "--out", str(tmp_path / "drawn")])
+    drawn = pd.read_parquet(tmp_path / "drawn/episodes.parquet")
+    assert drawn["alpha"].between(0.2, 0.9).all() and drawn["alpha"].nunique() == 3  # the run's draw, reported
+
+
+# ---------------------------------------------------------------------------------------------------
+# The pareto experiment's conditioned cells, its finding and the chooser
+
+
+def test_the_conditioned_cells_and_the_committed_ids():
+    from pathlib import Path
+
+    from wildsim.eval import sweep
+    from wildsim.eval.paper import plan as P
+
+    for budget in ("smoke", "small", "paper"):
+        b = P.BUDGETS[budget]
+        cells = {c.name: c for c in P.plan(budget, ("pareto",))}
+        grid = P.alpha_grid(b)
+        assert len(grid) >= P.MIN_GRID and set(b.alphas) <= set(grid) and grid == sorted(grid)
+        for s in b.pareto_seeds:
+            t, e = cells[f"pareto/train/ppo-conditioned/s{s}"], cells[f"pareto/eval/ppo-conditioned/s{s}"]
+            args = t.params["args"]
+            steps = int(args[args.index("--total-steps") + 1])
+            assert steps == b.pareto_steps * P.CONDITIONED_STEPS <= 2 * b.pareto_steps
+            lo, hi = min(b.alphas), max(b.alphas)
+            assert f"reward.alpha=uniform:{lo},{hi}" in args
+            assert e.deps == (t.name,) and e.params["alphas"] == grid
+            per_alpha = cells[f"pareto/eval/ppo/alpha{b.alphas[0]}/s{s}"].params
+            assert (e.params["first_seed"], e.params["episodes"]) == (per_alpha["first_seed"], per_alpha["episodes"])
+        fig = cells["figures/pareto_conditioned"]
+        assert set(fig.deps) == set(cells["figures/pareto"].deps) | {f"pareto/eval/ppo-conditioned/s{s}"
+                                                                      for s in b.pareto_seeds}
+        # the cells committed under results/paper/<budget>/cells keep their ids: only new cells were added
+        ids = sweep.cell_ids(list(cells.values()))
+        for f in Path(f"results/paper/{budget}/cells/pareto").rglob("cell.json"):
+            name = str(f.parent.relative_to(f"results/paper/{budget}/cells"))
+            assert json.loads(f.read_text())["id"] == ids[name], name
+
+
+def _episodes(values: dict[float, list[float]], metric_shift: float = 0.0, runs: int = 3, alpha: bool = False):
+    """Episode rows: per alpha, per run, these total rewards (plus ``run`` * tiny noise), paired by ``seed``."""
+    import pandas as pd
+
+    rows = []
+    for a, rewards in values.items():
+        for r in range(runs):
+            for i, x in enumerate(rewards):
+                rows.append({"seed": 42 + i, "run": r, "total_reward": x + metric_shift + 0.001 * r,
+                             "distance_reward": 0.5 + a / 10, "disturbance_penalty": a / 2, "reason": "time_limit"}
+                            | ({"alpha": a} if alpha else {}))
+    return pd.DataFrame(rows)
+
+
+@pytest.mark.parametrize("shift, verdict", [(0.0, "holds"), (-0.01, "holds"), (-0.02, "inconclusive"),
+                                            (-0.1, "does not hold")])
+def test_the_conditioned_finding_is_decided_on_seeds_with_the_margin(shift, verdict):
+    from wildsim.eval.paper import findings as F
+    from wildsim.eval.paper import plan as P
+
+    b = P.BUDGETS["paper"]
+    rewards = {a: [0.8, 0.82, 0.79, 0.81] for a in b.alphas}
+    per = {a: _episodes({a: r}) for a, r in rewards.items()}
+    cond = _episodes(rewards, shift, alpha=True)
+    claim, got, evidence = F.finding_conditioned(per, cond, b)
+    # seed means differ by exactly ``shift`` at every alpha (the runs' offsets are the same on both sides), and the
+    # seeds spread by 0.001: the 95 % interval is shift +- about 0.002: above -0.02 (non-inferior: holds, also a
+    # little below), around it (inconclusive) or below it
+    assert got == verdict, evidence
+    assert "(ours)" in claim and f"{shift:+.3f}" in evidence and "2,000,000 steps for the conditioned" in evidence
+
+
+def test_the_conditioned_finding_says_what_is_missing_and_few_seeds():
+    from wildsim.eval.paper import findings as F
+    from wildsim.eval.paper import plan as P
+
+    b = P.BUDGETS["paper"]
+    _, verdict, evidence = F.finding_conditioned({a: None for a in b.alphas}, None, b)
+    assert verdict == "not run" and "pareto/eval/ppo-conditioned" in evidence
+    rewards = {a: [0.8, 0.7] for a in b.alphas}
+    one = F.finding_conditioned({a: _episodes({a: r}, runs=1) for a, r in rewards.items()},
+                                _episodes(rewards, runs=1, alpha=True), b)
+    assert one[1] == "inconclusive (1 seed)"
+
+
+def _grid_cell(folder, rows):
+    import pandas as pd
+
+    folder.mkdir(parents=True)
+    pd.DataFrame(rows).to_parquet(folder / "episodes.parquet", index=False)
+    return folder
+
+
+def test_choose_alpha_picks_the_best_monitoring_under_the_constraint(tmp_path, capsys):
+    from wildsim.eval import choose_alpha
+
+    # 4 episodes per alpha; flee grows with alpha: 0.0 / 0.04 / 0.08 mean at 0.3 / 0.5 / 0.7, monitoring too
+    rows = [{"episode": i, "seed": 42 + i, "alpha": a, "total_reward": 0.8, "distance_reward": 0.4 + a / 2,
+             "disturbance_penalty": a / 5, "flee": f} for a, fs in ((0.3, [0, 0, 0, 0]), (0.5, [0.02, 0.06, 0.04, 0.04]),
+                                                                     (0.7, [0.08] * 4)) for i, f in enumerate(fs)]
+    cell = _grid_cell(tmp_path / "cell", rows)
+    choose_alpha.main(["--frontier", str(cell), "--max", "flee_fraction=0.05", "--out", str(tmp_path / "out")])
+    record = json.loads((tmp_path / "out/choice.json").read_text())
+    assert record["alpha"] == 0.5 and record["max"] == {"flee": 0.05}
+    assert record["result"]["flee"]["mean"] == pytest.approx(0.04) and record["result"]["distance_reward"]["mean"] \
+        == pytest.approx(0.65)
+    assert "| 0.5 | **chosen** |" in (tmp_path / "out/choice.md").read_text()
+    # the upper end of 0.5's interval is above 0.05 (its episodes reach 0.06): a conservative choice is 0.3
+    choose_alpha.main(["--frontier", str(cell), "--max", "flee=0.05", "--bound", "upper", "--out", str(tmp_path / "u")])
+    assert json.loads((tmp_path / "u/choice.json").read_text())["alpha"] == 0.3
+    with pytest.raises(SystemExit, match=r"no alpha of the frontier \(0.3..0.7, 3 values\) satisfies every "
+                                         r"constraint: flee <= 0.05: lowest 0 at alpha 0.3; disturbance_penalty <= "
+                                         r"0.01: lowest 0.06 at alpha 0.3. Satisfied flee alone at 0.3, 0.5"):
+        choose_alpha.main(["--frontier", str(cell), "--max", "flee=0.05", "disturbance_penalty=0.01",
+                           "--out", str(tmp_path / "none")])
+    assert not (tmp_path / "none").exists()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--max", "flees=0.1"], r"--max 'flees=0.1': no metric 'flees' in the frontier; metrics are total_reward"),
+    (["--max", "flee"], r"--max 'flee': expected METRIC=VALUE"),
+    (["--min", "flee=abc"], r"--min 'flee=abc': 'abc' is not a number"),
+    (["--max", "flee=0.1", "--maximise", "joy"], r"--maximise 'joy': no such metric"),
+])
+def test_choose_alpha_errors_name_the_flag(tmp_path, argv, message):
+    from wildsim.eval import choose_alpha
+
+    cell = _grid_cell(tmp_path / "cell", [{"alpha": a, "total_reward": 0.5, "distance_reward": 0.5,
+                                           "disturbance_penalty": 0.1, "flee": 0.0} for a in (0.3, 0.5)])
+    with pytest.raises(SystemExit, match=message):
+        choose_alpha.main(["--frontier", str(cell), *argv, "--out", str(tmp_path / "out")])
+    fixed = _grid_cell(tmp_path / "fixed", [{"alpha": 0.55, "total_reward": 0.5, "flee": 0.0}])
+    with pytest.raises(SystemExit, match="not a frontier: its episodes need an alpha column with several values"):
+        choose_alpha.main(["--frontier", str(fixed), "--max", "flee=0.1", "--out", str(tmp_path / "out")])
+    with pytest.raises(SystemExit, match="no episodes.parquet there"):
+        choose_alpha.main(["--frontier", str(tmp_path / "nothing"), "--max", "flee=0.1"])
+
+
+def test_the_grid_frontier_has_bootstrap_intervals_around_the_means():
+    import pandas as pd
+
+    from wildsim.eval.paper import cells
+
+    df = pd.DataFrame({"alpha": [0.3] * 4 + [0.5] * 4, "total_reward": [0.1, 0.2, 0.3, 0.4, 0.5, 0.5, 0.5, 0.5]})
+    rows = cells.frontier(df, ("total_reward",), resamples=500)
+    assert [r["alpha"] for r in rows] == [0.3, 0.5] and rows[0]["episodes"] == 4 and rows[0]["seeds"] == 1
+    assert rows[0]["total_reward"] == pytest.approx(0.25)
+    assert 0.1 <= rows[0]["total_reward_low"] < 0.25 < rows[0]["total_reward_high"] <= 0.4
+    assert rows[1]["total_reward_low"] == rows[1]["total_reward_high"] == pytest.approx(0.5)  # no spread

@@ -126,7 +126,7 @@ def test_fidelity_cli_compares_both_fidelities(tmp_path, capsys):
 @pytest.mark.parametrize("module", ["eval.main", "eval.evaluate", "eval.video", "eval.view", "eval.table2",
                                     "eval.fidelity", "eval.transfer", "eval.paper", "train.ppo",
                                     "train.sac", "train.dqn", "train.mappo", "train.bench", "wildsim.tools.bench",
-                                    "wildsim.tools.baseline_grid", "eval.agree"])
+                                    "wildsim.tools.baseline_grid", "eval.agree", "eval.choose_alpha"])
 def test_every_command_runs_as_a_module(module):
     import subprocess
     import sys
@@ -160,6 +160,7 @@ HELP_DEFAULTS = {  # every tool, and a default its --help must show
     "wildsim.eval.paper.__main__": "(default: local)", "wildsim.tools.bench": "(default: 15)",
     "wildsim.tools.baseline_grid": "(default: 1000)", "wildsim.data.ingest": "(default: flying)",
     "wildsim.data.fit": "(default train)", "wildsim.data.bench": "(default: 3)",
+    "wildsim.eval.choose_alpha": "(default: distance_reward)",
 }
 
 

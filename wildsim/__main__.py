@@ -34,6 +34,7 @@ COMMANDS: dict[str, tuple[str, str] | dict[str, tuple[str, str]]] = {
     "fidelity": ("wildsim.eval.fidelity", "compare the kinematic and dynamic fidelities"),
     "paper": ("wildsim.eval.paper.__main__", "plan, run and report the paper's experiments"),
     "transfer": ("wildsim.eval.transfer", "transfer to recorded tracks (the paper's Tables 6-8)"),
+    "choose-alpha": ("wildsim.eval.choose_alpha", "pick reward.alpha from a conditioned policy's measured frontier"),
     "ingest": ("wildsim.data.ingest", "ingest a Movebank CSV into a folder of replay episodes"),
     "fit": ("wildsim.data.fit", "fit the animal models to a processed track folder and score them"),
     "bench": ("wildsim.tools.bench", "the simulator's throughput benchmark"),
