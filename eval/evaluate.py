@@ -4,6 +4,7 @@
     python -m eval.evaluate --policy runs/<run> --episodes 100
     python -m eval.evaluate --compare baseline ppo=runs/<ppo run> sac=runs/<sac run> --behaviour crw ee
     python -m eval.evaluate --policy runs/<run> --animals replay:data/processed/pigeons:test   # recorded tracks
+    python -m eval.evaluate --policy runs/<conditioned run> --alphas 0.25 0.4 0.55 0.7 0.85   # a frontier
 
 Episode ``i`` (0, 1, ...; the ``episode`` column of episodes.parquet) has seed ``--seed`` + i, 42, 43, ... by
 default, identical for every policy, so comparisons are paired (``python -m eval.video --episode i`` renders
@@ -22,6 +23,10 @@ the target animal in its heading frame (forward, left, up, radial distance, alti
 ``--set`` and ``--animals``: ``invocation``), and the resolved config to ``<out>/config.json``. ``--compare``
 writes ``compare.md`` / ``compare.json``: every policy beside the first (the reference), mean +- std, and the
 paired difference of total reward with its Wilcoxon signed-rank p-value.
+
+``--alphas A B ...`` evaluates the policy (one trained with ``reward.alpha`` drawn per episode: docs/alpha.md) on the
+same episodes at each of these fixed alphas: the rows carry an ``alpha`` column, the summary a row per behaviour and
+alpha, and the folder is a frontier ``python -m eval.choose_alpha --frontier`` reads.
 """
 
 from __future__ import annotations
@@ -226,22 +231,37 @@ def run_policy(policy: str, preset: str, behaviours: list[str], episodes: int, f
 
 
 def evaluate(policy: str, preset: str, behaviours: list[str], episodes: int, first_seed: int, out: Path,
-             overrides: dict, params_file: str | None = None, quiet: bool = False, invocation: dict | None = None
-             ) -> tuple[dict[str, pd.DataFrame], dict[str, dict[str, int]]]:
+             overrides: dict, params_file: str | None = None, quiet: bool = False, invocation: dict | None = None,
+             alphas: list[float] | None = None) -> tuple[dict[str, pd.DataFrame], dict[str, dict[str, int]]]:
     """Run every behaviour, write the per-episode parquet (``episodes.parquet``), the recorded drone positions
     (``positions.parquet``, ``run_policy``) and the summary (with ``invocation``, ``wildsim.tools.cli.invocation``, when
-    given); returns the summaries and the episode endings (``endings``), each by behaviour."""
+    given); returns the summaries and the episode endings (``endings``), each by behaviour (with ``alphas``: by
+    behaviour and alpha, ``"crw, alpha 0.4"``, each alpha fixed over ``overrides`` on the same episodes)."""
     out.mkdir(parents=True, exist_ok=True)
     positions: list[pd.DataFrame] = []
-    df, configs = run_policy(policy, preset, behaviours, episodes, first_seed, overrides, params_file, quiet,
-                             positions=positions)
-    summaries = {b: evaluation.summarise(df[df.behaviour == b]) for b in behaviours}
+    parts, configs, keys = [], {}, {}
+    for a in alphas or [None]:
+        extra = {} if a is None else {"reward.alpha": float(a)}
+        before = len(positions)
+        df, cfgs = run_policy(policy, preset, behaviours, episodes, first_seed, overrides | extra, params_file, quiet,
+                              positions=positions)
+        if a is not None:
+            for frame in [df, *positions[before:]]:
+                frame.insert(2, "alpha", float(a))
+        parts.append(df)
+        for b in behaviours:
+            key = b if a is None else f"{b}, alpha {a:g}"
+            keys[key] = (b, a)
+            configs[key] = cfgs[b]
+    df = pd.concat(parts, ignore_index=True)
+    rows = {k: (df.behaviour == b) & (df["alpha"] == a if a is not None else True) for k, (b, a) in keys.items()}
+    summaries = {k: evaluation.summarise(df[m]) for k, m in rows.items()}
     with files.replacing(out / "episodes.parquet") as tmp:
         df.to_parquet(tmp, index=False)
     with files.replacing(out / "positions.parquet") as tmp:
         pd.concat(positions, ignore_index=True).to_parquet(tmp, index=False)
     files.write_text(out / "config.json", json.dumps(configs, indent=2, default=str) + "\n")
-    ends = {b: endings(df[df.behaviour == b]) for b in behaviours}
+    ends = {k: endings(df[m]) for k, m in rows.items()}
     record = {b: s[["mean", "std"]].to_dict() | {"endings": ends[b]} for b, s in summaries.items()}
     if invocation is not None:
         record["invocation"] = invocation
@@ -371,8 +391,13 @@ def main(argv: list[str] | None = None) -> None:
     cli.add_alias(ap, "--first-seed", "--seed")
     ap.add_argument("--baseline-params", default=None,
                     help="JSON from the grid search (python -m wildsim.tools.baseline_grid)")
+    ap.add_argument("--alphas", nargs="+", type=float, default=None, metavar="A",
+                    help="evaluate at each of these reward.alpha values, on the same episodes (a policy conditioned "
+                         "on alpha: its frontier, for python -m eval.choose_alpha)")
     cli.add_out(ap, "output folder (default a fresh outputs/eval/<policy>_<preset>-<time>)")
     args = ap.parse_args(argv)
+    if args.alphas and args.compare:
+        ap.error("--alphas evaluates one --policy; it does not combine with --compare")
     invocation = cli.invocation("wildsim.eval.evaluate", argv, args.set, [args.animals])
     chosen = ",".join(args.behaviour) if args.behaviour else None
     args.behaviour, replay = animals_flag(args.animals, chosen, args.compare or [args.policy])
@@ -389,7 +414,7 @@ def main(argv: list[str] | None = None) -> None:
             return
         out = args.out or files.fresh_folder("eval", f"{Path(args.policy).name}_{preset}")
         summaries, ends = evaluate(args.policy, preset, behaviours, args.episodes, args.seed, out,
-                                   overrides, args.baseline_params, invocation=invocation)
+                                   overrides, args.baseline_params, invocation=invocation, alphas=args.alphas)
     except (ConfigError, DataError) as e:
         raise cli.UserError(f"config error: {e}") from e
     table = format_table(summaries, table_metrics(resolve(preset, behaviour=behaviours[0], **overrides)))

@@ -195,6 +195,17 @@ def test_ppo_trains_on_drawn_alphas_and_evaluates_at_a_fixed_one(conditioned_run
     evaluate.main(["--policy", str(conditioned_run), "--episodes", "3", "--out", str(tmp_path / "drawn")])
     drawn = pd.read_parquet(tmp_path / "drawn/episodes.parquet")
     assert drawn["alpha"].between(0.2, 0.9).all() and drawn["alpha"].nunique() == 3  # the run's draw, reported
+    # its frontier: the same episodes at each alpha, the folder eval.choose_alpha reads
+    from wildsim.eval import choose_alpha
+
+    evaluate.main(["--policy", str(conditioned_run), "--alphas", "0.3", "0.6", "--episodes", "2",
+                   "--out", str(tmp_path / "grid")])
+    grid = pd.read_parquet(tmp_path / "grid/episodes.parquet")
+    assert list(grid["alpha"]) == [0.3, 0.3, 0.6, 0.6] and list(grid["seed"]) == [42, 43, 42, 43]
+    summary = json.loads((tmp_path / "grid/summary.json").read_text())
+    assert {"crw, alpha 0.3", "crw, alpha 0.6"} <= set(summary)
+    choose_alpha.main(["--frontier", str(tmp_path / "grid"), "--max", "flee=1", "--out", str(tmp_path / "choice")])
+    assert json.loads((tmp_path / "choice/choice.json").read_text())["alpha"] in (0.3, 0.6)
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -289,9 +300,9 @@ def test_choose_alpha_picks_the_best_monitoring_under_the_constraint(tmp_path, c
     from wildsim.eval import choose_alpha
 
     # 4 episodes per alpha; flee grows with alpha: 0.0 / 0.04 / 0.08 mean at 0.3 / 0.5 / 0.7, monitoring too
+    flee = {0.3: [0, 0, 0, 0], 0.5: [0.02, 0.06, 0.04, 0.04], 0.7: [0.08] * 4}
     rows = [{"episode": i, "seed": 42 + i, "alpha": a, "total_reward": 0.8, "distance_reward": 0.4 + a / 2,
-             "disturbance_penalty": a / 5, "flee": f} for a, fs in ((0.3, [0, 0, 0, 0]), (0.5, [0.02, 0.06, 0.04, 0.04]),
-                                                                     (0.7, [0.08] * 4)) for i, f in enumerate(fs)]
+             "disturbance_penalty": a / 5, "flee": f} for a, fs in flee.items() for i, f in enumerate(fs)]
     cell = _grid_cell(tmp_path / "cell", rows)
     choose_alpha.main(["--frontier", str(cell), "--max", "flee_fraction=0.05", "--out", str(tmp_path / "out")])
     record = json.loads((tmp_path / "out/choice.json").read_text())
