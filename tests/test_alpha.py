@@ -352,3 +352,16 @@ def test_the_grid_frontier_has_bootstrap_intervals_around_the_means():
     assert rows[0]["total_reward"] == pytest.approx(0.25)
     assert 0.1 <= rows[0]["total_reward_low"] < 0.25 < rows[0]["total_reward_high"] <= 0.4
     assert rows[1]["total_reward_low"] == rows[1]["total_reward_high"] == pytest.approx(0.5)  # no spread
+
+
+def test_the_pages_example_runs():
+    import re
+    from pathlib import Path
+
+    page = Path(__file__).resolve().parent.parent / "docs" / "alpha.md"
+    blocks = re.findall(r"```python\n(.*?)```", page.read_text(), re.S)
+    assert len(blocks) == 1
+    scope: dict = {}
+    exec(compile(blocks[0], str(page), "exec"), scope)  # noqa: S102 - our own documentation
+    sim, info = scope["sim"], scope["info"]
+    assert ((sim.alpha >= 0.25) & (sim.alpha <= 0.85)).all() and info["episode"]["alpha"].shape == (4,)
