@@ -354,14 +354,25 @@ def test_the_grid_frontier_has_bootstrap_intervals_around_the_means():
     assert rows[1]["total_reward_low"] == rows[1]["total_reward_high"] == pytest.approx(0.5)  # no spread
 
 
-def test_the_pages_example_runs():
+def test_the_pages_examples_run_and_its_table_is_the_committed_results(monkeypatch):
     import re
     from pathlib import Path
 
-    page = Path(__file__).resolve().parent.parent / "docs" / "alpha.md"
-    blocks = re.findall(r"```python\n(.*?)```", page.read_text(), re.S)
-    assert len(blocks) == 1
+    root = Path(__file__).resolve().parent.parent
+    page = (root / "docs" / "alpha.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", page, re.S)
+    assert len(blocks) == 2
     scope: dict = {}
-    exec(compile(blocks[0], str(page), "exec"), scope)  # noqa: S102 - our own documentation
+    exec(compile(blocks[0], "docs/alpha.md", "exec"), scope)  # noqa: S102 - our own documentation
     sim, info = scope["sim"], scope["info"]
     assert ((sim.alpha >= 0.25) & (sim.alpha <= 0.85)).all() and info["episode"]["alpha"].shape == (4,)
+    monkeypatch.chdir(root)  # the second reads the committed results, from the repository's root
+    exec(compile(blocks[1], "docs/alpha.md", "exec"), scope)  # noqa: S102
+    for _, r in scope["table"].iterrows():
+        row = (f"| {r.alpha:g} | {r.total:.3f} [{r.low:.3f}, {r.high:.3f}] | {r.baseline:.3f} | {r['diff']:+.3f} | "
+               f"{int(r.won)}/100 | {r.distance:.3f} | {r.disturbance:.3f} | {r.avoid:.3f} | {r.flee:.3f} |")
+        assert row in page, row
+    assert len(scope["table"]) == 13 and scope["png"][:8] == b"\x89PNG\r\n\x1a\n"
+    at = scope["at"]
+    assert f"{at['diff']:+.3f} above their seed mean" in page
+    assert ", ".join(f"{x:.3f}" for x in at["seeds"][0]).replace(", 0.913", " and 0.913") in page.replace("\n", " ")
