@@ -1,6 +1,7 @@
 """``reward.alpha`` drawn per episode (issue 29): the config's forms and errors, the draw (from the episode's own
 generator, last, so a fixed alpha's episodes are untouched), the observation and the episode record carrying it,
-the reward scored at each episode's alpha, snapshots, and a PPO run conditioned on it evaluated at a fixed alpha."""
+the reward scored at each episode's alpha, snapshots, PPO (and SAC) runs conditioned on it evaluated at a fixed
+alpha and over a grid, the pareto experiment's conditioned cells and finding, eval.choose_alpha, and docs/alpha.md."""
 
 from __future__ import annotations
 
@@ -376,3 +377,27 @@ def test_the_pages_examples_run_and_its_table_is_the_committed_results(monkeypat
     at = scope["at"]
     assert f"{at['diff']:+.3f} above their seed mean" in page
     assert ", ".join(f"{x:.3f}" for x in at["seeds"][0]).replace(", 0.913", " and 0.913") in page.replace("\n", " ")
+
+
+def test_a_fleet_with_random_teams_sees_its_episodes_alpha_and_scores_by_the_fleets_normaliser():
+    cfg = resolve("paper-multi", **{"drones": "random:D1,D2,D3", "reward.alpha": "0.3,0.6", "world.max_steps": 12})
+    sim = Simulator(cfg, n_envs=5, seed=3)
+    ranges = np.array([d.view_range for d in cfg.drones])
+    for _ in range(2):  # the first episodes, then (after the auto-reset at step 12) the next ones
+        np.testing.assert_array_equal(sim.obs[:, :, sim.layout.index("alpha")],
+                                      np.repeat(sim.alpha[:, None], 3, axis=1).astype(np.float32))
+        for e in range(5):  # s_r: the mean over the fleet's drones of each one's best hovering value at that alpha
+            assert sim.s_r[e] == pytest.approx(float(np.mean(reward.normaliser(ranges, sim.alpha[e]))), rel=1e-12)
+        _rollout(sim, 12)
+
+
+@pytest.mark.slow  # about 20 s on this shared machine, most of it the run's set-up and final evaluation
+def test_sac_trains_on_drawn_alphas_too(tmp_path):
+    from wildsim.train import sac
+
+    run = sac.main(["--total-steps", "64", "--learning-starts", "32", "--num-envs", "4", "--eval-every", "64",
+                    "--eval-episodes", "1", "--threads", "1", "--no-progress", "--out", str(tmp_path / "run"),
+                    "--set", "reward.alpha=0.3,0.8", "world.max_steps=16"])
+    saved = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert run is not None and "reward.alpha=0.3,0.8" in saved["args"]["set"]
+    assert (tmp_path / "run" / "best.pt").is_file()
