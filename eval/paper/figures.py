@@ -230,12 +230,14 @@ def pareto_conditioned(params: dict, inputs: dict) -> tuple[bytes, dict]:
         axis.errorbar(part[x], part[y], xerr=xerr, yerr=[part[y] - part[f"{y}_low"], part[f"{y}_high"] - part[y]],
                       color=colour, ecolor=colour, capsize=2, lw=1, **kw)
 
-    n_cond = int(cond.seeds.min()) if len(cond) else 0
-    n_sweep = int(sweep.seeds.min()) if len(sweep) else 0
+    def seeds(part) -> str:
+        lo, hi = (int(part.seeds.min()), int(part.seeds.max())) if len(part) else (0, 0)
+        return f"{lo} seed{'s' if hi != 1 else ''}" if lo == hi else f"{lo}-{hi} seeds"
+
     bars(ax, cond, "disturbance_penalty", "distance_reward", "tab:red", fmt="-o", ms=3,
-         label=f"PPO conditioned on alpha, one policy ({n_cond} seed(s)), grid of {len(cond)} alphas")
+         label=f"PPO conditioned on alpha, one policy ({seeds(cond)}), grid of {len(cond)} alphas")
     bars(ax, sweep, "disturbance_penalty", "distance_reward", "tab:blue", fmt="s", ms=6,
-         label=f"PPO, one policy per alpha ({n_sweep} seed(s) each)")
+         label=f"PPO, one policy per alpha ({seeds(sweep)} each)")
     for part, dy in ((sweep, -11), (cond, 5)):
         for a, xi, yi in zip(part.alpha, part.disturbance_penalty, part.distance_reward, strict=True):
             if part is sweep or any(abs(a - b) < 1e-9 for b in sweep.alpha):
