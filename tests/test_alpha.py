@@ -377,6 +377,9 @@ def test_the_pages_examples_run_and_its_table_is_the_committed_results(monkeypat
     at = scope["at"]
     assert f"{at['diff']:+.3f} above their seed mean" in page
     assert ", ".join(f"{x:.3f}" for x in at["seeds"][0]).replace(", 0.913", " and 0.913") in page.replace("\n", " ")
+    high = scope["ends"][0.85]  # the high end: the per-alpha run at 0.85
+    assert (f"scores {high['seeds'][0][0]:.3f}; the conditioned policy scores {high['seeds'][1][0]:.3f}, "
+            f"{high['diff']:+.3f} above it, winning {high['episode']['wins']} of") in page.replace("\n", " ")
     edge = scope["edge"]  # the low end: the per-alpha run at 0.25
     assert f"scores {edge['seeds'][0][0]:.3f}, as the baseline does: the conditioned policy is {-edge['diff']:.3f} " \
            "below it" in page.replace("\n  ", " ")
