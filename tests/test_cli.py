@@ -139,7 +139,8 @@ def test_fidelity_cli_compares_both_fidelities(tmp_path, capsys):
 @pytest.mark.parametrize("module", ["eval.main", "eval.evaluate", "eval.video", "eval.view", "eval.table2",
                                     "eval.fidelity", "eval.transfer", "eval.paper", "train.ppo",
                                     "train.sac", "train.dqn", "train.mappo", "train.bench", "wildsim.tools.bench",
-                                    "wildsim.tools.baseline_grid", "eval.agree", "train.torchrl_ppo"])
+                                    "wildsim.tools.baseline_grid", "eval.agree", "train.torchrl_ppo",
+                                    "eval.choose_alpha"])
 def test_every_command_runs_as_a_module(module):
     import subprocess
     import sys
@@ -174,6 +175,7 @@ HELP_DEFAULTS = {  # every tool, and a default its --help must show
     "wildsim.tools.baseline_grid": "(default: 1000)", "wildsim.data.ingest": "(default: flying)",
     "wildsim.data.fit": "(default train)", "wildsim.data.bench": "(default: 3)",
     "wildsim.train.torchrl_ppo": "(default: 200000)",
+    "wildsim.eval.choose_alpha": "(default: distance_reward)",
 }
 
 

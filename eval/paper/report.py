@@ -598,6 +598,10 @@ def write(out: Path, budget: str, experiments: tuple[str, ...], outcome, wall_s:
     findings += fleet_findings
     if "pareto" in experiments:
         findings.append(F.finding_pareto(res.data("figures/pareto")))
+        seeds = b.pareto_seeds
+        findings.append(F.finding_conditioned(
+            {a: res.pooled([f"pareto/eval/ppo/alpha{a}/s{s}" for s in seeds]) for a in b.alphas},
+            res.pooled([f"pareto/eval/ppo-conditioned/s{s}" for s in seeds]), b))
     if "transfer" in experiments:
         more, transfer_findings = _transfer(out, res, b, data)
         sections += more

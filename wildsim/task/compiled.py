@@ -303,7 +303,7 @@ def _single_terms(dist, v_angle, h_angle, tvis, d_total, reversal, pos, apos, sp
         db = d_total[e, 0]
         d_bar[e] = db
         speed_frac = speed[e, 0] / v_max[e, 0]
-        out[trade, e] = min(max((alpha * (1.0 - db) + (1.0 - alpha) * r_dist) / s_r, 0.0), 1.0)
+        out[trade, e] = min(max((alpha[e] * (1.0 - db) + (1.0 - alpha[e]) * r_dist) / s_r[e], 0.0), 1.0)
         a = 1.0 - (max(0.0, np.abs(tv_) - align_delta) + max(0.0, np.abs(th_) - align_delta)) / 2.0
         out[align, e] = min(max(a, 0.0), 1.0) if vis else 0.0
         out[bonus, e] = 1.0 if vis else 0.0
@@ -323,18 +323,23 @@ def _single_terms(dist, v_angle, h_angle, tvis, d_total, reversal, pos, apos, sp
 
 
 def single_reward_terms(vw, tvis: np.ndarray, d_total: np.ndarray, reversal: np.ndarray, dr, an, target: np.ndarray,
-                        c, s_r: float, rc, tfrac: np.ndarray | None = None):
+                        c, s_r: float | np.ndarray, rc, tfrac: np.ndarray | None = None,
+                        alpha: float | np.ndarray | None = None):
     """``wildsim.task.reward_terms.reward_terms`` for one drone and one animal, compiled: the same arguments and
-    results (any registered term beyond the built-in ones is computed by its own function, as there)."""
+    results (any registered term beyond the built-in ones is computed by its own function, as there); ``s_r`` and
+    ``alpha`` per env (E,) or one for all (``alpha`` None: ``rc.alpha``)."""
     if target.shape[0] != 1 or d_total.shape[1] != 1:
         raise ValueError(f"single_reward_terms: one drone and one animal, got {target.shape[0]} drone(s) and "
                          f"{d_total.shape[1]} animal(s); use wildsim.task.reward_terms.reward_terms")
     use_frac = tfrac is not None
     rows = tuple(_ROW[name] for name in TERMS)
+    n_e = d_total.shape[0]
+    s_r = np.ascontiguousarray(np.broadcast_to(np.asarray(s_r, np.float64), (n_e,)))
+    alpha = np.ascontiguousarray(np.broadcast_to(np.asarray(rc.alpha if alpha is None else alpha, np.float64), (n_e,)))
     out, metric, d_bar, hard = _single_terms(
         vw.dist, vw.v_angle, vw.h_angle, tvis, d_total, reversal, dr.pos, an.pos, dr.speed, dr.theta, dr.lost,
         an.response, c.half_vfov, c.half_hfov, c.range, c.v_max, c.theta_max, tfrac if use_frac else d_total,
-        use_frac, float(s_r), rc.alpha, rc.align_delta, float(rc.exponent), rc.beta_speed, rc.beta_yaw, rc.beta_turn,
+        use_frac, s_r, alpha, rc.align_delta, float(rc.exponent), rc.beta_speed, rc.beta_yaw, rc.beta_turn,
         rc.prox_animal_radius, rc.prox_animal_k, rc.hard_radius, mv.CALM, rows)
     terms = {name: out[_ROW[name]] for name in TERMS}
     terms["prox_drone"] = terms["sep"]  # one zeros array for both, as the reference's
