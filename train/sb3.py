@@ -24,6 +24,7 @@ import pandas as pd
 
 import wildsim
 from wildsim.config import parse_overrides, resolve
+from wildsim.core import files
 from wildsim.core.machine import machine, utc_now
 from wildsim.interfaces import sb3
 from wildsim.policies import baselines
@@ -137,8 +138,8 @@ def train(args: argparse.Namespace) -> dict:
                "command": "python -m train.sb3 " + " ".join(args.argv), "when": utc_now(), "machine": machine(),
                "result": summarise(df)}
     if out is not None:
-        df.to_csv(out / "episodes.csv", index=False)
-        (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        files.write_text(out / "episodes.csv", df.to_csv(index=False))
+        files.write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     return summary
 
 

@@ -39,6 +39,7 @@ from torchrl.objectives.value import GAE
 
 import wildsim
 from wildsim.config import ConfigError, parse_overrides
+from wildsim.core import files
 from wildsim.interfaces.torchrl import MonitoringTorchRLEnv
 from wildsim.policies import baselines
 from wildsim.sim import evaluation
@@ -199,25 +200,30 @@ def train(args: Args) -> dict:
         "train_seconds": round(time.perf_counter() - t0, 1),
     }
     if args.eval_episodes:
-        ppo = evaluation.run_episodes(cfg, deterministic(actor), args.eval_episodes, first_seed=VALIDATION_SEED)
-        base = evaluation.run_episodes(cfg, baselines.policy(cfg), args.eval_episodes, first_seed=VALIDATION_SEED)
-        result["eval"] = {
-            "episodes": args.eval_episodes,
-            "first_seed": VALIDATION_SEED,
-            "ppo_total_reward": float(ppo["total_reward"].mean()),
-            "baseline_total_reward": float(base["total_reward"].mean()),
-            "ppo_calm": float(ppo["calm"].mean()),
-            "baseline_calm": float(base["calm"].mean()),
-        }
-        e = result["eval"]
-        print(
-            f"evaluation ({args.eval_episodes} episodes, seeds {VALIDATION_SEED}..): total_reward PPO "
-            f"{e['ppo_total_reward']:.3f}, baseline {e['baseline_total_reward']:.3f}"
-        )
+        result["eval"] = evaluate(cfg, actor, args.eval_episodes)
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps(result, indent=2, allow_nan=False) + "\n")
+        files.write_text(args.out, json.dumps(result, indent=2, allow_nan=False) + "\n")
     return result
+
+
+def evaluate(cfg, actor, episodes: int) -> dict:
+    """The deterministic policy and the rule-based baseline on the same ``episodes`` held-out episodes."""
+    ppo = evaluation.run_episodes(cfg, deterministic(actor), episodes, first_seed=VALIDATION_SEED)
+    base = evaluation.run_episodes(cfg, baselines.policy(cfg), episodes, first_seed=VALIDATION_SEED)
+    e = {
+        "episodes": episodes,
+        "first_seed": VALIDATION_SEED,
+        "ppo_total_reward": float(ppo["total_reward"].mean()),
+        "baseline_total_reward": float(base["total_reward"].mean()),
+        "ppo_calm": float(ppo["calm"].mean()),
+        "baseline_calm": float(base["calm"].mean()),
+    }
+    print(
+        f"evaluation ({episodes} episodes, seeds {VALIDATION_SEED}..): total_reward PPO "
+        f"{e['ppo_total_reward']:.3f}, baseline {e['baseline_total_reward']:.3f}"
+    )
+    return e
 
 
 def main(argv: list[str] | None = None) -> dict:

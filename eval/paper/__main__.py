@@ -14,6 +14,7 @@ skips finished cells, and a changed configuration re-runs only the cells it chan
 
 from __future__ import annotations
 
+import argparse
 import time
 from pathlib import Path
 
@@ -25,7 +26,8 @@ from wildsim.eval.paper import report
 from wildsim.tools import cli
 
 
-def main(argv: list[str] | None = None) -> None:
+def _parser() -> argparse.ArgumentParser:
+    """The command's flags."""
     ap = cli.parser("wildsim.eval.paper", __doc__, epilog=True)
     ap.add_argument("--budget", required=True, choices=list(P.BUDGETS), help="how big every cell is")
     ap.add_argument("--experiments", default=",".join(P.EXPERIMENTS),
@@ -60,6 +62,11 @@ def main(argv: list[str] | None = None) -> None:
                     help="a fit setting (wildsim.data.fit.FitConfig field) of one dataset's fit cell, e.g. "
                          "bats:poi_eps_m=100 (the bats' published fit)")
     ap.add_argument("--list", action="store_true", help="print the plan (cells, CPU-hours) and exit")
+    return ap
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = _parser()
     args = ap.parse_args(argv)
     experiments = tuple(e for e in args.experiments.split(",") if e)
     try:
@@ -94,13 +101,7 @@ def main(argv: list[str] | None = None) -> None:
         engine = sweep.make_engine(args.scheduler, args.workers, args.slurm_folder or out / ".submitit", slurm)
         t0 = time.perf_counter()
         try:
-            with tqdm(total=len(cells), unit="cell", desc=f"paper {args.budget}") as bar:
-                def progress(done, total, name):
-                    bar.n = done
-                    bar.set_postfix_str(name[-40:])
-                    bar.refresh()
-
-                outcome = sweep.run(cells, out, engine, progress)
+            outcome = _run(cells, out, engine, args.budget)
         finally:
             engine.close()
         command = cli.command_line("wildsim.eval.paper", argv)
@@ -112,6 +113,17 @@ def main(argv: list[str] | None = None) -> None:
         print(f"  failed: {name}: {err} (see {out}/cells/{name}/error.txt)")
     if not outcome.ok:
         raise SystemExit(1)
+
+
+def _run(cells: list[sweep.Cell], out: Path, engine, budget: str):
+    """Run the cells on ``engine`` into ``out`` with a progress bar; the sweep's outcome."""
+    with tqdm(total=len(cells), unit="cell", desc=f"paper {budget}") as bar:
+        def progress(done, total, name):
+            bar.n = done
+            bar.set_postfix_str(name[-40:])
+            bar.refresh()
+
+        return sweep.run(cells, out, engine, progress)
 
 
 def needed(cells: list[sweep.Cell], prefixes: str | list[str]) -> list[sweep.Cell]:
