@@ -21,6 +21,8 @@ loop (``wildsim.sim.rollout.unroll``), as evaluation does.
 
 from __future__ import annotations
 
+import argparse
+import functools
 import itertools
 import os
 import statistics
@@ -322,7 +324,8 @@ def pixels(n_envs: int, seconds: float, repeats: int, size: int = 84, seed: int 
             "windows": rates}
 
 
-def main(argv: list[str] | None = None) -> dict:
+def _parser() -> argparse.ArgumentParser:
+    """The tool's flags."""
     ap = cli.parser("wildsim.tools.bench", __doc__, epilog=True)
     ap.add_argument("--fidelity", default="kinematic", choices=FIDELITIES,
                     help="simulator fidelity")
@@ -353,106 +356,136 @@ def main(argv: list[str] | None = None) -> dict:
                          "(wildsim.tools.soak; soak.json)")
     ap.add_argument("--soak-steps", type=int, nargs=3, default=[10_000_000, 1_000_000, 2048],
                     metavar=("KINEMATIC", "DYNAMIC", "FRAMES"), help="--soak: env-steps of each run, video frames")
-    args = ap.parse_args(argv)
-    command = cli.command_line("wildsim.tools.bench", argv)
-    if args.soak:
-        from wildsim.tools.soak import soak
+    return ap
 
-        if min(args.soak_steps) < 1:
-            ap.error(f"--soak-steps {args.soak_steps}: each must be >= 1")
-        out = args.out or files.fresh_folder("bench") / "soak.json"
-        return write_result(out, {"benchmark": "wildsim.tools.bench --soak", "machine": machine(), "time": utc_now(),
-                                  "command": command} | soak(*args.soak_steps))
+
+def _bar(args, windows: int):
+    """One progress bar over every timed window (stderr)."""
     from tqdm import tqdm
 
-    if args.pixels is not None:
-        envs = args.envs or [1, 8]
-        result = {"benchmark": f"wildsim.tools.bench --pixels {args.pixels}",
-                  "task": "paper-single vector env (wildsim.make_vec), CRW, uniform random actions, auto-resets "
-                          "included; obs_type='pixels' (the drone camera) against obs_type='state'",
-                  "machine": machine(), "gl": gl_renderer(), "time": utc_now(), "command": command,
-                  "load": os.getloadavg() if hasattr(os, "getloadavg") else None, "envs": []}
-        with tqdm(total=len(envs) * args.repeats * 2, desc="bench pixels", unit="window", dynamic_ncols=True) as b:
-            for n in envs:
-                r = pixels(n, args.seconds, args.repeats, args.pixels, progress=b.update)
-                result["envs"].append(r)
-                b.write(f"n_envs={n:4d}: pixels {r['pixels_env_steps_per_s']:9,.0f} env-steps/s, state "
-                        f"{r['state_env_steps_per_s']:9,.0f} (ratio {r['ratio_pixels_to_state']:.3f}); "
-                        f"{r['images_per_s']:8,.0f} images/s")
-        result["load_after"] = os.getloadavg() if hasattr(os, "getloadavg") else None
-        return write_result(args.out or files.fresh_folder("bench") / "pixels.json", result)
+    return tqdm(total=windows, desc=f"bench {args.fidelity}", unit="window", dynamic_ncols=True)
 
-    def bar(windows: int):  # one bar over every timed window (stderr)
-        return tqdm(total=windows, desc=f"bench {args.fidelity}", unit="window", dynamic_ncols=True)
 
-    if args.engines:
-        if args.fidelity != "kinematic" or args.landscapes:
-            ap.error("--engines: measures the kinematic fidelity on the flat world (no --landscapes)")
-        result = {"benchmark": "wildsim.tools.bench --engines " + " ".join(args.engines), "fidelity": "kinematic",
-                  "task": "paper-single, CRW, uniform random actions, rays and auto-resets included",
-                  "machine": machine(), "time": utc_now(), "command": command,
-                  "load": os.getloadavg() if hasattr(os, "getloadavg") else None, "envs": []}
-        envs = args.envs or [1, 16, 256]
-        with bar(len(envs) * args.repeats * len(args.engines)) as b:
-            for n in envs:
-                r = engines(n, args.seconds, args.repeats, args.engines, progress=b.update)
-                result["envs"].append(r)
-                b.write(f"n_envs={n:5d}: " + "; ".join(f"{x['engine']} {x['env_steps_per_s']:10,.0f} env-steps/s "
-                                                       f"({x['median_round_ratio_to_baseline']:.2f}x)"
-                                                       for x in r["engines"]))
-        result["load_after"] = os.getloadavg() if hasattr(os, "getloadavg") else None
-        return write_result(args.out or files.fresh_folder("bench") / "kinematic_compiled.json", result)
-    if args.landscapes:
-        if args.fidelity != "kinematic":
-            ap.error("--landscapes: measures the kinematic fidelity")
-        result = {"benchmark": "wildsim.tools.bench --landscapes " + " ".join(args.landscapes)
-                  + ("" if args.preset == "paper-single" else f" --preset {args.preset}"), "fidelity": "kinematic",
-                  "task": f"{args.preset} (flat) and landscapes on it, CRW, uniform random actions, rays and "
-                          "auto-resets included", "machine": machine(), "time": utc_now(), "command": command,
-                  "load": os.getloadavg() if hasattr(os, "getloadavg") else None, "envs": []}
+def _load() -> tuple[float, float, float] | None:
+    return os.getloadavg() if hasattr(os, "getloadavg") else None
+
+
+def _soak(ap, args, command: str) -> dict:
+    """--soak: RSS over long runs (``wildsim.tools.soak``)."""
+    from wildsim.tools.soak import soak
+
+    if min(args.soak_steps) < 1:
+        ap.error(f"--soak-steps {args.soak_steps}: each must be >= 1")
+    out = args.out or files.fresh_folder("bench") / "soak.json"
+    return write_result(out, {"benchmark": "wildsim.tools.bench --soak", "machine": machine(), "time": utc_now(),
+                              "command": command} | soak(*args.soak_steps))
+
+
+def _pixels(args, command: str) -> dict:
+    """--pixels SIZE: pixel observations against state observations."""
+    from tqdm import tqdm
+
+    envs = args.envs or [1, 8]
+    result = {"benchmark": f"wildsim.tools.bench --pixels {args.pixels}",
+              "task": "paper-single vector env (wildsim.make_vec), CRW, uniform random actions, auto-resets "
+                      "included; obs_type='pixels' (the drone camera) against obs_type='state'",
+              "machine": machine(), "gl": gl_renderer(), "time": utc_now(), "command": command,
+              "load": _load(), "envs": []}
+    with tqdm(total=len(envs) * args.repeats * 2, desc="bench pixels", unit="window", dynamic_ncols=True) as b:
+        for n in envs:
+            r = pixels(n, args.seconds, args.repeats, args.pixels, progress=b.update)
+            result["envs"].append(r)
+            b.write(f"n_envs={n:4d}: pixels {r['pixels_env_steps_per_s']:9,.0f} env-steps/s, state "
+                    f"{r['state_env_steps_per_s']:9,.0f} (ratio {r['ratio_pixels_to_state']:.3f}); "
+                    f"{r['images_per_s']:8,.0f} images/s")
+    result["load_after"] = _load()
+    return write_result(args.out or files.fresh_folder("bench") / "pixels.json", result)
+
+
+
+def _engines(ap, args, command: str) -> dict:
+    """--engines: the step engines against each other."""
+    bar = functools.partial(_bar, args)
+    if args.fidelity != "kinematic" or args.landscapes:
+        ap.error("--engines: measures the kinematic fidelity on the flat world (no --landscapes)")
+    result = {"benchmark": "wildsim.tools.bench --engines " + " ".join(args.engines), "fidelity": "kinematic",
+              "task": "paper-single, CRW, uniform random actions, rays and auto-resets included",
+              "machine": machine(), "time": utc_now(), "command": command,
+              "load": _load(), "envs": []}
+    envs = args.envs or [1, 16, 256]
+    with bar(len(envs) * args.repeats * len(args.engines)) as b:
+        for n in envs:
+            r = engines(n, args.seconds, args.repeats, args.engines, progress=b.update)
+            result["envs"].append(r)
+            b.write(f"n_envs={n:5d}: " + "; ".join(f"{x['engine']} {x['env_steps_per_s']:10,.0f} env-steps/s "
+                                                   f"({x['median_round_ratio_to_baseline']:.2f}x)"
+                                                   for x in r["engines"]))
+    result["load_after"] = _load()
+    return write_result(args.out or files.fresh_folder("bench") / "kinematic_compiled.json", result)
+
+
+def _landscapes(ap, args, command: str) -> dict:
+    """--landscapes: landscapes against the flat world."""
+    bar = functools.partial(_bar, args)
+    if args.fidelity != "kinematic":
+        ap.error("--landscapes: measures the kinematic fidelity")
+    result = {"benchmark": "wildsim.tools.bench --landscapes " + " ".join(args.landscapes)
+              + ("" if args.preset == "paper-single" else f" --preset {args.preset}"), "fidelity": "kinematic",
+              "task": f"{args.preset} (flat) and landscapes on it, CRW, uniform random actions, rays and "
+                      "auto-resets included", "machine": machine(), "time": utc_now(), "command": command,
+              "load": _load(), "envs": []}
+    envs = args.envs or [256]
+    threads = args.threads if args.threads != [0] else [1]  # the rays' default: one thread
+    if threads != [1]:
+        result["benchmark"] += " --threads " + " ".join(map(str, threads))
+    with bar(len(envs) * args.repeats * (1 + len(args.landscapes) * len(threads))) as b:
+        for n in envs:
+            r = landscapes(n, args.seconds, args.repeats, args.landscapes, overrides=parse_overrides(args.set),
+                           progress=b.update, threads=threads, preset=args.preset)
+            result["envs"].append(r)
+            b.write(f"n_envs={n:5d}: " + "; ".join(f"{w['world']} {w['env_steps_per_s']:10,.0f} env-steps/s "
+                                                   f"({w['ratio_to_flat']:.2f} of flat)" for w in r["worlds"]))
+    result["load_after"] = _load()
+    return write_result(args.out or files.fresh_folder("bench") / "terrain.json", result)
+
+
+def _dynamic(args, command: str) -> dict:
+    """--fidelity dynamic: MuJoCo quadrotors against raw mj_step (several --threads: thread counts)."""
+    bar = functools.partial(_bar, args)
+    out = args.out or files.fresh_folder("bench") / "dynamic.json"
+    result = {"benchmark": "wildsim.tools.bench --fidelity dynamic",
+              "task": "paper-single, CRW, uniform random actions, rays and auto-resets included",
+              "machine": machine(), "time": utc_now(), "command": command, "envs": []}
+    if len(args.threads) > 1:
+        result["benchmark"] += " --threads " + " ".join(map(str, args.threads))
+        result["thread_counts"] = []
         envs = args.envs or [256]
-        threads = args.threads if args.threads != [0] else [1]  # the rays' default: one thread
-        if threads != [1]:
-            result["benchmark"] += " --threads " + " ".join(map(str, threads))
-        with bar(len(envs) * args.repeats * (1 + len(args.landscapes) * len(threads))) as b:
+        with bar(len(envs) * args.repeats * len(args.threads)) as b:
             for n in envs:
-                r = landscapes(n, args.seconds, args.repeats, args.landscapes, overrides=parse_overrides(args.set),
-                               progress=b.update, threads=threads, preset=args.preset)
-                result["envs"].append(r)
-                b.write(f"n_envs={n:5d}: " + "; ".join(f"{w['world']} {w['env_steps_per_s']:10,.0f} env-steps/s "
-                                                       f"({w['ratio_to_flat']:.2f} of flat)" for w in r["worlds"]))
-        result["load_after"] = os.getloadavg() if hasattr(os, "getloadavg") else None
-        return write_result(args.out or files.fresh_folder("bench") / "terrain.json", result)
-    if args.fidelity == "dynamic":
-        out = args.out or files.fresh_folder("bench") / "dynamic.json"
-        result = {"benchmark": "wildsim.tools.bench --fidelity dynamic",
-                  "task": "paper-single, CRW, uniform random actions, rays and auto-resets included",
-                  "machine": machine(), "time": utc_now(), "command": command, "envs": []}
-        if len(args.threads) > 1:
-            result["benchmark"] += " --threads " + " ".join(map(str, args.threads))
-            result["thread_counts"] = []
-            envs = args.envs or [256]
-            with bar(len(envs) * args.repeats * len(args.threads)) as b:
-                for n in envs:
-                    r = dynamic_threads(n, args.seconds, args.repeats, args.threads,
-                                        overrides=parse_overrides(args.set), progress=b.update)
-                    result["thread_counts"].append(r)
-                    b.write(f"n_envs={n:4d}: " + "; ".join(f"{t['n_threads']} threads ({t['threads_used']} used) "
-                                                         f"{t['env_steps_per_s']:9,.0f} env-steps/s"
-                                                         for t in r["threads"]))
-            return write_result(out, result)
-        envs = args.envs or [1, 64, 256]
-        with bar(len(envs) * args.repeats * 2) as b:
-            for n in envs:
-                r = dynamic(n, args.seconds, args.repeats, args.threads[0], overrides=parse_overrides(args.set),
-                            progress=b.update)
-                r["overrides"] = args.set
-                result["envs"].append(r)
-                b.write(f"n_envs={n:4d}: {r['env_steps_per_s']:9,.0f} env-steps/s; raw mj_step "
-                        f"{r['raw_mj_steps_per_s']:9,.0f}/s / {r['physics_steps_per_env_step']} = limit "
-                        f"{r['physical_limit_env_steps_per_s']:9,.0f}; fraction {r['fraction_of_physical_limit']:.2f}; "
-                        f"{r['physics_failures']} physics failures")
+                r = dynamic_threads(n, args.seconds, args.repeats, args.threads,
+                                    overrides=parse_overrides(args.set), progress=b.update)
+                result["thread_counts"].append(r)
+                b.write(f"n_envs={n:4d}: " + "; ".join(f"{t['n_threads']} threads ({t['threads_used']} used) "
+                                                     f"{t['env_steps_per_s']:9,.0f} env-steps/s"
+                                                     for t in r["threads"]))
         return write_result(out, result)
+    envs = args.envs or [1, 64, 256]
+    with bar(len(envs) * args.repeats * 2) as b:
+        for n in envs:
+            r = dynamic(n, args.seconds, args.repeats, args.threads[0], overrides=parse_overrides(args.set),
+                        progress=b.update)
+            r["overrides"] = args.set
+            result["envs"].append(r)
+            b.write(f"n_envs={n:4d}: {r['env_steps_per_s']:9,.0f} env-steps/s; raw mj_step "
+                    f"{r['raw_mj_steps_per_s']:9,.0f}/s / {r['physics_steps_per_env_step']} = limit "
+                    f"{r['physical_limit_env_steps_per_s']:9,.0f}; fraction {r['fraction_of_physical_limit']:.2f}; "
+                    f"{r['physics_failures']} physics failures")
+    return write_result(out, result)
+
+
+def _kinematic(args, command: str) -> dict:
+    """The kinematic fidelity with and without rays, and the bare ray rate."""
+    bar = functools.partial(_bar, args)
     result = {
         "benchmark": "wildsim.tools.bench", "fidelity": args.fidelity,
         "task": "paper-single, CRW, uniform random actions, auto-resets included",
@@ -473,6 +506,22 @@ def main(argv: list[str] | None = None) -> dict:
                     f"bare rays {r['bare_rays_per_s']:11,.0f}/s")
     return write_result(args.out or files.fresh_folder("bench") / "kinematic.json", result)
 
+
+def main(argv: list[str] | None = None) -> dict:
+    ap = _parser()
+    args = ap.parse_args(argv)
+    command = cli.command_line("wildsim.tools.bench", argv)
+    if args.soak:
+        return _soak(ap, args, command)
+    if args.pixels is not None:
+        return _pixels(args, command)
+    if args.engines:
+        return _engines(ap, args, command)
+    if args.landscapes:
+        return _landscapes(ap, args, command)
+    if args.fidelity == "dynamic":
+        return _dynamic(args, command)
+    return _kinematic(args, command)
 
 if __name__ == "__main__":
     cli.run(main)
