@@ -375,7 +375,7 @@ class VegetationConfig:
                      "shrub_half_height_m"):
             _check(getattr(self, name) > 0.0, f"vegetation.{name}", f"must be > 0, got {getattr(self, name)}")
         for name, spacing in (("tree_spacing_m", self.tree_spacing_m), ("shrub_spacing_m", self.shrub_spacing_m)):
-            _check((2.0 * self.extent_m / spacing) ** 2 <= 250_000, f"vegetation.{name}",
+            _check(2.0 * self.extent_m / spacing <= 500.0, f"vegetation.{name}",  # 500^2 sites; no square: no overflow
                    f"at most 250,000 candidate sites: extent_m {self.extent_m} / {name} {spacing} is too fine")
         _check(0.0 <= self.size_jitter < 1.0, "vegetation.size_jitter", f"must be in [0, 1), got {self.size_jitter}")
 
