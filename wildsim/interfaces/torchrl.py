@@ -95,6 +95,11 @@ class MonitoringTorchRLEnv(EnvBase):
             k: torch.int64 if np.issubdtype(v.dtype, np.integer) else torch.float32
             for k, v in self.sim.episodes.records(np.zeros(0, np.int64), np.zeros(0, np.int64)).items()
         }
+        # the fields an empty record cannot know yet: the episode statistics learn of them at the first step
+        if self.sim.partial:
+            self._record_dtypes["visible_fraction"] = torch.float32
+        if self.sim.perception is not None:
+            self._record_dtypes["detection_rate"] = torch.float32
         self._finished = np.zeros(num_envs, bool)  # envs whose episode ended and that wait for their reset
         self._make_specs(obs_space, act_space)
         self._set_seed(seed)  # the first reset draws from these generators
