@@ -160,14 +160,22 @@ def test_the_smoke_plan_through_dask_with_a_worker_killed_matches_the_local_run(
 
 
 @pytest.mark.slow
-def test_the_smoke_budget_through_submitit_local_jobs_matches_the_local_run(smoke, tmp_path, monkeypatch, capsys):
+def test_the_smoke_budget_through_submitit_local_jobs_matches_the_local_run(smoke, tmp_path, monkeypatch):
     """``eval.paper --budget smoke --scheduler submitit-local``: the Slurm launcher on submitit's local executor, each
     cell a job process of its own; every cell's result is the local pool's, and a re-run reuses every cell."""
-    monkeypatch.setenv("PYTHONPATH", str(Path(__file__).resolve().parents[1]))  # the jobs import this checkout
+    root = Path(__file__).resolve().parents[1]
+    monkeypatch.setenv("PYTHONPATH", str(root))  # the jobs import this checkout
     out = tmp_path / "slurm"
     argv = ["--budget", "smoke", "--experiments", ",".join(CORE), "--out", str(out), "--scheduler", "submitit-local",
             "--workers", "2"]
-    paper_cli.main(argv)
+
+    def run() -> str:  # the command as a user runs it, in a process of its own (submitit's jobs are its children)
+        done = subprocess.run([sys.executable, "-m", "eval.paper", *argv], cwd=root, capture_output=True, text=True,
+                              timeout=3000)
+        assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+        return done.stdout
+
+    run()
     cells = P.plan("smoke", CORE)
     for c in cells:
         local = json.loads((smoke / "cells" / c.name / "result.json").read_text())
@@ -175,9 +183,7 @@ def test_the_smoke_budget_through_submitit_local_jobs_matches_the_local_run(smok
         assert jobs["id"] == local["id"]
         assert _deterministic(jobs) == _deterministic(local), c.name
     assert (out / "REPORT.md").is_file() and any((out / ".submitit").iterdir())  # submitit's own job files
-    capsys.readouterr()
-    paper_cli.main(argv)
-    assert f"0 cells run, {len(cells)} reused, 0 failed" in capsys.readouterr().out
+    assert f"0 cells run, {len(cells)} reused, 0 failed" in run()
 
 
 # ---------------------------------------------------------------------------------------------------
