@@ -31,3 +31,18 @@ def tracks_folder(tmp_path_factory):
     csv.write_text("\n".join(rows) + "\n")
     movebank.process(csv, d / "processed", movebank.pipeline_config(test_fraction=0.5))
     return d / "processed"
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _private_cell_scratch(tmp_path_factory):
+    """The training cells of this test session train in a scratch folder of its own (``$WILDSIM_CELL_SCRATCH``,
+    inherited by the dask and submitit workers the tests start): two sessions on one machine never claim each
+    other's cells. A test of the default folder removes the variable itself."""
+    if "WILDSIM_CELL_SCRATCH" in os.environ:
+        yield
+        return
+    os.environ["WILDSIM_CELL_SCRATCH"] = str(tmp_path_factory.mktemp("cell-scratch"))
+    try:
+        yield
+    finally:
+        os.environ.pop("WILDSIM_CELL_SCRATCH", None)

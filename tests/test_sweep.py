@@ -180,8 +180,8 @@ def test_one_cell_through_submitit_local(tmp_path, job_env):
 def test_submitit_local_jobs_give_the_local_results_and_resume(tmp_path, job_env):
     cells = plan(xs=(1, 2)) + [Cell("bad", "sweep_cells:boom", {"why": "in a job"}), Cell("dies", "sweep_cells:die")]
     local = sweep.LocalEngine(2)
-    try:
-        sweep.run(cells, tmp_path / "local", local)
+    try:  # the reference: the cells that succeed (a dying cell can break the local pool under its neighbours)
+        sweep.run(plan(xs=(1, 2)), tmp_path / "local", local)
     finally:
         local.close()
     engine = sweep.make_engine("submitit-local", 3, tmp_path / "jobs")
