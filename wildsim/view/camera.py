@@ -13,14 +13,13 @@ field of view of the drone's type this episode; its horizontal one is that times
 
 from __future__ import annotations
 
-import copy
 import os
 
 import mujoco  # the rendering backend (MUJOCO_GL) is chosen once, in wildsim/__init__.py, before MuJoCo loads
 import numpy as np
 
 from wildsim.core import names
-from wildsim.view.render import write_state
+from wildsim.view.render import rendering_model, write_state
 from wildsim.world.scene import SceneIds
 
 SEEN_GROUPS = names.GROUP_DRONE
@@ -88,13 +87,7 @@ class SceneCamera:
     ):
         self.width, self.height = check_size(width, height)
         self.ids = ids
-        self.model = m = copy.deepcopy(model)
-        m.vis.global_.offwidth = max(int(m.vis.global_.offwidth), self.width)
-        m.vis.global_.offheight = max(int(m.vis.global_.offheight), self.height)
-        m.vis.quality.offsamples = int(samples)
-        floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, names.FLOOR_GEOM)
-        if floor_grid is not None and floor >= 0:
-            m.geom_size[floor, 2] = float(floor_grid)
+        self.model = m = rendering_model(model, self.width, self.height, samples, floor_grid)
         self.data = mujoco.MjData(m)
         self.option = scene_option(groups)
         try:

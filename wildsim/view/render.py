@@ -255,6 +255,21 @@ def scene_option(option: mujoco.MjvOption) -> mujoco.MjvOption:
 # Rendering.
 
 
+def rendering_model(model: mujoco.MjModel, width: int, height: int, samples: int = 0,
+                    floor_grid: float | None = 50.0) -> mujoco.MjModel:
+    """A copy of ``model`` for offscreen rendering at ``width`` x ``height``: its offscreen buffer at least that
+    large, ``samples`` MSAA samples, the floor's rendering grid ``floor_grid`` m (None: the scene's); the
+    simulator's model is never touched."""
+    m = copy.deepcopy(model)
+    m.vis.global_.offwidth = max(int(m.vis.global_.offwidth), int(width))
+    m.vis.global_.offheight = max(int(m.vis.global_.offheight), int(height))
+    m.vis.quality.offsamples = int(samples)
+    floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, names.FLOOR_GEOM)
+    if floor_grid is not None and floor >= 0:
+        m.geom_size[floor, 2] = float(floor_grid)
+    return m
+
+
 class EpisodeRenderer:
     """Draws snapshots as ``(height, 2 width, 3)`` uint8 frames: chase view | drone camera.
 
@@ -311,13 +326,7 @@ class EpisodeRenderer:
         self.speed, self.trail_s = speed, float(trail_s)
         self.marker_px = float(marker_px) if marker_px is not None else max(8.0, self.height / 12.0)
         self.ids = ids
-        self.model = m = copy.deepcopy(model)
-        m.vis.global_.offwidth = max(int(m.vis.global_.offwidth), self.width)
-        m.vis.global_.offheight = max(int(m.vis.global_.offheight), self.height)
-        m.vis.quality.offsamples = int(samples)
-        floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, names.FLOOR_GEOM)
-        if floor_grid is not None and floor >= 0:
-            m.geom_size[floor, 2] = float(floor_grid)
+        self.model = m = rendering_model(model, self.width, self.height, samples, floor_grid)
         self.data = mujoco.MjData(m)
         try:
             self.renderer = mujoco.Renderer(m, self.height, self.width)
